@@ -1,0 +1,5 @@
+"""Scripted baselines for cable_comanip_env (the env never imports this package)."""
+
+from .admittance import AdmittancePolicy
+
+__all__ = ["AdmittancePolicy"]

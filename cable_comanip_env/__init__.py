@@ -1,0 +1,38 @@
+"""cable_comanip_env: communication-less cooperative aerial manipulation with cables.
+
+A PettingZoo parallel environment (MuJoCo physics) of two aerial robots, a master and a slave,
+carrying a beam hung from two elastic cables, after Tognon et al., "Aerial Co-Manipulation with
+Cables: The Role of Internal Force for Equilibria, Stability, and Passivity", RA-L 2018.
+
+    >>> import cable_comanip_env
+    >>> env = cable_comanip_env.parallel_env(internal_force=1.5)
+    >>> observations, infos = env.reset(seed=0)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from .config import available_scenarios, load_config
+from .env import CableComanipEnv
+from .params import AGENTS, ConfigError, EnvConfig
+
+__version__ = "0.1.0"
+
+raw_env = CableComanipEnv
+
+
+def parallel_env(scenario: Any = "paper_regulation", render_mode=None, **overrides: Any) -> CableComanipEnv:
+    """The PettingZoo parallel env; see :class:`CableComanipEnv` for the card and arguments."""
+    return CableComanipEnv(scenario, render_mode=render_mode, **overrides)
+
+
+def env(scenario: Any = "paper_regulation", render_mode=None, **overrides: Any):
+    """The AEC version, through PettingZoo's ``parallel_to_aec`` converter."""
+    return parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))
+
+
+__all__ = ["AGENTS", "CableComanipEnv", "ConfigError", "EnvConfig", "available_scenarios", "env",
+           "load_config", "parallel_env", "raw_env", "__version__"]

@@ -1,0 +1,158 @@
+"""Observation and state layouts, their spaces, and the tables the docs are built from.
+
+Each agent's observation is strictly local (what a robot of the paper knows onboard):
+
+========================  ===  ==================================================  ======
+name                      dim  meaning                                             unit
+========================  ===  ==================================================  ======
+position                  3    own position p_Ri, world frame (onboard estimate)   m
+velocity                  3    own velocity dp_Ri/dt, world frame                  m/s
+cable_force               3    own measured cable force f_i, world frame           N
+forcing_input             3    pre-mission command pi_Ai = K_Ai p̄_Ri + f̄_i          N
+expected_cable_force      3    pre-mission command f̄_i (Theorem 1)                 N
+target_position           3    pre-mission command p̄_Ri (master; slave only with   m
+                               ``task.slave_knows_target_position``)
+========================  ===  ==================================================  ======
+
+``cable_force`` follows the paper's convention: f_i is the force of the cable on the load
+(from the anchor towards the robot); the robot feels -f_i. With K_A2 = 0 the slave's
+``forcing_input`` equals its ``expected_cable_force``: the paper's slave knows nothing else.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, List, Tuple
+
+import numpy as np
+from gymnasium import spaces
+
+from .params import AGENTS, EnvConfig
+
+_DESCRIPTIONS = {
+    "position": ("own position p_Ri, world frame", "m"),
+    "velocity": ("own velocity dp_Ri/dt, world frame", "m/s"),
+    "cable_force": ("own measured cable force f_i (on the load; the robot feels -f_i), world frame", "N"),
+    "forcing_input": ("pre-mission command pi_Ai = K_Ai p̄_Ri + f̄_i (eq. 8)", "N"),
+    "expected_cable_force": ("pre-mission command f̄_i (eq. 6-7)", "N"),
+    "target_position": ("pre-mission command p̄_Ri, own equilibrium position (eq. 7)", "m"),
+}
+
+#: Blocks measured every step, then the constant pre-mission command blocks.
+MEASURED_BLOCKS = ("position", "velocity", "cable_force")
+COMMAND_BLOCKS = ("forcing_input", "expected_cable_force", "target_position")
+
+STATE_BLOCKS: Tuple[Tuple[str, int, str, str], ...] = (
+    ("robot_positions", 6, "p_R1, p_R2, world frame", "m"),
+    ("robot_velocities", 6, "dp_R1/dt, dp_R2/dt, world frame", "m/s"),
+    ("cable_forces", 6, "f_1, f_2 (force on the load), world frame", "N"),
+    ("load_position", 3, "p_L, world frame", "m"),
+    ("load_quaternion", 4, "attitude of the load (w, x, y, z), world from load", "-"),
+    ("load_velocity", 3, "v_L, world frame", "m/s"),
+    ("load_angular_velocity", 3, "w_L, load frame", "rad/s"),
+    ("target_position", 3, "p̄_L, world frame", "m"),
+    ("target_quaternion", 4, "R̄_L as (w, x, y, z)", "-"),
+    ("internal_force", 1, "t_L", "N"),
+)
+
+
+def observation_blocks(config: EnvConfig, agent: str) -> Tuple[str, ...]:
+    """The names of an agent's observation blocks, in order (3 numbers each)."""
+    if agent not in AGENTS:
+        raise ValueError(f"unknown agent {agent!r}; expected one of {list(AGENTS)}")
+    knows_target = agent == "master" or config.task.slave_knows_target_position
+    commands = COMMAND_BLOCKS if knows_target else COMMAND_BLOCKS[:2]
+    return MEASURED_BLOCKS + commands
+
+
+def observation_layout(config: EnvConfig, agent: str) -> Dict[str, slice]:
+    """Name -> slice of an agent's observation vector."""
+    return {name: slice(3 * i, 3 * i + 3) for i, name in enumerate(observation_blocks(config, agent))}
+
+
+def state_layout() -> Dict[str, slice]:
+    """Name -> slice of :meth:`CableComanipEnv.state`."""
+    layout, start = {}, 0
+    for name, size, _, _ in STATE_BLOCKS:
+        layout[name] = slice(start, start + size)
+        start += size
+    return layout
+
+
+def position_margin(config: EnvConfig) -> float:
+    """How far beyond the load's workspace a robot may go [m]: a cable at breaking tension
+    plus the anchor offset and the robot's size."""
+    reach = max(c.rest_length + c.breaking_tension / c.stiffness for c in config.cables)
+    return reach + config.load.anchor_offset + max(r.radius for r in config.robots)
+
+
+def _bounds(config: EnvConfig) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
+    task = config.task
+    margin = position_margin(config)
+    low = np.asarray(task.workspace_low) - margin
+    high = np.asarray(task.workspace_high) + margin
+    force = max(c.breaking_tension for c in config.cables)
+    stiffness = max(float(np.abs(np.asarray(g.stiffness)).sum(axis=1).max()) for g in config.gains)
+    command = stiffness * float(np.max(np.abs(np.concatenate([low, high])))) + force
+    speed = np.full(3, task.max_speed)
+    return {
+        "position": (low, high),
+        "velocity": (-speed, speed),
+        "cable_force": (np.full(3, -force), np.full(3, force)),
+        "forcing_input": (np.full(3, -command), np.full(3, command)),
+        "expected_cable_force": (np.full(3, -force), np.full(3, force)),
+        "target_position": (low, high),
+    }
+
+
+def observation_space(config: EnvConfig, agent: str) -> spaces.Box:
+    """The agent's observation space. Values beyond the bounds terminate the episode (see
+    the env card), so every observation handed out lies inside."""
+    bounds = _bounds(config)
+    blocks = observation_blocks(config, agent)
+    low = np.concatenate([bounds[b][0] for b in blocks]).astype(np.float32)
+    high = np.concatenate([bounds[b][1] for b in blocks]).astype(np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def state_space(config: EnvConfig) -> spaces.Box:
+    """Bounds of the full state for centralized critics."""
+    bounds = _bounds(config)
+    task = config.task
+    pos_lo, pos_hi = bounds["position"]
+    force = bounds["cable_force"][1][0]
+    parts = {
+        "robot_positions": (np.tile(pos_lo, 2), np.tile(pos_hi, 2)),
+        "robot_velocities": (np.full(6, -task.max_speed), np.full(6, task.max_speed)),
+        "cable_forces": (np.full(6, -force), np.full(6, force)),
+        "load_position": (np.asarray(task.workspace_low), np.asarray(task.workspace_high)),
+        "load_quaternion": (np.full(4, -1.0), np.full(4, 1.0)),
+        "load_velocity": (np.full(3, -task.max_speed), np.full(3, task.max_speed)),
+        "load_angular_velocity": (np.full(3, -task.max_angular_speed), np.full(3, task.max_angular_speed)),
+        "target_position": (np.asarray(task.workspace_low), np.asarray(task.workspace_high)),
+        "target_quaternion": (np.full(4, -1.0), np.full(4, 1.0)),
+        "internal_force": (np.array([-abs(task.internal_force)]), np.array([abs(task.internal_force)])),
+    }
+    low = np.concatenate([parts[name][0] for name, *_ in STATE_BLOCKS]).astype(np.float32)
+    high = np.concatenate([parts[name][1] for name, *_ in STATE_BLOCKS]).astype(np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def observation_table(config: EnvConfig) -> str:
+    """Markdown table of both agents' observation layouts (the README's table)."""
+    rows: List[str] = ["| index | master | slave | meaning | unit |", "|---|---|---|---|---|"]
+    master = observation_blocks(config, "master")
+    slave = observation_blocks(config, "slave")
+    for i, name in enumerate(master):
+        meaning, unit = _DESCRIPTIONS[name]
+        in_slave = name in slave
+        rows.append(f"| {3 * i}-{3 * i + 2} | `{name}` | {'`' + name + '`' if in_slave else '-'} | {meaning} | {unit} |")
+    return "\n".join(rows)
+
+
+def state_table() -> str:
+    """Markdown table of the state layout."""
+    rows = ["| index | name | meaning | unit |", "|---|---|---|---|"]
+    for name, sl in state_layout().items():
+        _, _, meaning, unit = next(b for b in STATE_BLOCKS if b[0] == name)
+        rows.append(f"| {sl.start}-{sl.stop - 1} | `{name}` | {meaning} | {unit} |")
+    return "\n".join(rows)
