@@ -11,16 +11,11 @@ from pettingzoo import ParallelEnv
 
 from . import maths
 from .config import DEFAULT_SCENARIO, load_config
-from .observations import (
-    observation_layout,
-    observation_space,
-    position_margin,
-    state_layout,
-    state_space,
-)
+from .observations import observation_layout, observation_space, state_layout, state_space
 from .params import AGENTS, EnvConfig
 from .physics import CablePhysics
 from .rewards import reward_terms, weighted_reward
+from .quantities import TaskQuantities
 from .termination import TerminationCheck, TerminationReason
 
 _INITIAL_STATE_KEYS = {"load_position", "load_rpy", "robot_positions", "robot_velocities", "load_velocity",
@@ -119,10 +114,8 @@ class CableComanipEnv(ParallelEnv):
         self.max_episode_steps = task.max_episode_steps
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
         self.target = maths.equilibrium(self.config)
-        self._target_axis = self.target.load_rotation[:, 0].tolist()
-        self._target_position = self.target.load_position.tolist()
         self._target_quaternion = maths.quaternion_from_rpy(task.target_rpy)
-        self._storage_offset = maths.storage_offset(self.config, self.target)
+        self._quantities = TaskQuantities(self.config, self.target)
 
         self.observation_spaces = {a: observation_space(self.config, a) for a in AGENTS}
         self.action_spaces = {a: spaces.Box(-1.0, 1.0, (3,), np.float32) for a in AGENTS}
@@ -136,14 +129,13 @@ class CableComanipEnv(ParallelEnv):
                       "expected_cable_force": self.target.cable_forces[i],
                       "target_position": self.target.robot_positions[i]}
             names = [n for n in self._layouts[agent] if n in blocks]
-            self._commands.append(np.concatenate([blocks[n] for n in names]).astype(np.float32))
+            self._commands.append(np.concatenate([blocks[n] for n in names]).tolist())
         low, high = self.observation_spaces["master"].low[:3], self.observation_spaces["master"].high[:3]
         self._check_termination = TerminationCheck(self.config, low.tolist(), high.tolist())
         noise = task.observation_noise
-        self._noise_std = (np.repeat([noise.position, noise.velocity, noise.force], 3)[None, :]
+        self._noise_std = (np.repeat([[noise.position, noise.velocity, noise.force]], 2, axis=0).repeat(3, axis=1)
                            if noise.enabled else None)
         self._ctrl = np.zeros(6)
-        self._measured = np.zeros((2, 9))
         self._rng = np.random.default_rng()
         self._steps = 0
         self._observations: Dict[str, np.ndarray] = {}
@@ -184,41 +176,49 @@ class CableComanipEnv(ParallelEnv):
         Raises:
             ValueError: unknown option keys, wrong shapes, non-finite values.
         """
+        initial = self._parse_options(options)
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        initial = self._parse_options(options)
         if initial is None:
             initial = self._draw_initial_state()
         self._apply_initial_state(initial)
         self.agents = list(self.possible_agents)
         self._steps = 0
-        self._measure()
-        observations = self._make_observations()
-        self._observations = observations
-        infos, _ = self._make_infos(np.zeros(2), None)
+        snapshot = self.physics.snapshot()
+        tensions = self._quantities.tensions(snapshot.cable_forces)
+        storage = self._quantities.storage(snapshot.robot_positions, snapshot.robot_velocities, tensions,
+                                           snapshot.load_velocity, snapshot.load_angular_velocity,
+                                           snapshot.load_axis, snapshot.anchors)
+        observations = self._make_observations(snapshot, clip=False)
+        infos, _ = self._make_infos(snapshot, tensions, storage, 0.0, 0.0, None)
         return observations, infos
 
     def step(self, actions: Dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        ctrl = self._actions_to_ctrl(actions)
-        self.physics.step(ctrl, self.frame_skip)
+        effort_master, effort_slave = self._actions_to_ctrl(actions)
+        self.physics.step(self._ctrl, self.frame_skip)
         self._steps += 1
-        efforts = np.einsum("ij,ij->i", ctrl.reshape(2, 3), ctrl.reshape(2, 3))
-        if self.physics.diverged():
-            return self._end_diverged(efforts)
-        self._measure()
-        reason = self._check_termination(*self._hot_values)
-        observations = self._make_observations(clip=reason is not None)
-        self._observations = observations
-        infos, rewards = self._make_infos(efforts, reason)
+        snapshot = self.physics.snapshot()
+        quantities = self._quantities
+        tensions = quantities.tensions(snapshot.cable_forces)
+        storage = quantities.storage(snapshot.robot_positions, snapshot.robot_velocities, tensions,
+                                     snapshot.load_velocity, snapshot.load_angular_velocity,
+                                     snapshot.load_axis, snapshot.anchors)
+        # V depends on every state variable, so a non-finite V is a non-finite state.
+        if not math.isfinite(storage) or self.physics.was_reset(self._steps * self.dt):
+            return self._end_diverged()
+        reason = self._check_termination(snapshot.robot_positions, snapshot.robot_velocities, tensions,
+                                         snapshot.load_position, snapshot.load_velocity,
+                                         snapshot.load_angular_velocity, snapshot.anchors)
+        observations = self._make_observations(snapshot, clip=reason is not None)
+        infos, rewards = self._make_infos(snapshot, tensions, storage, effort_master, effort_slave, reason)
         terminated = reason is not None
         truncated = not terminated and self._steps >= self.max_episode_steps
-        terminations = {a: terminated for a in AGENTS}
-        truncations = {a: truncated for a in AGENTS}
         if terminated or truncated:
             self.agents = []
-        return observations, rewards, terminations, truncations, infos
+        return (observations, rewards, {"master": terminated, "slave": terminated},
+                {"master": truncated, "slave": truncated}, infos)
 
     def state(self) -> np.ndarray:
         """The full state (layout ``state_layout``), float32, for centralized critics."""
@@ -256,97 +256,84 @@ class CableComanipEnv(ParallelEnv):
             raise ValueError(f"unknown agent {agent!r}; expected one of {list(AGENTS)}")
         return agent
 
-    def _actions_to_ctrl(self, actions: Dict[str, Any]) -> np.ndarray:
-        if not isinstance(actions, dict):
-            raise ValueError(f"actions must be a dict {{agent: array of shape (3,)}}, got {type(actions).__name__}")
-        if len(actions) != 2 or "master" not in actions or "slave" not in actions:
-            unknown = sorted(set(map(str, actions)) - set(AGENTS))
+    def _actions_to_ctrl(self, actions: Dict[str, Any]):
+        """Validate the actions, write them to the control buffer; return both clipped efforts.
+
+        Raises ValueError (naming the agent) before anything in the simulation changes.
+        """
+        if type(actions) is not dict or len(actions) != 2 or "master" not in actions or "slave" not in actions:
+            if not isinstance(actions, dict):
+                raise ValueError(f"actions must be a dict {{agent: array of shape (3,)}}, got {type(actions).__name__}")
+            unknown = sorted(map(str, set(actions) - set(AGENTS)))
             missing = sorted(set(AGENTS) - set(actions))
             raise ValueError(f"actions need exactly the agents {list(AGENTS)}; missing {missing}, unknown {unknown}")
         ctrl = self._ctrl
-        for i, agent in enumerate(AGENTS):
+        for index, agent in ((0, "master"), (1, "slave")):
             value = actions[agent]
-            try:
-                array = np.asarray(value, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"action of {agent!r} is not numeric: {value!r}") from None
-            if array.shape != (3,):
-                raise ValueError(f"action of {agent!r} has shape {array.shape}; expected (3,)")
-            ctrl[3 * i:3 * i + 3] = array
-        if not np.isfinite(ctrl).all():
-            bad = [a for i, a in enumerate(AGENTS) if not np.isfinite(ctrl[3 * i:3 * i + 3]).all()]
-            raise ValueError(f"action of {bad[0]!r} is not finite: {actions[bad[0]]!r}")
-        return np.clip(ctrl, -1.0, 1.0, out=ctrl)
+            if type(value) is not np.ndarray or value.shape != (3,):
+                try:
+                    value = np.asarray(value, dtype=np.float64)
+                except (TypeError, ValueError):
+                    raise ValueError(f"action of {agent!r} is not numeric: {value!r}") from None
+                if value.shape != (3,):
+                    raise ValueError(f"action of {agent!r} has shape {value.shape}; expected (3,)")
+            ctrl[3 * index:3 * index + 3] = value
+        c = ctrl.tolist()
+        if not math.isfinite(c[0] + c[1] + c[2]):
+            raise ValueError(f"action of 'master' is not finite: {actions['master']!r}")
+        if not math.isfinite(c[3] + c[4] + c[5]):
+            raise ValueError(f"action of 'slave' is not finite: {actions['slave']!r}")
+        # MuJoCo clamps ctrl to ctrlrange [-1, 1]; the effort is that of the clamped command.
+        c = [1.0 if x > 1.0 else -1.0 if x < -1.0 else x for x in c]
+        return c[0] * c[0] + c[1] * c[1] + c[2] * c[2], c[3] * c[3] + c[4] * c[4] + c[5] * c[5]
 
-    def _measure(self) -> None:
-        """Gather this state's read-outs once (float64), for observations, reward and checks."""
-        p, data = self.physics, self.physics.data
-        measured = self._measured
-        measured[:, 0:3] = data.qpos[p.robot_qpos].reshape(2, 3)
-        measured[:, 3:6] = data.qvel[p.robot_dofs].reshape(2, 3)
-        np.negative(data.qfrc_spring[p.robot_dofs].reshape(2, 3), out=measured[:, 6:9])
-        forces = measured[:, 6:9]
-        self._tensions = np.sqrt(np.einsum("ij,ij->i", forces, forces)).tolist()
-        self._hot_values = (
-            measured[:, 0:3].ravel().tolist(), measured[:, 3:6].ravel().tolist(), self._tensions,
-            data.qpos[p.load_position_qpos].tolist(), data.qvel[p.load_velocity_dofs].tolist(),
-            data.qvel[p.load_angular_velocity_dofs].tolist(), data.site_xpos[p.anchor_sites].ravel().tolist(),
-        )
-
-    def _make_observations(self, clip: bool = False) -> Dict[str, np.ndarray]:
-        measured = self._measured
+    def _make_observations(self, snapshot, clip: bool) -> Dict[str, np.ndarray]:
+        p, v, f = snapshot.robot_positions, snapshot.robot_velocities, snapshot.cable_forces
+        master = p[0:3] + v[0:3] + f[0:3] + self._commands[0]
+        slave = p[3:6] + v[3:6] + f[3:6] + self._commands[1]
+        observations = {"master": np.array(master, dtype=np.float32), "slave": np.array(slave, dtype=np.float32)}
         if self._noise_std is not None:
-            measured = measured + self._noise_std * self._rng.standard_normal(measured.shape)
+            for i, agent in enumerate(AGENTS):
+                observations[agent][:9] += self._noise_std[i] * self._rng.standard_normal(9)
             clip = True
-        observations = {}
-        for i, agent in enumerate(AGENTS):
-            obs = np.concatenate((measured[i], self._commands[i]), dtype=np.float32, casting="same_kind")
-            if clip:
+        if clip:
+            for agent, obs in observations.items():
                 space = self.observation_spaces[agent]
                 np.clip(obs, space.low, space.high, out=obs)
-            observations[agent] = obs
+        self._observations = observations
         return observations
 
-    def _make_infos(self, efforts: np.ndarray, reason: Optional[TerminationReason]):
+    def _make_infos(self, snapshot, tensions, storage: float, effort_master: float, effort_slave: float,
+                    reason: Optional[TerminationReason]):
         """Per-agent infos and rewards of the current state."""
-        task = self.config.task
-        p = self.physics
-        load_position = self._hot_values[3]
-        position_error = math.dist(load_position, self._target_position)
-        rotation = p.data.xmat[p.load_body]
-        axis = (rotation[0], rotation[3], rotation[6])
-        cosine = axis[0] * self._target_axis[0] + axis[1] * self._target_axis[1] + axis[2] * self._target_axis[2]
-        attitude_error = math.acos(min(1.0, max(-1.0, float(cosine))))
-        rotation = rotation.reshape(3, 3)
-        measured = self._measured
-        storage = maths.storage_function(
-            self.config, self.target, measured[:, 0:3], measured[:, 3:6], load_position, rotation,
-            self._hot_values[4], self._hot_values[5])
+        quantities, task = self._quantities, self.config.task
+        position_error = quantities.position_error(snapshot.load_position)
+        attitude_error = quantities.attitude_error(snapshot.load_axis)
         shared = {
             "load_position_error": position_error,
             "load_attitude_error": attitude_error,
-            "load_pitch_yaw_error": maths.pitch_yaw_error(rotation, self.target.load_rotation),
-            "internal_force": maths.internal_force(measured[:, 6:9], self.target.load_rotation),
+            "load_pitch_yaw_error": quantities.pitch_yaw_error(snapshot.load_axis),
+            "internal_force": quantities.internal_force_of(snapshot.cable_forces),
             "storage": storage,
-            "is_success": bool(position_error < task.success_position_tolerance
-                               and attitude_error < task.success_attitude_tolerance),
-            "time": p.time,
+            "is_success": position_error < task.success_position_tolerance
+                          and attitude_error < task.success_attitude_tolerance,
+            "time": self._steps * self.dt,
             "termination_reason": None if reason is None else reason.value,
         }
-        terms = reward_terms(position_error, attitude_error, float(efforts[0]), float(efforts[1]),
-                             self.config.reward.mode)
-        infos = {agent: {**shared, "cable_tension": self._tensions[i], "reward_terms": terms[i]}
-                 for i, agent in enumerate(AGENTS)}
-        rewards = {agent: weighted_reward(terms[i], self.config.reward) for i, agent in enumerate(AGENTS)}
+        terms = reward_terms(position_error, attitude_error, effort_master, effort_slave, self.config.reward.mode)
+        weights = self.config.reward
+        infos = {"master": {**shared, "cable_tension": tensions[0], "reward_terms": terms[0]},
+                 "slave": {**shared, "cable_tension": tensions[1], "reward_terms": terms[1]}}
+        rewards = {"master": weighted_reward(terms[0], weights), "slave": weighted_reward(terms[1], weights)}
         return infos, rewards
 
-    def _end_diverged(self, efforts: np.ndarray):
+    def _end_diverged(self):
         """MuJoCo diverged: end the episode with the last finite observations and zero reward."""
         infos = {}
         for agent in AGENTS:
             infos[agent] = {"termination_reason": TerminationReason.NON_FINITE_STATE.value,
                             "reward_terms": {"position_error": 0.0, "attitude_error": 0.0, "effort": 0.0},
-                            "is_success": False, "time": self.physics.time}
+                            "is_success": False, "time": self._steps * self.dt}
         observations = {a: obs.copy() for a, obs in self._observations.items()}
         self.agents = []
         return (observations, {a: 0.0 for a in AGENTS}, {a: True for a in AGENTS},
@@ -411,5 +398,5 @@ class CableComanipEnv(ParallelEnv):
             load_quaternion=maths.quaternion_from_rpy(initial["load_rpy"]),
             robot_velocities=initial.get("robot_velocities"), load_velocity=initial.get("load_velocity"),
             load_angular_velocity=initial.get("load_angular_velocity"))
-        if self.physics.diverged():
-            raise ValueError("initial_state is not a finite state")
+        if not (np.isfinite(self.physics.data.qpos).all() and np.isfinite(self.physics.data.qvel).all()):
+            raise ValueError(f"initial_state {initial} is not a finite state")

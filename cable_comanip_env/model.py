@@ -19,6 +19,9 @@ Model (world frame z up, SI units):
   residual below 4e-8 m over a 40 s episode. That residual is the price of keeping the whole
   substep loop inside MuJoCo.
 
+Sensors ``anchor_master_position``, ``anchor_slave_position`` (b_i) and ``load_axis``
+(R_L e1) give the env's per-step read-outs in one array.
+
 There are no floor and no contacts (all geoms have ``contype = conaffinity = 0``); clearances
 are checked geometrically by the env. Every element has a name; read-outs resolve ids by name.
 """
@@ -93,6 +96,11 @@ def build_mjcf(config: EnvConfig) -> str:
   <actuator>
     {chr(10).join('    ' + a for a in actuators_xml).strip()}
   </actuator>
+  <sensor>
+    <framepos name="anchor_master_position" objtype="site" objname="anchor_master"/>
+    <framepos name="anchor_slave_position" objtype="site" objname="anchor_slave"/>
+    <framexaxis name="load_axis" objtype="body" objname="load"/>
+  </sensor>
 </mujoco>
 """
 

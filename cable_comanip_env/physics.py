@@ -13,14 +13,26 @@ no extra physics and reproduces ``mj_step`` bit for bit (a test).
 
 from __future__ import annotations
 
+from typing import List, NamedTuple
+
 import mujoco
 import numpy as np
 
 from .model import build_model
 from .params import AGENTS, EnvConfig
 
-_BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                       mujoco.mjtWarning.mjWARN_BADQACC)
+
+class Snapshot(NamedTuple):
+    """The state's read-outs as flat lists of floats ((master, slave) order, world frame)."""
+
+    robot_positions: List[float]        # 6, m
+    robot_velocities: List[float]       # 6, m/s
+    cable_forces: List[float]           # 6, N, force of each cable on the load
+    load_position: List[float]          # 3, m
+    load_velocity: List[float]          # 3, m/s
+    load_angular_velocity: List[float]  # 3, rad/s, load frame
+    load_axis: List[float]              # 3, R_L e1
+    anchors: List[float]                # 6, m, b_1 then b_2
 
 
 class CablePhysics:
@@ -65,13 +77,21 @@ class CablePhysics:
         self.cable_tendons = np.array([name(m, mujoco.mjtObj.mjOBJ_TENDON, f"cable_{a}") for a in AGENTS])
         actuators = [name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{a}_{x}") for a in AGENTS for x in "xyz"]
         assert actuators == list(range(6)), "actuators must be ordered master xyz, slave xyz"
-        self._warning_count = self._bad_state_warnings()
+
+        def sensor_slice(names):
+            ids = [name(m, mujoco.mjtObj.mjOBJ_SENSOR, n) for n in names]
+            start = int(m.sensor_adr[ids[0]])
+            stop = start + sum(int(m.sensor_dim[i]) for i in ids)
+            assert [int(m.sensor_adr[i]) for i in ids] == list(range(start, stop, 3)), f"sensors {names} not contiguous"
+            return slice(start, stop)
+
+        self.anchor_sensors = sensor_slice(["anchor_master_position", "anchor_slave_position"])
+        self.axis_sensor = sensor_slice(["load_axis"])
 
     # ----------------------------------------------------------------- stepping
     def forward(self) -> None:
         """Recompute every derived quantity from qpos/qvel (call after setting state)."""
         mujoco.mj_forward(self.model, self.data)
-        self._warning_count = self._bad_state_warnings()
 
     def step(self, ctrl: np.ndarray, nstep: int) -> None:
         """Apply `ctrl` (6,) in [-1, 1] (MuJoCo clamps) for `nstep` physics steps."""
@@ -82,16 +102,28 @@ class CablePhysics:
             mujoco.mj_step(model, data, nstep=nstep - 1)
         mujoco.mj_step1(model, data)
 
-    def _bad_state_warnings(self) -> int:
-        return int(sum(self.data.warning[w].number for w in _BAD_STATE_WARNINGS))
+    def was_reset(self, expected_time: float) -> bool:
+        """True if MuJoCo reset the data during the last steps.
 
-    def diverged(self) -> bool:
-        """True if MuJoCo met a non-finite or huge state since the last check (it then resets
-        the data silently) or the state is not finite now."""
-        count = self._bad_state_warnings()
-        diverged = count != self._warning_count
-        self._warning_count = count
-        return diverged or not (np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
+        MuJoCo answers a non-finite or huge (> 1e10) position, velocity or acceleration by
+        resetting the data (time back to 0) and carrying on, so a time that is not the
+        expected one means the simulation diverged. A non-finite state at the end of a step
+        is caught by the env through the storage function, which depends on every state
+        variable.
+        """
+        return abs(self.data.time - expected_time) > 0.5 * self.model.opt.timestep
+
+    def snapshot(self) -> Snapshot:
+        """All per-step read-outs in one pass, as Python floats (the env's hot path)."""
+        data = self.data
+        q = data.qpos.tolist()
+        v = data.qvel.tolist()
+        spring = data.qfrc_spring[self.robot_dofs].tolist()
+        sensors = data.sensordata.tolist()
+        return Snapshot(
+            q[self.robot_qpos], v[self.robot_dofs], [-x for x in spring],
+            q[self.load_position_qpos], v[self.load_velocity_dofs], v[self.load_angular_velocity_dofs],
+            sensors[self.axis_sensor], sensors[self.anchor_sensors])
 
     # ----------------------------------------------------------------- read-outs
     @property

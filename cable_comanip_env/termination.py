@@ -38,6 +38,8 @@ class TerminationCheck:
         self.breaking = [c.breaking_tension for c in config.cables]
         self.robot_clearance = task.robot_clearance + sum(r.radius for r in config.robots)
         self.beam_clearance = [task.beam_clearance + r.radius + config.load.radius for r in config.robots]
+        # A robot farther than this from the load's centre cannot touch the beam.
+        self.beam_reach = config.load.anchor_offset + max(self.beam_clearance)
         self.load_low, self.load_high = list(task.workspace_low), list(task.workspace_high)
         self.robot_low, self.robot_high = list(robot_low), list(robot_high)
         self.max_speed_sq = task.max_speed ** 2
@@ -53,8 +55,9 @@ class TerminationCheck:
         if math.dist(pm, ps) < self.robot_clearance:
             return TerminationReason.ROBOT_COLLISION
         a, b = anchors[0:3], anchors[3:6]
-        if _segment_distance(pm, a, b) < self.beam_clearance[0] or _segment_distance(ps, a, b) < self.beam_clearance[1]:
-            return TerminationReason.ROBOT_HIT_BEAM
+        for robot, clearance in ((pm, self.beam_clearance[0]), (ps, self.beam_clearance[1])):
+            if math.dist(robot, load_position) < self.beam_reach and _segment_distance(robot, a, b) < clearance:
+                return TerminationReason.ROBOT_HIT_BEAM
         for i in range(3):
             if not self.load_low[i] < load_position[i] < self.load_high[i]:
                 return TerminationReason.LOAD_LEFT_WORKSPACE

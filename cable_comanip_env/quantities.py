@@ -1,0 +1,100 @@
+"""The env's per-step task quantities in plain Python floats (its hot path).
+
+:mod:`cable_comanip_env.maths` is the readable NumPy reference of the same formulas; a test
+checks that both agree to 1e-12 on random states. The split exists for speed only: on 3-vectors
+Python float arithmetic is several times faster than NumPy calls.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .maths import Equilibrium, pitch_yaw_of_axis, storage_offset
+from .params import EnvConfig
+
+
+def _diagonal_or_none(matrix) -> Optional[List[float]]:
+    array = np.asarray(matrix, dtype=float)
+    return np.diag(array).tolist() if np.array_equal(array, np.diag(np.diag(array))) else None
+
+
+def _quadratic(diagonal: Optional[List[float]], matrix: np.ndarray, x: Sequence[float]) -> float:
+    """x' A x, with a fast path for diagonal A."""
+    if diagonal is not None:
+        return diagonal[0] * x[0] * x[0] + diagonal[1] * x[1] * x[1] + diagonal[2] * x[2] * x[2]
+    vector = np.asarray(x, dtype=float)
+    return float(vector @ matrix @ vector)
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class TaskQuantities:
+    """Errors, internal force and storage function of one state w.r.t. an equilibrium.
+
+    Flat inputs, (master, slave) order, world frame unless noted: robot positions (6) [m],
+    robot velocities (6) [m/s], cable forces on the load (6) [N], load position (3) [m],
+    load velocity (3) [m/s], load angular velocity (3) [rad/s, load frame], beam axis R_L e1
+    (3), anchor positions (6) [m].
+    """
+
+    def __init__(self, config: EnvConfig, target: Equilibrium):
+        self.target_position = target.load_position.tolist()
+        self.target_axis = target.load_rotation[:, 0].tolist()
+        self.target_pitch, self.target_yaw = pitch_yaw_of_axis(self.target_axis)
+        self.target_forces = target.cable_forces.ravel().tolist()
+        self.target_robots = target.robot_positions.ravel().tolist()
+        self.internal_force = target.internal_force
+        self.offset = storage_offset(config, target)
+        self.load_mass = config.load.mass
+        self.load_inertia = list(config.load.inertia)
+        self.inverse_stiffness = [1.0 / c.stiffness for c in config.cables]
+        self.gain_inertia = [(_diagonal_or_none(g.inertia), np.asarray(g.inertia)) for g in config.gains]
+        self.gain_stiffness = [(_diagonal_or_none(g.stiffness), np.asarray(g.stiffness)) for g in config.gains]
+
+    def position_error(self, load_position: Sequence[float]) -> float:
+        """|p_L - p̄_L| [m]."""
+        return math.dist(load_position, self.target_position)
+
+    def attitude_error(self, axis: Sequence[float]) -> float:
+        """Angle between R_L e1 and R̄_L e1 [rad]."""
+        t = self.target_axis
+        return math.acos(min(1.0, max(-1.0, axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2])))
+
+    def pitch_yaw_error(self, axis: Sequence[float]) -> float:
+        """|Δpitch| + |Δyaw| of the beam axis [rad]."""
+        pitch, yaw = pitch_yaw_of_axis(axis)
+        return abs(_wrap(pitch - self.target_pitch)) + abs(_wrap(yaw - self.target_yaw))
+
+    def tensions(self, forces: Sequence[float]) -> Tuple[float, float]:
+        """|f_1|, |f_2| [N]."""
+        return math.hypot(forces[0], forces[1], forces[2]), math.hypot(forces[3], forces[4], forces[5])
+
+    def internal_force_of(self, forces: Sequence[float]) -> float:
+        """Eq. (5), t_L = ½ (f_1 - f_2) · R̄_L e1 [N]."""
+        t = self.target_axis
+        return 0.5 * ((forces[0] - forces[3]) * t[0] + (forces[1] - forces[4]) * t[1] + (forces[2] - forces[5]) * t[2])
+
+    def storage(self, robot_positions, robot_velocities, tensions, load_velocity, load_angular_velocity,
+                axis, anchors) -> float:
+        """Eq. (18) with V = 0 at the target [J]. The spring term uses k δ² = t² / k."""
+        p, v, b = robot_positions, robot_velocities, anchors
+        pr = self.target_robots
+        error = [pr[j] - p[j] for j in range(6)]
+        twice_kinetic = (_quadratic(*self.gain_inertia[0], v[0:3]) + _quadratic(*self.gain_inertia[1], v[3:6])
+                         + _quadratic(*self.gain_stiffness[0], error[0:3])
+                         + _quadratic(*self.gain_stiffness[1], error[3:6]))
+        vl, w, inertia = load_velocity, load_angular_velocity, self.load_inertia
+        twice_kinetic += (self.load_mass * (vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2])
+                          + inertia[0] * w[0] * w[0] + inertia[1] * w[1] * w[1] + inertia[2] * w[2] * w[2])
+        spring = tensions[0] ** 2 * self.inverse_stiffness[0] + tensions[1] ** 2 * self.inverse_stiffness[1]
+        f = self.target_forces
+        work = ((p[0] - b[0]) * f[0] + (p[1] - b[1]) * f[1] + (p[2] - b[2]) * f[2]
+                + (p[3] - b[3]) * f[3] + (p[4] - b[4]) * f[4] + (p[5] - b[5]) * f[5])
+        t = self.target_axis
+        alignment = self.internal_force * (1.0 - (axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2]))
+        return 0.5 * (twice_kinetic + spring) - work + alignment + self.offset
