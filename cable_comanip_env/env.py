@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Dict, Optional
 
 import numpy as np
@@ -346,7 +347,9 @@ class CableComanipEnv(ParallelEnv):
             raise ValueError(f"options must be a dict, got {type(options).__name__}")
         unknown = set(options) - {"initial_state"}
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; expected 'initial_state'")
+            # Warn rather than raise: PettingZoo's own API test resets with an arbitrary option.
+            warnings.warn(f"reset ignores unknown option(s) {sorted(map(str, unknown))}; "
+                          "the env understands 'initial_state'", stacklevel=3)
         if "initial_state" not in options or options["initial_state"] is None:
             return None
         initial = options["initial_state"]

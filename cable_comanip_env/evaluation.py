@@ -416,7 +416,7 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
             episodes = []
             for seed in seeds:
                 if bar is not None:
-                    bar.set_postfix_str(f"t_L={force:+g} N seed={seed}")
+                    bar.set_postfix_str(f"t_L={force_text(force)} N seed={seed}")
                 episodes.append(rollout(env, factory(env), seed, options))
                 if bar is not None:
                     bar.update()
@@ -445,7 +445,8 @@ def _progress_bar(total: int, enabled: bool):
         from tqdm.auto import tqdm
     except ImportError:  # tqdm is an optional extra ("eval")
         return None
-    return tqdm(total=total, unit="episode", desc="evaluate", leave=False)
+    # disable=None: no bar when stderr is not a terminal (logs, CI), where it would be noise.
+    return tqdm(total=total, unit="episode", desc="evaluate", leave=False, disable=None)
 
 
 # ---------------------------------------------------------------------------- Theorem 3
@@ -486,8 +487,8 @@ def theorem3_prediction(internal_force: float) -> str:
         return ("t_L > 0 (tension): the desired pose Q+ is locally asymptotically stable -> "
                 "converges from every start")
     if internal_force == 0:
-        return ("t_L = 0: every attitude is a stable equilibrium -> the final attitude depends "
-                "on the start")
+        return ("t_L = 0: the equilibrium set (any beam attitude) is stable -> the final attitude "
+                "depends on the start")
     return ("t_L < 0 (compression): Q+ is unstable, the mirrored configuration Q- is stable -> "
             "never reaches the target, settles in Q-")
 
@@ -506,7 +507,7 @@ def theorem3_check(case: CaseResult) -> Theorem3Check:
         criterion = "every episode converged"
         worst = max((e.convergence_time for e in case.episodes if e.converged), default=None)
         detail = f"{summary.converged}/{n} converged" + (
-            f", the slowest at {worst:.1f} s" if worst is not None else "")
+            f" (the slowest after {worst:.1f} s)" if worst is not None else "")
         return Theorem3Check(force, theorem3_prediction(force), criterion, summary.converged == n, detail)
     if force == 0:
         criterion = f"final attitude errors spread over > {math.degrees(ZERO_FORCE_SPREAD):.0f} deg across seeds"
@@ -515,15 +516,15 @@ def theorem3_check(case: CaseResult) -> Theorem3Check:
         if n < 2 or not math.isfinite(spread):
             return Theorem3Check(force, theorem3_prediction(force), criterion, None,
                                  "needs at least two seeds with finite final attitude errors")
-        detail = f"final attitude errors {lo:.1f}-{hi:.1f} deg (spread {spread:.1f} deg)"
+        detail = f"final attitude errors range over {lo:.1f}-{hi:.1f} deg (spread {spread:.1f} deg)"
         return Theorem3Check(force, theorem3_prediction(force), criterion, spread > math.degrees(ZERO_FORCE_SPREAD),
                              detail)
     criterion = "no episode succeeded"
     flipped = sum(e.final_attitude_error > math.pi / 2 for e in case.episodes)
-    detail = (f"{summary.successes}/{n} succeeded; {flipped}/{n} ended with the beam reversed "
-              f"(attitude error > 90 deg, median {math.degrees(summary.median_final_attitude_error):.1f} deg; "
-              f"Q- is 180 deg); median final position error {summary.median_final_position_error:.3f} m "
-              f"(Q- lies 2d = {2 * case.anchor_offset:.3f} m from the target)")
+    detail = (f"{summary.successes}/{n} succeeded; {flipped}/{n} ended with the beam reversed towards Q- "
+              f"(median final attitude error {math.degrees(summary.median_final_attitude_error):.1f} deg, "
+              f"Q- is at 180 deg; median final position error {summary.median_final_position_error:.3f} m, "
+              f"Q- is at 2d = {2 * case.anchor_offset:.3f} m)")
     return Theorem3Check(force, theorem3_prediction(force), criterion, summary.successes == 0, detail)
 
 
@@ -567,14 +568,15 @@ def format_case_table(case: CaseResult) -> str:
 
 def format_case_header(case: CaseResult) -> str:
     """One line naming the case and Theorem 3's prediction for it."""
-    return (f"== t_L = {case.internal_force:+g} N  ({case.scenario}, {len(case.episodes)} seeds, "
+    return (f"== t_L = {force_text(case.internal_force)} N  ({case.scenario}, {len(case.episodes)} seeds, "
             f"{case.time_limit:g} s) -- Theorem 3 predicts: {theorem3_prediction(case.internal_force)}")
 
 
 def format_theorem3_line(case: CaseResult) -> str:
     """One line: Theorem 3's test for the case and the verdict."""
     check = theorem3_check(case)
-    return f"Theorem 3 check, t_L = {case.internal_force:+g} N: {check.verdict} ({check.criterion}: {check.detail})"
+    return (f"Theorem 3 check, t_L = {force_text(case.internal_force)} N: {check.verdict} -- {check.detail} "
+            f"[test: {check.criterion}]")
 
 
 def format_report(cases: Sequence[CaseResult]) -> str:
@@ -609,6 +611,11 @@ def _align(rows: Sequence[Optional[Sequence[str]]]) -> str:
         parts = [cell.rjust(w) for cell, w in zip(row[:-1], widths[:-1])] + [row[-1].ljust(widths[-1])]
         lines.append("  ".join(parts).rstrip())
     return "\n".join(lines)
+
+
+def force_text(internal_force: float) -> str:
+    """t_L [N] for display: signed (+1.5, -1), and a plain 0 for zero."""
+    return "0" if internal_force == 0 else f"{internal_force:+g}"
 
 
 def _fmt(value: Optional[float], pattern: str) -> str:
@@ -685,7 +692,7 @@ def plot_cases(cases: Sequence[CaseResult], path: Union[str, Path], title: Optio
             bottom.semilogy(trace.time, np.maximum(np.degrees(trace.attitude_error), _LOG_FLOOR), lw=1.0, label=label)
         top.axhline(case.position_tolerance, color="k", ls="--", lw=0.8)
         bottom.axhline(math.degrees(case.attitude_tolerance), color="k", ls="--", lw=0.8)
-        top.set_title(f"t_L = {case.internal_force:+g} N")
+        top.set_title(f"t_L = {force_text(case.internal_force)} N")
         bottom.set_xlabel("time [s]")
         top.grid(True, which="both", alpha=0.3)
         bottom.grid(True, which="both", alpha=0.3)

@@ -1,0 +1,305 @@
+"""Throughput of the env against raw MuJoCo, in one process.
+
+Three loops, each of ``steps`` control steps of ``frame_skip`` physics steps:
+
+* **raw**: ``mujoco.mj_step(model, data, nstep=frame_skip)`` on the env's own ``MjModel`` with a
+  fresh ``MjData`` started from the env's reset state (``ctrl = 0``: the robots hover and
+  the load swings);
+* **parallel**: ``env.step(actions)`` with uniformly random actions generated beforehand (so
+  the RNG is not timed);
+* **aec**: the AEC env (``cable_comanip_env.env()``) in the usual ``agent_iter`` style,
+  ``env.last()`` then ``env.step(action)`` per agent; one cycle of the two agents is one
+  physics step and is what the AEC figures count as one step.
+
+Every loop restarts at episode ends (the time limit, or a termination, which random actions
+cause); the restarts (``reset`` or restoring the raw state) are *not* timed, because they are
+not what the ratio is about. Raw restarts every ``max_episode_steps`` calls, like the env.
+Each loop runs once untimed (warm-up), then ``repeats`` times, interleaved so that a slow
+spell of a shared machine hits all three alike; the best (minimum) time of each is reported.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+from dataclasses import asdict, dataclass
+from time import perf_counter
+from typing import Any, Callable, Dict, List, Optional
+
+import mujoco
+import numpy as np
+
+from .params import AGENTS
+
+
+@dataclass
+class Timing:
+    """Best-of-repeats timing of one loop.
+
+    Attributes:
+        name: the loop (``raw``, ``parallel``, ``aec``).
+        description: what one step is.
+        steps: control steps per repeat.
+        seconds: wall time of each repeat [s], resets excluded.
+        episodes: episodes started per repeat (resets, untimed).
+    """
+
+    name: str
+    description: str
+    steps: int
+    seconds: List[float]
+    episodes: int
+
+    @property
+    def best_seconds(self) -> float:
+        """The fastest repeat [s]."""
+        return min(self.seconds)
+
+    @property
+    def seconds_per_step(self) -> float:
+        """[s] per control step in the fastest repeat."""
+        return self.best_seconds / self.steps
+
+    @property
+    def steps_per_second(self) -> float:
+        """Control steps per wall-clock second in the fastest repeat [1/s]."""
+        return self.steps / self.best_seconds
+
+    def to_dict(self) -> Dict[str, Any]:
+        return {**asdict(self), "best_seconds": self.best_seconds, "seconds_per_step": self.seconds_per_step,
+                "steps_per_second": self.steps_per_second}
+
+
+@dataclass
+class BenchReport:
+    """All three timings, the settings and the machine.
+
+    Attributes:
+        machine: platform, CPU, library versions.
+        settings: scenario, steps, repeats, warm-up, frame_skip, physics step [s], control period [s].
+        timings: ``raw``, ``parallel`` and ``aec``.
+    """
+
+    machine: Dict[str, Any]
+    settings: Dict[str, Any]
+    timings: Dict[str, Timing]
+
+    def ratio(self, name: str) -> float:
+        """Time per step of loop `name` / time per raw ``mj_step(nstep=frame_skip)`` call."""
+        return self.timings[name].seconds_per_step / self.timings["raw"].seconds_per_step
+
+    def to_dict(self) -> Dict[str, Any]:
+        return {"machine": self.machine, "settings": self.settings,
+                "timings": {name: t.to_dict() for name, t in self.timings.items()},
+                "ratio_parallel_to_raw": self.ratio("parallel"), "ratio_aec_to_raw": self.ratio("aec")}
+
+
+# ---------------------------------------------------------------------------- machine
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo (Linux), else ``platform.processor()``."""
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            fields = [line.split(":", 1) for line in cpuinfo if ":" in line]
+    except OSError:
+        fields = []
+    # x86 names the CPU in "model name"; some ARM kernels only in "Hardware".
+    for wanted in ("model name", "hardware"):
+        for key, value in fields:
+            if key.strip().lower() == wanted and value.strip():
+                return value.strip()
+    return platform.processor() or "unknown"
+
+
+def machine_info() -> Dict[str, Any]:
+    """Where the numbers come from: platform, CPU, core count, Python and library versions."""
+    from . import __version__
+    import pettingzoo
+
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "pettingzoo": pettingzoo.__version__,
+        "cable_comanip_env": __version__,
+    }
+
+
+# ---------------------------------------------------------------------------- loops
+def random_actions(steps: int, seed: int) -> List[Dict[str, np.ndarray]]:
+    """`steps` action dicts, uniform in [-1, 1], float32 like the action space."""
+    values = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, len(AGENTS), 3)).astype(np.float32)
+    return [{agent: row[i] for i, agent in enumerate(AGENTS)} for row in values]
+
+
+def time_raw(model: mujoco.MjModel, data: mujoco.MjData, initial: Dict[str, np.ndarray], steps: int,
+             nstep: int, episode_steps: int) -> tuple:
+    """Time `steps` calls of ``mj_step(model, data, nstep=nstep)``, restoring `initial` (untimed)
+    every `episode_steps` calls. Returns (seconds, episodes)."""
+    step = mujoco.mj_step
+    total, done, episodes = 0.0, 0, 0
+    while done < steps:
+        _restore(model, data, initial)
+        episodes += 1
+        chunk = min(episode_steps, steps - done)
+        start = perf_counter()
+        for _ in range(chunk):
+            step(model, data, nstep=nstep)
+        total += perf_counter() - start
+        done += chunk
+    return total, episodes
+
+
+def time_parallel(env, actions: List[Dict[str, np.ndarray]], seed: int) -> tuple:
+    """Time ``env.step`` over `actions`, resetting (untimed) at episode ends. Returns (seconds, episodes)."""
+    env.reset(seed=seed)
+    step = env.step
+    total, i, n, episodes = 0.0, 0, len(actions), 1
+    while i < n:
+        start = perf_counter()
+        while i < n:
+            step(actions[i])
+            i += 1
+            if not env.agents:
+                break
+        total += perf_counter() - start
+        if not env.agents and i < n:
+            env.reset()
+            episodes += 1
+    return total, episodes
+
+
+def time_aec(aec, actions: List[Dict[str, np.ndarray]], seed: int) -> tuple:
+    """Time AEC cycles (``last()`` + ``step()`` for each agent) over `actions`, resetting
+    (untimed) at episode ends. Returns (seconds, episodes)."""
+    aec.reset(seed=seed)
+    total, i, n, episodes = 0.0, 0, len(actions), 1
+    while i < n:
+        start = perf_counter()
+        ended = False
+        while i < n and not ended:
+            cycle = actions[i]
+            for _ in AGENTS:
+                agent = aec.agent_selection
+                aec.last()
+                aec.step(cycle[agent])
+            i += 1
+            ended = aec.terminations[aec.agent_selection] or aec.truncations[aec.agent_selection]
+        total += perf_counter() - start
+        if ended and i < n:
+            aec.reset()
+            episodes += 1
+    return total, episodes
+
+
+def _snapshot(data: mujoco.MjData) -> Dict[str, np.ndarray]:
+    return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "time": np.array(data.time)}
+
+
+def _restore(model: mujoco.MjModel, data: mujoco.MjData, state: Dict[str, np.ndarray]) -> None:
+    mujoco.mj_resetData(model, data)
+    data.qpos[:] = state["qpos"]
+    data.qvel[:] = state["qvel"]
+    data.time = float(state["time"])
+    mujoco.mj_forward(model, data)
+
+
+# ---------------------------------------------------------------------------- driver
+def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: int = 5,
+              warmup: Optional[int] = None, seed: int = 0,
+              progress: Optional[Callable[[str], None]] = None, **overrides: Any) -> BenchReport:
+    """Time the raw, parallel and AEC loops (see the module docstring).
+
+    Args:
+        scenario: scenario name or YAML path.
+        steps: control steps per repeat and loop (>= 1).
+        repeats: timed repeats per loop (>= 1); the best is reported.
+        warmup: untimed steps per loop before the repeats; default min(steps, 2000).
+        seed: seed of the random actions and of the resets.
+        progress: called with a short message before each repeat (e.g. ``print`` to stderr).
+        **overrides: config overrides (env keyword form).
+
+    Returns:
+        The :class:`BenchReport`.
+    """
+    from . import env as make_aec, parallel_env
+
+    if steps < 1 or repeats < 1:
+        raise ValueError(f"steps={steps} and repeats={repeats} must be >= 1")
+    warmup = min(steps, 2000) if warmup is None else warmup
+    if warmup < 0:
+        raise ValueError(f"warmup={warmup} must be >= 0")
+    parallel = parallel_env(scenario, **overrides)
+    aec = make_aec(scenario, **overrides)
+    parallel.reset(seed=seed)
+    model = parallel.model
+    data = mujoco.MjData(model)  # a fresh MjData, started from the env's reset state
+    initial = _snapshot(parallel.data)
+    nstep, episode_steps = parallel.frame_skip, parallel.max_episode_steps
+    actions = random_actions(steps, seed)
+    loops = {
+        "raw": (f"mj_step(nstep={nstep})", lambda acts: time_raw(model, data, initial, len(acts), nstep, episode_steps)),
+        "parallel": ("parallel env.step, random actions", lambda acts: time_parallel(parallel, acts, seed)),
+        "aec": ("AEC env, 2 agent steps (last+step)", lambda acts: time_aec(aec, acts, seed)),
+    }
+    if warmup:
+        for _, run in loops.values():
+            run(actions[:warmup])
+    seconds: Dict[str, List[float]] = {name: [] for name in loops}
+    episodes: Dict[str, int] = {}
+    for repeat in range(repeats):
+        for name, (_, run) in loops.items():
+            if progress is not None:
+                progress(f"bench: {name} repeat {repeat + 1}/{repeats}")
+            elapsed, episodes[name] = run(actions)
+            seconds[name].append(elapsed)
+    parallel.close()
+    aec.close()
+    timings = {name: Timing(name, description, steps, seconds[name], episodes[name])
+               for name, (description, _) in loops.items()}
+    settings = {"scenario": str(scenario), "overrides": overrides, "steps": steps, "repeats": repeats,
+                "warmup": warmup, "seed": seed, "frame_skip": nstep, "physics_step": parallel.config.task.physics_step,
+                "control_period": parallel.dt, "max_episode_steps": episode_steps}
+    return BenchReport(machine_info(), settings, timings)
+
+
+def format_bench(report: BenchReport) -> str:
+    """The report as plain text: machine, settings, one row per loop, the ratio line."""
+    m, s = report.machine, report.settings
+    lines = [
+        f"machine: {m['platform']}; CPU: {m['cpu']} ({m['cpu_count']} logical cores)",
+        f"versions: python {m['python']}, mujoco {m['mujoco']}, numpy {m['numpy']}, "
+        f"pettingzoo {m['pettingzoo']}, cable_comanip_env {m['cable_comanip_env']}",
+        f"settings: {s['scenario']}, {s['steps']} steps per repeat, best of {s['repeats']} repeats "
+        f"after {s['warmup']} warm-up steps; frame_skip {s['frame_skip']} x {s['physics_step']:g} s "
+        f"= {s['control_period']:g} s per step; resets not timed",
+        "",
+    ]
+    header = ("loop", "one step", "steps/s", "us/step", "x real time", "x raw", "episodes")
+    rows = [header]
+    for name, t in report.timings.items():
+        rows.append((name, t.description, f"{t.steps_per_second:,.0f}", f"{1e6 * t.seconds_per_step:.1f}",
+                     f"{t.steps_per_second * s['control_period']:,.0f}", f"{report.ratio(name):.2f}",
+                     str(t.episodes)))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
+    for row in rows:
+        lines.append("  ".join([row[0].ljust(widths[0]), row[1].ljust(widths[1])]
+                               + [cell.rjust(w) for cell, w in zip(row[2:], widths[2:])]).rstrip())
+    lines.append("")
+    lines.append(f"ratio env/raw = {report.ratio('parallel'):.2f}, AEC/raw = {report.ratio('aec'):.2f} "
+                 f"(time per env step / time per raw mj_step(nstep={s['frame_skip']}) call)")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[List[str]] = None) -> int:  # pragma: no cover - thin alias
+    """``python -m cable_comanip_env.bench`` is ``cable-comanip bench``."""
+    from .cli import main as cli_main
+
+    return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,262 @@
+"""The ``cable-comanip`` command line.
+
+Subcommands:
+
+* ``cable-comanip evaluate``: run the admittance baseline over internal forces and seeds,
+  print one table per case with what Theorem 3 predicts for it, then a Theorem 3 check line
+  per case; optionally ``--plot FILE.png`` and ``--json FILE`` (``-`` for stdout).
+* ``cable-comanip bench``: steps per second of raw MuJoCo, the parallel env and the AEC env,
+  and the env/raw ratios (see :mod:`cable_comanip_env.bench`).
+* ``cable-comanip --version``.
+
+Exit codes: 0 on success (also when a Theorem 3 check does not match: that is a result, not
+an error), 1 if an optional dependency is missing, 2 for bad arguments or config errors
+(one line on stderr), 130 on Ctrl-C.
+
+Examples::
+
+    cable-comanip evaluate
+    cable-comanip evaluate --internal-forces 1.5 0.7 0.1 --seeds 10 --plot errors.png
+    cable-comanip evaluate --seeds 0 3 7 --set task.time_limit=10.0 --json - > results.json
+    cable-comanip bench --steps 5000 --repeats 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import sys
+import time
+from typing import Any, Dict, List, Optional, Sequence, TextIO
+
+import yaml
+
+from . import __version__
+from .config import DEFAULT_SCENARIO
+from .params import ConfigError
+
+PROG = "cable-comanip"
+DEFAULT_INTERNAL_FORCES = (1.5, 0.0, -1.0)  # N, the paper's three regulation cases
+DEFAULT_SEEDS = 5
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (exit code 2, as argparse's own)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+# ---------------------------------------------------------------------------- argument values
+def parse_seeds(tokens: Sequence[str]) -> List[int]:
+    """The ``--seeds`` tokens as a list of seeds.
+
+    A single integer ``N`` means ``range(N)`` (``--seeds 5`` is 0..4); several tokens are an
+    explicit list, where ``A:B`` stands for ``range(A, B)`` (``--seeds 0 3 10:13`` is
+    0, 3, 10, 11, 12; to run seed 7 alone write ``--seeds 7:8``).
+
+    Raises:
+        ValueError: a token is not an integer or range, a seed is negative, or no seed remains.
+    """
+    if len(tokens) == 1 and ":" not in tokens[0]:
+        seeds = list(range(_integer(tokens[0])))
+    else:
+        seeds = []
+        for token in tokens:
+            if ":" in token:
+                start, _, stop = token.partition(":")
+                seeds.extend(range(_integer(start), _integer(stop)))
+            else:
+                seeds.append(_integer(token))
+    if not seeds:
+        raise ValueError(f"--seeds {' '.join(tokens)} selects no seed")
+    negative = [s for s in seeds if s < 0]
+    if negative:
+        raise ValueError(f"--seeds: seeds must be >= 0, got {negative[0]}")
+    return seeds
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"--seeds: {text!r} is not an integer (use N, a list of seeds, or A:B)") from None
+
+
+def parse_set(items: Sequence[str]) -> Dict[str, Any]:
+    """``--set KEY=VALUE`` items as env overrides.
+
+    KEY is a dotted config path (``task.time_limit``, ``cables.slave.stiffness``) or a field
+    name unique in the config tree (``time_limit``); dots become the env's ``__`` separator.
+    VALUE is parsed with ``yaml.safe_load`` (``2.0``, ``[0.1, 0.1, 0.1]``, ``true``,
+    ``{mass: 1.2}``). A later item for the same key wins.
+
+    Raises:
+        ConfigError: an item without ``=`` or an empty key, or VALUE is not valid YAML.
+    """
+    overrides: Dict[str, Any] = {}
+    for item in items:
+        key, separator, text = item.partition("=")
+        key = key.strip()
+        if not separator or not key:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. task.time_limit=10.0")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as error:
+            detail = str(error).splitlines()[0]
+            raise ConfigError(f"--set {key}: value {text!r} is not valid YAML ({detail})") from None
+        overrides[key.replace(".", "__")] = value
+    return overrides
+
+
+# ---------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    """The ``cable-comanip`` argument parser with its subcommands."""
+    parser = _Parser(prog=PROG, description="Cooperative aerial manipulation with cables: evaluation and benchmarks.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_evaluate(commands)
+    _add_bench(commands)
+    return parser
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", default=DEFAULT_SCENARIO,
+                        help=f"shipped scenario name or path to a YAML file (default: {DEFAULT_SCENARIO})")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="config override, repeatable; KEY a dotted path (task.time_limit), VALUE YAML")
+
+
+def _add_evaluate(commands) -> None:
+    parser = commands.add_parser(
+        "evaluate", help="run the admittance baseline and check Theorem 3",
+        description="Run the paper's master-slave admittance baseline for each internal force and seed, "
+                    "print one table per case and check the outcome against Theorem 3.")
+    _add_common(parser)
+    parser.add_argument("--internal-forces", nargs="+", type=float, default=list(DEFAULT_INTERNAL_FORCES),
+                        metavar="T_L", help="internal forces t_L [N], one case each (default: 1.5 0 -1)")
+    parser.add_argument("--seeds", nargs="+", default=[str(DEFAULT_SEEDS)], metavar="SEED",
+                        help="N alone = seeds 0..N-1; several values = that list, A:B = range(A, B) "
+                             f"(default: {DEFAULT_SEEDS}, i.e. 0..{DEFAULT_SEEDS - 1})")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="plot position and attitude error over time (needs matplotlib)")
+    parser.add_argument("--json", metavar="FILE", help="write every metric as JSON; '-' for stdout "
+                                                       "(the tables then go to stderr)")
+    parser.add_argument("--traces", action="store_true", help="include per-step traces in the JSON")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(run=_evaluate)
+
+
+def _add_bench(commands) -> None:
+    parser = commands.add_parser(
+        "bench", help="steps/s of raw MuJoCo, the parallel env and the AEC env",
+        description="Time raw mj_step(nstep=frame_skip), the parallel env and the AEC env in one process "
+                    "(best of several repeats; resets not timed) and print the env/raw ratios.")
+    _add_common(parser)
+    parser.add_argument("--steps", type=_positive_int, default=20000, help="control steps per repeat (default: 20000)")
+    parser.add_argument("--repeats", type=_positive_int, default=5, help="timed repeats, best reported (default: 5)")
+    parser.add_argument("--warmup", type=_non_negative_int, default=None,
+                        help="untimed warm-up steps per loop (default: min(steps, 2000))")
+    parser.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the random actions (default: 0)")
+    parser.add_argument("--json", metavar="FILE", help="write the results as JSON; '-' for stdout")
+    parser.set_defaults(run=_bench)
+
+
+def _positive_int(text: str) -> int:
+    value = _non_negative_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+# ---------------------------------------------------------------------------- commands
+def _evaluate(args: argparse.Namespace) -> int:
+    from .evaluation import MATPLOTLIB_HINT, evaluate_cases, format_report, plot_cases, results_to_dict
+
+    seeds = parse_seeds(args.seeds)
+    overrides = parse_set(args.overrides)
+    # Checked before the runs: finding out after them that the plot cannot be drawn wastes them.
+    if args.plot and importlib.util.find_spec("matplotlib") is None:
+        print(f"{PROG} evaluate: {MATPLOTLIB_HINT}", file=sys.stderr)
+        return 1
+    text_out = sys.stderr if args.json == "-" else sys.stdout  # keep stdout pure JSON
+    start = time.perf_counter()
+    cases = evaluate_cases(args.scenario, args.internal_forces, seeds, progress=not args.no_progress, **overrides)
+    elapsed = time.perf_counter() - start
+    episodes = sum(len(c.episodes) for c in cases)
+    print(format_report(cases), file=text_out)
+    print(f"\n{episodes} episodes in {elapsed:.1f} s", file=text_out)
+    if args.plot:
+        print(f"plot: {plot_cases(cases, args.plot, title=f'{args.scenario}, admittance baseline')}", file=text_out)
+    if args.json:
+        payload = {"version": __version__, "scenario": str(args.scenario), "seeds": seeds,
+                   "internal_forces": [float(f) for f in args.internal_forces], "overrides": overrides,
+                   "elapsed_seconds": elapsed,
+                   **results_to_dict(cases, include_traces=args.traces, theorem3=True)}
+        _write_json(payload, args.json)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import format_bench, run_bench
+
+    overrides = parse_set(args.overrides)
+    text_out = sys.stderr if args.json == "-" else sys.stdout
+    progress = (lambda message: print(message, file=sys.stderr, flush=True)) if sys.stderr.isatty() else None
+    report = run_bench(args.scenario, steps=args.steps, repeats=args.repeats, warmup=args.warmup,
+                       seed=args.seed, progress=progress, **overrides)
+    print(format_bench(report), file=text_out)
+    if args.json:
+        _write_json(report.to_dict(), args.json)
+    return 0
+
+
+def _write_json(payload: Dict[str, Any], target: str, stdout: Optional[TextIO] = None) -> None:
+    # allow_nan=False: the payload already maps non-finite numbers to null; fail loudly otherwise.
+    text = json.dumps(payload, indent=2, allow_nan=False, default=_json_default)
+    if target == "-":
+        print(text, file=stdout or sys.stdout)
+    else:
+        with open(target, "w") as handle:
+            handle.write(text + "\n")
+
+
+def _json_default(value: Any) -> Any:
+    """Overrides may hold numpy values or YAML dates: lists for arrays, text for the rest."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return str(value)
+
+
+# ---------------------------------------------------------------------------- entry point
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Run ``cable-comanip`` with `argv` (default ``sys.argv[1:]``); returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return args.run(args)
+    except ValueError as error:  # ConfigError is a ValueError: bad scenario, key or value
+        message = str(error).splitlines()[0] if str(error) else type(error).__name__
+        print(f"{PROG} {args.command}: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{PROG} {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
