@@ -241,7 +241,8 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
     nstep, episode_steps = parallel.frame_skip, parallel.max_episode_steps
     actions = random_actions(steps, seed)
     loops = {
-        "raw": (f"mj_step(nstep={nstep})", lambda acts: time_raw(model, data, initial, len(acts), nstep, episode_steps)),
+        "raw": (f"mj_step(nstep={nstep})",
+                lambda acts: time_raw(model, data, initial, len(acts), nstep, episode_steps)),
         "parallel": ("parallel env.step, random actions", lambda acts: time_parallel(parallel, acts, seed)),
         "aec": ("AEC env, 2 agent steps (last+step)", lambda acts: time_aec(aec, acts, seed)),
     }

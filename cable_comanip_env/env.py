@@ -65,9 +65,10 @@ class CableComanipEnv(ParallelEnv):
 
     ## Rewards
     Team reward by default: ``-(1.0 e_p + 1.0 e_R + 0.01 effort)`` with e_p the load position
-    error [m], e_R the angle between R_L e1 and R̄_L e1 [rad], effort the mean squared
-    normalised action (weights: ``reward.*``; ``reward.mode=individual`` charges each agent
-    its own effort). Unweighted terms in ``infos[agent]["reward_terms"]``.
+    error [m], e_R the angle between R_L e1 and R̄_L e1 [rad], effort the squared norm |a|²
+    of an agent's clipped action, averaged over both agents (weights: ``reward.*``;
+    ``reward.mode=individual`` charges each agent its own effort). Unweighted terms in
+    ``infos[agent]["reward_terms"]``.
 
     ## Starting State
     Load position = target ± 0.3 m per axis, pitch ± 0.3 rad, yaw ± 0.5 rad (uniform,
@@ -140,6 +141,7 @@ class CableComanipEnv(ParallelEnv):
         self._rng = np.random.default_rng()
         self._steps = 0
         self._observations: Dict[str, np.ndarray] = {}
+        self._last_infos: Dict[str, dict] = {}
         self._renderer = None
 
     # ------------------------------------------------------------------ API
@@ -326,15 +328,20 @@ class CableComanipEnv(ParallelEnv):
         infos = {"master": {**shared, "cable_tension": tensions[0], "reward_terms": terms[0]},
                  "slave": {**shared, "cable_tension": tensions[1], "reward_terms": terms[1]}}
         rewards = {"master": weighted_reward(terms[0], weights), "slave": weighted_reward(terms[1], weights)}
+        self._last_infos = infos
         return infos, rewards
 
     def _end_diverged(self):
-        """MuJoCo diverged: end the episode with the last finite observations and zero reward."""
-        infos = {}
-        for agent in AGENTS:
-            infos[agent] = {"termination_reason": TerminationReason.NON_FINITE_STATE.value,
-                            "reward_terms": {"position_error": 0.0, "attitude_error": 0.0, "effort": 0.0},
-                            "is_success": False, "time": self._steps * self.dt}
+        """MuJoCo diverged: end the episode with the last finite observations and infos.
+
+        The reward is 0; ``reward_terms`` are zeros, the task metrics are those of the last
+        finite state, ``termination_reason`` is ``non_finite_state``.
+        """
+        zero_terms = {"position_error": 0.0, "attitude_error": 0.0, "effort": 0.0}
+        infos = {agent: {**self._last_infos[agent], "reward_terms": dict(zero_terms), "is_success": False,
+                         "time": self._steps * self.dt,
+                         "termination_reason": TerminationReason.NON_FINITE_STATE.value}
+                 for agent in AGENTS}
         observations = {a: obs.copy() for a, obs in self._observations.items()}
         self.agents = []
         return (observations, {a: 0.0 for a in AGENTS}, {a: True for a in AGENTS},

@@ -85,6 +85,7 @@ class CablePhysics:
             assert [int(m.sensor_adr[i]) for i in ids] == list(range(start, stop, 3)), f"sensors {names} not contiguous"
             return slice(start, stop)
 
+        self._half_timestep = 0.5 * float(m.opt.timestep)
         self.anchor_sensors = sensor_slice(["anchor_master_position", "anchor_slave_position"])
         self.axis_sensor = sensor_slice(["load_axis"])
 
@@ -111,7 +112,7 @@ class CablePhysics:
         is caught by the env through the storage function, which depends on every state
         variable.
         """
-        return abs(self.data.time - expected_time) > 0.5 * self.model.opt.timestep
+        return abs(self.data.time - expected_time) > self._half_timestep
 
     def snapshot(self) -> Snapshot:
         """All per-step read-outs in one pass, as Python floats (the env's hot path)."""

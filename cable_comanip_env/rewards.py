@@ -18,24 +18,29 @@ from typing import Dict, Tuple
 from .params import RewardMode, RewardWeights
 
 REWARD_TERMS: Tuple[str, ...] = ("position_error", "attitude_error", "effort")
-REWARD_TABLE = (
-    "| term | definition | unit | default weight |\n|---|---|---|---|\n"
-    "| `position_error` | \\|p_L - p̄_L\\| | m | -1.0 |\n"
-    "| `attitude_error` | angle(R_L e1, R̄_L e1) | rad | -1.0 |\n"
-    "| `effort` | \\|a\\|² of the clipped action (team: mean of both agents) | - | -0.01 |"
-)
+_TERM_DOCS = {
+    "position_error": ("\\|p_L - p̄_L\\|", "m"),
+    "attitude_error": ("angle(R_L e1, R̄_L e1)", "rad"),
+    "effort": ("\\|a\\|² of the clipped action (team: mean of both agents)", "-"),
+}
+
+
+def reward_table(weights: RewardWeights) -> str:
+    """Markdown table of the reward terms and their weights (the README's table)."""
+    rows = ["| term | definition | unit | weight in the reward |", "|---|---|---|---|"]
+    for term, weight in zip(REWARD_TERMS, (weights.position, weights.attitude, weights.effort)):
+        definition, unit = _TERM_DOCS[term]
+        rows.append(f"| `{term}` | {definition} | {unit} | -{weight:g} |")
+    return "\n".join(rows)
 
 
 def reward_terms(position_error: float, attitude_error: float, effort_master: float, effort_slave: float,
                  mode: RewardMode) -> Tuple[Dict[str, float], Dict[str, float]]:
     """The unweighted terms of (master, slave)."""
     if mode is RewardMode.TEAM:
-        shared = 0.5 * (effort_master + effort_slave)
-        efforts = (shared, shared)
-    else:
-        efforts = (effort_master, effort_slave)
-    return tuple({"position_error": position_error, "attitude_error": attitude_error, "effort": e}
-                 for e in efforts)  # type: ignore[return-value]
+        effort_master = effort_slave = 0.5 * (effort_master + effort_slave)
+    return ({"position_error": position_error, "attitude_error": attitude_error, "effort": effort_master},
+            {"position_error": position_error, "attitude_error": attitude_error, "effort": effort_slave})
 
 
 def weighted_reward(terms: Dict[str, float], weights: RewardWeights) -> float:

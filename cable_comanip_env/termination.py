@@ -63,9 +63,10 @@ class TerminationCheck:
                 return TerminationReason.LOAD_LEFT_WORKSPACE
             if not (self.robot_low[i] < pm[i] < self.robot_high[i] and self.robot_low[i] < ps[i] < self.robot_high[i]):
                 return TerminationReason.ROBOT_LEFT_WORKSPACE
-        v = robot_velocities
-        if (v[0] ** 2 + v[1] ** 2 + v[2] ** 2 > self.max_speed_sq or v[3] ** 2 + v[4] ** 2 + v[5] ** 2 > self.max_speed_sq
-                or sum(x * x for x in load_velocity) > self.max_speed_sq
-                or sum(x * x for x in load_angular_velocity) > self.max_angular_speed_sq):
+        v, vl, w = robot_velocities, load_velocity, load_angular_velocity
+        if (v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > self.max_speed_sq
+                or v[3] * v[3] + v[4] * v[4] + v[5] * v[5] > self.max_speed_sq
+                or vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2] > self.max_speed_sq
+                or w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > self.max_angular_speed_sq):
             return TerminationReason.OVERSPEED
         return None

@@ -10,6 +10,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 import cable_comanip_env
 from baselines import AdmittancePolicy
 from cable_comanip_env.observations import observation_table, state_table
+from cable_comanip_env.rewards import reward_table
 
 
 def test_parallel_api():
@@ -155,6 +156,7 @@ def test_readme_tables_are_generated_from_the_code():
     config = cable_comanip_env.load_config()
     assert observation_table(config) in readme
     assert state_table() in readme
+    assert reward_table(config.reward) in readme
 
 
 def test_rgb_render_or_skip():

@@ -98,6 +98,8 @@ def test_divergence_ends_the_episode_without_nan():
     assert truncations == {"master": False, "slave": False}
     assert infos["master"]["termination_reason"] == "non_finite_state"
     for agent in env.possible_agents:
+        for key in ("load_position_error", "load_attitude_error", "cable_tension", "internal_force", "storage"):
+            assert np.isfinite(infos[agent][key]), key
         assert np.isfinite(observations[agent]).all()
         np.testing.assert_array_equal(observations[agent], previous[agent])
         assert np.isfinite(rewards[agent])
