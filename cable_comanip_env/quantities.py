@@ -12,7 +12,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .maths import Equilibrium, pitch_yaw_of_axis, storage_offset
+from .maths import Equilibrium, alignment_gain, pitch_yaw_of_axis, storage_offset
 from .params import EnvConfig
 
 
@@ -49,6 +49,7 @@ class TaskQuantities:
         self.target_forces = target.cable_forces.ravel().tolist()
         self.target_robots = target.robot_positions.ravel().tolist()
         self.internal_force = target.internal_force
+        self.alignment = alignment_gain(config) * target.internal_force
         self.offset = storage_offset(config, target)
         self.load_mass = config.load.mass
         self.load_inertia = list(config.load.inertia)
@@ -81,7 +82,10 @@ class TaskQuantities:
 
     def storage(self, robot_positions, robot_velocities, tensions, load_velocity, load_angular_velocity,
                 axis, anchors) -> float:
-        """Eq. (18) with V = 0 at the target [J]. The spring term uses k δ² = t² / k."""
+        """Eq. (18) (alignment term 2 d t_L, see maths.storage_function), V = 0 at the target [J].
+
+        The spring term uses k δ² = t² / k.
+        """
         p, v, b = robot_positions, robot_velocities, anchors
         pr = self.target_robots
         error = [pr[j] - p[j] for j in range(6)]
@@ -96,5 +100,5 @@ class TaskQuantities:
         work = ((p[0] - b[0]) * f[0] + (p[1] - b[1]) * f[1] + (p[2] - b[2]) * f[2]
                 + (p[3] - b[3]) * f[3] + (p[4] - b[4]) * f[4] + (p[5] - b[5]) * f[5])
         t = self.target_axis
-        alignment = self.internal_force * (1.0 - (axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2]))
+        alignment = self.alignment * (1.0 - (axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2]))
         return 0.5 * (twice_kinetic + spring) - work + alignment + self.offset
