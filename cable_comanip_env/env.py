@@ -137,7 +137,6 @@ class CableComanipEnv(ParallelEnv):
         noise = task.observation_noise
         self._noise_std = (np.repeat([[noise.position, noise.velocity, noise.force]], 2, axis=0).repeat(3, axis=1)
                            if noise.enabled else None)
-        self._ctrl = np.zeros(6)
         self._rng = np.random.default_rng()
         self._steps = 0
         self._observations: Dict[str, np.ndarray] = {}
@@ -189,9 +188,7 @@ class CableComanipEnv(ParallelEnv):
         self._steps = 0
         snapshot = self.physics.snapshot()
         tensions = self._quantities.tensions(snapshot.cable_forces)
-        storage = self._quantities.storage(snapshot.robot_positions, snapshot.robot_velocities, tensions,
-                                           snapshot.load_velocity, snapshot.load_angular_velocity,
-                                           snapshot.load_axis, snapshot.anchors)
+        storage = self._quantities.storage_of(snapshot, tensions)
         observations = self._make_observations(snapshot, clip=False)
         infos, _ = self._make_infos(snapshot, tensions, storage, 0.0, 0.0, None)
         return observations, infos
@@ -199,21 +196,17 @@ class CableComanipEnv(ParallelEnv):
     def step(self, actions: Dict[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        effort_master, effort_slave = self._actions_to_ctrl(actions)
-        self.physics.step(self._ctrl, self.frame_skip)
+        effort_master, effort_slave = self._write_ctrl(actions)
+        physics = self.physics
+        physics.step(None, self.frame_skip)
         self._steps += 1
-        snapshot = self.physics.snapshot()
-        quantities = self._quantities
-        tensions = quantities.tensions(snapshot.cable_forces)
-        storage = quantities.storage(snapshot.robot_positions, snapshot.robot_velocities, tensions,
-                                     snapshot.load_velocity, snapshot.load_angular_velocity,
-                                     snapshot.load_axis, snapshot.anchors)
+        snapshot = physics.snapshot()
+        tensions = self._quantities.tensions(snapshot.cable_forces)
+        storage = self._quantities.storage_of(snapshot, tensions)
         # V depends on every state variable, so a non-finite V is a non-finite state.
-        if not math.isfinite(storage) or self.physics.was_reset(self._steps * self.dt):
+        if not math.isfinite(storage) or physics.was_reset(self._steps * self.dt):
             return self._end_diverged()
-        reason = self._check_termination(snapshot.robot_positions, snapshot.robot_velocities, tensions,
-                                         snapshot.load_position, snapshot.load_velocity,
-                                         snapshot.load_angular_velocity, snapshot.anchors)
+        reason = self._check_termination(snapshot, tensions)
         observations = self._make_observations(snapshot, clip=reason is not None)
         infos, rewards = self._make_infos(snapshot, tensions, storage, effort_master, effort_slave, reason)
         terminated = reason is not None
@@ -259,10 +252,11 @@ class CableComanipEnv(ParallelEnv):
             raise ValueError(f"unknown agent {agent!r}; expected one of {list(AGENTS)}")
         return agent
 
-    def _actions_to_ctrl(self, actions: Dict[str, Any]):
-        """Validate the actions, write them to the control buffer; return both clipped efforts.
+    def _write_ctrl(self, actions: Dict[str, Any]):
+        """Validate the actions and write them to MuJoCo's ``ctrl``; return both clipped efforts.
 
-        Raises ValueError (naming the agent) before anything in the simulation changes.
+        Raises ValueError (naming the agent) before the state changes; ``ctrl`` is an input,
+        rewritten whole by the next valid step.
         """
         if type(actions) is not dict or len(actions) != 2 or "master" not in actions or "slave" not in actions:
             if not isinstance(actions, dict):
@@ -270,7 +264,7 @@ class CableComanipEnv(ParallelEnv):
             unknown = sorted(map(str, set(actions) - set(AGENTS)))
             missing = sorted(set(AGENTS) - set(actions))
             raise ValueError(f"actions need exactly the agents {list(AGENTS)}; missing {missing}, unknown {unknown}")
-        ctrl = self._ctrl
+        ctrl = self.physics.ctrl
         for index, agent in ((0, "master"), (1, "slave")):
             value = actions[agent]
             if type(value) is not np.ndarray or value.shape != (3,):

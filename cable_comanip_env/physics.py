@@ -13,7 +13,7 @@ no extra physics and reproduces ``mj_step`` bit for bit (a test).
 
 from __future__ import annotations
 
-from typing import List, NamedTuple
+from typing import List, NamedTuple, Optional
 
 import mujoco
 import numpy as np
@@ -86,6 +86,7 @@ class CablePhysics:
             return slice(start, stop)
 
         self._half_timestep = 0.5 * float(m.opt.timestep)
+        self.ctrl = self.data.ctrl  # a view: (master xyz, slave xyz) in [-1, 1]
         self.anchor_sensors = sensor_slice(["anchor_master_position", "anchor_slave_position"])
         self.axis_sensor = sensor_slice(["load_axis"])
 
@@ -94,10 +95,14 @@ class CablePhysics:
         """Recompute every derived quantity from qpos/qvel (call after setting state)."""
         mujoco.mj_forward(self.model, self.data)
 
-    def step(self, ctrl: np.ndarray, nstep: int) -> None:
-        """Apply `ctrl` (6,) in [-1, 1] (MuJoCo clamps) for `nstep` physics steps."""
+    def step(self, ctrl: Optional[np.ndarray], nstep: int) -> None:
+        """Apply `ctrl` (6,) in [-1, 1] (MuJoCo clamps) for `nstep` physics steps.
+
+        ``ctrl=None`` keeps what was written into :attr:`ctrl` (the env's zero-copy path).
+        """
         model, data = self.model, self.data
-        data.ctrl[:] = ctrl
+        if ctrl is not None:
+            data.ctrl[:] = ctrl
         mujoco.mj_step2(model, data)
         if nstep > 1:
             mujoco.mj_step(model, data, nstep=nstep - 1)
@@ -125,6 +130,15 @@ class CablePhysics:
             q[self.robot_qpos], v[self.robot_dofs], [-x for x in spring],
             q[self.load_position_qpos], v[self.load_velocity_dofs], v[self.load_angular_velocity_dofs],
             sensors[self.axis_sensor], sensors[self.anchor_sensors])
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        del state["ctrl"]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self.ctrl = self.data.ctrl
 
     # ----------------------------------------------------------------- read-outs
     @property

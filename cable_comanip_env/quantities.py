@@ -54,8 +54,12 @@ class TaskQuantities:
         self.load_mass = config.load.mass
         self.load_inertia = list(config.load.inertia)
         self.inverse_stiffness = [1.0 / c.stiffness for c in config.cables]
-        self.gain_inertia = [(_diagonal_or_none(g.inertia), np.asarray(g.inertia)) for g in config.gains]
-        self.gain_stiffness = [(_diagonal_or_none(g.stiffness), np.asarray(g.stiffness)) for g in config.gains]
+        self.gain_inertia = [np.asarray(g.inertia) for g in config.gains]
+        self.gain_stiffness = [np.asarray(g.stiffness) for g in config.gains]
+        diagonals = [_diagonal_or_none(g) for g in self.gain_inertia + self.gain_stiffness]
+        # Diagonal M_A and K_A (the paper's, and the usual case): (M diag (6), K diag (6)) floats.
+        self.diagonal_gains = (None if any(d is None for d in diagonals)
+                               else (diagonals[0] + diagonals[1], diagonals[2] + diagonals[3]))
 
     def position_error(self, load_position: Sequence[float]) -> float:
         """|p_L - p̄_L| [m]."""
@@ -80,22 +84,35 @@ class TaskQuantities:
         t = self.target_axis
         return 0.5 * ((forces[0] - forces[3]) * t[0] + (forces[1] - forces[4]) * t[1] + (forces[2] - forces[5]) * t[2])
 
+    def storage_of(self, snapshot, tensions: Sequence[float]) -> float:
+        """:meth:`storage` of a :class:`~cable_comanip_env.physics.Snapshot`."""
+        return self.storage(snapshot.robot_positions, snapshot.robot_velocities, tensions, snapshot.load_velocity,
+                            snapshot.load_angular_velocity, snapshot.load_axis, snapshot.anchors)
+
     def storage(self, robot_positions, robot_velocities, tensions, load_velocity, load_angular_velocity,
                 axis, anchors) -> float:
         """Eq. (18) (alignment term 2 d t_L, see maths.storage_function), V = 0 at the target [J].
 
         The spring term uses k δ² = t² / k.
         """
-        p, v, b = robot_positions, robot_velocities, anchors
+        p, v, b, vl, w = robot_positions, robot_velocities, anchors, load_velocity, load_angular_velocity
         pr = self.target_robots
-        error = [pr[j] - p[j] for j in range(6)]
-        twice_kinetic = (_quadratic(*self.gain_inertia[0], v[0:3]) + _quadratic(*self.gain_inertia[1], v[3:6])
-                         + _quadratic(*self.gain_stiffness[0], error[0:3])
-                         + _quadratic(*self.gain_stiffness[1], error[3:6]))
-        vl, w, inertia = load_velocity, load_angular_velocity, self.load_inertia
+        if self.diagonal_gains is not None:
+            m, k = self.diagonal_gains
+            e0, e1, e2, e3, e4, e5 = (pr[0] - p[0], pr[1] - p[1], pr[2] - p[2], pr[3] - p[3], pr[4] - p[4],
+                                      pr[5] - p[5])
+            twice_kinetic = (m[0] * v[0] * v[0] + m[1] * v[1] * v[1] + m[2] * v[2] * v[2]
+                             + m[3] * v[3] * v[3] + m[4] * v[4] * v[4] + m[5] * v[5] * v[5]
+                             + k[0] * e0 * e0 + k[1] * e1 * e1 + k[2] * e2 * e2
+                             + k[3] * e3 * e3 + k[4] * e4 * e4 + k[5] * e5 * e5)
+        else:
+            error = [pr[j] - p[j] for j in range(6)]
+            twice_kinetic = sum(_quadratic(None, self.gain_inertia[i], v[3 * i:3 * i + 3])
+                                + _quadratic(None, self.gain_stiffness[i], error[3 * i:3 * i + 3]) for i in range(2))
+        inertia = self.load_inertia
         twice_kinetic += (self.load_mass * (vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2])
                           + inertia[0] * w[0] * w[0] + inertia[1] * w[1] * w[1] + inertia[2] * w[2] * w[2])
-        spring = tensions[0] ** 2 * self.inverse_stiffness[0] + tensions[1] ** 2 * self.inverse_stiffness[1]
+        spring = tensions[0] * tensions[0] * self.inverse_stiffness[0] + tensions[1] * tensions[1] * self.inverse_stiffness[1]
         f = self.target_forces
         work = ((p[0] - b[0]) * f[0] + (p[1] - b[1]) * f[1] + (p[2] - b[2]) * f[2]
                 + (p[3] - b[3]) * f[3] + (p[4] - b[4]) * f[4] + (p[5] - b[5]) * f[5])

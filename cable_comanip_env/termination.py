@@ -45,12 +45,16 @@ class TerminationCheck:
         self.max_speed_sq = task.max_speed ** 2
         self.max_angular_speed_sq = task.max_angular_speed ** 2
 
-    def __call__(self, robot_positions: Sequence[float], robot_velocities: Sequence[float],
-                 tensions: Sequence[float], load_position: Sequence[float], load_velocity: Sequence[float],
-                 load_angular_velocity: Sequence[float], anchors: Sequence[float]) -> Optional[TerminationReason]:
-        """The first violated limit, or None. Vectors are flat float lists, (master, slave)."""
+    def __call__(self, snapshot, tensions: Sequence[float]) -> Optional[TerminationReason]:
+        """The first violated limit, or None.
+
+        Args:
+            snapshot: a :class:`~cable_comanip_env.physics.Snapshot` of the state.
+            tensions: (master, slave) cable tensions [N].
+        """
         if tensions[0] > self.breaking[0] or tensions[1] > self.breaking[1]:
             return TerminationReason.CABLE_BROKEN
+        robot_positions, load_position, anchors = snapshot.robot_positions, snapshot.load_position, snapshot.anchors
         pm, ps = robot_positions[0:3], robot_positions[3:6]
         if math.dist(pm, ps) < self.robot_clearance:
             return TerminationReason.ROBOT_COLLISION
@@ -63,7 +67,7 @@ class TerminationCheck:
                 return TerminationReason.LOAD_LEFT_WORKSPACE
             if not (self.robot_low[i] < pm[i] < self.robot_high[i] and self.robot_low[i] < ps[i] < self.robot_high[i]):
                 return TerminationReason.ROBOT_LEFT_WORKSPACE
-        v, vl, w = robot_velocities, load_velocity, load_angular_velocity
+        v, vl, w = snapshot.robot_velocities, snapshot.load_velocity, snapshot.load_angular_velocity
         if (v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > self.max_speed_sq
                 or v[3] * v[3] + v[4] * v[4] + v[5] * v[5] > self.max_speed_sq
                 or vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2] > self.max_speed_sq

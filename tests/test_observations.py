@@ -88,8 +88,12 @@ def test_infos_hold_the_task_metrics(env):
     assert infos["slave"]["time"] == pytest.approx(0.02)
 
 
-def test_fast_quantities_agree_with_the_numpy_reference(env):
+@pytest.mark.parametrize("overrides", [{}, {"gains": {"master": {"inertia": [[3.0, 0.5, 0.0], [0.5, 3.0, 0.2], [0.0, 0.2, 2.0]]},
+                                                   "slave": {"stiffness": [1.0, 2.0, 3.0]}}}],
+                         ids=["diagonal-gains", "full-gains"])
+def test_fast_quantities_agree_with_the_numpy_reference(overrides):
     """The env's float hot path (quantities.py) and maths.py compute the same numbers."""
+    env = cable_comanip_env.parallel_env(**overrides)
     rng = np.random.default_rng(3)
     quantities = TaskQuantities(env.config, env.target)
     for _ in range(20):
