@@ -145,6 +145,8 @@ def _add_evaluate(commands) -> None:
                                                        "(the tables then go to stderr)")
     parser.add_argument("--traces", action="store_true", help="include per-step traces in the JSON")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-near-start", dest="near_start", action="store_false",
+                        help="skip the extra episode per case that starts 1 cm / 0.02 rad from the target")
     parser.set_defaults(run=_evaluate)
 
 
@@ -192,7 +194,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         return 1
     text_out = sys.stderr if args.json == "-" else sys.stdout  # keep stdout pure JSON
     start = time.perf_counter()
-    cases = evaluate_cases(args.scenario, args.internal_forces, seeds, progress=not args.no_progress, **overrides)
+    cases = evaluate_cases(args.scenario, args.internal_forces, seeds, progress=not args.no_progress,
+                           near_start=args.near_start, **overrides)
     elapsed = time.perf_counter() - start
     episodes = sum(len(c.episodes) for c in cases)
     print(format_report(cases), file=text_out)

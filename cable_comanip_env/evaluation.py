@@ -77,6 +77,7 @@ class EpisodeResult:
 
     Attributes:
         seed: the seed passed to ``env.reset`` (None: not reseeded).
+        label: how the tables name the start ("3" for seed 3, "near" for the near-target start).
         success: ``is_success`` held at the last step and the episode was not terminated.
         final_position_error: load position error at the end [m].
         final_attitude_error: controllable attitude error at the end [rad].
@@ -95,6 +96,7 @@ class EpisodeResult:
     """
 
     seed: Optional[int]
+    label: str
     success: bool
     final_position_error: float
     final_attitude_error: float
@@ -116,6 +118,7 @@ class EpisodeResult:
         """JSON-able metrics (angles in rad; non-finite values become None)."""
         out = {
             "seed": self.seed,
+            "start": self.label,
             "success": self.success,
             "final_position_error": _json_float(self.final_position_error),
             "final_attitude_error": _json_float(self.final_attitude_error),
@@ -309,7 +312,8 @@ def _squared_action(actions: Mapping[str, Any]) -> float:
     return float(np.mean(stacked * stacked))
 
 
-def rollout(env, policy: Policy, seed: Optional[int], options: Optional[dict] = None) -> EpisodeResult:
+def rollout(env, policy: Policy, seed: Optional[int], options: Optional[dict] = None,
+            label: Optional[str] = None) -> EpisodeResult:
     """Run one episode of the parallel env with `policy` and measure it.
 
     Args:
@@ -318,6 +322,7 @@ def rollout(env, policy: Policy, seed: Optional[int], options: Optional[dict] = 
         policy: ``observations -> actions`` (see :data:`Policy`).
         seed: passed to ``env.reset``.
         options: passed to ``env.reset`` (e.g. ``{"initial_state": {...}}``).
+        label: the start's name in tables (default: the seed).
 
     Returns:
         The episode's :class:`EpisodeResult`.
@@ -347,6 +352,7 @@ def rollout(env, policy: Policy, seed: Optional[int], options: Optional[dict] = 
         task.success_position_tolerance, task.success_attitude_tolerance)
     return EpisodeResult(
         seed=seed,
+        label=label if label is not None else str(seed),
         success=bool(final.get("is_success", False)) and not terminated,
         final_position_error=float(trace.position_error[-1]),
         final_attitude_error=float(trace.attitude_error[-1]),
@@ -375,9 +381,23 @@ def _check_no_internal_force_override(overrides: Mapping[str, Any]) -> None:
         raise ConfigError("internal_force is set per case by internal_forces; do not override it as well")
 
 
+#: The near-target start of :func:`evaluate_cases`: 1 cm and ~1.1 deg of pitch and yaw off the
+#: target, at rest, robots at their equilibrium. Theorem 3 says t_L < 0 leaves even this.
+NEAR_START_OFFSET = {"position": (0.01, 0.0, 0.0), "rpy": (0.0, 0.02, 0.02)}
+
+
+def near_start_options(env) -> dict:
+    """``reset`` options that start the load close to the target (:data:`NEAR_START_OFFSET`)."""
+    task = getattr(env, "unwrapped", env).config.task
+    return {"initial_state": {
+        "load_position": np.add(task.target_position, NEAR_START_OFFSET["position"]),
+        "load_rpy": np.add(task.target_rpy, NEAR_START_OFFSET["rpy"])}}
+
+
 def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float], seeds: Iterable[int],
                    progress: bool = True, *, policy_factory: Optional[PolicyFactory] = None,
-                   options: Optional[dict] = None, **overrides: Any) -> List[CaseResult]:
+                   options: Optional[dict] = None, near_start: bool = False,
+                   **overrides: Any) -> List[CaseResult]:
     """Run `scenario` at every internal force for every seed.
 
     Every case's env is built before the first episode runs, so a bad scenario or override
@@ -390,7 +410,9 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
         progress: show a tqdm progress bar on stderr (silently none if tqdm is missing).
         policy_factory: ``env -> policy``, called once per episode; default the admittance
             baseline.
-        options: ``env.reset`` options for every episode.
+        options: ``env.reset`` options for every seeded episode.
+        near_start: add one episode per case from :func:`near_start_options` (labelled
+            "near"), after the seeded ones.
         **overrides: config overrides in the env's keyword form (``task__time_limit=5.0``);
             ``internal_force`` is not allowed here.
 
@@ -409,7 +431,7 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
     _check_no_internal_force_override(overrides)
     factory = policy_factory or admittance_policy_factory
     envs = [CableComanipEnv(scenario, internal_force=force, **overrides) for force in forces]
-    bar = _progress_bar(len(forces) * len(seeds), progress)
+    bar = _progress_bar(len(forces) * (len(seeds) + int(near_start)), progress)
     results = []
     try:
         for force, env in zip(forces, envs):
@@ -418,6 +440,10 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
                 if bar is not None:
                     bar.set_postfix_str(f"t_L={force_text(force)} N seed={seed}")
                 episodes.append(rollout(env, factory(env), seed, options))
+                if bar is not None:
+                    bar.update()
+            if near_start:
+                episodes.append(rollout(env, factory(env), None, near_start_options(env), label="near"))
                 if bar is not None:
                     bar.update()
             results.append(_case_result(scenario, force, overrides, env, episodes))
@@ -529,13 +555,13 @@ def theorem3_check(case: CaseResult) -> Theorem3Check:
 
 
 # ---------------------------------------------------------------------------- presentation
-_COLUMNS = ("seed", "success", "pos err [m]", "att err [deg]", "pitch+yaw [deg]", "conv time [s]",
+_COLUMNS = ("start", "success", "pos err [m]", "att err [deg]", "pitch+yaw [deg]", "conv time [s]",
             "peak T [N]", "return", "effort", "steps", "terminated")
 
 
 def _episode_row(e: EpisodeResult) -> List[str]:
     return [
-        str(e.seed), "yes" if e.success else "no", _fmt(e.final_position_error, "{:.4f}"),
+        e.label, "yes" if e.success else "no", _fmt(e.final_position_error, "{:.4f}"),
         _fmt_deg(e.final_attitude_error), _fmt_deg(e.final_pitch_yaw_error),
         _fmt(e.convergence_time, "{:.2f}"), _fmt(e.peak_tension, "{:.2f}"),
         _fmt(e.episode_return, "{:.2f}"), _fmt(e.control_effort, "{:.2e}"), str(e.steps),
@@ -568,7 +594,9 @@ def format_case_table(case: CaseResult) -> str:
 
 def format_case_header(case: CaseResult) -> str:
     """One line naming the case and Theorem 3's prediction for it."""
-    return (f"== t_L = {force_text(case.internal_force)} N  ({case.scenario}, {len(case.episodes)} seeds, "
+    seeded = sum(e.label != "near" for e in case.episodes)
+    near = " + a near-target start" if len(case.episodes) > seeded else ""
+    return (f"== t_L = {force_text(case.internal_force)} N  ({case.scenario}, {seeded} seeds{near}, "
             f"{case.time_limit:g} s) -- Theorem 3 predicts: {theorem3_prediction(case.internal_force)}")
 
 

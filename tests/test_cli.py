@@ -80,7 +80,7 @@ def test_convergence_time_rejects_mismatched_lengths():
 # ---------------------------------------------------------------------------- summaries and Theorem 3
 def episode(seed, success, position, attitude_deg, converge=None, tension=5.0, reason=None) -> EpisodeResult:
     trace = EpisodeTrace(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 2)))
-    return EpisodeResult(seed=seed, success=success, final_position_error=position,
+    return EpisodeResult(seed=seed, label=str(seed), success=success, final_position_error=position,
                          final_attitude_error=math.radians(attitude_deg), final_pitch_yaw_error=0.0,
                          convergence_time=converge, peak_tension=tension, termination_reason=reason,
                          episode_return=-1.0, control_effort=1e-4, steps=2000, trace=trace)
@@ -133,7 +133,7 @@ def test_case_table_has_aligned_columns_and_a_summary_row():
                                          episode(11, False, 0.123456, 33.3, tension=7.25, reason="cable_broken")]))
     lines = table.splitlines()
     header, first, second, rule, summary = lines[:5]
-    assert header.split()[0] == "seed" and set(rule) == {"-"}
+    assert header.split()[0] == "start" and set(rule) == {"-"}
     # Right-aligned numeric columns: each row ends its "peak T [N]" cell at the same column.
     end = header.index("peak T [N]") + len("peak T [N]")
     assert first[:end].endswith("5.00") and second[:end].endswith("7.25") and summary[:end].endswith("7.25")
@@ -274,7 +274,8 @@ def test_evaluate_json_to_stdout():
     for c in data["cases"]:
         assert c["time_limit"] == 2.0 and set(c["summary"]) >= {"success_rate", "max_peak_tension"}
         assert c["theorem3"]["matches"] in (True, False, None)
-        assert [e["seed"] for e in c["episodes"]] == [0, 1]
+        assert [e["seed"] for e in c["episodes"]] == [0, 1, None]  # None: the near-target start
+        assert [e["start"] for e in c["episodes"]] == ["0", "1", "near"]
         for e in c["episodes"]:
             assert e["steps"] == 100 and e["termination_reason"] is None
             for key in ("final_position_error", "final_attitude_error", "peak_tension", "control_effort"):
