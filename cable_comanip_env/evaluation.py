@@ -715,7 +715,7 @@ def plot_cases(cases: Sequence[CaseResult], path: Union[str, Path], title: Optio
         top, bottom = axes[0, column], axes[1, column]
         for episode in case.episodes:
             trace = episode.trace
-            label = f"seed {episode.seed}"
+            label = "near-target start" if episode.seed is None else f"seed {episode.label}"
             top.semilogy(trace.time, np.maximum(trace.position_error, _LOG_FLOOR), lw=1.0, label=label)
             bottom.semilogy(trace.time, np.maximum(np.degrees(trace.attitude_error), _LOG_FLOOR), lw=1.0, label=label)
         top.axhline(case.position_tolerance, color="k", ls="--", lw=0.8)

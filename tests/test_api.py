@@ -13,14 +13,25 @@ from cable_comanip_env.observations import observation_table, state_table
 from cable_comanip_env.rewards import reward_table
 
 
+# PettingZoo's API tests reset with options={"options": 1} (the env warns that it ignores it),
+# recommend "player_0"-style names (the paper's roles are master and slave) and note that the
+# agents' observation sizes differ (the slave knows less, by design).
+expected_api_warnings = pytest.mark.filterwarnings(
+    "ignore:reset ignores unknown option", "ignore:We recommend agents to be named",
+    "ignore:Agents have different observation space sizes", "ignore:Observations are different shapes")
+
+
+@expected_api_warnings
 def test_parallel_api():
     parallel_api_test(cable_comanip_env.parallel_env(time_limit=2.0), num_cycles=200)
 
 
+@expected_api_warnings
 def test_parallel_seed():
     parallel_seed_test(lambda: cable_comanip_env.parallel_env(time_limit=2.0))
 
 
+@expected_api_warnings
 def test_aec_api():
     api_test(cable_comanip_env.env(time_limit=2.0), num_cycles=200)
 
