@@ -77,6 +77,12 @@ def _vector3(name: str, value) -> Vector3:
     return tuple(float(x) for x in array)  # type: ignore[return-value]
 
 
+def _positive_vector3(name: str, value) -> Vector3:
+    vector = _vector3(name, value)
+    _require(all(x > 0 for x in vector), f"{name}={list(vector)} must be > 0 on every axis")
+    return vector
+
+
 def _matrix3(name: str, value) -> Matrix3:
     """A 3x3 gain from a scalar (times identity), a 3-vector (diagonal) or a 3x3 nested list."""
     try:
@@ -121,8 +127,7 @@ class LoadParams:
 
     def __post_init__(self):
         object.__setattr__(self, "mass", _positive("load.mass", self.mass))
-        inertia = _vector3("load.inertia", self.inertia)
-        _require(all(i > 0 for i in inertia), f"load.inertia={list(inertia)} must be > 0 on every axis")
+        inertia = _positive_vector3("load.inertia", self.inertia)
         a, b, c = inertia
         _require(a + b >= c and b + c >= a and a + c >= b,
                  f"load.inertia={list(inertia)} violates the triangle inequality of a rigid body")
@@ -180,9 +185,7 @@ class RobotParams:
 
     def __post_init__(self):
         object.__setattr__(self, "mass", _positive("robot.mass", self.mass))
-        inertia = _vector3("robot.inertia", self.inertia)
-        _require(all(i > 0 for i in inertia), f"robot.inertia={list(inertia)} must be > 0 on every axis")
-        object.__setattr__(self, "inertia", inertia)
+        object.__setattr__(self, "inertia", _positive_vector3("robot.inertia", self.inertia))
         object.__setattr__(self, "max_acceleration", _positive("robot.max_acceleration", self.max_acceleration))
         object.__setattr__(self, "radius", _positive("robot.radius", self.radius))
 
