@@ -124,7 +124,7 @@ class CableComanipEnv(ParallelEnv):
         self.state_space = state_space(self.config)
         self._layouts = {a: observation_layout(self.config, a) for a in AGENTS}
         self.state_layout = state_layout()
-        # Constant pre-mission commands, float32, appended to the measured blocks every step.
+        # The constant pre-mission commands (plain floats), appended to the measured blocks.
         self._commands = []
         for i, agent in enumerate(AGENTS):
             blocks = {"forcing_input": self.target.forcing_inputs[i],
@@ -189,7 +189,8 @@ class CableComanipEnv(ParallelEnv):
         snapshot = self.physics.snapshot()
         tensions = self._quantities.tensions(snapshot.cable_forces)
         storage = self._quantities.storage_of(snapshot, tensions)
-        observations = self._make_observations(snapshot, clip=False)
+        # Clipped: an exact start given in options may lie beyond the termination limits.
+        observations = self._make_observations(snapshot, clip=True)
         infos, _ = self._make_infos(snapshot, tensions, storage, 0.0, 0.0, None)
         return observations, infos
 
@@ -402,5 +403,3 @@ class CableComanipEnv(ParallelEnv):
             load_quaternion=maths.quaternion_from_rpy(initial["load_rpy"]),
             robot_velocities=initial.get("robot_velocities"), load_velocity=initial.get("load_velocity"),
             load_angular_velocity=initial.get("load_angular_velocity"))
-        if not (np.isfinite(self.physics.data.qpos).all() and np.isfinite(self.physics.data.qvel).all()):
-            raise ValueError(f"initial_state {initial} is not a finite state")

@@ -1,7 +1,7 @@
 """Named read-outs and state setting on the MuJoCo model of :mod:`cable_comanip_env.model`.
 
-All ids and addresses are resolved once, by name, at construction. Read-outs return copies
-(never views of ``MjData``) unless their name says ``_view``.
+All ids and addresses are resolved once, by name, at construction. Read-outs return copies,
+never views of ``MjData``; the one view is :attr:`CablePhysics.ctrl`, the control input.
 
 Stepping keeps every derived quantity (site positions, tendon lengths, spring forces)
 consistent with the *current* state: :meth:`CablePhysics.step` runs ``mj_step2`` (using the
