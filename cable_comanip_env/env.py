@@ -282,7 +282,8 @@ class CableComanipEnv(ParallelEnv):
         if not math.isfinite(c[3] + c[4] + c[5]):
             raise ValueError(f"action of 'slave' is not finite: {actions['slave']!r}")
         # MuJoCo clamps ctrl to ctrlrange [-1, 1]; the effort is that of the clamped command.
-        c = [1.0 if x > 1.0 else -1.0 if x < -1.0 else x for x in c]
+        if max(c) > 1.0 or min(c) < -1.0:
+            c = [1.0 if x > 1.0 else -1.0 if x < -1.0 else x for x in c]
         return c[0] * c[0] + c[1] * c[1] + c[2] * c[2], c[3] * c[3] + c[4] * c[4] + c[5] * c[5]
 
     def _make_observations(self, snapshot, clip: bool) -> Dict[str, np.ndarray]:
