@@ -87,8 +87,9 @@ def test_unknown_agent_in_space_queries():
         env.action_space("robot_3")
 
 
-def test_divergence_ends_the_episode_without_nan():
+def test_divergence_ends_the_episode_without_nan(monkeypatch, tmp_path):
     """A simulation that blows up ends with a reason in info and finite observations/rewards."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the cwd
     env = cable_comanip_env.parallel_env()
     env.reset(seed=0)
     previous = {a: o.copy() for a, o in env.step({a: np.zeros(3, np.float32) for a in env.agents})[0].items()}
@@ -106,7 +107,8 @@ def test_divergence_ends_the_episode_without_nan():
     assert env.agents == []
 
 
-def test_nan_state_is_caught():
+def test_nan_state_is_caught(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the cwd
     env = cable_comanip_env.parallel_env()
     env.reset(seed=0)
     env.physics.data.qvel[0] = np.nan
