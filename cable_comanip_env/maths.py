@@ -25,6 +25,18 @@ class SingularEquilibriumError(ValueError):
     """Theorem 1 is singular: a desired cable force f̄_i is zero."""
 
 
+def _cable_constants(config: EnvConfig):
+    """(k_i, l0_i) of both cables as arrays of shape (2,) [N/m, m]."""
+    return (np.array([c.stiffness for c in config.cables]), np.array([c.rest_length for c in config.cables]))
+
+
+def _cable_vectors(config: EnvConfig, robot_positions, load_position, load_rotation):
+    """l_i = p_Ri - b_i, shape (2, 3) [m], and |l_i|, shape (2,) [m]."""
+    anchors = np.asarray(load_position, dtype=float) + config.load.anchors_body @ np.asarray(load_rotation).T
+    cables = np.asarray(robot_positions, dtype=float) - anchors
+    return cables, np.linalg.norm(cables, axis=1)
+
+
 def rotation_from_rpy(rpy) -> np.ndarray:
     """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll) from (roll, pitch, yaw) [rad]."""
     roll, pitch, yaw = rpy
@@ -117,8 +129,7 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
         if norms[i] < 1e-9:
             raise SingularEquilibriumError(
                 f"internal_force={t_l} makes the cable force of the {agent} zero at this attitude; choose another")
-    stiffness = np.array([c.stiffness for c in config.cables])
-    rest = np.array([c.rest_length for c in config.cables])
+    stiffness, rest = _cable_constants(config)
     lengths = norms / stiffness + rest
     anchors = p_load + config.load.anchors_body @ rotation.T
     robots = anchors + (lengths / norms)[:, None] * forces
@@ -129,11 +140,8 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
 
 def cable_forces(config: EnvConfig, robot_positions, load_position, load_rotation) -> np.ndarray:
     """Eq. (1): f_i = k_i (|l_i| - l0_i)^+ n_i with l_i = p_Ri - b_i; shape (2, 3) [N]."""
-    anchors = np.asarray(load_position) + config.load.anchors_body @ np.asarray(load_rotation).T
-    cables = np.asarray(robot_positions) - anchors
-    lengths = np.linalg.norm(cables, axis=1)
-    stiffness = np.array([c.stiffness for c in config.cables])
-    rest = np.array([c.rest_length for c in config.cables])
+    cables, lengths = _cable_vectors(config, robot_positions, load_position, load_rotation)
+    stiffness, rest = _cable_constants(config)
     tension = stiffness * np.maximum(lengths - rest, 0.0)
     return (tension / lengths)[:, None] * cables
 
@@ -178,11 +186,8 @@ def storage_function(config: EnvConfig, eq: Equilibrium, robot_positions, robot_
         error = eq.robot_positions[i] - p_r[i]
         kinetic += v_r[i] @ np.asarray(gains.inertia) @ v_r[i] + error @ np.asarray(gains.stiffness) @ error
     kinetic += config.load.mass * float(v_l @ v_l) + float(w @ (np.asarray(config.load.inertia) * w))
-    anchors = np.asarray(load_position) + config.load.anchors_body @ rotation.T
-    cables = p_r - anchors
-    lengths = np.linalg.norm(cables, axis=1)
-    stiffness = np.array([c.stiffness for c in config.cables])
-    rest = np.array([c.rest_length for c in config.cables])
+    cables, lengths = _cable_vectors(config, p_r, load_position, rotation)
+    stiffness, rest = _cable_constants(config)
     spring = float(np.sum(stiffness * np.maximum(lengths - rest, 0.0) ** 2))
     work = float(np.sum(cables * eq.cable_forces))
     alignment = (alignment_gain(config) * eq.internal_force
@@ -198,8 +203,7 @@ def alignment_gain(config: EnvConfig) -> float:
 def storage_offset(config: EnvConfig, eq: Equilibrium) -> float:
     """V0 of eq. (18) that makes V = 0 at `eq`: Σ_i (½ |f̄_i|² / k_i + l0_i |f̄_i|) [J]."""
     norms = np.linalg.norm(eq.cable_forces, axis=1)
-    stiffness = np.array([c.stiffness for c in config.cables])
-    rest = np.array([c.rest_length for c in config.cables])
+    stiffness, rest = _cable_constants(config)
     return float(np.sum(0.5 * norms ** 2 / stiffness + rest * norms))
 
 

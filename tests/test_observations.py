@@ -116,6 +116,18 @@ def test_fast_quantities_agree_with_the_numpy_reference(overrides):
             maths.internal_force(forces, env.target.load_rotation), abs=1e-12)
 
 
+def test_fast_segment_distance_agrees_with_the_reference():
+    from cable_comanip_env.termination import _segment_distance
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        point, start, end = rng.uniform(-1, 1, (3, 3))
+        assert _segment_distance(point.tolist(), start.tolist(), end.tolist()) == pytest.approx(
+            maths.point_segment_distance(point, start, end), abs=1e-12)
+    assert _segment_distance([0, 0, 1], [0, 0, 0], [0, 0, 0]) == pytest.approx(1.0)  # degenerate segment
+    assert _segment_distance([2, 1, 0], [-1, 0, 0], [1, 0, 0]) == pytest.approx(math.sqrt(2))  # past the end
+
+
 @pytest.mark.parametrize("mode", ["team", "individual"])
 def test_reward_is_exactly_the_weighted_sum_of_its_terms(mode):
     env = cable_comanip_env.parallel_env(reward={"position": 2.0, "attitude": 0.5, "effort": 0.1, "mode": mode})
