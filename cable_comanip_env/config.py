@@ -164,7 +164,8 @@ def overrides_to_tree(overrides: Mapping[str, Any]) -> Dict[str, Any]:
 def _merge_overrides(a: Dict[str, Any], b: Mapping[str, Any]) -> Dict[str, Any]:
     out = dict(a)
     for key, value in b.items():
-        out[key] = _merge_overrides(out[key], value) if isinstance(out.get(key), dict) and isinstance(value, Mapping) else value
+        nested = isinstance(out.get(key), dict) and isinstance(value, Mapping)
+        out[key] = _merge_overrides(out[key], value) if nested else value
     return out
 
 

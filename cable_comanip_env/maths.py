@@ -64,7 +64,8 @@ def attitude_error(rotation, target_rotation) -> float:
     return math.acos(min(1.0, max(-1.0, c)))
 
 
-def _wrap(angle: float) -> float:
+def wrap_angle(angle: float) -> float:
+    """The angle in [-pi, pi) [rad]."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -78,7 +79,7 @@ def pitch_yaw_error(rotation, target_rotation) -> float:
     """|pitch - pitch̄| + |yaw - yaw̄| [rad], the attitude error of the paper's figures."""
     pitch, yaw = pitch_yaw_of_axis(np.asarray(rotation)[:, 0])
     target_pitch, target_yaw = pitch_yaw_of_axis(np.asarray(target_rotation)[:, 0])
-    return abs(_wrap(pitch - target_pitch)) + abs(_wrap(yaw - target_yaw))
+    return abs(wrap_angle(pitch - target_pitch)) + abs(wrap_angle(yaw - target_yaw))
 
 
 @dataclass(frozen=True)

@@ -145,7 +145,8 @@ def observation_table(config: EnvConfig) -> str:
     for i, name in enumerate(master):
         meaning, unit = _DESCRIPTIONS[name]
         in_slave = name in slave
-        rows.append(f"| {3 * i}-{3 * i + 2} | `{name}` | {'`' + name + '`' if in_slave else '-'} | {meaning} | {unit} |")
+        slave_cell = f"`{name}`" if in_slave else "-"
+        rows.append(f"| {3 * i}-{3 * i + 2} | `{name}` | {slave_cell} | {meaning} | {unit} |")
     return "\n".join(rows)
 
 

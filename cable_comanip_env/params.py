@@ -213,7 +213,8 @@ class AdmittanceGains:
             object.__setattr__(self, name, _matrix3(f"gains.{name}", getattr(self, name)))
         _require(_min_eigenvalue(self.inertia) > 0, f"gains.inertia={self.inertia} is not positive definite")
         _require(_min_eigenvalue(self.damping) > 0, f"gains.damping={self.damping} is not positive definite")
-        _require(_min_eigenvalue(self.stiffness) >= 0, f"gains.stiffness={self.stiffness} is not positive semi-definite")
+        _require(_min_eigenvalue(self.stiffness) >= 0,
+                 f"gains.stiffness={self.stiffness} is not positive semi-definite")
 
     @property
     def is_zero_stiffness(self) -> bool:
@@ -246,7 +247,8 @@ class InitialStateParams:
 
     def __post_init__(self):
         position_range = _vector3("task.initial_state.position_range", self.position_range)
-        _require(all(r >= 0 for r in position_range), f"task.initial_state.position_range={list(position_range)} must be >= 0")
+        _require(all(r >= 0 for r in position_range),
+                 f"task.initial_state.position_range={list(position_range)} must be >= 0")
         object.__setattr__(self, "position_range", position_range)
         for name in ("roll_range", "pitch_range", "yaw_range"):
             object.__setattr__(self, name, _non_negative(f"task.initial_state.{name}", getattr(self, name)))
@@ -338,19 +340,21 @@ class TaskParams:
         set_("workspace_low", _vector3("task.workspace_low", self.workspace_low))
         set_("workspace_high", _vector3("task.workspace_high", self.workspace_high))
         _require(all(lo < hi for lo, hi in zip(self.workspace_low, self.workspace_high)),
-                 f"task.workspace_low={list(self.workspace_low)} must be below task.workspace_high={list(self.workspace_high)} on every axis")
+                 f"task.workspace_low={list(self.workspace_low)} must be below "
+                 f"task.workspace_high={list(self.workspace_high)} on every axis")
         _require(all(lo < p < hi for lo, p, hi in zip(self.workspace_low, self.target_position, self.workspace_high)),
                  f"task.target_position={list(self.target_position)} is outside the workspace")
         set_("max_speed", _positive("task.max_speed", self.max_speed))
         set_("max_angular_speed", _positive("task.max_angular_speed", self.max_angular_speed))
         set_("robot_clearance", _non_negative("task.robot_clearance", self.robot_clearance))
         set_("beam_clearance", _non_negative("task.beam_clearance", self.beam_clearance))
-        set_("success_position_tolerance", _positive("task.success_position_tolerance", self.success_position_tolerance))
-        set_("success_attitude_tolerance", _positive("task.success_attitude_tolerance", self.success_attitude_tolerance))
+        for name in ("success_position_tolerance", "success_attitude_tolerance"):
+            set_(name, _positive(f"task.{name}", getattr(self, name)))
         _require(isinstance(self.slave_knows_target_position, bool),
                  f"task.slave_knows_target_position={self.slave_knows_target_position!r} must be true or false")
         _require(isinstance(self.initial_state, InitialStateParams), "task.initial_state must be InitialStateParams")
-        _require(isinstance(self.observation_noise, ObservationNoise), "task.observation_noise must be ObservationNoise")
+        _require(isinstance(self.observation_noise, ObservationNoise),
+                 "task.observation_noise must be ObservationNoise")
 
     @property
     def frame_skip(self) -> int:

@@ -12,7 +12,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .maths import Equilibrium, alignment_gain, pitch_yaw_of_axis, storage_offset
+from .maths import Equilibrium, alignment_gain, pitch_yaw_of_axis, storage_offset, wrap_angle
 from .params import EnvConfig
 
 
@@ -21,16 +21,10 @@ def _diagonal_or_none(matrix) -> Optional[List[float]]:
     return np.diag(array).tolist() if np.array_equal(array, np.diag(np.diag(array))) else None
 
 
-def _quadratic(diagonal: Optional[List[float]], matrix: np.ndarray, x: Sequence[float]) -> float:
-    """x' A x, with a fast path for diagonal A."""
-    if diagonal is not None:
-        return diagonal[0] * x[0] * x[0] + diagonal[1] * x[1] * x[1] + diagonal[2] * x[2] * x[2]
+def _quadratic(matrix: np.ndarray, x: Sequence[float]) -> float:
+    """x' A x for a full 3x3 A (the slow path of non-diagonal gains)."""
     vector = np.asarray(x, dtype=float)
     return float(vector @ matrix @ vector)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class TaskQuantities:
@@ -73,7 +67,7 @@ class TaskQuantities:
     def pitch_yaw_error(self, axis: Sequence[float]) -> float:
         """|Δpitch| + |Δyaw| of the beam axis [rad]."""
         pitch, yaw = pitch_yaw_of_axis(axis)
-        return abs(_wrap(pitch - self.target_pitch)) + abs(_wrap(yaw - self.target_yaw))
+        return abs(wrap_angle(pitch - self.target_pitch)) + abs(wrap_angle(yaw - self.target_yaw))
 
     def tensions(self, forces: Sequence[float]) -> Tuple[float, float]:
         """|f_1|, |f_2| [N]."""
@@ -107,12 +101,13 @@ class TaskQuantities:
                              + k[3] * e3 * e3 + k[4] * e4 * e4 + k[5] * e5 * e5)
         else:
             error = [pr[j] - p[j] for j in range(6)]
-            twice_kinetic = sum(_quadratic(None, self.gain_inertia[i], v[3 * i:3 * i + 3])
-                                + _quadratic(None, self.gain_stiffness[i], error[3 * i:3 * i + 3]) for i in range(2))
+            twice_kinetic = sum(_quadratic(self.gain_inertia[i], v[3 * i:3 * i + 3])
+                                + _quadratic(self.gain_stiffness[i], error[3 * i:3 * i + 3]) for i in range(2))
         inertia = self.load_inertia
         twice_kinetic += (self.load_mass * (vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2])
                           + inertia[0] * w[0] * w[0] + inertia[1] * w[1] * w[1] + inertia[2] * w[2] * w[2])
-        spring = tensions[0] * tensions[0] * self.inverse_stiffness[0] + tensions[1] * tensions[1] * self.inverse_stiffness[1]
+        inverse_k = self.inverse_stiffness
+        spring = tensions[0] * tensions[0] * inverse_k[0] + tensions[1] * tensions[1] * inverse_k[1]
         f = self.target_forces
         work = ((p[0] - b[0]) * f[0] + (p[1] - b[1]) * f[1] + (p[2] - b[2]) * f[2]
                 + (p[3] - b[3]) * f[3] + (p[4] - b[4]) * f[4] + (p[5] - b[5]) * f[5])

@@ -107,7 +107,8 @@ def test_same_seed_is_bit_identical_and_history_free():
 
 
 def test_noise_is_seeded_by_the_env_generator():
-    make = lambda: cable_comanip_env.parallel_env(task={"observation_noise": {"position": 0.005, "velocity": 0.01, "force": 0.01}})  # noqa: E731
+    noise = {"position": 0.005, "velocity": 0.01, "force": 0.01}
+    make = lambda: cable_comanip_env.parallel_env(task={"observation_noise": noise})  # noqa: E731
     a, b = make(), make()
     np.testing.assert_array_equal(rollout_trace(a, seed=1, steps=20), rollout_trace(b, seed=1, steps=20))
     clean = cable_comanip_env.parallel_env()

@@ -44,7 +44,8 @@ def test_every_shipped_yaml_loads_and_steps(path):
 
 
 def test_yaml_round_trip(tmp_path):
-    config = load_config(internal_force=-0.5, cables__slave__stiffness=25.0, gains={"slave": {"damping": [1.0, 2.0, 3.0]}})
+    config = load_config(internal_force=-0.5, cables__slave__stiffness=25.0,
+                         gains={"slave": {"damping": [1.0, 2.0, 3.0]}})
     file = tmp_path / "round.yaml"
     file.write_text(config_to_yaml(config))
     assert load_config(file) == config

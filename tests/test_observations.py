@@ -27,7 +27,8 @@ def test_observation_layout_contents(env):
         np.testing.assert_allclose(obs[lay["cable_force"]], p.cable_forces()[i], rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(obs[lay["forcing_input"]], env.target.forcing_inputs[i], rtol=1e-6)
         np.testing.assert_allclose(obs[lay["expected_cable_force"]], env.target.cable_forces[i], rtol=1e-6)
-    np.testing.assert_allclose(observations["master"][layout["target_position"]], env.target.robot_positions[0], rtol=1e-6)
+    np.testing.assert_allclose(observations["master"][layout["target_position"]], env.target.robot_positions[0],
+                               rtol=1e-6)
     # The paper's slave (K_A2 = 0) knows only f̄_2 = pi_A2.
     slave = env.observation_layout("slave")
     np.testing.assert_array_equal(observations["slave"][slave["forcing_input"]],
@@ -41,8 +42,8 @@ def test_observations_are_strictly_local():
     rng = np.random.default_rng(0)
     for agent_index, agent in enumerate(env.possible_agents):
         other = 1 - agent_index
-        observations = []
-        for trial in range(4):
+        observations, states = [], []
+        for _ in range(4):
             # Own robot fixed; its cable vector l_i = p_Ri - b_i fixed too, so the force is fixed.
             own_position = np.array([0.5, -0.2, 1.8])
             cable = np.array([0.1, 0.2, 1.2])
@@ -60,10 +61,9 @@ def test_observations_are_strictly_local():
                                      env.possible_agents[other]: rng.uniform(-1, 1, 3)},
                 "load_velocity": rng.uniform(-1, 1, 3), "load_angular_velocity": rng.uniform(-1, 1, 3)}})
             observations.append(env._make_observations(env.physics.snapshot(), clip=False)[agent])
-            state = env.state()
-            if trial:
-                assert not np.array_equal(state, previous_state)  # the rest of the world did change
-            previous_state = state
+            states.append(env.state())
+        for previous, state in zip(states, states[1:]):
+            assert not np.array_equal(state, previous)  # the rest of the world did change
         for obs in observations[1:]:
             # float32 rounding of the recomputed cable force allows one ulp
             np.testing.assert_allclose(obs, observations[0], rtol=2e-7, atol=1e-7, err_msg=agent)
@@ -88,9 +88,11 @@ def test_infos_hold_the_task_metrics(env):
     assert infos["slave"]["time"] == pytest.approx(0.02)
 
 
-@pytest.mark.parametrize("overrides", [{}, {"gains": {"master": {"inertia": [[3.0, 0.5, 0.0], [0.5, 3.0, 0.2], [0.0, 0.2, 2.0]]},
-                                                   "slave": {"stiffness": [1.0, 2.0, 3.0]}}}],
-                         ids=["diagonal-gains", "full-gains"])
+FULL_GAINS = {"master": {"inertia": [[3.0, 0.5, 0.0], [0.5, 3.0, 0.2], [0.0, 0.2, 2.0]]},
+              "slave": {"stiffness": [1.0, 2.0, 3.0]}}
+
+
+@pytest.mark.parametrize("overrides", [{}, {"gains": FULL_GAINS}], ids=["diagonal-gains", "full-gains"])
 def test_fast_quantities_agree_with_the_numpy_reference(overrides):
     """The env's float hot path (quantities.py) and maths.py compute the same numbers."""
     env = cable_comanip_env.parallel_env(**overrides)
@@ -142,7 +144,8 @@ def test_reward_is_exactly_the_weighted_sum_of_its_terms(mode):
         assert terms["attitude_error"] == infos[agent]["load_attitude_error"]
         expected_effort = (effort["master"] + effort["slave"]) / 2 if mode == "team" else effort[agent]
         assert terms["effort"] == pytest.approx(expected_effort, rel=1e-12)
-        assert rewards[agent] == -(2.0 * terms["position_error"] + 0.5 * terms["attitude_error"] + 0.1 * terms["effort"])
+        expected = -(2.0 * terms["position_error"] + 0.5 * terms["attitude_error"] + 0.1 * terms["effort"])
+        assert rewards[agent] == expected
     if mode == "team":
         assert rewards["master"] == rewards["slave"]
     else:
@@ -165,9 +168,9 @@ def test_termination_reasons(initial, overrides, reason):
     env = cable_comanip_env.parallel_env(**overrides)
     _start(env, **initial)
     zero = {a: np.zeros(3, np.float32) for a in env.agents}
+    push_up = {"master": np.array([0, 0, 1.0], np.float32), "slave": np.zeros(3, np.float32)}
     for _ in range(20):
-        observations, rewards, terminations, truncations, infos = env.step(
-            {"master": np.array([0, 0, 1.0], np.float32), "slave": np.zeros(3, np.float32)} if reason == "overspeed" else zero)
+        observations, rewards, terminations, truncations, infos = env.step(push_up if reason == "overspeed" else zero)
         if not env.agents:
             break
     assert terminations == {"master": True, "slave": True}
