@@ -1,6 +1,5 @@
 """Lint (ruff's E, F and W rules, configured in pyproject.toml) as part of the suite."""
 
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -11,8 +10,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_ruff_finds_nothing():
-    if shutil.which("ruff") is None and subprocess.run([sys.executable, "-m", "ruff", "--version"],
-                                                       capture_output=True).returncode != 0:
+    if subprocess.run([sys.executable, "-m", "ruff", "--version"], capture_output=True).returncode != 0:
         pytest.skip("ruff is not installed (pip install -e '.[test]')")
     result = subprocess.run([sys.executable, "-m", "ruff", "check", "cable_comanip_env", "baselines", "tests"],
                             cwd=ROOT, capture_output=True, text=True)
