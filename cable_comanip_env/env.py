@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Mapping, Optional
 
 import numpy as np
 from gymnasium import spaces
@@ -186,9 +186,7 @@ class CableComanipEnv(ParallelEnv):
         self._apply_initial_state(initial)
         self.agents = list(self.possible_agents)
         self._steps = 0
-        snapshot = self.physics.snapshot()
-        tensions = self._quantities.tensions(snapshot.cable_forces)
-        storage = self._quantities.storage_of(snapshot, tensions)
+        snapshot, tensions, storage = self._read_state()
         # Clipped: an exact start given in options may lie beyond the termination limits.
         observations = self._make_observations(snapshot, clip=True)
         infos, _ = self._make_infos(snapshot, tensions, storage, 0.0, 0.0, None)
@@ -201,9 +199,7 @@ class CableComanipEnv(ParallelEnv):
         physics = self.physics
         physics.step(None, self.frame_skip)
         self._steps += 1
-        snapshot = physics.snapshot()
-        tensions = self._quantities.tensions(snapshot.cable_forces)
-        storage = self._quantities.storage_of(snapshot, tensions)
+        snapshot, tensions, storage = self._read_state()
         # V depends on every state variable, so a non-finite V is a non-finite state.
         if not math.isfinite(storage) or physics.was_reset(self._steps * self.dt):
             return self._end_diverged()
@@ -253,6 +249,12 @@ class CableComanipEnv(ParallelEnv):
             raise ValueError(f"unknown agent {agent!r}; expected one of {list(AGENTS)}")
         return agent
 
+    def _read_state(self):
+        """The state's snapshot, both cable tensions [N] and the storage function V [J]."""
+        snapshot = self.physics.snapshot()
+        tensions = self._quantities.tensions(snapshot.cable_forces)
+        return snapshot, tensions, self._quantities.storage_of(snapshot, tensions)
+
     def _write_ctrl(self, actions: Dict[str, Any]):
         """Validate the actions and write them to MuJoCo's ``ctrl``; return both clipped efforts.
 
@@ -260,11 +262,14 @@ class CableComanipEnv(ParallelEnv):
         rewritten whole by the next valid step.
         """
         if type(actions) is not dict or len(actions) != 2 or "master" not in actions or "slave" not in actions:
-            if not isinstance(actions, dict):
+            # Slow path: any mapping with exactly the two agents is fine; say what is wrong otherwise.
+            if not isinstance(actions, Mapping):
                 raise ValueError(f"actions must be a dict {{agent: array of shape (3,)}}, got {type(actions).__name__}")
             unknown = sorted(map(str, set(actions) - set(AGENTS)))
             missing = sorted(set(AGENTS) - set(actions))
-            raise ValueError(f"actions need exactly the agents {list(AGENTS)}; missing {missing}, unknown {unknown}")
+            if unknown or missing:
+                raise ValueError(f"actions need exactly the agents {list(AGENTS)}; "
+                                 f"missing {missing}, unknown {unknown}")
         ctrl = self.physics.ctrl
         for index, agent in ((0, "master"), (1, "slave")):
             value = actions[agent]

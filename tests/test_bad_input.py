@@ -51,6 +51,18 @@ def test_out_of_range_actions_are_clipped():
     assert info_a["master"]["reward_terms"]["effort"] == pytest.approx((3.0 + 2.25) / 2)
 
 
+def test_any_mapping_of_both_agents_is_accepted():
+    from collections import OrderedDict
+    from types import MappingProxyType
+
+    env = cable_comanip_env.parallel_env()
+    env.reset(seed=0)
+    env.step(OrderedDict(slave=np.zeros(3, np.float32), master=np.zeros(3, np.float32)))
+    env.step(MappingProxyType(good()))
+    with pytest.raises(ValueError, match=r"missing \['slave'\]"):
+        env.step(OrderedDict(master=np.zeros(3, np.float32)))
+
+
 def test_lists_are_accepted_as_actions():
     env = cable_comanip_env.parallel_env()
     env.reset(seed=0)
