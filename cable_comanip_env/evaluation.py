@@ -51,7 +51,8 @@ class EpisodeTrace:
         pitch_yaw_error: |pitch - pitch̄| + |yaw - yaw̄| of the beam axis, shape (n + 1,) [rad].
         cable_tension: tension of each cable, shape (n + 1, 2) [N], columns (master, slave).
 
-    Samples after a non-finite state (MuJoCo diverged) are NaN.
+    A sample whose infos lack a metric (a wrapper that drops it) is NaN. After a divergence
+    the env repeats the last finite metrics, so the final sample stays finite.
     """
 
     time: np.ndarray
@@ -293,7 +294,7 @@ class _TraceRecorder:
 
     def add(self, infos: Mapping[str, Mapping[str, Any]]) -> None:
         shared = infos[AGENTS[0]]
-        # After MuJoCo diverged the env's infos carry no errors: record NaN, not a stale value.
+        # A metric missing from the infos (e.g. a wrapper dropped it) is recorded as NaN.
         for key in self.columns:
             self.columns[key].append(float(shared.get(key, math.nan)))
         self.tensions.append(tuple(float(infos[a].get("cable_tension", math.nan)) for a in AGENTS))
