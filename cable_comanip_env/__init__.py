@@ -18,6 +18,9 @@ from pettingzoo.utils.conversions import parallel_to_aec
 from .config import available_scenarios, load_config
 from .env import CableComanipEnv
 from .params import AGENTS, ConfigError, EnvConfig
+from .views import GYM_IDS, register_envs
+
+register_envs()
 
 __version__ = "0.1.0"
 
@@ -34,5 +37,5 @@ def env(scenario: Any = "paper_regulation", render_mode=None, **overrides: Any):
     return parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))
 
 
-__all__ = ["AGENTS", "CableComanipEnv", "ConfigError", "EnvConfig", "available_scenarios", "env",
+__all__ = ["AGENTS", "GYM_IDS", "CableComanipEnv", "ConfigError", "EnvConfig", "available_scenarios", "env",
            "load_config", "parallel_env", "raw_env", "__version__"]

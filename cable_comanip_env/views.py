@@ -1,0 +1,230 @@
+"""Gymnasium views on the parallel env: one learner, the rest of the world scripted.
+
+Each view is a thin :class:`gymnasium.Env` around one parallel env (a
+:class:`~cable_comanip_env.CableComanipEnv`, possibly wrapped, e.g. by the reward wrappers of
+:mod:`cable_comanip_env.reward_wrappers`). The step logic lives in the parallel env only; a
+view chooses what the learner sees and commands and fills in the other robot's action.
+
+=====================================  ===================  =================  ======================
+id                                     learner commands     learner observes   other robot
+=====================================  ===================  =================  ======================
+``CableComanip/SlaveOnly-v0``          slave (3,)           slave obs (15,)    admittance baseline
+``CableComanip/MasterOnly-v0``         master (3,)          master obs (18,)   admittance baseline
+``CableComanip/Centralized-v0``        both (6,)            ``state()`` (39,)  - (an oracle *with*
+                                                                                communication)
+=====================================  ===================  =================  ======================
+
+SlaveOnly and MasterOnly are communication-less: the learner sees only its own robot's local
+observation, as in the paper. Centralized sees the load and both robots and commands both: the
+upper bound that shows what communication-less control costs. Actions are the parallel env's
+(normalised accelerations in [-1, 1], world frame; the centralized action is master's 3 then
+slave's 3).
+
+Rewards: SlaveOnly/MasterOnly return the learner's reward from the parallel env; Centralized
+returns the mean of both agents' rewards (equal under the default team reward). Infos: the
+learner's infos of the parallel env (task metrics such as ``load_position_error`` and
+``is_success`` whatever the reward), plus ``cable_tensions``: the tensions [N] of the cables of
+the robots the learner commands, in :attr:`controlled_agents` order. The centralized info holds
+the shared metrics, ``cable_tensions`` of both cables, ``agent_infos`` (both agents' infos) and,
+when the parallel env is reward-wrapped, ``reward_components`` averaged over the agents.
+
+    >>> import gymnasium as gym
+    >>> env = gym.make("cable_comanip_env:CableComanip/SlaveOnly-v0", internal_force=1.5)
+    >>> observation, info = env.reset(seed=0)
+
+Episodes last ``task.time_limit`` (the parallel env truncates); the registrations also set
+``max_episode_steps=2000`` (40 s, the shipped scenarios). For a longer ``time_limit`` pass
+``max_episode_steps`` to ``gym.make`` as well.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Dict, Optional, Tuple
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .config import DEFAULT_SCENARIO
+from .env import CableComanipEnv
+from .params import AGENTS
+from .termination import TerminationReason
+
+#: ``observation (one agent's vector) -> action (3,)``: the scripted robot of a single-agent view.
+PartnerPolicy = Callable[[np.ndarray], np.ndarray]
+
+#: The registrations' episode length: 40 s at 50 Hz, the shipped scenarios.
+DEFAULT_MAX_EPISODE_STEPS = 2000
+
+
+class _ParallelView(gym.Env):
+    """What every view shares: owning the parallel env, seeding, rendering, closing."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, scenario: Any, render_mode: Optional[str], parallel_env, overrides: Dict[str, Any]):
+        if parallel_env is None:
+            parallel_env = CableComanipEnv(scenario, render_mode=render_mode, **overrides)
+        elif overrides or scenario is not DEFAULT_SCENARIO:
+            raise ValueError("pass either parallel_env or scenario/overrides, not both")
+        self.parallel_env = parallel_env
+        core: CableComanipEnv = parallel_env.unwrapped
+        #: The parallel env's :class:`~cable_comanip_env.params.EnvConfig`.
+        self.config = core.config
+        self.render_mode = core.render_mode
+        self.metadata = {**self.metadata, "render_fps": core.metadata["render_fps"]}
+
+    def _reset_parallel(self, seed: Optional[int], options: Optional[dict]):
+        super().reset(seed=seed)  # gymnasium's own generator; the draws happen in the parallel env
+        return self.parallel_env.reset(seed=seed, options=options)
+
+    def render(self):
+        """An RGB frame (H, W, 3) uint8 from the parallel env (``render_mode="rgb_array"``)."""
+        return self.parallel_env.render()
+
+    def close(self):
+        self.parallel_env.close()
+
+
+class SingleAgentView(_ParallelView):
+    """One robot learns from its own local observation; the other runs a scripted policy.
+
+    Args:
+        learner: ``"slave"`` or ``"master"``.
+        scenario: a shipped scenario name or a YAML path (as ``parallel_env``).
+        render_mode: ``None`` or ``"rgb_array"``.
+        partner_policy: ``observation -> action`` for the other robot, fed that robot's own
+            observation; default the paper's admittance controller (``baselines``).
+        parallel_env: use this (possibly wrapped) parallel env instead of building one; then
+            leave scenario and overrides out.
+        **overrides: config overrides, as for ``parallel_env`` (``internal_force=1.5``).
+
+    The spaces are the learner's spaces of the parallel env; see the module docstring for the
+    reward and the infos.
+    """
+
+    def __init__(self, learner: str = "slave", scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None,
+                 partner_policy: Optional[PartnerPolicy] = None, parallel_env=None, **overrides: Any):
+        if learner not in AGENTS:
+            raise ValueError(f"learner={learner!r}; expected one of {list(AGENTS)}")
+        super().__init__(scenario, render_mode, parallel_env, overrides)
+        self.learner = learner
+        self.partner = next(a for a in AGENTS if a != learner)
+        #: The agents whose actions the learner chooses.
+        self.controlled_agents: Tuple[str, ...] = (learner,)
+        if partner_policy is None:
+            from baselines import AdmittancePolicy  # the baselines package ships with the env
+
+            partner_policy = AdmittancePolicy(self.parallel_env.unwrapped).agents[self.partner]
+        self.partner_policy = partner_policy
+        self.observation_space = self.parallel_env.observation_space(learner)
+        self.action_space = self.parallel_env.action_space(learner)
+        self._partner_observation: Optional[np.ndarray] = None
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        observations, infos = self._reset_parallel(seed, options)
+        self._partner_observation = observations[self.partner]
+        return observations[self.learner], self._info(infos)
+
+    def step(self, action):
+        if self._partner_observation is None:
+            raise RuntimeError("step() before reset()")
+        actions = {self.learner: action, self.partner: self.partner_policy(self._partner_observation)}
+        observations, rewards, terminations, truncations, infos = self.parallel_env.step(actions)
+        self._partner_observation = observations[self.partner]
+        return (observations[self.learner], float(rewards[self.learner]), bool(terminations[self.learner]),
+                bool(truncations[self.learner]), self._info(infos))
+
+    def _info(self, infos: Dict[str, dict]) -> dict:
+        info = dict(infos[self.learner])
+        info["cable_tensions"] = (info["cable_tension"],)
+        return info
+
+
+class SlaveOnlyView(SingleAgentView):
+    """``CableComanip/SlaveOnly-v0``: the slave learns; the master is the admittance baseline."""
+
+    def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None, **kwargs: Any):
+        super().__init__("slave", scenario, render_mode, **kwargs)
+
+
+class MasterOnlyView(SingleAgentView):
+    """``CableComanip/MasterOnly-v0``: the master learns; the slave is the admittance baseline."""
+
+    def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None, **kwargs: Any):
+        super().__init__("master", scenario, render_mode, **kwargs)
+
+
+class CentralizedView(_ParallelView):
+    """``CableComanip/Centralized-v0``: one learner sees the full state and commands both robots.
+
+    Observation: the parallel env's :meth:`~cable_comanip_env.CableComanipEnv.state` (39,)
+    (layout ``parallel_env.unwrapped.state_layout``). Action: Box(-1, 1, (6,)), master's then
+    slave's normalised acceleration. Reward: the mean of both agents' rewards.
+
+    Args: as :class:`SingleAgentView`, without ``learner`` and ``partner_policy``.
+    """
+
+    def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None, parallel_env=None,
+                 **overrides: Any):
+        super().__init__(scenario, render_mode, parallel_env, overrides)
+        self.controlled_agents: Tuple[str, ...] = tuple(AGENTS)
+        self.observation_space = self.parallel_env.unwrapped.state_space
+        self.action_space = spaces.Box(-1.0, 1.0, (3 * len(AGENTS),), np.float32)
+        self._last_observation: Optional[np.ndarray] = None
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        _, infos = self._reset_parallel(seed, options)
+        self._last_observation = self._observation()
+        return self._last_observation, self._info(infos)
+
+    def step(self, action):
+        action = np.asarray(action)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action has shape {action.shape}; expected {self.action_space.shape} "
+                             "(master's 3 then slave's 3)")
+        actions = {agent: action[3 * i:3 * i + 3] for i, agent in enumerate(AGENTS)}
+        _, rewards, terminations, truncations, infos = self.parallel_env.step(actions)
+        info = self._info(infos)
+        if "reward_components" in info:
+            reward = sum(info["reward_components"].values())  # exactly the sum of its components
+        else:
+            reward = sum(float(rewards[a]) for a in AGENTS) / len(AGENTS)
+        if infos[AGENTS[0]]["termination_reason"] != TerminationReason.NON_FINITE_STATE.value:
+            self._last_observation = self._observation()
+        # else: MuJoCo diverged; the learner keeps the last finite state, as the parallel env does.
+        return self._last_observation, reward, any(terminations.values()), any(truncations.values()), info
+
+    def _observation(self) -> np.ndarray:
+        # The state at a termination may lie beyond the bounds (e.g. a cable over its breaking
+        # tension); the learner gets it clipped, as the parallel env clips its observations.
+        space = self.observation_space
+        return np.clip(self.parallel_env.state(), space.low, space.high)
+
+    @staticmethod
+    def _info(infos: Dict[str, dict]) -> dict:
+        info = {key: value for key, value in infos[AGENTS[0]].items()
+                if key not in ("cable_tension", "reward_terms", "reward_components", "reward_term_values")}
+        info["cable_tensions"] = tuple(infos[a]["cable_tension"] for a in AGENTS)
+        components = [infos[a].get("reward_components") for a in AGENTS]
+        if all(c is not None and c.keys() == components[0].keys() for c in components):
+            # The view's reward is the agents' mean, so its components are their means too.
+            info["reward_components"] = {name: sum(c[name] for c in components) / len(AGENTS)
+                                         for name in components[0]}
+        info["agent_infos"] = infos
+        return info
+
+
+#: Gymnasium id -> entry point; registered by :func:`register_envs` on ``import cable_comanip_env``.
+GYM_IDS: Dict[str, str] = {
+    "CableComanip/SlaveOnly-v0": "cable_comanip_env.views:SlaveOnlyView",
+    "CableComanip/MasterOnly-v0": "cable_comanip_env.views:MasterOnlyView",
+    "CableComanip/Centralized-v0": "cable_comanip_env.views:CentralizedView",
+}
+
+
+def register_envs() -> None:
+    """Register the Gymnasium ids (idempotent)."""
+    for env_id, entry_point in GYM_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point=entry_point, max_episode_steps=DEFAULT_MAX_EPISODE_STEPS)
