@@ -1,0 +1,491 @@
+"""Reward wrappers on the parallel env and on Gymnasium views: values, sum rule, shaping, errors."""
+
+import math
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium import spaces
+from pettingzoo.test import parallel_api_test
+
+import cable_comanip_env
+from baselines import AdmittancePolicy
+from cable_comanip_env import ConfigError
+from cable_comanip_env.reward_wrappers import (
+    RewardGymWrapper,
+    RewardParallelWrapper,
+    RewardTermWeights,
+    StepData,
+    TerminationPenaltyRule,
+    potential_shaping,
+    success_bonus,
+    termination_penalty,
+    weighted_terms,
+)
+
+TOL = 1e-12
+REWARD_KEYS = ("reward_components", "reward_term_values")
+WEIGHT_NAMES = ("position", "attitude", "effort", "action_rate", "tension_band", "storage")
+ALL_WEIGHTS = dict(position=1.0, attitude=2.0, effort=0.5, action_rate=0.3, tension_band=0.7, storage=0.05)
+# Two consecutive actions per agent, some components outside [-1, 1].
+ACTIONS = [{"master": np.array([1.5, -0.2, 0.3], np.float32), "slave": np.array([0.1, 0.2, -0.3], np.float32)},
+           {"master": np.array([0.0, 0.5, -2.0], np.float32), "slave": np.array([-0.4, 0.0, 0.2], np.float32)}]
+
+
+class FakeView(gymnasium.Env):
+    """The Gymnasium view contract, built on the parallel env.
+
+    The learner commands ``controlled``; the other robot (if any) runs the admittance baseline.
+    """
+
+    def __init__(self, controlled=("slave",), **overrides):
+        self.parallel = cable_comanip_env.parallel_env(**overrides)
+        self.config = self.parallel.config
+        self.controlled_agents = tuple(controlled)
+        self.policy = AdmittancePolicy(self.parallel)
+        size = sum(self.parallel.observation_space(a).shape[0] for a in controlled)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (3 * len(controlled),), np.float32)
+        self._observations = None
+
+    def _outputs(self, infos):
+        observation = np.concatenate([self._observations[a] for a in self.controlled_agents])
+        info = {k: v for k, v in infos[self.controlled_agents[0]].items() if k != "cable_tension"}
+        info["cable_tensions"] = tuple(infos[a]["cable_tension"] for a in self.controlled_agents)
+        return observation, info
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._observations, infos = self.parallel.reset(seed=seed, options=options)
+        return self._outputs(infos)
+
+    def step(self, action):
+        actions = self.policy.act(self._observations)
+        for i, agent in enumerate(self.controlled_agents):
+            actions[agent] = np.asarray(action)[3 * i:3 * i + 3]
+        self._observations, rewards, terminations, truncations, infos = self.parallel.step(actions)
+        first = self.controlled_agents[0]
+        reward = float(np.mean([rewards[a] for a in self.controlled_agents]))
+        observation, info = self._outputs(infos)
+        return observation, reward, terminations[first], truncations[first], info
+
+
+def exact_start(env, offset=(0.1, -0.1, 0.05), rpy_offset=(0.0, 0.1, -0.1)):
+    task = env.unwrapped.config.task
+    return {"initial_state": {"load_position": np.add(task.target_position, offset).tolist(),
+                              "load_rpy": np.add(task.target_rpy, rpy_offset).tolist()}}
+
+
+def stack(env, gamma=0.99):
+    env = weighted_terms(env, action_rate=0.1, tension_band=0.01, storage=0.02)
+    return termination_penalty(success_bonus(potential_shaping(env, gamma)))
+
+
+def sq(x):
+    return float(np.dot(x, x))
+
+
+def band(tension, low, high):
+    return max(0.0, low - tension) ** 2 + max(0.0, tension - high) ** 2
+
+
+def weighted_sum(terms):
+    """-sum(w * term) with ALL_WEIGHTS, terms in the order of WEIGHT_NAMES."""
+    return -sum(ALL_WEIGHTS[name] * value for name, value in zip(WEIGHT_NAMES, terms.values()))
+
+
+def assert_sum_rule(reward, info):
+    assert reward == sum(info["reward_components"].values())
+
+
+# ----------------------------------------------------------------------------- weighted terms, hand values
+def test_weighted_terms_by_hand_individual():
+    low, high = 3.9, 4.0
+    env = weighted_terms(cable_comanip_env.parallel_env(), mode="individual", tension_band_limits=(low, high),
+                         **ALL_WEIGHTS)
+    _, infos = env.reset(options=exact_start(env))
+    assert all(info["reward_components"] == {} for info in infos.values())
+    previous = None
+    band_seen = 0.0
+    for actions in ACTIONS:
+        _, rewards, _, _, infos = env.step(actions)
+        for agent, info in infos.items():
+            a = np.clip(actions[agent].astype(float), -1, 1)
+            expected = {"position_error": info["load_position_error"],
+                        "attitude_error": info["load_attitude_error"],
+                        "effort": sq(a),
+                        "action_rate": 0.0 if previous is None else sq(a - previous[agent]),
+                        "tension_band": band(info["cable_tension"], low, high),
+                        "storage": info["storage"]}
+            band_seen += expected["tension_band"]
+            values = info["reward_term_values"]
+            assert values.keys() == expected.keys()
+            for term, value in expected.items():
+                assert values[term] == pytest.approx(value, abs=TOL), term
+            components = info["reward_components"]
+            assert tuple(components) == WEIGHT_NAMES
+            for name, term in zip(WEIGHT_NAMES, expected):
+                assert components[name] == pytest.approx(-ALL_WEIGHTS[name] * expected[term], abs=TOL)
+            assert rewards[agent] == pytest.approx(weighted_sum(expected), abs=TOL)
+            assert_sum_rule(rewards[agent], info)
+        previous = {agent: np.clip(act.astype(float), -1, 1) for agent, act in actions.items()}
+    assert infos["master"]["reward_term_values"]["action_rate"] > 0 and band_seen > 0
+    assert rewards["master"] != rewards["slave"]  # individual: different efforts, tensions
+
+
+def test_team_mode_is_the_mean_of_individual_terms():
+    team = weighted_terms(cable_comanip_env.parallel_env(), mode="team", **ALL_WEIGHTS)
+    individual = weighted_terms(cable_comanip_env.parallel_env(), mode="individual", **ALL_WEIGHTS)
+    for env in (team, individual):
+        env.reset(options=exact_start(env))
+    for actions in ACTIONS:
+        _, team_rewards, _, _, team_infos = team.step(actions)
+        _, ind_rewards, _, _, ind_infos = individual.step(actions)
+        assert team_rewards["master"] == team_rewards["slave"]
+        assert ind_rewards["master"] != ind_rewards["slave"]
+        assert team_rewards["master"] == pytest.approx(0.5 * (ind_rewards["master"] + ind_rewards["slave"]), abs=TOL)
+        for key in REWARD_KEYS:
+            for name, value in team_infos["slave"][key].items():
+                mean = 0.5 * (ind_infos["master"][key][name] + ind_infos["slave"][key][name])
+                assert value == pytest.approx(mean, abs=TOL), (key, name)
+        for agent in team_infos:
+            assert_sum_rule(team_rewards[agent], team_infos[agent])
+
+
+@pytest.mark.parametrize("mode", ["team", "individual"])
+def test_default_weights_reproduce_the_env_reward(mode):
+    plain = cable_comanip_env.parallel_env(reward__mode=mode)
+    wrapped = weighted_terms(cable_comanip_env.parallel_env(reward__mode=mode))
+    assert wrapped.rule.weights.mode.value == mode
+    plain.reset(seed=3)
+    wrapped.reset(seed=3)
+    for actions in ACTIONS:
+        _, expected, _, _, _ = plain.step(actions)
+        _, rewards, _, _, _ = wrapped.step(actions)
+        for agent in expected:
+            assert rewards[agent] == pytest.approx(expected[agent], abs=TOL)
+
+
+def test_action_rate_restarts_at_reset():
+    env = weighted_terms(cable_comanip_env.parallel_env(), mode="individual", action_rate=1.0)
+    env.reset(seed=0)
+    env.step(ACTIONS[0])
+    env.reset(seed=0)
+    _, _, _, _, infos = env.step(ACTIONS[1])
+    assert infos["master"]["reward_term_values"]["action_rate"] == 0.0
+
+
+def test_tension_band_default_limits_by_hand():
+    # Slave breaking tension 6 N: its default band is [0.5, 3] N, below its ~3.8 N start tension.
+    env = weighted_terms(cable_comanip_env.parallel_env(cables__slave__breaking_tension=6.0),
+                         mode="individual", tension_band=1.0)
+    env.reset(options=exact_start(env))
+    _, _, terminations, _, infos = env.step({a: np.zeros(3, np.float32) for a in env.possible_agents})
+    assert not terminations["slave"]
+    slave, master = infos["slave"], infos["master"]
+    assert slave["cable_tension"] > 3.0
+    assert slave["reward_term_values"]["tension_band"] == pytest.approx((slave["cable_tension"] - 3.0) ** 2, abs=TOL)
+    assert 0.5 < master["cable_tension"] < 20.0 and master["reward_term_values"]["tension_band"] == 0.0
+    assert slave["reward_components"]["tension_band"] == -slave["reward_term_values"]["tension_band"]
+
+
+def test_tension_band_below_low_on_a_centralized_view():
+    low, high = 10.0, 12.0  # both cables are slack with respect to this band
+    env = weighted_terms(FakeView(("master", "slave")), tension_band=2.0, tension_band_limits=[low, high])
+    env.reset(options=exact_start(env))
+    _, reward, _, _, info = env.step(np.zeros(6, np.float32))
+    t_master, t_slave = info["cable_tensions"]
+    expected = 0.5 * ((low - t_master) ** 2 + (low - t_slave) ** 2)
+    assert expected > 0
+    assert info["reward_term_values"]["tension_band"] == pytest.approx(expected, abs=TOL)
+    assert info["reward_components"]["tension_band"] == pytest.approx(-2.0 * expected, abs=TOL)
+    assert_sum_rule(reward, info)
+
+
+# ----------------------------------------------------------------------------- Gymnasium views
+@pytest.mark.parametrize("controlled", [("slave",), ("master",), ("master", "slave")])
+def test_gym_view_terms_by_hand(controlled):
+    env = weighted_terms(FakeView(controlled), **ALL_WEIGHTS)
+    assert isinstance(env, RewardGymWrapper) and isinstance(env, gymnasium.Wrapper)
+    _, info = env.reset(options=exact_start(env))
+    assert info["reward_components"] == {}
+    k = len(controlled)
+    breaking = [env.unwrapped.config.cables[cable_comanip_env.AGENTS.index(a)].breaking_tension for a in controlled]
+    previous = None
+    for actions in ACTIONS:
+        action = np.concatenate([actions[a] for a in controlled])
+        _, reward, _, _, info = env.step(action)
+        a = np.clip(action.astype(float), -1, 1).reshape(k, 3)
+        expected = {"position_error": info["load_position_error"], "attitude_error": info["load_attitude_error"],
+                    "effort": np.mean([sq(r) for r in a]),
+                    "action_rate": 0.0 if previous is None else np.mean([sq(r) for r in a - previous]),
+                    "tension_band": np.mean([band(t, 0.5, 0.5 * b) for t, b in zip(info["cable_tensions"], breaking)]),
+                    "storage": info["storage"]}
+        for term, value in expected.items():
+            assert info["reward_term_values"][term] == pytest.approx(value, abs=TOL), term
+        assert reward == pytest.approx(weighted_sum(expected), abs=TOL)
+        assert_sum_rule(reward, info)
+        previous = a
+    assert info["reward_term_values"]["action_rate"] > 0
+
+
+def test_gym_view_ignores_mode():
+    rewards = []
+    for mode in ("team", "individual"):
+        env = weighted_terms(FakeView(("master", "slave")), mode=mode)
+        env.reset(seed=1)
+        rewards.append([env.step(np.concatenate([a["master"], a["slave"]]))[1] for a in ACTIONS])
+    assert rewards[0] == rewards[1]
+
+
+# ----------------------------------------------------------------------------- sum rule, stacking
+def test_sum_rule_for_stacked_wrappers_on_the_parallel_env():
+    env = stack(cable_comanip_env.parallel_env())
+    assert isinstance(env, RewardParallelWrapper)
+    observations, _ = env.reset(seed=2)
+    policy = AdmittancePolicy(env)
+    for step in range(30):
+        actions = ACTIONS[step % 2] if step < 4 else policy.act(observations)
+        observations, rewards, _, _, infos = env.step(actions)
+        for agent in rewards:
+            components = infos[agent]["reward_components"]
+            assert tuple(components) == WEIGHT_NAMES + ("shaping", "success_bonus", "termination_penalty")
+            assert_sum_rule(rewards[agent], infos[agent])
+
+
+def test_sum_rule_for_stacked_wrappers_on_a_gym_view():
+    env = stack(FakeView(("slave",)))
+    env.reset(seed=2)
+    for step in range(30):
+        _, reward, terminated, truncated, info = env.step(ACTIONS[step % 2]["slave"] if step < 4 else np.zeros(3))
+        assert_sum_rule(reward, info)
+        assert isinstance(reward, float)
+
+
+def test_additive_wrapper_keeps_the_env_reward_as_a_component():
+    plain = cable_comanip_env.parallel_env()
+    env = success_bonus(cable_comanip_env.parallel_env(), bonus=0.25)
+    plain.reset(seed=4)
+    env.reset(seed=4)
+    _, expected, _, _, _ = plain.step(ACTIONS[0])
+    _, rewards, _, _, infos = env.step(ACTIONS[0])
+    assert infos["slave"]["reward_components"] == {"env": expected["slave"], "success_bonus": 0.0}
+    assert rewards["slave"] == expected["slave"]
+
+
+def test_metrics_are_untouched():
+    plain = cable_comanip_env.parallel_env()
+    env = stack(cable_comanip_env.parallel_env())
+    for e in (plain, env):
+        e.reset(seed=5)
+    for actions in ACTIONS * 3:
+        obs_a, _, term_a, trunc_a, infos_a = plain.step(actions)
+        obs_b, _, term_b, trunc_b, infos_b = env.step(actions)
+        assert term_a == term_b and trunc_a == trunc_b
+        for agent in infos_a:
+            np.testing.assert_array_equal(obs_a[agent], obs_b[agent])
+            assert "reward_components" not in infos_a[agent]
+            assert {k: v for k, v in infos_b[agent].items() if k not in REWARD_KEYS} == infos_a[agent]
+
+
+def test_inner_infos_are_not_modified():
+    inner = cable_comanip_env.parallel_env()
+    env = stack(inner)
+    env.reset(seed=0)
+    env.step(ACTIONS[0])
+    assert all("reward_components" not in info for info in inner._last_infos.values())
+
+
+# ----------------------------------------------------------------------------- potential shaping
+def episode(env, actions_of, agent=None):
+    """One episode from the exact start: (infos from the reset on, rewards, (terminated, truncated)).
+
+    For a parallel env, those of `agent`; `agent=None` for a Gymnasium env.
+    """
+    pick = (lambda x: x) if agent is None else (lambda x: x[agent])
+    _, info = env.reset(options=exact_start(env))
+    infos, rewards = [pick(info)], []
+    while True:
+        _, reward, terminated, truncated, info = env.step(actions_of(len(rewards)))
+        infos.append(pick(info))
+        rewards.append(pick(reward))
+        assert_sum_rule(pick(reward), pick(info))
+        if pick(terminated) or pick(truncated):
+            return infos, rewards, (pick(terminated), pick(truncated))
+
+
+def check_shaping(infos, flags, gamma, scale):
+    """F_t = gamma Phi(s_t+1) - Phi(s_t) and the telescoping shaped return."""
+    shaping = [info["reward_components"]["shaping"] for info in infos[1:]]
+    phi = [-scale * info["storage"] for info in infos]
+    if flags[0]:  # terminated: the absorbing state has Phi = 0
+        phi[-1] = 0.0
+    for t, value in enumerate(shaping):
+        assert value == pytest.approx(gamma * phi[t + 1] - phi[t], abs=TOL)
+    shaped_return = sum(gamma ** t * f for t, f in enumerate(shaping))
+    assert shaped_return == pytest.approx(gamma ** len(shaping) * phi[-1] - phi[0], rel=1e-9, abs=1e-12)
+    return shaping
+
+
+def test_shaping_on_truncation_uses_the_real_potential():
+    gamma, scale = 0.9, 2.0
+    env = potential_shaping(cable_comanip_env.parallel_env(time_limit=0.2), gamma, scale)
+    for agent in env.possible_agents:
+        infos, _, flags = episode(env, lambda t: ACTIONS[t % 2], agent)
+        assert flags == (False, True) and len(infos) == 11 and infos[-1]["storage"] > 0
+        shaping = check_shaping(infos, flags, gamma, scale)
+        assert shaping[-1] == pytest.approx(gamma * -scale * infos[-1]["storage"] + scale * infos[-2]["storage"],
+                                            abs=TOL)
+
+
+def test_shaping_on_termination_uses_zero_potential():
+    gamma, scale = 0.97, 1.0
+    env = potential_shaping(cable_comanip_env.parallel_env(), gamma, scale)
+    infos, _, flags = episode(env, lambda t: {"master": np.ones(3, np.float32), "slave": np.zeros(3)}, "slave")
+    assert flags == (True, False) and infos[-1]["termination_reason"] is not None
+    shaping = check_shaping(infos, flags, gamma, scale)
+    assert shaping[-1] == pytest.approx(scale * infos[-2]["storage"], abs=TOL)  # gamma * 0 - Phi(s_T-1)
+
+
+def test_shaping_on_a_gym_view():
+    gamma, scale = 0.99, 0.5
+    env = potential_shaping(FakeView(("master", "slave"), time_limit=0.3), gamma, scale)
+    infos, _, flags = episode(env, lambda t: np.concatenate([ACTIONS[t % 2]["master"], ACTIONS[t % 2]["slave"]]))
+    assert flags == (False, True)
+    check_shaping(infos, flags, gamma, scale)
+
+
+# ----------------------------------------------------------------------------- bonus and penalty
+def test_success_bonus_every_step_or_once():
+    for once, expected in ((False, [0.5, 0.5, 0.5]), (True, [0.5, 0.0, 0.0])):
+        env = success_bonus(cable_comanip_env.parallel_env(), bonus=0.5, once=once)
+        env.reset(options=exact_start(env, offset=(0, 0, 0), rpy_offset=(0, 0, 0)))
+        got = []
+        for _ in expected:
+            _, rewards, _, _, infos = env.step({a: np.zeros(3, np.float32) for a in env.possible_agents})
+            assert infos["master"]["is_success"]
+            got.append(infos["master"]["reward_components"]["success_bonus"])
+            assert_sum_rule(rewards["master"], infos["master"])
+        assert got == expected
+    env = success_bonus(cable_comanip_env.parallel_env(), bonus=0.5)
+    env.reset(options=exact_start(env))
+    _, _, _, _, infos = env.step(ACTIONS[0])
+    assert not infos["slave"]["is_success"] and infos["slave"]["reward_components"]["success_bonus"] == 0.0
+
+
+def test_termination_penalty_only_on_the_failing_step():
+    env = termination_penalty(cable_comanip_env.parallel_env(), penalty=7.0)
+    env.reset(options=exact_start(env))
+    penalties = []
+    while env.agents:
+        _, rewards, terminations, _, infos = env.step({"master": np.ones(3, np.float32), "slave": np.zeros(3)})
+        penalties.append(infos["slave"]["reward_components"]["termination_penalty"])
+        assert_sum_rule(rewards["slave"], infos["slave"])
+    assert terminations["slave"] and infos["slave"]["termination_reason"] is not None
+    assert penalties[-1] == -7.0 and set(penalties[:-1]) == {0.0} and len(penalties) > 1
+
+
+def test_no_termination_penalty_on_truncation():
+    env = termination_penalty(FakeView(("slave",), time_limit=0.1), penalty=7.0)
+    env.reset(seed=0)
+    for _ in range(5):
+        _, reward, terminated, truncated, info = env.step(np.zeros(3, np.float32))
+        assert info["reward_components"]["termination_penalty"] == 0.0
+    assert truncated and not terminated
+
+
+@pytest.mark.parametrize("terminated, truncated, reason, expected", [
+    (True, False, "cable_broken", -7.0), (False, True, None, 0.0), (False, True, "cable_broken", 0.0),
+    (True, False, None, 0.0), (False, False, None, 0.0)])
+def test_termination_penalty_rule(terminated, truncated, reason, expected):
+    learner = TerminationPenaltyRule(7.0).learner((0,))
+    step = StepData({"termination_reason": reason}, np.zeros((1, 3)), np.ones(1), terminated, truncated)
+    assert learner.step(step).components == {"termination_penalty": expected}
+
+
+# ----------------------------------------------------------------------------- weights and bad input
+def test_weights_defaults_mapping_and_keywords():
+    env = cable_comanip_env.parallel_env(reward={"effort": 0.05, "mode": "individual"})
+    weights = weighted_terms(env).rule.weights
+    assert (weights.position, weights.attitude, weights.effort, weights.mode.value) == (1.0, 1.0, 0.05, "individual")
+    assert (weights.action_rate, weights.tension_band, weights.storage) == (0.0, 0.0, 0.0)
+    weights = weighted_terms(env, {"effort": 0.2, "storage": 0.1, "mode": "team"}, effort=0.3).rule.weights
+    assert (weights.effort, weights.storage, weights.mode.value) == (0.3, 0.1, "team")
+    given = RewardTermWeights(position=2.0)
+    assert weighted_terms(env, given, attitude=0.5).rule.weights == RewardTermWeights(position=2.0, attitude=0.5)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"positon": 1.0}, r"unknown reward key 'positon'; did you mean 'position'\?"),
+    ({"weights": {"action_rat": 1.0}}, r"did you mean 'action_rate'\?"),
+    ({"zzz": 1.0}, r"unknown reward key 'zzz'; expected one of"),
+    ({"effort": -0.1}, r"reward\.effort=-0\.1 must be >= 0"),
+    ({"storage": float("nan")}, r"reward\.storage=nan is not finite"),
+    ({"attitude": "a lot"}, r"reward\.attitude='a lot' is not a number"),
+    ({"mode": "everyone"}, r"reward\.mode='everyone' must be one of"),
+    ({"tension_band": (0.5, 2.0)}, r"give the band as tension_band_limits"),
+    ({"tension_band_limits": (2.0, 1.0)}, r"needs high > low"),
+    ({"tension_band_limits": (-1.0, 2.0)}, r"low=-1\.0 must be >= 0"),
+    ({"tension_band_limits": 3.0}, r"must be \(low, high\)"),
+    ({"tension_band_limits": (30.0, None)}, r"not below the default high 20\.0 N .* master cable"),
+    ({"weights": [1.0]}, r"weights must be a mapping"),
+])
+def test_bad_weights(kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        weighted_terms(cable_comanip_env.parallel_env(), **kwargs)
+
+
+@pytest.mark.parametrize("wrapper, kwargs, message", [
+    (potential_shaping, {"gamma": 0.0}, r"gamma=0\.0 must be in \(0, 1\]"),
+    (potential_shaping, {"gamma": 1.01}, r"gamma=1\.01 must be in \(0, 1\]"),
+    (potential_shaping, {"gamma": float("nan")}, r"gamma=nan is not finite"),
+    (potential_shaping, {"gamma": 0.9, "scale": -1.0}, r"scale=-1\.0 must be >= 0"),
+    (success_bonus, {"bonus": -1.0}, r"bonus=-1\.0 must be >= 0"),
+    (success_bonus, {"once": "yes"}, r"once='yes' must be True or False"),
+    (termination_penalty, {"penalty": float("inf")}, r"penalty=inf is not finite"),
+])
+def test_bad_wrapper_arguments(wrapper, kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        wrapper(cable_comanip_env.parallel_env(), **kwargs)
+
+
+class NotOurGymEnv(gymnasium.Env):
+    observation_space = spaces.Box(-1, 1, (1,))
+    action_space = spaces.Box(-1, 1, (1,))
+
+
+@pytest.mark.parametrize("wrapper", [weighted_terms, lambda env: potential_shaping(env, 0.9), success_bonus,
+                                     termination_penalty])
+def test_wrapping_something_else_is_refused(wrapper):
+    with pytest.raises(TypeError, match="wrap a pettingzoo.ParallelEnv or a gymnasium.Env, got object"):
+        wrapper(object())
+    with pytest.raises(TypeError, match="an AEC env: use cable_comanip_env.parallel_env"):
+        wrapper(cable_comanip_env.env())
+    with pytest.raises(ValueError, match="NotOurGymEnv has no EnvConfig 'config'"):
+        wrapper(NotOurGymEnv())
+    view = FakeView()
+    view.controlled_agents = ()
+    with pytest.raises(ValueError, match="has no 'controlled_agents'"):
+        wrapper(view)
+
+
+# ----------------------------------------------------------------------------- PettingZoo API
+@pytest.mark.filterwarnings("ignore:reset ignores unknown option", "ignore:We recommend agents to be named",
+                            "ignore:Agents have different observation space sizes",
+                            "ignore:Observations are different shapes")
+def test_parallel_api_on_stacked_wrappers():
+    parallel_api_test(stack(cable_comanip_env.parallel_env(time_limit=1.0)), num_cycles=100)
+
+
+def test_wrapped_parallel_env_forwards_the_env_api():
+    inner = cable_comanip_env.parallel_env()
+    env = stack(inner)
+    assert env.unwrapped is inner and env.config is inner.config
+    assert env.possible_agents == ["master", "slave"] and env.agents == []
+    env.reset(seed=0)
+    assert env.agents == ["master", "slave"]
+    assert env.observation_space("slave") is inner.observation_space("slave")
+    assert env.action_space("master") is inner.action_space("master")
+    assert env.observation_layout("master") == inner.observation_layout("master")
+    np.testing.assert_array_equal(env.state(), inner.state())
+    assert math.isfinite(float(env.state()[0]))
