@@ -262,6 +262,22 @@ def test_sum_rule_for_stacked_wrappers_on_a_gym_view():
         assert isinstance(reward, float)
 
 
+@pytest.mark.parametrize("env_id", sorted(cable_comanip_env.GYM_IDS))
+def test_sum_rule_on_the_registered_views(env_id):
+    """The real views: wrappers on top of gym.make, and a view over a wrapped parallel env."""
+    on_top = stack(gymnasium.make(env_id))
+    assert isinstance(on_top, RewardGymWrapper)
+    view = gymnasium.make(env_id).unwrapped
+    underneath = type(view)(parallel_env=stack(cable_comanip_env.parallel_env()))
+    for env in (on_top, underneath):
+        env.reset(seed=3)
+        for _ in range(20):
+            _, reward, _, _, info = env.step(np.full(env.action_space.shape, 0.01, np.float32))
+            assert_sum_rule(reward, info)
+            assert "load_position_error" in info and "other" not in info["reward_components"]
+            assert len(info["cable_tensions"]) == len(env.unwrapped.controlled_agents)
+
+
 def test_additive_wrapper_keeps_the_env_reward_as_a_component():
     plain = cable_comanip_env.parallel_env()
     env = success_bonus(cable_comanip_env.parallel_env(), bonus=0.25)
