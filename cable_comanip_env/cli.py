@@ -7,6 +7,10 @@ Subcommands:
   per case; optionally ``--plot FILE.png`` and ``--json FILE`` (``-`` for stdout).
 * ``cable-comanip bench``: steps per second of raw MuJoCo, the parallel env and the AEC env,
   and the env/raw ratios (see :mod:`cable_comanip_env.bench`).
+* ``cable-comanip train``: train a learner with Stable-Baselines3 and write a run directory
+  (see :mod:`cable_comanip_env.learning.train`; needs the ``train`` extra).
+* ``cable-comanip compare``: evaluate the admittance baseline and trained runs on the same
+  held-out starts and print one table (see :mod:`cable_comanip_env.comparison`).
 * ``cable-comanip --version``.
 
 Exit codes: 0 on success (also when a Theorem 3 check does not match: that is a result, not
@@ -19,6 +23,9 @@ Examples::
     cable-comanip evaluate --internal-forces 1.5 0.7 0.1 --seeds 10 --plot errors.png
     cable-comanip evaluate --seeds 0 3 7 --set task.time_limit=10.0 --json - > results.json
     cable-comanip bench --steps 5000 --repeats 3
+    cable-comanip train --env slave-only --algo ppo --timesteps 3000000 --seed 0 --out runs/slave
+    cable-comanip compare runs/slave runs/shared --plot compare.png
+    cable-comanip compare --pretrained
 """
 
 from __future__ import annotations
@@ -118,6 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_evaluate(commands)
     _add_bench(commands)
+    _add_train(commands)
+    _add_compare(commands)
     return parser
 
 
@@ -163,6 +172,63 @@ def _add_bench(commands) -> None:
     parser.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the random actions (default: 0)")
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON; '-' for stdout")
     parser.set_defaults(run=_bench)
+
+
+def _add_train(commands) -> None:
+    from .learning.algorithms import ALGORITHMS
+    from .learning.hyperparams import ENV_KINDS
+
+    parser = commands.add_parser(
+        "train", help="train a learner with Stable-Baselines3 (needs the train extra)",
+        description="Train a policy on one learner view with Stable-Baselines3. Hyperparameters come from "
+                    "configs/hyperparams/<algo>.yaml (RL-Zoo style) unless --hyperparams is given. Writes "
+                    "model.zip, vecnormalize.pkl, best/, config.yaml, train.yaml, metadata.json and tb/ to --out.")
+    parser.add_argument("--env", required=True, choices=ENV_KINDS,
+                        help="the learner: slave-only / master-only (the other robot runs the baseline), "
+                             "centralized (the oracle with communication), shared (one policy, both robots)")
+    parser.add_argument("--algo", default="ppo", choices=sorted(ALGORITHMS), help="SB3 algorithm (default: ppo)")
+    parser.add_argument("--timesteps", type=_positive_float_int, default=None,
+                        help="SB3 timesteps (agent-steps for shared; default: the hyperparameter entry's)")
+    parser.add_argument("--seed", type=_non_negative_int, default=0, help="training seed (default: 0)")
+    _add_common(parser)
+    parser.add_argument("--out", required=True, metavar="DIR", help="run directory to create")
+    parser.add_argument("--hyperparams", metavar="FILE.yaml", help="hyperparameter file (default: the shipped one)")
+    parser.add_argument("--n-envs", type=_positive_int, default=None, help="override the entry's env copies")
+    parser.add_argument("--eval-freq", type=_non_negative_int, default=None,
+                        help="evaluate on validation seeds every N timesteps (0: never; default: the entry's)")
+    parser.add_argument("--eval-episodes", type=_positive_int, default=None, help="episodes per evaluation")
+    parser.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default: 1)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(run=_train)
+
+
+def _add_compare(commands) -> None:
+    parser = commands.add_parser(
+        "compare", help="evaluate the baseline and trained runs on the same held-out starts",
+        description="Evaluate the admittance baseline and each trained run on the same scenario and the same "
+                    "held-out initial states (seeds no training run uses) and print one table.")
+    parser.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run directories written by cable-comanip train")
+    parser.add_argument("--pretrained", action="store_true", help="also compare the policies shipped with the package")
+    _add_common(parser)
+    parser.add_argument("--seeds", nargs="+", default=None, metavar="SEED",
+                        help="as for evaluate (default: the 20 held-out seeds 10000:10020)")
+    parser.add_argument("--no-baseline", dest="baseline", action="store_false", help="leave the baseline out")
+    parser.add_argument("--plot", metavar="FILE.png", help="plot the error curves (needs matplotlib)")
+    parser.add_argument("--json", metavar="FILE", help="write every metric as JSON; '-' for stdout")
+    parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(run=_compare)
+
+
+def _positive_float_int(text: str) -> int:
+    """A positive whole number, also written as 3e6."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if value != int(value) or value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number >= 1")
+    return int(value)
 
 
 def _positive_int(text: str) -> int:
@@ -225,6 +291,71 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from .learning import TRAIN_HINT
+
+    if importlib.util.find_spec("stable_baselines3") is None:
+        print(f"{PROG} train: {TRAIN_HINT}", file=sys.stderr)
+        return 1
+    from .learning.train import train
+
+    train(args.env, args.algo, out=args.out, timesteps=args.timesteps, seed=args.seed, scenario=args.scenario,
+          overrides=parse_set(args.overrides), hyperparams=args.hyperparams, progress=not args.no_progress,
+          eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, n_envs=args.n_envs, threads=args.threads,
+          log=lambda line: print(line, file=sys.stderr, flush=True))
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .comparison import (HELD_OUT_SEEDS, Contender, baseline_contender, compare, comparison_to_dict,
+                             format_comparison, format_comparison_markdown, plot_comparison)
+    from .evaluation import MATPLOTLIB_HINT
+
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else list(HELD_OUT_SEEDS)
+    overrides = parse_set(args.overrides)
+    if args.plot and importlib.util.find_spec("matplotlib") is None:
+        print(f"{PROG} compare: {MATPLOTLIB_HINT}", file=sys.stderr)
+        return 1
+    run_dirs = list(args.runs)
+    if args.runs or args.pretrained:
+        from .learning import TRAIN_HINT
+
+        if importlib.util.find_spec("stable_baselines3") is None:
+            print(f"{PROG} compare: loading trained runs needs Stable-Baselines3: {TRAIN_HINT}", file=sys.stderr)
+            return 1
+        from .learning.policies import load_run
+        from .learning.pretrained import pretrained_runs
+
+        if args.pretrained:
+            run_dirs += [str(path) for path in pretrained_runs()]
+    if not run_dirs and not args.baseline:
+        raise ValueError("nothing to compare: give run directories or --pretrained, or keep the baseline")
+    contenders = [baseline_contender()] if args.baseline else []
+    text_out = sys.stderr if args.json == "-" else sys.stdout
+    for directory in run_dirs:
+        try:
+            run = load_run(directory)
+        except FileNotFoundError as error:
+            raise ValueError(str(error)) from None
+        contenders.append(Contender(run.label, run.policy_factory, source=str(run.path)))
+        trained_on = (run.settings.get("scenario"), run.settings.get("overrides") or {},
+                      run.settings.get("hyperparams", {}).get("env_kwargs") or {})
+        if trained_on != (str(args.scenario), overrides, {}):
+            print(f"note: {run.label} was trained on scenario {trained_on[0]} with overrides "
+                  f"{ {**trained_on[2], **trained_on[1]} }; compared on {args.scenario} with {overrides}",
+                  file=text_out)
+    start = time.perf_counter()
+    comparison = compare(contenders, args.scenario, seeds, progress=not args.no_progress, **overrides)
+    elapsed = time.perf_counter() - start
+    print(format_comparison_markdown(comparison) if args.markdown else format_comparison(comparison), file=text_out)
+    print(f"\n{sum(len(c.episodes) for c in comparison.contenders)} episodes in {elapsed:.1f} s", file=text_out)
+    if args.plot:
+        print(f"plot: {plot_comparison(comparison, args.plot)}", file=text_out)
+    if args.json:
+        _write_json({"version": __version__, "elapsed_seconds": elapsed, **comparison_to_dict(comparison)}, args.json)
+    return 0
+
+
 def _write_json(payload: Dict[str, Any], target: str, stdout: Optional[TextIO] = None) -> None:
     # allow_nan=False: the payload already maps non-finite numbers to null; fail loudly otherwise.
     text = json.dumps(payload, indent=2, allow_nan=False, default=_json_default)
@@ -252,7 +383,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     try:
         return args.run(args)
-    except ValueError as error:  # ConfigError is a ValueError: bad scenario, key or value
+    except (ValueError, FileExistsError) as error:  # ConfigError is a ValueError: bad scenario, key or value
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
         print(f"{PROG} {args.command}: error: {message}", file=sys.stderr)
         return 2

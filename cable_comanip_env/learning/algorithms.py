@@ -1,0 +1,27 @@
+"""The SB3 algorithms ``cable-comanip train`` offers, by name."""
+
+from __future__ import annotations
+
+from typing import Dict, Type
+
+from ..params import ConfigError
+
+#: name -> class name in Stable-Baselines3; each has a shipped configs/hyperparams/<name>.yaml.
+ALGORITHMS: Dict[str, str] = {"ppo": "PPO", "sac": "SAC"}
+
+
+def algorithm_class(name: str) -> Type:
+    """The SB3 class of `name` (``ppo``, ``sac``, ...).
+
+    Raises:
+        ConfigError: unknown name.
+        ImportError: Stable-Baselines3 missing (with the install hint).
+    """
+    if name not in ALGORITHMS:
+        raise ConfigError(f"unknown algo {name!r}; expected one of {list(ALGORITHMS)}")
+    from . import require_sb3
+
+    require_sb3()
+    import stable_baselines3
+
+    return getattr(stable_baselines3, ALGORITHMS[name])

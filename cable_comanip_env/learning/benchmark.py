@@ -1,0 +1,87 @@
+"""Learning benchmark: wall time and env-steps per second inside SB3's ``learn``.
+
+A script, not a test (timings on shared machines are noise for pass/fail)::
+
+    python -m cable_comanip_env.learning.benchmark                       # PPO on slave-only and shared
+    python -m cable_comanip_env.learning.benchmark --env slave-only --algo sac --timesteps 10000
+
+For each learner it times, in one process: stepping the learner's vector env with random
+actions (no learning), and ``model.learn`` with the shipped hyperparameters for the same number
+of timesteps (no periodic evaluation, no progress bar). The ratio shows what SB3 and torch add
+on top of the env.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+
+def bench_learner(env_kind: str, algo: str, timesteps: int, seed: int = 0, threads: int = 1) -> Dict[str, float]:
+    """Time the vector env alone and ``learn`` for `timesteps` (SB3 timesteps)."""
+    import torch
+
+    from .algorithms import algorithm_class
+    from .hyperparams import load_hyperparams
+    from .train import make_vec_env
+
+    torch.set_num_threads(threads)
+    hyperparams = load_hyperparams(algo, env_kind)
+    vec_env, _ = make_vec_env(hyperparams, seed=seed)
+    rng = np.random.default_rng(seed)
+    vec_env.reset()
+    steps = max(1, timesteps // vec_env.num_envs)
+    start = time.perf_counter()
+    for _ in range(steps):
+        vec_env.step(rng.uniform(-0.05, 0.05, (vec_env.num_envs, 3 * (2 if env_kind == "centralized" else 1))))
+    env_only = time.perf_counter() - start
+    model = algorithm_class(algo)(hyperparams.policy, vec_env, seed=seed, device="cpu", verbose=0,
+                                  policy_kwargs=hyperparams.sb3_policy_kwargs(), **hyperparams.algo_kwargs)
+    start = time.perf_counter()
+    model.learn(total_timesteps=timesteps)
+    learn = time.perf_counter() - start
+    vec_env.close()
+    per_env_step = 2 if env_kind == "shared" else 1  # SB3 counts agent-steps on the shared learner
+    trained = model.num_timesteps
+    return {"env_only_timesteps_per_second": steps * vec_env.num_envs / env_only,
+            "learn_wall_time_seconds": learn,
+            "learn_timesteps_per_second": trained / learn,
+            "learn_env_steps_per_second": trained / per_env_step / learn,
+            "timesteps": trained}
+
+
+def format_results(rows: List[Dict[str, object]]) -> str:
+    lines = ["| learner | algo | timesteps | learn wall time [s] | timesteps/s in learn | env-steps/s in learn "
+             "| vec env alone [timesteps/s] |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['env']} | {r['algo']} | {r['timesteps']:,} | {r['learn_wall_time_seconds']:.1f} "
+                     f"| {r['learn_timesteps_per_second']:,.0f} | {r['learn_env_steps_per_second']:,.0f} "
+                     f"| {r['env_only_timesteps_per_second']:,.0f} |")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    from .hyperparams import ENV_KINDS
+
+    parser = argparse.ArgumentParser(prog="python -m cable_comanip_env.learning.benchmark", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", nargs="+", choices=ENV_KINDS, default=["slave-only", "shared"])
+    parser.add_argument("--algo", nargs="+", choices=["ppo", "sac"], default=["ppo"])
+    parser.add_argument("--timesteps", type=int, default=50_000)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    args = parser.parse_args(argv)
+    rows = []
+    for algo in args.algo:
+        for env_kind in args.env:
+            rows.append({"env": env_kind, "algo": algo,
+                         **bench_learner(env_kind, algo, args.timesteps, threads=args.threads)})
+            print(format_results(rows[-1:]).splitlines()[-1], flush=True)
+    print(format_results(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

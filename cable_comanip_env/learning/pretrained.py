@@ -1,0 +1,31 @@
+"""The trained runs shipped with the package (``cable-comanip compare --pretrained``).
+
+Each subdirectory of ``cable_comanip_env/pretrained/`` is a run directory as written by
+:func:`~cable_comanip_env.learning.train.train` (model, normalisation statistics, the exact
+config and training settings, metadata), small enough to ship. The README says which command,
+budget and seed made each one.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import List
+
+
+def pretrained_directory() -> Path:
+    """Where the shipped runs live."""
+    return Path(str(resources.files("cable_comanip_env") / "pretrained"))
+
+
+def pretrained_runs() -> List[Path]:
+    """The shipped run directories, sorted by name.
+
+    Raises:
+        FileNotFoundError: the package ships none (a build without them).
+    """
+    root = pretrained_directory()
+    runs = sorted(p for p in root.iterdir() if (p / "model.zip").is_file()) if root.is_dir() else []
+    if not runs:
+        raise FileNotFoundError(f"no pretrained runs in {root}")
+    return runs

@@ -1,0 +1,144 @@
+"""The shared decentralized learner: both robots run one policy on their own local observations.
+
+:class:`SharedPolicyVecEnv` is an SB3 ``VecEnv`` over ``n`` copies of the parallel env in which
+every robot of every copy is one slot (``num_envs = 2 n``, slot ``2 i`` the master of copy
+``i``, slot ``2 i + 1`` its slave). Each slot observes :func:`shared_observation` of its own
+robot's local observation only: the vector zero-padded to the largest agent's size (the slave
+lacks ``target_position`` unless ``task.slave_knows_target_position``), then a one-hot agent id
+``[is_master, is_slave]``. Nothing of the other robot or of the load enters it, so the learned
+policy is communication-less; one network is trained on both roles' experience.
+
+SB3 counts the slots' steps: ``total_timesteps`` are agent-steps, two per env step.
+
+Written here rather than through SuperSuit's ``pettingzoo_env_to_vec_env_v1`` +
+``concat_vec_envs_v1`` (which also works) to keep the agent id and padding explicit, to accept
+SB3's ``seed=`` (SuperSuit's vector env fails on it) and to save its ~40 µs per step.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, List, Optional, Sequence
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from ..params import AGENTS
+
+
+def shared_observation_space(parallel_env) -> spaces.Box:
+    """The padded, id-tagged observation space of the shared policy."""
+    boxes = [parallel_env.observation_space(a) for a in AGENTS]
+    size = max(b.shape[0] for b in boxes)
+    low = np.zeros(size + len(AGENTS), np.float32)
+    high = np.zeros(size + len(AGENTS), np.float32)
+    for box in boxes:
+        n = box.shape[0]
+        low[:n] = np.minimum(low[:n], box.low)
+        high[:n] = np.maximum(high[:n], box.high)
+    high[size:] = 1.0
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def shared_observation(observation: np.ndarray, agent: str, size: int) -> np.ndarray:
+    """``observation`` zero-padded to ``size``, then the one-hot id of ``agent`` (float32)."""
+    out = np.zeros(size + len(AGENTS), np.float32)
+    out[:observation.shape[0]] = observation
+    out[size + AGENTS.index(agent)] = 1.0
+    return out
+
+
+class SharedPolicyVecEnv(VecEnv):
+    """Every robot of ``len(env_fns)`` parallel envs as one slot of an SB3 ``VecEnv``.
+
+    Args:
+        env_fns: callables that each build one parallel env (possibly reward-wrapped).
+
+    Episodes end for both robots of a copy at once; that copy is then reset (no seed: its own
+    generator continues) and the slot infos carry ``terminal_observation`` and
+    ``TimeLimit.truncated``, as SB3's ``DummyVecEnv``. ``seed(s)`` seeds copy ``i`` with
+    ``s + 2 i`` at the next reset.
+    """
+
+    def __init__(self, env_fns: Sequence[Callable[[], Any]]):
+        if not env_fns:
+            raise ValueError("SharedPolicyVecEnv needs at least one env")
+        self.envs = [fn() for fn in env_fns]
+        first = self.envs[0]
+        self.observation_size = max(first.observation_space(a).shape[0] for a in AGENTS)
+        observation_space = shared_observation_space(first)
+        action_space = first.action_space(AGENTS[0])
+        self.n_agents = len(AGENTS)
+        super().__init__(len(self.envs) * self.n_agents, observation_space, action_space)
+        self._actions: Optional[np.ndarray] = None
+
+    # ------------------------------------------------------------------ VecEnv API
+    def reset(self):
+        observations = []
+        for i, env in enumerate(self.envs):
+            slot = i * self.n_agents
+            options = self._options[slot] or None
+            obs, infos = env.reset(seed=self._seeds[slot], options=options)
+            for k, agent in enumerate(AGENTS):
+                self.reset_infos[slot + k] = infos[agent]
+            observations.append(self._slots(obs))
+        self._reset_seeds()
+        self._reset_options()
+        return np.concatenate(observations)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        actions = self._actions
+        if actions is None or actions.shape[0] != self.num_envs:
+            raise ValueError(f"expected {self.num_envs} actions, got {None if actions is None else actions.shape}")
+        observations, rewards, dones, slot_infos = [], [], [], []
+        for i, env in enumerate(self.envs):
+            slot = i * self.n_agents
+            obs, reward, terminated, truncated, infos = env.step(
+                {agent: actions[slot + k] for k, agent in enumerate(AGENTS)})
+            stacked = self._slots(obs)
+            done = any(terminated.values()) or any(truncated.values())
+            for k, agent in enumerate(AGENTS):
+                info = dict(infos[agent])
+                info["TimeLimit.truncated"] = bool(truncated[agent]) and not bool(terminated[agent])
+                if done:
+                    info["terminal_observation"] = stacked[k]
+                slot_infos.append(info)
+                rewards.append(reward[agent])
+                dones.append(done)
+            if done:
+                obs, infos = env.reset()
+                stacked = self._slots(obs)
+                for k, agent in enumerate(AGENTS):
+                    self.reset_infos[slot + k] = infos[agent]
+            observations.append(stacked)
+        self._actions = None
+        return (np.concatenate(observations), np.asarray(rewards, np.float32), np.asarray(dones, bool), slot_infos)
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> List[Any]:
+        return [getattr(self.envs[i // self.n_agents], attr_name) for i in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        for i in sorted({i // self.n_agents for i in self._get_indices(indices)}):
+            setattr(self.envs[i], attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> List[Any]:
+        return [getattr(self.envs[i // self.n_agents], method_name)(*method_args, **method_kwargs)
+                for i in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> List[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def seed(self, seed: Optional[int] = None):
+        seeds = super().seed(seed)
+        return seeds
+
+    # ------------------------------------------------------------------ internals
+    def _slots(self, observations) -> np.ndarray:
+        return np.stack([shared_observation(observations[a], a, self.observation_size) for a in AGENTS])

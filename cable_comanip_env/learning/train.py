@@ -1,0 +1,349 @@
+"""Train a communication-less (or the centralized oracle) policy with Stable-Baselines3.
+
+:func:`train` builds the learner's vector env from the scenario, the hyperparameter entry's
+``env_kwargs`` and reward wrappers, trains, evaluates periodically on held-out validation
+seeds, and writes a *run directory*:
+
+==================  ==================================================================
+``model.zip``       the final SB3 model
+``vecnormalize.pkl``  the observation/return normalisation statistics (if ``normalize``)
+``best/``           the same files for the model with the best validation result so far
+``config.yaml``     the exact :class:`~cable_comanip_env.params.EnvConfig` trained on
+``train.yaml``      learner, algorithm, seed, budget, scenario, overrides and the
+                    hyperparameter entry as used (reloadable)
+``metadata.json``   package versions, git commit, wall time, env-steps per second,
+                    the periodic evaluations
+``tb/``             TensorBoard logs (when tensorboard is installed)
+==================  ==================================================================
+
+Seeds: training env copy ``i`` is reset first with ``seed + i`` (then its own generator
+continues), the periodic evaluation uses :data:`VALIDATION_SEEDS`, and the comparison's
+held-out seeds (:data:`cable_comanip_env.comparison.HELD_OUT_SEEDS`) lie above both, so the
+three never overlap.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import subprocess
+import time
+from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Union
+
+import numpy as np
+import yaml
+
+from .. import __version__
+from ..config import DEFAULT_SCENARIO, config_to_yaml, load_config
+from ..env import CableComanipEnv
+from ..params import ConfigError
+from .algorithms import algorithm_class
+from .hyperparams import ENV_KINDS, REWARD_KEYS, Hyperparams, load_hyperparams
+
+#: Seeds of the periodic evaluation during training (training seeds stay below them).
+VALIDATION_SEEDS = tuple(range(5_000, 5_100))
+#: Training seeds must leave room for every env copy below :data:`VALIDATION_SEEDS`.
+MAX_TRAINING_SEED = VALIDATION_SEEDS[0] - 1_000
+
+_PACKAGES = ("cable-comanip-env", "stable-baselines3", "torch", "gymnasium", "pettingzoo", "mujoco", "numpy",
+             "scipy")
+
+
+# ---------------------------------------------------------------------------- env construction
+def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
+                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99):
+    """The parallel env with the reward wrappers of a hyperparameter entry.
+
+    Args:
+        scenario: scenario name or YAML path.
+        overrides: config overrides (env keyword form).
+        reward: ``{wrapper: kwargs}`` (keys of :data:`~.hyperparams.REWARD_KEYS`), applied in
+            that order; ``potential_shaping`` gets ``gamma``.
+        gamma: the learner's discount.
+    """
+    from .. import reward_wrappers
+
+    env = CableComanipEnv(scenario, **dict(overrides or {}))
+    for name in REWARD_KEYS:
+        if name in (reward or {}):
+            kwargs = dict(reward[name])
+            if name == "potential_shaping":
+                kwargs["gamma"] = gamma
+            env = getattr(reward_wrappers, name)(env, **kwargs)
+    return env
+
+
+def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
+                     reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99):
+    """One learner env: a Gymnasium view (``slave-only``, ``master-only``, ``centralized``) or,
+    for ``shared``, the (reward-wrapped) parallel env itself."""
+    from ..views import CentralizedView, SingleAgentView
+
+    parallel = make_parallel_env(scenario, overrides, reward, gamma)
+    if env_kind == "shared":
+        return parallel
+    if env_kind == "centralized":
+        return CentralizedView(parallel_env=parallel)
+    if env_kind in ("slave-only", "master-only"):
+        return SingleAgentView(env_kind.split("-")[0], parallel_env=parallel)
+    raise ConfigError(f"unknown learner {env_kind!r}; expected one of {list(ENV_KINDS)}")
+
+
+def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
+                 overrides: Optional[Mapping[str, Any]] = None, seed: int = 0, n_envs: Optional[int] = None):
+    """The SB3 vector env of a learner, monitored, normalised as the entry says, seeded.
+
+    Returns:
+        ``(vec_env, vec_normalize or None)``.
+    """
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+
+    from .shared import SharedPolicyVecEnv
+
+    overrides = {**hyperparams.env_kwargs, **dict(overrides or {})}
+    count = n_envs or hyperparams.n_envs
+
+    def build() -> Any:
+        return make_learner_env(hyperparams.env_kind, scenario, overrides, hyperparams.reward, hyperparams.gamma)
+
+    if hyperparams.env_kind == "shared":
+        vec_env = VecMonitor(SharedPolicyVecEnv([build] * count))
+    else:
+        vec_env = DummyVecEnv([lambda: Monitor(build())] * count)
+    vec_env.seed(seed)
+    normalizer = None
+    if hyperparams.normalize is not None:
+        normalizer = vec_env = VecNormalize(vec_env, gamma=hyperparams.gamma, **hyperparams.normalize)
+    return vec_env, normalizer
+
+
+# ---------------------------------------------------------------------------- periodic evaluation
+def _evaluation_callback(run_dir: Path, hyperparams: Hyperparams, scenario: Any, overrides: Mapping[str, Any],
+                         freq: int, episodes: int, log: Callable[[str], None]):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from ..evaluation import rollout, summarize
+    from .policies import LearnedPolicy
+
+    class PeriodicEvaluation(BaseCallback):
+        """Every `freq` timesteps: run the deterministic policy on the validation seeds, log
+        success rate and median final errors, keep the best model in ``best/``."""
+
+        def __init__(self):
+            super().__init__()
+            self.env = CableComanipEnv(scenario, **{**hyperparams.env_kwargs, **overrides})
+            self.history: List[Dict[str, Any]] = []
+            self.best_key = None
+            self.next_at = freq
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_at:
+                self.next_at += freq
+                self.evaluate()
+            return True
+
+        def evaluate(self) -> Dict[str, Any]:
+            learned = LearnedPolicy(self.model, hyperparams.env_kind, self.model.get_vec_normalize_env())
+            results = [rollout(self.env, learned.for_env(self.env), seed) for seed in VALIDATION_SEEDS[:episodes]]
+            summary = summarize(results)
+            record = {"timesteps": int(self.num_timesteps), "success_rate": summary.success_rate,
+                      "median_final_position_error": summary.median_final_position_error,
+                      "median_final_attitude_error": summary.median_final_attitude_error,
+                      "mean_return": float(np.mean([r.episode_return for r in results])),
+                      "terminated": sum(r.termination_reason is not None for r in results)}
+            self.history.append(record)
+            for key in ("success_rate", "median_final_position_error", "median_final_attitude_error", "mean_return"):
+                self.logger.record(f"eval/{key}", record[key])
+            key = (record["success_rate"], -_finite_or(record["median_final_position_error"], math.inf))
+            improved = self.best_key is None or key > self.best_key
+            if improved:
+                self.best_key = key
+                save_model(run_dir / "best", self.model)
+            log(f"eval @ {record['timesteps']:>9,d}: success {record['success_rate']:.0%}, median final error "
+                f"{record['median_final_position_error']:.4f} m / "
+                f"{math.degrees(record['median_final_attitude_error']):.2f} deg, "
+                f"{record['terminated']} terminated{' (best so far)' if improved else ''}")
+            return record
+
+    return PeriodicEvaluation()
+
+
+def _finite_or(value: float, default: float) -> float:
+    return value if math.isfinite(value) else default
+
+
+# ---------------------------------------------------------------------------- saving
+def save_model(directory: Path, model) -> None:
+    """``model.zip`` and, if the model trains on a ``VecNormalize``, ``vecnormalize.pkl``."""
+    directory.mkdir(parents=True, exist_ok=True)
+    model.save(directory / "model.zip")
+    normalizer = model.get_vec_normalize_env()
+    if normalizer is not None:
+        normalizer.save(str(directory / "vecnormalize.pkl"))
+
+
+def package_versions() -> Dict[str, Optional[str]]:
+    """Installed versions of the packages a run depends on (None: not installed)."""
+    versions: Dict[str, Optional[str]] = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            versions[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
+def git_commit() -> Optional[str]:
+    """The source checkout's commit (``+dirty`` if modified), or None outside a git checkout."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return commit + ("+dirty" if dirty else "") if commit else None
+
+
+# ---------------------------------------------------------------------------- training
+@dataclass
+class TrainResult:
+    """What :func:`train` did.
+
+    Attributes:
+        run_dir: the run directory.
+        timesteps: SB3 timesteps trained (agent-steps for ``shared``).
+        env_steps: env steps (= timesteps, or timesteps / 2 for ``shared``).
+        wall_time: seconds inside ``learn``.
+        evaluations: the periodic evaluation records.
+    """
+
+    run_dir: Path
+    timesteps: int
+    env_steps: int
+    wall_time: float
+    evaluations: List[Dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def env_steps_per_second(self) -> float:
+        return self.env_steps / self.wall_time if self.wall_time > 0 else math.nan
+
+
+def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", timesteps: Optional[int] = None,
+          seed: int = 0, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
+          hyperparams: Union[Hyperparams, str, Path, None] = None, progress: bool = True,
+          eval_freq: Optional[int] = None, eval_episodes: Optional[int] = None, n_envs: Optional[int] = None,
+          threads: int = 1, log: Callable[[str], None] = print) -> TrainResult:
+    """Train `algo` on the `env_kind` learner and write the run directory `out`.
+
+    Args:
+        env_kind: ``slave-only``, ``master-only``, ``centralized`` or ``shared``.
+        algo: ``ppo`` or ``sac``.
+        out: run directory (created; an existing ``model.zip`` there is an error).
+        timesteps: SB3 timesteps (default: the entry's ``n_timesteps``); agent-steps for ``shared``.
+        seed: training seed (SB3's and the env copies' first resets), 0..:data:`MAX_TRAINING_SEED`.
+        scenario: scenario name or YAML path.
+        overrides: config overrides on top of the entry's ``env_kwargs``.
+        hyperparams: a :class:`Hyperparams`, a hyperparameter file, or None for the shipped one.
+        progress: SB3's progress bar (needs tqdm and rich).
+        eval_freq, eval_episodes: override the entry's periodic evaluation (0: none).
+        n_envs: override the entry's number of env copies.
+        threads: torch threads (one is as fast as two on a 2-core machine).
+        log: where progress lines go.
+
+    Raises:
+        ConfigError: bad learner, algo, hyperparameters, scenario or overrides (before training).
+        FileExistsError: `out` already holds a model.
+    """
+    import torch
+
+    if not isinstance(seed, int) or not 0 <= seed <= MAX_TRAINING_SEED:
+        raise ConfigError(f"seed={seed!r} must be an integer in 0..{MAX_TRAINING_SEED} (validation seeds start "
+                          f"at {VALIDATION_SEEDS[0]})")
+    if not isinstance(hyperparams, Hyperparams):
+        hyperparams = load_hyperparams(algo, env_kind, hyperparams)
+    elif (hyperparams.algo, hyperparams.env_kind) != (algo, env_kind):
+        raise ConfigError(f"hyperparams are for {hyperparams.algo}/{hyperparams.env_kind}, not {algo}/{env_kind}")
+    overrides = dict(overrides or {})
+    env_overrides = {**hyperparams.env_kwargs, **overrides}
+    config = load_config(scenario, **env_overrides)  # fails here, before anything is written
+    timesteps = int(timesteps if timesteps is not None else hyperparams.n_timesteps)
+    if timesteps < 1:
+        raise ConfigError(f"timesteps={timesteps} must be >= 1")
+    freq = hyperparams.eval_freq if eval_freq is None else int(eval_freq)
+    episodes = hyperparams.eval_episodes if eval_episodes is None else int(eval_episodes)
+    if freq < 0 or episodes < 1 or episodes > len(VALIDATION_SEEDS):
+        raise ConfigError(f"eval_freq={freq} must be >= 0 and eval_episodes={episodes} in 1..{len(VALIDATION_SEEDS)}")
+    run_dir = Path(out)
+    if (run_dir / "model.zip").exists():
+        raise FileExistsError(f"{run_dir / 'model.zip'} exists; choose another --out")
+    if progress:
+        progress = _progress_bar_available(log)
+
+    torch.set_num_threads(threads)
+    vec_env, _ = make_vec_env(hyperparams, scenario, overrides, seed, n_envs)
+    tensorboard = str(run_dir / "tb") if _tensorboard_available() else None
+    model = algorithm_class(algo)(hyperparams.policy, vec_env, seed=seed, verbose=0, device="cpu",
+                                  tensorboard_log=tensorboard, policy_kwargs=hyperparams.sb3_policy_kwargs(),
+                                  **hyperparams.algo_kwargs)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(config_to_yaml(config))
+    settings = {"env": env_kind, "algo": algo, "seed": seed, "timesteps": timesteps, "scenario": str(scenario),
+                "overrides": overrides, "n_envs": n_envs or hyperparams.n_envs, "hyperparams_file": hyperparams.source,
+                "hyperparams": hyperparams.to_dict()}
+    (run_dir / "train.yaml").write_text(yaml.safe_dump(settings, sort_keys=False))
+    callback = _evaluation_callback(run_dir, hyperparams, scenario, overrides, freq, episodes, log) if freq else None
+
+    log(f"training {algo} on {env_kind} for {timesteps:,d} timesteps (seed {seed}) -> {run_dir}")
+    start = time.perf_counter()
+    try:
+        model.learn(total_timesteps=timesteps, callback=callback, progress_bar=progress,
+                    tb_log_name=f"{algo}_{env_kind}")
+    finally:
+        wall_time = time.perf_counter() - start
+        vec_env.close()
+    if callback is not None and (not callback.history or callback.history[-1]["timesteps"] != model.num_timesteps):
+        callback.evaluate()
+    save_model(run_dir, model)
+    trained = int(model.num_timesteps)
+    env_steps = trained // 2 if env_kind == "shared" else trained
+    result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [])
+    meta = {"cable_comanip_env": __version__, "git_commit": git_commit(), "versions": package_versions(),
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
+            "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine()},
+            "timesteps": trained, "env_steps": env_steps, "wall_time_seconds": round(wall_time, 2),
+            "env_steps_per_second": round(result.env_steps_per_second, 1),
+            "timesteps_per_second": round(trained / wall_time, 1) if wall_time > 0 else None,
+            "validation_seeds": list(VALIDATION_SEEDS[:episodes]) if freq else [],
+            "evaluations": result.evaluations}
+    (run_dir / "metadata.json").write_text(json.dumps(meta, indent=2, default=_json_default) + "\n")
+    log(f"done: {trained:,d} timesteps in {wall_time:.0f} s ({result.env_steps_per_second:,.0f} env-steps/s); "
+        f"saved {run_dir}")
+    return result
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return str(value)
+
+
+def _tensorboard_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("tensorboard") is not None
+
+
+def _progress_bar_available(log: Callable[[str], None]) -> bool:
+    import importlib.util
+
+    missing = [name for name in ("tqdm", "rich") if importlib.util.find_spec(name) is None]
+    if missing:
+        log(f"no progress bar: {' and '.join(missing)} not installed (pip install tqdm rich)")
+    return not missing
