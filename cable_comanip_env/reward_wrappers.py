@@ -40,6 +40,14 @@ The weights (:class:`RewardTermWeights`) default to the env's ``reward.position`
 unchanged). ``Phi(s')`` is 0 on a terminated step (the absorbing terminal state); on
 truncation it is the real ``Phi(s')``. ``gamma`` must be the learner's discount factor.
 
+:func:`alive_bonus` ``(env, bonus=1.0)`` ADDS ``bonus`` on every step that does not terminate
+with a failure (Gymnasium MuJoCo's ``healthy_reward``). Sizing: a failure ends the stream of
+per-step rewards, so with per-step costs ``c`` a learner prefers failing to going on whenever
+``c / (1 - gamma)`` exceeds the termination penalty; an alive bonus above the typical cost (or a
+penalty above the largest ``c / (1 - gamma)``) removes that incentive. With ``Phi = -V <= 0``
+the terminal shaping term ``-Phi(s) = scale V(s)`` is a reward, too: keep ``scale V`` at a
+failure well below the penalty.
+
 :func:`success_bonus` ``(env, bonus=1.0, once=False)`` ADDS ``bonus`` on every step where
 ``info["is_success"]`` is True (``once=True``: only on the first such step of an episode).
 
@@ -53,7 +61,8 @@ Info keys written (on a copy of the info; the inner env's dicts are never modifi
   reward is exactly ``sum(info["reward_components"].values())``. A wrapper that adds to the
   reward keeps the incoming components (or ``{"env": reward}`` when the incoming info has none;
   a residual ``"other"`` component keeps the sum when an unaware wrapper in between changed the
-  reward) and appends its own: ``"shaping"``, ``"success_bonus"``, ``"termination_penalty"``
+  reward) and appends its own: ``"shaping"``, ``"alive_bonus"``, ``"success_bonus"``,
+  ``"termination_penalty"``
   (a name already present, e.g. from stacking the same wrapper twice, is accumulated).
   :func:`weighted_terms` discards the incoming components and writes ``"position"``,
   ``"attitude"``, ``"effort"``, ``"action_rate"``, ``"tension_band"``, ``"storage"`` (each
@@ -383,6 +392,25 @@ class _BonusLearner(Learner):
         return Contribution({"success_bonus": self.rule.bonus if earned else 0.0})
 
 
+class AliveBonusRule(RewardRule):
+    """:func:`alive_bonus`: adds ``bonus`` on every step that does not end in a failure."""
+
+    def __init__(self, bonus: float):
+        self.bonus = _non_negative("alive_bonus.bonus", bonus)
+
+    def learner(self, cables):
+        return _AliveLearner(self.bonus)
+
+
+class _AliveLearner(Learner):
+    def __init__(self, bonus: float):
+        self.bonus = bonus
+
+    def step(self, step):
+        failed = step.terminated and step.info.get("termination_reason") is not None
+        return Contribution({"alive_bonus": 0.0 if failed else self.bonus})
+
+
 class TerminationPenaltyRule(RewardRule):
     """:func:`termination_penalty`: adds ``-penalty`` on a failure's terminating step."""
 
@@ -594,13 +622,21 @@ def success_bonus(env: Any, bonus: float = 1.0, once: bool = False):
     return wrap(env, SuccessBonusRule(bonus, once))
 
 
+def alive_bonus(env: Any, bonus: float = 1.0):
+    """Add ``bonus`` (>= 0) on every step that does not terminate with a failure (Gymnasium
+    MuJoCo's ``healthy_reward``): surviving then pays ``bonus / (1 - gamma)`` in discounted return,
+    so no state is worth leaving by a failure while the per-step costs stay below ``bonus``."""
+    _check_kind(env)
+    return wrap(env, AliveBonusRule(bonus))
+
+
 def termination_penalty(env: Any, penalty: float = 100.0):
     """Add ``-penalty`` (penalty >= 0) on the step that terminates with a failure, not on truncation."""
     _check_kind(env)
     return wrap(env, TerminationPenaltyRule(penalty))
 
 
-__all__ = ["Contribution", "Learner", "PotentialShapingRule", "RewardGymWrapper", "RewardParallelWrapper",
-           "RewardRule", "RewardTermWeights", "StepData", "SuccessBonusRule", "TERMS", "TerminationPenaltyRule",
-           "WeightedTermsRule", "potential_shaping", "success_bonus", "termination_penalty", "weighted_terms",
-           "wrap"]
+__all__ = ["AliveBonusRule", "Contribution", "Learner", "PotentialShapingRule", "RewardGymWrapper",
+           "RewardParallelWrapper", "RewardRule", "RewardTermWeights", "StepData", "SuccessBonusRule", "TERMS",
+           "TerminationPenaltyRule", "WeightedTermsRule", "alive_bonus", "potential_shaping", "success_bonus",
+           "termination_penalty", "weighted_terms", "wrap"]

@@ -12,11 +12,13 @@ import cable_comanip_env
 from baselines import AdmittancePolicy
 from cable_comanip_env import ConfigError
 from cable_comanip_env.reward_wrappers import (
+    AliveBonusRule,
     RewardGymWrapper,
     RewardParallelWrapper,
     RewardTermWeights,
     StepData,
     TerminationPenaltyRule,
+    alive_bonus,
     potential_shaping,
     success_bonus,
     termination_penalty,
@@ -399,6 +401,26 @@ def test_termination_penalty_only_on_the_failing_step():
         assert_sum_rule(rewards["slave"], infos["slave"])
     assert terminations["slave"] and infos["slave"]["termination_reason"] is not None
     assert penalties[-1] == -7.0 and set(penalties[:-1]) == {0.0} and len(penalties) > 1
+
+
+def test_alive_bonus_on_every_step_but_the_failing_one():
+    env = alive_bonus(cable_comanip_env.parallel_env(), bonus=2.5)
+    env.reset(options=exact_start(env))
+    bonuses = []
+    while env.agents:
+        _, rewards, terminations, _, infos = env.step({"master": np.ones(3, np.float32), "slave": np.zeros(3)})
+        bonuses.append(infos["master"]["reward_components"]["alive_bonus"])
+        assert_sum_rule(rewards["master"], infos["master"])
+        assert rewards["master"] == pytest.approx(infos["master"]["reward_components"]["env"] + bonuses[-1], abs=TOL)
+    assert terminations["master"] and bonuses[-1] == 0.0 and set(bonuses[:-1]) == {2.5}
+    truncated = alive_bonus(FakeView(("slave",), time_limit=0.1), bonus=2.5)
+    truncated.reset(seed=0)
+    for _ in range(5):
+        _, _, _, done, info = truncated.step(np.zeros(3, np.float32))
+        assert info["reward_components"]["alive_bonus"] == 2.5  # truncation is no failure
+    assert done
+    with pytest.raises(ConfigError, match="alive_bonus.bonus"):
+        AliveBonusRule(-1.0)
 
 
 def test_no_termination_penalty_on_truncation():

@@ -23,7 +23,7 @@ ENV_KINDS = ("slave-only", "master-only", "centralized", "shared")
 #: Keys of an entry that are not algorithm keywords.
 ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval")
 #: Keys of the ``reward`` section, in the order the wrappers are applied.
-REWARD_KEYS = ("weighted_terms", "potential_shaping", "success_bonus", "termination_penalty")
+REWARD_KEYS = ("weighted_terms", "potential_shaping", "alive_bonus", "success_bonus", "termination_penalty")
 EVAL_KEYS = ("freq", "episodes")
 _ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 

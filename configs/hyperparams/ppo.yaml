@@ -2,7 +2,7 @@
 # Keys: n_envs, n_timesteps, normalize (VecNormalize arguments or false), policy, policy_kwargs
 # (activation_fn by name: tanh | relu | elu), env_kwargs (config overrides of the scenario, used
 # for training and the periodic evaluation), reward (reward wrappers, applied in this order:
-# weighted_terms, potential_shaping, success_bonus, termination_penalty; shaping's gamma is the
+# weighted_terms, potential_shaping, alive_bonus, success_bonus, termination_penalty; shaping's gamma is the
 # algorithm's gamma), eval (periodic evaluation on held-out seeds); every other key goes to
 # stable_baselines3.PPO. Floats carry a decimal point (PyYAML reads 1e-3 as a string).
 # Budgets are sized for 2 CPU cores and one torch thread (SB3 PPO ~2,000 steps/s).
@@ -11,22 +11,23 @@ default: &default
   n_timesteps: 3.0e+6
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   policy: MlpPolicy
-  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -2.0}
+  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -3.0}
   n_steps: 256
   batch_size: 512
   n_epochs: 10
-  gamma: 0.99
-  gae_lambda: 0.95
+  gamma: 0.995
+  gae_lambda: 0.98
   learning_rate: 3.0e-4
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
   env_kwargs: {}
   reward:
-    weighted_terms: {position: 1.0, attitude: 1.0, effort: 0.01, tension_band: 0.01}
+    weighted_terms: {position: 1.0, attitude: 1.0, effort: 0.01}
     potential_shaping: {scale: 1.0}
+    alive_bonus: {bonus: 2.0}
     success_bonus: {bonus: 1.0}
-    termination_penalty: {penalty: 1000.0}
+    termination_penalty: {penalty: 100.0}
   eval: {freq: 100000, episodes: 5}
 
 slave-only:

@@ -16,10 +16,11 @@ default: &default
   gradient_steps: 8
   env_kwargs: {}
   reward:
-    weighted_terms: {position: 1.0, attitude: 1.0, effort: 0.01, tension_band: 0.01}
+    weighted_terms: {position: 1.0, attitude: 1.0, effort: 0.01}
     potential_shaping: {scale: 1.0}
+    alive_bonus: {bonus: 2.0}
     success_bonus: {bonus: 1.0}
-    termination_penalty: {penalty: 1000.0}
+    termination_penalty: {penalty: 100.0}
   eval: {freq: 20000, episodes: 5}
 
 slave-only:
