@@ -11,7 +11,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import cable_comanip_env  # noqa: E402
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, entry_from_dict, load_hyperparams  # noqa: E402
+from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, entry_from_dict, load_hyperparams  # noqa: E402
 from cable_comanip_env.learning.policies import LearnedPolicy  # noqa: E402
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation  # noqa: E402
 from cable_comanip_env.learning.train import make_parallel_env, make_vec_env  # noqa: E402
@@ -25,7 +25,7 @@ def test_shipped_hyperparameters_load(algo, env_kind):
     hyperparams = load_hyperparams(algo, env_kind)
     assert hyperparams.n_timesteps > 0 and hyperparams.n_envs > 0
     assert 0 < hyperparams.gamma <= 1
-    assert set(hyperparams.reward) <= {"weighted_terms", "potential_shaping", "success_bonus", "termination_penalty"}
+    assert set(hyperparams.reward) <= set(REWARD_KEYS)
     # The entry round-trips through what a run writes to train.yaml.
     again = entry_from_dict(algo, env_kind, hyperparams.to_dict())
     assert again.to_dict() == hyperparams.to_dict()
