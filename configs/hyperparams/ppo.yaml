@@ -8,7 +8,7 @@
 # Budgets are sized for 2 CPU cores and one torch thread (SB3 PPO ~2,000 steps/s).
 default: &default
   n_envs: 8
-  n_timesteps: 3.0e+6
+  n_timesteps: 2.0e+6
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
   policy: MlpPolicy
   policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -3.0}
@@ -23,10 +23,10 @@ default: &default
   max_grad_norm: 0.5
   env_kwargs: {}
   reward:
-    weighted_terms: {position: 1.0, attitude: 1.0, effort: 0.01}
+    weighted_terms: {position: 5.0, attitude: 1.0, effort: 0.01}
     potential_shaping: {scale: 1.0}
-    alive_bonus: {bonus: 2.0}
-    success_bonus: {bonus: 1.0}
+    alive_bonus: {bonus: 10.0}       # above the per-step costs: failing never pays (see reward_wrappers)
+    success_bonus: {bonus: 5.0}
     termination_penalty: {penalty: 100.0}
   eval: {freq: 100000, episodes: 5}
 
@@ -43,4 +43,5 @@ centralized:
 shared:
   <<: *default
   n_envs: 4
-  n_timesteps: 6.0e+6
+  n_timesteps: 3.6e+6
+  eval: {freq: 200000, episodes: 5}

@@ -16,10 +16,10 @@ default: &default
   gradient_steps: 8
   env_kwargs: {}
   reward:
-    weighted_terms: {position: 1.0, attitude: 1.0, effort: 0.01}
+    weighted_terms: {position: 5.0, attitude: 1.0, effort: 0.01}
     potential_shaping: {scale: 1.0}
-    alive_bonus: {bonus: 2.0}
-    success_bonus: {bonus: 1.0}
+    alive_bonus: {bonus: 10.0}       # above the per-step costs: failing never pays (see reward_wrappers)
+    success_bonus: {bonus: 5.0}
     termination_penalty: {penalty: 100.0}
   eval: {freq: 20000, episodes: 5}
 
