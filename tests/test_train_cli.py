@@ -136,3 +136,20 @@ def test_missing_sb3_gives_the_install_hint(monkeypatch, capsys, tmp_path):
     assert "pip install" in capsys.readouterr().err
     assert cli.main(["compare", str(tmp_path)]) == 1
     assert "cable-comanip-env[train]" in capsys.readouterr().err
+
+
+def test_pretrained_runs_are_small_complete_and_compare_quickly():
+    from cable_comanip_env.learning.pretrained import pretrained_runs
+
+    runs = pretrained_runs()
+    assert {load_run(path).env_kind for path in runs} >= {"slave-only", "shared"}
+    for path in runs:
+        assert sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) < 1_000_000  # bytes
+        meta = json.loads((path / "metadata.json").read_text())
+        assert meta["git_commit"] and meta["versions"]["stable-baselines3"]
+        settings = yaml.safe_load((path / "train.yaml").read_text())
+        assert settings["scenario"] == "paper_regulation" and settings["seed"] < 5_000
+    result = run_cli("compare", "--pretrained", "--seeds", "10000:10002", "--json", "-", "--no-progress", *SHORT)
+    assert result.returncode == 0, result.stderr
+    payload = json.loads(result.stdout)
+    assert len(payload["contenders"]) == 1 + len(runs)

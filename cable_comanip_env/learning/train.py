@@ -132,7 +132,8 @@ def _evaluation_callback(run_dir: Path, hyperparams: Hyperparams, scenario: Any,
 
     class PeriodicEvaluation(BaseCallback):
         """Every `freq` timesteps: run the deterministic policy on the validation seeds, log
-        success rate and median final errors, keep the best model in ``best/``."""
+        success rate and median final errors, keep the best model in ``best/`` (highest success
+        rate, then the smallest sum of the median errors divided by their tolerances)."""
 
         def __init__(self):
             super().__init__()
@@ -159,7 +160,11 @@ def _evaluation_callback(run_dir: Path, hyperparams: Hyperparams, scenario: Any,
             self.history.append(record)
             for key in ("success_rate", "median_final_position_error", "median_final_attitude_error", "mean_return"):
                 self.logger.record(f"eval/{key}", record[key])
-            key = (record["success_rate"], -_finite_or(record["median_final_position_error"], math.inf))
+            # Best: the highest success rate, then the smallest median errors in units of the tolerances.
+            task = self.env.config.task
+            errors = (_finite_or(record["median_final_position_error"], math.inf) / task.success_position_tolerance
+                      + _finite_or(record["median_final_attitude_error"], math.inf) / task.success_attitude_tolerance)
+            key = (record["success_rate"], -errors)
             improved = self.best_key is None or key > self.best_key
             if improved:
                 self.best_key = key
@@ -322,15 +327,22 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
             "timesteps_per_second": round(trained / wall_time, 1) if wall_time > 0 else None,
             "validation_seeds": list(VALIDATION_SEEDS[:episodes]) if freq else [],
             "evaluations": result.evaluations}
-    (run_dir / "metadata.json").write_text(json.dumps(meta, indent=2, default=_json_default) + "\n")
+    (run_dir / "metadata.json").write_text(json.dumps(_json_clean(meta), indent=2, allow_nan=False) + "\n")
     log(f"done: {trained:,d} timesteps in {wall_time:.0f} s ({result.env_steps_per_second:,.0f} env-steps/s); "
         f"saved {run_dir}")
     return result
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
+def _json_clean(value: Any) -> Any:
+    """JSON-able builtins: non-finite floats become None, unknown objects their text."""
+    if isinstance(value, dict):
+        return {str(k): _json_clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_clean(v) for v in value]
+    if isinstance(value, (bool, int, str)) or value is None:
+        return value
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
     return str(value)
 
 
