@@ -39,17 +39,12 @@ master-only:
 centralized:
   <<: *default
 
-# SB3 counts agent-steps here: two per env step (both robots act). The attitude is the hard part
-# for the shared learner (a 3.6M-step run with attitude weight 1 ended at 0.03 m but 19 deg), so
-# its attitude error weighs as much as the position error.
+# SB3 counts agent-steps here: two per env step (both robots act). Trials on this learner
+# oscillated and, at the default learning rate, collapsed late (see the README), hence the lower
+# learning rate.
 shared:
   <<: *default
   n_envs: 4
   n_timesteps: 6.0e+6
-  reward:
-    weighted_terms: {position: 5.0, attitude: 5.0, effort: 0.01}
-    potential_shaping: {scale: 1.0}
-    alive_bonus: {bonus: 10.0}
-    success_bonus: {bonus: 5.0}
-    termination_penalty: {penalty: 100.0}
+  learning_rate: 1.0e-4
   eval: {freq: 200000, episodes: 5}
