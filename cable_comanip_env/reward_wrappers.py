@@ -217,7 +217,7 @@ def _band_limits(value: Any) -> Tuple[float, Optional[float]]:
 # ---------------------------------------------------------------------------------------- terms
 def effort(actions: np.ndarray) -> float:
     """Mean over robots of |a_i|² of clipped actions of shape (k, 3) [-]."""
-    return float(np.mean(np.sum(actions * actions, axis=1)))
+    return float((actions * actions).sum()) / len(actions)
 
 
 def action_rate(actions: np.ndarray, previous: Optional[np.ndarray]) -> float:
@@ -225,14 +225,14 @@ def action_rate(actions: np.ndarray, previous: Optional[np.ndarray]) -> float:
     if previous is None:
         return 0.0
     change = actions - previous
-    return float(np.mean(np.sum(change * change, axis=1)))
+    return float((change * change).sum()) / len(change)
 
 
 def tension_band(tensions: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
     """Mean over cables of ``max(0, low - T)² + max(0, T - high)²`` [N²]."""
     below = np.maximum(low - tensions, 0.0)
     above = np.maximum(tensions - high, 0.0)
-    return float(np.mean(below * below + above * above))
+    return float((below * below + above * above).sum()) / len(tensions)
 
 
 def clip_actions(action: Any, robots: int) -> np.ndarray:
@@ -246,14 +246,14 @@ class StepData(NamedTuple):
 
     Attributes:
         info: the learner's info (metrics of the state after the step).
-        actions: the learner's clipped actions, shape (k, 3).
-        tensions: the tensions of the learner's cables, shape (k,) [N].
+        actions: the learner's clipped actions, shape (k, 3) (None for rules that do not use them).
+        tensions: the tensions of the learner's cables, shape (k,) [N] (as ``actions``).
         terminated, truncated: the learner's end-of-episode flags.
     """
 
     info: Mapping[str, Any]
-    actions: np.ndarray
-    tensions: np.ndarray
+    actions: Optional[np.ndarray]
+    tensions: Optional[np.ndarray]
     terminated: bool
     truncated: bool
 
@@ -275,6 +275,9 @@ class RewardRule:
 
     replaces = False
     team = False
+    #: Whether :meth:`Learner.step` reads ``StepData.actions`` and ``tensions`` (else they are
+    #: None: clipping and packing them costs more than the rest of a cheap rule).
+    uses_actions = False
 
     def learner(self, cables: Tuple[int, ...]) -> "Learner":
         raise NotImplementedError
@@ -294,6 +297,7 @@ class WeightedTermsRule(RewardRule):
     """:func:`weighted_terms`: the reward is ``-sum(w * term)``."""
 
     replaces = True
+    uses_actions = True
 
     def __init__(self, config: EnvConfig, weights: RewardTermWeights):
         self.config = config
@@ -514,9 +518,11 @@ class RewardParallelWrapper(BaseParallelWrapper):
 
     def step(self, actions):
         observations, rewards, terminations, truncations, infos = self.env.step(actions)
+        uses_actions = self.rule.uses_actions
         contributions = {
             agent: self._learners[agent].step(StepData(
-                infos[agent], clip_actions(actions[agent], 1), np.array([infos[agent]["cable_tension"]], dtype=float),
+                infos[agent], clip_actions(actions[agent], 1) if uses_actions else None,
+                np.array([infos[agent]["cable_tension"]], dtype=float) if uses_actions else None,
                 bool(terminations[agent]), bool(truncations[agent])))
             for agent in rewards}
         if self.rule.team and contributions:
@@ -555,8 +561,10 @@ class RewardGymWrapper(gymnasium.Wrapper):
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
         robots = len(self.controlled_agents)
+        uses_actions = self.rule.uses_actions
         contribution = self._learner.step(StepData(
-            info, clip_actions(action, robots), np.asarray(info["cable_tensions"], dtype=float).reshape(robots),
+            info, clip_actions(action, robots) if uses_actions else None,
+            np.asarray(info["cable_tensions"], dtype=float).reshape(robots) if uses_actions else None,
             bool(terminated), bool(truncated)))
         reward, info = apply_contribution(reward, info, contribution, self.rule.replaces)
         return observation, reward, terminated, truncated, info
