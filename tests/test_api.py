@@ -183,3 +183,15 @@ def test_rgb_render_or_skip():
         env.close()
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
     assert frame.std() > 1.0  # not a blank image
+
+
+def test_readme_python_examples_run():
+    """Every ```python block of the README runs as written (in one namespace, in order)."""
+    import re
+
+    readme = open(os.path.join(os.path.dirname(__file__), os.pardir, "README.md")).read()
+    blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    assert len(blocks) >= 3
+    namespace = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
