@@ -7,6 +7,12 @@ Cables: The Role of Internal Force for Equilibria, Stability, and Passivity", RA
     >>> import cable_comanip_env
     >>> env = cable_comanip_env.parallel_env(internal_force=1.5)
     >>> observations, infos = env.reset(seed=0)
+
+Importing the package registers the Gymnasium views :data:`GYM_IDS`
+(``CableComanip/SlaveOnly-v0``, ``MasterOnly-v0``, ``Centralized-v0``; see
+:mod:`cable_comanip_env.views`). Reward wrappers: :mod:`cable_comanip_env.reward_wrappers`;
+learning with SB3: :mod:`cable_comanip_env.learning`; the comparison with the baseline:
+:mod:`cable_comanip_env.comparison`.
 """
 
 from __future__ import annotations

@@ -396,42 +396,43 @@ class _BonusLearner(Learner):
         return Contribution({"success_bonus": self.rule.bonus if earned else 0.0})
 
 
-class AliveBonusRule(RewardRule):
-    """:func:`alive_bonus`: adds ``bonus`` on every step that does not end in a failure."""
+def failed(step: StepData) -> bool:
+    """The step ended the episode with a failure (terminated, with a termination reason)."""
+    return step.terminated and step.info.get("termination_reason") is not None
 
-    def __init__(self, bonus: float):
-        self.bonus = _non_negative("alive_bonus.bonus", bonus)
+
+class _FailureRule(RewardRule, Learner):
+    """A stateless rule paying one value on a failing step and another on every other step
+    (it is its own learner)."""
+
+    component = ""
+    on_failure = 0.0
+    otherwise = 0.0
 
     def learner(self, cables):
-        return _AliveLearner(self.bonus)
-
-
-class _AliveLearner(Learner):
-    def __init__(self, bonus: float):
-        self.bonus = bonus
+        return self
 
     def step(self, step):
-        failed = step.terminated and step.info.get("termination_reason") is not None
-        return Contribution({"alive_bonus": 0.0 if failed else self.bonus})
+        return Contribution({self.component: self.on_failure if failed(step) else self.otherwise})
 
 
-class TerminationPenaltyRule(RewardRule):
+class AliveBonusRule(_FailureRule):
+    """:func:`alive_bonus`: adds ``bonus`` on every step that does not end in a failure."""
+
+    component = "alive_bonus"
+
+    def __init__(self, bonus: float):
+        self.bonus = self.otherwise = _non_negative("alive_bonus.bonus", bonus)
+
+
+class TerminationPenaltyRule(_FailureRule):
     """:func:`termination_penalty`: adds ``-penalty`` on a failure's terminating step."""
+
+    component = "termination_penalty"
 
     def __init__(self, penalty: float):
         self.penalty = _non_negative("termination_penalty.penalty", penalty)
-
-    def learner(self, cables):
-        return _PenaltyLearner(self.penalty)
-
-
-class _PenaltyLearner(Learner):
-    def __init__(self, penalty: float):
-        self.penalty = penalty
-
-    def step(self, step):
-        failed = step.terminated and step.info.get("termination_reason") is not None
-        return Contribution({"termination_penalty": -self.penalty if failed else 0.0})
+        self.on_failure = -self.penalty
 
 
 # ---------------------------------------------------------------------------------------- combining
