@@ -56,8 +56,8 @@ class SharedPolicyVecEnv(VecEnv):
 
     Episodes end for both robots of a copy at once; that copy is then reset (no seed: its own
     generator continues) and the slot infos carry ``terminal_observation`` and
-    ``TimeLimit.truncated``, as SB3's ``DummyVecEnv``. ``seed(s)`` seeds copy ``i`` with
-    ``s + 2 i`` at the next reset.
+    ``TimeLimit.truncated``, as SB3's ``DummyVecEnv``. ``seed(s)`` (SB3's base class) seeds
+    copy ``i`` with ``s + 2 i`` at the next reset: the seed of its master's slot.
     """
 
     def __init__(self, env_fns: Sequence[Callable[[], Any]]):
@@ -134,10 +134,6 @@ class SharedPolicyVecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> List[bool]:
         return [False for _ in self._get_indices(indices)]
-
-    def seed(self, seed: Optional[int] = None):
-        seeds = super().seed(seed)
-        return seeds
 
     # ------------------------------------------------------------------ internals
     def _slots(self, observations) -> np.ndarray:
