@@ -46,6 +46,7 @@ from .evaluation import (
     _fmt_deg,
     _json_float,
     _json_value,
+    _nan_reduce,
     _progress_bar,
     admittance_policy_factory,
     force_text,
@@ -174,22 +175,17 @@ def summarize_contender(episodes: Sequence[EpisodeResult]) -> ContenderSummary:
         p90_final_attitude_error=_nan_percentile(attitude, 90),
         converged=len(converged),
         median_convergence_time=float(np.median(converged)) if converged else None,
-        max_peak_tension=_nan_stat(np.nanmax, peaks),
+        max_peak_tension=_nan_reduce(np.nanmax, peaks),
         median_peak_tension=_nan_percentile(peaks, 50),
-        mean_control_effort=_nan_stat(np.nanmean, [e.control_effort for e in episodes]),
-        mean_return=_nan_stat(np.nanmean, returns),
-        std_return=_nan_stat(np.nanstd, returns),
+        mean_control_effort=_nan_reduce(np.nanmean, [e.control_effort for e in episodes]),
+        mean_return=_nan_reduce(np.nanmean, returns),
+        std_return=_nan_reduce(np.nanstd, returns),
         terminations=dict(sorted(reasons.items())),
     )
 
 
-def _nan_stat(function, values) -> float:
-    array = np.asarray(values, dtype=float)
-    return float(function(array)) if np.isfinite(array).any() else math.nan
-
-
 def _nan_percentile(values, q: float) -> float:
-    return _nan_stat(lambda a: np.nanpercentile(a, q), values)
+    return _nan_reduce(lambda a: np.nanpercentile(a, q), values)
 
 
 @dataclass
