@@ -1,5 +1,5 @@
 """Scripted baselines for cable_comanip_env (the env never imports this package)."""
 
-from .admittance import AdmittancePolicy
+from baselines.admittance import AdmittancePolicy
 
 __all__ = ["AdmittancePolicy"]

@@ -17,7 +17,7 @@ from typing import Dict, Mapping
 
 import numpy as np
 
-from cable_comanip_env.params import AGENTS, EnvConfig
+from cable_comanip_env.core.params import AGENTS, EnvConfig
 
 
 class AdmittanceAgent:

@@ -10,9 +10,9 @@ Cables: The Role of Internal Force for Equilibria, Stability, and Passivity", RA
 
 Importing the package registers the Gymnasium views :data:`GYM_IDS`
 (``CableComanip/SlaveOnly-v0``, ``MasterOnly-v0``, ``Centralized-v0``; see
-:mod:`cable_comanip_env.views`). Reward wrappers: :mod:`cable_comanip_env.reward_wrappers`;
+:mod:`cable_comanip_env.envs.views`). Reward wrappers: :mod:`cable_comanip_env.reward_wrappers`;
 learning with SB3: :mod:`cable_comanip_env.learning`; the comparison with the baseline:
-:mod:`cable_comanip_env.comparison`.
+:mod:`cable_comanip_env.tools.compare`.
 """
 
 from __future__ import annotations
@@ -21,14 +21,13 @@ from typing import Any
 
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from .config import available_scenarios, load_config
-from .env import CableComanipEnv
-from .params import AGENTS, ConfigError, EnvConfig
-from .views import GYM_IDS, register_envs
+from cable_comanip_env._version import __version__
+from cable_comanip_env.core.config import available_scenarios, load_config
+from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.core.params import AGENTS, ConfigError, EnvConfig
+from cable_comanip_env.envs.views import GYM_IDS, register_envs
 
 register_envs()
-
-__version__ = "0.1.0"
 
 raw_env = CableComanipEnv
 

@@ -9,8 +9,8 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
-from cable_comanip_env.observations import observation_table, state_table
-from cable_comanip_env.rewards import reward_table
+from cable_comanip_env.task.observations import observation_table, state_table
+from cable_comanip_env.task.rewards import reward_table
 
 
 # PettingZoo's API tests reset with options={"options": 1} (the env warns that it ignores it),

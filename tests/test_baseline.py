@@ -8,7 +8,7 @@ import pytest
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
-from cable_comanip_env.params import AGENTS
+from cable_comanip_env.core.params import AGENTS
 
 
 def test_policy_needs_only_observations():

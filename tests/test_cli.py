@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import cable_comanip_env
-from cable_comanip_env import cli
-from cable_comanip_env.evaluation import (
+from cable_comanip_env.tools import cli
+from cable_comanip_env.tools.evaluate import (
     CaseResult,
     EpisodeResult,
     EpisodeTrace,
@@ -33,7 +33,7 @@ SHORT = ["--set", "task.time_limit=2.0"]  # 100 steps per episode keeps the subp
 
 def run_cli(*args: str, env_extra=None) -> subprocess.CompletedProcess:
     env = {**os.environ, "MPLBACKEND": "Agg", **(env_extra or {})}
-    return subprocess.run([sys.executable, "-m", "cable_comanip_env.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "cable_comanip_env.tools.cli", *args], capture_output=True,
                           text=True, timeout=120, cwd=ROOT, env=env)
 
 
@@ -321,6 +321,6 @@ def test_bench_json(capsys):
 
 def test_version():
     script = Path(sys.executable).with_name("cable-comanip")
-    command = [str(script)] if script.exists() else [sys.executable, "-m", "cable_comanip_env.cli"]
+    command = [str(script)] if script.exists() else [sys.executable, "-m", "cable_comanip_env.tools.cli"]
     proc = subprocess.run([*command, "--version"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == f"cable-comanip {cable_comanip_env.__version__}"

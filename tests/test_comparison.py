@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cable_comanip_env import ConfigError
-from cable_comanip_env.comparison import (
+from cable_comanip_env.tools.compare import (
     FIRST_HELD_OUT_SEED,
     HELD_OUT_SEEDS,
     Comparison,
@@ -26,7 +26,7 @@ from cable_comanip_env.comparison import (
     plot_comparison,
     summarize_contender,
 )
-from cable_comanip_env.evaluation import EpisodeResult, EpisodeTrace, admittance_policy_factory
+from cable_comanip_env.tools.evaluate import EpisodeResult, EpisodeTrace, admittance_policy_factory
 
 SEEDS = (10_000, 10_001, 10_002)
 SHORT = {"task__time_limit": 2.0}  # 100 steps per episode

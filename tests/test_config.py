@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import cable_comanip_env
-from cable_comanip_env.config import config_to_yaml, load_config, read_yaml, scenario_path
-from cable_comanip_env.params import ConfigError, EnvConfig
+from cable_comanip_env.core.config import config_to_yaml, load_config, read_yaml, scenario_path
+from cable_comanip_env.core.params import ConfigError, EnvConfig
 
 CONFIGS = sorted((Path(__file__).resolve().parent.parent / "configs").glob("*.yaml"))
 

@@ -15,7 +15,7 @@ from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, entry
 from cable_comanip_env.learning.policies import LearnedPolicy  # noqa: E402
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation  # noqa: E402
 from cable_comanip_env.learning.train import make_parallel_env, make_vec_env  # noqa: E402
-from cable_comanip_env.params import AGENTS, ConfigError  # noqa: E402
+from cable_comanip_env.core.params import AGENTS, ConfigError  # noqa: E402
 
 
 # ---------------------------------------------------------------------------- hyperparameters

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import cable_comanip_env
-from cable_comanip_env import maths
-from cable_comanip_env.quantities import TaskQuantities
-from cable_comanip_env.rewards import REWARD_TERMS
+from cable_comanip_env.core import energy, frames, geometry, statics
+from cable_comanip_env.task.quantities import TaskQuantities
+from cable_comanip_env.task.rewards import REWARD_TERMS
 
 TARGET = {"load_position": [0.3, 0.3, 0.2], "load_rpy": [0.0, math.pi / 8, math.pi / 7]}
 
@@ -47,13 +47,13 @@ def test_observations_are_strictly_local():
             # Own robot fixed; its cable vector l_i = p_Ri - b_i fixed too, so the force is fixed.
             own_position = np.array([0.5, -0.2, 1.8])
             cable = np.array([0.1, 0.2, 1.2])
-            rotation = maths.rotation_from_rpy(rng.uniform(-0.6, 0.6, 3))
+            rotation = frames.rotation_from_rpy(rng.uniform(-0.6, 0.6, 3))
             anchor = own_position - cable
             load_position = anchor - rotation @ env.config.load.anchors_body[agent_index]
             robots = np.zeros((2, 3))
             robots[agent_index] = own_position
             robots[other] = load_position + rng.uniform(-1.5, 1.5, 3) + [0, 0, 1.0]
-            rpy = maths.rpy_from_rotation(rotation)
+            rpy = frames.rpy_from_rotation(rotation)
             env.reset(options={"initial_state": {
                 "load_position": load_position, "load_rpy": rpy,
                 "robot_positions": {"master": robots[0], "slave": robots[1]},
@@ -94,38 +94,38 @@ FULL_GAINS = {"master": {"inertia": [[3.0, 0.5, 0.0], [0.5, 3.0, 0.2], [0.0, 0.2
 
 @pytest.mark.parametrize("overrides", [{}, {"gains": FULL_GAINS}], ids=["diagonal-gains", "full-gains"])
 def test_fast_quantities_agree_with_the_numpy_reference(overrides):
-    """The env's float hot path (quantities.py) and maths.py compute the same numbers."""
+    """The env's float hot path (quantities.py) and the NumPy reference (core) compute the same numbers."""
     env = cable_comanip_env.parallel_env(**overrides)
     rng = np.random.default_rng(3)
     quantities = TaskQuantities(env.config, env.target)
     for _ in range(20):
-        rotation = maths.rotation_from_rpy(rng.uniform(-1, 1, 3))
+        rotation = frames.rotation_from_rpy(rng.uniform(-1, 1, 3))
         load = rng.uniform(-1, 1, 3)
         robots = load + rng.uniform(-1.5, 1.5, (2, 3)) + [0, 0, 1]
         v_r, v_l, w = rng.uniform(-1, 1, (2, 3)), rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
-        forces = maths.cable_forces(env.config, robots, load, rotation)
+        forces = statics.cable_forces(env.config, robots, load, rotation)
         anchors = load + env.config.load.anchors_body @ rotation.T
         tensions = quantities.tensions(forces.ravel().tolist())
-        reference = maths.storage_function(env.config, env.target, robots, v_r, load, rotation, v_l, w)
+        reference = energy.storage_function(env.config, env.target, robots, v_r, load, rotation, v_l, w)
         fast = quantities.storage(robots.ravel().tolist(), v_r.ravel().tolist(), tensions, v_l.tolist(),
                                   w.tolist(), rotation[:, 0].tolist(), anchors.ravel().tolist())
         assert fast == pytest.approx(reference, abs=1e-12)
         assert quantities.attitude_error(rotation[:, 0]) == pytest.approx(
-            maths.attitude_error(rotation, env.target.load_rotation), abs=1e-12)
+            frames.attitude_error(rotation, env.target.load_rotation), abs=1e-12)
         assert quantities.pitch_yaw_error(rotation[:, 0]) == pytest.approx(
-            maths.pitch_yaw_error(rotation, env.target.load_rotation), abs=1e-12)
+            frames.pitch_yaw_error(rotation, env.target.load_rotation), abs=1e-12)
         assert quantities.internal_force_of(forces.ravel()) == pytest.approx(
-            maths.internal_force(forces, env.target.load_rotation), abs=1e-12)
+            statics.internal_force(forces, env.target.load_rotation), abs=1e-12)
 
 
 def test_fast_segment_distance_agrees_with_the_reference():
-    from cable_comanip_env.termination import _segment_distance
+    from cable_comanip_env.task.termination import _segment_distance
 
     rng = np.random.default_rng(5)
     for _ in range(200):
         point, start, end = rng.uniform(-1, 1, (3, 3))
         assert _segment_distance(point.tolist(), start.tolist(), end.tolist()) == pytest.approx(
-            maths.point_segment_distance(point, start, end), abs=1e-12)
+            geometry.point_segment_distance(point, start, end), abs=1e-12)
     assert _segment_distance([0, 0, 1], [0, 0, 0], [0, 0, 0]) == pytest.approx(1.0)  # degenerate segment
     assert _segment_distance([2, 1, 0], [-1, 0, 0], [1, 0, 0]) == pytest.approx(math.sqrt(2))  # past the end
 

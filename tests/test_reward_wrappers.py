@@ -11,7 +11,7 @@ from pettingzoo.test import parallel_api_test
 import cable_comanip_env
 from baselines import AdmittancePolicy
 from cable_comanip_env import ConfigError
-from cable_comanip_env.reward_wrappers import (
+from cable_comanip_env.envs.reward_wrappers import (
     AliveBonusRule,
     RewardGymWrapper,
     RewardParallelWrapper,

@@ -2,7 +2,7 @@
 
 What is checked, and against what:
 
-* Theorem 1 (equilibria): the equilibrium of :func:`maths.equilibrium` is static in MuJoCo
+* Theorem 1 (equilibria): the equilibrium of :func:`statics.equilibrium` is static in MuJoCo
   (``qacc`` ~ 0 with the input eq. (3) gives there) and stays still under the baseline; it
   satisfies eqs. (1), (5)-(8) and the load's force and torque balance.
 * Eq. (1) (cables): MuJoCo's spring read-out equals ``k (|l| - l0)^+ n`` computed here from
@@ -10,7 +10,7 @@ What is checked, and against what:
 * Theorem 3 (stability) for t_L = 1.5, 0, -1 with numerical thresholds.
 * Eq. (18) (storage function): the env's value is eq. (18) with the alignment term's
   coefficient corrected from t_L to 2 d t_L (the printed form is a storage function only for
-  d = 0.5; see ``maths.storage_function``); V never increases along a closed-loop rollout;
+  d = 0.5; see ``energy.storage_function``); V never increases along a closed-loop rollout;
   dV/dt = -v_R' B_A v_R - w_L' B_L w_L by finite differences.
 * The control period: halving it leaves the baseline's results unchanged.
 
@@ -28,7 +28,7 @@ import pytest
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
-from cable_comanip_env import maths
+from cable_comanip_env.core import frames, statics
 
 GRAVITY = 9.81
 TARGET_POSITION = np.array([0.3, 0.3, 0.2])
@@ -107,7 +107,7 @@ def storage_eq18(config, target, state, alignment_gain=1.0):
 
     Args:
         config: the env's config (parameter values only).
-        target: the target :class:`maths.Equilibrium` (p̄_Ri, f̄_i, R̄_L, t_L).
+        target: the target :class:`statics.Equilibrium` (p̄_Ri, f̄_i, R̄_L, t_L).
         state: a dict as returned by :func:`physics_state`.
         alignment_gain: c in the alignment term ``c t_L (1 - (R̄_L e1)' R_L e1)``. The paper
             writes c = 1; the derivative of V cancels the torque of the internal force only
@@ -147,7 +147,7 @@ def random_state(rng, config, internal_force, spread=1.0):
     """A random initial_state option: robots near the equilibrium of a random pose, moving."""
     position = TARGET_POSITION + spread * rng.uniform(-0.2, 0.2, 3)
     rpy = TARGET_RPY + spread * rng.uniform(-0.5, 0.5, 3)
-    eq = maths.equilibrium(config, position, maths.rotation_from_rpy(rpy), internal_force)
+    eq = statics.equilibrium(config, position, frames.rotation_from_rpy(rpy), internal_force)
     robots = eq.robot_positions + spread * rng.uniform(-0.05, 0.05, (2, 3))
     velocities = spread * rng.uniform(-0.2, 0.2, (2, 3))
     return {"load_position": position, "load_rpy": rpy,
@@ -164,7 +164,7 @@ def test_equilibrium_is_static_in_mujoco(internal_force, pose):
     """At the Theorem-1 equilibrium, at rest, with the input eq. (3) gives there, qacc = 0."""
     env = make_env(internal_force=internal_force, **POSES[pose])
     task, target, physics = env.config.task, env.target, env.physics
-    physics.set_state(target.robot_positions, target.load_position, maths.quaternion_from_rpy(task.target_rpy))
+    physics.set_state(target.robot_positions, target.load_position, frames.quaternion_from_rpy(task.target_rpy))
     # Eq. (3) at the equilibrium: -B 0 - K p̄_R - f̄ + (K p̄_R + f̄) = 0, so ctrl = 0.
     physics.data.ctrl[:] = 0.0
     mujoco.mj_forward(physics.model, physics.data)
@@ -216,7 +216,7 @@ def test_theorem1_against_maths(internal_force, pose):
     """The equilibrium satisfies eqs. (1), (5)-(8) and the load's force and torque balance."""
     env = make_env(internal_force=internal_force, **POSES[pose])
     config, eq = env.config, env.target
-    rotation = maths.rotation_from_rpy(config.task.target_rpy)
+    rotation = frames.rotation_from_rpy(config.task.target_rpy)
     np.testing.assert_allclose(eq.load_rotation, rotation, rtol=0, atol=1e-15)
     # Eqs. (6)-(8) written out here.
     axis = rotation[:, 0]
@@ -224,12 +224,12 @@ def test_theorem1_against_maths(internal_force, pose):
     expected_forces = np.stack([weight_share + internal_force * axis, weight_share - internal_force * axis])
     np.testing.assert_allclose(eq.cable_forces, expected_forces, rtol=0, atol=1e-12)
     # Eq. (1) at p̄_R gives back f̄ (via maths and via the formula written here).
-    np.testing.assert_allclose(maths.cable_forces(config, eq.robot_positions, eq.load_position, rotation),
+    np.testing.assert_allclose(statics.cable_forces(config, eq.robot_positions, eq.load_position, rotation),
                                eq.cable_forces, rtol=0, atol=1e-12)
     np.testing.assert_allclose(eq1_cable_forces(config, eq.robot_positions, eq.load_position, rotation),
                                eq.cable_forces, rtol=0, atol=1e-12)
     # Eq. (5) gives back t_L.
-    assert maths.internal_force(eq.cable_forces, rotation) == pytest.approx(internal_force, abs=1e-12)
+    assert statics.internal_force(eq.cable_forces, rotation) == pytest.approx(internal_force, abs=1e-12)
     # Force balance: the cables carry the weight; torque about the CoM vanishes.
     np.testing.assert_allclose(eq.cable_forces.sum(axis=0), config.load.mass * GRAVITY * np.array([0, 0, 1.0]),
                                rtol=0, atol=1e-12)
@@ -260,21 +260,21 @@ def test_singular_equilibrium_vertical_beam(pitch, sign, agent):
     config = make_env().config
     half_weight = 0.5 * config.load.mass * GRAVITY
     internal_force = sign * half_weight
-    rotation = maths.rotation_from_rpy([0.0, pitch, 0.3])
-    with pytest.raises(maths.SingularEquilibriumError, match=agent):
-        maths.equilibrium(config, TARGET_POSITION, rotation, internal_force)
+    rotation = frames.rotation_from_rpy([0.0, pitch, 0.3])
+    with pytest.raises(statics.SingularEquilibriumError, match=agent):
+        statics.equilibrium(config, TARGET_POSITION, rotation, internal_force)
     # The env refuses such a task at construction, with the same error.
-    with pytest.raises(maths.SingularEquilibriumError):
+    with pytest.raises(statics.SingularEquilibriumError):
         make_env(target_rpy=[0.0, pitch, 0.3], internal_force=internal_force)
     # Just off the singular force the equilibrium exists (the singularity is a point, not a band).
-    eq = maths.equilibrium(config, TARGET_POSITION, rotation, internal_force * (1 - 1e-3))
+    eq = statics.equilibrium(config, TARGET_POSITION, rotation, internal_force * (1 - 1e-3))
     assert np.linalg.norm(eq.cable_forces, axis=1).min() == pytest.approx(1e-3 * half_weight, rel=1e-6)
 
 
 def test_singular_equilibrium_weightless_load():
     """With (almost) no weight and t_L = 0 both desired cable forces vanish."""
     # A 1e-12 kg load is a valid config; Theorem 1 must refuse t_L = 0 for it but accept t_L != 0.
-    with pytest.raises(maths.SingularEquilibriumError):
+    with pytest.raises(statics.SingularEquilibriumError):
         make_env(load={"mass": 1e-12}, internal_force=0.0)
     light = make_env(load={"mass": 1e-12}, internal_force=0.5)
     np.testing.assert_allclose(np.linalg.norm(light.target.cable_forces, axis=1), 0.5, rtol=1e-9)

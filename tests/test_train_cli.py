@@ -15,9 +15,9 @@ import yaml
 pytest.importorskip("stable_baselines3")
 
 import cable_comanip_env  # noqa: E402
-from cable_comanip_env import cli  # noqa: E402
-from cable_comanip_env.config import load_config  # noqa: E402
-from cable_comanip_env.evaluation import rollout  # noqa: E402
+from cable_comanip_env.tools import cli  # noqa: E402
+from cable_comanip_env.core.config import load_config  # noqa: E402
+from cable_comanip_env.tools.evaluate import rollout  # noqa: E402
 from cable_comanip_env.learning.hyperparams import ENV_KINDS  # noqa: E402
 from cable_comanip_env.learning.policies import load_run  # noqa: E402
 
@@ -29,7 +29,7 @@ BUDGETS = {"ppo": "256", "sac": "5256"}
 
 def run_cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-m", "cable_comanip_env.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "cable_comanip_env.tools.cli", *args], capture_output=True, text=True,
                           timeout=timeout, cwd=ROOT, env=env)
 
 

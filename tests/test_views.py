@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
-from cable_comanip_env.views import GYM_IDS, CentralizedView, SingleAgentView
+from cable_comanip_env.envs.views import GYM_IDS, CentralizedView, SingleAgentView
 
 IDS = sorted(GYM_IDS)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Dict, Type
 
-from ..params import ConfigError
+from cable_comanip_env.core.params import ConfigError
 
 #: name -> class name in Stable-Baselines3; each has a shipped configs/hyperparams/<name>.yaml.
 ALGORITHMS: Dict[str, str] = {"ppo": "PPO", "sac": "SAC"}
@@ -19,7 +19,7 @@ def algorithm_class(name: str) -> Type:
     """
     if name not in ALGORITHMS:
         raise ConfigError(f"unknown algo {name!r}; expected one of {list(ALGORITHMS)}")
-    from . import require_sb3
+    from cable_comanip_env.learning import require_sb3
 
     require_sb3()
     import stable_baselines3

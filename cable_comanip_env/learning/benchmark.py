@@ -24,9 +24,9 @@ def bench_learner(env_kind: str, algo: str, timesteps: int, seed: int = 0, threa
     """Time the vector env alone and ``learn`` for `timesteps` (SB3 timesteps)."""
     import torch
 
-    from .algorithms import algorithm_class
-    from .hyperparams import load_hyperparams
-    from .train import make_vec_env
+    from cable_comanip_env.learning.algorithms import algorithm_class
+    from cable_comanip_env.learning.hyperparams import load_hyperparams
+    from cable_comanip_env.learning.train import make_vec_env
 
     torch.set_num_threads(threads)
     hyperparams = load_hyperparams(algo, env_kind)
@@ -64,7 +64,7 @@ def format_results(rows: List[Dict[str, object]]) -> str:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    from .hyperparams import ENV_KINDS
+    from cable_comanip_env.learning.hyperparams import ENV_KINDS
 
     parser = argparse.ArgumentParser(prog="python -m cable_comanip_env.learning.benchmark", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

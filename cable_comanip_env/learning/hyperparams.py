@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Optional, Union
 
-from ..config import read_yaml, scenario_directories
-from ..params import ConfigError
+from cable_comanip_env.core.config import read_yaml, scenario_directories
+from cable_comanip_env.core.params import ConfigError
 
 #: Learner names, as ``cable-comanip train --env`` takes them.
 ENV_KINDS = ("slave-only", "master-only", "centralized", "shared")
@@ -101,7 +101,7 @@ def load_hyperparams(algo: str, env_kind: str, path: Union[str, Path, None] = No
     Raises:
         ConfigError: unknown learner, missing entry, unknown or invalid key.
     """
-    from .algorithms import algorithm_class
+    from cable_comanip_env.learning.algorithms import algorithm_class
 
     algorithm_class(algo)  # an unknown algo is refused before any file is read
     if env_kind not in ENV_KINDS:
@@ -118,7 +118,7 @@ def load_hyperparams(algo: str, env_kind: str, path: Union[str, Path, None] = No
 
 def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> Hyperparams:
     """Validate one entry (a mapping) into :class:`Hyperparams`."""
-    from .algorithms import algorithm_class
+    from cable_comanip_env.learning.algorithms import algorithm_class
 
     if not isinstance(entry, dict):
         raise ConfigError(f"the entry must be a mapping, got {type(entry).__name__}")

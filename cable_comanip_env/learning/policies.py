@@ -1,7 +1,7 @@
 """Trained models as policies of the parallel env, for evaluation and the comparison.
 
 A :class:`LearnedPolicy` turns an SB3 model of any learner into the evaluation contract
-``observations dict -> actions dict`` on the parallel env (see :mod:`cable_comanip_env.evaluation`):
+``observations dict -> actions dict`` on the parallel env (see :mod:`cable_comanip_env.tools.evaluate`):
 
 * ``slave-only`` / ``master-only``: the model acts for its robot from that robot's own
   observation; the other robot runs the admittance baseline, as in training;
@@ -23,10 +23,10 @@ from typing import Any, Dict, Mapping, Optional, Union
 import numpy as np
 import yaml
 
-from ..params import AGENTS, ConfigError
-from .algorithms import algorithm_class
-from .hyperparams import ENV_KINDS
-from .shared import shared_observation
+from cable_comanip_env.core.params import AGENTS, ConfigError
+from cable_comanip_env.learning.algorithms import algorithm_class
+from cable_comanip_env.learning.hyperparams import ENV_KINDS
+from cable_comanip_env.learning.shared import shared_observation
 
 
 class LearnedPolicy:
@@ -115,7 +115,7 @@ class TrainedRun:
         return f"{self.algo} {self.env_kind} ({self.path.name})"
 
     def policy_factory(self, env):
-        """:data:`~cable_comanip_env.evaluation.PolicyFactory` of this run."""
+        """:data:`~cable_comanip_env.tools.evaluate.PolicyFactory` of this run."""
         return self.policy.for_env(env)
 
 

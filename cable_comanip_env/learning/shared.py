@@ -23,7 +23,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ..params import AGENTS
+from cable_comanip_env.core.params import AGENTS
 
 
 def shared_observation_space(parallel_env) -> spaces.Box:

@@ -8,7 +8,7 @@ seeds, and writes a *run directory*:
 ``model.zip``       the final SB3 model
 ``vecnormalize.pkl``  the observation/return normalisation statistics (if ``normalize``)
 ``best/``           the same files for the model with the best validation result so far
-``config.yaml``     the exact :class:`~cable_comanip_env.params.EnvConfig` trained on
+``config.yaml``     the exact :class:`~cable_comanip_env.core.params.EnvConfig` trained on
 ``train.yaml``      learner, algorithm, seed, budget, scenario, overrides and the
                     hyperparameter entry as used (reloadable)
 ``metadata.json``   package versions, git commit, wall time, env-steps per second,
@@ -18,7 +18,7 @@ seeds, and writes a *run directory*:
 
 Seeds: training env copy ``i`` is reset first with ``seed + i`` (then its own generator
 continues), the periodic evaluation uses :data:`VALIDATION_SEEDS`, and the comparison's
-held-out seeds (:data:`cable_comanip_env.comparison.HELD_OUT_SEEDS`) lie above both, so the
+held-out seeds (:data:`cable_comanip_env.tools.compare.HELD_OUT_SEEDS`) lie above both, so the
 three never overlap.
 """
 
@@ -37,12 +37,12 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Union
 import numpy as np
 import yaml
 
-from .. import __version__
-from ..config import DEFAULT_SCENARIO, config_to_yaml, load_config
-from ..env import CableComanipEnv
-from ..params import ConfigError
-from .algorithms import algorithm_class
-from .hyperparams import ENV_KINDS, REWARD_KEYS, Hyperparams, load_hyperparams
+from cable_comanip_env._version import __version__
+from cable_comanip_env.core.config import DEFAULT_SCENARIO, config_to_yaml, load_config
+from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.learning.algorithms import algorithm_class
+from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, Hyperparams, load_hyperparams
 
 #: Seeds of the periodic evaluation during training (training seeds stay below them).
 VALIDATION_SEEDS = tuple(range(5_000, 5_100))
@@ -65,7 +65,7 @@ def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapp
             that order; ``potential_shaping`` gets ``gamma``.
         gamma: the learner's discount.
     """
-    from .. import reward_wrappers
+    from cable_comanip_env.envs import reward_wrappers
 
     env = CableComanipEnv(scenario, **dict(overrides or {}))
     for name in REWARD_KEYS:
@@ -81,7 +81,7 @@ def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides:
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99):
     """One learner env: a Gymnasium view (``slave-only``, ``master-only``, ``centralized``) or,
     for ``shared``, the (reward-wrapped) parallel env itself."""
-    from ..views import CentralizedView, SingleAgentView
+    from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
 
     parallel = make_parallel_env(scenario, overrides, reward, gamma)
     if env_kind == "shared":
@@ -103,7 +103,7 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
-    from .shared import SharedPolicyVecEnv
+    from cable_comanip_env.learning.shared import SharedPolicyVecEnv
 
     overrides = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
@@ -127,8 +127,8 @@ def _evaluation_callback(run_dir: Path, hyperparams: Hyperparams, scenario: Any,
                          freq: int, episodes: int, log: Callable[[str], None]):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from ..evaluation import rollout, summarize
-    from .policies import LearnedPolicy
+    from cable_comanip_env.tools.evaluate import rollout, summarize
+    from cable_comanip_env.learning.policies import LearnedPolicy
 
     class PeriodicEvaluation(BaseCallback):
         """Every `freq` timesteps: run the deterministic policy on the validation seeds, log

@@ -1,4 +1,4 @@
-"""Named read-outs and state setting on the MuJoCo model of :mod:`cable_comanip_env.model`.
+"""Named read-outs and state setting on the MuJoCo model of :mod:`cable_comanip_env.sim.scene`.
 
 All ids and addresses are resolved once, by name, at construction. Read-outs return copies,
 never views of ``MjData``; the one view is :attr:`CablePhysics.ctrl`, the control input.
@@ -18,8 +18,8 @@ from typing import List, NamedTuple, Optional
 import mujoco
 import numpy as np
 
-from .model import build_model
-from .params import AGENTS, EnvConfig
+from cable_comanip_env.sim.scene import build_model
+from cable_comanip_env.core.params import AGENTS, EnvConfig
 
 
 class Snapshot(NamedTuple):

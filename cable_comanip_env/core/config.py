@@ -1,4 +1,4 @@
-"""Scenarios: YAML serialisation of :class:`~cable_comanip_env.params.EnvConfig`, strictly checked.
+"""Scenarios: YAML serialisation of :class:`~cable_comanip_env.core.params.EnvConfig`, strictly checked.
 
 A scenario YAML holds any subset of the config tree; what it leaves out keeps the defaults
 (Table I). Unknown or misspelt keys are errors that name the full key path. Files are read with
@@ -22,7 +22,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Tuple, Union
 
 import yaml
 
-from .params import (
+from cable_comanip_env.core.params import (
     AGENTS,
     AdmittanceGains,
     CableParams,
@@ -175,7 +175,7 @@ def scenario_directories() -> List[Path]:
     packaged = resources.files("cable_comanip_env") / "configs"
     if packaged.is_dir():
         directories.append(Path(str(packaged)))
-    source_tree = Path(__file__).resolve().parent.parent / "configs"
+    source_tree = Path(__file__).resolve().parents[2] / "configs"
     if source_tree.is_dir():
         directories.append(source_tree)
     return directories

@@ -26,7 +26,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 from gymnasium import spaces
 
-from .params import AGENTS, EnvConfig
+from cable_comanip_env.core.params import AGENTS, EnvConfig
 
 _DESCRIPTIONS = {
     "position": ("own position p_Ri, world frame", "m"),

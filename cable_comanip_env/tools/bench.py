@@ -30,7 +30,7 @@ from typing import Any, Callable, Dict, List, Optional
 import mujoco
 import numpy as np
 
-from .params import AGENTS
+from cable_comanip_env.core.params import AGENTS
 
 
 @dataclass
@@ -113,7 +113,7 @@ def cpu_model() -> str:
 
 def machine_info() -> Dict[str, Any]:
     """Where the numbers come from: platform, CPU, core count, Python and library versions."""
-    from . import __version__
+    from cable_comanip_env._version import __version__
     import pettingzoo
 
     return {
@@ -225,7 +225,8 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
     Returns:
         The :class:`BenchReport`.
     """
-    from . import env as make_aec, parallel_env
+    from cable_comanip_env import parallel_env  # the public constructors (facade)
+    from cable_comanip_env import env as make_aec
 
     if steps < 1 or repeats < 1:
         raise ValueError(f"steps={steps} and repeats={repeats} must be >= 1")
@@ -296,8 +297,8 @@ def format_bench(report: BenchReport) -> str:
 
 
 def main(argv: Optional[List[str]] = None) -> int:  # pragma: no cover - thin alias
-    """``python -m cable_comanip_env.bench`` is ``cable-comanip bench``."""
-    from .cli import main as cli_main
+    """``python -m cable_comanip_env.tools.bench`` is ``cable-comanip bench``."""
+    from cable_comanip_env.tools.cli import main as cli_main
 
     return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
 

@@ -6,7 +6,7 @@ import math
 from enum import Enum
 from typing import Optional, Sequence
 
-from .params import EnvConfig
+from cable_comanip_env.core.params import EnvConfig
 
 
 class TerminationReason(str, Enum):
@@ -49,7 +49,7 @@ class TerminationCheck:
         """The first violated limit, or None.
 
         Args:
-            snapshot: a :class:`~cable_comanip_env.physics.Snapshot` of the state.
+            snapshot: a :class:`~cable_comanip_env.sim.physics.Snapshot` of the state.
             tensions: (master, slave) cable tensions [N].
         """
         if tensions[0] > self.breaking[0] or tensions[1] > self.breaking[1]:

@@ -11,7 +11,7 @@ Theorem 3 of Tognon et al. (RA-L 2018) predicts for the baseline.
 Units: SI (m, s, N); angles are radians in every field and JSON value, degrees only in
 printed tables and plots (columns say so).
 
-    >>> from cable_comanip_env.evaluation import evaluate_cases, format_case_table
+    >>> from cable_comanip_env.tools.evaluate import evaluate_cases, format_case_table
     >>> cases = evaluate_cases("paper_regulation", [1.5, 0.0], seeds=range(2), progress=False,
     ...                        task__time_limit=2.0)
     >>> print(format_case_table(cases[0]))  # doctest: +SKIP
@@ -26,9 +26,9 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 
 import numpy as np
 
-from .config import overrides_to_tree
-from .env import CableComanipEnv
-from .params import AGENTS, ConfigError
+from cable_comanip_env.core.config import overrides_to_tree
+from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.core.params import AGENTS, ConfigError
 
 #: ``observations -> actions`` on the parallel env's per-agent dicts.
 Policy = Callable[[Mapping[str, np.ndarray]], Mapping[str, Any]]

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import mujoco
 
-from .params import AGENTS, GRAVITY, EnvConfig
+from cable_comanip_env.core.params import AGENTS, GRAVITY, EnvConfig
 
 ROBOT_VIRTUAL_MASS = 1.0e12  # kg; see the module docstring for the residual it leaves
 _COLORS = {"master": "0.85 0.25 0.2 1", "slave": "0.2 0.45 0.85 1"}

@@ -10,14 +10,14 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from . import maths
-from .config import DEFAULT_SCENARIO, load_config
-from .observations import observation_layout, observation_space, state_layout, state_space
-from .params import AGENTS, EnvConfig
-from .physics import CablePhysics
-from .rewards import reward_terms, weighted_reward
-from .quantities import TaskQuantities
-from .termination import TerminationCheck, TerminationReason
+from cable_comanip_env.core import frames, statics
+from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config
+from cable_comanip_env.task.observations import observation_layout, observation_space, state_layout, state_space
+from cable_comanip_env.core.params import AGENTS, EnvConfig
+from cable_comanip_env.sim.physics import CablePhysics
+from cable_comanip_env.task.rewards import reward_terms, weighted_reward
+from cable_comanip_env.task.quantities import TaskQuantities
+from cable_comanip_env.task.termination import TerminationCheck, TerminationReason
 
 _INITIAL_STATE_KEYS = {"load_position", "load_rpy", "robot_positions", "robot_velocities", "load_velocity",
                        "load_angular_velocity"}
@@ -32,7 +32,7 @@ class CableComanipEnv(ParallelEnv):
     velocity, the force its own cable pulls with, and a command it received before the
     mission. The robots are ideal position-controlled vehicles (double integrators, eq. 2);
     the cables are massless unilateral springs (eq. 1); the load is a rigid body with angular
-    damping B_L. Physics is MuJoCo (see :mod:`cable_comanip_env.model`); every physics substep
+    damping B_L. Physics is MuJoCo (see :mod:`cable_comanip_env.sim.scene`); every physics substep
     of an env step runs inside one MuJoCo call sequence, with no Python per substep.
 
     ## Agents
@@ -115,8 +115,8 @@ class CableComanipEnv(ParallelEnv):
         self.dt = task.control_period
         self.max_episode_steps = task.max_episode_steps
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
-        self.target = maths.equilibrium(self.config)
-        self._target_quaternion = maths.quaternion_from_rpy(task.target_rpy)
+        self.target = statics.equilibrium(self.config)
+        self._target_quaternion = frames.quaternion_from_rpy(task.target_rpy)
         self._quantities = TaskQuantities(self.config, self.target)
 
         self.observation_spaces = {a: observation_space(self.config, a) for a in AGENTS}
@@ -400,12 +400,12 @@ class CableComanipEnv(ParallelEnv):
         return {"load_position": position, "load_rpy": rpy}
 
     def _apply_initial_state(self, initial: dict) -> None:
-        rotation = maths.rotation_from_rpy(initial["load_rpy"])
+        rotation = frames.rotation_from_rpy(initial["load_rpy"])
         robots = initial.get("robot_positions")
         if robots is None:
-            robots = maths.equilibrium(self.config, initial["load_position"], rotation).robot_positions
+            robots = statics.equilibrium(self.config, initial["load_position"], rotation).robot_positions
         self.physics.set_state(
             robot_positions=robots, load_position=initial["load_position"],
-            load_quaternion=maths.quaternion_from_rpy(initial["load_rpy"]),
+            load_quaternion=frames.quaternion_from_rpy(initial["load_rpy"]),
             robot_velocities=initial.get("robot_velocities"), load_velocity=initial.get("load_velocity"),
             load_angular_velocity=initial.get("load_angular_velocity"))

@@ -6,11 +6,11 @@ Subcommands:
   print one table per case with what Theorem 3 predicts for it, then a Theorem 3 check line
   per case; optionally ``--plot FILE.png`` and ``--json FILE`` (``-`` for stdout).
 * ``cable-comanip bench``: steps per second of raw MuJoCo, the parallel env and the AEC env,
-  and the env/raw ratios (see :mod:`cable_comanip_env.bench`).
+  and the env/raw ratios (see :mod:`cable_comanip_env.tools.bench`).
 * ``cable-comanip train``: train a learner with Stable-Baselines3 and write a run directory
   (see :mod:`cable_comanip_env.learning.train`; needs the ``train`` extra).
 * ``cable-comanip compare``: evaluate the admittance baseline and trained runs on the same
-  held-out starts and print one table (see :mod:`cable_comanip_env.comparison`).
+  held-out starts and print one table (see :mod:`cable_comanip_env.tools.compare`).
 * ``cable-comanip --version``.
 
 Exit codes: 0 on success (also when a Theorem 3 check does not match: that is a result, not
@@ -39,9 +39,9 @@ from typing import Any, Dict, List, Optional, Sequence, TextIO
 
 import yaml
 
-from . import __version__
-from .config import DEFAULT_SCENARIO
-from .params import ConfigError
+from cable_comanip_env._version import __version__
+from cable_comanip_env.core.config import DEFAULT_SCENARIO
+from cable_comanip_env.core.params import ConfigError
 
 PROG = "cable-comanip"
 DEFAULT_INTERNAL_FORCES = (1.5, 0.0, -1.0)  # N, the paper's three regulation cases
@@ -175,8 +175,8 @@ def _add_bench(commands) -> None:
 
 
 def _add_train(commands) -> None:
-    from .learning.algorithms import ALGORITHMS
-    from .learning.hyperparams import ENV_KINDS
+    from cable_comanip_env.learning.algorithms import ALGORITHMS
+    from cable_comanip_env.learning.hyperparams import ENV_KINDS
 
     parser = commands.add_parser(
         "train", help="train a learner with Stable-Baselines3 (needs the train extra)",
@@ -250,7 +250,8 @@ def _non_negative_int(text: str) -> int:
 
 # ---------------------------------------------------------------------------- commands
 def _evaluate(args: argparse.Namespace) -> int:
-    from .evaluation import MATPLOTLIB_HINT, evaluate_cases, format_report, plot_cases, results_to_dict
+    from cable_comanip_env.tools.evaluate import (MATPLOTLIB_HINT, evaluate_cases, format_report, plot_cases,
+                                                  results_to_dict)
 
     seeds = parse_seeds(args.seeds)
     overrides = parse_set(args.overrides)
@@ -278,7 +279,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from .bench import format_bench, run_bench
+    from cable_comanip_env.tools.bench import format_bench, run_bench
 
     overrides = parse_set(args.overrides)
     text_out = sys.stderr if args.json == "-" else sys.stdout
@@ -292,12 +293,12 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from .learning import TRAIN_HINT
+    from cable_comanip_env.learning import TRAIN_HINT
 
     if importlib.util.find_spec("stable_baselines3") is None:
         print(f"{PROG} train: {TRAIN_HINT}", file=sys.stderr)
         return 1
-    from .learning.train import train
+    from cable_comanip_env.learning.train import train
 
     train(args.env, args.algo, out=args.out, timesteps=args.timesteps, seed=args.seed, scenario=args.scenario,
           overrides=parse_set(args.overrides), hyperparams=args.hyperparams, progress=not args.no_progress,
@@ -307,9 +308,10 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from .comparison import (HELD_OUT_SEEDS, Contender, baseline_contender, compare, comparison_to_dict,
-                             format_comparison, format_comparison_markdown, plot_comparison)
-    from .evaluation import MATPLOTLIB_HINT
+    from cable_comanip_env.tools.compare import (HELD_OUT_SEEDS, Contender, baseline_contender, compare,
+                                                 comparison_to_dict, format_comparison, format_comparison_markdown,
+                                                 plot_comparison)
+    from cable_comanip_env.tools.evaluate import MATPLOTLIB_HINT
 
     seeds = parse_seeds(args.seeds) if args.seeds is not None else list(HELD_OUT_SEEDS)
     overrides = parse_set(args.overrides)
@@ -318,13 +320,13 @@ def _compare(args: argparse.Namespace) -> int:
         return 1
     run_dirs = list(args.runs)
     if args.runs or args.pretrained:
-        from .learning import TRAIN_HINT
+        from cable_comanip_env.learning import TRAIN_HINT
 
         if importlib.util.find_spec("stable_baselines3") is None:
             print(f"{PROG} compare: loading trained runs needs Stable-Baselines3: {TRAIN_HINT}", file=sys.stderr)
             return 1
-        from .learning.policies import load_run
-        from .learning.pretrained import pretrained_runs
+        from cable_comanip_env.learning.policies import load_run
+        from cable_comanip_env.learning.pretrained import pretrained_runs
 
         if args.pretrained:
             run_dirs += [str(path) for path in pretrained_runs()]

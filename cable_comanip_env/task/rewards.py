@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Dict, Tuple
 
-from .params import RewardMode, RewardWeights
+from cable_comanip_env.core.params import RewardMode, RewardWeights
 
 REWARD_TERMS: Tuple[str, ...] = ("position_error", "attitude_error", "effort")
 _TERM_DOCS = {

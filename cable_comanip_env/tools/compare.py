@@ -17,7 +17,7 @@ other seeds is allowed, but the header then says that the seeds are not held out
 Units: SI (m, s, N); angles are radians in every field and JSON value, degrees only in
 printed tables and plots (columns say so).
 
-    >>> from cable_comanip_env.comparison import Contender, baseline_contender, compare, format_comparison
+    >>> from cable_comanip_env.tools.compare import Contender, baseline_contender, compare, format_comparison
     >>> still = Contender("hold still", lambda env: (lambda obs: {a: [0.0, 0.0, 0.0] for a in obs}))
     >>> result = compare([baseline_contender(), still], seeds=range(10_000, 10_002), progress=False,
     ...                  task__time_limit=2.0)
@@ -36,8 +36,8 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Unio
 
 import numpy as np
 
-from .env import CableComanipEnv
-from .evaluation import (
+from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.tools.evaluate import (
     MATPLOTLIB_HINT,
     EpisodeResult,
     Policy,
@@ -81,7 +81,7 @@ class Contender:
     Attributes:
         label: its name in tables, plots and JSON; unique within a comparison.
         policy_factory: ``env -> policy`` with ``policy(observations) -> actions`` on the
-            parallel env's per-agent dicts (as :data:`cable_comanip_env.evaluation.PolicyFactory`);
+            parallel env's per-agent dicts (as :data:`cable_comanip_env.tools.evaluate.PolicyFactory`);
             called once per episode, so stateful policies start fresh. The env is the plain
             :class:`~cable_comanip_env.CableComanipEnv`: a policy trained on a wrapped env
             (another observation view, say) must apply that transformation itself.

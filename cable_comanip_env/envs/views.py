@@ -45,10 +45,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .config import DEFAULT_SCENARIO
-from .env import CableComanipEnv
-from .params import AGENTS
-from .termination import TerminationReason
+from cable_comanip_env.core.config import DEFAULT_SCENARIO
+from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.core.params import AGENTS
+from cable_comanip_env.task.termination import TerminationReason
 
 #: ``observation (one agent's vector) -> action (3,)``: the scripted robot of a single-agent view.
 PartnerPolicy = Callable[[np.ndarray], np.ndarray]
@@ -69,7 +69,7 @@ class _ParallelView(gym.Env):
             raise ValueError("pass either parallel_env or scenario/overrides, not both")
         self.parallel_env = parallel_env
         core: CableComanipEnv = parallel_env.unwrapped
-        #: The parallel env's :class:`~cable_comanip_env.params.EnvConfig`.
+        #: The parallel env's :class:`~cable_comanip_env.core.params.EnvConfig`.
         self.config = core.config
         self.render_mode = core.render_mode
         self.metadata = {**self.metadata, "render_fps": core.metadata["render_fps"]}
@@ -217,9 +217,9 @@ class CentralizedView(_ParallelView):
 
 #: Gymnasium id -> entry point; registered by :func:`register_envs` on ``import cable_comanip_env``.
 GYM_IDS: Dict[str, str] = {
-    "CableComanip/SlaveOnly-v0": "cable_comanip_env.views:SlaveOnlyView",
-    "CableComanip/MasterOnly-v0": "cable_comanip_env.views:MasterOnlyView",
-    "CableComanip/Centralized-v0": "cable_comanip_env.views:CentralizedView",
+    "CableComanip/SlaveOnly-v0": "cable_comanip_env.envs.views:SlaveOnlyView",
+    "CableComanip/MasterOnly-v0": "cable_comanip_env.envs.views:MasterOnlyView",
+    "CableComanip/Centralized-v0": "cable_comanip_env.envs.views:CentralizedView",
 }
 
 

@@ -1,6 +1,6 @@
 """The env's per-step task quantities in plain Python floats (its hot path).
 
-:mod:`cable_comanip_env.maths` is the readable NumPy reference of the same formulas; a test
+:mod:`cable_comanip_env.core` (statics, energy, frames) is the readable NumPy reference of the same formulas; a test
 checks that both agree to 1e-12 on random states. The split exists for speed only: on 3-vectors
 Python float arithmetic is several times faster than NumPy calls.
 """
@@ -12,8 +12,10 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .maths import Equilibrium, alignment_gain, pitch_yaw_of_axis, storage_offset, wrap_angle
-from .params import EnvConfig
+from cable_comanip_env.core.energy import alignment_gain, storage_offset
+from cable_comanip_env.core.frames import pitch_yaw_of_axis, wrap_angle
+from cable_comanip_env.core.statics import Equilibrium
+from cable_comanip_env.core.params import EnvConfig
 
 
 def _diagonal_or_none(matrix) -> Optional[List[float]]:
@@ -79,13 +81,13 @@ class TaskQuantities:
         return 0.5 * ((forces[0] - forces[3]) * t[0] + (forces[1] - forces[4]) * t[1] + (forces[2] - forces[5]) * t[2])
 
     def storage_of(self, snapshot, tensions: Sequence[float]) -> float:
-        """:meth:`storage` of a :class:`~cable_comanip_env.physics.Snapshot`."""
+        """:meth:`storage` of a :class:`~cable_comanip_env.sim.physics.Snapshot`."""
         return self.storage(snapshot.robot_positions, snapshot.robot_velocities, tensions, snapshot.load_velocity,
                             snapshot.load_angular_velocity, snapshot.load_axis, snapshot.anchors)
 
     def storage(self, robot_positions, robot_velocities, tensions, load_velocity, load_angular_velocity,
                 axis, anchors) -> float:
-        """Eq. (18) (alignment term 2 d t_L, see maths.storage_function), V = 0 at the target [J].
+        """Eq. (18) (alignment term 2 d t_L, see energy.storage_function), V = 0 at the target [J].
 
         The spring term uses k δ² = t² / k.
         """
