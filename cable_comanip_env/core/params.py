@@ -17,57 +17,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import Tuple
 
 import numpy as np
+
+from cable_comanip_env.core.reward_weights import RewardWeights
+from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, _positive, _require
 
 AGENTS: Tuple[str, str] = ("master", "slave")
 GRAVITY = 9.81  # m/s^2, along -z of the world frame
 
 Vector3 = Tuple[float, float, float]
 Matrix3 = Tuple[Vector3, Vector3, Vector3]
-
-
-class ConfigError(ValueError):
-    """A configuration value or key is invalid. The message names the field."""
-
-
-class RewardMode(str, Enum):
-    """Who gets which reward.
-
-    ``team``: both agents receive the same reward (load errors plus both robots' effort).
-    ``individual``: load errors are shared, each agent pays only its own effort.
-    """
-
-    TEAM = "team"
-    INDIVIDUAL = "individual"
-
-
-def _require(condition: bool, message: str) -> None:
-    if not condition:
-        raise ConfigError(message)
-
-
-def _finite(name: str, value: float) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}={value!r} is not a number") from None
-    _require(math.isfinite(value), f"{name}={value} is not finite")
-    return value
-
-
-def _positive(name: str, value: float) -> float:
-    value = _finite(name, value)
-    _require(value > 0.0, f"{name}={value} must be > 0")
-    return value
-
-
-def _non_negative(name: str, value: float) -> float:
-    value = _finite(name, value)
-    _require(value >= 0.0, f"{name}={value} must be >= 0")
-    return value
 
 
 def _vector3(name: str, value) -> Vector3:
@@ -365,31 +326,6 @@ class TaskParams:
     def max_episode_steps(self) -> int:
         """Control steps until the time limit truncates the episode."""
         return int(math.ceil(self.time_limit / self.control_period - 1e-9))
-
-
-@dataclass(frozen=True)
-class RewardWeights:
-    """Weights of the default reward, r = -(position * e_p + attitude * e_R + effort * effort).
-
-    Attributes:
-        position: weight on the load position error e_p [1/m].
-        attitude: weight on the controllable attitude error e_R [1/rad].
-        effort: weight on the squared normalised action |a|^2 (dimensionless).
-        mode: ``team`` (everyone's effort, same reward) or ``individual`` (own effort).
-    """
-
-    position: float = 1.0
-    attitude: float = 1.0
-    effort: float = 0.01
-    mode: RewardMode = RewardMode.TEAM
-
-    def __post_init__(self):
-        for name in ("position", "attitude", "effort"):
-            object.__setattr__(self, name, _non_negative(f"reward.{name}", getattr(self, name)))
-        try:
-            object.__setattr__(self, "mode", RewardMode(self.mode))
-        except ValueError:
-            raise ConfigError(f"reward.mode={self.mode!r} must be one of {[m.value for m in RewardMode]}") from None
 
 
 @dataclass(frozen=True)

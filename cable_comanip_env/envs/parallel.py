@@ -324,7 +324,7 @@ class CableComanipEnv(ParallelEnv):
             "time": self._steps * self.dt,
             "termination_reason": None if reason is None else reason.value,
         }
-        terms = reward_terms(position_error, attitude_error, effort_master, effort_slave, self.config.reward.mode)
+        terms = reward_terms(position_error, attitude_error, (effort_master, effort_slave), self.config.reward.mode)
         weights = self.config.reward
         infos = {"master": {**shared, "cable_tension": tensions[0], "reward_terms": terms[0]},
                  "slave": {**shared, "cable_tension": tensions[1], "reward_terms": terms[1]}}

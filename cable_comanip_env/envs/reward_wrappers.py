@@ -102,7 +102,9 @@ import numpy as np
 import pettingzoo
 from pettingzoo.utils import BaseParallelWrapper
 
-from cable_comanip_env.core.params import AGENTS, ConfigError, EnvConfig, RewardMode, _finite, _non_negative
+from cable_comanip_env.core.params import AGENTS, EnvConfig
+from cable_comanip_env.core.reward_weights import RewardMode
+from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative
 
 # (weight field / component name, unweighted term name) of weighted_terms, in reward order.
 TERMS: Tuple[Tuple[str, str], ...] = (

@@ -13,9 +13,9 @@ The unweighted terms go to ``infos[agent]["reward_terms"]``; richer rewards are 
 
 from __future__ import annotations
 
-from typing import Dict, Tuple
+from typing import Dict, List, Sequence, Tuple
 
-from cable_comanip_env.core.params import RewardMode, RewardWeights
+from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 
 REWARD_TERMS: Tuple[str, ...] = ("position_error", "attitude_error", "effort")
 _TERM_DOCS = {
@@ -34,13 +34,25 @@ def reward_table(weights: RewardWeights) -> str:
     return "\n".join(rows)
 
 
-def reward_terms(position_error: float, attitude_error: float, effort_master: float, effort_slave: float,
-                 mode: RewardMode) -> Tuple[Dict[str, float], Dict[str, float]]:
-    """The unweighted terms of (master, slave)."""
+def effort(actions) -> float:
+    """Effort of a learner's clipped, normalised actions (k, 3): the mean over its k robots of |a_i|².
+
+    The one definition of ``effort`` in the package: the env's reward term (k = 1 per agent),
+    the reward wrappers and the evaluation tables all use it.
+    """
+    total = 0.0
+    for action in actions:
+        total += action[0] * action[0] + action[1] * action[1] + action[2] * action[2]
+    return float(total) / len(actions)
+
+
+def reward_terms(position_error: float, attitude_error: float, efforts: Sequence[float],
+                 mode: RewardMode) -> List[Dict[str, float]]:
+    """The unweighted terms of each agent, in agent order; ``efforts[i]`` is |a_i|² of agent i."""
     if mode is RewardMode.TEAM:
-        effort_master = effort_slave = 0.5 * (effort_master + effort_slave)
-    return ({"position_error": position_error, "attitude_error": attitude_error, "effort": effort_master},
-            {"position_error": position_error, "attitude_error": attitude_error, "effort": effort_slave})
+        team = sum(efforts) / len(efforts)
+        efforts = [team] * len(efforts)
+    return [{"position_error": position_error, "attitude_error": attitude_error, "effort": e} for e in efforts]
 
 
 def weighted_reward(terms: Dict[str, float], weights: RewardWeights) -> float:
