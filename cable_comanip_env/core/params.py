@@ -349,6 +349,11 @@ class EnvConfig:
                  f"gains.master.stiffness={master_gains.stiffness} must be positive definite "
                  "(the master alone steers the load's position)")
 
+    @property
+    def agents(self) -> Tuple[str, ...]:
+        """The agent names in robot order; robot 0 is the master (today ``("master", "slave")``)."""
+        return AGENTS
+
     def replace(self, **changes) -> "EnvConfig":
         """A copy with some top-level sections replaced (validated again)."""
         return dataclasses.replace(self, **changes)
