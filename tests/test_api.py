@@ -1,16 +1,18 @@
-"""PettingZoo conformance, spaces, seeding, determinism, pickling, rendering."""
+"""PettingZoo conformance, the public names, spaces, seeding, determinism, pickling, rendering.
+
+The README and docs/ pages are tested in ``tests/test_docs.py``.
+"""
 
 import os
 import pickle
 
+import mujoco
 import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
-from cable_comanip_env.task.observations import observation_table, state_table
-from cable_comanip_env.task.rewards import reward_table
 
 
 # PettingZoo's API tests reset with options={"options": 1} (the env warns that it ignores it),
@@ -43,8 +45,17 @@ def test_metadata_and_mujoco_attributes(env):
     assert env.frame_skip == 10 and env.dt == pytest.approx(0.02)
     assert env.model.opt.timestep == pytest.approx(0.002)
     assert env.data.qpos.shape == (env.model.nq,)
-    assert env.raw_env is None if hasattr(env, "raw_env") else True
+
+
+def test_raw_env_is_the_class_that_parallel_env_and_env_build(env):
+    """``raw_env`` (PettingZoo's name for the unwrapped class) builds what ``parallel_env()`` builds."""
     assert cable_comanip_env.raw_env is cable_comanip_env.CableComanipEnv
+    assert type(env) is cable_comanip_env.raw_env
+    built = cable_comanip_env.raw_env("paper_regulation", internal_force=0.5)
+    assert type(built) is type(cable_comanip_env.parallel_env())
+    assert built.config == cable_comanip_env.parallel_env(internal_force=0.5).config
+    assert built.config != env.config  # the override reached the config
+    assert type(cable_comanip_env.env().unwrapped) is cable_comanip_env.raw_env
 
 
 def test_spaces_are_cached_and_local(env):
@@ -146,8 +157,6 @@ def test_step_after_end_needs_reset():
 
 def test_physics_step_matches_plain_mj_step_bit_for_bit(env):
     """The step2 / step(n-1) / step1 sequence is mj_step(n) plus the next step's step1."""
-    import mujoco
-
     env.reset(seed=2)
     reference = mujoco.MjData(env.model)
     reference.qpos[:] = env.data.qpos
@@ -163,14 +172,6 @@ def test_physics_step_matches_plain_mj_step_bit_for_bit(env):
         np.testing.assert_array_equal(env.data.qvel, reference.qvel)
 
 
-def test_readme_tables_are_generated_from_the_code():
-    readme = open(os.path.join(os.path.dirname(__file__), os.pardir, "README.md")).read()
-    config = cable_comanip_env.load_config()
-    assert observation_table(config) in readme
-    assert state_table() in readme
-    assert reward_table(config.reward) in readme
-
-
 def test_rgb_render_or_skip():
     os.environ.setdefault("MUJOCO_GL", "egl")
     env = cable_comanip_env.parallel_env(render_mode="rgb_array")
@@ -184,14 +185,3 @@ def test_rgb_render_or_skip():
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
     assert frame.std() > 1.0  # not a blank image
 
-
-def test_readme_python_examples_run():
-    """Every ```python block of the README runs as written (in one namespace, in order)."""
-    import re
-
-    readme = open(os.path.join(os.path.dirname(__file__), os.pardir, "README.md")).read()
-    blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
-    assert len(blocks) >= 3
-    namespace = {}
-    for block in blocks:
-        exec(compile(block, "README.md", "exec"), namespace)
