@@ -1,8 +1,16 @@
 """Scenarios: YAML serialisation of :class:`~cable_comanip_env.core.params.EnvConfig`, strictly checked.
 
 A scenario YAML holds any subset of the config tree; what it leaves out keeps the defaults
-(Table I). Unknown or misspelt keys are errors that name the full key path. Files are read with
-``yaml.safe_load`` only.
+(Table I). Unknown or misspelt keys are errors that name the full key path. Per-agent sections
+(``cables``, ``robots``, ``gains``) are keyed by agent name (:attr:`EnvConfig.agents`).
+
+Files are read with PyYAML's safe loader only, and bounded while they are composed, before any
+Python object is built: at most :data:`MAX_YAML_BYTES` bytes, :data:`MAX_YAML_DEPTH` levels of
+nesting, :data:`MAX_YAML_NODES` nodes (counting what aliases expand to) and
+:data:`MAX_YAML_SCALAR_CHARS` characters per scalar. Scenario files may not use anchors or
+aliases (``&``, ``*``) at all: they need none, and refusing them stops "billion laughs" bombs at
+the first anchor. Numbers written like ``1e-3`` (a string to PyYAML) are accepted as numbers
+(see :mod:`cable_comanip_env.core.validation`).
 
 Overrides (keyword arguments of :func:`cable_comanip_env.parallel_env`) use one of three forms:
 
@@ -15,15 +23,16 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import os
+import re
 from enum import Enum
 from importlib import resources
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 import yaml
 
 from cable_comanip_env.core.params import (
-    AGENTS,
     AdmittanceGains,
     CableParams,
     ConfigError,
@@ -35,9 +44,25 @@ from cable_comanip_env.core.params import (
     RobotParams,
     TaskParams,
 )
+from cable_comanip_env.core.validation import quote
 
 DEFAULT_SCENARIO = "paper_regulation"
 _PER_AGENT_SECTIONS = {"cables": CableParams, "robots": RobotParams, "gains": AdmittanceGains}
+
+#: Largest YAML file read [bytes] (the shipped scenarios are about 2 kB).
+MAX_YAML_BYTES = 1 << 20
+#: Deepest nesting of YAML collections (a scenario needs 4).
+MAX_YAML_DEPTH = 32
+#: Most YAML nodes (scalars and collections), counting each alias as what it expands to.
+MAX_YAML_NODES = 10_000
+#: Longest YAML scalar [characters].
+MAX_YAML_SCALAR_CHARS = 1_000
+#: A scenario name: letters, digits, ``_`` and ``-``, at most 64 characters.
+SCENARIO_NAME = re.compile(r"[A-Za-z0-9_-]{1,64}")
+#: Longest path to a scenario file [characters].
+MAX_PATH_CHARS = 4096
+#: Longest key quoted with a close-match hint (difflib is quadratic in the length).
+_MAX_HINT_KEY = 100
 
 
 def _plain(value: Any) -> Any:
@@ -57,7 +82,7 @@ def config_to_dict(config: EnvConfig) -> Dict[str, Any]:
     for f in dataclasses.fields(config):
         value = getattr(config, f.name)
         if f.name in _PER_AGENT_SECTIONS:
-            tree[f.name] = {agent: _plain(item) for agent, item in zip(AGENTS, value)}
+            tree[f.name] = {agent: _plain(item) for agent, item in zip(config.agents, value)}
         else:
             tree[f.name] = _plain(value)
     return tree
@@ -68,17 +93,27 @@ def config_to_yaml(config: EnvConfig) -> str:
     return yaml.safe_dump(config_to_dict(config), sort_keys=False)
 
 
+def _hint(key: Any, known: Iterable[str]) -> Optional[str]:
+    """The closest known name to `key`, if any (not computed for absurdly long keys)."""
+    text = str(key) if isinstance(key, (str, int, float)) else ""
+    if not text or len(text) > _MAX_HINT_KEY:
+        return None
+    matches = difflib.get_close_matches(text, list(known), n=1)
+    return matches[0] if matches else None
+
+
 def _merge(base: Dict[str, Any], update: Mapping[str, Any], path: str) -> Dict[str, Any]:
     """Deep-merge `update` into a copy of `base`, refusing keys that `base` does not have."""
     if not isinstance(update, Mapping):
-        raise ConfigError(f"{path or 'the config'} must be a mapping, got {type(update).__name__}: {update!r}")
+        raise ConfigError(f"{path or 'the config'} must be a mapping, got {type(update).__name__}: {quote(update)}")
     merged = dict(base)
     for key, value in update.items():
-        full = f"{path}.{key}" if path else str(key)
-        if key not in base:
-            hint = difflib.get_close_matches(str(key), [str(k) for k in base], n=1)
-            raise ConfigError(f"unknown config key {full!r}" + (f"; did you mean {hint[0]!r}?" if hint else
+        if not isinstance(key, str) or key not in base:
+            full = f"{path}.{key}" if path else f"{key}"
+            hint = _hint(key, base)
+            raise ConfigError(f"unknown config key {quote(full)}" + (f"; did you mean {hint!r}?" if hint else
                               f"; expected one of {sorted(base)}"))
+        full = f"{path}.{key}" if path else key
         if isinstance(base[key], dict):
             merged[key] = _merge(base[key], value, full)
         else:
@@ -91,28 +126,26 @@ def _build(path: str, cls, values: Dict[str, Any], **nested):
         return cls(**{**values, **nested})
     except ConfigError as error:
         raise ConfigError(f"{path}: {error}") from None
-    except TypeError as error:  # a field given the wrong kind of value
-        raise ConfigError(f"{path}: {error}") from None
+    except (TypeError, OverflowError) as error:  # a field given the wrong kind of value
+        raise ConfigError(f"{path}: {quote(str(error), 200)}") from None
 
 
 def config_from_dict(tree: Mapping[str, Any], base: EnvConfig | None = None) -> EnvConfig:
     """Build a validated config from a (partial) tree; missing keys keep `base` (default: Table I)."""
-    full = _merge(config_to_dict(base or EnvConfig()), tree, "")
+    base = base or EnvConfig()
+    full = _merge(config_to_dict(base), tree, "")
     per_agent = {
-        name: tuple(_build(f"{name}.{agent}", cls, full[name][agent]) for agent in AGENTS)
+        name: tuple(_build(f"{name}.{agent}", cls, full[name][agent]) for agent in base.agents)
         for name, cls in _PER_AGENT_SECTIONS.items()
     }
     task_values = dict(full["task"])
     initial_state = _build("task.initial_state", InitialStateParams, task_values.pop("initial_state"))
     noise = _build("task.observation_noise", ObservationNoise, task_values.pop("observation_noise"))
     task = _build("task", TaskParams, task_values, initial_state=initial_state, observation_noise=noise)
-    try:
-        return EnvConfig(
-            load=_build("load", LoadParams, full["load"]),
-            task=task,
-            reward=_build("reward", RewardWeights, full["reward"]),
-            **per_agent,
-        )
+    load = _build("load", LoadParams, full["load"])
+    reward = _build("reward", RewardWeights, full["reward"])
+    try:  # the checks across sections (master stiffness, the cables' stable step)
+        return EnvConfig(load=load, task=task, reward=reward, **per_agent)
     except ConfigError as error:
         raise ConfigError(f"config: {error}") from None
 
@@ -138,13 +171,17 @@ def overrides_to_tree(overrides: Mapping[str, Any]) -> Dict[str, Any]:
         for key in path[:-1]:
             node = node.setdefault(key, {})
             if not isinstance(node, dict):
-                raise ConfigError(f"override {'.'.join(path)} conflicts with another override")
+                raise ConfigError(f"override {quote('__'.join(path))} conflicts with another override")
         if isinstance(value, Mapping) and isinstance(node.get(path[-1]), dict):
-            node[path[-1]] = _merge_overrides(node[path[-1]], value)
+            node[path[-1]] = _merge_overrides(node[path[-1]], value, "__".join(path))
         else:
             node[path[-1]] = value
 
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"overrides must be a mapping of names to values, got {type(overrides).__name__}")
     for key, value in overrides.items():
+        if not isinstance(key, str):
+            raise ConfigError(f"override names must be strings, got {quote(key)}")
         if "__" in key:
             put(tuple(key.split("__")), value)
         elif key in defaults:
@@ -156,16 +193,19 @@ def overrides_to_tree(overrides: Mapping[str, Any]) -> Dict[str, Any]:
                 raise ConfigError(f"override {key!r} is ambiguous; use one of: {options}")
             put(paths[0], value)
         else:
-            hint = difflib.get_close_matches(key, list(by_leaf) + list(defaults), n=1)
-            raise ConfigError(f"unknown override {key!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""))
+            hint = _hint(key, list(by_leaf) + list(defaults))
+            raise ConfigError(f"unknown override {quote(key)}" + (f"; did you mean {hint!r}?" if hint else ""))
     return tree
 
 
-def _merge_overrides(a: Dict[str, Any], b: Mapping[str, Any]) -> Dict[str, Any]:
+def _merge_overrides(a: Dict[str, Any], b: Mapping[str, Any], path: str, depth: int = 1) -> Dict[str, Any]:
+    """Deep-merge two overrides of the same section (keys are checked later, by :func:`_merge`)."""
+    if depth > MAX_YAML_DEPTH:
+        raise ConfigError(f"override {quote(path)} is nested more than {MAX_YAML_DEPTH} levels deep")
     out = dict(a)
     for key, value in b.items():
         nested = isinstance(out.get(key), dict) and isinstance(value, Mapping)
-        out[key] = _merge_overrides(out[key], value) if nested else value
+        out[key] = _merge_overrides(out[key], value, f"{path}__{key}", depth + 1) if nested else value
     return out
 
 
@@ -187,36 +227,165 @@ def available_scenarios() -> List[str]:
     return sorted(names)
 
 
-def scenario_path(scenario: Union[str, Path]) -> Path:
-    """Resolve a scenario name (shipped YAML) or a path to a YAML file."""
-    candidate = Path(scenario)
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError) as error:  # a name too long, a NUL byte, ...
+        raise ConfigError(f"scenario file {quote(str(path))} cannot be used: {_reason(error)}") from None
+
+
+def _reason(error: Exception) -> str:
+    return quote(error.strerror if isinstance(error, OSError) and error.strerror else str(error), 120)
+
+
+def scenario_path(scenario: Union[str, os.PathLike]) -> Path:
+    """Resolve a scenario name (shipped YAML) or a path to a YAML file.
+
+    A name is letters, digits, ``_`` and ``-`` (at most 64); anything with a ``.yaml``/``.yml``
+    suffix or a directory part is a path (at most :data:`MAX_PATH_CHARS` characters).
+
+    Raises:
+        ConfigError: not a str or path, a bad name, an unknown scenario, a missing file.
+    """
+    if not isinstance(scenario, (str, os.PathLike)):
+        raise ConfigError(f"scenario must be a name, a path, an EnvConfig or None, got {type(scenario).__name__}: "
+                          f"{quote(scenario)}")
+    text = os.fspath(scenario)
+    if not isinstance(text, str):
+        raise ConfigError(f"scenario path {quote(text)} must be text, not bytes")
+    if len(text) > MAX_PATH_CHARS:
+        raise ConfigError(f"scenario {quote(text)} is too long ({len(text)} characters, at most {MAX_PATH_CHARS})")
+    candidate = Path(text)
     if candidate.suffix in (".yaml", ".yml") or candidate.parent != Path("."):
-        if candidate.is_file():
+        if _is_file(candidate):
             return candidate
-        raise ConfigError(f"scenario file {str(candidate)!r} does not exist")
+        raise ConfigError(f"scenario file {quote(text)} does not exist")
+    if not SCENARIO_NAME.fullmatch(text):
+        raise ConfigError(f"scenario name {quote(text)} must be 1 to 64 letters, digits, '_' or '-' "
+                          "(or give a path to a .yaml file)")
     for directory in scenario_directories():
-        path = directory / f"{scenario}.yaml"
-        if path.is_file():
+        path = directory / f"{text}.yaml"
+        if _is_file(path):
             return path
-    raise ConfigError(f"unknown scenario {str(scenario)!r}; available: {available_scenarios()} "
+    raise ConfigError(f"unknown scenario {text!r}; available: {available_scenarios()} "
                       "(or give a path to a .yaml file)")
 
 
-def read_yaml(path: Union[str, Path]) -> Dict[str, Any]:
-    """Read a YAML mapping with ``yaml.safe_load``; an empty file is an empty mapping."""
-    text = Path(path).read_text()
+class _Refused(ConfigError):
+    """A YAML document refused while it is composed (before any Python object is built)."""
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with bounds checked node by node during composition.
+
+    Every composed node records how many nodes it expands to and how deep it is, counting an
+    alias as the node it refers to, so an alias bomb is refused after composing a few nodes and
+    the constructor never sees more than :data:`MAX_YAML_NODES` nodes or
+    :data:`MAX_YAML_DEPTH` levels.
+    """
+
+    def __init__(self, stream: str, allow_aliases: bool):
+        super().__init__(stream)
+        self.allow_aliases = allow_aliases
+        self.open_depth = 0  # collections being composed around the current node
+        self.composed = 0  # nodes composed (aliases not included)
+        self.extent: Dict[yaml.Node, Tuple[int, int]] = {}  # node -> (expanded nodes, expanded depth)
+
+    def refuse(self, event: yaml.Event, message: str) -> None:
+        mark = event.start_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "somewhere"
+        raise _Refused(f"{message} ({where})")
+
+    def compose_node(self, parent: Optional[yaml.Node], index: Any) -> yaml.Node:
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            if not self.allow_aliases:
+                self.refuse(event, "YAML anchors and aliases (& and *) are not allowed in scenario files")
+            if isinstance(event, yaml.AliasEvent):
+                node = super().compose_node(parent, index)
+                if node not in self.extent:
+                    self.refuse(event, f"alias *{quote(event.anchor)} refers to a node that contains it")
+                return node
+        self.composed += 1
+        if self.composed > MAX_YAML_NODES:
+            self.refuse(event, f"more than {MAX_YAML_NODES} YAML nodes")
+        if isinstance(event, yaml.ScalarEvent) and len(event.value) > MAX_YAML_SCALAR_CHARS:
+            self.refuse(event, f"a scalar of {len(event.value)} characters (at most {MAX_YAML_SCALAR_CHARS}): "
+                               f"{quote(event.value)}")
+        if self.open_depth >= MAX_YAML_DEPTH:
+            self.refuse(event, f"YAML nested more than {MAX_YAML_DEPTH} levels deep")
+        self.open_depth += 1
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self.open_depth -= 1
+        self.extent[node] = self._extent(node, event)
+        return node
+
+    def _extent(self, node: yaml.Node, event: yaml.Event) -> Tuple[int, int]:
+        if isinstance(node, yaml.ScalarNode):
+            return 1, 0
+        if isinstance(node, yaml.MappingNode):
+            children = [child for pair in node.value for child in pair]
+        else:
+            children = list(node.value)
+        size, depth = 1, 0
+        for child in children:
+            child_size, child_depth = self.extent[child]
+            size += child_size
+            depth = max(depth, child_depth + 1)
+        if size > MAX_YAML_NODES:
+            self.refuse(event, f"this YAML expands to more than {MAX_YAML_NODES} nodes")
+        if depth > MAX_YAML_DEPTH:
+            self.refuse(event, f"this YAML expands to more than {MAX_YAML_DEPTH} levels of nesting")
+        return size, depth
+
+
+def read_yaml(path: Union[str, os.PathLike], *, allow_aliases: bool = True) -> Dict[str, Any]:
+    """Read a YAML mapping with PyYAML's safe loader, bounded; an empty file is an empty mapping.
+
+    Args:
+        path: the file (UTF-8).
+        allow_aliases: whether anchors and aliases may be used (the hyperparameter files use
+            them for their ``default`` entry; scenario files, read by :func:`load_config`, may
+            not). Their expansion is bounded either way.
+
+    Raises:
+        ConfigError: the file cannot be read, is larger than :data:`MAX_YAML_BYTES`, is not
+            UTF-8 or valid YAML, breaks a bound (see the module docstring), or does not hold a
+            mapping.
+    """
+    label = quote(os.fspath(path), 200)
     try:
-        tree = yaml.safe_load(text)
+        with open(path, "rb") as file:
+            data = file.read(MAX_YAML_BYTES + 1)
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"cannot read {label}: {_reason(error)}") from None
+    if len(data) > MAX_YAML_BYTES:
+        raise ConfigError(f"{label} is larger than {MAX_YAML_BYTES} bytes")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{label} is not UTF-8 text (byte {error.start})") from None
+    loader = _BoundedLoader(text, allow_aliases)
+    try:
+        tree = loader.get_single_data()
+    except _Refused as error:
+        raise ConfigError(f"{label}: {error}") from None
     except yaml.YAMLError as error:
-        raise ConfigError(f"{path} is not valid YAML: {error}") from None
+        raise ConfigError(f"{label} is not valid YAML: {quote(str(error), 300)}") from None
+    except RecursionError:  # not reached within the depth bound; kept so no RecursionError escapes
+        raise ConfigError(f"{label}: YAML nested too deeply") from None
+    finally:
+        loader.dispose()
     if tree is None:
         return {}
     if not isinstance(tree, dict):
-        raise ConfigError(f"{path} must hold a YAML mapping at the top level, got {type(tree).__name__}")
+        raise ConfigError(f"{label} must hold a YAML mapping at the top level, got {type(tree).__name__}")
     return tree
 
 
-def load_config(scenario: Union[str, Path, EnvConfig, None] = DEFAULT_SCENARIO, **overrides: Any) -> EnvConfig:
+def load_config(scenario: Union[str, os.PathLike, EnvConfig, None] = DEFAULT_SCENARIO, **overrides: Any) -> EnvConfig:
     """The config of a scenario with keyword overrides applied.
 
     Args:
@@ -225,7 +394,7 @@ def load_config(scenario: Union[str, Path, EnvConfig, None] = DEFAULT_SCENARIO, 
         **overrides: see the module docstring.
 
     Raises:
-        ConfigError: unknown scenario, unknown or ambiguous key, invalid value.
+        ConfigError: unknown scenario, unknown or ambiguous key, invalid value, a refused file.
     """
     if isinstance(scenario, EnvConfig):
         base = scenario
@@ -233,10 +402,11 @@ def load_config(scenario: Union[str, Path, EnvConfig, None] = DEFAULT_SCENARIO, 
         base = EnvConfig()
     else:
         path = scenario_path(scenario)
+        tree = read_yaml(path, allow_aliases=False)  # its errors name the file already
         try:
-            base = config_from_dict(read_yaml(path))
+            base = config_from_dict(tree)
         except ConfigError as error:
-            raise ConfigError(f"{path}: {error}") from None
+            raise ConfigError(f"{quote(str(path), 200)}: {error}") from None
     if not overrides:
         return base
     return config_from_dict(overrides_to_tree(overrides), base=base)

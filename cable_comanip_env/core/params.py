@@ -2,14 +2,19 @@
 
 Every physical object has one dataclass: the load, a cable, a robot, the admittance gains of a
 robot; plus the task (target, internal force, timing, limits) and the reward weights.
-`EnvConfig` bundles them. Defaults are Table I of Tognon et al., RA-L 2018 (see
-``../shared/MODEL.md``). All quantities are SI: m, kg, s, N, rad.
+`EnvConfig` bundles them. Defaults are Table I of Tognon et al., "Control of Motion and Internal
+Stresses for a Chain of Two Underactuated Aerial Robots", RA-L 2018. All quantities are SI: m,
+kg, s, N, rad.
 
-Agents are indexed ``0 = "master"`` (robot 1 of the paper) and ``1 = "slave"`` (robot 2).
-Per-agent parameters are stored as ``(master, slave)`` tuples.
+Agents are named in robot order by :attr:`EnvConfig.agents`: robot 0 is ``"master"`` (robot 1
+of the paper), robot 1 is ``"slave"`` (robot 2). Per-agent parameters are stored as tuples in
+that order.
 
-The dataclasses validate themselves in ``__post_init__``; YAML loading, strict key checking and
-overrides live in :mod:`cable_comanip_env.config`.
+The dataclasses validate themselves in ``__post_init__`` (rules in
+:mod:`cable_comanip_env.core.validation`: real numbers only, finite, bounded); YAML loading,
+strict key checking and overrides live in :mod:`cable_comanip_env.core.config`. The bounds
+below keep every product of the model and of the admittance law eq. (3) finite for anything
+accepted.
 """
 
 from __future__ import annotations
@@ -17,47 +22,80 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Tuple
+from typing import Any, Sequence, Tuple
 
 import numpy as np
 
 from cable_comanip_env.core.reward_weights import RewardWeights
-from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, _positive, _require
+from cable_comanip_env.core.validation import (
+    MAX_QUANTITY,
+    ConfigError,  # noqa: F401  (re-exported: `from cable_comanip_env.core.params import ConfigError`)
+    _finite,
+    _non_negative,
+    _positive,
+    _real_array,
+    _require,
+    quote,
+)
 
 AGENTS: Tuple[str, str] = ("master", "slave")
 GRAVITY = 9.81  # m/s^2, along -z of the world frame
+
+#: Largest coordinate of a position, target or workspace bound [m].
+MAX_POSITION = 1e4
+#: Largest magnitude of an angle or an angle range [rad] (anything beyond is a unit mistake).
+MAX_ANGLE = 1e3
+#: Longest episode [s].
+MAX_TIME_LIMIT = 1e6
+#: Longest episode in control steps.
+MAX_EPISODE_STEPS = 10**8
+#: Smallest physics step [s].
+MIN_PHYSICS_STEP = 1e-6
+#: Most physics steps per control period.
+MAX_FRAME_SKIP = 100_000
+#: Largest magnitude of an admittance gain entry (M_A, B_A, K_A) [SI].
+MAX_GAIN = 1e6
+#: Smallest eigenvalue of the virtual inertia M_A [kg]: bounds |M_A^-1| by 1e6.
+MIN_VIRTUAL_INERTIA = 1e-6
+#: Smallest cable stiffness [N/m]: bounds the stretch at breaking tension (and the observation space).
+MIN_CABLE_STIFFNESS = 1e-3
+#: Smallest acceleration limit of a robot [m/s^2]: the action is the acceleration divided by it.
+MIN_ACCELERATION_LIMIT = 1e-3
+#: Fraction of semi-implicit Euler's stability limit 2/omega that a physics step may use.
+STABILITY_SAFETY_FACTOR = 0.5
 
 Vector3 = Tuple[float, float, float]
 Matrix3 = Tuple[Vector3, Vector3, Vector3]
 
 
-def _vector3(name: str, value) -> Vector3:
-    array = np.asarray(value, dtype=float) if not isinstance(value, str) else None
-    _require(array is not None and array.shape == (3,), f"{name}={value!r} must be a list of 3 numbers")
-    _require(bool(np.all(np.isfinite(array))), f"{name}={value!r} must be finite")
-    return tuple(float(x) for x in array)  # type: ignore[return-value]
+def _vector3(name: str, value: Any, limit: float = MAX_QUANTITY) -> Vector3:
+    """Three finite numbers, each at most `limit` in magnitude."""
+    array = _real_array(name, value, "a list of 3 numbers", max_size=3, max_depth=1)
+    _require(array.shape == (3,), f"{name}={quote(value)} must be a list of 3 numbers")
+    _require(bool(np.all(np.abs(array) <= limit)), f"{name}={quote(value)} is too large (at most {limit:g} per axis)")
+    return (float(array[0]), float(array[1]), float(array[2]))
 
 
-def _positive_vector3(name: str, value) -> Vector3:
+def _positive_vector3(name: str, value: Any) -> Vector3:
     vector = _vector3(name, value)
     _require(all(x > 0 for x in vector), f"{name}={list(vector)} must be > 0 on every axis")
     return vector
 
 
-def _matrix3(name: str, value) -> Matrix3:
+def _matrix3(name: str, value: Any) -> Matrix3:
     """A 3x3 gain from a scalar (times identity), a 3-vector (diagonal) or a 3x3 nested list."""
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}={value!r} must be a scalar, 3 numbers or a 3x3 matrix") from None
+    expected = "a scalar, 3 numbers or a 3x3 matrix"
+    array = _real_array(name, value, expected, max_size=3, max_depth=2)
     if array.ndim == 0:
         array = float(array) * np.eye(3)
     elif array.shape == (3,):
         array = np.diag(array)
-    _require(array.shape == (3, 3), f"{name}={value!r} must be a scalar, 3 numbers or a 3x3 matrix")
-    _require(bool(np.all(np.isfinite(array))), f"{name}={value!r} must be finite")
-    _require(np.allclose(array, array.T, rtol=0.0, atol=1e-12), f"{name}={array.tolist()} must be symmetric")
-    return tuple(tuple(float(x) for x in row) for row in array)  # type: ignore[return-value]
+    _require(array.shape == (3, 3), f"{name}={quote(value)} must be {expected}")
+    _require(bool(np.all(np.abs(array) <= MAX_GAIN)),
+             f"{name}={quote(value)} is too large (entries at most {MAX_GAIN:g})")
+    _require(np.allclose(array, array.T, rtol=0.0, atol=1e-12), f"{name}={quote(array.tolist())} must be symmetric")
+    rows = [(float(r[0]), float(r[1]), float(r[2])) for r in array]
+    return (rows[0], rows[1], rows[2])
 
 
 def _min_eigenvalue(matrix: Matrix3) -> float:
@@ -91,7 +129,7 @@ class LoadParams:
         inertia = _positive_vector3("load.inertia", self.inertia)
         a, b, c = inertia
         _require(a + b >= c and b + c >= a and a + c >= b,
-                 f"load.inertia={list(inertia)} violates the triangle inequality of a rigid body")
+                 f"load.inertia={quote(list(inertia))} violates the triangle inequality of a rigid body")
         object.__setattr__(self, "inertia", inertia)
         object.__setattr__(self, "anchor_offset", _positive("load.anchor_offset", self.anchor_offset))
         object.__setattr__(self, "angular_damping", _non_negative("load.angular_damping", self.angular_damping))
@@ -109,7 +147,7 @@ class CableParams:
     """One massless unilateral elastic cable, eq. (1).
 
     Attributes:
-        stiffness: k_i [N/m].
+        stiffness: k_i [N/m], at least 1e-3 (see also :func:`max_stable_physics_step`).
         rest_length: l0_i [m].
         breaking_tension: tension above which the episode terminates [N].
     """
@@ -119,7 +157,8 @@ class CableParams:
     breaking_tension: float = 40.0
 
     def __post_init__(self):
-        object.__setattr__(self, "stiffness", _positive("cable.stiffness", self.stiffness))
+        object.__setattr__(self, "stiffness",
+                           _positive("cable.stiffness", self.stiffness, minimum=MIN_CABLE_STIFFNESS))
         object.__setattr__(self, "rest_length", _positive("cable.rest_length", self.rest_length))
         object.__setattr__(self, "breaking_tension", _positive("cable.breaking_tension", self.breaking_tension))
 
@@ -134,8 +173,8 @@ class RobotParams:
     Attributes:
         mass: m_Ri [kg] (Table I), not used by the double-integrator model.
         inertia: diagonal of J_Ri [kg m^2], not used by the double-integrator model.
-        max_acceleration: commanded-acceleration limit per axis [m/s^2]; an action of +-1
-            commands +-max_acceleration.
+        max_acceleration: commanded-acceleration limit per axis [m/s^2], at least 1e-3; an
+            action of +-1 commands +-max_acceleration.
         radius: robot radius for clearances and drawing [m].
     """
 
@@ -147,7 +186,8 @@ class RobotParams:
     def __post_init__(self):
         object.__setattr__(self, "mass", _positive("robot.mass", self.mass))
         object.__setattr__(self, "inertia", _positive_vector3("robot.inertia", self.inertia))
-        object.__setattr__(self, "max_acceleration", _positive("robot.max_acceleration", self.max_acceleration))
+        object.__setattr__(self, "max_acceleration", _positive("robot.max_acceleration", self.max_acceleration,
+                                                               minimum=MIN_ACCELERATION_LIMIT))
         object.__setattr__(self, "radius", _positive("robot.radius", self.radius))
 
 
@@ -156,10 +196,12 @@ class AdmittanceGains:
     """Gains of one robot's admittance controller, eq. (3).
 
     Each gain may be given as a scalar (times I3), three numbers (diagonal) or a 3x3 matrix;
-    it is stored as a symmetric 3x3 tuple.
+    it is stored as a symmetric 3x3 tuple. Entries are at most 1e6 in magnitude and the smallest
+    eigenvalue of M_Ai is at least 1e-6, so |M_Ai^-1| <= 1e6 and u of eq. (3) stays finite for
+    every observation inside the observation space.
 
     Attributes:
-        inertia: M_Ai, virtual inertia [kg], positive definite.
+        inertia: M_Ai, virtual inertia [kg], positive definite (smallest eigenvalue >= 1e-6).
         damping: B_Ai, virtual damping [N s/m], positive definite.
         stiffness: K_Ai, virtual stiffness [N/m], positive definite for the master,
             zero (or positive definite) for the slave.
@@ -172,19 +214,30 @@ class AdmittanceGains:
     def __post_init__(self):
         for name in ("inertia", "damping", "stiffness"):
             object.__setattr__(self, name, _matrix3(f"gains.{name}", getattr(self, name)))
-        _require(_min_eigenvalue(self.inertia) > 0, f"gains.inertia={self.inertia} is not positive definite")
-        _require(_min_eigenvalue(self.damping) > 0, f"gains.damping={self.damping} is not positive definite")
+        smallest = _min_eigenvalue(self.inertia)
+        _require(smallest > 0, f"gains.inertia={quote(self.inertia)} is not positive definite")
+        _require(smallest >= MIN_VIRTUAL_INERTIA,
+                 f"gains.inertia={quote(self.inertia)} has smallest eigenvalue {smallest:.3g} kg; it must be "
+                 f">= {MIN_VIRTUAL_INERTIA:g} kg (M_A^-1 of eq. (3) would exceed {1 / MIN_VIRTUAL_INERTIA:g})")
+        _require(_min_eigenvalue(self.damping) > 0, f"gains.damping={quote(self.damping)} is not positive definite")
         _require(_min_eigenvalue(self.stiffness) >= 0,
-                 f"gains.stiffness={self.stiffness} is not positive semi-definite")
+                 f"gains.stiffness={quote(self.stiffness)} is not positive semi-definite")
 
     @property
     def is_zero_stiffness(self) -> bool:
         return not np.any(np.asarray(self.stiffness))
 
 
+def _times_identity(value: float) -> Matrix3:
+    return ((value, 0.0, 0.0), (0.0, value, 0.0), (0.0, 0.0, value))
+
+
 def _default_gains() -> Tuple[AdmittanceGains, AdmittanceGains]:
-    return (AdmittanceGains(inertia=3.0, damping=18.0, stiffness=15.0),
-            AdmittanceGains(inertia=0.5, damping=1.3, stiffness=0.0))
+    """Table I: M_A1 = 3, B_A1 = 18, K_A1 = 15; M_A2 = 0.5, B_A2 = 1.3, K_A2 = 0 (times I3)."""
+    return (AdmittanceGains(inertia=_times_identity(3.0), damping=_times_identity(18.0),
+                            stiffness=_times_identity(15.0)),
+            AdmittanceGains(inertia=_times_identity(0.5), damping=_times_identity(1.3),
+                            stiffness=_times_identity(0.0)))
 
 
 @dataclass(frozen=True)
@@ -207,12 +260,13 @@ class InitialStateParams:
     yaw_range: float = 0.5
 
     def __post_init__(self):
-        position_range = _vector3("task.initial_state.position_range", self.position_range)
+        position_range = _vector3("task.initial_state.position_range", self.position_range, MAX_POSITION)
         _require(all(r >= 0 for r in position_range),
                  f"task.initial_state.position_range={list(position_range)} must be >= 0")
         object.__setattr__(self, "position_range", position_range)
         for name in ("roll_range", "pitch_range", "yaw_range"):
-            object.__setattr__(self, name, _non_negative(f"task.initial_state.{name}", getattr(self, name)))
+            object.__setattr__(self, name, _non_negative(f"task.initial_state.{name}", getattr(self, name),
+                                                         maximum=MAX_ANGLE))
 
 
 @dataclass(frozen=True)
@@ -243,14 +297,18 @@ class TaskParams:
     """The regulation task, its timing and its safety limits.
 
     Attributes:
-        target_position: p̄_L, desired load CoM position, world frame [m].
+        target_position: p̄_L, desired load CoM position, world frame [m], |coordinates| <= 1e4.
         target_rpy: desired load roll, pitch, yaw [rad]; R̄_L = Rz(yaw) Ry(pitch) Rx(roll).
         internal_force: t_L of eq. (5) [N]; > 0 tension, < 0 compression.
         initial_state: distribution of the initial state.
-        time_limit: episode length [s]; reaching it truncates the episode.
-        physics_step: MuJoCo time step [s].
-        control_period: time between two actions [s]; a whole multiple of physics_step.
-        workspace_low, workspace_high: box the load CoM must stay in, world frame [m].
+        time_limit: episode length [s], at most 1e6 s and 1e8 control steps; reaching it
+            truncates the episode.
+        physics_step: MuJoCo time step [s], at least 1e-6 s and within the cables' stability
+            limit (see :func:`max_stable_physics_step`, checked by :class:`EnvConfig`).
+        control_period: time between two actions [s]; a whole multiple of physics_step, at most
+            100000 physics steps.
+        workspace_low, workspace_high: box the load CoM must stay in, world frame [m],
+            |coordinates| <= 1e4.
         max_speed: a robot or the load faster than this terminates the episode [m/s].
         max_angular_speed: the load turning faster than this terminates the episode [rad/s].
         robot_clearance: minimum gap between the two robots' spheres (centre distance minus both
@@ -286,20 +344,26 @@ class TaskParams:
 
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
-        set_("target_position", _vector3("task.target_position", self.target_position))
-        set_("target_rpy", _vector3("task.target_rpy", self.target_rpy))
+        set_("target_position", _vector3("task.target_position", self.target_position, MAX_POSITION))
+        set_("target_rpy", _vector3("task.target_rpy", self.target_rpy, MAX_ANGLE))
         set_("internal_force", _finite("task.internal_force", self.internal_force))
-        set_("time_limit", _positive("task.time_limit", self.time_limit))
-        set_("physics_step", _positive("task.physics_step", self.physics_step))
-        set_("control_period", _positive("task.control_period", self.control_period))
+        set_("time_limit", _positive("task.time_limit", self.time_limit, maximum=MAX_TIME_LIMIT))
+        set_("physics_step", _positive("task.physics_step", self.physics_step, minimum=MIN_PHYSICS_STEP))
+        set_("control_period", _positive("task.control_period", self.control_period, maximum=MAX_TIME_LIMIT))
         ratio = self.control_period / self.physics_step
         _require(abs(ratio - round(ratio)) < 1e-9 * max(1.0, ratio) and round(ratio) >= 1,
                  f"task.control_period={self.control_period} is not a whole multiple of "
                  f"task.physics_step={self.physics_step} (ratio {ratio:.6g})")
+        _require(round(ratio) <= MAX_FRAME_SKIP,
+                 f"task.control_period={self.control_period} s is {round(ratio)} physics steps of "
+                 f"task.physics_step={self.physics_step} s; at most {MAX_FRAME_SKIP} per control period")
         _require(self.time_limit >= self.control_period,
                  f"task.time_limit={self.time_limit} is shorter than task.control_period={self.control_period}")
-        set_("workspace_low", _vector3("task.workspace_low", self.workspace_low))
-        set_("workspace_high", _vector3("task.workspace_high", self.workspace_high))
+        _require(self.max_episode_steps <= MAX_EPISODE_STEPS,
+                 f"task.time_limit={self.time_limit:g} s is {self.max_episode_steps:.3g} control steps of "
+                 f"task.control_period={self.control_period:g} s; at most {MAX_EPISODE_STEPS:.0e}")
+        set_("workspace_low", _vector3("task.workspace_low", self.workspace_low, MAX_POSITION))
+        set_("workspace_high", _vector3("task.workspace_high", self.workspace_high, MAX_POSITION))
         _require(all(lo < hi for lo, hi in zip(self.workspace_low, self.workspace_high)),
                  f"task.workspace_low={list(self.workspace_low)} must be below "
                  f"task.workspace_high={list(self.workspace_high)} on every axis")
@@ -309,10 +373,14 @@ class TaskParams:
         set_("max_angular_speed", _positive("task.max_angular_speed", self.max_angular_speed))
         set_("robot_clearance", _non_negative("task.robot_clearance", self.robot_clearance))
         set_("beam_clearance", _non_negative("task.beam_clearance", self.beam_clearance))
-        for name in ("success_position_tolerance", "success_attitude_tolerance"):
-            set_(name, _positive(f"task.{name}", getattr(self, name)))
-        _require(isinstance(self.slave_knows_target_position, bool),
-                 f"task.slave_knows_target_position={self.slave_knows_target_position!r} must be true or false")
+        set_("success_position_tolerance", _positive("task.success_position_tolerance",
+                                                     self.success_position_tolerance))
+        set_("success_attitude_tolerance", _positive("task.success_attitude_tolerance",
+                                                     self.success_attitude_tolerance, maximum=MAX_ANGLE))
+        knows = self.slave_knows_target_position
+        _require(isinstance(knows, (bool, np.bool_)),
+                 f"task.slave_knows_target_position={quote(knows)} must be true or false")
+        set_("slave_knows_target_position", bool(knows))
         _require(isinstance(self.initial_state, InitialStateParams), "task.initial_state must be InitialStateParams")
         _require(isinstance(self.observation_noise, ObservationNoise),
                  "task.observation_noise must be ObservationNoise")
@@ -328,9 +396,50 @@ class TaskParams:
         return int(math.ceil(self.time_limit / self.control_period - 1e-9))
 
 
+def max_stable_physics_step(load: LoadParams, cables: Sequence[CableParams]) -> float:
+    """The largest physics step [s] that the cables on the load allow.
+
+    MuJoCo's Euler integrator treats the tendon springs explicitly (semi-implicit Euler; only
+    joint damping is implicit), and semi-implicit Euler on a spring of stiffness k acting on a
+    mass m is stable only for dt < 2/omega, omega = sqrt(k/m). The load is the light body the
+    cables pull on (the robots are the double integrators of eq. (2), realised with a huge
+    virtual mass, so their side of the springs is stiff-free). Cable i, of stiffness k_i, acts
+    at the anchor Lb_i = [+-d, 0, 0] along its direction n_i: on the load's translation (mass
+    m_L, both cables in parallel: sum k_i) and on its rotation about an axis normal to the beam
+    (k_i d^2 against the smaller of J_y, J_z; the cables have no lever arm about the beam's own
+    axis). The bound takes
+
+        omega^2 = (sum_i k_i) (1 / m_L + d^2 / min(J_y, J_z)),
+
+    the sum of both modes, which bounds the largest eigenvalue of the coupled
+    translation-rotation stiffness for any cable directions (each cable's generalised direction
+    has mass-weighted squared norm at most 1/m_L + d^2/J_perp). A safety factor of
+    :data:`STABILITY_SAFETY_FACTOR` = 0.5 covers what the bound leaves out (the taut cables'
+    geometric stiffness, the load's rotation), so the result is 0.5 * 2 / omega = 1 / omega.
+    Table I gives about 0.148 s, far above the default 2 ms.
+
+    Args:
+        load: the load (m_L [kg], J_L [kg m^2], d [m]).
+        cables: the cables on the load (k_i [N/m]).
+
+    Returns:
+        The largest accepted ``task.physics_step`` [s] (0 if omega overflows).
+    """
+    stiffness = math.fsum(c.stiffness for c in cables)
+    inertia = min(load.inertia[1], load.inertia[2])
+    omega_squared = stiffness * (1.0 / load.mass + load.anchor_offset ** 2 / inertia)
+    if not math.isfinite(omega_squared) or omega_squared <= 0.0:
+        return 0.0 if omega_squared > 0.0 else math.inf
+    return STABILITY_SAFETY_FACTOR * 2.0 / math.sqrt(omega_squared)
+
+
 @dataclass(frozen=True)
 class EnvConfig:
-    """Everything that defines a scenario. Per-agent tuples are ordered (master, slave)."""
+    """Everything that defines a scenario. Per-agent tuples are in the order of :attr:`agents`.
+
+    Besides each section's own checks, the whole config needs a positive definite master
+    stiffness K_A1 and a physics step within :func:`max_stable_physics_step`.
+    """
 
     load: LoadParams = field(default_factory=LoadParams)
     cables: Tuple[CableParams, CableParams] = (CableParams(), CableParams())
@@ -340,14 +449,23 @@ class EnvConfig:
     reward: RewardWeights = field(default_factory=RewardWeights)
 
     def __post_init__(self):
+        agents = self.agents
         for name, cls in (("cables", CableParams), ("robots", RobotParams), ("gains", AdmittanceGains)):
             value = getattr(self, name)
-            _require(isinstance(value, tuple) and len(value) == 2 and all(isinstance(v, cls) for v in value),
-                     f"{name} must be a (master, slave) pair of {cls.__name__}")
-        master_gains = self.gains[0]
+            _require(isinstance(value, tuple) and len(value) == len(agents) and all(isinstance(v, cls) for v in value),
+                     f"{name} must be a tuple of {cls.__name__}, one per agent {agents}")
+        for section, kind in (("load", LoadParams), ("task", TaskParams), ("reward", RewardWeights)):
+            _require(isinstance(getattr(self, section), kind), f"{section} must be {kind.__name__}")
+        master, master_gains = agents[0], self.gains[0]
         _require(_min_eigenvalue(master_gains.stiffness) > 0,
-                 f"gains.master.stiffness={master_gains.stiffness} must be positive definite "
+                 f"gains.{master}.stiffness={quote(master_gains.stiffness)} must be positive definite "
                  "(the master alone steers the load's position)")
+        limit = max_stable_physics_step(self.load, self.cables)
+        _require(self.task.physics_step <= limit,
+                 f"task.physics_step={self.task.physics_step:g} s is beyond the stability limit of the cables: "
+                 f"stiffness {' + '.join(f'{c.stiffness:g}' for c in self.cables)} N/m on the load "
+                 f"(m_L={self.load.mass:g} kg, d={self.load.anchor_offset:g} m, "
+                 f"J_perp={min(self.load.inertia[1:]):g} kg m^2) needs physics_step <= {limit:.3g} s")
 
     @property
     def agents(self) -> Tuple[str, ...]:
