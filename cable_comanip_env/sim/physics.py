@@ -13,111 +13,143 @@ no extra physics and reproduces ``mj_step`` bit for bit (a test).
 
 from __future__ import annotations
 
-from typing import List, NamedTuple, Optional
+from typing import List, NamedTuple, Optional, Sequence
 
 import mujoco
 import numpy as np
 
+from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.sim.robots import RobotModel, make_robot_model
 from cable_comanip_env.sim.scene import build_model
-from cable_comanip_env.core.params import AGENTS, EnvConfig
 
 
 class Snapshot(NamedTuple):
-    """The state's read-outs as flat lists of floats ((master, slave) order, world frame)."""
+    """The state's read-outs as flat lists of floats (robots in agent order, world frame)."""
 
-    robot_positions: List[float]        # 6, m
-    robot_velocities: List[float]       # 6, m/s
-    cable_forces: List[float]           # 6, N, force of each cable on the load
+    robot_positions: List[float]        # 3N, m
+    robot_velocities: List[float]       # 3N, m/s
+    cable_forces: List[float]           # 3N, N, force of each cable on the load
     load_position: List[float]          # 3, m
     load_velocity: List[float]          # 3, m/s
     load_angular_velocity: List[float]  # 3, rad/s, load frame
     load_axis: List[float]              # 3, R_L e1
-    anchors: List[float]                # 6, m, b_1 then b_2
+    anchors: List[float]                # 3N, m, b_1, b_2, ...
+
+
+def _contiguous(addresses: Sequence[int], what: str) -> slice:
+    addresses = list(addresses)
+    if addresses != list(range(addresses[0], addresses[0] + len(addresses))):
+        raise ValueError(f"{what} are not contiguous: {addresses}")
+    return slice(addresses[0], addresses[0] + len(addresses))
 
 
 class CablePhysics:
     """The simulated system: MuJoCo model and data with named read-outs.
 
     Frames: positions and linear velocities in the world frame [m, m/s]; the load's angular
-    velocity w_L in the load frame [rad/s]; quaternions (w, x, y, z). Arrays with a leading axis
-    of 2 are ordered (master, slave). Cable force convention: ``cable_forces()[i]`` is f_i, the
-    force of cable i on the load (pointing from anchor i towards robot i); robot i feels -f_i.
+    velocity w_L in the load frame [rad/s]; quaternions (w, x, y, z). Per-robot arrays have a
+    leading axis of N robots in the config's agent order (robot 0 the master). Cable force
+    convention: ``cable_forces()[i]`` is f_i, the force of cable i on the load (pointing from
+    anchor i towards robot i); robot i feels -f_i.
+
+    Args:
+        config: the plant.
+        robot_model: how robots are built and commanded (default: the double integrator).
     """
 
-    def __init__(self, config: EnvConfig):
+    def __init__(self, config: EnvConfig, robot_model: Optional[RobotModel] = None):
         self.config = config
-        self.model = build_model(config)
+        self.agents = tuple(config.agents)
+        self.robot_model = robot_model or make_robot_model()
+        self.model = build_model(config, self.robot_model)
         self.data = mujoco.MjData(self.model)
         m = self.model
+        n = len(self.agents)
         name = mujoco.mj_name2id
         joint = mujoco.mjtObj.mjOBJ_JOINT
+        self.robot_model.bind(m, self.agents, config.robots)
+        addresses = [self.robot_model.state_addresses(m, agent) for agent in self.agents]
+        # Robot-major 3-blocks, contiguous across robots (the scene puts the robots first).
+        self.robot_qpos = _contiguous([q + k for q, _ in addresses for k in range(3)], "robot positions")
+        self.robot_dofs = _contiguous([d + k for _, d in addresses for k in range(3)], "robot velocities")
 
-        def qpos_slice(joints):
-            adr = [int(m.jnt_qposadr[name(m, joint, j)]) for j in joints]
-            assert adr == list(range(adr[0], adr[0] + len(adr))), f"joints {joints} are not contiguous"
-            return slice(adr[0], adr[0] + len(adr))
+        def joint_slice(joints, address):
+            return _contiguous([int(address[name(m, joint, j)]) for j in joints], f"joints {joints}")
 
-        def dof_slice(joints):
-            adr = [int(m.jnt_dofadr[name(m, joint, j)]) for j in joints]
-            assert adr == list(range(adr[0], adr[0] + len(adr))), f"joints {joints} are not contiguous"
-            return slice(adr[0], adr[0] + len(adr))
-
-        robot_joints = [f"{a}_{x}" for a in AGENTS for x in "xyz"]
-        self.robot_qpos = qpos_slice(robot_joints)        # (master xyz, slave xyz)
-        self.robot_dofs = dof_slice(robot_joints)
-        self.load_position_qpos = qpos_slice(["load_x", "load_y", "load_z"])
-        self.load_velocity_dofs = dof_slice(["load_x", "load_y", "load_z"])
+        load_joints = ["load_x", "load_y", "load_z"]
+        self.load_position_qpos = joint_slice(load_joints, m.jnt_qposadr)
+        self.load_velocity_dofs = joint_slice(load_joints, m.jnt_dofadr)
         rotation_joint = name(m, joint, "load_rotation")
-        q0 = int(m.jnt_qposadr[rotation_joint])
-        v0 = int(m.jnt_dofadr[rotation_joint])
+        q0, v0 = int(m.jnt_qposadr[rotation_joint]), int(m.jnt_dofadr[rotation_joint])
         self.load_quaternion_qpos = slice(q0, q0 + 4)
         self.load_angular_velocity_dofs = slice(v0, v0 + 3)
         self.load_body = name(m, mujoco.mjtObj.mjOBJ_BODY, "load")
-        self.anchor_sites = np.array([name(m, mujoco.mjtObj.mjOBJ_SITE, f"anchor_{a}") for a in AGENTS])
-        self.cable_tendons = np.array([name(m, mujoco.mjtObj.mjOBJ_TENDON, f"cable_{a}") for a in AGENTS])
-        actuators = [name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{a}_{x}") for a in AGENTS for x in "xyz"]
-        assert actuators == list(range(6)), "actuators must be ordered master xyz, slave xyz"
+        self.anchor_sites = np.array([name(m, mujoco.mjtObj.mjOBJ_SITE, f"anchor_{a}") for a in self.agents])
 
         def sensor_slice(names):
-            ids = [name(m, mujoco.mjtObj.mjOBJ_SENSOR, n) for n in names]
-            start = int(m.sensor_adr[ids[0]])
-            stop = start + sum(int(m.sensor_dim[i]) for i in ids)
-            assert [int(m.sensor_adr[i]) for i in ids] == list(range(start, stop, 3)), f"sensors {names} not contiguous"
-            return slice(start, stop)
+            ids = [name(m, mujoco.mjtObj.mjOBJ_SENSOR, s) for s in names]
+            return _contiguous([int(m.sensor_adr[i]) + k for i in ids for k in range(int(m.sensor_dim[i]))],
+                               f"sensors {names}")
 
-        self._half_timestep = 0.5 * float(m.opt.timestep)
-        self.ctrl = self.data.ctrl  # a view: (master xyz, slave xyz) in [-1, 1]
-        self.anchor_sensors = sensor_slice(["anchor_master_position", "anchor_slave_position"])
+        self.anchor_sensors = sensor_slice([f"anchor_{a}_position" for a in self.agents])
         self.axis_sensor = sensor_slice(["load_axis"])
+        self.ctrl = self.data.ctrl  # a view; written by the robot model
+        self._shape = (n, 3)
+        self._half_timestep = 0.5 * float(m.opt.timestep)
+        self._bad_state_warnings = (int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
+                                    int(mujoco.mjtWarning.mjWARN_BADQACC))
 
     # ----------------------------------------------------------------- stepping
     def forward(self) -> None:
         """Recompute every derived quantity from qpos/qvel (call after setting state)."""
         mujoco.mj_forward(self.model, self.data)
 
-    def step(self, ctrl: Optional[np.ndarray], nstep: int) -> None:
-        """Apply `ctrl` (6,) in [-1, 1] (MuJoCo clamps) for `nstep` physics steps.
+    def write_commands(self, commands: Sequence[float]) -> None:
+        """Write the robots' commands (3N floats in [-1, 1], robot-major: the commanded
+        accelerations divided by each robot's ``max_acceleration``) through the robot model."""
+        self.robot_model.write_commands(self.ctrl, commands)
 
-        ``ctrl=None`` keeps what was written into :attr:`ctrl` (the env's zero-copy path).
+    def step(self, ctrl: Optional[np.ndarray], nstep: int) -> None:
+        """Run `nstep` physics substeps with the controls in :attr:`ctrl`.
+
+        Args:
+            ctrl: raw MuJoCo controls to write first (MuJoCo clamps them), or None to keep what
+                :meth:`write_commands` wrote (the env's path).
+            nstep: physics substeps.
+
+        A robot model with an inner loop runs it before every substep (one MuJoCo call per
+        substep); otherwise the substeps run in one call.
         """
         model, data = self.model, self.data
         if ctrl is not None:
             data.ctrl[:] = ctrl
+        if self.robot_model.has_inner_loop:
+            inner_loop = self.robot_model.inner_loop
+            for _ in range(nstep):
+                inner_loop(model, data)
+                mujoco.mj_step2(model, data)
+                mujoco.mj_step1(model, data)
+            return
         mujoco.mj_step2(model, data)
         if nstep > 1:
             mujoco.mj_step(model, data, nstep=nstep - 1)
         mujoco.mj_step1(model, data)
 
-    def was_reset(self, expected_time: float) -> bool:
-        """True if MuJoCo reset the data during the last steps.
+    def bad_state_warnings(self) -> int:
+        """How many times MuJoCo has flagged a non-finite or huge (> 1e10) position, velocity
+        or acceleration since the last :meth:`set_state` (it then resets the data and carries on)."""
+        warning = self.data.warning
+        return sum(int(warning[i].number) for i in self._bad_state_warnings)
 
-        MuJoCo answers a non-finite or huge (> 1e10) position, velocity or acceleration by
-        resetting the data (time back to 0) and carrying on, so a time that is not the
-        expected one means the simulation diverged. A non-finite state at the end of a step
-        is caught by the env through the storage function, which depends on every state
-        variable.
+    def was_reset(self, expected_time: float) -> bool:
+        """True if MuJoCo reset the data during the last steps (the simulation diverged).
+
+        MuJoCo answers a non-finite or huge position, velocity or acceleration by resetting the
+        data and carrying on; its warning counters and the clock both show it (a reset in the
+        first substep after :meth:`set_state` leaves the clock almost right, so the counters are
+        the reliable sign).
         """
-        return abs(self.data.time - expected_time) > self._half_timestep
+        return abs(self.data.time - expected_time) > self._half_timestep or self.bad_state_warnings() > 0
 
     def snapshot(self) -> Snapshot:
         """All per-step read-outs in one pass, as Python floats (the env's hot path)."""
@@ -147,23 +179,19 @@ class CablePhysics:
         return float(self.data.time)
 
     def robot_positions(self) -> np.ndarray:
-        """p_Ri, (2, 3) [m], world."""
-        return self.data.qpos[self.robot_qpos].reshape(2, 3).copy()
+        """p_Ri, (N, 3) [m], world."""
+        return self.data.qpos[self.robot_qpos].reshape(self._shape).copy()
 
     def robot_velocities(self) -> np.ndarray:
-        """dp_Ri/dt, (2, 3) [m/s], world."""
-        return self.data.qvel[self.robot_dofs].reshape(2, 3).copy()
+        """dp_Ri/dt, (N, 3) [m/s], world."""
+        return self.data.qvel[self.robot_dofs].reshape(self._shape).copy()
 
     def cable_forces(self) -> np.ndarray:
-        """f_i, (2, 3) [N], world: minus the spring force MuJoCo applies to robot i."""
-        return -self.data.qfrc_spring[self.robot_dofs].reshape(2, 3)
-
-    def cable_lengths(self) -> np.ndarray:
-        """|l_i|, (2,) [m]."""
-        return self.data.ten_length[self.cable_tendons].copy()
+        """f_i, (N, 3) [N], world: minus the spring force MuJoCo applies to robot i."""
+        return -self.data.qfrc_spring[self.robot_dofs].reshape(self._shape)
 
     def anchor_positions(self) -> np.ndarray:
-        """b_i, (2, 3) [m], world."""
+        """b_i, (N, 3) [m], world."""
         return self.data.site_xpos[self.anchor_sites].copy()
 
     def load_position(self) -> np.ndarray:
@@ -192,12 +220,12 @@ class CablePhysics:
         """Set the full state (velocities default to rest) and recompute derived quantities."""
         data = self.data
         mujoco.mj_resetData(self.model, data)
-        data.qpos[self.robot_qpos] = np.asarray(robot_positions, dtype=float).reshape(6)
+        data.qpos[self.robot_qpos] = np.asarray(robot_positions, dtype=float).ravel()
         data.qpos[self.load_position_qpos] = load_position
         quaternion = np.asarray(load_quaternion, dtype=float)
         data.qpos[self.load_quaternion_qpos] = quaternion / np.linalg.norm(quaternion)
         if robot_velocities is not None:
-            data.qvel[self.robot_dofs] = np.asarray(robot_velocities, dtype=float).reshape(6)
+            data.qvel[self.robot_dofs] = np.asarray(robot_velocities, dtype=float).ravel()
         if load_velocity is not None:
             data.qvel[self.load_velocity_dofs] = load_velocity
         if load_angular_velocity is not None:

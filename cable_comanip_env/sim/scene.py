@@ -10,14 +10,10 @@ Model (world frame z up, SI units):
 * **Cables**: spatial tendons ``cable_master``/``cable_slave`` from the anchor to the robot with
   ``stiffness = k_i`` and ``springlength = "0 l0_i"``: MuJoCo's dead-band spring exerts no force
   for lengths in [0, l0] and ``k (|l| - l0)`` beyond, exactly the unilateral spring of eq. (1).
-* **Robots**: bodies ``master``/``slave`` on three slide joints each, the double integrator of
-  eq. (2) realised as the paper's ideal position controller does: the body has a virtual mass
-  ``ROBOT_VIRTUAL_MASS`` (gravity compensated with ``gravcomp``) and its motors' gear is that
-  mass times the acceleration limit, so ``ctrl`` in [-1, 1] *is* the commanded acceleration
-  divided by the limit. The cable's pull on the robot then changes its acceleration by
-  ``t / ROBOT_VIRTUAL_MASS``: below 4e-11 m/s^2 for any unbroken cable (40 N), a position
-  residual below 4e-8 m over a 40 s episode. That residual is the price of keeping the whole
-  substep loop inside MuJoCo.
+* **Robots**: bodies named after their agents, built by the scene's robot model
+  (:mod:`cable_comanip_env.sim.robots`; the default is the double integrator of eq. (2),
+  :mod:`cable_comanip_env.sim.robots.point_mass`). Each has a site ``<agent>_attachment`` at its
+  centre of mass, where its cable is attached.
 
 Sensors ``anchor_master_position``, ``anchor_slave_position`` (b_i) and ``load_axis``
 (R_L e1) give the env's per-step read-outs in one array.
@@ -28,48 +24,45 @@ are checked geometrically by the env. Every element has a name; read-outs resolv
 
 from __future__ import annotations
 
+from typing import Optional
+
 import mujoco
 
-from cable_comanip_env.core.params import AGENTS, GRAVITY, EnvConfig
+from cable_comanip_env.core.params import GRAVITY, EnvConfig
+from cable_comanip_env.sim.robots import RobotModel, make_robot_model
 
-ROBOT_VIRTUAL_MASS = 1.0e12  # kg; see the module docstring for the residual it leaves
-_COLORS = {"master": "0.85 0.25 0.2 1", "slave": "0.2 0.45 0.85 1"}
+_COLORS = ("0.85 0.25 0.2 1", "0.2 0.45 0.85 1")  # master red, slaves blue
 
 
 def _vec(values) -> str:
     return " ".join(f"{float(v):.17g}" for v in values)
 
 
-def build_mjcf(config: EnvConfig) -> str:
-    """The MJCF text of the scenario's model (the only place that writes MJCF)."""
+def build_mjcf(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> str:
+    """The MJCF text of the scenario's model (the only place that writes MJCF).
+
+    Args:
+        config: the scenario (the plant's parameters).
+        robot_model: builds the robots' bodies and actuators; default the double integrator.
+    """
+    robot_model = robot_model or make_robot_model()
     load, task = config.load, config.task
     d = load.anchor_offset
-    robots_xml = []
-    actuators_xml = []
-    tendons_xml = []
-    for agent, robot, cable in zip(AGENTS, config.robots, config.cables):
-        joints = "".join(
-            f'<joint name="{agent}_{axis}" type="slide" axis="{vec}"/>'
-            for axis, vec in (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1")))
-        robots_xml.append(f"""
-    <body name="{agent}" gravcomp="1">
-      {joints}
-      <inertial pos="0 0 0" mass="{ROBOT_VIRTUAL_MASS:.17g}" diaginertia="1 1 1"/>
-      <geom name="{agent}_body" type="sphere" size="{robot.radius:.17g}" rgba="{_COLORS[agent]}"
-            contype="0" conaffinity="0" mass="0"/>
-      <site name="{agent}_attachment" size="0.01"/>
-    </body>""")
-        gear = ROBOT_VIRTUAL_MASS * robot.max_acceleration
-        for axis in "xyz":
-            actuators_xml.append(
-                f'<motor name="{agent}_{axis}" joint="{agent}_{axis}" gear="{gear:.17g}" '
-                f'ctrllimited="true" ctrlrange="-1 1"/>')
-        tendons_xml.append(f"""
+    agents = config.agents
+    robots_xml = [robot_model.body_xml(agent, robot, _COLORS[min(i, 1)])
+                  for i, (agent, robot) in enumerate(zip(agents, config.robots))]
+    actuators_xml = [robot_model.actuator_xml(agent, robot) for agent, robot in zip(agents, config.robots)]
+    tendons_xml = [f"""
     <spatial name="cable_{agent}" stiffness="{cable.stiffness:.17g}" springlength="0 {cable.rest_length:.17g}"
              width="0.005" rgba="0.2 0.2 0.2 1">
       <site site="anchor_{agent}"/>
       <site site="{agent}_attachment"/>
-    </spatial>""")
+    </spatial>""" for agent, cable in zip(agents, config.cables)]
+    anchors_xml = "".join(f'\n      <site name="anchor_{agent}" pos="{_vec(anchor)}" size="0.015"/>'
+                          for agent, anchor in zip(agents, load.anchors_body))
+    anchor_sensors = "".join(f'\n    <framepos name="anchor_{agent}_position" objtype="site" objname="anchor_{agent}"/>'
+                             for agent in agents)
+    actuators = "\n".join("    " + line for block in actuators_xml for line in block.split("\n")).strip()
     return f"""<mujoco model="cable_comanip">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{task.physics_step:.17g}" gravity="0 0 {-GRAVITY:.17g}" integrator="Euler">
@@ -86,25 +79,21 @@ def build_mjcf(config: EnvConfig) -> str:
       <joint name="load_rotation" type="ball" damping="{load.angular_damping:.17g}"/>
       <inertial pos="0 0 0" mass="{load.mass:.17g}" diaginertia="{_vec(load.inertia)}"/>
       <geom name="beam" type="capsule" fromto="{-d:.17g} 0 0 {d:.17g} 0 0" size="{load.radius:.17g}"
-            rgba="0.8 0.7 0.3 1" contype="0" conaffinity="0" mass="0"/>
-      <site name="anchor_master" pos="{d:.17g} 0 0" size="0.015"/>
-      <site name="anchor_slave" pos="{-d:.17g} 0 0" size="0.015"/>
+            rgba="0.8 0.7 0.3 1" contype="0" conaffinity="0" mass="0"/>{anchors_xml}
     </body>
   </worldbody>
   <tendon>{''.join(tendons_xml)}
   </tendon>
   <actuator>
-    {chr(10).join('    ' + a for a in actuators_xml).strip()}
+    {actuators}
   </actuator>
-  <sensor>
-    <framepos name="anchor_master_position" objtype="site" objname="anchor_master"/>
-    <framepos name="anchor_slave_position" objtype="site" objname="anchor_slave"/>
+  <sensor>{anchor_sensors}
     <framexaxis name="load_axis" objtype="body" objname="load"/>
   </sensor>
 </mujoco>
 """
 
 
-def build_model(config: EnvConfig) -> mujoco.MjModel:
+def build_model(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> mujoco.MjModel:
     """Compile the scenario's MuJoCo model."""
-    return mujoco.MjModel.from_xml_string(build_mjcf(config))
+    return mujoco.MjModel.from_xml_string(build_mjcf(config, robot_model))

@@ -1,0 +1,69 @@
+"""The ideal robot: a position-controlled vehicle that is a double integrator, eq. (2).
+
+``d²p_Ri/dt² = u_Ri``. The body rides on three slide joints along the world axes, with a
+virtual mass :data:`ROBOT_VIRTUAL_MASS` whose weight is compensated (``gravcomp``); its motors'
+gear is that mass times the acceleration limit, so ``ctrl`` in [-1, 1] *is* the commanded
+acceleration divided by the limit. The cable's pull on the robot then changes its acceleration
+by ``t / ROBOT_VIRTUAL_MASS``: below 4e-11 m/s² for any unbroken cable (40 N), a position
+residual below 4e-8 m over a 40 s episode. That residual is the price of keeping the whole
+substep loop inside one MuJoCo call (no inner loop). ``mass`` and ``inertia`` of the robot's
+parameters are the airframe's and are not used by this model.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Sequence, Tuple
+
+import mujoco
+import numpy as np
+
+from cable_comanip_env.core.params import RobotParams
+from cable_comanip_env.sim.robots.base import RobotModel
+
+ROBOT_VIRTUAL_MASS = 1.0e12  # kg; see the module docstring for the residual it leaves
+_AXES = (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1"))
+
+
+class PointMassRobot(RobotModel):
+    """``robot_model = "double_integrator"``: eq. (2) realised as the paper's ideal position controller."""
+
+    name = "double_integrator"
+    has_inner_loop = False
+
+    def __init__(self) -> None:
+        self._ctrl_slice: Optional[slice] = None
+
+    def body_xml(self, agent: str, robot: RobotParams, rgba: str) -> str:
+        joints = "".join(f'<joint name="{agent}_{axis}" type="slide" axis="{vector}"/>' for axis, vector in _AXES)
+        return f"""
+    <body name="{agent}" gravcomp="1">
+      {joints}
+      <inertial pos="0 0 0" mass="{ROBOT_VIRTUAL_MASS:.17g}" diaginertia="1 1 1"/>
+      <geom name="{agent}_body" type="sphere" size="{robot.radius:.17g}" rgba="{rgba}"
+            contype="0" conaffinity="0" mass="0"/>
+      <site name="{agent}_attachment" size="0.01"/>
+    </body>"""
+
+    def actuator_xml(self, agent: str, robot: RobotParams) -> str:
+        gear = ROBOT_VIRTUAL_MASS * robot.max_acceleration
+        return "\n".join(f'<motor name="{agent}_{axis}" joint="{agent}_{axis}" gear="{gear:.17g}" '
+                         f'ctrllimited="true" ctrlrange="-1 1"/>' for axis, _ in _AXES)
+
+    def state_addresses(self, model: mujoco.MjModel, agent: str) -> Tuple[int, int]:
+        joints = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{agent}_{axis}") for axis, _ in _AXES]
+        qpos = [int(model.jnt_qposadr[j]) for j in joints]
+        dofs = [int(model.jnt_dofadr[j]) for j in joints]
+        if qpos != list(range(qpos[0], qpos[0] + 3)) or dofs != list(range(dofs[0], dofs[0] + 3)):
+            raise ValueError(f"the slide joints of {agent!r} are not contiguous in qpos/qvel")
+        return qpos[0], dofs[0]
+
+    def bind(self, model: mujoco.MjModel, agents: Sequence[str], robots: Sequence[RobotParams]) -> None:
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{agent}_{axis}")
+               for agent in agents for axis, _ in _AXES]
+        if ids != list(range(ids[0], ids[0] + len(ids))):
+            raise ValueError("the robots' actuators must be contiguous, robot-major, x y z")
+        self._ctrl_slice = slice(ids[0], ids[0] + len(ids))
+
+    def write_commands(self, ctrl: np.ndarray, commands: Sequence[float]) -> None:
+        # ctrl is the normalised acceleration itself (gear = virtual mass x limit).
+        ctrl[self._ctrl_slice] = commands
