@@ -26,7 +26,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 from gymnasium import spaces
 
-from cable_comanip_env.core.params import AGENTS, EnvConfig
+from cable_comanip_env.core.params import EnvConfig
 
 _DESCRIPTIONS = {
     "position": ("own position p_Ri, world frame", "m"),
@@ -41,25 +41,39 @@ _DESCRIPTIONS = {
 MEASURED_BLOCKS = ("position", "velocity", "cable_force")
 COMMAND_BLOCKS = ("forcing_input", "expected_cable_force", "target_position")
 
-STATE_BLOCKS: Tuple[Tuple[str, int, str, str], ...] = (
-    ("robot_positions", 6, "p_R1, p_R2, world frame", "m"),
-    ("robot_velocities", 6, "dp_R1/dt, dp_R2/dt, world frame", "m/s"),
-    ("cable_forces", 6, "f_1, f_2 (force on the load), world frame", "N"),
-    ("load_position", 3, "p_L, world frame", "m"),
-    ("load_quaternion", 4, "attitude of the load (w, x, y, z), world from load", "-"),
-    ("load_velocity", 3, "v_L, world frame", "m/s"),
-    ("load_angular_velocity", 3, "w_L, load frame", "rad/s"),
-    ("target_position", 3, "p̄_L, world frame", "m"),
-    ("target_quaternion", 4, "R̄_L as (w, x, y, z)", "-"),
-    ("internal_force", 1, "t_L", "N"),
+#: The state's blocks: (name, numbers per robot or in all, per robot?, meaning, unit). ``{robots}``
+#: in a meaning is replaced by the robots' symbols (p_R1, p_R2, ...).
+STATE_BLOCKS: Tuple[Tuple[str, int, bool, str, str], ...] = (
+    ("robot_positions", 3, True, "{p}, world frame", "m"),
+    ("robot_velocities", 3, True, "{v}, world frame", "m/s"),
+    ("cable_forces", 3, True, "{f} (force on the load), world frame", "N"),
+    ("load_position", 3, False, "p_L, world frame", "m"),
+    ("load_quaternion", 4, False, "attitude of the load (w, x, y, z), world from load", "-"),
+    ("load_velocity", 3, False, "v_L, world frame", "m/s"),
+    ("load_angular_velocity", 3, False, "w_L, load frame", "rad/s"),
+    ("target_position", 3, False, "p̄_L, world frame", "m"),
+    ("target_quaternion", 4, False, "R̄_L as (w, x, y, z)", "-"),
+    ("internal_force", 1, False, "t_L", "N"),
 )
 
 
+def _state_meaning(meaning: str, robots: int) -> str:
+    symbols = {"p": ", ".join(f"p_R{i + 1}" for i in range(robots)),
+               "v": ", ".join(f"dp_R{i + 1}/dt" for i in range(robots)),
+               "f": ", ".join(f"f_{i + 1}" for i in range(robots))}
+    return meaning.format(**symbols)
+
+
 def observation_blocks(config: EnvConfig, agent: str) -> Tuple[str, ...]:
-    """The names of an agent's observation blocks, in order (3 numbers each)."""
-    if agent not in AGENTS:
-        raise ValueError(f"unknown agent {agent!r}; expected one of {list(AGENTS)}")
-    knows_target = agent == "master" or config.task.slave_knows_target_position
+    """The names of an agent's observation blocks, in order (3 numbers each).
+
+    The master (robot 0) knows its own equilibrium position; a slave only with
+    ``task.slave_knows_target_position``.
+    """
+    agents = tuple(config.agents)
+    if agent not in agents:
+        raise ValueError(f"unknown agent {str(agent)[:60]!r}; expected one of {list(agents)}")
+    knows_target = agent == agents[0] or config.task.slave_knows_target_position
     commands = COMMAND_BLOCKS if knows_target else COMMAND_BLOCKS[:2]
     return MEASURED_BLOCKS + commands
 
@@ -69,10 +83,11 @@ def observation_layout(config: EnvConfig, agent: str) -> Dict[str, slice]:
     return {name: slice(3 * i, 3 * i + 3) for i, name in enumerate(observation_blocks(config, agent))}
 
 
-def state_layout() -> Dict[str, slice]:
-    """Name -> slice of :meth:`CableComanipEnv.state`."""
+def state_layout(robots: int = 2) -> Dict[str, slice]:
+    """Name -> slice of :meth:`CableComanipEnv.state` for a team of `robots` robots."""
     layout, start = {}, 0
-    for name, size, _, _ in STATE_BLOCKS:
+    for name, size, per_robot, _, _ in STATE_BLOCKS:
+        size = size * robots if per_robot else size
         layout[name] = slice(start, start + size)
         start += size
     return layout
@@ -120,10 +135,11 @@ def state_space(config: EnvConfig) -> spaces.Box:
     task = config.task
     pos_lo, pos_hi = bounds["position"]
     force = bounds["cable_force"][1][0]
+    n = len(config.robots)
     parts = {
-        "robot_positions": (np.tile(pos_lo, 2), np.tile(pos_hi, 2)),
-        "robot_velocities": (np.full(6, -task.max_speed), np.full(6, task.max_speed)),
-        "cable_forces": (np.full(6, -force), np.full(6, force)),
+        "robot_positions": (np.tile(pos_lo, n), np.tile(pos_hi, n)),
+        "robot_velocities": (np.full(3 * n, -task.max_speed), np.full(3 * n, task.max_speed)),
+        "cable_forces": (np.full(3 * n, -force), np.full(3 * n, force)),
         "load_position": (np.asarray(task.workspace_low), np.asarray(task.workspace_high)),
         "load_quaternion": (np.full(4, -1.0), np.full(4, 1.0)),
         "load_velocity": (np.full(3, -task.max_speed), np.full(3, task.max_speed)),
@@ -140,8 +156,8 @@ def state_space(config: EnvConfig) -> spaces.Box:
 def observation_table(config: EnvConfig) -> str:
     """Markdown table of both agents' observation layouts (the README's table)."""
     rows: List[str] = ["| index | master | slave | meaning | unit |", "|---|---|---|---|---|"]
-    master = observation_blocks(config, "master")
-    slave = observation_blocks(config, "slave")
+    master = observation_blocks(config, config.agents[0])
+    slave = observation_blocks(config, config.agents[1])
     for i, name in enumerate(master):
         meaning, unit = _DESCRIPTIONS[name]
         in_slave = name in slave
@@ -150,10 +166,10 @@ def observation_table(config: EnvConfig) -> str:
     return "\n".join(rows)
 
 
-def state_table() -> str:
+def state_table(robots: int = 2) -> str:
     """Markdown table of the state layout."""
     rows = ["| index | name | meaning | unit |", "|---|---|---|---|"]
-    for name, sl in state_layout().items():
-        _, _, meaning, unit = next(b for b in STATE_BLOCKS if b[0] == name)
-        rows.append(f"| {sl.start}-{sl.stop - 1} | `{name}` | {meaning} | {unit} |")
+    for name, sl in state_layout(robots).items():
+        _, _, _, meaning, unit = next(b for b in STATE_BLOCKS if b[0] == name)
+        rows.append(f"| {sl.start}-{sl.stop - 1} | `{name}` | {_state_meaning(meaning, robots)} | {unit} |")
     return "\n".join(rows)

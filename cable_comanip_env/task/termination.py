@@ -31,12 +31,19 @@ def _segment_distance(p: Sequence[float], a: Sequence[float], b: Sequence[float]
 
 
 class TerminationCheck:
-    """Checks one state against the task's limits; built once per env."""
+    """Checks one state against the task's limits; built once per env.
+
+    Args:
+        config: the task's limits and the robots' and load's sizes.
+        robot_low, robot_high: the box robots must stay in [m], world frame.
+    """
 
     def __init__(self, config: EnvConfig, robot_low: Sequence[float], robot_high: Sequence[float]):
         task = config.task
+        self.robots = len(config.robots)
         self.breaking = [c.breaking_tension for c in config.cables]
-        self.robot_clearance = task.robot_clearance + sum(r.radius for r in config.robots)
+        self.radii = [r.radius for r in config.robots]
+        self.robot_clearance = task.robot_clearance
         self.beam_clearance = [task.beam_clearance + r.radius + config.load.radius for r in config.robots]
         # A robot farther than this from the load's centre cannot touch the beam.
         self.beam_reach = config.load.anchor_offset + max(self.beam_clearance)
@@ -44,33 +51,42 @@ class TerminationCheck:
         self.robot_low, self.robot_high = list(robot_low), list(robot_high)
         self.max_speed_sq = task.max_speed ** 2
         self.max_angular_speed_sq = task.max_angular_speed ** 2
+        # the pairs of robots whose spheres may not come closer than the clearance
+        self.pairs = [(i, j, task.robot_clearance + self.radii[i] + self.radii[j])
+                      for i in range(self.robots) for j in range(i + 1, self.robots)]
 
     def __call__(self, snapshot, tensions: Sequence[float]) -> Optional[TerminationReason]:
         """The first violated limit, or None.
 
         Args:
             snapshot: a :class:`~cable_comanip_env.sim.physics.Snapshot` of the state.
-            tensions: (master, slave) cable tensions [N].
+            tensions: the cable tensions [N], in agent order.
         """
-        if tensions[0] > self.breaking[0] or tensions[1] > self.breaking[1]:
-            return TerminationReason.CABLE_BROKEN
-        robot_positions, load_position, anchors = snapshot.robot_positions, snapshot.load_position, snapshot.anchors
-        pm, ps = robot_positions[0:3], robot_positions[3:6]
-        if math.dist(pm, ps) < self.robot_clearance:
-            return TerminationReason.ROBOT_COLLISION
+        for tension, breaking in zip(tensions, self.breaking):
+            if tension > breaking:
+                return TerminationReason.CABLE_BROKEN
+        p, load_position, anchors = snapshot.robot_positions, snapshot.load_position, snapshot.anchors
+        robots = [p[3 * i:3 * i + 3] for i in range(self.robots)]
+        for i, j, clearance in self.pairs:
+            if math.dist(robots[i], robots[j]) < clearance:
+                return TerminationReason.ROBOT_COLLISION
+        # the beam is the segment between the first two anchors (master, first slave)
         a, b = anchors[0:3], anchors[3:6]
-        for robot, clearance in ((pm, self.beam_clearance[0]), (ps, self.beam_clearance[1])):
+        for robot, clearance in zip(robots, self.beam_clearance):
             if math.dist(robot, load_position) < self.beam_reach and _segment_distance(robot, a, b) < clearance:
                 return TerminationReason.ROBOT_HIT_BEAM
-        for i in range(3):
-            if not self.load_low[i] < load_position[i] < self.load_high[i]:
+        low, high = self.robot_low, self.robot_high
+        for k in range(3):
+            if not self.load_low[k] < load_position[k] < self.load_high[k]:
                 return TerminationReason.LOAD_LEFT_WORKSPACE
-            if not (self.robot_low[i] < pm[i] < self.robot_high[i] and self.robot_low[i] < ps[i] < self.robot_high[i]):
-                return TerminationReason.ROBOT_LEFT_WORKSPACE
+            for robot in robots:
+                if not low[k] < robot[k] < high[k]:
+                    return TerminationReason.ROBOT_LEFT_WORKSPACE
         v, vl, w = snapshot.robot_velocities, snapshot.load_velocity, snapshot.load_angular_velocity
-        if (v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > self.max_speed_sq
-                or v[3] * v[3] + v[4] * v[4] + v[5] * v[5] > self.max_speed_sq
-                or vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2] > self.max_speed_sq
+        for j in range(0, 3 * self.robots, 3):
+            if v[j] * v[j] + v[j + 1] * v[j + 1] + v[j + 2] * v[j + 2] > self.max_speed_sq:
+                return TerminationReason.OVERSPEED
+        if (vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2] > self.max_speed_sq
                 or w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > self.max_angular_speed_sq):
             return TerminationReason.OVERSPEED
         return None

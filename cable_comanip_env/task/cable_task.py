@@ -1,0 +1,155 @@
+"""The task: what the agents observe, what they are rewarded for, and when an episode fails.
+
+:class:`CableTask` is everything of an env step that is not physics and not API: the reference
+(the pre-mission commands), the measurement model, the observations, the task metrics and
+infos, the reward, the termination check and the initial-state distribution. The env's step is
+``parse actions -> physics.write_commands -> physics.step -> task.after_step``.
+
+All per-step work runs on the float lists of a :class:`~cable_comanip_env.sim.physics.Snapshot`
+(the hot path); :mod:`cable_comanip_env.core` holds the NumPy specification it is tested against.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from cable_comanip_env.core.frames import quaternion_from_rpy
+from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.sim.physics import Snapshot
+from cable_comanip_env.task.observations import (
+    COMMAND_BLOCKS,
+    observation_layout,
+    observation_space,
+    state_layout,
+    state_space,
+)
+from cable_comanip_env.task.quantities import TaskQuantities
+from cable_comanip_env.task.references import ConstantReference
+from cable_comanip_env.task.rewards import REWARD_TERMS, reward_terms, weighted_reward
+from cable_comanip_env.task.sensors import MeasurementNoise
+from cable_comanip_env.task.termination import TerminationCheck, TerminationReason
+
+
+class CableTask:
+    """The regulation task of a scenario (see the env card of ``CableComanipEnv``).
+
+    Args:
+        config: the scenario.
+
+    Raises:
+        SingularEquilibriumError: the target's internal force makes a desired cable force zero.
+    """
+
+    def __init__(self, config: EnvConfig):
+        self.config = config
+        self.agents: Tuple[str, ...] = tuple(config.agents)
+        task = config.task
+        self.layouts = {a: observation_layout(config, a) for a in self.agents}
+        self.observation_spaces = {a: observation_space(config, a) for a in self.agents}
+        self.state_layout = state_layout(len(self.agents))
+        self.state_space = state_space(config)
+        self.reference = ConstantReference(
+            config, {a: [n for n in self.layouts[a] if n in COMMAND_BLOCKS] for a in self.agents})
+        #: The Theorem-1 equilibrium of the target pose.
+        self.target = self.reference.target
+        self.quantities = TaskQuantities(config, self.target)
+        self.noise = MeasurementNoise(config, self.agents)
+        first = self.observation_spaces[self.agents[0]]
+        self.check_termination = TerminationCheck(config, first.low[:3].tolist(), first.high[:3].tolist())
+        self._commands = [self.reference.commands(a) for a in self.agents]
+        self._bounds = [(self.observation_spaces[a].low, self.observation_spaces[a].high) for a in self.agents]
+        self._target_state = np.concatenate([
+            self.target.load_position, quaternion_from_rpy(task.target_rpy), [self.target.internal_force]])
+        self._weights = config.reward
+        self._mode = config.reward.mode
+        self._success_position = task.success_position_tolerance
+        self._success_attitude = task.success_attitude_tolerance
+
+    # ------------------------------------------------------------------ episode start
+    def draw_initial_state(self, rng: np.random.Generator) -> Dict[str, np.ndarray]:
+        """A start from ``task.initial_state``: the load pose only (robots at its equilibrium)."""
+        dist = self.config.task.initial_state
+        position = self.target.load_position + rng.uniform(-1.0, 1.0, 3) * np.asarray(dist.position_range)
+        ranges = np.array([dist.roll_range, dist.pitch_range, dist.yaw_range])
+        rpy = np.asarray(self.config.task.target_rpy) + rng.uniform(-1.0, 1.0, 3) * ranges
+        return {"load_position": position, "load_rpy": rpy}
+
+    # ------------------------------------------------------------------ per step
+    def read(self, snapshot: Snapshot) -> Tuple[List[float], float]:
+        """The cable tensions [N] and the storage function V [J] of a state."""
+        tensions = self.quantities.tensions(snapshot.cable_forces)
+        return tensions, self.quantities.storage_of(snapshot, tensions)
+
+    def observe(self, snapshot: Snapshot, rng: np.random.Generator, clip: bool) -> Dict[str, np.ndarray]:
+        """Each agent's local observation: its own measured blocks, then its commands (float32).
+
+        Args:
+            snapshot: the state.
+            rng: the env's generator (measurement noise).
+            clip: clip into the observation spaces (always done when there is noise).
+        """
+        p, v, f = snapshot.robot_positions, snapshot.robot_velocities, snapshot.cable_forces
+        observations = {}
+        for i, agent in enumerate(self.agents):
+            j = 3 * i
+            observations[agent] = np.array(p[j:j + 3] + v[j:j + 3] + f[j:j + 3] + self._commands[i], dtype=np.float32)
+        if self.noise.enabled:
+            self.noise.apply(observations, rng)
+            clip = True
+        if clip:
+            for (low, high), obs in zip(self._bounds, observations.values()):
+                np.clip(obs, low, high, out=obs)
+        return observations
+
+    def evaluate(self, snapshot: Snapshot, tensions: Sequence[float], storage: float, efforts: Sequence[float],
+                 reason: Optional[TerminationReason], time: float) -> Tuple[Dict[str, dict], Dict[str, float]]:
+        """Per-agent infos and rewards of a state.
+
+        Args:
+            snapshot: the state after the step.
+            tensions: its cable tensions [N]; storage: its V [J].
+            efforts: each agent's |a_i|² of its clipped action (zeros at a reset).
+            reason: why the episode terminates, or None.
+            time: simulated time [s].
+        """
+        quantities = self.quantities
+        position_error = quantities.position_error(snapshot.load_position)
+        attitude_error = quantities.attitude_error(snapshot.load_axis)
+        shared = {
+            "load_position_error": position_error,
+            "load_attitude_error": attitude_error,
+            "load_pitch_yaw_error": quantities.pitch_yaw_error(snapshot.load_axis),
+            "internal_force": quantities.internal_force_of(snapshot.cable_forces),
+            "storage": storage,
+            "is_success": position_error < self._success_position and attitude_error < self._success_attitude,
+            "time": time,
+            "termination_reason": None if reason is None else reason.value,
+        }
+        terms = reward_terms(position_error, attitude_error, efforts, self._mode)
+        weights = self._weights
+        infos: Dict[str, dict] = {}
+        rewards: Dict[str, float] = {}
+        for agent, tension, agent_terms in zip(self.agents, tensions, terms):
+            infos[agent] = {**shared, "cable_tension": tension, "reward_terms": agent_terms}
+            rewards[agent] = weighted_reward(agent_terms, weights)
+        return infos, rewards
+
+    def diverged_infos(self, last_infos: Dict[str, dict], time: float) -> Dict[str, dict]:
+        """The infos of a step on which MuJoCo diverged: the last finite metrics, zero reward terms,
+        no success, ``termination_reason = "non_finite_state"``."""
+        zero_terms = {name: 0.0 for name in REWARD_TERMS}
+        return {agent: {**last_infos[agent], "reward_terms": dict(zero_terms), "is_success": False, "time": time,
+                        "termination_reason": TerminationReason.NON_FINITE_STATE.value}
+                for agent in self.agents}
+
+    def state(self, physics: Any) -> np.ndarray:
+        """The full state (layout :attr:`state_layout`), float32, inside :attr:`state_space` when finite."""
+        state = np.concatenate([
+            physics.robot_positions().ravel(), physics.robot_velocities().ravel(), physics.cable_forces().ravel(),
+            physics.load_position(), physics.load_quaternion(), physics.load_velocity(),
+            physics.load_angular_velocity(), self._target_state]).astype(np.float32)
+        if not np.isfinite(state).all():  # a float64 beyond float32's range; the env has ended the episode
+            state = np.clip(np.nan_to_num(state, nan=0.0), self.state_space.low, self.state_space.high)
+        return state
