@@ -17,16 +17,17 @@ from typing import Dict, Mapping
 
 import numpy as np
 
-from cable_comanip_env.core.params import AGENTS, EnvConfig
+from cable_comanip_env.core.params import EnvConfig
 
 
 class AdmittanceAgent:
     """Eq. (3) for one robot, from that robot's observation vector."""
 
     def __init__(self, config: EnvConfig, agent: str, layout: Mapping[str, slice]):
-        if agent not in AGENTS:
-            raise ValueError(f"unknown agent {agent!r}; expected one of {list(AGENTS)}")
-        index = AGENTS.index(agent)
+        agents = list(config.agents)
+        if agent not in agents:
+            raise ValueError(f"unknown agent {str(agent)[:60]!r}; expected one of {agents}")
+        index = agents.index(agent)
         gains = config.gains[index]
         self.agent = agent
         self.inverse_inertia = np.linalg.inv(np.asarray(gains.inertia))
@@ -66,14 +67,14 @@ class AdmittancePolicy:
         if env is not None:
             env = getattr(env, "unwrapped", env)
             config = env.config
-            layouts = {a: env.observation_layout(a) for a in AGENTS}
+            layouts = {a: env.observation_layout(a) for a in config.agents}
         if config is None or layouts is None:
             raise ValueError("AdmittancePolicy needs an env, or both config= and layouts=")
-        self.agents = {a: AdmittanceAgent(config, a, layouts[a]) for a in AGENTS}
+        self.agents = {a: AdmittanceAgent(config, a, layouts[a]) for a in config.agents}
 
     def __call__(self, agent: str, observation: np.ndarray) -> np.ndarray:
         if agent not in self.agents:
-            raise ValueError(f"unknown agent {agent!r}; expected one of {list(AGENTS)}")
+            raise ValueError(f"unknown agent {str(agent)[:60]!r}; expected one of {list(self.agents)}")
         return self.agents[agent](observation)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:

@@ -25,7 +25,7 @@ from cable_comanip_env._version import __version__
 from cable_comanip_env.core.config import available_scenarios, load_config
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.core.params import AGENTS, ConfigError, EnvConfig
-from cable_comanip_env.envs.views import GYM_IDS, register_envs
+from cable_comanip_env.envs.registration import GYM_IDS, register_envs
 
 register_envs()
 

@@ -19,7 +19,7 @@ def good():
     ({"master": 0.5, "slave": np.zeros(3)}, r"'master' has shape \(\)"),
     ({"master": np.array([0.0, np.nan, 0.0]), "slave": np.zeros(3)}, r"'master' is not finite"),
     ({"master": np.zeros(3), "slave": [np.inf, 0.0, 0.0]}, r"'slave' is not finite"),
-    ({"master": np.zeros(3), "slave": ["a", "b", "c"]}, r"'slave' is not numeric"),
+    ({"master": np.zeros(3), "slave": ["a", "b", "c"]}, r"'slave' must be 3 real numbers"),
     ([np.zeros(3), np.zeros(3)], r"must be a dict"),
 ])
 def test_bad_actions_raise_and_lose_nothing(actions, message):
@@ -64,9 +64,15 @@ def test_any_mapping_of_both_agents_is_accepted():
 
 
 def test_lists_are_accepted_as_actions():
-    env = cable_comanip_env.parallel_env()
-    env.reset(seed=0)
-    env.step({"master": [0.0, 0.0, 0.1], "slave": (0.0, 0.0, 0.0)})
+    """A list or tuple acts exactly as the float32 array of the same numbers."""
+    lists, arrays = cable_comanip_env.parallel_env(), cable_comanip_env.parallel_env()
+    lists.reset(seed=0)
+    arrays.reset(seed=0)
+    a = lists.step({"master": [0.0, 0.0, 0.1], "slave": (0.0, 0.0, 0.0)})
+    b = arrays.step({"master": np.array([0.0, 0.0, 0.1]), "slave": np.zeros(3, np.float32)})
+    for agent in ("master", "slave"):
+        np.testing.assert_array_equal(a[0][agent], b[0][agent])
+        assert a[1][agent] == b[1][agent]
 
 
 @pytest.mark.parametrize("options, message", [

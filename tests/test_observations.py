@@ -60,7 +60,7 @@ def test_observations_are_strictly_local():
                 "robot_velocities": {env.possible_agents[agent_index]: [0.1, 0.0, -0.1],
                                      env.possible_agents[other]: rng.uniform(-1, 1, 3)},
                 "load_velocity": rng.uniform(-1, 1, 3), "load_angular_velocity": rng.uniform(-1, 1, 3)}})
-            observations.append(env._make_observations(env.physics.snapshot(), clip=False)[agent])
+            observations.append(env.task.observe(env.physics.snapshot(), env._rng, clip=False)[agent])
             states.append(env.state())
         for previous, state in zip(states, states[1:]):
             assert not np.array_equal(state, previous)  # the rest of the world did change

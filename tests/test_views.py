@@ -13,7 +13,8 @@ from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
-from cable_comanip_env.envs.views import GYM_IDS, CentralizedView, SingleAgentView
+from cable_comanip_env.envs.registration import GYM_IDS
+from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
 
 IDS = sorted(GYM_IDS)
 
@@ -52,7 +53,7 @@ def test_make_from_a_fresh_interpreter(env_id):
     code = ("import gymnasium as gym; "
             f"env = gym.make('cable_comanip_env:{env_id}', internal_force=0.5); "
             "obs, info = env.reset(seed=0); "
-            "print(env.spec.max_episode_steps, obs.shape, env.unwrapped.config.task.internal_force)")
+            "print(env.unwrapped.max_episode_steps, obs.shape, env.unwrapped.config.task.internal_force)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     steps, shape, force = out.stdout.split(maxsplit=2)
     assert int(steps) == 2000 and float(force) == 0.5
@@ -71,7 +72,22 @@ def test_spaces_and_registration():
     assert slave.unwrapped.controlled_agents == ("slave",)
     assert central.unwrapped.controlled_agents == ("master", "slave")
     for env in (slave, master, central):
-        assert env.spec.max_episode_steps == 2000
+        # one owner of the episode length: the scenario's time_limit (no TimeLimit wrapper)
+        assert env.spec.max_episode_steps is None
+        assert env.unwrapped.max_episode_steps == 2000
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gym_make_runs_the_whole_time_limit(env_id):
+    """gym.make(id, time_limit=60.0) runs 60 s (3000 steps) and then truncates, not earlier."""
+    env = gym.make(env_id, time_limit=60.0, internal_force=1.5)
+    env.reset(seed=0)
+    steps, terminated, truncated = 0, False, False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        steps += 1
+    assert (steps, terminated, truncated) == (3000, False, True)
+    assert info["time"] == pytest.approx(60.0)
 
 
 def test_slave_only_is_the_parallel_env_with_the_baseline_master():

@@ -32,9 +32,9 @@ when the parallel env is reward-wrapped, ``reward_components`` averaged over the
     >>> env = gym.make("cable_comanip_env:CableComanip/SlaveOnly-v0", internal_force=1.5)
     >>> observation, info = env.reset(seed=0)
 
-Episodes last ``task.time_limit`` (the parallel env truncates); the registrations also set
-``max_episode_steps=2000`` (40 s, the shipped scenarios). For a longer ``time_limit`` pass
-``max_episode_steps`` to ``gym.make`` as well.
+Episodes last ``task.time_limit``: the parallel env truncates, and the registrations
+(:mod:`cable_comanip_env.envs.registration`) add no ``TimeLimit`` of their own, so
+``gym.make(id, time_limit=60.0)`` runs 60 s.
 """
 
 from __future__ import annotations
@@ -47,14 +47,10 @@ from gymnasium import spaces
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.envs.parallel import CableComanipEnv
-from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.task.termination import TerminationReason
 
 #: ``observation (one agent's vector) -> action (3,)``: the scripted robot of a single-agent view.
 PartnerPolicy = Callable[[np.ndarray], np.ndarray]
-
-#: The registrations' episode length: 40 s at 50 Hz, the shipped scenarios.
-DEFAULT_MAX_EPISODE_STEPS = 2000
 
 
 class _ParallelView(gym.Env):
@@ -73,6 +69,11 @@ class _ParallelView(gym.Env):
         self.config = core.config
         self.render_mode = core.render_mode
         self.metadata = {**self.metadata, "render_fps": core.metadata["render_fps"]}
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Control steps until the scenario's time limit truncates the episode."""
+        return self.parallel_env.unwrapped.max_episode_steps
 
     def _reset_parallel(self, seed: Optional[int], options: Optional[dict]):
         super().reset(seed=seed)  # gymnasium's own generator; the draws happen in the parallel env
@@ -105,11 +106,14 @@ class SingleAgentView(_ParallelView):
 
     def __init__(self, learner: str = "slave", scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None,
                  partner_policy: Optional[PartnerPolicy] = None, parallel_env=None, **overrides: Any):
-        if learner not in AGENTS:
-            raise ValueError(f"learner={learner!r}; expected one of {list(AGENTS)}")
         super().__init__(scenario, render_mode, parallel_env, overrides)
+        agents = self.parallel_env.possible_agents
+        if learner not in agents:
+            raise ValueError(f"learner={str(learner)[:60]!r}; expected one of {list(agents)}")
+        if len(agents) != 2:
+            raise ValueError(f"a single-learner view needs a team of two robots, not {len(agents)}")
         self.learner = learner
-        self.partner = next(a for a in AGENTS if a != learner)
+        self.partner = next(a for a in agents if a != learner)
         #: The agents whose actions the learner chooses.
         self.controlled_agents: Tuple[str, ...] = (learner,)
         if partner_policy is None:
@@ -168,9 +172,9 @@ class CentralizedView(_ParallelView):
     def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None, parallel_env=None,
                  **overrides: Any):
         super().__init__(scenario, render_mode, parallel_env, overrides)
-        self.controlled_agents: Tuple[str, ...] = tuple(AGENTS)
+        self.controlled_agents: Tuple[str, ...] = tuple(self.parallel_env.possible_agents)
         self.observation_space = self.parallel_env.unwrapped.state_space
-        self.action_space = spaces.Box(-1.0, 1.0, (3 * len(AGENTS),), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (3 * len(self.controlled_agents),), np.float32)
         self._last_observation: Optional[np.ndarray] = None
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
@@ -179,18 +183,22 @@ class CentralizedView(_ParallelView):
         return self._last_observation, self._info(infos)
 
     def step(self, action):
-        action = np.asarray(action)
+        agents = self.controlled_agents
+        try:
+            action = np.asarray(action)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"action is not numeric: {str(action)[:60]}") from None
         if action.shape != self.action_space.shape:
             raise ValueError(f"action has shape {action.shape}; expected {self.action_space.shape} "
-                             "(master's 3 then slave's 3)")
-        actions = {agent: action[3 * i:3 * i + 3] for i, agent in enumerate(AGENTS)}
+                             "(3 numbers per robot, in agent order)")
+        actions = {agent: action[3 * i:3 * i + 3] for i, agent in enumerate(agents)}
         _, rewards, terminations, truncations, infos = self.parallel_env.step(actions)
         info = self._info(infos)
         if "reward_components" in info:
             reward = sum(info["reward_components"].values())  # exactly the sum of its components
         else:
-            reward = sum(float(rewards[a]) for a in AGENTS) / len(AGENTS)
-        if infos[AGENTS[0]]["termination_reason"] != TerminationReason.NON_FINITE_STATE.value:
+            reward = sum(float(rewards[a]) for a in agents) / len(agents)
+        if infos[agents[0]]["termination_reason"] != TerminationReason.NON_FINITE_STATE.value:
             self._last_observation = self._observation()
         # else: MuJoCo diverged; the learner keeps the last finite state, as the parallel env does.
         return self._last_observation, reward, any(terminations.values()), any(truncations.values()), info
@@ -201,30 +209,15 @@ class CentralizedView(_ParallelView):
         space = self.observation_space
         return np.clip(self.parallel_env.state(), space.low, space.high)
 
-    @staticmethod
-    def _info(infos: Dict[str, dict]) -> dict:
-        info = {key: value for key, value in infos[AGENTS[0]].items()
+    def _info(self, infos: Dict[str, dict]) -> dict:
+        agents = self.controlled_agents
+        info = {key: value for key, value in infos[agents[0]].items()
                 if key not in ("cable_tension", "reward_terms", "reward_components", "reward_term_values")}
-        info["cable_tensions"] = tuple(infos[a]["cable_tension"] for a in AGENTS)
-        components = [infos[a].get("reward_components") for a in AGENTS]
+        info["cable_tensions"] = tuple(infos[a]["cable_tension"] for a in agents)
+        components = [infos[a].get("reward_components") for a in agents]
         if all(c is not None and c.keys() == components[0].keys() for c in components):
             # The view's reward is the agents' mean, so its components are their means too.
-            info["reward_components"] = {name: sum(c[name] for c in components) / len(AGENTS)
+            info["reward_components"] = {name: sum(c[name] for c in components) / len(agents)
                                          for name in components[0]}
         info["agent_infos"] = infos
         return info
-
-
-#: Gymnasium id -> entry point; registered by :func:`register_envs` on ``import cable_comanip_env``.
-GYM_IDS: Dict[str, str] = {
-    "CableComanip/SlaveOnly-v0": "cable_comanip_env.envs.views:SlaveOnlyView",
-    "CableComanip/MasterOnly-v0": "cable_comanip_env.envs.views:MasterOnlyView",
-    "CableComanip/Centralized-v0": "cable_comanip_env.envs.views:CentralizedView",
-}
-
-
-def register_envs() -> None:
-    """Register the Gymnasium ids (idempotent)."""
-    for env_id, entry_point in GYM_IDS.items():
-        if env_id not in gym.registry:
-            gym.register(env_id, entry_point=entry_point, max_episode_steps=DEFAULT_MAX_EPISODE_STEPS)
