@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Dict, Type
 
 from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.learning import require_sb3
 
 #: name -> class name in Stable-Baselines3; each has a shipped configs/hyperparams/<name>.yaml.
 ALGORITHMS: Dict[str, str] = {"ppo": "PPO", "sac": "SAC"}
@@ -19,9 +20,8 @@ def algorithm_class(name: str) -> Type:
     """
     if name not in ALGORITHMS:
         raise ConfigError(f"unknown algo {name!r}; expected one of {list(ALGORITHMS)}")
-    from cable_comanip_env.learning import require_sb3
-
     require_sb3()
+    # Stable-Baselines3 is optional (the train extra); the CLI imports this module without it.
     import stable_baselines3
 
     return getattr(stable_baselines3, ALGORITHMS[name])

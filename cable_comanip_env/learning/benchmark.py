@@ -18,16 +18,15 @@ import time
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
+import torch
+
+from cable_comanip_env.learning.algorithms import algorithm_class
+from cable_comanip_env.learning.hyperparams import ENV_KINDS, load_hyperparams
+from cable_comanip_env.learning.learner_envs import make_vec_env
 
 
 def bench_learner(env_kind: str, algo: str, timesteps: int, seed: int = 0, threads: int = 1) -> Dict[str, float]:
     """Time the vector env alone and ``learn`` for `timesteps` (SB3 timesteps)."""
-    import torch
-
-    from cable_comanip_env.learning.algorithms import algorithm_class
-    from cable_comanip_env.learning.hyperparams import load_hyperparams
-    from cable_comanip_env.learning.train import make_vec_env
-
     torch.set_num_threads(threads)
     hyperparams = load_hyperparams(algo, env_kind)
     vec_env, _ = make_vec_env(hyperparams, seed=seed)
@@ -64,8 +63,6 @@ def format_results(rows: List[Dict[str, object]]) -> str:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    from cable_comanip_env.learning.hyperparams import ENV_KINDS
-
     parser = argparse.ArgumentParser(prog="python -m cable_comanip_env.learning.benchmark", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", nargs="+", choices=ENV_KINDS, default=["slave-only", "shared"])

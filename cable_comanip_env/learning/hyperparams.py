@@ -17,6 +17,7 @@ from typing import Any, Dict, Optional, Union
 
 from cable_comanip_env.core.config import read_yaml, scenario_directories
 from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.learning.algorithms import algorithm_class
 
 #: Learner names, as ``cable-comanip train --env`` takes them.
 ENV_KINDS = ("slave-only", "master-only", "centralized", "shared")
@@ -79,6 +80,7 @@ class Hyperparams:
         """``policy_kwargs`` with ``activation_fn`` resolved to the torch module class."""
         kwargs = dict(self.policy_kwargs)
         if "activation_fn" in kwargs:
+            # torch is optional (the train extra); the CLI imports this module without it.
             import torch.nn as nn
 
             classes = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
@@ -101,8 +103,6 @@ def load_hyperparams(algo: str, env_kind: str, path: Union[str, Path, None] = No
     Raises:
         ConfigError: unknown learner, missing entry, unknown or invalid key.
     """
-    from cable_comanip_env.learning.algorithms import algorithm_class
-
     algorithm_class(algo)  # an unknown algo is refused before any file is read
     if env_kind not in ENV_KINDS:
         raise ConfigError(f"unknown learner {env_kind!r}; expected one of {list(ENV_KINDS)}")
@@ -118,8 +118,6 @@ def load_hyperparams(algo: str, env_kind: str, path: Union[str, Path, None] = No
 
 def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> Hyperparams:
     """Validate one entry (a mapping) into :class:`Hyperparams`."""
-    from cable_comanip_env.learning.algorithms import algorithm_class
-
     if not isinstance(entry, dict):
         raise ConfigError(f"the entry must be a mapping, got {type(entry).__name__}")
     entry = copy.deepcopy(entry)

@@ -11,6 +11,9 @@ A :class:`LearnedPolicy` turns an SB3 model of any learner into the evaluation c
 
 Actions are the model's deterministic ones (the mean of a Gaussian policy). Observations are
 normalised with the run's saved ``VecNormalize`` statistics, frozen.
+
+:func:`load_run` loads a run directory without unpickling anything (see
+:mod:`~cable_comanip_env.learning.run_format`); old-format runs only with ``trust=True``.
 """
 
 from __future__ import annotations
@@ -18,14 +21,17 @@ from __future__ import annotations
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Union
+from typing import Any, Callable, Dict, Mapping, Union
 
 import numpy as np
-import yaml
 
+from baselines import AdmittancePolicy
+from cable_comanip_env.core.config import load_config, read_yaml
 from cable_comanip_env.core.params import AGENTS, ConfigError
-from cable_comanip_env.learning.algorithms import algorithm_class
-from cable_comanip_env.learning.hyperparams import ENV_KINDS
+from cable_comanip_env.learning.algorithms import ALGORITHMS, algorithm_class
+from cable_comanip_env.learning.hyperparams import ENV_KINDS, entry_from_dict
+from cable_comanip_env.learning.learner_envs import learner_spaces
+from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, load_policy, run_format
 from cable_comanip_env.learning.shared import shared_observation
 
 
@@ -33,12 +39,15 @@ class LearnedPolicy:
     """An SB3 model as a parallel-env policy.
 
     Args:
-        model: the SB3 model (anything with ``predict(obs, deterministic=True)``).
+        model: the SB3 model or policy (anything with ``predict(obs, deterministic=True)`` and
+            ``observation_space``).
         env_kind: the learner it was trained as (:data:`~.hyperparams.ENV_KINDS`).
-        normalizer: the run's ``VecNormalize`` (or None); only its observation statistics are used.
+        normalizer: the run's observation normalisation (a ``VecNormalize``, a
+            :class:`~cable_comanip_env.learning.normalization.NormalizationStats`: anything with
+            ``normalize_obs``), or None.
     """
 
-    def __init__(self, model, env_kind: str, normalizer=None):
+    def __init__(self, model: Any, env_kind: str, normalizer: Any = None):
         if env_kind not in ENV_KINDS:
             raise ConfigError(f"unknown learner {env_kind!r}; expected one of {list(ENV_KINDS)}")
         self.model = model
@@ -60,8 +69,6 @@ class LearnedPolicy:
             size = max(core.observation_space(a).shape[0] for a in AGENTS)
             self._check(expected, (size + len(AGENTS),))
             return lambda observations: self._shared(observations, size)
-        from baselines import AdmittancePolicy
-
         learner = self.env_kind.split("-")[0]
         self._check(expected, core.observation_space(learner).shape)
         partner = AdmittancePolicy(core)
@@ -101,6 +108,8 @@ class TrainedRun:
         algo: ``ppo`` or ``sac``.
         settings: the run's ``train.yaml`` (seed, budget, scenario, overrides, hyperparameters).
         policy: the model as a :class:`LearnedPolicy`.
+        run_format: ``"data"`` (loaded without unpickling) or ``"pickle"`` (an old-format run
+            loaded with ``trust=True``).
     """
 
     path: Path
@@ -108,46 +117,84 @@ class TrainedRun:
     algo: str
     settings: Dict[str, Any]
     policy: LearnedPolicy
+    run_format: str = "data"
 
     @property
     def label(self) -> str:
         """``<algo> <learner>`` plus the directory name, for tables."""
         return f"{self.algo} {self.env_kind} ({self.path.name})"
 
-    def policy_factory(self, env):
-        """:data:`~cable_comanip_env.tools.evaluate.PolicyFactory` of this run."""
+    def policy_factory(self, env: Any) -> Callable[[Mapping[str, np.ndarray]], Dict[str, np.ndarray]]:
+        """:data:`~cable_comanip_env.analysis.rollout.PolicyFactory` of this run."""
         return self.policy.for_env(env)
 
 
-def load_run(path: Union[str, Path]) -> TrainedRun:
-    """Load a run directory (``model.zip``, ``train.yaml``, optional ``vecnormalize.pkl``).
+def old_format_message(path: Path) -> str:
+    """Why an old-format run directory is refused, and the two ways on."""
+    return (f"{path} is an old-format run directory ({' / '.join(PICKLE_FILES)} without {POLICY_FILE}): it can only be "
+            f"loaded by unpickling, which can run arbitrary code. Pass trust=True (CLI: --trust) only for files you "
+            f"trust; to convert a trusted run to the data-only format once: "
+            f"python -m cable_comanip_env.learning.convert {path}")
+
+
+def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
+    """Load a run directory, or its ``best/``, without unpickling anything.
+
+    A data-only run (``policy.pt``, optional ``normalization.json``; see
+    :mod:`~cable_comanip_env.learning.run_format`) is rebuilt from its ``train.yaml`` and
+    ``config.yaml`` (``best/`` uses those of the run above it). An old-format run (``model.zip``,
+    ``vecnormalize.pkl``) is loaded the old way, by unpickling, only with ``trust=True``.
+
+    Args:
+        path: the run directory.
+        trust: allow unpickling an old-format run (only for files you trust: a pickle can run
+            any code when loaded).
 
     Raises:
-        FileNotFoundError: the directory lacks ``model.zip`` or ``train.yaml``.
-        ConfigError: ``train.yaml`` names an unknown learner or algorithm.
+        FileNotFoundError: not a run directory (no ``policy.pt``, no ``train.yaml``), or a file
+            the run needs is missing.
+        ValueError: an old-format run without ``trust=True`` (nothing was unpickled); invalid
+            ``train.yaml``, weights or statistics (``ConfigError`` is a ``ValueError``).
     """
     path = Path(path)
-    for name in ("model.zip", "train.yaml"):
-        if not (path / name).is_file():
-            # best/ holds only the model files; its settings are those of the run above it.
-            if name == "train.yaml" and (path.parent / name).is_file():
-                continue
-            raise FileNotFoundError(f"{path} is not a training run directory: {name} is missing")
-    settings_file = path / "train.yaml" if (path / "train.yaml").is_file() else path.parent / "train.yaml"
-    settings = yaml.safe_load(settings_file.read_text()) or {}
+    found = run_format(path)
+    if found is None:
+        raise FileNotFoundError(f"{path} is not a training run directory: {POLICY_FILE} is missing")
+    if found == "pickle" and not trust:
+        raise ValueError(old_format_message(path))
+    settings_file = _run_file(path, "train.yaml")
+    settings = read_yaml(settings_file)
     env_kind, algo = settings.get("env"), settings.get("algo")
     if env_kind not in ENV_KINDS:
-        raise ConfigError(f"{settings_file}: unknown learner {env_kind!r}")
-    model = algorithm_class(str(algo)).load(path / "model.zip", device="cpu")
-    normalizer = load_normalizer(path / "vecnormalize.pkl")
-    return TrainedRun(path, env_kind, str(algo), settings, LearnedPolicy(model, env_kind, normalizer))
+        raise ConfigError(f"{settings_file}: unknown learner {str(env_kind)[:40]!r}; expected one of {list(ENV_KINDS)}")
+    if algo not in ALGORITHMS:
+        raise ConfigError(f"{settings_file}: unknown algo {str(algo)[:40]!r}; expected one of {list(ALGORITHMS)}")
+    if found == "pickle":
+        return _load_pickled_run(path, env_kind, algo, settings)
+    try:
+        hyperparams = entry_from_dict(algo, env_kind, settings.get("hyperparams"), source=str(settings_file))
+    except ConfigError as error:
+        raise ConfigError(f"{settings_file}: hyperparams: {error}") from None
+    config = load_config(_run_file(path, "config.yaml"))
+    observation_space, action_space = learner_spaces(env_kind, config)
+    policy, stats = load_policy(path, hyperparams, observation_space, action_space)
+    return TrainedRun(path, env_kind, algo, settings, LearnedPolicy(policy, env_kind, stats))
 
 
-def load_normalizer(path: Path) -> Optional[Any]:
-    """A saved ``VecNormalize`` without its vector env (only ``normalize_obs`` is used), or None."""
-    if not path.is_file():
-        return None
-    with open(path, "rb") as handle:
-        normalizer = pickle.load(handle)
-    normalizer.training = False
-    return normalizer
+def _run_file(path: Path, name: str) -> Path:
+    """`name` in the run directory, or in the run above it for ``best/`` (which holds only weights)."""
+    for candidate in (path / name, path.parent / name):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"{path} is not a training run directory: {name} is missing")
+
+
+def _load_pickled_run(path: Path, env_kind: str, algo: str, settings: Dict[str, Any]) -> TrainedRun:
+    """The old way: SB3's ``load`` (cloudpickled entries) and the pickled ``VecNormalize``. Trusted files only."""
+    model = algorithm_class(algo).load(path / "model.zip", device="cpu")
+    normalizer = None
+    if (path / "vecnormalize.pkl").is_file():
+        with open(path / "vecnormalize.pkl", "rb") as handle:
+            normalizer = pickle.load(handle)  # noqa: S301 - only with trust=True, see load_run
+        normalizer.training = False
+    return TrainedRun(path, env_kind, algo, settings, LearnedPolicy(model, env_kind, normalizer), run_format="pickle")

@@ -1,9 +1,10 @@
 """The trained runs shipped with the package (``cable-comanip compare --pretrained``).
 
-Each subdirectory of ``cable_comanip_env/pretrained/`` is a run directory as written by
-:func:`~cable_comanip_env.learning.train.train` (model, normalisation statistics, the exact
-config and training settings, metadata), small enough to ship. The README says which command,
-budget and seed made each one.
+Each subdirectory of ``cable_comanip_env/pretrained/`` is a data-only run directory as written
+by :func:`~cable_comanip_env.learning.train.train` (policy weights, normalisation statistics,
+the exact config and training settings, metadata), small enough to ship. Its ``train.yaml``
+and ``metadata.json`` say which budget, seed and source commit made it; ``docs/run_format.md``
+how to reproduce one.
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 from typing import List
+
+from cable_comanip_env.learning.run_format import POLICY_FILE
 
 
 def pretrained_directory() -> Path:
@@ -25,7 +28,7 @@ def pretrained_runs() -> List[Path]:
         FileNotFoundError: the package ships none (a build without them).
     """
     root = pretrained_directory()
-    runs = sorted(p for p in root.iterdir() if (p / "model.zip").is_file()) if root.is_dir() else []
+    runs = sorted(p for p in root.iterdir() if (p / POLICY_FILE).is_file()) if root.is_dir() else []
     if not runs:
         raise FileNotFoundError(f"no pretrained runs in {root}")
     return runs

@@ -4,17 +4,20 @@
 ``env_kwargs`` and reward wrappers, trains, evaluates periodically on held-out validation
 seeds, and writes a *run directory*:
 
-==================  ==================================================================
-``model.zip``       the final SB3 model
-``vecnormalize.pkl``  the observation/return normalisation statistics (if ``normalize``)
-``best/``           the same files for the model with the best validation result so far
-``config.yaml``     the exact :class:`~cable_comanip_env.core.params.EnvConfig` trained on
-``train.yaml``      learner, algorithm, seed, budget, scenario, overrides and the
-                    hyperparameter entry as used (reloadable)
-``metadata.json``   package versions, git commit, wall time, env-steps per second,
-                    the periodic evaluations
-``tb/``             TensorBoard logs (when tensorboard is installed)
-==================  ==================================================================
+======================  ==============================================================
+``policy.pt``           the final policy's weights (tensors only, no pickled objects)
+``normalization.json``  the observation/return normalisation statistics (if ``normalize``)
+``best/``               the same files for the policy with the best validation result so far
+``config.yaml``         the exact :class:`~cable_comanip_env.core.params.EnvConfig` trained on
+``train.yaml``          learner, algorithm, seed, budget, scenario, overrides and the
+                        hyperparameter entry as used (reloadable; it defines the architecture)
+``metadata.json``       package versions, git commit, wall time, env-steps per second,
+                        the periodic evaluations, ``run_format``
+``tb/``                 TensorBoard logs (when tensorboard is installed)
+======================  ==============================================================
+
+Nothing in it is a pickle (:mod:`~cable_comanip_env.learning.run_format`), so
+:func:`~cable_comanip_env.learning.policies.load_run` can load a run someone shared safely.
 
 Seeds: training env copy ``i`` is reset first with ``seed + i`` (then its own generator
 continues), the periodic evaluation uses :data:`VALIDATION_SEEDS`, and the comparison's
@@ -24,158 +27,101 @@ three never overlap.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import platform
-import subprocess
 import time
 from dataclasses import dataclass, field
-from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
+import torch
 import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
 
 from cable_comanip_env._version import __version__
+from cable_comanip_env.analysis.jsonable import jsonable
+from cable_comanip_env.analysis.metrics import summarize
+from cable_comanip_env.analysis.rollout import rollout
 from cable_comanip_env.core.config import DEFAULT_SCENARIO, config_to_yaml, load_config
-from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.learning.algorithms import algorithm_class
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, Hyperparams, load_hyperparams
+from cable_comanip_env.learning.hyperparams import Hyperparams, load_hyperparams
+from cable_comanip_env.learning.learner_envs import make_learner_env, make_parallel_env, make_vec_env
+from cable_comanip_env.learning.policies import LearnedPolicy
+from cable_comanip_env.learning.provenance import git_commit, package_versions
+from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, RUN_FORMAT, save_policy
+
+__all__ = ["MAX_TRAINING_SEED", "VALIDATION_SEEDS", "TrainResult", "git_commit", "make_learner_env",
+           "make_parallel_env", "make_vec_env", "package_versions", "save_model", "train"]
 
 #: Seeds of the periodic evaluation during training (training seeds stay below them).
 VALIDATION_SEEDS = tuple(range(5_000, 5_100))
 #: Training seeds must leave room for every env copy below :data:`VALIDATION_SEEDS`.
 MAX_TRAINING_SEED = VALIDATION_SEEDS[0] - 1_000
 
-_PACKAGES = ("cable-comanip-env", "stable-baselines3", "torch", "gymnasium", "pettingzoo", "mujoco", "numpy",
-             "scipy")
-
-
-# ---------------------------------------------------------------------------- env construction
-def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
-                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99):
-    """The parallel env with the reward wrappers of a hyperparameter entry.
+# ---------------------------------------------------------------------------- periodic evaluation
+class PeriodicEvaluation(BaseCallback):
+    """Every `freq` timesteps: run the deterministic policy on the validation seeds, log
+    success rate and median final errors, keep the best policy in ``best/`` (highest success
+    rate, then the smallest sum of the median errors divided by their tolerances).
 
     Args:
-        scenario: scenario name or YAML path.
-        overrides: config overrides (env keyword form).
-        reward: ``{wrapper: kwargs}`` (keys of :data:`~.hyperparams.REWARD_KEYS`), applied in
-            that order; ``potential_shaping`` gets ``gamma``.
-        gamma: the learner's discount.
+        run_dir: the run directory (``best/`` goes in it).
+        hyperparams: the learner's entry.
+        scenario, overrides: the training scenario and overrides (on top of ``env_kwargs``).
+        freq: evaluate every this many SB3 timesteps.
+        episodes: validation episodes per evaluation (the first of :data:`VALIDATION_SEEDS`).
+        log: where the one-line evaluation reports go.
     """
-    from cable_comanip_env.envs import reward_wrappers
 
-    env = CableComanipEnv(scenario, **dict(overrides or {}))
-    for name in REWARD_KEYS:
-        if name in (reward or {}):
-            kwargs = dict(reward[name])
-            if name == "potential_shaping":
-                kwargs["gamma"] = gamma
-            env = getattr(reward_wrappers, name)(env, **kwargs)
-    return env
+    def __init__(self, run_dir: Path, hyperparams: Hyperparams, scenario: Any, overrides: Mapping[str, Any],
+                 freq: int, episodes: int, log: Callable[[str], None]):
+        super().__init__()
+        self.run_dir, self.hyperparams, self.freq, self.episodes, self.log = run_dir, hyperparams, freq, episodes, log
+        self.env = CableComanipEnv(scenario, **{**hyperparams.env_kwargs, **overrides})
+        self.history: List[Dict[str, Any]] = []
+        self.best_key: Optional[Tuple[float, float]] = None
+        self.next_at = freq
 
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_at:
+            self.next_at += self.freq
+            self.evaluate()
+        return True
 
-def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
-                     reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99):
-    """One learner env: a Gymnasium view (``slave-only``, ``master-only``, ``centralized``) or,
-    for ``shared``, the (reward-wrapped) parallel env itself."""
-    from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
-
-    parallel = make_parallel_env(scenario, overrides, reward, gamma)
-    if env_kind == "shared":
-        return parallel
-    if env_kind == "centralized":
-        return CentralizedView(parallel_env=parallel)
-    if env_kind in ("slave-only", "master-only"):
-        return SingleAgentView(env_kind.split("-")[0], parallel_env=parallel)
-    raise ConfigError(f"unknown learner {env_kind!r}; expected one of {list(ENV_KINDS)}")
-
-
-def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
-                 overrides: Optional[Mapping[str, Any]] = None, seed: int = 0, n_envs: Optional[int] = None):
-    """The SB3 vector env of a learner, monitored, normalised as the entry says, seeded.
-
-    Returns:
-        ``(vec_env, vec_normalize or None)``.
-    """
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
-
-    from cable_comanip_env.learning.shared import SharedPolicyVecEnv
-
-    overrides = {**hyperparams.env_kwargs, **dict(overrides or {})}
-    count = n_envs or hyperparams.n_envs
-
-    def build() -> Any:
-        return make_learner_env(hyperparams.env_kind, scenario, overrides, hyperparams.reward, hyperparams.gamma)
-
-    if hyperparams.env_kind == "shared":
-        vec_env = VecMonitor(SharedPolicyVecEnv([build] * count))
-    else:
-        vec_env = DummyVecEnv([lambda: Monitor(build())] * count)
-    vec_env.seed(seed)
-    normalizer = None
-    if hyperparams.normalize is not None:
-        normalizer = vec_env = VecNormalize(vec_env, gamma=hyperparams.gamma, **hyperparams.normalize)
-    return vec_env, normalizer
-
-
-# ---------------------------------------------------------------------------- periodic evaluation
-def _evaluation_callback(run_dir: Path, hyperparams: Hyperparams, scenario: Any, overrides: Mapping[str, Any],
-                         freq: int, episodes: int, log: Callable[[str], None]):
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from cable_comanip_env.tools.evaluate import rollout, summarize
-    from cable_comanip_env.learning.policies import LearnedPolicy
-
-    class PeriodicEvaluation(BaseCallback):
-        """Every `freq` timesteps: run the deterministic policy on the validation seeds, log
-        success rate and median final errors, keep the best model in ``best/`` (highest success
-        rate, then the smallest sum of the median errors divided by their tolerances)."""
-
-        def __init__(self):
-            super().__init__()
-            self.env = CableComanipEnv(scenario, **{**hyperparams.env_kwargs, **overrides})
-            self.history: List[Dict[str, Any]] = []
-            self.best_key = None
-            self.next_at = freq
-
-        def _on_step(self) -> bool:
-            if self.num_timesteps >= self.next_at:
-                self.next_at += freq
-                self.evaluate()
-            return True
-
-        def evaluate(self) -> Dict[str, Any]:
-            learned = LearnedPolicy(self.model, hyperparams.env_kind, self.model.get_vec_normalize_env())
-            results = [rollout(self.env, learned.for_env(self.env), seed) for seed in VALIDATION_SEEDS[:episodes]]
-            summary = summarize(results)
-            record = {"timesteps": int(self.num_timesteps), "success_rate": summary.success_rate,
-                      "median_final_position_error": summary.median_final_position_error,
-                      "median_final_attitude_error": summary.median_final_attitude_error,
-                      "mean_return": float(np.mean([r.episode_return for r in results])),
-                      "terminated": sum(r.termination_reason is not None for r in results)}
-            self.history.append(record)
-            for key in ("success_rate", "median_final_position_error", "median_final_attitude_error", "mean_return"):
-                self.logger.record(f"eval/{key}", record[key])
-            # Best: the highest success rate, then the smallest median errors in units of the tolerances.
-            task = self.env.config.task
-            errors = (_finite_or(record["median_final_position_error"], math.inf) / task.success_position_tolerance
-                      + _finite_or(record["median_final_attitude_error"], math.inf) / task.success_attitude_tolerance)
-            key = (record["success_rate"], -errors)
-            improved = self.best_key is None or key > self.best_key
-            if improved:
-                self.best_key = key
-                save_model(run_dir / "best", self.model)
-            log(f"eval @ {record['timesteps']:>9,d}: success {record['success_rate']:.0%}, median final error "
-                f"{record['median_final_position_error']:.4f} m / "
-                f"{math.degrees(record['median_final_attitude_error']):.2f} deg, "
-                f"{record['terminated']} terminated{' (best so far)' if improved else ''}")
-            return record
-
-    return PeriodicEvaluation()
+    def evaluate(self) -> Dict[str, Any]:
+        """Run the validation episodes now, record and log them, keep ``best/``; returns the record."""
+        model = self.model
+        learned = LearnedPolicy(model, self.hyperparams.env_kind, model.get_vec_normalize_env())
+        results = [rollout(self.env, learned.for_env(self.env), seed) for seed in VALIDATION_SEEDS[:self.episodes]]
+        summary = summarize(results)
+        record = {"timesteps": int(self.num_timesteps), "success_rate": summary.success_rate,
+                  "median_final_position_error": summary.median_final_position_error,
+                  "median_final_attitude_error": summary.median_final_attitude_error,
+                  "mean_return": float(np.mean([r.episode_return for r in results])),
+                  "terminated": sum(r.termination_reason is not None for r in results)}
+        self.history.append(record)
+        for name in ("success_rate", "median_final_position_error", "median_final_attitude_error", "mean_return"):
+            self.logger.record(f"eval/{name}", record[name])
+        # Best: the highest success rate, then the smallest median errors in units of the tolerances.
+        task = self.env.config.task
+        errors = (_finite_or(record["median_final_position_error"], math.inf) / task.success_position_tolerance
+                  + _finite_or(record["median_final_attitude_error"], math.inf) / task.success_attitude_tolerance)
+        key = (float(record["success_rate"]), -errors)
+        improved = self.best_key is None or key > self.best_key
+        if improved:
+            self.best_key = key
+            save_model(self.run_dir / "best", model)
+        self.log(f"eval @ {record['timesteps']:>9,d}: success {record['success_rate']:.0%}, median final error "
+                 f"{record['median_final_position_error']:.4f} m / "
+                 f"{math.degrees(record['median_final_attitude_error']):.2f} deg, "
+                 f"{record['terminated']} terminated{' (best so far)' if improved else ''}")
+        return record
 
 
 def _finite_or(value: float, default: float) -> float:
@@ -183,37 +129,10 @@ def _finite_or(value: float, default: float) -> float:
 
 
 # ---------------------------------------------------------------------------- saving
-def save_model(directory: Path, model) -> None:
-    """``model.zip`` and, if the model trains on a ``VecNormalize``, ``vecnormalize.pkl``."""
-    directory.mkdir(parents=True, exist_ok=True)
-    model.save(directory / "model.zip")
-    normalizer = model.get_vec_normalize_env()
-    if normalizer is not None:
-        normalizer.save(str(directory / "vecnormalize.pkl"))
-
-
-def package_versions() -> Dict[str, Optional[str]]:
-    """Installed versions of the packages a run depends on (None: not installed)."""
-    versions: Dict[str, Optional[str]] = {"python": platform.python_version()}
-    for name in _PACKAGES:
-        try:
-            versions[name] = importlib_metadata.version(name)
-        except importlib_metadata.PackageNotFoundError:
-            versions[name] = None
-    return versions
-
-
-def git_commit() -> Optional[str]:
-    """The source checkout's commit (``+dirty`` if modified), or None outside a git checkout."""
-    root = Path(__file__).resolve().parents[2]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
-                                timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return commit + ("+dirty" if dirty else "") if commit else None
+def save_model(directory: Path, model: BaseAlgorithm) -> None:
+    """The data-only files of `model` in `directory`: ``policy.pt`` and, if the model trains on a
+    ``VecNormalize``, ``normalization.json`` (see :mod:`~cable_comanip_env.learning.run_format`)."""
+    save_policy(directory, model.policy, model.get_vec_normalize_env())
 
 
 # ---------------------------------------------------------------------------- training
@@ -250,7 +169,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     Args:
         env_kind: ``slave-only``, ``master-only``, ``centralized`` or ``shared``.
         algo: ``ppo`` or ``sac``.
-        out: run directory (created; an existing ``model.zip`` there is an error).
+        out: run directory (created; one that already holds a policy is an error).
         timesteps: SB3 timesteps (default: the entry's ``n_timesteps``); agent-steps for ``shared``.
         seed: training seed (SB3's and the env copies' first resets), 0..:data:`MAX_TRAINING_SEED`.
         scenario: scenario name or YAML path.
@@ -264,10 +183,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
 
     Raises:
         ConfigError: bad learner, algo, hyperparameters, scenario or overrides (before training).
-        FileExistsError: `out` already holds a model.
+        FileExistsError: `out` already holds a policy (``policy.pt``, or an old ``model.zip``).
     """
-    import torch
-
     if not isinstance(seed, int) or not 0 <= seed <= MAX_TRAINING_SEED:
         raise ConfigError(f"seed={seed!r} must be an integer in 0..{MAX_TRAINING_SEED} (validation seeds start "
                           f"at {VALIDATION_SEEDS[0]})")
@@ -286,8 +203,9 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     if freq < 0 or episodes < 1 or episodes > len(VALIDATION_SEEDS):
         raise ConfigError(f"eval_freq={freq} must be >= 0 and eval_episodes={episodes} in 1..{len(VALIDATION_SEEDS)}")
     run_dir = Path(out)
-    if (run_dir / "model.zip").exists():
-        raise FileExistsError(f"{run_dir / 'model.zip'} exists; choose another --out")
+    for name in (POLICY_FILE, *PICKLE_FILES):
+        if (run_dir / name).exists():
+            raise FileExistsError(f"{run_dir / name} exists; choose another --out")
     if progress:
         progress = _progress_bar_available(log)
 
@@ -303,7 +221,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
                 "overrides": overrides, "n_envs": n_envs or hyperparams.n_envs, "hyperparams_file": hyperparams.source,
                 "hyperparams": hyperparams.to_dict()}
     (run_dir / "train.yaml").write_text(yaml.safe_dump(settings, sort_keys=False))
-    callback = _evaluation_callback(run_dir, hyperparams, scenario, overrides, freq, episodes, log) if freq else None
+    callback = PeriodicEvaluation(run_dir, hyperparams, scenario, overrides, freq, episodes, log) if freq else None
 
     log(f"training {algo} on {env_kind} for {timesteps:,d} timesteps (seed {seed}) -> {run_dir}")
     start = time.perf_counter()
@@ -319,7 +237,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     trained = int(model.num_timesteps)
     env_steps = trained // 2 if env_kind == "shared" else trained
     result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [])
-    meta = {"cable_comanip_env": __version__, "git_commit": git_commit(), "versions": package_versions(),
+    meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
+            "versions": package_versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
             "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine()},
             "timesteps": trained, "env_steps": env_steps, "wall_time_seconds": round(wall_time, 2),
@@ -327,34 +246,17 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
             "timesteps_per_second": round(trained / wall_time, 1) if wall_time > 0 else None,
             "validation_seeds": list(VALIDATION_SEEDS[:episodes]) if freq else [],
             "evaluations": result.evaluations}
-    (run_dir / "metadata.json").write_text(json.dumps(_json_clean(meta), indent=2, allow_nan=False) + "\n")
+    (run_dir / "metadata.json").write_text(json.dumps(jsonable(meta), indent=2, allow_nan=False) + "\n")
     log(f"done: {trained:,d} timesteps in {wall_time:.0f} s ({result.env_steps_per_second:,.0f} env-steps/s); "
         f"saved {run_dir}")
     return result
 
 
-def _json_clean(value: Any) -> Any:
-    """JSON-able builtins: non-finite floats become None, unknown objects their text."""
-    if isinstance(value, dict):
-        return {str(k): _json_clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_clean(v) for v in value]
-    if isinstance(value, (bool, int, str)) or value is None:
-        return value
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return str(value)
-
-
 def _tensorboard_available() -> bool:
-    import importlib.util
-
     return importlib.util.find_spec("tensorboard") is not None
 
 
 def _progress_bar_available(log: Callable[[str], None]) -> bool:
-    import importlib.util
-
     missing = [name for name in ("tqdm", "rich") if importlib.util.find_spec(name) is None]
     if missing:
         log(f"no progress bar: {' and '.join(missing)} not installed (pip install tqdm rich)")

@@ -1,0 +1,118 @@
+"""The environments a learner trains on: the reward-wrapped parallel env, its learner view, the SB3 vector env.
+
+Learners (:data:`~cable_comanip_env.learning.hyperparams.ENV_KINDS`):
+
+* ``slave-only`` / ``master-only``: the Gymnasium :class:`~cable_comanip_env.envs.views.SingleAgentView`
+  of that robot (the other robot runs the admittance baseline);
+* ``centralized``: the :class:`~cable_comanip_env.envs.views.CentralizedView` (the oracle);
+* ``shared``: the parallel env itself, each robot a slot of a
+  :class:`~cable_comanip_env.learning.shared.SharedPolicyVecEnv`.
+
+:func:`learner_spaces` gives the observation and action spaces a learner's policy has, which is
+what rebuilding a saved policy from a run's ``config.yaml`` needs.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, List, Mapping, Optional, Tuple
+
+from gymnasium import spaces
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
+
+from cable_comanip_env.core.config import DEFAULT_SCENARIO
+from cable_comanip_env.core.params import AGENTS, ConfigError
+from cable_comanip_env.envs import reward_wrappers
+from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
+from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, Hyperparams
+from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation_space
+
+
+def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
+                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99) -> Any:
+    """The parallel env with the reward wrappers of a hyperparameter entry.
+
+    Args:
+        scenario: scenario name, YAML path or :class:`~cable_comanip_env.core.params.EnvConfig`.
+        overrides: config overrides (env keyword form).
+        reward: ``{wrapper: kwargs}`` (keys of :data:`~.hyperparams.REWARD_KEYS`), applied in
+            that order; ``potential_shaping`` gets ``gamma``.
+        gamma: the learner's discount [-].
+    """
+    env: Any = CableComanipEnv(scenario, **dict(overrides or {}))
+    specs = dict(reward or {})
+    for name in REWARD_KEYS:
+        if name in specs:
+            kwargs = dict(specs[name])
+            if name == "potential_shaping":
+                kwargs["gamma"] = gamma
+            env = getattr(reward_wrappers, name)(env, **kwargs)
+    return env
+
+
+def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
+                     reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99) -> Any:
+    """One learner env: a Gymnasium view (``slave-only``, ``master-only``, ``centralized``) or,
+    for ``shared``, the (reward-wrapped) parallel env itself.
+
+    Raises:
+        ConfigError: unknown learner.
+    """
+    if env_kind not in ENV_KINDS:
+        raise ConfigError(f"unknown learner {env_kind!r}; expected one of {list(ENV_KINDS)}")
+    parallel = make_parallel_env(scenario, overrides, reward, gamma)
+    if env_kind == "shared":
+        return parallel
+    if env_kind == "centralized":
+        return CentralizedView(parallel_env=parallel)
+    return SingleAgentView(env_kind.split("-")[0], parallel_env=parallel)
+
+
+def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO) -> Tuple[spaces.Box, spaces.Box]:
+    """``(observation_space, action_space)`` of the `env_kind` learner's policy on `scenario`.
+
+    Reward wrappers change neither space, so none are applied.
+    """
+    env = make_learner_env(env_kind, scenario)
+    try:
+        if env_kind == "shared":
+            return shared_observation_space(env), env.action_space(AGENTS[0])
+        return env.observation_space, env.action_space
+    finally:
+        env.close()
+
+
+def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
+                 overrides: Optional[Mapping[str, Any]] = None, seed: int = 0,
+                 n_envs: Optional[int] = None) -> Tuple[VecEnv, Optional[VecNormalize]]:
+    """The SB3 vector env of a learner, monitored, normalised as the entry says, seeded.
+
+    Args:
+        hyperparams: the learner's entry (env kind, ``env_kwargs``, reward, normalisation).
+        scenario: scenario name or YAML path.
+        overrides: config overrides on top of the entry's ``env_kwargs``.
+        seed: env copy ``i`` is reset first with ``seed + i`` (``shared``: slot ``2 i``'s seed).
+        n_envs: env copies (default: the entry's).
+
+    Returns:
+        ``(vec_env, vec_normalize or None)``.
+    """
+    merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
+    count = n_envs or hyperparams.n_envs
+
+    def build() -> Any:
+        return make_learner_env(hyperparams.env_kind, scenario, merged, hyperparams.reward, hyperparams.gamma)
+
+    vec_env: VecEnv
+    if hyperparams.env_kind == "shared":
+        vec_env = VecMonitor(SharedPolicyVecEnv([build] * count))
+    else:
+        monitored: List[Callable[[], Any]] = [lambda: Monitor(build())] * count
+        vec_env = DummyVecEnv(monitored)
+    vec_env.seed(seed)
+    normalizer = None
+    if hyperparams.normalize is not None:
+        normalizer = VecNormalize(vec_env, gamma=hyperparams.gamma, **hyperparams.normalize)
+        vec_env = normalizer
+    return vec_env, normalizer

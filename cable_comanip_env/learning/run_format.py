@@ -1,0 +1,158 @@
+"""The data-only files of a run directory: policy weights as tensors, normalisation as JSON.
+
+A run directory written by :func:`~cable_comanip_env.learning.train.train` holds no pickle, so
+loading a run someone shared cannot run code:
+
+=======================  ===================================================================
+``policy.pt``            the SB3 policy's ``state_dict()`` (tensors only), ``torch.save``-d and
+                         read back with ``torch.load(..., weights_only=True)``
+``normalization.json``   the ``VecNormalize`` statistics (:mod:`.normalization`), if the
+                         learner normalised its observations
+=======================  ===================================================================
+
+The architecture is not stored as code either: :func:`build_policy` rebuilds it from the run's
+``train.yaml`` (policy name and ``policy_kwargs``) and the learner's spaces, which the env kind
+and the run's ``config.yaml`` determine (:func:`~.learner_envs.learner_spaces`); the weights
+must then fit it exactly. Old run directories (``model.zip``, ``vecnormalize.pkl``: SB3's
+cloudpickled model and the pickled ``VecNormalize``) are recognised by :func:`run_format`.
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import Any, Dict, Optional, Tuple, Union
+
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+
+from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.learning.algorithms import algorithm_class
+from cable_comanip_env.learning.hyperparams import Hyperparams
+from cable_comanip_env.learning.normalization import NormalizationStats
+
+#: Version of the run directory layout, recorded in ``metadata.json`` as ``run_format``.
+RUN_FORMAT = 1
+POLICY_FILE = "policy.pt"
+NORMALIZATION_FILE = "normalization.json"
+#: Files of old run directories: loading them unpickles, which can run arbitrary code.
+PICKLE_FILES = ("model.zip", "vecnormalize.pkl")
+
+
+def run_format(directory: Union[str, Path]) -> Optional[str]:
+    """``"data"`` (has ``policy.pt``), ``"pickle"`` (only the old pickled files) or None (neither)."""
+    directory = Path(directory)
+    if (directory / POLICY_FILE).is_file():
+        return "data"
+    if any((directory / name).is_file() for name in PICKLE_FILES):
+        return "pickle"
+    return None
+
+
+def save_policy(directory: Union[str, Path], policy: BasePolicy, normalizer: Any = None) -> None:
+    """Write ``policy.pt`` and, given the run's ``VecNormalize`` (or its :class:`NormalizationStats`),
+    ``normalization.json`` into `directory` (created).
+
+    Args:
+        directory: the run directory (or its ``best/``).
+        policy: the SB3 policy (``model.policy``).
+        normalizer: ``model.get_vec_normalize_env()``, a :class:`NormalizationStats`, or None.
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    state = {name: tensor.detach().cpu().clone() for name, tensor in policy.state_dict().items()}
+    torch.save(state, directory / POLICY_FILE)
+    if normalizer is not None:
+        stats = normalizer if isinstance(normalizer, NormalizationStats) else NormalizationStats.from_vec_normalize(
+            normalizer)
+        stats.save(directory / NORMALIZATION_FILE)
+
+
+def load_state_dict(path: Union[str, Path]) -> Dict[str, torch.Tensor]:
+    """Read ``policy.pt`` with ``torch.load(weights_only=True)``: tensors and plain containers only,
+    any other pickled object is refused before it is built.
+
+    Raises:
+        ValueError: not a weights file, something other than named tensors, non-finite weights.
+    """
+    path = Path(path)
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, TypeError, AttributeError) as error:
+        first = str(error).strip().splitlines()[0][:200] if str(error).strip() else type(error).__name__
+        raise ValueError(f"{path}: not a data-only weights file (torch.load with weights_only=True refused it: "
+                         f"{first})") from None
+    if not isinstance(state, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor)
+                                              for k, v in state.items()):
+        raise ValueError(f"{path}: expected a mapping of parameter names to tensors, got {type(state).__name__}")
+    for name, tensor in state.items():
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise ValueError(f"{path}: parameter {name[:60]!r} has non-finite values")
+    return state
+
+
+def build_policy(hyperparams: Hyperparams, observation_space: spaces.Space, action_space: spaces.Space) -> BasePolicy:
+    """A freshly initialised SB3 policy of the entry's architecture, as the algorithm builds it.
+
+    The initialisation draws from torch's global generator inside a forked generator state, so
+    loading a run does not change the caller's random numbers.
+
+    Raises:
+        ConfigError: the entry names a policy the algorithm does not have.
+    """
+    algorithm = algorithm_class(hyperparams.algo)
+    aliases: Dict[str, Any] = getattr(algorithm, "policy_aliases", {})
+    if hyperparams.policy not in aliases:
+        raise ConfigError(f"policy {hyperparams.policy[:60]!r} is not a {hyperparams.algo} policy "
+                          f"(expected one of {sorted(aliases)})")
+    # The algorithms pass use_sde to the policy constructor themselves (PPO directly, SAC via policy_kwargs).
+    use_sde = bool(hyperparams.algo_kwargs.get("use_sde", False))
+    with torch.random.fork_rng(devices=[]):
+        policy = aliases[hyperparams.policy](observation_space, action_space, _no_learning, use_sde=use_sde,
+                                             **hyperparams.sb3_policy_kwargs())
+    policy.set_training_mode(False)
+    return policy
+
+
+def load_policy(directory: Union[str, Path], hyperparams: Hyperparams, observation_space: spaces.Box,
+                action_space: spaces.Box) -> Tuple[BasePolicy, Optional[NormalizationStats]]:
+    """The policy and normalisation statistics of a data-only run directory (or its ``best/``).
+
+    Args:
+        directory: holds ``policy.pt`` (and ``normalization.json`` if the entry normalises).
+        hyperparams: the run's entry (from ``train.yaml``): the architecture.
+        observation_space, action_space: the learner's spaces (from the run's config).
+
+    Raises:
+        FileNotFoundError: ``normalization.json`` missing although the entry normalises.
+        ValueError: the weights or statistics are invalid or do not fit the architecture.
+    """
+    directory = Path(directory)
+    state = load_state_dict(directory / POLICY_FILE)
+    policy = build_policy(hyperparams, observation_space, action_space)
+    try:
+        policy.load_state_dict(state, strict=True)
+    except RuntimeError as error:
+        detail = " ".join(str(error).split())[:300]
+        raise ValueError(f"{directory / POLICY_FILE}: the weights do not fit the architecture of the run's "
+                         f"train.yaml and config.yaml ({detail})") from None
+    stats_file = directory / NORMALIZATION_FILE
+    stats = None
+    if hyperparams.normalize is not None:
+        if not stats_file.is_file():
+            raise FileNotFoundError(f"{stats_file} is missing (the run normalises its observations)")
+        stats = NormalizationStats.load(stats_file)
+        shape = observation_space.shape or ()
+        if stats.obs_mean.shape != tuple(shape):
+            raise ValueError(f"{stats_file}: statistics of {stats.obs_mean.size} observation entries, but the "
+                             f"policy observes {tuple(shape)}")
+    elif stats_file.is_file():
+        raise ValueError(f"{stats_file} exists but the run's hyperparameters say normalize: false")
+    return policy, stats
+
+
+def _no_learning(_progress_remaining: float) -> float:
+    """The learning-rate schedule of a policy that only acts (its optimizer is never stepped)."""
+    return 0.0
+
