@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,22 +15,22 @@ import numpy as np
 import pytest
 
 import cable_comanip_env
-from cable_comanip_env.tools import cli
+from cable_comanip_env.tools import cli, evaluate
+from cable_comanip_env.tools import compare as compare_module
 from cable_comanip_env.tools.evaluate import (
     CaseResult,
     EpisodeResult,
     EpisodeTrace,
-    convergence_time,
     format_case_table,
     format_report,
     results_to_dict,
-    rollout,
     summarize,
     theorem3_check,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
-SHORT = ["--set", "task.time_limit=2.0"]  # 100 steps per episode keeps the subprocess tests quick
+SHORT = ["--set", "task.time_limit=2.0"]  # 100 steps per episode keeps the runs quick
+TOL_P, TOL_A = 0.02, math.radians(5.0)
 
 
 def run_cli(*args: str, env_extra=None) -> subprocess.CompletedProcess:
@@ -37,47 +39,7 @@ def run_cli(*args: str, env_extra=None) -> subprocess.CompletedProcess:
                           text=True, timeout=120, cwd=ROOT, env=env)
 
 
-# ---------------------------------------------------------------------------- convergence time
-TOL_P, TOL_A = 0.02, math.radians(5.0)
-TIMES = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]
-SMALL_ANGLE = [0.01] * 6
-
-
-def test_convergence_time_is_the_last_crossing_into_tolerance():
-    # Inside at 0.5 s, out again at 1.0 s, inside from 1.5 s to the end -> 1.5 s.
-    position = [0.5, 0.01, 0.03, 0.01, 0.005, 0.001]
-    assert convergence_time(TIMES, position, SMALL_ANGLE, TOL_P, TOL_A) == 1.5
-
-
-def test_convergence_time_needs_both_errors_inside():
-    position = [0.5, 0.01, 0.01, 0.01, 0.01, 0.01]       # inside from 0.5 s
-    attitude = [0.3, 0.3, 0.3, 0.01, 0.3, 0.01]          # inside for good only from 2.5 s
-    assert convergence_time(TIMES, position, attitude, TOL_P, TOL_A) == 2.5
-
-
-def test_convergence_time_none_when_outside_at_the_end():
-    position = [0.5, 0.01, 0.01, 0.01, 0.01, 0.03]
-    assert convergence_time(TIMES, position, SMALL_ANGLE, TOL_P, TOL_A) is None
-    assert convergence_time([], [], [], TOL_P, TOL_A) is None
-
-
-def test_convergence_time_zero_when_always_inside():
-    assert convergence_time(TIMES, [0.01] * 6, SMALL_ANGLE, TOL_P, TOL_A) == 0.0
-
-
-def test_convergence_time_is_strict_and_nan_counts_as_outside():
-    on_the_boundary = [0.5, 0.01, 0.01, 0.02, 0.01, 0.01]  # 0.02 is not < 0.02
-    assert convergence_time(TIMES, on_the_boundary, SMALL_ANGLE, TOL_P, TOL_A) == 2.0
-    with_nan = [0.01, 0.01, math.nan, 0.01, 0.01, 0.01]
-    assert convergence_time(TIMES, with_nan, SMALL_ANGLE, TOL_P, TOL_A) == 1.5
-
-
-def test_convergence_time_rejects_mismatched_lengths():
-    with pytest.raises(ValueError, match="same shape"):
-        convergence_time([0.0, 1.0], [0.0], [0.0, 0.0], TOL_P, TOL_A)
-
-
-# ---------------------------------------------------------------------------- summaries and Theorem 3
+# ---------------------------------------------------------------------------- cases and Theorem 3
 def episode(seed, success, position, attitude_deg, converge=None, tension=5.0, reason=None) -> EpisodeResult:
     trace = EpisodeTrace(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 2)))
     return EpisodeResult(seed=seed, label=str(seed), success=success, final_position_error=position,
@@ -95,7 +57,8 @@ def test_summary_of_hand_made_episodes():
     episodes = [episode(0, True, 0.01, 1.0, converge=10.0, tension=5.0),
                 episode(1, False, 0.30, 30.0, tension=9.0),
                 episode(2, True, 0.002, 2.0, converge=20.0, tension=4.0)]
-    s = summarize(episodes)
+    s = case(1.5, episodes).summary()
+    assert s == summarize(episodes)
     assert (s.episodes, s.successes, s.converged) == (3, 2, 2)
     assert s.success_rate == pytest.approx(2 / 3)
     assert s.median_final_position_error == pytest.approx(0.01)
@@ -160,70 +123,6 @@ def test_results_dict_is_json_with_null_for_missing_values():
     assert json.loads(text)["cases"][0]["theorem3"]["matches"] is True
 
 
-# ---------------------------------------------------------------------------- rollouts
-def constant_policy(value):
-    action = np.full(3, value, dtype=np.float32)
-    return lambda observations: {agent: action for agent in observations}
-
-
-def test_rollout_records_every_step_and_hand_computable_metrics():
-    env = cable_comanip_env.parallel_env(time_limit=0.1)   # 5 steps
-    result = rollout(env, constant_policy(0.5), seed=3)
-    trace = result.trace
-    assert result.steps == 5 and trace.time.shape == (6,) and trace.cable_tension.shape == (6, 2)
-    assert trace.time[0] == 0.0 and trace.time[-1] == pytest.approx(0.1)
-    assert result.control_effort == pytest.approx(0.25)    # every component 0.5
-    # The team reward per step is -(e_p + e_R + 0.01 * |a|^2) with |a|^2 = 3 * 0.25 for both agents.
-    expected = -np.sum(trace.position_error[1:] + trace.attitude_error[1:] + 0.01 * 0.75)
-    assert result.episode_return == pytest.approx(expected)
-    assert result.peak_tension == pytest.approx(trace.cable_tension.max())
-    assert result.final_position_error == trace.position_error[-1]
-    assert result.termination_reason is None
-
-
-def test_rollout_clips_the_effort_and_reports_a_termination():
-    env = cable_comanip_env.parallel_env(time_limit=5.0)
-    result = rollout(env, lambda obs: {"master": np.ones(3) * 3.0, "slave": -np.ones(3) * 3.0}, seed=0)
-    assert result.control_effort == pytest.approx(1.0)      # clipped to +-1 like the env does
-    assert result.termination_reason is not None and result.steps < 250
-    assert not result.success and result.convergence_time is None
-
-
-class DivergingEnv:
-    """Two steps, then the infos the real env gives when MuJoCo diverges (no error keys)."""
-
-    def __init__(self):
-        self.config = cable_comanip_env.load_config()
-        self.agents = []
-
-    def _infos(self, t, error):
-        return {a: {"time": t, "load_position_error": error, "load_attitude_error": error,
-                    "load_pitch_yaw_error": error, "cable_tension": 4.0 + t, "is_success": False,
-                    "termination_reason": None} for a in ("master", "slave")}
-
-    def reset(self, seed=None, options=None):
-        self.agents, self.t = ["master", "slave"], 0
-        return {a: np.zeros(15) for a in self.agents}, self._infos(0.0, 0.1)
-
-    def step(self, actions):
-        self.t += 1
-        done = self.t == 2
-        infos = ({a: {"termination_reason": "non_finite_state", "is_success": False, "time": 0.04}
-                  for a in self.agents} if done else self._infos(0.02, 0.05))
-        if done:
-            self.agents = []
-        return ({a: np.zeros(15) for a in actions}, {a: -1.0 for a in actions}, {a: done for a in actions},
-                {a: False for a in actions}, infos)
-
-
-def test_rollout_survives_the_divergence_infos():
-    result = rollout(DivergingEnv(), constant_policy(0.0), seed=0)
-    assert result.steps == 2 and result.termination_reason == "non_finite_state" and not result.success
-    assert math.isnan(result.final_position_error) and result.convergence_time is None
-    assert result.peak_tension == pytest.approx(4.02) and result.episode_return == -2.0
-    assert json.loads(json.dumps(result.to_dict(), allow_nan=False))["final_position_error"] is None
-
-
 # ---------------------------------------------------------------------------- argument parsing
 @pytest.mark.parametrize("tokens, seeds", [(["5"], [0, 1, 2, 3, 4]), (["0", "3"], [0, 3]), (["7:9"], [7, 8]),
                                            (["1", "4:6"], [1, 4, 5])])
@@ -231,15 +130,38 @@ def test_parse_seeds(tokens, seeds):
     assert cli.parse_seeds(tokens) == seeds
 
 
-@pytest.mark.parametrize("tokens", [["x"], ["0"], ["-1", "2"], ["3:3"]])
-def test_parse_seeds_rejects(tokens):
-    with pytest.raises(ValueError):
+@pytest.mark.parametrize("tokens, fragment", [
+    (["x"], "'x' is not an integer"), (["0"], "selects no seed"), (["-1", "2"], ">= 0"), (["3:3"], "no seed"),
+    (["100000000000"], "more than 100,000 seeds"), (["0:100000000000"], "more than 100,000 seeds"),
+    (["1" * 5000], "5000 characters"),
+])
+def test_parse_seeds_rejects(tokens, fragment):
+    with pytest.raises(ValueError, match=re.escape(fragment)) as error:
         cli.parse_seeds(tokens)
+    assert len(str(error.value)) < 200  # a long token is quoted short
 
 
 def test_parse_set_uses_yaml_values_and_dunder_paths():
     assert cli.parse_set(["task.time_limit=2.0", "cables.slave.stiffness=25", "load={mass: 1.2}", "a.b=[1, 2]"]) == {
         "task__time_limit": 2.0, "cables__slave__stiffness": 25, "load": {"mass": 1.2}, "a__b": [1, 2]}
+
+
+def one_error_line(capsys) -> str:
+    """stderr of the command just run: exactly one line, an error, no traceback."""
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "error: " in err and "Traceback" not in err, err
+    return err
+
+
+@pytest.fixture
+def no_episodes(monkeypatch):
+    """Make running any episode fail the test: bad input must be refused before the run."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("an episode ran although the input was bad")
+
+    monkeypatch.setattr(evaluate, "rollouts", refuse)
+    monkeypatch.setattr(evaluate, "rollout", refuse)
+    monkeypatch.setattr(compare_module, "rollouts", refuse)
 
 
 @pytest.mark.parametrize("argv, fragment", [
@@ -248,15 +170,80 @@ def test_parse_set_uses_yaml_values_and_dunder_paths():
     (["evaluate", "--set", "task.time_limit=[1"], "not valid YAML"),
     (["evaluate", "--set", "internal_force=1.0"], "internal_force"),
     (["evaluate", "--set", "task.time_limit=-1.0"], "time_limit"),
+    (["evaluate", "--set", "load.mass=-1"], "mass"),
+    (["evaluate", "--set", "time_limit=1.7e308"], ""),           # huge: refused, never overflows to a traceback
+    (["evaluate", "--scenario", "s" * 5000], ""),                # a 5000-character name
+    (["evaluate", "--scenario", "no_such_scenario"], "no_such_scenario"),
     (["evaluate", "--seeds", "two"], "'two'"),
+    (["evaluate", "--internal-forces", "nan"], "finite"),
+    (["evaluate", "--seed", "3"], "unrecognized arguments: --seed"),   # no abbreviation of --seeds
+    (["compare", "--seed", "3"], "unrecognized arguments: --seed"),
+    (["bench", "--step", "10"], "unrecognized arguments: --step"),
+    (["compare", "--no-baseline"], "nothing to compare"),
+    (["compare", "--seeds", "10000", "10000"], "more than once"),
+    (["bench", "--steps", "100000000000"], "steps="),
 ])
-def test_bad_values_exit_2_with_one_line(argv, fragment, capsys):
-    assert cli.main(argv + ["--no-progress"]) == 2
-    err = capsys.readouterr().err
-    assert fragment in err and err.count("\n") == 1 and "error" in err
+def test_bad_input_exits_2_with_one_line_before_any_episode(argv, fragment, capsys, no_episodes):
+    assert exit_code([*argv, "--no-progress"] if argv[0] != "bench" else argv) == 2
+    err = one_error_line(capsys)
+    assert err.startswith("cable-comanip") and fragment in err and len(err) < 500
 
 
-def test_missing_matplotlib_is_explained(monkeypatch, capsys, tmp_path):
+def exit_code(argv) -> int:
+    """cli.main's return value, or the code argparse exits with."""
+    try:
+        return cli.main(argv)
+    except SystemExit as exit_:
+        return int(exit_.code or 0)
+
+
+def test_every_parser_refuses_abbreviations():
+    parser = cli.build_parser()
+    parsers = [parser, *subparsers(parser).values()]
+    assert {p.prog.split()[-1] for p in parsers[1:]} == {"evaluate", "bench", "train", "compare"}
+    assert all(p.allow_abbrev is False for p in parsers)
+
+
+def test_input_errors_from_the_run_are_one_line(monkeypatch, capsys):
+    for error in (OSError(28, "No space left on device"), OverflowError("int too large\nsecond line"),
+                  cable_comanip_env.ConfigError("x" * 5000)):
+        def fail(*args, _error=error, **kwargs):
+            raise _error
+
+        monkeypatch.setattr(cli, "evaluate_cases", fail)
+        assert cli.main(["evaluate", "--no-progress"]) == 2
+        err = one_error_line(capsys)
+        assert err.startswith("cable-comanip: error: ") and len(err) <= cli.MAX_MESSAGE + 30
+
+
+@pytest.mark.parametrize("option", ["--plot", "--json"])
+def test_output_into_a_missing_folder_fails_before_the_run(option, tmp_path, capsys, no_episodes):
+    target = tmp_path / "no_such_folder" / ("out.png" if option == "--plot" else "out.json")
+    for command in ("evaluate", "compare"):
+        assert cli.main([command, option, str(target), "--no-progress"]) == 2
+        err = one_error_line(capsys)
+        assert option in err and "does not exist" in err
+    assert not target.parent.exists()
+
+
+def test_unwritable_or_odd_output_paths_fail_before_the_run(tmp_path, capsys, no_episodes):
+    (tmp_path / "a_file").write_text("")
+    cases = [(["evaluate", "--plot", str(tmp_path)], "is a directory"),
+             (["evaluate", "--plot", str(tmp_path / "errors.xyz")], "image format"),
+             (["evaluate", "--json", str(tmp_path / "a_file" / "x.json")], "is not a folder"),
+             (["bench", "--json", str(tmp_path / "missing" / "b.json")], "does not exist"),
+             (["train", "--env", "shared", "--out", str(tmp_path / "a_file")], "not a directory"),
+             (["train", "--env", "shared", "--out", str(tmp_path / "a_file" / "run")], "is not a folder")]
+    if os.geteuid() != 0:  # root writes anywhere
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        cases.append((["evaluate", "--json", str(locked / "x.json")], "not writable"))
+    for argv, fragment in cases:
+        assert cli.main(argv) == 2, argv
+        assert fragment in one_error_line(capsys), argv
+
+
+def test_missing_matplotlib_is_explained(monkeypatch, capsys, tmp_path, no_episodes):
     real = cli.importlib.util.find_spec
     monkeypatch.setattr(cli.importlib.util, "find_spec",
                         lambda name, *a: None if name == "matplotlib" else real(name, *a))
@@ -264,11 +251,48 @@ def test_missing_matplotlib_is_explained(monkeypatch, capsys, tmp_path):
     assert 'pip install "cable-comanip-env[eval]"' in capsys.readouterr().err
 
 
-# ---------------------------------------------------------------------------- subprocess smoke tests
-def test_evaluate_json_to_stdout():
-    proc = run_cli("evaluate", "--seeds", "2", "--json", "-", "--no-progress", *SHORT)
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(proc.stdout)                      # stdout is pure JSON, the tables went to stderr
+class FakeRun:
+    """What compare reads of a loaded run directory."""
+
+    def __init__(self, path):
+        self.label, self.path = "fake", path
+        self.settings = {"scenario": "paper_regulation", "overrides": {"task__time_limit": 0.2}}
+
+    @staticmethod
+    def policy_factory(env):
+        return lambda observations: {a: np.zeros(3) for a in observations}
+
+
+@pytest.mark.parametrize("flags, trusted", [([], False), (["--trust"], True)])
+def test_compare_passes_trust_to_load_run(flags, trusted, monkeypatch, capsys, tmp_path):
+    policies = pytest.importorskip("cable_comanip_env.learning.policies")
+    calls = []
+
+    def load_run(path, trust=False):
+        calls.append((path, trust))
+        return FakeRun(path)
+
+    monkeypatch.setattr(policies, "load_run", load_run)
+    argv = ["compare", str(tmp_path), *flags, "--no-baseline", "--seeds", "10000:10002", "--set",
+            "task.time_limit=0.2", "--no-progress"]
+    assert cli.main(argv) == 0
+    assert calls == [(str(tmp_path), trusted)]
+    out = capsys.readouterr().out
+    assert "fake" in out and "2 episodes" in out
+    help_text = " ".join(subparsers(cli.build_parser())["compare"].format_help().split())
+    assert "--trust load old-format run directories by unpickling; only for files you trust" in help_text
+
+
+def subparsers(parser: argparse.ArgumentParser):
+    """Command name -> its parser."""
+    return next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+
+
+# ---------------------------------------------------------------------------- whole commands
+def test_evaluate_json_to_stdout(capsys):
+    assert cli.main(["evaluate", "--seeds", "2", "--json", "-", "--no-progress", *SHORT]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)                      # stdout is pure JSON, the tables went to stderr
     assert [c["internal_force"] for c in data["cases"]] == [1.5, 0.0, -1.0]
     assert data["seeds"] == [0, 1] and data["overrides"] == {"task__time_limit": 2.0}
     for c in data["cases"]:
@@ -283,33 +307,27 @@ def test_evaluate_json_to_stdout():
             assert math.isfinite(e["episode_return"]) and e["episode_return"] <= 0
             assert e["final_attitude_error"] <= math.pi and 0 < e["peak_tension"] < 40
             assert e["convergence_time"] is None or 0 <= e["convergence_time"] <= 2.0
-    assert proc.stderr.count("Theorem 3 predicts") == 3 and proc.stderr.count("Theorem 3 check") == 3
+    assert captured.err.count("Theorem 3 predicts") == 3 and captured.err.count("Theorem 3 check") == 3
 
 
 def test_evaluate_writes_plot_and_json_file(tmp_path):
+    """The one subprocess run of evaluate: the installed entry point's main job, end to end."""
     png, out = tmp_path / "errors.png", tmp_path / "results.json"
     proc = run_cli("evaluate", "--internal-forces", "1.5", "--seeds", "0", "1", "--plot", str(png),
                    "--json", str(out), "--traces", *SHORT)
     assert proc.returncode == 0, proc.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     assert "t_L = +1.5 N" in proc.stdout and "Theorem 3 check, t_L = +1.5 N" in proc.stdout
+    assert "effort" in proc.stdout.splitlines()[1]
     trace = json.loads(out.read_text())["cases"][0]["episodes"][0]["trace"]
     assert len(trace["time"]) == 101 and len(trace["cable_tension"]["slave"]) == 101
 
 
-@pytest.mark.parametrize("args, fragment", [(["--scenario", "no_such_scenario"], "no_such_scenario"),
-                                             (["--set", "load.mas=1.0"], "load.mas")])
-def test_evaluate_config_errors_exit_2(args, fragment):
-    proc = run_cli("evaluate", *args, "--seeds", "1", *SHORT)
-    assert proc.returncode == 2
-    assert fragment in proc.stderr and proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
-
-
-def test_bench_prints_the_ratio_line():
-    proc = run_cli("bench", "--steps", "200", "--repeats", "1", "--warmup", "10")
-    assert proc.returncode == 0, proc.stderr
-    assert "ratio env/raw = " in proc.stdout and "AEC/raw = " in proc.stdout
-    assert "mujoco " in proc.stdout and "steps/s" in proc.stdout
+def test_bench_prints_the_ratio_line(capsys):
+    assert cli.main(["bench", "--steps", "200", "--repeats", "1", "--warmup", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "ratio env/raw = " in out and "AEC/raw = " in out
+    assert "mujoco " in out and "steps/s" in out
 
 
 def test_bench_json(capsys):

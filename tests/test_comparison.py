@@ -18,7 +18,6 @@ from cable_comanip_env.tools.compare import (
     Contender,
     ContenderResult,
     baseline_contender,
-    check_training_seeds,
     compare,
     comparison_to_dict,
     format_comparison,
@@ -26,6 +25,8 @@ from cable_comanip_env.tools.compare import (
     plot_comparison,
     summarize_contender,
 )
+from cable_comanip_env.analysis import seeds as seed_contract
+from cable_comanip_env.analysis.metrics import Summary, summarize
 from cable_comanip_env.tools.evaluate import EpisodeResult, EpisodeTrace, admittance_policy_factory
 
 SEEDS = (10_000, 10_001, 10_002)
@@ -174,20 +175,12 @@ def hand_comparison(labels=("admittance", "learned | v2")) -> Comparison:
                       contenders=[ContenderResult(label, f"source of {label}", list(HAND)) for label in labels])
 
 
-def test_summary_of_hand_made_episodes():
-    s = summarize_contender(HAND)
-    assert (s.episodes, s.successes, s.converged, s.success_rate) == (4, 2, 2, 0.5)
-    assert s.median_final_position_error == pytest.approx(0.01)              # NaN ignored: of 0.002, 0.01, 0.3
-    assert s.p90_final_position_error == pytest.approx(0.01 + 0.8 * 0.29)    # linear interpolation
-    assert s.median_final_attitude_error == pytest.approx(0.06)
-    assert s.p90_final_attitude_error == pytest.approx(0.1 + 0.7 * 0.4)
-    assert s.median_convergence_time == pytest.approx(2.0)                  # converged episodes only
-    assert s.max_peak_tension == 9.0 and s.median_peak_tension == pytest.approx(5.5)
-    assert s.mean_control_effort == pytest.approx(0.15)
-    assert s.mean_return == pytest.approx(-5.0) and s.std_return == pytest.approx(math.sqrt(5.0))
-    assert s.terminations == {"cable_broken": 1, "overspeed": 1} and s.terminated == 2
-    none = summarize_contender([episode(0, False, 0.3, 0.5)])
-    assert none.median_convergence_time is None and none.converged == 0 and none.std_return == 0.0
+def test_contender_summary_is_the_one_summary():
+    """The metrics themselves are tested in test_analysis; here: compare uses them, under the old names too."""
+    assert summarize_contender is summarize
+    s = hand_comparison().contenders[0].summary()
+    assert isinstance(s, Summary) and s == summarize(HAND)
+    assert (s.episodes, s.successes, s.terminated) == (4, 2, 2)
 
 
 # ---------------------------------------------------------------------------- tables
@@ -308,8 +301,7 @@ def test_unknown_scenario_is_a_config_error():
 
 
 # ---------------------------------------------------------------------------- seed contract
-def test_held_out_seeds_and_the_training_check():
-    assert HELD_OUT_SEEDS == tuple(range(10_000, 10_020)) and FIRST_HELD_OUT_SEED == 10_000
-    check_training_seeds(range(10_000))
-    with pytest.raises(ValueError, match="10000"):
-        check_training_seeds([5, 10_000])
+def test_held_out_seeds_are_the_analysis_contract():
+    assert HELD_OUT_SEEDS == seed_contract.HELD_OUT_SEEDS == tuple(range(10_000, 10_020))
+    assert FIRST_HELD_OUT_SEED == seed_contract.FIRST_HELD_OUT_SEED == 10_000
+    assert compare([baseline_contender()], seeds=[10_000], progress=False, task__time_limit=0.1).held_out

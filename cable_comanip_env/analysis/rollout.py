@@ -125,7 +125,7 @@ def rollout(env: Any, policy: Policy, seed: Optional[int], options: Optional[dic
 
 def rollouts(env: Any, policy_factory: PolicyFactory, seeds: Iterable[Optional[int]],
              options: Optional[dict] = None,
-             on_episode: Optional[Callable[[Optional[int]], None]] = None) -> List[EpisodeResult]:
+             on_episode: Optional[Callable[[EpisodeResult], None]] = None) -> List[EpisodeResult]:
     """One :func:`rollout` per seed, each with a fresh ``policy_factory(env)``.
 
     Args:
@@ -133,16 +133,17 @@ def rollouts(env: Any, policy_factory: PolicyFactory, seeds: Iterable[Optional[i
         policy_factory: ``env -> policy`` (see :data:`PolicyFactory`).
         seeds: reset seeds, in order.
         options: ``env.reset`` options for every episode.
-        on_episode: called with the seed before each episode (e.g. to update a progress bar).
+        on_episode: called with each result as soon as its episode ends (e.g. to count it on a
+            progress bar).
 
     Returns:
         The results, in seed order.
     """
     results = []
     for seed in seeds:
-        if on_episode is not None:
-            on_episode(seed)
         results.append(rollout(env, policy_factory(env), seed, options))
+        if on_episode is not None:
+            on_episode(results[-1])
     return results
 
 

@@ -7,7 +7,8 @@ Three loops, each of ``steps`` control steps of ``frame_skip`` physics steps:
   the load swings);
 * **parallel**: ``env.step(actions)`` with uniformly random actions generated beforehand (so
   the RNG is not timed);
-* **aec**: the AEC env (``cable_comanip_env.env()``) in the usual ``agent_iter`` style,
+* **aec**: the AEC env (PettingZoo's ``parallel_to_aec`` of the parallel env, what
+  ``cable_comanip_env.env()`` returns) in the usual ``agent_iter`` style,
   ``env.last()`` then ``env.step(action)`` per agent; one cycle of the two agents is one
   physics step and is what the AEC figures count as one step.
 
@@ -22,15 +23,21 @@ from __future__ import annotations
 
 import os
 import platform
-import sys
 from dataclasses import asdict, dataclass
 from time import perf_counter
 from typing import Any, Callable, Dict, List, Optional
 
 import mujoco
 import numpy as np
+import pettingzoo
+from pettingzoo.utils.conversions import parallel_to_aec
 
+from cable_comanip_env._version import __version__
 from cable_comanip_env.core.params import AGENTS
+from cable_comanip_env.envs.parallel import CableComanipEnv
+
+#: Upper bound of ``steps`` and ``warmup``: the random actions are drawn beforehand (48 bytes a step).
+MAX_STEPS = 10_000_000
 
 
 @dataclass
@@ -113,9 +120,6 @@ def cpu_model() -> str:
 
 def machine_info() -> Dict[str, Any]:
     """Where the numbers come from: platform, CPU, core count, Python and library versions."""
-    from cable_comanip_env._version import __version__
-    import pettingzoo
-
     return {
         "platform": platform.platform(),
         "cpu": cpu_model(),
@@ -224,17 +228,18 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
 
     Returns:
         The :class:`BenchReport`.
-    """
-    from cable_comanip_env import parallel_env  # the public constructors (facade)
-    from cable_comanip_env import env as make_aec
 
-    if steps < 1 or repeats < 1:
-        raise ValueError(f"steps={steps} and repeats={repeats} must be >= 1")
+    Raises:
+        ValueError: steps, repeats or warmup out of range.
+        ConfigError: unknown scenario or bad override (a ValueError).
+    """
+    if not 1 <= steps <= MAX_STEPS or repeats < 1:
+        raise ValueError(f"steps={steps} must be in 1..{MAX_STEPS:,} and repeats={repeats} >= 1")
     warmup = min(steps, 2000) if warmup is None else warmup
-    if warmup < 0:
-        raise ValueError(f"warmup={warmup} must be >= 0")
-    parallel = parallel_env(scenario, **overrides)
-    aec = make_aec(scenario, **overrides)
+    if not 0 <= warmup <= MAX_STEPS:
+        raise ValueError(f"warmup={warmup} must be in 0..{MAX_STEPS:,}")
+    parallel = CableComanipEnv(scenario, **overrides)
+    aec = parallel_to_aec(CableComanipEnv(scenario, **overrides))
     parallel.reset(seed=seed)
     model = parallel.model
     data = mujoco.MjData(model)  # a fresh MjData, started from the env's reset state
@@ -294,14 +299,3 @@ def format_bench(report: BenchReport) -> str:
     lines.append(f"ratio env/raw = {report.ratio('parallel'):.2f}, AEC/raw = {report.ratio('aec'):.2f} "
                  f"(time per env step / time per raw mj_step(nstep={s['frame_skip']}) call)")
     return "\n".join(lines)
-
-
-def main(argv: Optional[List[str]] = None) -> int:  # pragma: no cover - thin alias
-    """``python -m cable_comanip_env.tools.bench`` is ``cable-comanip bench``."""
-    from cable_comanip_env.tools.cli import main as cli_main
-
-    return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

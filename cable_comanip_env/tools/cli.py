@@ -14,8 +14,10 @@ Subcommands:
 * ``cable-comanip --version``.
 
 Exit codes: 0 on success (also when a Theorem 3 check does not match: that is a result, not
-an error), 1 if an optional dependency is missing, 2 for bad arguments or config errors
-(one line on stderr), 130 on Ctrl-C.
+an error), 1 if an optional dependency is missing, 2 for bad arguments, config errors or
+output paths that cannot be written (one line on stderr, ``cable-comanip: error: ...``, checked
+before any episode runs), 130 on Ctrl-C. Options must be spelled out (no abbreviations:
+``--seed`` is not ``--seeds``).
 
 Examples::
 
@@ -32,27 +34,57 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
+import math
+import re
 import sys
 import time
-from typing import Any, Dict, List, Optional, Sequence, TextIO
+from typing import Any, Dict, List, NoReturn, Optional, Sequence
 
 import yaml
 
 from cable_comanip_env._version import __version__
+from cable_comanip_env.analysis.seeds import HELD_OUT_SEEDS
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.learning import TRAIN_HINT
+from cable_comanip_env.learning.algorithms import ALGORITHMS
+from cable_comanip_env.learning.hyperparams import ENV_KINDS
+from cable_comanip_env.tools.bench import format_bench, run_bench
+from cable_comanip_env.tools.compare import (Contender, baseline_contender, compare, comparison_to_dict,
+                                             format_comparison, format_comparison_markdown, plot_comparison)
+from cable_comanip_env.tools.evaluate import evaluate_cases, format_report, plot_cases, results_to_dict
+from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, short, write_json
+from cable_comanip_env.tools.plots import MATPLOTLIB_HINT, check_plot_path
 
 PROG = "cable-comanip"
 DEFAULT_INTERNAL_FORCES = (1.5, 0.0, -1.0)  # N, the paper's three regulation cases
 DEFAULT_SEEDS = 5
+#: Most seeds one command takes (an episode takes ~0.2 s: 100 000 are hours already).
+MAX_SEEDS = 100_000
+#: Longest error message printed; the rest is cut (a message should already be short).
+MAX_MESSAGE = 400
+#: Errors from bad input: printed as one line, exit code 2 (ConfigError is a ValueError).
+INPUT_ERRORS = (ValueError, OSError, OverflowError)
+
+_LONG_QUOTE = re.compile(r"'[^'\n]{80,}'|\"[^\"\n]{80,}\"")
+
+
+def one_line(message: str) -> str:
+    """`message` as one short line: its first line, long quoted values cut, at most :data:`MAX_MESSAGE` chars."""
+    lines = str(message).strip().splitlines()
+    line = _LONG_QUOTE.sub(lambda match: short(match.group(0)[1:-1]), lines[0] if lines else "")
+    return line if len(line) <= MAX_MESSAGE else line[:MAX_MESSAGE - 3] + "..."
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error message (exit code 2, as argparse's own)."""
+    """argparse without abbreviations and with a one-line error message (exit code 2, as argparse's own)."""
 
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs["allow_abbrev"] = False  # `--seed 3` must not silently mean `--seeds 3`
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
 # ---------------------------------------------------------------------------- argument values
@@ -67,15 +99,17 @@ def parse_seeds(tokens: Sequence[str]) -> List[int]:
         ValueError: a token is not an integer or range, a seed is negative, or no seed remains.
     """
     if len(tokens) == 1 and ":" not in tokens[0]:
-        seeds = list(range(_integer(tokens[0])))
+        seeds = list(_seed_range(0, _integer(tokens[0]), len(tokens[0])))
     else:
         seeds = []
         for token in tokens:
             if ":" in token:
                 start, _, stop = token.partition(":")
-                seeds.extend(range(_integer(start), _integer(stop)))
+                seeds.extend(_seed_range(_integer(start), _integer(stop), len(seeds)))
             else:
                 seeds.append(_integer(token))
+            if len(seeds) > MAX_SEEDS:
+                raise ValueError(f"--seeds: more than {MAX_SEEDS:,} seeds")
     if not seeds:
         raise ValueError(f"--seeds {' '.join(tokens)} selects no seed")
     negative = [s for s in seeds if s < 0]
@@ -84,11 +118,18 @@ def parse_seeds(tokens: Sequence[str]) -> List[int]:
     return seeds
 
 
+def _seed_range(start: int, stop: int, already: int) -> range:
+    seeds = range(start, stop)
+    if already + len(seeds) > MAX_SEEDS:
+        raise ValueError(f"--seeds: more than {MAX_SEEDS:,} seeds")
+    return seeds
+
+
 def _integer(text: str) -> int:
     try:
         return int(text)
-    except ValueError:
-        raise ValueError(f"--seeds: {text!r} is not an integer (use N, a list of seeds, or A:B)") from None
+    except ValueError:  # also a number of more than 4300 digits
+        raise ValueError(f"--seeds: {short(text)} is not an integer (use N, a list of seeds, or A:B)") from None
 
 
 def parse_set(items: Sequence[str]) -> Dict[str, Any]:
@@ -107,12 +148,12 @@ def parse_set(items: Sequence[str]) -> Dict[str, Any]:
         key, separator, text = item.partition("=")
         key = key.strip()
         if not separator or not key:
-            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. task.time_limit=10.0")
+            raise ConfigError(f"--set {short(item)}: expected KEY=VALUE, e.g. task.time_limit=10.0")
         try:
             value = yaml.safe_load(text)
         except yaml.YAMLError as error:
             detail = str(error).splitlines()[0]
-            raise ConfigError(f"--set {key}: value {text!r} is not valid YAML ({detail})") from None
+            raise ConfigError(f"--set {short(key)}: value {short(text)} is not valid YAML ({detail})") from None
         overrides[key.replace(".", "__")] = value
     return overrides
 
@@ -120,7 +161,8 @@ def parse_set(items: Sequence[str]) -> Dict[str, Any]:
 # ---------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     """The ``cable-comanip`` argument parser with its subcommands."""
-    parser = _Parser(prog=PROG, description="Cooperative aerial manipulation with cables: evaluation and benchmarks.")
+    parser = _Parser(prog=PROG, allow_abbrev=False,
+                     description="Cooperative aerial manipulation with cables: evaluation and benchmarks.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_evaluate(commands)
@@ -139,11 +181,11 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
 
 def _add_evaluate(commands) -> None:
     parser = commands.add_parser(
-        "evaluate", help="run the admittance baseline and check Theorem 3",
+        "evaluate", allow_abbrev=False, help="run the admittance baseline and check Theorem 3",
         description="Run the paper's master-slave admittance baseline for each internal force and seed, "
                     "print one table per case and check the outcome against Theorem 3.")
     _add_common(parser)
-    parser.add_argument("--internal-forces", nargs="+", type=float, default=list(DEFAULT_INTERNAL_FORCES),
+    parser.add_argument("--internal-forces", nargs="+", type=_finite_float, default=list(DEFAULT_INTERNAL_FORCES),
                         metavar="T_L", help="internal forces t_L [N], one case each (default: 1.5 0 -1)")
     parser.add_argument("--seeds", nargs="+", default=[str(DEFAULT_SEEDS)], metavar="SEED",
                         help="N alone = seeds 0..N-1; several values = that list, A:B = range(A, B) "
@@ -161,7 +203,7 @@ def _add_evaluate(commands) -> None:
 
 def _add_bench(commands) -> None:
     parser = commands.add_parser(
-        "bench", help="steps/s of raw MuJoCo, the parallel env and the AEC env",
+        "bench", allow_abbrev=False, help="steps/s of raw MuJoCo, the parallel env and the AEC env",
         description="Time raw mj_step(nstep=frame_skip), the parallel env and the AEC env in one process "
                     "(best of several repeats; resets not timed) and print the env/raw ratios.")
     _add_common(parser)
@@ -175,11 +217,8 @@ def _add_bench(commands) -> None:
 
 
 def _add_train(commands) -> None:
-    from cable_comanip_env.learning.algorithms import ALGORITHMS
-    from cable_comanip_env.learning.hyperparams import ENV_KINDS
-
     parser = commands.add_parser(
-        "train", help="train a learner with Stable-Baselines3 (needs the train extra)",
+        "train", allow_abbrev=False, help="train a learner with Stable-Baselines3 (needs the train extra)",
         description="Train a policy on one learner view with Stable-Baselines3. Hyperparameters come from "
                     "configs/hyperparams/<algo>.yaml (RL-Zoo style) unless --hyperparams is given. Writes "
                     "model.zip, vecnormalize.pkl, best/, config.yaml, train.yaml, metadata.json and tb/ to --out.")
@@ -204,11 +243,13 @@ def _add_train(commands) -> None:
 
 def _add_compare(commands) -> None:
     parser = commands.add_parser(
-        "compare", help="evaluate the baseline and trained runs on the same held-out starts",
+        "compare", allow_abbrev=False, help="evaluate the baseline and trained runs on the same held-out starts",
         description="Evaluate the admittance baseline and each trained run on the same scenario and the same "
                     "held-out initial states (seeds no training run uses) and print one table.")
     parser.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run directories written by cable-comanip train")
     parser.add_argument("--pretrained", action="store_true", help="also compare the policies shipped with the package")
+    parser.add_argument("--trust", action="store_true",
+                        help="load old-format run directories by unpickling; only for files you trust")
     _add_common(parser)
     parser.add_argument("--seeds", nargs="+", default=None, metavar="SEED",
                         help="as for evaluate (default: the 20 held-out seeds 10000:10020)")
@@ -220,21 +261,29 @@ def _add_compare(commands) -> None:
     parser.set_defaults(run=_compare)
 
 
-def _positive_float_int(text: str) -> int:
-    """A positive whole number, also written as 3e6."""
+def _finite_float(text: str) -> float:
+    """A finite number (not nan or inf)."""
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        raise argparse.ArgumentTypeError(f"{short(text)} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{short(text)} is not a finite number")
+    return value
+
+
+def _positive_float_int(text: str) -> int:
+    """A positive whole number, also written as 3e6."""
+    value = _finite_float(text)
     if value != int(value) or value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number >= 1")
+        raise argparse.ArgumentTypeError(f"{short(text)} must be a whole number >= 1")
     return int(value)
 
 
 def _positive_int(text: str) -> int:
     value = _non_negative_int(text)
     if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+        raise argparse.ArgumentTypeError(f"{short(text)} must be >= 1")
     return value
 
 
@@ -242,23 +291,39 @@ def _non_negative_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        raise argparse.ArgumentTypeError(f"{short(text)} is not an integer") from None
     if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+        raise argparse.ArgumentTypeError(f"{short(text)} must be >= 0")
     return value
 
 
 # ---------------------------------------------------------------------------- commands
-def _evaluate(args: argparse.Namespace) -> int:
-    from cable_comanip_env.tools.evaluate import (MATPLOTLIB_HINT, evaluate_cases, format_report, plot_cases,
-                                                  results_to_dict)
+def _check_outputs(args: argparse.Namespace) -> Optional[int]:
+    """Check every output path of `args` before the run; 1 if plotting is asked without matplotlib.
 
+    Raises:
+        ValueError: an output path that cannot be written.
+    """
+    json_target = getattr(args, "json", None)
+    if json_target and json_target != "-":
+        check_output_file(json_target, "--json")
+    plot = getattr(args, "plot", None)
+    if plot:
+        check_output_file(plot, "--plot")
+        # Checked before the runs: finding out after them that the plot cannot be drawn wastes them.
+        if importlib.util.find_spec("matplotlib") is None:
+            print(f"{PROG} {args.command}: {MATPLOTLIB_HINT}", file=sys.stderr)
+            return 1
+        check_plot_path(plot)
+    return None
+
+
+def _evaluate(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds)
     overrides = parse_set(args.overrides)
-    # Checked before the runs: finding out after them that the plot cannot be drawn wastes them.
-    if args.plot and importlib.util.find_spec("matplotlib") is None:
-        print(f"{PROG} evaluate: {MATPLOTLIB_HINT}", file=sys.stderr)
-        return 1
+    missing = _check_outputs(args)
+    if missing is not None:
+        return missing
     text_out = sys.stderr if args.json == "-" else sys.stdout  # keep stdout pure JSON
     start = time.perf_counter()
     cases = evaluate_cases(args.scenario, args.internal_forces, seeds, progress=not args.no_progress,
@@ -274,57 +339,50 @@ def _evaluate(args: argparse.Namespace) -> int:
                    "internal_forces": [float(f) for f in args.internal_forces], "overrides": overrides,
                    "elapsed_seconds": elapsed,
                    **results_to_dict(cases, include_traces=args.traces, theorem3=True)}
-        _write_json(payload, args.json)
+        write_json(payload, args.json)
     return 0
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from cable_comanip_env.tools.bench import format_bench, run_bench
-
     overrides = parse_set(args.overrides)
+    _check_outputs(args)
     text_out = sys.stderr if args.json == "-" else sys.stdout
     progress = (lambda message: print(message, file=sys.stderr, flush=True)) if sys.stderr.isatty() else None
     report = run_bench(args.scenario, steps=args.steps, repeats=args.repeats, warmup=args.warmup,
                        seed=args.seed, progress=progress, **overrides)
     print(format_bench(report), file=text_out)
     if args.json:
-        _write_json(report.to_dict(), args.json)
+        write_json(report.to_dict(), args.json)
     return 0
 
 
 def _train(args: argparse.Namespace) -> int:
-    from cable_comanip_env.learning import TRAIN_HINT
-
     if importlib.util.find_spec("stable_baselines3") is None:
         print(f"{PROG} train: {TRAIN_HINT}", file=sys.stderr)
         return 1
-    from cable_comanip_env.learning.train import train
+    from cable_comanip_env.learning.train import train  # needs stable_baselines3
 
+    overrides = parse_set(args.overrides)
+    check_output_dir(args.out, "--out")
     train(args.env, args.algo, out=args.out, timesteps=args.timesteps, seed=args.seed, scenario=args.scenario,
-          overrides=parse_set(args.overrides), hyperparams=args.hyperparams, progress=not args.no_progress,
+          overrides=overrides, hyperparams=args.hyperparams, progress=not args.no_progress,
           eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, n_envs=args.n_envs, threads=args.threads,
           log=lambda line: print(line, file=sys.stderr, flush=True))
     return 0
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from cable_comanip_env.tools.compare import (HELD_OUT_SEEDS, Contender, baseline_contender, compare,
-                                                 comparison_to_dict, format_comparison, format_comparison_markdown,
-                                                 plot_comparison)
-    from cable_comanip_env.tools.evaluate import MATPLOTLIB_HINT
-
     seeds = parse_seeds(args.seeds) if args.seeds is not None else list(HELD_OUT_SEEDS)
     overrides = parse_set(args.overrides)
-    if args.plot and importlib.util.find_spec("matplotlib") is None:
-        print(f"{PROG} compare: {MATPLOTLIB_HINT}", file=sys.stderr)
-        return 1
+    missing = _check_outputs(args)
+    if missing is not None:
+        return missing
     run_dirs = list(args.runs)
     if args.runs or args.pretrained:
-        from cable_comanip_env.learning import TRAIN_HINT
-
         if importlib.util.find_spec("stable_baselines3") is None:
             print(f"{PROG} compare: loading trained runs needs Stable-Baselines3: {TRAIN_HINT}", file=sys.stderr)
             return 1
+        # These need stable_baselines3 and torch, an optional extra.
         from cable_comanip_env.learning.policies import load_run
         from cable_comanip_env.learning.pretrained import pretrained_runs
 
@@ -335,10 +393,7 @@ def _compare(args: argparse.Namespace) -> int:
     contenders = [baseline_contender()] if args.baseline else []
     text_out = sys.stderr if args.json == "-" else sys.stdout
     for directory in run_dirs:
-        try:
-            run = load_run(directory)
-        except FileNotFoundError as error:
-            raise ValueError(str(error)) from None
+        run = load_run(directory, trust=args.trust)
         contenders.append(Contender(run.label, run.policy_factory, source=str(run.path)))
         trained_on = (run.settings.get("scenario"), run.settings.get("overrides") or {},
                       run.settings.get("hyperparams", {}).get("env_kwargs") or {})
@@ -354,25 +409,8 @@ def _compare(args: argparse.Namespace) -> int:
     if args.plot:
         print(f"plot: {plot_comparison(comparison, args.plot)}", file=text_out)
     if args.json:
-        _write_json({"version": __version__, "elapsed_seconds": elapsed, **comparison_to_dict(comparison)}, args.json)
+        write_json({"version": __version__, "elapsed_seconds": elapsed, **comparison_to_dict(comparison)}, args.json)
     return 0
-
-
-def _write_json(payload: Dict[str, Any], target: str, stdout: Optional[TextIO] = None) -> None:
-    # allow_nan=False: the payload already maps non-finite numbers to null; fail loudly otherwise.
-    text = json.dumps(payload, indent=2, allow_nan=False, default=_json_default)
-    if target == "-":
-        print(text, file=stdout or sys.stdout)
-    else:
-        with open(target, "w") as handle:
-            handle.write(text + "\n")
-
-
-def _json_default(value: Any) -> Any:
-    """Overrides may hold numpy values or YAML dates: lists for arrays, text for the rest."""
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    return str(value)
 
 
 # ---------------------------------------------------------------------------- entry point
@@ -385,9 +423,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     try:
         return args.run(args)
-    except (ValueError, FileExistsError) as error:  # ConfigError is a ValueError: bad scenario, key or value
-        message = str(error).splitlines()[0] if str(error) else type(error).__name__
-        print(f"{PROG} {args.command}: error: {message}", file=sys.stderr)
+    except INPUT_ERRORS as error:  # bad scenario, key, value or path: one line, no traceback
+        print(f"{PROG}: error: {one_line(str(error)) or type(error).__name__}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{PROG} {args.command}: interrupted", file=sys.stderr)

@@ -1,0 +1,187 @@
+"""Error curves of evaluations and comparisons (matplotlib, imported only when plotting).
+
+Both figures show the load position error [m] and attitude error [deg] over time on log axes,
+with the success tolerances dashed; they use matplotlib's Agg backend (no display needed).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, List, Optional, Protocol, Sequence, Union
+
+import numpy as np
+
+from cable_comanip_env.analysis.episode import EpisodeResult
+from cable_comanip_env.analysis.metrics import nan_percentile_bands
+from cable_comanip_env.tools.formatting import force_text
+
+
+
+# What the plots read of evaluate's CaseResult and compare's Comparison (those modules import
+# this one, so it cannot import them back).
+class _Case(Protocol):
+    scenario: str
+    internal_force: float
+    position_tolerance: float
+    attitude_tolerance: float
+    episodes: List[EpisodeResult]
+
+
+class _Contender(Protocol):
+    label: str
+    episodes: List[EpisodeResult]
+
+
+class _Comparison(Protocol):
+    scenario: str
+    internal_force: float
+    position_tolerance: float
+    attitude_tolerance: float
+    seeds: List[int]
+
+    @property
+    def contenders(self) -> Sequence[_Contender]: ...
+
+MATPLOTLIB_HINT = 'plotting needs matplotlib: pip install "cable-comanip-env[eval]"'
+_LOG_FLOOR = 1e-6  # errors are plotted on a log axis; an exact zero would vanish from it
+
+
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend.
+
+    Raises:
+        ImportError: matplotlib is not installed (message: how to install it).
+    """
+    try:  # matplotlib is an optional extra ("eval")
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as error:
+        raise ImportError(MATPLOTLIB_HINT) from error
+    return plt
+
+
+def check_plot_path(path: Union[str, Path]) -> None:
+    """Raise ValueError now if matplotlib cannot write an image to `path` by its suffix.
+
+    Call it before a long run: a figure that cannot be saved should not cost the run.
+
+    Raises:
+        ImportError: matplotlib is not installed.
+        ValueError: no suffix, or one matplotlib has no writer for.
+    """
+    figure = pyplot().figure()
+    try:
+        formats = figure.canvas.get_supported_filetypes()
+    finally:
+        pyplot().close(figure)
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in formats:
+        shown = str(path) if len(str(path)) <= 80 else str(path)[:77] + "..."
+        raise ValueError(f"plot file {shown!r}: the suffix must name an image format "
+                         f"({', '.join('.' + f for f in sorted(formats))})")
+
+
+def _log_values(values: np.ndarray) -> np.ndarray:
+    return np.maximum(values, _LOG_FLOOR)
+
+
+def _finish(figure: Any, axes: Any, position_tolerance: float, attitude_tolerance: float, title: str,
+            path: Union[str, Path]) -> Path:
+    """Tolerance lines, labels, grid, title; save to `path` and close the figure."""
+    plt = pyplot()
+    for top, bottom in zip(axes[0], axes[1]):
+        top.axhline(position_tolerance, color="k", ls="--", lw=0.8)
+        bottom.axhline(math.degrees(attitude_tolerance), color="k", ls="--", lw=0.8)
+        bottom.set_xlabel("time [s]")
+        top.grid(True, which="both", alpha=0.3)
+        bottom.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("load position error [m]")
+    axes[1][0].set_ylabel("load attitude error [deg]")
+    axes[0][-1].legend(fontsize="small", loc="best")
+    figure.suptitle(title)
+    figure.tight_layout()
+    out = Path(path)
+    figure.savefig(out, dpi=110)
+    plt.close(figure)
+    return out
+
+
+def plot_cases(cases: Sequence[_Case], path: Union[str, Path], title: Optional[str] = None) -> Path:
+    """Position and attitude error over time for every case and seed (log y), saved as an image.
+
+    One column per case; top row position error [m], bottom row attitude error [deg], with the
+    success tolerances dashed.
+
+    Args:
+        cases: from :func:`cable_comanip_env.tools.evaluate.evaluate_cases`; must not be empty.
+        path: output file; the format follows its suffix (``.png``).
+        title: figure title; default the scenario name.
+
+    Raises:
+        ImportError: matplotlib is not installed (message: how to install it).
+        ValueError: no case.
+    """
+    plt = pyplot()
+    if not cases:
+        raise ValueError("plot_cases needs at least one case")
+    columns = len(cases)
+    figure, axes = plt.subplots(2, columns, figsize=(4.2 * columns, 6.0), sharex="col", sharey="row", squeeze=False)
+    for column, case in enumerate(cases):
+        top, bottom = axes[0, column], axes[1, column]
+        for episode in case.episodes:
+            trace = episode.trace
+            label = "near-target start" if episode.seed is None else f"seed {episode.label}"
+            top.semilogy(trace.time, _log_values(trace.position_error), lw=1.0, label=label)
+            bottom.semilogy(trace.time, _log_values(np.degrees(trace.attitude_error)), lw=1.0, label=label)
+        top.set_title(f"t_L = {force_text(case.internal_force)} N")
+    return _finish(figure, axes, cases[0].position_tolerance, cases[0].attitude_tolerance,
+                   f"{title or cases[0].scenario} (dashed: success tolerances)", path)
+
+
+def _stacked(episodes: Sequence[EpisodeResult], name: str) -> np.ndarray:
+    """(episodes, samples) of one trace field; an episode that ended early holds its last value."""
+    length = max(len(e.trace.time) for e in episodes)
+    rows = []
+    for episode in episodes:
+        values = np.asarray(getattr(episode.trace, name), dtype=float)
+        rows.append(np.concatenate([values, np.full(length - len(values), values[-1])]))
+    return np.vstack(rows)
+
+
+def plot_comparison(comparison: _Comparison, path: Union[str, Path], title: Optional[str] = None) -> Path:
+    """Position and attitude error over time, per contender, saved as an image.
+
+    Two panels (log y): load position error [m] and attitude error [deg]. Per contender the
+    median over its episodes, with the 10-90 % band shaded; an episode that was terminated
+    early holds its last value (so it still counts); the success tolerances are dashed.
+
+    Args:
+        comparison: from :func:`cable_comanip_env.tools.compare.compare`.
+        path: output file; the format follows its suffix (``.png``).
+        title: figure title; default the scenario, t_L and number of seeds.
+
+    Raises:
+        ImportError: matplotlib is not installed (message: how to install it).
+        ValueError: the comparison holds no episodes.
+    """
+    plt = pyplot()
+    results = [r for r in comparison.contenders if r.episodes]
+    if not results:
+        raise ValueError("plot_comparison needs at least one contender with episodes")
+    figure, axes = plt.subplots(2, 1, figsize=(8.0, 6.5), sharex=True, squeeze=False)
+    top, bottom = axes[0, 0], axes[1, 0]
+    for index, result in enumerate(results):
+        color = f"C{index % 10}"
+        time = max(result.episodes, key=lambda e: len(e.trace.time)).trace.time
+        for axis, name, scale in ((top, "position_error", 1.0), (bottom, "attitude_error", 180.0 / math.pi)):
+            median, low, high = (_log_values(v * scale)
+                                 for v in nan_percentile_bands(_stacked(result.episodes, name)))
+            axis.semilogy(time, median, color=color, lw=1.4, label=f"{result.label} (median)")
+            axis.fill_between(time, low, high, color=color, alpha=0.2, lw=0)
+    top.plot([], [], color="k", ls="--", lw=0.8, label="success tolerance")  # legend entry of the dashed lines
+    default = (f"{comparison.scenario}, t_L = {force_text(comparison.internal_force)} N, "
+               f"{len(comparison.seeds)} seeds: median and 10-90 % band")
+    return _finish(figure, axes, comparison.position_tolerance, comparison.attitude_tolerance, title or default,
+                   path)
