@@ -99,13 +99,13 @@ class CableComanipEnv(ParallelEnv):
     * v0: initial release (ideal double-integrator robots).
     """
 
-    metadata = {"name": "cable_comanip_v0", "render_modes": ["rgb_array"], "render_fps": 50,
-                "is_parallelizable": True}
+    metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": ["rgb_array"], "render_fps": 50,
+                                "is_parallelizable": True}
 
     def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None, **overrides: Any):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode={_quote(render_mode)}; expected None or one of "
-                             f"{self.metadata['render_modes']}")
+        render_modes = self.metadata["render_modes"]
+        if render_mode is not None and render_mode not in render_modes:
+            raise ValueError(f"render_mode={_quote(render_mode)}; expected None or one of {render_modes}")
         self.config: EnvConfig = load_config(scenario, **overrides)
         self.render_mode = render_mode
         task = self.config.task
@@ -185,7 +185,7 @@ class CableComanipEnv(ParallelEnv):
         tensions, storage = self.task.read(snapshot)
         # Clipped: an exact start given in options may lie beyond the termination limits.
         self._observations = self.task.observe(snapshot, self._rng, clip=True)
-        infos, _ = self.task.evaluate(snapshot, tensions, storage, [0.0] * len(self.agents), None, 0.0)
+        infos, _ = self.task.evaluate(snapshot, tensions, storage, None, None, 0.0)
         self._last_infos = infos
         return self._observations, infos
 
@@ -198,12 +198,12 @@ class CableComanipEnv(ParallelEnv):
         """
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        commands, efforts = self._parse_actions(actions)
+        commands, clipped = self._parse_actions(actions)
         physics = self.physics
         physics.write_commands(commands)
         physics.step(None, self.frame_skip)
         self._steps += 1
-        return self._after_step(efforts)
+        return self._after_step(clipped)
 
     def state(self) -> np.ndarray:
         """The full state (layout ``state_layout``), float32, for centralized critics."""
@@ -234,8 +234,8 @@ class CableComanipEnv(ParallelEnv):
             raise ValueError(f"unknown agent {_quote(agent)}; expected one of {self.possible_agents}")
         return agent
 
-    def _parse_actions(self, actions: Mapping[str, Any]) -> Tuple[List[float], List[float]]:
-        """The clipped commands (3N floats, robot-major) and each agent's effort |a_i|².
+    def _parse_actions(self, actions: Mapping[str, Any]) -> Tuple[List[float], List[Tuple[float, float, float]]]:
+        """The clipped commands: 3N floats, robot-major, and the same as one 3-tuple per agent.
 
         Raises ValueError (naming the agent) before anything changes.
         """
@@ -251,7 +251,7 @@ class CableComanipEnv(ParallelEnv):
                 raise ValueError(f"actions need exactly the agents {agents}; missing {missing}, "
                                  f"unknown [{', '.join(unknown)}]")
         commands: List[float] = []
-        efforts: List[float] = []
+        clipped: List[Tuple[float, float, float]] = []
         for agent in agents:
             value = actions[agent]
             if type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f":
@@ -262,14 +262,14 @@ class CableComanipEnv(ParallelEnv):
             # a sum of huge finite values must not read as non-finite).
             if not (x - x == 0.0 and y - y == 0.0 and z - z == 0.0):
                 raise ValueError(f"action of {agent!r} is not finite: {_quote(value)}")
-            # MuJoCo would clamp ctrl to [-1, 1] too; the effort is that of the clamped command.
+            # MuJoCo would clamp ctrl to [-1, 1] too; the reward sees the clamped command.
             if x > 1.0 or x < -1.0 or y > 1.0 or y < -1.0 or z > 1.0 or z < -1.0:
                 x, y, z = (1.0 if c > 1.0 else -1.0 if c < -1.0 else c for c in (x, y, z))
             commands += (x, y, z)
-            efforts.append(x * x + y * y + z * z)
-        return commands, efforts
+            clipped.append((x, y, z))
+        return commands, clipped
 
-    def _after_step(self, efforts: Sequence[float]):
+    def _after_step(self, actions: Sequence[Tuple[float, float, float]]):
         physics, task = self.physics, self.task
         snapshot = physics.snapshot()
         tensions, storage = task.read(snapshot)
@@ -280,7 +280,7 @@ class CableComanipEnv(ParallelEnv):
         reason = task.check_termination(snapshot, tensions)
         terminated = reason is not None
         self._observations = observations = task.observe(snapshot, self._rng, clip=terminated)
-        infos, rewards = task.evaluate(snapshot, tensions, storage, efforts, reason, time)
+        infos, rewards = task.evaluate(snapshot, tensions, storage, actions, reason, time)
         self._last_infos = infos
         truncated = not terminated and self._steps >= self.max_episode_steps
         if terminated or truncated:

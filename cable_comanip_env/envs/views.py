@@ -206,7 +206,7 @@ class CentralizedView(_ParallelView):
     def _observation(self) -> np.ndarray:
         # The state at a termination may lie beyond the bounds (e.g. a cable over its breaking
         # tension); the learner gets it clipped, as the parallel env clips its observations.
-        space = self.observation_space
+        space = self.parallel_env.unwrapped.state_space
         return np.clip(self.parallel_env.state(), space.low, space.high)
 
     def _info(self, infos: Dict[str, dict]) -> dict:
@@ -215,9 +215,9 @@ class CentralizedView(_ParallelView):
                 if key not in ("cable_tension", "reward_terms", "reward_components", "reward_term_values")}
         info["cable_tensions"] = tuple(infos[a]["cable_tension"] for a in agents)
         components = [infos[a].get("reward_components") for a in agents]
-        if all(c is not None and c.keys() == components[0].keys() for c in components):
+        present = [c for c in components if c is not None]
+        if len(present) == len(agents) and all(c.keys() == present[0].keys() for c in present):
             # The view's reward is the agents' mean, so its components are their means too.
-            info["reward_components"] = {name: sum(c[name] for c in components) / len(agents)
-                                         for name in components[0]}
+            info["reward_components"] = {name: sum(c[name] for c in present) / len(agents) for name in present[0]}
         info["agent_infos"] = infos
         return info

@@ -96,8 +96,10 @@ class CablePhysics:
         self.ctrl = self.data.ctrl  # a view; written by the robot model
         self._shape = (n, 3)
         self._half_timestep = 0.5 * float(m.opt.timestep)
-        self._bad_state_warnings = (int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
-                                    int(mujoco.mjtWarning.mjWARN_BADQACC))
+        bad = sorted(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                      mujoco.mjtWarning.mjWARN_BADQACC))
+        self._bad_state_warnings = _contiguous(bad, "MuJoCo's bad-state warnings")
+        self._warning_counts = self.data.warning.number  # a view of MjData's warning counters
 
     # ----------------------------------------------------------------- stepping
     def forward(self) -> None:
@@ -138,8 +140,7 @@ class CablePhysics:
     def bad_state_warnings(self) -> int:
         """How many times MuJoCo has flagged a non-finite or huge (> 1e10) position, velocity
         or acceleration since the last :meth:`set_state` (it then resets the data and carries on)."""
-        warning = self.data.warning
-        return sum(int(warning[i].number) for i in self._bad_state_warnings)
+        return sum(self._warning_counts.tolist()[self._bad_state_warnings])
 
     def was_reset(self, expected_time: float) -> bool:
         """True if MuJoCo reset the data during the last steps (the simulation diverged).
@@ -165,12 +166,13 @@ class CablePhysics:
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        del state["ctrl"]
+        del state["ctrl"], state["_warning_counts"]
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
         self.ctrl = self.data.ctrl
+        self._warning_counts = self.data.warning.number
 
     # ----------------------------------------------------------------- read-outs
     @property

@@ -27,7 +27,7 @@ from cable_comanip_env.task.observations import (
 )
 from cable_comanip_env.task.quantities import TaskQuantities
 from cable_comanip_env.task.references import ConstantReference
-from cable_comanip_env.task.rewards import REWARD_TERMS, reward_terms, weighted_reward
+from cable_comanip_env.task.rewards import RewardFunction
 from cable_comanip_env.task.sensors import MeasurementNoise
 from cable_comanip_env.task.termination import TerminationCheck, TerminationReason
 
@@ -62,8 +62,8 @@ class CableTask:
         self._bounds = [(self.observation_spaces[a].low, self.observation_spaces[a].high) for a in self.agents]
         self._target_state = np.concatenate([
             self.target.load_position, quaternion_from_rpy(task.target_rpy), [self.target.internal_force]])
-        self._weights = config.reward
-        self._mode = config.reward.mode
+        self.reward = RewardFunction(config)
+        self._no_actions = [(0.0, 0.0, 0.0)] * len(self.agents)
         self._success_position = task.success_position_tolerance
         self._success_attitude = task.success_attitude_tolerance
 
@@ -103,14 +103,16 @@ class CableTask:
                 np.clip(obs, low, high, out=obs)
         return observations
 
-    def evaluate(self, snapshot: Snapshot, tensions: Sequence[float], storage: float, efforts: Sequence[float],
-                 reason: Optional[TerminationReason], time: float) -> Tuple[Dict[str, dict], Dict[str, float]]:
+    def evaluate(self, snapshot: Snapshot, tensions: Sequence[float], storage: float,
+                 actions: Optional[Sequence[Sequence[float]]], reason: Optional[TerminationReason],
+                 time: float) -> Tuple[Dict[str, dict], Dict[str, float]]:
         """Per-agent infos and rewards of a state.
 
         Args:
             snapshot: the state after the step.
             tensions: its cable tensions [N]; storage: its V [J].
-            efforts: each agent's |a_i|² of its clipped action (zeros at a reset).
+            actions: the agents' clipped normalised actions (N, 3) of the step, or None at a
+                reset (then the reward terms start an episode: zero effort and action rate).
             reason: why the episode terminates, or None.
             time: simulated time [s].
         """
@@ -127,21 +129,23 @@ class CableTask:
             "time": time,
             "termination_reason": None if reason is None else reason.value,
         }
-        terms = reward_terms(position_error, attitude_error, efforts, self._mode)
-        weights = self._weights
+        if actions is None:
+            agent_rewards, terms = self.reward(position_error, attitude_error, self._no_actions, tensions, storage)
+            self.reward.reset()
+        else:
+            agent_rewards, terms = self.reward(position_error, attitude_error, actions, tensions, storage)
         infos: Dict[str, dict] = {}
         rewards: Dict[str, float] = {}
-        for agent, tension, agent_terms in zip(self.agents, tensions, terms):
+        for agent, tension, agent_terms, reward in zip(self.agents, tensions, terms, agent_rewards):
             infos[agent] = {**shared, "cable_tension": tension, "reward_terms": agent_terms}
-            rewards[agent] = weighted_reward(agent_terms, weights)
+            rewards[agent] = reward
         return infos, rewards
 
     def diverged_infos(self, last_infos: Dict[str, dict], time: float) -> Dict[str, dict]:
         """The infos of a step on which MuJoCo diverged: the last finite metrics, zero reward terms,
         no success, ``termination_reason = "non_finite_state"``."""
-        zero_terms = {name: 0.0 for name in REWARD_TERMS}
-        return {agent: {**last_infos[agent], "reward_terms": dict(zero_terms), "is_success": False, "time": time,
-                        "termination_reason": TerminationReason.NON_FINITE_STATE.value}
+        return {agent: {**last_infos[agent], "reward_terms": self.reward.zero_terms(), "is_success": False,
+                        "time": time, "termination_reason": TerminationReason.NON_FINITE_STATE.value}
                 for agent in self.agents}
 
     def state(self, physics: Any) -> np.ndarray:

@@ -14,7 +14,7 @@ axis R_L e1 (3), anchor positions (3N) [m].
 from __future__ import annotations
 
 import math
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -56,8 +56,10 @@ class TaskQuantities:
         diagonals = [_diagonal_or_none(g) for g in self.gain_inertia + self.gain_stiffness]
         # Diagonal M_A and K_A (the paper's, and the usual case): flat (3N) floats each.
         n = self.robots
-        self.diagonal_gains = (None if any(d is None for d in diagonals)
-                               else ([x for d in diagonals[:n] for x in d], [x for d in diagonals[n:] for x in d]))
+        self.diagonal_gains: Optional[Tuple[List[float], List[float]]] = None
+        if all(d is not None for d in diagonals):
+            flat = [x for d in diagonals if d is not None for x in d]
+            self.diagonal_gains = (flat[:3 * n], flat[3 * n:])
 
     def position_error(self, load_position: Sequence[float]) -> float:
         """|p_L - p̄_L| [m]."""

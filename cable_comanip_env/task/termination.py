@@ -43,7 +43,6 @@ class TerminationCheck:
         self.robots = len(config.robots)
         self.breaking = [c.breaking_tension for c in config.cables]
         self.radii = [r.radius for r in config.robots]
-        self.robot_clearance = task.robot_clearance
         self.beam_clearance = [task.beam_clearance + r.radius + config.load.radius for r in config.robots]
         # A robot farther than this from the load's centre cannot touch the beam.
         self.beam_reach = config.load.anchor_offset + max(self.beam_clearance)
@@ -51,12 +50,18 @@ class TerminationCheck:
         self.robot_low, self.robot_high = list(robot_low), list(robot_high)
         self.max_speed_sq = task.max_speed ** 2
         self.max_angular_speed_sq = task.max_angular_speed ** 2
-        # the pairs of robots whose spheres may not come closer than the clearance
-        self.pairs = [(i, j, task.robot_clearance + self.radii[i] + self.radii[j])
+        # Flat offsets into the snapshot's 3N lists: each robot's start, the robot pairs whose
+        # spheres may not come closer than the clearance, each robot's beam clearance.
+        self.robot_starts = [3 * i for i in range(self.robots)]
+        self.pairs = [(3 * i, 3 * j, task.robot_clearance + self.radii[i] + self.radii[j])
                       for i in range(self.robots) for j in range(i + 1, self.robots)]
+        self.beam_clearances = list(zip(self.robot_starts, self.beam_clearance))
+        self.robot_lows = self.robot_low * self.robots
+        self.robot_highs = self.robot_high * self.robots
 
     def __call__(self, snapshot, tensions: Sequence[float]) -> Optional[TerminationReason]:
-        """The first violated limit, or None.
+        """The first violated limit, in the order of :class:`TerminationReason` after
+        ``non_finite_state`` (which the env detects before), or None.
 
         Args:
             snapshot: a :class:`~cable_comanip_env.sim.physics.Snapshot` of the state.
@@ -66,27 +71,27 @@ class TerminationCheck:
             if tension > breaking:
                 return TerminationReason.CABLE_BROKEN
         p, load_position, anchors = snapshot.robot_positions, snapshot.load_position, snapshot.anchors
-        robots = [p[3 * i:3 * i + 3] for i in range(self.robots)]
         for i, j, clearance in self.pairs:
-            if math.dist(robots[i], robots[j]) < clearance:
+            if math.dist(p[i:i + 3], p[j:j + 3]) < clearance:
                 return TerminationReason.ROBOT_COLLISION
         # the beam is the segment between the first two anchors (master, first slave)
         a, b = anchors[0:3], anchors[3:6]
-        for robot, clearance in zip(robots, self.beam_clearance):
+        for i, clearance in self.beam_clearances:
+            robot = p[i:i + 3]
             if math.dist(robot, load_position) < self.beam_reach and _segment_distance(robot, a, b) < clearance:
                 return TerminationReason.ROBOT_HIT_BEAM
-        low, high = self.robot_low, self.robot_high
-        for k in range(3):
-            if not self.load_low[k] < load_position[k] < self.load_high[k]:
+        for x, low, high in zip(load_position, self.load_low, self.load_high):
+            if not low < x < high:
                 return TerminationReason.LOAD_LEFT_WORKSPACE
-            for robot in robots:
-                if not low[k] < robot[k] < high[k]:
-                    return TerminationReason.ROBOT_LEFT_WORKSPACE
+        for x, low, high in zip(p, self.robot_lows, self.robot_highs):
+            if not low < x < high:
+                return TerminationReason.ROBOT_LEFT_WORKSPACE
         v, vl, w = snapshot.robot_velocities, snapshot.load_velocity, snapshot.load_angular_velocity
-        for j in range(0, 3 * self.robots, 3):
-            if v[j] * v[j] + v[j + 1] * v[j + 1] + v[j + 2] * v[j + 2] > self.max_speed_sq:
+        limit = self.max_speed_sq
+        for j in self.robot_starts:
+            if v[j] * v[j] + v[j + 1] * v[j + 1] + v[j + 2] * v[j + 2] > limit:
                 return TerminationReason.OVERSPEED
-        if (vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2] > self.max_speed_sq
+        if (vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2] > limit
                 or w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > self.max_angular_speed_sq):
             return TerminationReason.OVERSPEED
         return None
