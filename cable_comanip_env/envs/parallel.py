@@ -199,9 +199,8 @@ class CableComanipEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         commands, clipped = self._parse_actions(actions)
-        physics = self.physics
-        physics.write_commands(commands)
-        physics.step(None, self.frame_skip)
+        self.task.before_step(commands, self.physics)
+        self.physics.step(None, self.frame_skip)
         self._steps += 1
         return self._after_step(clipped)
 

@@ -3,7 +3,8 @@
 :class:`CableTask` is everything of an env step that is not physics and not API: the reference
 (the pre-mission commands), the measurement model, the observations, the task metrics and
 infos, the reward, the termination check and the initial-state distribution. The env's step is
-``parse actions -> physics.write_commands -> physics.step -> task.after_step``.
+``parse actions -> task.before_step -> physics.step -> read-outs -> task checks, observes and
+evaluates``.
 
 All per-step work runs on the float lists of a :class:`~cable_comanip_env.sim.physics.Snapshot`
 (the hot path); :mod:`cable_comanip_env.core` holds the NumPy specification it is tested against.
@@ -11,13 +12,13 @@ All per-step work runs on the float lists of a :class:`~cable_comanip_env.sim.ph
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from cable_comanip_env.core.frames import quaternion_from_rpy
 from cable_comanip_env.core.params import EnvConfig
-from cable_comanip_env.sim.physics import Snapshot
+from cable_comanip_env.sim.physics import CablePhysics, Snapshot
 from cable_comanip_env.task.observations import (
     COMMAND_BLOCKS,
     observation_layout,
@@ -77,6 +78,19 @@ class CableTask:
         return {"load_position": position, "load_rpy": rpy}
 
     # ------------------------------------------------------------------ per step
+    def before_step(self, commands: List[float], physics: CablePhysics) -> None:
+        """Hand the agents' commands to the robots before the physics runs.
+
+        Args:
+            commands: 3N floats in [-1, 1], robot-major: each robot's commanded acceleration
+                divided by its ``max_acceleration``.
+            physics: the simulation (its robot model turns the commands into controls).
+
+        This is where anything between the agents and the robots belongs (today the commands
+        pass unchanged).
+        """
+        physics.write_commands(commands)
+
     def read(self, snapshot: Snapshot) -> Tuple[List[float], float]:
         """The cable tensions [N] and the storage function V [J] of a state."""
         tensions = self.quantities.tensions(snapshot.cable_forces)
@@ -148,7 +162,7 @@ class CableTask:
                         "time": time, "termination_reason": TerminationReason.NON_FINITE_STATE.value}
                 for agent in self.agents}
 
-    def state(self, physics: Any) -> np.ndarray:
+    def state(self, physics: CablePhysics) -> np.ndarray:
         """The full state (layout :attr:`state_layout`), float32, inside :attr:`state_space` when finite."""
         state = np.concatenate([
             physics.robot_positions().ravel(), physics.robot_velocities().ravel(), physics.cable_forces().ravel(),
