@@ -179,3 +179,14 @@ def test_integer_and_float16_actions_are_accepted():
     env.reset(seed=0)
     env.step({"master": np.array([0, 0, 1]), "slave": np.zeros(3, np.float16)})
     env.step({"master": [0, 0, 1], "slave": (0.0, 0.0, 0.0)})
+
+
+def test_mujoco_compile_errors_come_out_as_config_errors(monkeypatch):
+    """A model MuJoCo refuses (here: a malformed MJCF forced through the builder) is a ConfigError
+    that says MuJoCo refused it, not a bare MuJoCo ValueError."""
+    from cable_comanip_env.core.validation import ConfigError
+    from cable_comanip_env.sim import scene
+
+    monkeypatch.setattr(scene, "build_mjcf", lambda config, robot_model=None: "<mujoco><worldbody><body>")
+    with pytest.raises(ConfigError, match="MuJoCo could not compile"):
+        cable_comanip_env.parallel_env()

@@ -29,6 +29,7 @@ from typing import Optional
 import mujoco
 
 from cable_comanip_env.core.params import GRAVITY, EnvConfig
+from cable_comanip_env.core.validation import ConfigError
 from cable_comanip_env.sim.robots import RobotModel, make_robot_model
 
 _COLORS = ("0.85 0.25 0.2 1", "0.2 0.45 0.85 1")  # master red, slaves blue
@@ -95,5 +96,13 @@ def build_mjcf(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> s
 
 
 def build_model(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> mujoco.MjModel:
-    """Compile the scenario's MuJoCo model."""
-    return mujoco.MjModel.from_xml_string(build_mjcf(config, robot_model))
+    """Compile the scenario's MuJoCo model.
+
+    Raises:
+        ConfigError: MuJoCo refused the model (its message is kept, after the scenario's name
+            for it), for values the config's own checks let through.
+    """
+    try:
+        return mujoco.MjModel.from_xml_string(build_mjcf(config, robot_model))
+    except ValueError as error:
+        raise ConfigError(f"MuJoCo could not compile the scenario's model: {str(error)[:300]}") from None
