@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import os
@@ -133,6 +134,8 @@ def test_parse_seeds(tokens, seeds):
 @pytest.mark.parametrize("tokens, fragment", [
     (["x"], "'x' is not an integer"), (["0"], "selects no seed"), (["-1", "2"], ">= 0"), (["3:3"], "no seed"),
     (["100000000000"], "more than 100,000 seeds"), (["0:100000000000"], "more than 100,000 seeds"),
+    (["1" + "0" * 30], "more than 100,000 seeds"), (["-5:" + "9" * 30], "more than 100,000 seeds"),
+    (["0:60000", "0:60000"], "more than 100,000 seeds"), (["3:1"], "selects no seed"),
     (["1" * 5000], "5000 characters"),
 ])
 def test_parse_seeds_rejects(tokens, fragment):
@@ -231,9 +234,11 @@ def test_unwritable_or_odd_output_paths_fail_before_the_run(tmp_path, capsys, no
     cases = [(["evaluate", "--plot", str(tmp_path)], "is a directory"),
              (["evaluate", "--plot", str(tmp_path / "errors.xyz")], "image format"),
              (["evaluate", "--json", str(tmp_path / "a_file" / "x.json")], "is not a folder"),
-             (["bench", "--json", str(tmp_path / "missing" / "b.json")], "does not exist"),
-             (["train", "--env", "shared", "--out", str(tmp_path / "a_file")], "not a directory"),
-             (["train", "--env", "shared", "--out", str(tmp_path / "a_file" / "run")], "is not a folder")]
+             (["evaluate", "--json", ""], "empty"),
+             (["bench", "--json", str(tmp_path / "missing" / "b.json")], "does not exist")]
+    if importlib.util.find_spec("stable_baselines3") is not None:  # else train exits 1 before any check
+        cases += [(["train", "--env", "shared", "--out", str(tmp_path / "a_file")], "not a directory"),
+                  (["train", "--env", "shared", "--out", str(tmp_path / "a_file" / "run")], "is not a folder")]
     if os.geteuid() != 0:  # root writes anywhere
         locked = tmp_path / "locked"
         locked.mkdir(mode=0o500)

@@ -53,7 +53,8 @@ from cable_comanip_env.tools.bench import format_bench, run_bench
 from cable_comanip_env.tools.compare import (Contender, baseline_contender, compare, comparison_to_dict,
                                              format_comparison, format_comparison_markdown, plot_comparison)
 from cable_comanip_env.tools.evaluate import evaluate_cases, format_report, plot_cases, results_to_dict
-from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, short, write_json
+from cable_comanip_env.tools.formatting import short
+from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, write_json
 from cable_comanip_env.tools.plots import MATPLOTLIB_HINT, check_plot_path
 
 PROG = "cable-comanip"
@@ -99,7 +100,7 @@ def parse_seeds(tokens: Sequence[str]) -> List[int]:
         ValueError: a token is not an integer or range, a seed is negative, or no seed remains.
     """
     if len(tokens) == 1 and ":" not in tokens[0]:
-        seeds = list(_seed_range(0, _integer(tokens[0]), len(tokens[0])))
+        seeds = list(_seed_range(0, _integer(tokens[0]), 0))
     else:
         seeds = []
         for token in tokens:
@@ -111,7 +112,7 @@ def parse_seeds(tokens: Sequence[str]) -> List[int]:
             if len(seeds) > MAX_SEEDS:
                 raise ValueError(f"--seeds: more than {MAX_SEEDS:,} seeds")
     if not seeds:
-        raise ValueError(f"--seeds {' '.join(tokens)} selects no seed")
+        raise ValueError(f"--seeds {short(' '.join(tokens))} selects no seed")
     negative = [s for s in seeds if s < 0]
     if negative:
         raise ValueError(f"--seeds: seeds must be >= 0, got {negative[0]}")
@@ -119,10 +120,11 @@ def parse_seeds(tokens: Sequence[str]) -> List[int]:
 
 
 def _seed_range(start: int, stop: int, already: int) -> range:
-    seeds = range(start, stop)
-    if already + len(seeds) > MAX_SEEDS:
+    """range(start, stop), refused if `already` seeds plus these are more than :data:`MAX_SEEDS`."""
+    # stop - start, not len(range): len overflows for ranges longer than sys.maxsize.
+    if already + max(0, stop - start) > MAX_SEEDS:
         raise ValueError(f"--seeds: more than {MAX_SEEDS:,} seeds")
-    return seeds
+    return range(start, stop)
 
 
 def _integer(text: str) -> int:
@@ -305,10 +307,10 @@ def _check_outputs(args: argparse.Namespace) -> Optional[int]:
         ValueError: an output path that cannot be written.
     """
     json_target = getattr(args, "json", None)
-    if json_target and json_target != "-":
+    if json_target is not None and json_target != "-":
         check_output_file(json_target, "--json")
     plot = getattr(args, "plot", None)
-    if plot:
+    if plot is not None:
         check_output_file(plot, "--plot")
         # Checked before the runs: finding out after them that the plot cannot be drawn wastes them.
         if importlib.util.find_spec("matplotlib") is None:
@@ -360,10 +362,10 @@ def _train(args: argparse.Namespace) -> int:
     if importlib.util.find_spec("stable_baselines3") is None:
         print(f"{PROG} train: {TRAIN_HINT}", file=sys.stderr)
         return 1
-    from cable_comanip_env.learning.train import train  # needs stable_baselines3
-
     overrides = parse_set(args.overrides)
     check_output_dir(args.out, "--out")
+    from cable_comanip_env.learning.train import train  # needs stable_baselines3
+
     train(args.env, args.algo, out=args.out, timesteps=args.timesteps, seed=args.seed, scenario=args.scenario,
           overrides=overrides, hyperparams=args.hyperparams, progress=not args.no_progress,
           eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, n_envs=args.n_envs, threads=args.threads,

@@ -39,7 +39,7 @@ from cable_comanip_env.analysis.metrics import Summary, summarize
 from cable_comanip_env.analysis.rollout import Policy, admittance_policy_factory, rollouts
 from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, all_held_out
 from cable_comanip_env.envs.parallel import CableComanipEnv
-from cable_comanip_env.tools.formatting import align, fmt, fmt_deg, force_text, seeds_text
+from cable_comanip_env.tools.formatting import align, fmt, fmt_deg, force_text, seeds_text, short
 from cable_comanip_env.tools.plots import plot_comparison
 from cable_comanip_env.tools.progress import EpisodeProgress
 
@@ -214,13 +214,15 @@ def _check_contenders(contenders: Sequence[Contender]) -> None:
     seen = set()
     for contender in contenders:
         label = contender.label
-        if not isinstance(label, str) or not label.strip():
-            raise ValueError(f"contender label {label!r}: expected a non-empty string")
+        if not isinstance(label, str):
+            raise ValueError(f"contender label of type {type(label).__name__}: expected a non-empty string")
+        if not label.strip():
+            raise ValueError(f"contender label {short(label)}: expected a non-empty string")
         if label in seen:
-            raise ValueError(f"duplicate contender label {label!r}: labels name the table rows and must be unique")
+            raise ValueError(f"duplicate contender label {short(label)}: labels name the table rows and must be unique")
         seen.add(label)
         if not callable(contender.policy_factory):
-            raise ValueError(f"contender {label!r}: policy_factory is not callable")
+            raise ValueError(f"contender {short(label)}: policy_factory is not callable")
 
 
 def _check_seeds(seeds: Sequence[int]) -> None:

@@ -6,7 +6,10 @@ Angles are radians in every field; the tables show degrees (:func:`fmt_deg`), an
 from __future__ import annotations
 
 import math
-from typing import List, Optional, Sequence
+from typing import Any, List, Optional, Sequence
+
+#: Longest value quoted whole in an error message; longer ones are cut.
+SHORT_QUOTE = 60
 
 
 def align(rows: Sequence[Optional[Sequence[str]]]) -> str:
@@ -26,6 +29,15 @@ def align(rows: Sequence[Optional[Sequence[str]]]) -> str:
         parts = [cell.rjust(w) for cell, w in zip(row[:-1], widths[:-1])] + [row[-1].ljust(widths[-1])]
         lines.append("  ".join(parts).rstrip())
     return "\n".join(lines)
+
+
+def short(value: Any, limit: int = SHORT_QUOTE) -> str:
+    """``repr(str(value))`` for an error message, cut to about `limit` characters (with the full
+    length) if longer, so that a huge value never floods the terminal."""
+    text = str(value)
+    if len(text) <= limit:
+        return repr(text)
+    return repr(text[:limit - 20] + "..." + text[-10:]) + f" ({len(text)} characters)"
 
 
 def fmt(value: Optional[float], pattern: str) -> str:

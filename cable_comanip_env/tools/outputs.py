@@ -14,18 +14,7 @@ from pathlib import Path
 from typing import Any, Optional, TextIO, Union
 
 from cable_comanip_env.analysis.jsonable import jsonable
-
-#: Longest value quoted whole in an error message; longer ones are cut.
-SHORT_QUOTE = 60
-
-
-def short(value: Any, limit: int = SHORT_QUOTE) -> str:
-    """``repr(str(value))``, cut to about `limit` characters (with the full length) if longer."""
-    text = str(value)
-    if len(text) <= limit:
-        return repr(text)
-    return repr(text[:limit - 20] + "..." + text[-10:]) + f" ({len(text)} characters)"
-
+from cable_comanip_env.tools.formatting import short
 
 def check_output_file(path: Union[str, Path], option: str) -> None:
     """Raise ValueError unless a file can be written at `path`.

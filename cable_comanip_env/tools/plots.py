@@ -14,7 +14,7 @@ import numpy as np
 
 from cable_comanip_env.analysis.episode import EpisodeResult
 from cable_comanip_env.analysis.metrics import nan_percentile_bands
-from cable_comanip_env.tools.formatting import force_text
+from cable_comanip_env.tools.formatting import force_text, short
 
 
 
@@ -78,8 +78,7 @@ def check_plot_path(path: Union[str, Path]) -> None:
         pyplot().close(figure)
     suffix = Path(path).suffix.lower().lstrip(".")
     if suffix not in formats:
-        shown = str(path) if len(str(path)) <= 80 else str(path)[:77] + "..."
-        raise ValueError(f"plot file {shown!r}: the suffix must name an image format "
+        raise ValueError(f"plot file {short(path)}: the suffix must name an image format "
                          f"({', '.join('.' + f for f in sorted(formats))})")
 
 
