@@ -1,21 +1,102 @@
-"""Learning with SB3: hyperparameter files, the shared learner's vector env, trained policies.
+"""Learning with SB3: hyperparameter files, the shared learner's vector env, trained policies,
+in-process training on tiny budgets, the data-only run directory and loading it safely.
 
-The end-to-end ``cable-comanip train`` / ``compare`` runs are in ``test_train_cli.py``.
+The one end-to-end ``cable-comanip train`` subprocess and the ``compare`` command are in
+``test_train_cli.py``.
 """
 
 from __future__ import annotations
 
+import json
+import pickle
+import shutil
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("stable_baselines3")
 
+import torch  # noqa: E402
+
 import cable_comanip_env  # noqa: E402
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, entry_from_dict, load_hyperparams  # noqa: E402
-from cable_comanip_env.learning.policies import LearnedPolicy  # noqa: E402
-from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation  # noqa: E402
-from cable_comanip_env.learning.train import make_parallel_env, make_vec_env  # noqa: E402
+from cable_comanip_env.core.config import load_config  # noqa: E402
 from cable_comanip_env.core.params import AGENTS, ConfigError  # noqa: E402
+from cable_comanip_env.learning.convert import convert_run  # noqa: E402
+from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, entry_from_dict, load_hyperparams  # noqa: E402
+from cable_comanip_env.learning.learner_envs import make_parallel_env, make_vec_env  # noqa: E402
+from cable_comanip_env.learning.normalization import NormalizationStats  # noqa: E402
+from cable_comanip_env.learning.policies import LearnedPolicy, load_run  # noqa: E402
+from cable_comanip_env.learning.pretrained import pretrained_runs  # noqa: E402
+from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation  # noqa: E402
+from cable_comanip_env.learning.train import train  # noqa: E402
+
+ALGOS = ("ppo", "sac")
+BUDGET = 128  # SB3 timesteps: two PPO rollouts of 64 steps; SAC learns from step 64 on
+SHORT = {"task__time_limit": 1.0}  # 50-step episodes
+
+
+def tiny_hyperparams(algo: str, env_kind: str):
+    """The shipped entry, shrunk so that a run takes a fraction of a second."""
+    entry = load_hyperparams(algo, env_kind).to_dict()
+    if algo == "ppo":
+        entry.update(n_steps=64, batch_size=64, n_epochs=1)
+    else:
+        entry.update(learning_starts=64, buffer_size=1_000, batch_size=64, train_freq=8, gradient_steps=1)
+    return entry_from_dict(algo, env_kind, entry, source="tiny")
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """``trained(algo, env_kind)`` -> :class:`TrainResult`, trained in-process once per module."""
+    results = {}
+
+    def get(algo: str, env_kind: str):
+        if (algo, env_kind) not in results:
+            out = tmp_path_factory.mktemp("runs") / f"{algo}-{env_kind}"
+            lines = []
+            result = train(env_kind, algo, out=out, timesteps=BUDGET, seed=3, overrides=SHORT,
+                           hyperparams=tiny_hyperparams(algo, env_kind), progress=False, eval_freq=64,
+                           eval_episodes=1, n_envs=1, log=lines.append)
+            results[(algo, env_kind)] = (result, lines)
+        return results[(algo, env_kind)]
+
+    return get
+
+
+def assert_same_actions(reference, candidate, seed: int = 10_000, steps: int = 50) -> int:
+    """Step one episode with `reference` (a LearnedPolicy); `candidate` must act identically."""
+    env = cable_comanip_env.parallel_env(**SHORT)
+    observations, _ = env.reset(seed=seed)
+    act, again = reference.for_env(env), candidate.for_env(env)
+    taken = 0
+    while env.agents and taken < steps:
+        actions, other = act(observations), again(observations)
+        assert actions.keys() == other.keys() == set(AGENTS)
+        for agent in AGENTS:
+            assert np.all(np.isfinite(actions[agent]))
+            np.testing.assert_array_equal(other[agent], actions[agent], err_msg=f"step {taken}, {agent}")
+        observations, *_ = env.step(actions)
+        taken += 1
+    env.close()
+    return taken
+
+
+class _Marker:
+    """Pickles to a payload that, when unpickled, creates `path` (and returns a harmless object)."""
+
+    def __init__(self, path: Path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        code = f"__import__('pathlib').Path({self.path!r}).touch() or __import__('types').SimpleNamespace()"
+        return (eval, (code,))
+
+
+def copy_run(result, destination: Path) -> Path:
+    shutil.copytree(result.run_dir, destination)
+    return destination
 
 
 # ---------------------------------------------------------------------------- hyperparameters
@@ -177,3 +258,223 @@ def test_reward_wrappers_from_a_hyperparameter_entry_keep_the_metrics():
             assert infos[agent]["load_position_error"] == plain_infos[agent]["load_position_error"]
             assert rewards[agent] == sum(infos[agent]["reward_components"].values())
             assert set(infos[agent]["reward_components"]) >= {"position", "shaping", "termination_penalty"}
+
+
+# ---------------------------------------------------------------------------- training, in-process
+@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("env_kind", ENV_KINDS)
+def test_train_writes_a_data_only_run_that_reloads_and_acts_as_the_trained_model(trained, algo, env_kind):
+    result, lines = trained(algo, env_kind)
+    out = result.run_dir
+    assert any(line.startswith("eval @") for line in lines) and lines[-1].startswith("done:")
+    for name in ("policy.pt", "normalization.json", "config.yaml", "train.yaml", "metadata.json",
+                 "best/policy.pt", "best/normalization.json"):
+        assert (out / name).is_file(), name
+    assert not [p.name for p in out.rglob("*") if p.suffix in (".pkl", ".zip")]  # no pickles written
+    settings = yaml.safe_load((out / "train.yaml").read_text())
+    assert (settings["env"], settings["algo"], settings["seed"]) == (env_kind, algo, 3)
+    assert settings["overrides"] == SHORT
+    reloaded = entry_from_dict(algo, env_kind, settings["hyperparams"])
+    assert reloaded.to_dict() == tiny_hyperparams(algo, env_kind).to_dict()
+    # config.yaml is the exact config trained on.
+    assert load_config(out / "config.yaml") == load_config("paper_regulation", **SHORT)
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["run_format"] == 1 and "git_commit" in meta
+    assert meta["versions"]["stable-baselines3"] and meta["versions"]["torch"]
+    assert meta["timesteps"] == result.timesteps >= BUDGET
+    assert meta["env_steps"] == (meta["timesteps"] // 2 if env_kind == "shared" else meta["timesteps"])
+    assert [e["timesteps"] for e in meta["evaluations"]] == [64, 128] == [e["timesteps"] for e in result.evaluations]
+
+    run = load_run(out)
+    assert (run.env_kind, run.algo, run.run_format) == (env_kind, algo, "data")
+    model = result.model
+    in_memory = LearnedPolicy(model, env_kind, model.get_vec_normalize_env())
+    assert assert_same_actions(in_memory, run.policy) == 50
+    stats = run.policy.normalizer
+    np.testing.assert_array_equal(stats.obs_mean, model.get_vec_normalize_env().obs_rms.mean)
+    best = load_run(out / "best")  # its train.yaml and config.yaml are the run's
+    assert best.env_kind == env_kind and best.settings == run.settings
+    assert assert_same_actions(best.policy, best.policy, steps=5) == 5
+
+
+def test_train_refuses_a_directory_that_already_holds_a_run(trained):
+    result, _ = trained("ppo", "slave-only")
+    with pytest.raises(FileExistsError, match="policy.pt exists"):
+        train("slave-only", out=result.run_dir, timesteps=64, hyperparams=tiny_hyperparams("ppo", "slave-only"))
+    old = result.run_dir.parent / "old-run"
+    old.mkdir()
+    (old / "model.zip").write_bytes(b"")
+    with pytest.raises(FileExistsError, match="model.zip exists"):
+        train("slave-only", out=old, timesteps=64, hyperparams=tiny_hyperparams("ppo", "slave-only"))
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"seed": 4_500}, "validation seeds"),
+    ({"timesteps": 0}, "timesteps=0 must be >= 1"),
+    ({"eval_episodes": 0}, "eval_episodes=0"),
+    ({"overrides": {"internal_forc": 1.0}}, "internal_forc"),
+])
+def test_train_refuses_bad_arguments_before_writing_anything(tmp_path, kwargs, message):
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match=message):
+        train("slave-only", out=out, hyperparams=tiny_hyperparams("ppo", "slave-only"), progress=False,
+              log=lambda line: None, **kwargs)
+    assert not out.exists()
+
+
+# ---------------------------------------------------------------------------- loading safely
+def test_an_old_format_run_is_refused_without_unpickling(trained, tmp_path):
+    """model.zip / vecnormalize.pkl without policy.pt: refused unless trust=True; the crafted
+    pickle only runs (creates its marker) when trusted, so the refusal really skipped it."""
+    result, _ = trained("ppo", "slave-only")
+    old = tmp_path / "old"
+    old.mkdir()
+    for name in ("train.yaml", "config.yaml", "metadata.json"):
+        shutil.copy(result.run_dir / name, old / name)
+    result.model.save(old / "model.zip")
+    marker = tmp_path / "marker"
+    (old / "vecnormalize.pkl").write_bytes(pickle.dumps(_Marker(marker)))
+    with pytest.raises(ValueError, match="old-format run directory.*unpickling.*trust=True.*--trust"):
+        load_run(old)
+    with pytest.raises(ValueError, match="old-format"):
+        load_run(old, trust=False)
+    assert not marker.exists()
+    run = load_run(old, trust=True)  # the old way, as asked
+    assert marker.exists() and run.run_format == "pickle"
+
+
+def test_a_data_only_run_ignores_stray_pickles(trained, tmp_path):
+    result, _ = trained("ppo", "shared")
+    run_dir = copy_run(result, tmp_path / "run")
+    marker = tmp_path / "marker"
+    for name in ("vecnormalize.pkl", "model.zip", "best/vecnormalize.pkl"):
+        (run_dir / name).write_bytes(pickle.dumps(_Marker(marker)))
+    run = load_run(run_dir)
+    load_run(run_dir / "best")
+    assert not marker.exists()
+    model = result.model
+    assert_same_actions(LearnedPolicy(model, "shared", model.get_vec_normalize_env()), run.policy, steps=10)
+
+
+def test_a_crafted_policy_file_is_refused_without_running_it(trained, tmp_path):
+    result, _ = trained("ppo", "slave-only")
+    run_dir = copy_run(result, tmp_path / "run")
+    marker = tmp_path / "marker"
+    torch.save({"weights": _Marker(marker)}, run_dir / "policy.pt")
+    with pytest.raises(ValueError, match="not a data-only weights file"):
+        load_run(run_dir)
+    assert not marker.exists()
+    torch.load(run_dir / "policy.pt", weights_only=False)  # the file is live: unrestricted loading runs it
+    assert marker.exists()
+
+
+def _edit_json(path: Path, edit) -> None:
+    data = json.loads(path.read_text())
+    edit(data)
+    path.write_text(json.dumps(data))
+
+
+@pytest.mark.parametrize("edit, error, message", [
+    (lambda d: d["obs_rms"].update(var=[-1.0] * len(d["obs_rms"]["var"])), ValueError, "obs_rms.var must be >= 0"),
+    (lambda d: d["obs_rms"].update(mean=d["obs_rms"]["mean"][:-1]), ValueError, "equally long"),
+    (lambda d: d.update(clip_obs=0.0), ValueError, "clip_obs=0.0 must be > 0"),
+    (lambda d: d.pop("epsilon"), ValueError, "epsilon must be a finite number"),
+    (lambda d: d.update(norm_obs="yes"), ValueError, "norm_obs must be true or false"),
+    (lambda d: d.update(format=2), ValueError, "format=2"),
+])
+def test_invalid_normalization_files_name_the_key(trained, tmp_path, edit, error, message):
+    result, _ = trained("ppo", "slave-only")
+    run_dir = copy_run(result, tmp_path / "run")
+    _edit_json(run_dir / "normalization.json", edit)
+    with pytest.raises(error, match=message):
+        load_run(run_dir)
+
+
+def test_nan_in_a_normalization_file_is_refused(trained, tmp_path):
+    result, _ = trained("ppo", "slave-only")
+    run_dir = copy_run(result, tmp_path / "run")
+    path = run_dir / "normalization.json"
+    path.write_text(path.read_text().replace('"count"', '"count": NaN, "ignored"', 1))
+    with pytest.raises(ValueError, match="count must be a finite number"):
+        load_run(run_dir)
+
+
+def test_missing_or_mismatched_files_are_clear_errors(trained, tmp_path):
+    result, _ = trained("ppo", "slave-only")
+    with pytest.raises(FileNotFoundError, match="not a training run directory: policy.pt is missing"):
+        load_run(tmp_path)
+    run_dir = copy_run(result, tmp_path / "run")
+    (run_dir / "normalization.json").unlink()
+    with pytest.raises(FileNotFoundError, match="normalization.json is missing"):
+        load_run(run_dir)
+    run_dir = copy_run(result, tmp_path / "arch")
+    settings = yaml.safe_load((run_dir / "train.yaml").read_text())
+    settings["hyperparams"]["policy_kwargs"]["net_arch"] = [32, 32]
+    (run_dir / "train.yaml").write_text(yaml.safe_dump(settings))
+    with pytest.raises(ValueError, match="do not fit the architecture"):
+        load_run(run_dir)
+    settings["hyperparams"]["policy_kwargs"]["net_arch"] = [64, 64]
+    settings["hyperparams"]["n_stepz"] = 64
+    (run_dir / "train.yaml").write_text(yaml.safe_dump(settings))
+    with pytest.raises(ConfigError, match="unknown key 'n_stepz'"):
+        load_run(run_dir)
+    run_dir = copy_run(result, tmp_path / "nan")
+    state = torch.load(run_dir / "policy.pt", weights_only=True)
+    name = next(iter(state))
+    state[name] = torch.full_like(state[name], float("nan"))
+    torch.save(state, run_dir / "policy.pt")
+    with pytest.raises(ValueError, match="non-finite values"):
+        load_run(run_dir)
+
+
+def test_normalization_stats_apply_exactly_as_vec_normalize(trained):
+    result, _ = trained("sac", "centralized")
+    vec_normalize = result.model.get_vec_normalize_env()
+    stats = NormalizationStats.from_vec_normalize(vec_normalize)
+    again = NormalizationStats.from_dict(json.loads(json.dumps(stats.to_dict())))
+    np.testing.assert_array_equal(again.obs_var, vec_normalize.obs_rms.var)  # JSON keeps float64 exactly
+    batch = np.random.default_rng(0).normal(0.0, 3.0, (16, stats.obs_mean.size)).astype(np.float32)
+    np.testing.assert_array_equal(again.normalize_obs(batch), vec_normalize.normalize_obs(batch))
+    assert again.normalize_obs(batch).dtype == np.float32
+
+
+def test_convert_makes_an_old_run_data_only_and_it_acts_the_same(trained, tmp_path):
+    result, _ = trained("sac", "slave-only")
+    old = tmp_path / "old"
+    (old / "best").mkdir(parents=True)
+    for name in ("train.yaml", "config.yaml", "metadata.json"):
+        shutil.copy(result.run_dir / name, old / name)
+    for directory in (old, old / "best"):
+        result.model.save(directory / "model.zip")
+        result.model.get_vec_normalize_env().save(str(directory / "vecnormalize.pkl"))
+    record = convert_run(old, remove_old=True, check_steps=20)
+    assert record["checked_env_steps"] == {"run": 20, "best": 20}
+    assert set(record["from"]["run"]) == {"model.zip", "vecnormalize.pkl"}
+    assert not list(old.rglob("*.pkl")) and not list(old.rglob("*.zip"))
+    meta = json.loads((old / "metadata.json").read_text())
+    assert meta["run_format"] == 1 and meta["converted"]["from"] == record["from"]
+    assert meta["timesteps"] == result.timesteps  # the training record is kept
+    model = result.model
+    in_memory = LearnedPolicy(model, "slave-only", model.get_vec_normalize_env())
+    for directory in (old, old / "best"):
+        assert_same_actions(in_memory, load_run(directory).policy)
+    with pytest.raises(ValueError, match="nothing to convert"):
+        convert_run(old)
+
+
+# ---------------------------------------------------------------------------- shipped runs
+def test_pretrained_runs_are_data_only_small_and_act():
+    runs = pretrained_runs()
+    assert {load_run(path).env_kind for path in runs} >= {"slave-only", "shared"}
+    for path in runs:
+        files = [f for f in path.rglob("*") if f.is_file()]
+        assert sum(f.stat().st_size for f in files) < 1_000_000  # bytes
+        assert {f.name for f in files} == {"policy.pt", "normalization.json", "config.yaml", "train.yaml",
+                                           "metadata.json"}
+        meta = json.loads((path / "metadata.json").read_text())
+        assert meta["git_commit"] and meta["versions"]["stable-baselines3"] and meta["run_format"] == 1
+        assert set(meta["converted"]["from"]["run"]) == {"model.zip", "vecnormalize.pkl"}
+        settings = yaml.safe_load((path / "train.yaml").read_text())
+        assert settings["scenario"] == "paper_regulation" and settings["seed"] < 5_000
+        run = load_run(path)
+        assert_same_actions(run.policy, run.policy, steps=3)

@@ -1,108 +1,140 @@
-"""End to end: ``cable-comanip train`` for every algorithm and learner (tiny budgets, in a
-subprocess), the run directory it writes, reloading and evaluating it, and ``compare``."""
+"""End to end: one ``cable-comanip train`` in a subprocess (tiny budget), the data-only run
+directory it writes, reloading and evaluating it, and ``cable-comanip compare`` on it, on the
+shipped runs and on an old-format (pickled) run, in-process.
+
+Every learner and algorithm is trained in-process in ``test_learning.py``.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 pytest.importorskip("stable_baselines3")
 
 import cable_comanip_env  # noqa: E402
-from cable_comanip_env.tools import cli  # noqa: E402
+from cable_comanip_env.analysis.rollout import rollout  # noqa: E402
 from cable_comanip_env.core.config import load_config  # noqa: E402
-from cable_comanip_env.tools.evaluate import rollout  # noqa: E402
-from cable_comanip_env.learning.hyperparams import ENV_KINDS  # noqa: E402
+from cable_comanip_env.learning.algorithms import algorithm_class  # noqa: E402
+from cable_comanip_env.learning.hyperparams import entry_from_dict  # noqa: E402
+from cable_comanip_env.learning.learner_envs import make_vec_env  # noqa: E402
 from cable_comanip_env.learning.policies import load_run  # noqa: E402
+from cable_comanip_env.learning.pretrained import pretrained_runs  # noqa: E402
+from cable_comanip_env.tools import cli  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = ["--set", "task.time_limit=1.0"]  # 50-step episodes
-# Tiny budgets: one PPO rollout of 256 steps; SAC past its 5,000 learning_starts by 256 steps.
-BUDGETS = {"ppo": "256", "sac": "5256"}
-
-
-def run_cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    return subprocess.run([sys.executable, "-m", "cable_comanip_env.tools.cli", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=ROOT, env=env)
+TINY = """\
+slave-only:
+  n_envs: 1
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  policy_kwargs: {net_arch: [16, 16], activation_fn: tanh, log_std_init: -3.0}
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+  reward:
+    weighted_terms: {position: 5.0, attitude: 1.0, effort: 0.01}
+    alive_bonus: {bonus: 10.0}
+"""
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    """``trained(algo, env_kind)`` -> run directory, trained once per module."""
-    runs = {}
-
-    def get(algo: str, env_kind: str) -> Path:
-        if (algo, env_kind) not in runs:
-            out = tmp_path_factory.mktemp("runs") / f"{algo}-{env_kind}"
-            result = run_cli("train", "--env", env_kind, "--algo", algo, "--timesteps", BUDGETS[algo],
-                             "--n-envs", "1", "--seed", "3", "--out", str(out), "--eval-freq", "128",
-                             "--eval-episodes", "1", "--no-progress", *SHORT)
-            assert result.returncode == 0, result.stderr
-            runs[(algo, env_kind)] = (out, result)
-        return runs[(algo, env_kind)]
-
-    return get
+def cli_run(tmp_path_factory):
+    """The suite's one subprocess training run: ``(run directory, completed process)``."""
+    base = tmp_path_factory.mktemp("cli")
+    (base / "tiny.yaml").write_text(TINY)
+    out = base / "run"
+    env = {**os.environ, "MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1"}
+    result = subprocess.run(
+        [sys.executable, "-m", "cable_comanip_env.tools.cli", "train", "--env", "slave-only", "--hyperparams",
+         str(base / "tiny.yaml"), "--timesteps", "128", "--n-envs", "1", "--seed", "3", "--out", str(out),
+         "--eval-freq", "64", "--eval-episodes", "1", "--no-progress", *SHORT],
+        capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    assert result.returncode == 0, result.stderr
+    return out, result
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
-@pytest.mark.parametrize("env_kind", ENV_KINDS)
-def test_train_writes_a_complete_run_that_reloads_and_evaluates(trained, algo, env_kind):
-    out, result = trained(algo, env_kind)
+def test_cli_train_writes_a_data_only_run_that_reloads_and_evaluates(cli_run):
+    out, result = cli_run
     assert "eval @" in result.stderr and "done:" in result.stderr
-    for name in ("model.zip", "vecnormalize.pkl", "config.yaml", "train.yaml", "metadata.json",
-                 "best/model.zip", "best/vecnormalize.pkl"):
-        assert (out / name).is_file(), name
+    files = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file() and "tb" not in p.parts)
+    assert files == ["best/normalization.json", "best/policy.pt", "config.yaml", "metadata.json",
+                     "normalization.json", "policy.pt", "train.yaml"]
     settings = yaml.safe_load((out / "train.yaml").read_text())
-    assert (settings["env"], settings["algo"], settings["seed"]) == (env_kind, algo, 3)
+    assert (settings["env"], settings["algo"], settings["seed"], settings["timesteps"]) == ("slave-only", "ppo", 3, 128)
     assert settings["overrides"] == {"task__time_limit": 1.0}
-    # config.yaml is the exact config trained on.
+    assert settings["hyperparams"]["policy_kwargs"]["net_arch"] == [16, 16]
     assert load_config(out / "config.yaml") == load_config("paper_regulation", task__time_limit=1.0)
     meta = json.loads((out / "metadata.json").read_text())
+    assert meta["run_format"] == 1 and meta["timesteps"] == 128 and meta["env_steps"] == 128
+    assert [e["timesteps"] for e in meta["evaluations"]] == [64, 128]
     assert meta["versions"]["stable-baselines3"] and meta["versions"]["cable-comanip-env"]
-    assert meta["timesteps"] >= int(BUDGETS[algo])
-    assert meta["env_steps"] == (meta["timesteps"] // 2 if env_kind == "shared" else meta["timesteps"])
-    assert meta["env_steps_per_second"] > 0 and meta["evaluations"]
-    assert "git_commit" in meta
+    if (ROOT / ".git").exists():  # from a source checkout the run names its commit
+        assert re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", meta["git_commit"]), meta["git_commit"]
 
     run = load_run(out)
-    assert (run.env_kind, run.algo) == (env_kind, algo)
+    assert (run.env_kind, run.algo, run.run_format) == ("slave-only", "ppo", "data")
     env = cable_comanip_env.parallel_env(time_limit=1.0)
     episode = rollout(env, run.policy_factory(env), seed=10_000)
-    assert episode.steps > 0
-    best = load_run(out / "best")
-    assert best.env_kind == env_kind
+    assert episode.steps == 50 and np.isfinite(episode.final_position_error)
+    assert load_run(out / "best").env_kind == "slave-only"
 
 
-def test_compare_runs_the_baseline_and_trained_runs_on_the_same_held_out_starts(trained, tmp_path):
-    slave, _ = trained("ppo", "slave-only")
-    shared, _ = trained("ppo", "shared")
+def test_compare_runs_the_baseline_a_run_and_the_shipped_runs_on_the_same_starts(cli_run, tmp_path, capsys):
+    out, _ = cli_run
     plot = tmp_path / "compare.png"
-    result = run_cli("compare", str(slave), str(shared), "--seeds", "10000:10002", "--json", "-", "--no-progress",
-                     "--plot", str(plot), *SHORT)
-    assert result.returncode == 0, result.stderr
-    payload = json.loads(result.stdout)
+    assert cli.main(["compare", str(out), "--pretrained", "--seeds", "10000:10002", "--json", "-", "--no-progress",
+                     "--plot", str(plot), *SHORT]) == 0
+    captured = capsys.readouterr()
+    payload = json.loads(captured.out)
     labels = [c["label"] for c in payload["contenders"]]
-    assert labels[0] == "admittance" and len(labels) == 3
+    assert labels[:2] == ["admittance", "ppo slave-only (run)"] and len(labels) == 2 + len(pretrained_runs())
     assert payload["seeds"] == [10000, 10001]
-    assert "success" in result.stderr and plot.stat().st_size > 0
+    assert "success" in captured.err and plot.stat().st_size > 0
     for contender in payload["contenders"]:
         assert [e["seed"] for e in contender["episodes"]] == [10000, 10001]
 
 
-def test_compare_markdown_and_bad_run_directory(trained, tmp_path):
-    slave, _ = trained("ppo", "slave-only")
-    result = run_cli("compare", str(slave), "--seeds", "10000:10001", "--markdown", "--no-progress", *SHORT)
-    assert result.returncode == 0, result.stderr
-    assert "|---" in result.stdout and "ppo slave-only" in result.stdout
-    missing = run_cli("compare", str(tmp_path), "--no-progress", *SHORT)
-    assert missing.returncode == 2 and "model.zip is missing" in missing.stderr
+def test_compare_markdown_and_bad_run_directories(cli_run, tmp_path, capsys):
+    out, _ = cli_run
+    assert cli.main(["compare", str(out), "--seeds", "10000:10001", "--markdown", "--no-progress", *SHORT]) == 0
+    captured = capsys.readouterr()
+    assert "|---" in captured.out and "ppo slave-only" in captured.out
+    assert cli.main(["compare", str(tmp_path), "--no-progress", *SHORT]) == 2
+    assert "policy.pt is missing" in capsys.readouterr().err
+
+
+def test_compare_refuses_an_old_format_run_unless_trusted(cli_run, tmp_path, capsys):
+    """An old pickled run (SB3's model.zip, a pickled VecNormalize) needs --trust."""
+    out, _ = cli_run
+    old = tmp_path / "old"
+    old.mkdir()
+    for name in ("train.yaml", "config.yaml"):
+        (old / name).write_text((out / name).read_text())
+    settings = yaml.safe_load((out / "train.yaml").read_text())
+    hyperparams = entry_from_dict("ppo", "slave-only", settings["hyperparams"])
+    vec_env, normalizer = make_vec_env(hyperparams, overrides={"task__time_limit": 1.0})
+    model = algorithm_class("ppo")(hyperparams.policy, vec_env, device="cpu",
+                                   policy_kwargs=hyperparams.sb3_policy_kwargs(), **hyperparams.algo_kwargs)
+    model.save(old / "model.zip")
+    assert normalizer is not None
+    normalizer.save(str(old / "vecnormalize.pkl"))
+    vec_env.close()
+    assert cli.main(["compare", str(old), "--seeds", "10000:10001", "--no-progress", *SHORT]) == 2
+    error = capsys.readouterr().err
+    assert "old-format run directory" in error and "--trust" in error and "Traceback" not in error
+    assert cli.main(["compare", str(old), "--trust", "--seeds", "10000:10001", "--json", "-", "--no-progress",
+                     *SHORT]) == 0
+    assert [c["label"] for c in json.loads(capsys.readouterr().out)["contenders"]] == ["admittance",
+                                                                                        "ppo slave-only (old)"]
 
 
 def test_train_refuses_bad_arguments_before_training(tmp_path, capsys):
@@ -120,10 +152,10 @@ def test_train_refuses_bad_arguments_before_training(tmp_path, capsys):
         cli.main(["train", "--env", "pilot", "--out", str(out)])
 
 
-def test_train_refuses_to_overwrite_a_run(trained, capsys):
-    out, _ = trained("ppo", "slave-only")
+def test_train_refuses_to_overwrite_a_run(cli_run, capsys):
+    out, _ = cli_run
     assert cli.main(["train", "--env", "slave-only", "--out", str(out), "--timesteps", "64"]) == 2
-    assert "exists" in capsys.readouterr().err
+    assert "policy.pt exists" in capsys.readouterr().err
 
 
 def test_missing_sb3_gives_the_install_hint(monkeypatch, capsys, tmp_path):
@@ -136,20 +168,3 @@ def test_missing_sb3_gives_the_install_hint(monkeypatch, capsys, tmp_path):
     assert "pip install" in capsys.readouterr().err
     assert cli.main(["compare", str(tmp_path)]) == 1
     assert "cable-comanip-env[train]" in capsys.readouterr().err
-
-
-def test_pretrained_runs_are_small_complete_and_compare_quickly():
-    from cable_comanip_env.learning.pretrained import pretrained_runs
-
-    runs = pretrained_runs()
-    assert {load_run(path).env_kind for path in runs} >= {"slave-only", "shared"}
-    for path in runs:
-        assert sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) < 1_000_000  # bytes
-        meta = json.loads((path / "metadata.json").read_text())
-        assert meta["git_commit"] and meta["versions"]["stable-baselines3"]
-        settings = yaml.safe_load((path / "train.yaml").read_text())
-        assert settings["scenario"] == "paper_regulation" and settings["seed"] < 5_000
-    result = run_cli("compare", "--pretrained", "--seeds", "10000:10002", "--json", "-", "--no-progress", *SHORT)
-    assert result.returncode == 0, result.stderr
-    payload = json.loads(result.stdout)
-    assert len(payload["contenders"]) == 1 + len(runs)

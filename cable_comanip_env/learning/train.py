@@ -146,6 +146,8 @@ class TrainResult:
         env_steps: env steps (= timesteps, or timesteps / 2 for ``shared``).
         wall_time: seconds inside ``learn``.
         evaluations: the periodic evaluation records.
+        model: the trained SB3 model, in memory (its vector env closed); what the run directory's
+            ``policy.pt`` and ``normalization.json`` hold.
     """
 
     run_dir: Path
@@ -153,9 +155,11 @@ class TrainResult:
     env_steps: int
     wall_time: float
     evaluations: List[Dict[str, Any]] = field(default_factory=list)
+    model: Optional[BaseAlgorithm] = field(default=None, repr=False)
 
     @property
     def env_steps_per_second(self) -> float:
+        """Env steps per second of wall time inside ``learn`` (NaN if no time passed)."""
         return self.env_steps / self.wall_time if self.wall_time > 0 else math.nan
 
 
@@ -236,7 +240,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     save_model(run_dir, model)
     trained = int(model.num_timesteps)
     env_steps = trained // 2 if env_kind == "shared" else trained
-    result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [])
+    result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [], model)
     meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
             "versions": package_versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
