@@ -119,6 +119,13 @@ def repository_text_files() -> List[Path]:
     return [p for p in paths if p.is_file() and p.suffix.lower() not in _SKIPPED_SUFFIXES]
 
 
+def _refers_to(line: str, needle: str) -> bool:
+    """The line mentions `needle`, other than in a test that asserts its absence (``"<needle>" not in``)."""
+    mentions = line.count(needle)
+    checks = sum(line.count(f"{quote}{needle}{quote} not in") for quote in "\"'")
+    return mentions > checks
+
+
 # ----------------------------------------------------------------------------------------- tables
 @pytest.mark.parametrize("name", sorted(GENERATORS))
 def test_readme_holds_each_generated_table(name):
@@ -183,6 +190,12 @@ def test_relative_links_point_to_existing_files(path):
     assert not broken, f"{path.name}: broken links {broken}"
 
 
+def test_reference_check_can_fail():
+    assert _refers_to("see ``../" + "shared/MODEL" + ".md``", "MODEL" + ".md")
+    assert not _refers_to('assert "../' + 'shared" not in params.__doc__', "../" + "shared")
+    assert _refers_to('assert "../' + 'shared" not in doc  # was ../' + 'shared/x', "../" + "shared")
+
+
 def test_link_check_can_fail():
     text = "See [the model](docs/model.md), [nothing](docs/no_such_page.md), [web](https://example.org).\n"
     assert relative_links(text) == ["docs/model.md", "docs/no_such_page.md"]
@@ -207,7 +220,7 @@ def test_no_file_refers_to_material_outside_the_project():
         except (UnicodeDecodeError, OSError):
             continue  # binary or unreadable: not prose
         for number, line in enumerate(text.splitlines(), start=1):
-            if any(needle in line for needle in _FORBIDDEN):
+            if any(_refers_to(line, needle) for needle in _FORBIDDEN):
                 offenders.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()[:80]}")
     assert not offenders, "files refer to material that is not part of the project:\n" + "\n".join(offenders)
 
