@@ -1,4 +1,5 @@
-"""Reward wrappers on the parallel env and on Gymnasium views: values, sum rule, shaping, errors."""
+"""The one reward system: the task's terms, the env's RewardFunction and the reward wrappers on
+the parallel env and the real Gymnasium views (values by hand, the sum rule, shaping, errors)."""
 
 import math
 
@@ -11,11 +12,13 @@ from pettingzoo.test import parallel_api_test
 import cable_comanip_env
 from baselines import AdmittancePolicy
 from cable_comanip_env import ConfigError
+from cable_comanip_env.core.config import config_from_dict, config_to_dict, load_config
+from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 from cable_comanip_env.envs.reward_wrappers import (
     AliveBonusRule,
     RewardGymWrapper,
     RewardParallelWrapper,
-    RewardTermWeights,
     StepData,
     TerminationPenaltyRule,
     alive_bonus,
@@ -23,6 +26,23 @@ from cable_comanip_env.envs.reward_wrappers import (
     success_bonus,
     termination_penalty,
     weighted_terms,
+)
+from cable_comanip_env.envs.views import CentralizedView, MasterOnlyView, SlaveOnlyView
+from cable_comanip_env.task import rewards
+from cable_comanip_env.task.rewards import (
+    REWARD_TERMS,
+    TERM_NAMES,
+    TERMS,
+    RewardFunction,
+    action_rate,
+    attitude_error,
+    effort,
+    position_error,
+    reward_table,
+    reward_terms,
+    tension_band,
+    weighted_components,
+    weighted_reward,
 )
 
 TOL = 1e-12
@@ -32,44 +52,12 @@ ALL_WEIGHTS = dict(position=1.0, attitude=2.0, effort=0.5, action_rate=0.3, tens
 # Two consecutive actions per agent, some components outside [-1, 1].
 ACTIONS = [{"master": np.array([1.5, -0.2, 0.3], np.float32), "slave": np.array([0.1, 0.2, -0.3], np.float32)},
            {"master": np.array([0.0, 0.5, -2.0], np.float32), "slave": np.array([-0.4, 0.0, 0.2], np.float32)}]
+VIEWS = {("slave",): SlaveOnlyView, ("master",): MasterOnlyView, ("master", "slave"): CentralizedView}
 
 
-class FakeView(gymnasium.Env):
-    """The Gymnasium view contract, built on the parallel env.
-
-    The learner commands ``controlled``; the other robot (if any) runs the admittance baseline.
-    """
-
-    def __init__(self, controlled=("slave",), **overrides):
-        self.parallel = cable_comanip_env.parallel_env(**overrides)
-        self.config = self.parallel.config
-        self.controlled_agents = tuple(controlled)
-        self.policy = AdmittancePolicy(self.parallel)
-        size = sum(self.parallel.observation_space(a).shape[0] for a in controlled)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (3 * len(controlled),), np.float32)
-        self._observations = None
-
-    def _outputs(self, infos):
-        observation = np.concatenate([self._observations[a] for a in self.controlled_agents])
-        info = {k: v for k, v in infos[self.controlled_agents[0]].items() if k != "cable_tension"}
-        info["cable_tensions"] = tuple(infos[a]["cable_tension"] for a in self.controlled_agents)
-        return observation, info
-
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        self._observations, infos = self.parallel.reset(seed=seed, options=options)
-        return self._outputs(infos)
-
-    def step(self, action):
-        actions = self.policy.act(self._observations)
-        for i, agent in enumerate(self.controlled_agents):
-            actions[agent] = np.asarray(action)[3 * i:3 * i + 3]
-        self._observations, rewards, terminations, truncations, infos = self.parallel.step(actions)
-        first = self.controlled_agents[0]
-        reward = float(np.mean([rewards[a] for a in self.controlled_agents]))
-        observation, info = self._outputs(infos)
-        return observation, reward, terminations[first], truncations[first], info
+def view(controlled=("slave",), **overrides):
+    """The real Gymnasium view whose learner commands `controlled` (the other robot: the baseline)."""
+    return VIEWS[tuple(controlled)](**overrides)
 
 
 def exact_start(env, offset=(0.1, -0.1, 0.05), rpy_offset=(0.0, 0.1, -0.1)):
@@ -98,6 +86,165 @@ def weighted_sum(terms):
 
 def assert_sum_rule(reward, info):
     assert reward == sum(info["reward_components"].values())
+
+
+def clipped(actions):
+    """The env's clipped actions of both agents, (2, 3) lists of float64."""
+    return [np.clip(actions[a].astype(np.float64), -1, 1).tolist() for a in ("master", "slave")]
+
+
+# ----------------------------------------------------------------------------- the terms, by hand
+def test_term_functions_by_hand():
+    assert position_error([1.0, 2.0, 3.0], [1.0, 2.0, 5.0]) == 2.0
+    assert position_error([0.0, 3.0, 0.0], [4.0, 0.0, 0.0]) == 5.0
+    assert attitude_error([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]) == pytest.approx(math.pi / 2, abs=TOL)
+    assert attitude_error([1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]) == pytest.approx(math.pi, abs=TOL)
+    assert attitude_error([1.0 + 1e-12, 0.0, 0.0], [1.0, 0.0, 0.0]) == 0.0  # rounding past 1 is clamped
+    assert effort([[0.1, 0.2, 0.3]]) == pytest.approx(0.14, abs=TOL)
+    assert effort([[1.0, 0.0, 0.0], [0.0, 0.5, -0.5]]) == pytest.approx((1.0 + 0.5) / 2, abs=TOL)
+    assert effort(np.array([[1.0, 1.0, 1.0]], np.float32)) == 3.0 and isinstance(effort(np.ones((1, 3))), float)
+    assert action_rate([[1.0, 0.0, 0.0]], None) == 0.0
+    assert action_rate([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]], [[0.0, 0.0, 0.0], [0.0, 0.6, -0.8]]) == \
+        pytest.approx((1.0 + 1.0) / 2, abs=TOL)
+    bands = [(0.5, 20.0)] * 4
+    assert tension_band([0.2, 0.5, 20.0, 23.0], bands) == pytest.approx((0.3 ** 2 + 0 + 0 + 3.0 ** 2) / 4, abs=TOL)
+    assert tension_band([10.0], [(0.5, 20.0)]) == 0.0
+
+
+def test_position_and_attitude_error_are_the_env_metrics():
+    env = cable_comanip_env.parallel_env()
+    env.reset(options=exact_start(env))
+    _, _, _, _, infos = env.step(ACTIONS[0])
+    snapshot = env.unwrapped.physics.snapshot()
+    target = env.unwrapped.target
+    assert infos["master"]["load_position_error"] > 0.05 and infos["master"]["load_attitude_error"] > 0.05
+    assert position_error(snapshot.load_position, target.load_position.tolist()) == pytest.approx(
+        infos["master"]["load_position_error"], abs=TOL)
+    assert attitude_error(snapshot.load_axis, target.load_rotation[:, 0].tolist()) == pytest.approx(
+        infos["master"]["load_attitude_error"], abs=TOL)
+
+
+def test_the_table_names_every_term_once_with_its_weight():
+    assert TERM_NAMES == ("position_error", "attitude_error", "effort", "action_rate", "tension_band", "storage")
+    assert tuple(t.weight for t in TERMS) == WEIGHT_NAMES
+    assert set(REWARD_TERMS) <= set(TERM_NAMES)
+    table = reward_table(RewardWeights()).splitlines()
+    assert len(table) == 2 + len(TERMS)
+    assert table[2] == "| `position_error` | \\|p_L - p̄_L\\| | m | -1 |"
+    assert table[4].startswith("| `effort` |") and table[4].endswith("| - | -0.01 |")
+    assert table[6].endswith("| N² | 0 |") and "[0.5 N, half the breaking tension]" in table[6]
+    custom = reward_table(RewardWeights(storage=0.25, tension_band_limits=(1.0, 7.5))).splitlines()
+    assert custom[7].endswith("| J | -0.25 |") and "[1 N, 7.5 N]" in custom[6]
+
+
+# ----------------------------------------------------------------------------- RewardFunction
+def legacy_rewards(config, position, attitude, actions):
+    """The env's reward before RewardFunction: efforts per agent, reward_terms, weighted_reward."""
+    efforts = [a[0] * a[0] + a[1] * a[1] + a[2] * a[2] for a in actions]
+    terms = reward_terms(position, attitude, efforts, config.reward.mode)
+    return [weighted_reward(t, config.reward) for t in terms], terms
+
+
+@pytest.mark.parametrize("mode", ["team", "individual"])
+def test_reward_function_is_bit_for_bit_the_legacy_reward(mode):
+    config = load_config(reward={"mode": mode, "position": 1.7, "attitude": 0.3, "effort": 0.02})
+    function = RewardFunction(config)
+    assert function.terms == REWARD_TERMS
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        actions = np.clip(rng.normal(0.0, 0.8, (2, 3)), -1, 1).tolist()
+        position, attitude, storage = rng.uniform(0, 0.5), rng.uniform(0, 1.0), rng.uniform(0, 2.0)
+        rewards, terms = function(position, attitude, actions, [5.0, 6.0], storage)
+        expected_rewards, expected_terms = legacy_rewards(config, position, attitude, actions)
+        assert rewards == expected_rewards  # exactly: the env's reward does not change
+        assert terms == expected_terms
+    if mode == "team":
+        assert rewards[0] == rewards[1] and terms[0] is not terms[1]
+    else:
+        assert rewards[0] != rewards[1]
+
+
+@pytest.mark.parametrize("mode", ["team", "individual"])
+def test_reward_function_with_every_term_by_hand(mode):
+    low, high = 5.5, 6.5
+    config = load_config(reward={**ALL_WEIGHTS, "mode": mode, "tension_band_limits": [low, high]})
+    function = RewardFunction(config)
+    assert function.terms == TERM_NAMES and function.zero_terms() == dict.fromkeys(TERM_NAMES, 0.0)
+    steps = [([[1.0, -0.2, 0.3], [0.1, 0.2, -0.3]], [5.0, 7.0]), ([[0.0, 0.5, -1.0], [-0.4, 0.0, 0.2]], [6.9, 4.5])]
+    previous = None
+    for actions, tensions in steps:
+        rewards, terms = function(0.12, 0.34, actions, tensions, 0.56)
+        own = [{"position_error": 0.12, "attitude_error": 0.34, "effort": sq(a),
+                "action_rate": 0.0 if previous is None else sq(np.subtract(a, p)),
+                "tension_band": band(t, low, high), "storage": 0.56}
+               for a, p, t in zip(actions, previous or actions, tensions)]
+        expected = own if mode == "individual" else [{k: (own[0][k] + own[1][k]) / 2 for k in TERM_NAMES}] * 2
+        for agent_terms, agent_expected, reward in zip(terms, expected, rewards):
+            assert agent_terms.keys() == agent_expected.keys()
+            for name in TERM_NAMES:
+                assert agent_terms[name] == pytest.approx(agent_expected[name], abs=TOL), name
+            assert reward == pytest.approx(weighted_sum(agent_expected), abs=TOL)
+            assert reward == weighted_reward(agent_terms, config.reward)  # the same sum, exactly
+            assert reward == sum(weighted_components(agent_terms, config.reward).values())
+        previous = actions
+    assert min(t["action_rate"] for t in terms) > 0 and min(t["tension_band"] for t in terms) > 0
+
+
+def test_reward_function_restarts_the_action_rate_and_copies_the_actions():
+    function = RewardFunction(load_config(reward={"action_rate": 1.0, "mode": "individual"}))
+    actions = [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    assert function(0.0, 0.0, actions, [5.0, 5.0], 0.0)[1][0]["action_rate"] == 0.0
+    actions[0][0] = 0.0  # the caller reuses its buffer: the function kept a copy of the step before
+    assert function(0.0, 0.0, actions, [5.0, 5.0], 0.0)[1][0]["action_rate"] == 1.0
+    function.reset()
+    assert function(0.0, 0.0, [[1.0, 0.0, 0.0]] * 2, [5.0, 5.0], 0.0)[1][0]["action_rate"] == 0.0
+
+
+def test_only_weighted_further_terms_are_reported():
+    config = load_config(reward={"storage": 0.5})
+    function = RewardFunction(config)
+    assert function.terms == REWARD_TERMS + ("storage",)
+    rewards, terms = function(0.1, 0.2, [[0.0, 0.0, 0.0]] * 2, [5.0, 5.0], 3.0)
+    assert terms[0] == {"position_error": 0.1, "attitude_error": 0.2, "effort": 0.0, "storage": 3.0}
+    assert rewards[0] == -(0.1 + 0.2 + 0.5 * 3.0)
+    with pytest.raises(ValueError, match="reward term 'storage' .* is missing"):
+        weighted_reward({"position_error": 0.1, "attitude_error": 0.2, "effort": 0.0}, config.reward)
+
+
+def test_reward_function_refuses_a_band_that_does_not_fit_a_cable():
+    config = load_config(cables__slave__breaking_tension=6.0, reward={"tension_band_limits": [3.0, None]})
+    with pytest.raises(ConfigError, match=r"low=3\.0 N is not below the default high 3\.0 N .* slave cable"):
+        RewardFunction(config)
+    assert RewardFunction(config, RewardWeights(tension_band_limits=(2.0, None))).bands == [(2.0, 20.0), (2.0, 3.0)]
+
+
+# ----------------------------------------------------------------------------- weights in the config
+def test_the_reward_section_declares_every_weight_once():
+    weights = EnvConfig().reward
+    assert (weights.position, weights.attitude, weights.effort) == (1.0, 1.0, 0.01)
+    assert (weights.action_rate, weights.tension_band, weights.storage) == (0.0, 0.0, 0.0)
+    assert weights.mode is RewardMode.TEAM and weights.tension_band_limits == (0.5, None)
+    config = load_config(reward={"action_rate": 0.2, "tension_band_limits": [1.0, 9.0]}, storage=0.3)
+    assert (config.reward.action_rate, config.reward.storage, config.reward.tension_band_limits) == (0.2, 0.3,
+                                                                                                    (1.0, 9.0))
+    for reward in (EnvConfig().reward, config.reward):
+        tree = config_to_dict(EnvConfig(reward=reward))
+        assert config_from_dict(tree).reward == reward
+
+
+@pytest.mark.parametrize("reward, message", [
+    ({"action_rate": -1.0}, r"reward\.action_rate=-1\.0 must be >= 0"),
+    ({"storage": "lots"}, r"reward\.storage='lots' is not a number"),
+    ({"tension_band": float("inf")}, r"reward\.tension_band=inf is not finite"),
+    ({"tension_band_limits": [4.0, 2.0]}, r"reward\.tension_band_limits=\(4\.0, 2\.0\) needs high > low"),
+    ({"tension_band_limits": "wide"}, r"reward\.tension_band_limits='wide' must be \(low, high\)"),
+    ({"mode": "x" * 5000}, r"reward\.mode='xxxx"),
+    ({"action_rat": 1.0}, r"reward\.action_rat.*did you mean 'action_rate'"),
+])
+def test_bad_reward_sections_name_the_key(reward, message):
+    with pytest.raises(ConfigError, match=message) as error:
+        cable_comanip_env.parallel_env(reward=reward)
+    assert len(str(error.value)) < 200  # the value is quoted short
 
 
 # ----------------------------------------------------------------------------- weighted terms, hand values
@@ -135,6 +282,23 @@ def test_weighted_terms_by_hand_individual():
     assert rewards["master"] != rewards["slave"]  # individual: different efforts, tensions
 
 
+def test_weighted_terms_are_the_reward_functions_terms():
+    """The wrapper re-weighs the task's terms: the same values as RewardFunction on the same step."""
+    weights = RewardWeights(**ALL_WEIGHTS, mode="individual", tension_band_limits=(3.9, 4.0))
+    env = weighted_terms(cable_comanip_env.parallel_env(), weights)
+    function = RewardFunction(env.unwrapped.config, weights)
+    env.reset(options=exact_start(env))
+    for actions in ACTIONS:
+        _, rewards, _, _, infos = env.step(actions)
+        tensions = [infos[a]["cable_tension"] for a in ("master", "slave")]
+        expected_rewards, expected_terms = function(infos["master"]["load_position_error"],
+                                                    infos["master"]["load_attitude_error"], clipped(actions),
+                                                    tensions, infos["master"]["storage"])
+        for i, agent in enumerate(("master", "slave")):
+            assert infos[agent]["reward_term_values"] == expected_terms[i]
+            assert rewards[agent] == expected_rewards[i]
+
+
 def test_team_mode_is_the_mean_of_individual_terms():
     team = weighted_terms(cable_comanip_env.parallel_env(), mode="team", **ALL_WEIGHTS)
     individual = weighted_terms(cable_comanip_env.parallel_env(), mode="individual", **ALL_WEIGHTS)
@@ -155,17 +319,38 @@ def test_team_mode_is_the_mean_of_individual_terms():
 
 
 @pytest.mark.parametrize("mode", ["team", "individual"])
-def test_default_weights_reproduce_the_env_reward(mode):
+def test_default_weights_reproduce_the_env_reward_exactly(mode):
     plain = cable_comanip_env.parallel_env(reward__mode=mode)
     wrapped = weighted_terms(cable_comanip_env.parallel_env(reward__mode=mode))
-    assert wrapped.rule.weights.mode.value == mode
+    assert wrapped.rule.weights == plain.config.reward
     plain.reset(seed=3)
     wrapped.reset(seed=3)
-    for actions in ACTIONS:
-        _, expected, _, _, _ = plain.step(actions)
-        _, rewards, _, _, _ = wrapped.step(actions)
+    policy = AdmittancePolicy(plain)
+    observations = None
+    for step in range(40):
+        actions = ACTIONS[step % 2] if step < 6 else policy.act(observations)
+        observations, expected, _, _, plain_infos = plain.step(actions)
+        _, rewards, _, _, infos = wrapped.step(actions)
         for agent in expected:
-            assert rewards[agent] == pytest.approx(expected[agent], abs=TOL)
+            assert rewards[agent] == expected[agent]
+            for name, value in plain_infos[agent]["reward_terms"].items():  # the env's terms, re-weighed
+                assert infos[agent]["reward_term_values"][name] == value
+
+
+def test_default_weights_reproduce_the_centralized_view_reward_exactly():
+    plain, wrapped = CentralizedView(), weighted_terms(CentralizedView())
+    plain.reset(seed=6)
+    wrapped.reset(seed=6)
+    for actions in ACTIONS * 3:
+        action = np.concatenate([actions["master"], actions["slave"]])
+        assert wrapped.step(action)[1] == plain.step(action)[1]
+
+
+def test_re_weighting_a_scenario_keeps_its_other_weights():
+    env = cable_comanip_env.parallel_env(reward={"effort": 0.05, "storage": 0.2, "tension_band_limits": [1.0, 9.0]})
+    weights = weighted_terms(env, position=3.0).rule.weights
+    assert (weights.position, weights.effort, weights.storage, weights.tension_band_limits) == (3.0, 0.05, 0.2,
+                                                                                                (1.0, 9.0))
 
 
 def test_action_rate_restarts_at_reset():
@@ -191,9 +376,9 @@ def test_tension_band_default_limits_by_hand():
     assert slave["reward_components"]["tension_band"] == -slave["reward_term_values"]["tension_band"]
 
 
-def test_tension_band_below_low_on_a_centralized_view():
+def test_tension_band_below_low_on_the_centralized_view():
     low, high = 10.0, 12.0  # both cables are slack with respect to this band
-    env = weighted_terms(FakeView(("master", "slave")), tension_band=2.0, tension_band_limits=[low, high])
+    env = weighted_terms(CentralizedView(), tension_band=2.0, tension_band_limits=[low, high])
     env.reset(options=exact_start(env))
     _, reward, _, _, info = env.step(np.zeros(6, np.float32))
     t_master, t_slave = info["cable_tensions"]
@@ -205,14 +390,16 @@ def test_tension_band_below_low_on_a_centralized_view():
 
 
 # ----------------------------------------------------------------------------- Gymnasium views
-@pytest.mark.parametrize("controlled", [("slave",), ("master",), ("master", "slave")])
+@pytest.mark.parametrize("controlled", list(VIEWS))
 def test_gym_view_terms_by_hand(controlled):
-    env = weighted_terms(FakeView(controlled), **ALL_WEIGHTS)
+    env = weighted_terms(view(controlled), **ALL_WEIGHTS)
     assert isinstance(env, RewardGymWrapper) and isinstance(env, gymnasium.Wrapper)
+    assert env.unwrapped.controlled_agents == controlled
     _, info = env.reset(options=exact_start(env))
     assert info["reward_components"] == {}
     k = len(controlled)
-    breaking = [env.unwrapped.config.cables[cable_comanip_env.AGENTS.index(a)].breaking_tension for a in controlled]
+    config = env.unwrapped.config
+    breaking = [config.cables[config.agents.index(a)].breaking_tension for a in controlled]
     previous = None
     for actions in ACTIONS:
         action = np.concatenate([actions[a] for a in controlled])
@@ -234,7 +421,7 @@ def test_gym_view_terms_by_hand(controlled):
 def test_gym_view_ignores_mode():
     rewards = []
     for mode in ("team", "individual"):
-        env = weighted_terms(FakeView(("master", "slave")), mode=mode)
+        env = weighted_terms(CentralizedView(), mode=mode)
         env.reset(seed=1)
         rewards.append([env.step(np.concatenate([a["master"], a["slave"]]))[1] for a in ACTIONS])
     assert rewards[0] == rewards[1]
@@ -256,7 +443,7 @@ def test_sum_rule_for_stacked_wrappers_on_the_parallel_env():
 
 
 def test_sum_rule_for_stacked_wrappers_on_a_gym_view():
-    env = stack(FakeView(("slave",)))
+    env = stack(SlaveOnlyView())
     env.reset(seed=2)
     for step in range(30):
         _, reward, terminated, truncated, info = env.step(ACTIONS[step % 2]["slave"] if step < 4 else np.zeros(3))
@@ -269,8 +456,8 @@ def test_sum_rule_on_the_registered_views(env_id):
     """The real views: wrappers on top of gym.make, and a view over a wrapped parallel env."""
     on_top = stack(gymnasium.make(env_id))
     assert isinstance(on_top, RewardGymWrapper)
-    view = gymnasium.make(env_id).unwrapped
-    underneath = type(view)(parallel_env=stack(cable_comanip_env.parallel_env()))
+    registered = gymnasium.make(env_id).unwrapped
+    underneath = type(registered)(parallel_env=stack(cable_comanip_env.parallel_env()))
     for env in (on_top, underneath):
         env.reset(seed=3)
         for _ in range(20):
@@ -308,10 +495,21 @@ def test_metrics_are_untouched():
 
 def test_inner_infos_are_not_modified():
     inner = cable_comanip_env.parallel_env()
+    returned = []
+    step = inner.step
+
+    def recording_step(actions):
+        result = step(actions)
+        returned.append({agent: dict(info) for agent, info in result[4].items()})  # as the env returned them
+        returned.append(result[4])  # the dicts themselves, after the wrappers saw them
+        return result
+
+    inner.step = recording_step
     env = stack(inner)
     env.reset(seed=0)
     env.step(ACTIONS[0])
-    assert all("reward_components" not in info for info in inner._last_infos.values())
+    assert returned[1] == returned[0]
+    assert all(key not in info for info in returned[1].values() for key in REWARD_KEYS)
 
 
 # ----------------------------------------------------------------------------- potential shaping
@@ -367,7 +565,7 @@ def test_shaping_on_termination_uses_zero_potential():
 
 def test_shaping_on_a_gym_view():
     gamma, scale = 0.99, 0.5
-    env = potential_shaping(FakeView(("master", "slave"), time_limit=0.3), gamma, scale)
+    env = potential_shaping(CentralizedView(time_limit=0.3), gamma, scale)
     infos, _, flags = episode(env, lambda t: np.concatenate([ACTIONS[t % 2]["master"], ACTIONS[t % 2]["slave"]]))
     assert flags == (False, True)
     check_shaping(infos, flags, gamma, scale)
@@ -413,7 +611,7 @@ def test_alive_bonus_on_every_step_but_the_failing_one():
         assert_sum_rule(rewards["master"], infos["master"])
         assert rewards["master"] == pytest.approx(infos["master"]["reward_components"]["env"] + bonuses[-1], abs=TOL)
     assert terminations["master"] and bonuses[-1] == 0.0 and set(bonuses[:-1]) == {2.5}
-    truncated = alive_bonus(FakeView(("slave",), time_limit=0.1), bonus=2.5)
+    truncated = alive_bonus(SlaveOnlyView(time_limit=0.1), bonus=2.5)
     truncated.reset(seed=0)
     for _ in range(5):
         _, _, _, done, info = truncated.step(np.zeros(3, np.float32))
@@ -424,7 +622,7 @@ def test_alive_bonus_on_every_step_but_the_failing_one():
 
 
 def test_no_termination_penalty_on_truncation():
-    env = termination_penalty(FakeView(("slave",), time_limit=0.1), penalty=7.0)
+    env = termination_penalty(SlaveOnlyView(time_limit=0.1), penalty=7.0)
     env.reset(seed=0)
     for _ in range(5):
         _, reward, terminated, truncated, info = env.step(np.zeros(3, np.float32))
@@ -437,7 +635,7 @@ def test_no_termination_penalty_on_truncation():
     (True, False, None, 0.0), (False, False, None, 0.0)])
 def test_termination_penalty_rule(terminated, truncated, reason, expected):
     learner = TerminationPenaltyRule(7.0).learner((0,))
-    step = StepData({"termination_reason": reason}, np.zeros((1, 3)), np.ones(1), terminated, truncated)
+    step = StepData({"termination_reason": reason}, [[0.0, 0.0, 0.0]], [1.0], terminated, truncated)
     assert learner.step(step).components == {"termination_penalty": expected}
 
 
@@ -449,8 +647,8 @@ def test_weights_defaults_mapping_and_keywords():
     assert (weights.action_rate, weights.tension_band, weights.storage) == (0.0, 0.0, 0.0)
     weights = weighted_terms(env, {"effort": 0.2, "storage": 0.1, "mode": "team"}, effort=0.3).rule.weights
     assert (weights.effort, weights.storage, weights.mode.value) == (0.3, 0.1, "team")
-    given = RewardTermWeights(position=2.0)
-    assert weighted_terms(env, given, attitude=0.5).rule.weights == RewardTermWeights(position=2.0, attitude=0.5)
+    given = RewardWeights(position=2.0)
+    assert weighted_terms(env, given, attitude=0.5).rule.weights == RewardWeights(position=2.0, attitude=0.5)
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -467,10 +665,12 @@ def test_weights_defaults_mapping_and_keywords():
     ({"tension_band_limits": 3.0}, r"must be \(low, high\)"),
     ({"tension_band_limits": (30.0, None)}, r"not below the default high 20\.0 N .* master cable"),
     ({"weights": [1.0]}, r"weights must be a mapping"),
+    ({"weights": {"q" * 5000: 1.0}}, r"unknown reward key 'qqqq"),
 ])
 def test_bad_weights(kwargs, message):
-    with pytest.raises(ConfigError, match=message):
+    with pytest.raises(ConfigError, match=message) as error:
         weighted_terms(cable_comanip_env.parallel_env(), **kwargs)
+    assert len(str(error.value)) < 300  # values quoted short
 
 
 @pytest.mark.parametrize("wrapper, kwargs, message", [
@@ -501,10 +701,10 @@ def test_wrapping_something_else_is_refused(wrapper):
         wrapper(cable_comanip_env.env())
     with pytest.raises(ValueError, match="NotOurGymEnv has no EnvConfig 'config'"):
         wrapper(NotOurGymEnv())
-    view = FakeView()
-    view.controlled_agents = ()
+    learner_less = SlaveOnlyView()
+    learner_less.controlled_agents = ()
     with pytest.raises(ValueError, match="has no 'controlled_agents'"):
-        wrapper(view)
+        wrapper(learner_less)
 
 
 # ----------------------------------------------------------------------------- PettingZoo API
@@ -527,3 +727,14 @@ def test_wrapped_parallel_env_forwards_the_env_api():
     assert env.observation_layout("master") == inner.observation_layout("master")
     np.testing.assert_array_equal(env.state(), inner.state())
     assert math.isfinite(float(env.state()[0]))
+
+
+def test_the_reward_module_is_the_only_reward_code():
+    """The wrappers import the task's term functions and weights instead of declaring their own."""
+    import cable_comanip_env.envs.reward_wrappers as wrappers
+
+    assert wrappers.learner_terms is rewards.learner_terms
+    assert wrappers.weighted_components is rewards.weighted_components
+    assert wrappers.RewardWeights is RewardWeights
+    for name in ("TERMS", "RewardTermWeights", "effort", "action_rate", "tension_band"):
+        assert not hasattr(wrappers, name), name

@@ -31,9 +31,13 @@ storage function of eq. (18) [J].
   to ``t_low = 0.5`` (taut) and ``t_high = 0.5 * cables.<agent>.breaking_tension`` per cable,
 * ``storage`` = V [J] (>= 0 up to rounding near the target).
 
-The weights (:class:`RewardTermWeights`) default to the env's ``reward.position``,
-``reward.attitude``, ``reward.effort`` and ``reward.mode`` and 0 for the new terms, so
-``weighted_terms(env)`` reproduces the env's own reward (up to rounding).
+These are the terms of the task's reward, computed by the functions of
+:mod:`cable_comanip_env.task.rewards`, and the weights are the scenario's
+:class:`~cable_comanip_env.core.reward_weights.RewardWeights`: they default to
+the env's ``reward:`` section (``position``, ``attitude``, ``effort``, ``action_rate``,
+``tension_band``, ``storage``, ``mode``, ``tension_band_limits``), so ``weighted_terms(env)``
+re-weighs the env's own reward and, with no weights given, reproduces it exactly on the
+parallel env and the centralized view.
 
 :func:`potential_shaping` ``(env, gamma, scale=1.0)`` ADDS ``F = gamma Phi(s') - Phi(s)`` with
 ``Phi(s) = -scale V(s)`` (Ng, Harada & Russell, ICML 1999: leaves the optimal policies
@@ -77,8 +81,9 @@ The two env kinds
 -----------------
 * Parallel env: each agent is a learner with its own robot and cable (its action (3,), its
   ``info["cable_tension"]``). With ``mode="team"`` (:func:`weighted_terms` only) every agent gets
-  the mean over agents of the per-agent term values and components, hence the same reward;
-  with ``mode="individual"`` each agent pays its own effort, action rate and tension band.
+  the mean over agents of the per-agent term values, and their weighted components, hence the
+  same reward (the env's team reward); with ``mode="individual"`` each agent pays its own
+  effort, action rate and tension band.
 * Gymnasium view (``env.unwrapped`` has ``config`` and ``controlled_agents``; the action is
   ``Box(-1, 1, (3k,))`` with robot i at ``action[3i:3i+3]``; ``info["cable_tensions"]`` holds the
   k tensions in ``controlled_agents`` order): one learner owns the k robots and cables, so
@@ -92,10 +97,7 @@ wrapper classes only translate each API into :class:`StepData`.
 
 from __future__ import annotations
 
-import dataclasses
-import difflib
-from dataclasses import dataclass
-from typing import Any, Dict, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
 import gymnasium
 import numpy as np
@@ -103,143 +105,38 @@ import pettingzoo
 from pettingzoo.utils import BaseParallelWrapper
 
 from cable_comanip_env.core.params import AGENTS, EnvConfig
-from cable_comanip_env.core.reward_weights import RewardMode
+from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative
-
-# (weight field / component name, unweighted term name) of weighted_terms, in reward order.
-TERMS: Tuple[Tuple[str, str], ...] = (
-    ("position", "position_error"),
-    ("attitude", "attitude_error"),
-    ("effort", "effort"),
-    ("action_rate", "action_rate"),
-    ("tension_band", "tension_band"),
-    ("storage", "storage"),
-)
-DEFAULT_TAUT_TENSION = 0.5  # N, default lower edge of the tension band
-DEFAULT_HIGH_FRACTION = 0.5  # default upper edge of the band, as a fraction of the breaking tension
+from cable_comanip_env.task.rewards import Actions, Band, learner_terms, weighted_components
 
 
 # ---------------------------------------------------------------------------------------- weights
-@dataclass(frozen=True)
-class RewardTermWeights:
-    """Weights of :func:`weighted_terms`; the reward is ``-sum(w * term)``.
+def resolve_weights(config: EnvConfig, weights: Union[None, Mapping[str, Any], RewardWeights] = None,
+                    **keyword_weights: Any) -> RewardWeights:
+    """The weights of :func:`weighted_terms`: ``config.reward``, then `weights`, then keywords.
 
-    Attributes:
-        position: on the load position error [1/m].
-        attitude: on the controllable attitude error [1/rad].
-        effort: on the mean squared clipped action [-].
-        action_rate: on the mean squared change of the clipped action [-].
-        tension_band: on the mean squared tension outside the band [1/N²].
-        storage: on the storage function V [1/J].
-        mode: ``team`` or ``individual`` (parallel env only; see the module docstring).
-        tension_band_limits: ``(t_low, t_high)`` [N]; ``t_high=None`` is
-            ``0.5 * breaking_tension`` of each cable. Needs ``0 <= t_low < t_high``.
+    Args:
+        config: the env's config; its ``reward`` section gives the defaults.
+        weights: a mapping (e.g. a YAML ``reward:`` section) of :class:`RewardWeights` fields,
+            or a :class:`RewardWeights` (which then replaces the config's).
+        **keyword_weights: field values; they win over `weights`.
+
+    Raises:
+        ConfigError: an unknown key (with a close-match hint) or an invalid value.
     """
-
-    position: float = 1.0
-    attitude: float = 1.0
-    effort: float = 0.01
-    action_rate: float = 0.0
-    tension_band: float = 0.0
-    storage: float = 0.0
-    mode: RewardMode = RewardMode.TEAM
-    tension_band_limits: Tuple[float, Optional[float]] = (DEFAULT_TAUT_TENSION, None)
-
-    def __post_init__(self):
-        for weight, _ in TERMS:
-            value = getattr(self, weight)
-            if isinstance(value, (tuple, list)) and weight == "tension_band":
-                raise ConfigError(f"reward.tension_band={value!r} is the weight of the term; "
-                                  "give the band as tension_band_limits=(low, high)")
-            object.__setattr__(self, weight, _non_negative(f"reward.{weight}", value))
-        try:
-            object.__setattr__(self, "mode", RewardMode(self.mode))
-        except ValueError:
-            raise ConfigError(f"reward.mode={self.mode!r} must be one of {[m.value for m in RewardMode]}") from None
-        object.__setattr__(self, "tension_band_limits", _band_limits(self.tension_band_limits))
-
-    @classmethod
-    def resolve(cls, config: EnvConfig, weights: Union[None, Mapping[str, Any], "RewardTermWeights"] = None,
-                **keyword_weights: Any) -> "RewardTermWeights":
-        """The weights of an env: ``config.reward`` defaults, then `weights`, then keywords.
-
-        Args:
-            config: the env's config; gives position, attitude, effort and mode.
-            weights: a mapping (e.g. a YAML ``reward:`` section) or a :class:`RewardTermWeights`
-                (which then replaces the config defaults).
-            **keyword_weights: field values; they win over `weights`.
-
-        Raises:
-            ConfigError: an unknown key (with a close-match hint) or an invalid value.
-        """
-        reward = config.reward
-        base = cls(position=reward.position, attitude=reward.attitude, effort=reward.effort, mode=reward.mode)
-        if isinstance(weights, RewardTermWeights):
-            base, weights = weights, {}
-        elif weights is None:
-            weights = {}
-        elif not isinstance(weights, Mapping):
-            raise ConfigError(f"weights must be a mapping or RewardTermWeights, got {type(weights).__name__}")
-        changes = {**weights, **keyword_weights}
-        _check_keys(changes)
-        return dataclasses.replace(base, **changes)
-
-    def band(self, breaking_tension: float, cable: str) -> Tuple[float, float]:
-        """The band ``(t_low, t_high)`` [N] of a cable of that breaking tension [N]."""
-        low, high = self.tension_band_limits
-        if high is None:
-            high = DEFAULT_HIGH_FRACTION * breaking_tension
-            if not high > low:
-                raise ConfigError(f"reward.tension_band_limits low={low} N is not below the default high "
-                                  f"{high} N (half the breaking tension) of the {cable} cable; give high too")
-        return low, high
+    base = config.reward
+    if isinstance(weights, RewardWeights):
+        base, weights = weights, {}
+    elif weights is None:
+        weights = {}
+    elif not isinstance(weights, Mapping):
+        raise ConfigError(f"weights must be a mapping or RewardWeights, got {type(weights).__name__}")
+    return base.replace(**{**weights, **keyword_weights})
 
 
-def _check_keys(changes: Mapping[str, Any]) -> None:
-    names = [f.name for f in dataclasses.fields(RewardTermWeights)]
-    for key in changes:
-        if key not in names:
-            hint = difflib.get_close_matches(str(key), names, n=1)
-            raise ConfigError(f"unknown reward key {str(key)!r}" + (f"; did you mean {hint[0]!r}?" if hint else
-                              f"; expected one of {names}"))
-
-
-def _band_limits(value: Any) -> Tuple[float, Optional[float]]:
-    if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != 2:
-        raise ConfigError(f"reward.tension_band_limits={value!r} must be (low, high) in N")
-    low = _non_negative("reward.tension_band_limits low", value[0])
-    if value[1] is None:
-        return low, None
-    high = _finite("reward.tension_band_limits high", value[1])
-    if not high > low:
-        raise ConfigError(f"reward.tension_band_limits=({low}, {high}) needs high > low")
-    return low, high
-
-
-# ---------------------------------------------------------------------------------------- terms
-def effort(actions: np.ndarray) -> float:
-    """Mean over robots of |a_i|² of clipped actions of shape (k, 3) [-]."""
-    return float((actions * actions).sum()) / len(actions)
-
-
-def action_rate(actions: np.ndarray, previous: Optional[np.ndarray]) -> float:
-    """Mean over robots of |a_i(t) - a_i(t-1)|² [-]; 0 without a previous action."""
-    if previous is None:
-        return 0.0
-    change = actions - previous
-    return float((change * change).sum()) / len(change)
-
-
-def tension_band(tensions: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
-    """Mean over cables of ``max(0, low - T)² + max(0, T - high)²`` [N²]."""
-    below = np.maximum(low - tensions, 0.0)
-    above = np.maximum(tensions - high, 0.0)
-    return float((below * below + above * above).sum()) / len(tensions)
-
-
-def clip_actions(action: Any, robots: int) -> np.ndarray:
-    """An action as a float64 array (robots, 3), clipped to [-1, 1] as the env does."""
-    return np.clip(np.asarray(action, dtype=np.float64).reshape(robots, 3), -1.0, 1.0)
+def clip_actions(action: Any, robots: int) -> List[List[float]]:
+    """An action as ``robots`` lists of 3 floats, clipped to [-1, 1] as the env does."""
+    return np.clip(np.asarray(action, dtype=np.float64).reshape(robots, 3), -1.0, 1.0).tolist()
 
 
 # ---------------------------------------------------------------------------------------- rules
@@ -254,8 +151,8 @@ class StepData(NamedTuple):
     """
 
     info: Mapping[str, Any]
-    actions: Optional[np.ndarray]
-    tensions: Optional[np.ndarray]
+    actions: Optional[Actions]
+    tensions: Optional[Sequence[float]]
     terminated: bool
     truncated: bool
 
@@ -284,6 +181,11 @@ class RewardRule:
     def learner(self, cables: Tuple[int, ...]) -> "Learner":
         raise NotImplementedError
 
+    def team_contribution(self, contributions: Sequence["Contribution"]) -> "Contribution":
+        """What every agent of a team gets (``team`` rules only): by default the mean of each
+        component and term value over the agents' contributions."""
+        return team_mean(contributions)
+
 
 class Learner:
     """Per-learner state of a rule."""
@@ -296,46 +198,41 @@ class Learner:
 
 
 class WeightedTermsRule(RewardRule):
-    """:func:`weighted_terms`: the reward is ``-sum(w * term)``."""
+    """:func:`weighted_terms`: the reward is ``-sum(w * term)`` over the terms of the task's reward."""
 
     replaces = True
     uses_actions = True
 
-    def __init__(self, config: EnvConfig, weights: RewardTermWeights):
+    def __init__(self, config: EnvConfig, weights: RewardWeights):
         self.config = config
         self.weights = weights
         self.team = weights.mode is RewardMode.TEAM
-        for i, agent in enumerate(AGENTS):  # fail at construction, not at the first step
-            weights.band(config.cables[i].breaking_tension, agent)
+        # Fails at construction, not at the first step, if the band does not fit a cable.
+        self.bands: List[Band] = [weights.band(c.breaking_tension, a) for c, a in zip(config.cables, config.agents)]
 
     def learner(self, cables: Tuple[int, ...]) -> "Learner":
-        bands = [self.weights.band(self.config.cables[i].breaking_tension, AGENTS[i]) for i in cables]
-        return _TermsLearner(self.weights, np.array([b[0] for b in bands]), np.array([b[1] for b in bands]))
+        return _TermsLearner(self.weights, [self.bands[i] for i in cables])
+
+    def team_contribution(self, contributions: Sequence[Contribution]) -> Contribution:
+        """The team's: the mean over agents of each term, weighted (as the env's team reward)."""
+        terms = _mean([c.term_values for c in contributions if c.term_values is not None])
+        return Contribution(weighted_components(terms, self.weights), terms)
 
 
 class _TermsLearner(Learner):
-    def __init__(self, weights: RewardTermWeights, low: np.ndarray, high: np.ndarray):
-        self.weights, self.low, self.high = weights, low, high
-        self.previous: Optional[np.ndarray] = None
+    def __init__(self, weights: RewardWeights, bands: List[Band]):
+        self.weights, self.bands = weights, bands
+        self.previous: Optional[Actions] = None
 
     def reset(self, info):
         self.previous = None
 
     def step(self, step):
-        info = step.info
-        values = {"position_error": float(info["load_position_error"]),
-                  "attitude_error": float(info["load_attitude_error"]),
-                  "effort": effort(step.actions),
-                  "action_rate": action_rate(step.actions, self.previous),
-                  "tension_band": tension_band(step.tensions, self.low, self.high),
-                  "storage": float(info["storage"])}
-        self.previous = step.actions
-        return Contribution(weighted_components(values, self.weights), values)
-
-
-def weighted_components(values: Mapping[str, float], weights: RewardTermWeights) -> Dict[str, float]:
-    """The signed components ``-w * term``, keyed by weight name."""
-    return {weight: -getattr(weights, weight) * values[term] for weight, term in TERMS}
+        info, actions = step.info, step.actions
+        terms = learner_terms(float(info["load_position_error"]), float(info["load_attitude_error"]), actions,
+                              self.previous, step.tensions, self.bands, float(info["storage"]))
+        self.previous = actions
+        return Contribution(weighted_components(terms, self.weights), terms)
 
 
 class PotentialShapingRule(RewardRule):
@@ -473,9 +370,9 @@ def _mean(dicts: Sequence[Mapping[str, float]]) -> Dict[str, float]:
 
 def team_mean(contributions: Sequence[Contribution]) -> Contribution:
     """The mean over learners of each component and term value."""
-    terms = [c.term_values for c in contributions]
+    terms = [c.term_values for c in contributions if c.term_values is not None]
     return Contribution(_mean([c.components for c in contributions]),
-                        None if any(t is None for t in terms) else _mean(terms))
+                        _mean(terms) if len(terms) == len(contributions) else None)
 
 
 def _reset_info(info: Mapping[str, Any]) -> Dict[str, Any]:
@@ -525,11 +422,11 @@ class RewardParallelWrapper(BaseParallelWrapper):
         contributions = {
             agent: self._learners[agent].step(StepData(
                 infos[agent], clip_actions(actions[agent], 1) if uses_actions else None,
-                np.array([infos[agent]["cable_tension"]], dtype=float) if uses_actions else None,
+                [float(infos[agent]["cable_tension"])] if uses_actions else None,
                 bool(terminations[agent]), bool(truncations[agent])))
             for agent in rewards}
         if self.rule.team and contributions:
-            shared = team_mean(list(contributions.values()))
+            shared = self.rule.team_contribution(list(contributions.values()))
             contributions = dict.fromkeys(contributions, shared)
         rewards, infos = dict(rewards), dict(infos)
         for agent, contribution in contributions.items():
@@ -567,10 +464,15 @@ class RewardGymWrapper(gymnasium.Wrapper):
         uses_actions = self.rule.uses_actions
         contribution = self._learner.step(StepData(
             info, clip_actions(action, robots) if uses_actions else None,
-            np.asarray(info["cable_tensions"], dtype=float).reshape(robots) if uses_actions else None,
+            _tensions(info["cable_tensions"], robots) if uses_actions else None,
             bool(terminated), bool(truncated)))
-        reward, info = apply_contribution(reward, info, contribution, self.rule.replaces)
-        return observation, reward, terminated, truncated, info
+        new_reward, info = apply_contribution(float(reward), info, contribution, self.rule.replaces)
+        return observation, new_reward, terminated, truncated, info
+
+
+def _tensions(value: Any, robots: int) -> List[float]:
+    """A view's ``info["cable_tensions"]`` as `robots` floats [N]."""
+    return np.asarray(value, dtype=np.float64).reshape(robots).tolist()
 
 
 def wrap(env: Any, rule: RewardRule) -> Union[RewardParallelWrapper, RewardGymWrapper]:
@@ -596,13 +498,14 @@ def _check_kind(env: Any) -> EnvConfig:
 
 
 # ---------------------------------------------------------------------------------------- public API
-def weighted_terms(env: Any, weights: Union[None, Mapping[str, Any], RewardTermWeights] = None,
+def weighted_terms(env: Any, weights: Union[None, Mapping[str, Any], RewardWeights] = None,
                    **keyword_weights: Any):
     """Replace the reward with ``-sum(w * term)`` over the terms of the module docstring.
 
     Args:
         env: a parallel env or a Gymnasium view.
-        weights: a mapping (e.g. a YAML ``reward:`` section) or :class:`RewardTermWeights`.
+        weights: a mapping (e.g. a YAML ``reward:`` section) or a :class:`RewardWeights`; the
+            env's ``reward`` section gives the defaults (see :func:`resolve_weights`).
         **keyword_weights: ``position``, ``attitude``, ``effort``, ``action_rate``,
             ``tension_band``, ``storage``, ``mode``, ``tension_band_limits``; they win over `weights`.
 
@@ -610,7 +513,7 @@ def weighted_terms(env: Any, weights: Union[None, Mapping[str, Any], RewardTermW
         TypeError: `env` is neither kind. ConfigError: unknown key, invalid value.
     """
     config = _check_kind(env)
-    return wrap(env, WeightedTermsRule(config, RewardTermWeights.resolve(config, weights, **keyword_weights)))
+    return wrap(env, WeightedTermsRule(config, resolve_weights(config, weights, **keyword_weights)))
 
 
 def potential_shaping(env: Any, gamma: float, scale: float = 1.0):
@@ -648,6 +551,6 @@ def termination_penalty(env: Any, penalty: float = 100.0):
 
 
 __all__ = ["AliveBonusRule", "Contribution", "Learner", "PotentialShapingRule", "RewardGymWrapper",
-           "RewardParallelWrapper", "RewardRule", "RewardTermWeights", "StepData", "SuccessBonusRule", "TERMS",
+           "RewardParallelWrapper", "RewardRule", "StepData", "SuccessBonusRule",
            "TerminationPenaltyRule", "WeightedTermsRule", "alive_bonus", "potential_shaping", "success_bonus",
            "termination_penalty", "weighted_terms", "wrap"]

@@ -1,37 +1,111 @@
-"""The default reward: small unweighted terms and their weighted sum.
+"""The reward: small unweighted terms, one table of them, and their weighted sum.
 
-Per agent ``r = -(w_position * position_error + w_attitude * attitude_error + w_effort * effort)``
-where
+This module is the only reward code of the package: the env's reward (:class:`RewardFunction`)
+and :func:`cable_comanip_env.reward_wrappers.weighted_terms` both compute these terms with
+these functions and weigh them with one :class:`~cable_comanip_env.core.reward_weights.RewardWeights`
+(the scenario's ``reward:`` section). Per agent
 
-* ``position_error`` = |p_L - p̄_L| [m],
-* ``attitude_error`` = angle between R_L e1 and R̄_L e1 [rad] (the controllable part),
-* ``effort`` = squared norm of the (clipped, normalised) action: in ``team`` mode the mean over
-  both agents, so both get the same reward; in ``individual`` mode the agent's own.
+    r = -(w_position e_p + w_attitude e_R + w_effort effort + w_action_rate action_rate
+          + w_tension_band tension_band + w_storage V)
 
-The unweighted terms go to ``infos[agent]["reward_terms"]``; richer rewards are wrappers.
+with the terms of :data:`TERMS` (all >= 0):
+
+* ``position_error`` e_p = |p_L - p̄_L| [m], world frame;
+* ``attitude_error`` e_R = angle between R_L e1 and R̄_L e1 [rad] (the controllable part);
+* ``effort`` = mean over a learner's robots of |a_i|², a_i the clipped normalised action [-];
+* ``action_rate`` = mean over a learner's robots of |a_i(t) - a_i(t-1)|² [-], 0 on the first
+  step after a reset;
+* ``tension_band`` = mean over a learner's cables of ``max(0, t_low - T_i)² + max(0, T_i - t_high)²``
+  [N²], T_i the cable tension; the band ``reward.tension_band_limits`` defaults to
+  ``[0.5 N, half the cable's breaking tension]`` (taut and far from breaking);
+* ``storage`` = V, the storage function of eq. (18) [J], zero at the target (computed with the
+  physics read-outs by :meth:`cable_comanip_env.task.quantities.TaskQuantities.storage`).
+
+In the env each agent is a learner with one robot and one cable. ``reward.mode=team`` gives
+every agent the mean over agents of each term, hence the same reward; ``individual`` charges
+each agent its own effort, action rate and tension band. The defaults weigh only the first
+three terms, ``-(e_p + e_R + 0.01 effort)``; the env writes the unweighted terms to
+``infos[agent]["reward_terms"]``.
 """
 
 from __future__ import annotations
 
-from typing import Dict, List, Sequence, Tuple
+import math
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
+from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 
+#: Actions of robots: one 3-sequence (normalised acceleration, world frame) per robot.
+Actions = Sequence[Sequence[float]]
+#: ``(t_low, t_high)`` [N] of one cable.
+Band = Tuple[float, float]
+
+
+class RewardTerm(NamedTuple):
+    """One row of the reward's table.
+
+    Attributes:
+        name: the key of the term in ``reward_terms`` / ``reward_term_values``.
+        weight: the :class:`RewardWeights` field that weighs it (and the wrappers' component name).
+        unit: the unit of the unweighted term.
+        definition: Markdown, for :func:`reward_table` (``{band}`` is filled in with the band).
+    """
+
+    name: str
+    weight: str
+    unit: str
+    definition: str
+
+
+#: The terms of the reward, in the order they are summed.
+TERMS: Tuple[RewardTerm, ...] = (
+    RewardTerm("position_error", "position", "m", "\\|p_L - p̄_L\\|"),
+    RewardTerm("attitude_error", "attitude", "rad", "angle(R_L e1, R̄_L e1)"),
+    RewardTerm("effort", "effort", "-", "\\|a\\|² of the clipped action (team: mean over agents)"),
+    RewardTerm("action_rate", "action_rate", "-", "\\|a_t - a_t-1\\|² of the clipped action, 0 after a reset "
+               "(team: mean over agents)"),
+    RewardTerm("tension_band", "tension_band", "N²", "squared cable tension outside {band} (team: mean over agents)"),
+    RewardTerm("storage", "storage", "J", "storage function V of eq. (18), zero at the target"),
+)
+#: The names of all the terms, in the order of :data:`TERMS`.
+TERM_NAMES: Tuple[str, ...] = tuple(term.name for term in TERMS)
+#: The terms the env reports at every step (``infos[agent]["reward_terms"]``), whatever the weights;
+#: the others are computed and reported only when weighted (see :class:`RewardFunction`).
 REWARD_TERMS: Tuple[str, ...] = ("position_error", "attitude_error", "effort")
-_TERM_DOCS = {
-    "position_error": ("\\|p_L - p̄_L\\|", "m"),
-    "attitude_error": ("angle(R_L e1, R̄_L e1)", "rad"),
-    "effort": ("\\|a\\|² of the clipped action (team: mean of both agents)", "-"),
-}
 
 
-def reward_table(weights: RewardWeights) -> str:
-    """Markdown table of the reward terms and their weights (the README's table)."""
-    rows = ["| term | definition | unit | weight in the reward |", "|---|---|---|---|"]
-    for term, weight in zip(REWARD_TERMS, (weights.position, weights.attitude, weights.effort)):
-        definition, unit = _TERM_DOCS[term]
-        rows.append(f"| `{term}` | {definition} | {unit} | -{weight:g} |")
-    return "\n".join(rows)
+# ----------------------------------------------------------------------------------------- terms
+def position_error(load_position: Sequence[float], target_position: Sequence[float]) -> float:
+    """|p_L - p̄_L| [m] of the load position and its target (both world frame, [m])."""
+    return math.dist(load_position, target_position)
+
+
+def attitude_error(load_axis: Sequence[float], target_axis: Sequence[float]) -> float:
+    """Angle between the beam axis R_L e1 and its target R̄_L e1 (unit vectors, world frame) [rad]."""
+    t = target_axis
+    return math.acos(min(1.0, max(-1.0, load_axis[0] * t[0] + load_axis[1] * t[1] + load_axis[2] * t[2])))
+
+
+def squared_norm(action: Sequence[float]) -> float:
+    """|a|² of one robot's clipped normalised action (3,) [-]."""
+    return action[0] * action[0] + action[1] * action[1] + action[2] * action[2]
+
+
+def squared_change(action: Sequence[float], previous: Sequence[float]) -> float:
+    """|a(t) - a(t-1)|² of one robot's clipped normalised actions (3,) [-]."""
+    d0, d1, d2 = action[0] - previous[0], action[1] - previous[1], action[2] - previous[2]
+    return d0 * d0 + d1 * d1 + d2 * d2
+
+
+def band_violation(tension: float, band: Band) -> float:
+    """``max(0, t_low - T)² + max(0, T - t_high)²`` [N²] of one cable's tension T [N]."""
+    low, high = band
+    if tension < low:
+        return (low - tension) * (low - tension)
+    if tension > high:
+        return (tension - high) * (tension - high)
+    return 0.0
 
 
 def effort(actions) -> float:
@@ -42,20 +116,201 @@ def effort(actions) -> float:
     """
     total = 0.0
     for action in actions:
-        total += action[0] * action[0] + action[1] * action[1] + action[2] * action[2]
+        total += action[0] * action[0] + action[1] * action[1] + action[2] * action[2]  # squared_norm, inlined
     return float(total) / len(actions)
+
+
+def action_rate(actions: Actions, previous: Optional[Actions]) -> float:
+    """Mean over robots of |a_i(t) - a_i(t-1)|² of clipped actions (k, 3) [-]; 0 without a previous action."""
+    if previous is None:
+        return 0.0
+    total = 0.0
+    for action, before in zip(actions, previous):
+        total += squared_change(action, before)
+    return float(total) / len(actions)
+
+
+def tension_band(tensions: Sequence[float], bands: Sequence[Band]) -> float:
+    """Mean over cables of ``max(0, t_low - T_i)² + max(0, T_i - t_high)²`` [N²].
+
+    Args:
+        tensions: the tensions T_i of the learner's cables [N].
+        bands: ``(t_low, t_high)`` [N] of each of those cables.
+    """
+    total = 0.0
+    for tension, band in zip(tensions, bands):
+        total += band_violation(tension, band)
+    return float(total) / len(tensions)
+
+
+def learner_terms(position_error: float, attitude_error: float, actions: Actions, previous: Optional[Actions],
+                  tensions: Sequence[float], bands: Sequence[Band], storage: float) -> Dict[str, float]:
+    """The unweighted terms of one learner owning k robots and their cables.
+
+    Args:
+        position_error: e_p [m]. attitude_error: e_R [rad]. storage: V [J] (all of the state).
+        actions: the learner's clipped actions (k, 3); previous: those of the step before (None
+            after a reset).
+        tensions: the tensions of the learner's k cables [N]; bands: their ``(t_low, t_high)`` [N].
+    """
+    return {"position_error": position_error, "attitude_error": attitude_error, "effort": effort(actions),
+            "action_rate": action_rate(actions, previous), "tension_band": tension_band(tensions, bands),
+            "storage": storage}
+
+
+def cable_bands(config: EnvConfig, weights: Optional[RewardWeights] = None) -> List[Band]:
+    """The ``tension_band`` band of each cable [N], in agent order (weights default: ``config.reward``).
+
+    Raises:
+        ConfigError: the band's ``t_low`` is not below a cable's default ``t_high``.
+    """
+    weights = config.reward if weights is None else weights
+    return [weights.band(cable.breaking_tension, agent) for cable, agent in zip(config.cables, config.agents)]
+
+
+# ----------------------------------------------------------------------------------------- weighting
+def weighted_reward(terms: Dict[str, float], weights: RewardWeights) -> float:
+    """The reward of one agent: minus the weighted sum of its terms (in the order of :data:`TERMS`).
+
+    Terms of zero weight are skipped, so they may be missing from `terms`.
+
+    Raises:
+        ValueError: a term of nonzero weight is missing from `terms`.
+    """
+    total = 0.0
+    for term in TERMS:
+        weight = getattr(weights, term.weight)
+        if weight != 0.0:
+            try:
+                total += weight * terms[term.name]
+            except KeyError:
+                raise ValueError(f"reward term {term.name!r} (weight reward.{term.weight}={weight:g}) is missing; "
+                                 f"got {sorted(terms)}") from None
+    return -total
+
+
+def weighted_components(terms: Dict[str, float], weights: RewardWeights) -> Dict[str, float]:
+    """The signed contributions ``-w * term`` of every term, keyed by weight name (the wrappers' components).
+
+    Their sum, in this order, is :func:`weighted_reward` (exactly, up to the sign of a zero).
+    """
+    return {term.weight: -getattr(weights, term.weight) * terms[term.name] for term in TERMS}
 
 
 def reward_terms(position_error: float, attitude_error: float, efforts: Sequence[float],
                  mode: RewardMode) -> List[Dict[str, float]]:
-    """The unweighted terms of each agent, in agent order; ``efforts[i]`` is |a_i|² of agent i."""
+    """The load errors and efforts of each agent, in agent order; ``efforts[i]`` is |a_i|² of agent i.
+
+    The terms of :data:`REWARD_TERMS` from the efforts alone, for callers that have only those;
+    :class:`RewardFunction` is the env's reward with every term.
+    """
     if mode is RewardMode.TEAM:
         team = sum(efforts) / len(efforts)
         efforts = [team] * len(efforts)
     return [{"position_error": position_error, "attitude_error": attitude_error, "effort": e} for e in efforts]
 
 
-def weighted_reward(terms: Dict[str, float], weights: RewardWeights) -> float:
-    """The reward of one agent: minus the weighted sum of its terms."""
-    return -(weights.position * terms["position_error"] + weights.attitude * terms["attitude_error"]
-             + weights.effort * terms["effort"])
+def reward_table(weights: RewardWeights) -> str:
+    """Markdown table of the reward terms and their weights (the README's table)."""
+    low, high = weights.tension_band_limits
+    band = f"[{low:g} N, " + ("half the breaking tension]" if high is None else f"{high:g} N]")
+    rows = ["| term | definition | unit | weight in the reward |", "|---|---|---|---|"]
+    for term in TERMS:
+        weight = getattr(weights, term.weight)
+        shown = f"-{weight:g}" if weight != 0.0 else "0"
+        rows.append(f"| `{term.name}` | {term.definition.format(band=band)} | {term.unit} | {shown} |")
+    return "\n".join(rows)
+
+
+# ----------------------------------------------------------------------------------------- hot path
+class RewardFunction:
+    """The env's reward, one object per env (it keeps the previous actions for ``action_rate``).
+
+    Plain Python floats throughout: it runs at every env step. The terms of :data:`REWARD_TERMS`
+    are always computed and reported; ``action_rate``, ``tension_band`` and ``storage`` only when
+    their weight is nonzero (then :attr:`terms` lists them), so the default reward costs no more
+    than the three terms it weighs. The reward is the sum of :func:`weighted_reward`, bit for bit.
+
+    Args:
+        config: the env's config: its agents, its ``reward`` weights, its cables' breaking tensions.
+        weights: other weights than ``config.reward`` (e.g. those of a reward wrapper).
+
+    Raises:
+        ConfigError: the tension band does not fit a cable (see :func:`cable_bands`).
+    """
+
+    def __init__(self, config: EnvConfig, weights: Optional[RewardWeights] = None):
+        self.weights: RewardWeights = config.reward if weights is None else weights
+        self.agents: Tuple[str, ...] = tuple(config.agents)
+        self.bands: List[Band] = cable_bands(config, self.weights)
+        self.team = self.weights.mode is RewardMode.TEAM
+        w = self.weights
+        #: The names of the terms reported by each call, in the order of :data:`TERMS`.
+        self.terms: Tuple[str, ...] = tuple(term.name for term in TERMS if term.name in REWARD_TERMS
+                                            or getattr(w, term.weight) != 0.0)
+        self._weights = (w.position, w.attitude, w.effort, w.action_rate, w.tension_band, w.storage)
+        self._rate = w.action_rate != 0.0
+        self._extra = self._rate or w.tension_band != 0.0 or w.storage != 0.0
+        self._previous: Optional[List[Tuple[float, ...]]] = None
+
+    def reset(self) -> None:
+        """Start an episode: the next step's ``action_rate`` is 0."""
+        self._previous = None
+
+    def zero_terms(self) -> Dict[str, float]:
+        """Every reported term at 0.0 (the terms of a step that pays no reward, e.g. a diverged one)."""
+        return dict.fromkeys(self.terms, 0.0)
+
+    def __call__(self, position_error: float, attitude_error: float, actions: Actions, tensions: Sequence[float],
+                 storage: float) -> Tuple[List[float], List[Dict[str, float]]]:
+        """The rewards and unweighted terms of the agents at one step.
+
+        Args:
+            position_error: e_p [m]. attitude_error: e_R [rad]. storage: V [J].
+            actions: the clipped normalised actions (N, 3) of the N agents, in agent order.
+            tensions: the N cable tensions [N], in agent order.
+
+        Returns:
+            ``(rewards, terms)``: per agent, in agent order, its reward and a new dict of its
+            terms (the names of :attr:`terms`).
+        """
+        w_position, w_attitude, w_effort = self._weights[:3]
+        n = len(actions)
+        previous = self._previous
+        if self._rate:
+            self._previous = [tuple(action) for action in actions]  # a copy: callers may reuse their buffers
+        if self.team:  # every per-robot term is the mean over agents
+            terms = {"position_error": position_error, "attitude_error": attitude_error, "effort": effort(actions)}
+            # Summed left to right in the order of TERMS, as weighted_reward does.
+            total = w_position * position_error + w_attitude * attitude_error + w_effort * terms["effort"]
+            if self._extra:
+                total = self._add_extras(terms, total, actions, previous, tensions, self.bands, storage)
+            return [-total] * n, [terms] + [terms.copy() for _ in range(n - 1)]
+        shared = w_position * position_error + w_attitude * attitude_error
+        rewards, all_terms = [], []
+        for i in range(n):  # each agent is a learner with one robot and one cable
+            terms = {"position_error": position_error, "attitude_error": attitude_error,
+                     "effort": squared_norm(actions[i])}  # effort() of its one robot
+            total = shared + w_effort * terms["effort"]
+            if self._extra:
+                before = None if previous is None else previous[i:i + 1]
+                total = self._add_extras(terms, total, actions[i:i + 1], before, tensions[i:i + 1],
+                                         self.bands[i:i + 1], storage)
+            rewards.append(-total)
+            all_terms.append(terms)
+        return rewards, all_terms
+
+    def _add_extras(self, terms: Dict[str, float], total: float, actions: Actions, previous: Optional[Actions],
+                    tensions: Sequence[float], bands: Sequence[Band], storage: float) -> float:
+        """Add the weighted further terms of one learner to its terms; return its weighted sum so far plus theirs."""
+        _, _, _, w_rate, w_band, w_storage = self._weights
+        if w_rate:
+            terms["action_rate"] = action_rate(actions, previous)
+            total += w_rate * terms["action_rate"]
+        if w_band:
+            terms["tension_band"] = tension_band(tensions, bands)
+            total += w_band * terms["tension_band"]
+        if w_storage:
+            terms["storage"] = storage
+            total += w_storage * storage
+        return total
