@@ -327,14 +327,18 @@ def test_default_weights_reproduce_the_env_reward_exactly(mode):
     wrapped.reset(seed=3)
     policy = AdmittancePolicy(plain)
     observations = None
+    rounding = {"master": np.array([-0.36822703, -0.08145498, -0.24105966], np.float32),
+                "slave": np.array([0.2994231, 0.01986105, -0.14622837], np.float32)}
     for step in range(40):
-        actions = ACTIONS[step % 2] if step < 6 else policy.act(observations)
+        actions = rounding if step == 0 else ACTIONS[step % 2] if step < 6 else policy.act(observations)
         observations, expected, _, _, plain_infos = plain.step(actions)
         _, rewards, _, _, infos = wrapped.step(actions)
         for agent in expected:
             assert rewards[agent] == expected[agent]
+            values = infos[agent]["reward_term_values"]
             for name, value in plain_infos[agent]["reward_terms"].items():  # the env's terms, re-weighed
-                assert infos[agent]["reward_term_values"][name] == value
+                assert values[name] == value
+            assert infos[agent]["reward_components"] == weighted_components(values, wrapped.rule.weights)
 
 
 def test_default_weights_reproduce_the_centralized_view_reward_exactly():

@@ -107,7 +107,7 @@ from pettingzoo.utils import BaseParallelWrapper
 from cable_comanip_env.core.params import AGENTS, EnvConfig
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative
-from cable_comanip_env.task.rewards import Actions, Band, learner_terms, weighted_components
+from cable_comanip_env.task.rewards import Actions, Band, cable_bands, learner_terms, weighted_components
 
 
 # ---------------------------------------------------------------------------------------- weights
@@ -208,7 +208,7 @@ class WeightedTermsRule(RewardRule):
         self.weights = weights
         self.team = weights.mode is RewardMode.TEAM
         # Fails at construction, not at the first step, if the band does not fit a cable.
-        self.bands: List[Band] = [weights.band(c.breaking_tension, a) for c, a in zip(config.cables, config.agents)]
+        self.bands: List[Band] = cable_bands(config, weights)
 
     def learner(self, cables: Tuple[int, ...]) -> "Learner":
         return _TermsLearner(self.weights, [self.bands[i] for i in cables])
@@ -231,7 +231,7 @@ class _TermsLearner(Learner):
         info, actions = step.info, step.actions
         terms = learner_terms(float(info["load_position_error"]), float(info["load_attitude_error"]), actions,
                               self.previous, step.tensions, self.bands, float(info["storage"]))
-        self.previous = actions
+        self.previous = actions  # a new list every step (clip_actions), so no copy is needed
         return Contribution(weighted_components(terms, self.weights), terms)
 
 

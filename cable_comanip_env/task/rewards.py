@@ -24,8 +24,10 @@ with the terms of :data:`TERMS` (all >= 0):
 In the env each agent is a learner with one robot and one cable. ``reward.mode=team`` gives
 every agent the mean over agents of each term, hence the same reward; ``individual`` charges
 each agent its own effort, action rate and tension band. The defaults weigh only the first
-three terms, ``-(e_p + e_R + 0.01 effort)``; the env writes the unweighted terms to
-``infos[agent]["reward_terms"]``.
+three terms, ``-(e_p + e_R + 0.01 effort)``. The env reports the unweighted terms in
+``infos[agent]["reward_terms"]``: those of :data:`REWARD_TERMS` always, the others when their
+weight is nonzero (computing them every step would cost the default reward time for nothing).
+:func:`~cable_comanip_env.reward_wrappers.weighted_terms` reports all of them.
 """
 
 from __future__ import annotations
