@@ -51,7 +51,7 @@ _PER_AGENT_SECTIONS = {"cables": CableParams, "robots": RobotParams, "gains": Ad
 
 #: Largest YAML file read [bytes] (the shipped scenarios are about 2 kB).
 MAX_YAML_BYTES = 1 << 20
-#: Deepest nesting of YAML collections (a scenario needs 4).
+#: Deepest nesting of YAML collections, the top-level mapping included (a scenario needs 4).
 MAX_YAML_DEPTH = 32
 #: Most YAML nodes (scalars and collections), counting each alias as what it expands to.
 MAX_YAML_NODES = 10_000
@@ -287,7 +287,7 @@ class _BoundedLoader(yaml.SafeLoader):
     def __init__(self, stream: str, allow_aliases: bool):
         super().__init__(stream)
         self.allow_aliases = allow_aliases
-        self.open_depth = 0  # collections being composed around the current node
+        self.open_depth = 0  # collections open around the current node (the root counts)
         self.composed = 0  # nodes composed (aliases not included)
         self.extent: Dict[yaml.Node, Tuple[int, int]] = {}  # node -> (expanded nodes, expanded depth)
 
@@ -312,13 +312,14 @@ class _BoundedLoader(yaml.SafeLoader):
         if isinstance(event, yaml.ScalarEvent) and len(event.value) > MAX_YAML_SCALAR_CHARS:
             self.refuse(event, f"a scalar of {len(event.value)} characters (at most {MAX_YAML_SCALAR_CHARS}): "
                                f"{quote(event.value)}")
-        if self.open_depth >= MAX_YAML_DEPTH:
+        collection = not isinstance(event, yaml.ScalarEvent)
+        if collection and self.open_depth >= MAX_YAML_DEPTH:
             self.refuse(event, f"YAML nested more than {MAX_YAML_DEPTH} levels deep")
-        self.open_depth += 1
+        self.open_depth += collection
         try:
             node = super().compose_node(parent, index)
         finally:
-            self.open_depth -= 1
+            self.open_depth -= collection
         self.extent[node] = self._extent(node, event)
         return node
 

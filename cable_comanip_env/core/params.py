@@ -43,6 +43,10 @@ GRAVITY = 9.81  # m/s^2, along -z of the world frame
 
 #: Largest coordinate of a position, target or workspace bound [m].
 MAX_POSITION = 1e4
+#: Largest length [m]: rest lengths, the anchor offset, radii, clearances and a cable's reach at
+#: breaking (rest length + breaking tension / stiffness). With :data:`MAX_POSITION` this keeps
+#: every body far inside MuJoCo's bound of 1e10 on positions (beyond it MuJoCo resets the state).
+MAX_LENGTH = 1e6
 #: Largest magnitude of an angle or an angle range [rad] (anything beyond is a unit mistake).
 MAX_ANGLE = 1e3
 #: Longest episode [s].
@@ -131,9 +135,10 @@ class LoadParams:
         _require(a + b >= c and b + c >= a and a + c >= b,
                  f"load.inertia={quote(list(inertia))} violates the triangle inequality of a rigid body")
         object.__setattr__(self, "inertia", inertia)
-        object.__setattr__(self, "anchor_offset", _positive("load.anchor_offset", self.anchor_offset))
+        object.__setattr__(self, "anchor_offset",
+                           _positive("load.anchor_offset", self.anchor_offset, maximum=MAX_LENGTH))
         object.__setattr__(self, "angular_damping", _non_negative("load.angular_damping", self.angular_damping))
-        object.__setattr__(self, "radius", _positive("load.radius", self.radius))
+        object.__setattr__(self, "radius", _positive("load.radius", self.radius, maximum=MAX_LENGTH))
 
     @property
     def anchors_body(self) -> np.ndarray:
@@ -150,6 +155,8 @@ class CableParams:
         stiffness: k_i [N/m], at least 1e-3 (see also :func:`max_stable_physics_step`).
         rest_length: l0_i [m].
         breaking_tension: tension above which the episode terminates [N].
+
+    Lengths are at most 1e6 m, and so is the reach ``rest_length + breaking_tension / stiffness``.
     """
 
     stiffness: float = 20.0
@@ -159,8 +166,16 @@ class CableParams:
     def __post_init__(self):
         object.__setattr__(self, "stiffness",
                            _positive("cable.stiffness", self.stiffness, minimum=MIN_CABLE_STIFFNESS))
-        object.__setattr__(self, "rest_length", _positive("cable.rest_length", self.rest_length))
+        object.__setattr__(self, "rest_length", _positive("cable.rest_length", self.rest_length, maximum=MAX_LENGTH))
         object.__setattr__(self, "breaking_tension", _positive("cable.breaking_tension", self.breaking_tension))
+        _require(self.reach <= MAX_LENGTH,
+                 f"cable reach rest_length + breaking_tension / stiffness = {self.reach:.3g} m is too long "
+                 f"(at most {MAX_LENGTH:g} m)")
+
+    @property
+    def reach(self) -> float:
+        """How far the robot can be from its anchor before the cable breaks [m]."""
+        return self.rest_length + self.breaking_tension / self.stiffness
 
 
 @dataclass(frozen=True)
@@ -188,7 +203,7 @@ class RobotParams:
         object.__setattr__(self, "inertia", _positive_vector3("robot.inertia", self.inertia))
         object.__setattr__(self, "max_acceleration", _positive("robot.max_acceleration", self.max_acceleration,
                                                                minimum=MIN_ACCELERATION_LIMIT))
-        object.__setattr__(self, "radius", _positive("robot.radius", self.radius))
+        object.__setattr__(self, "radius", _positive("robot.radius", self.radius, maximum=MAX_LENGTH))
 
 
 @dataclass(frozen=True)
@@ -371,10 +386,10 @@ class TaskParams:
                  f"task.target_position={list(self.target_position)} is outside the workspace")
         set_("max_speed", _positive("task.max_speed", self.max_speed))
         set_("max_angular_speed", _positive("task.max_angular_speed", self.max_angular_speed))
-        set_("robot_clearance", _non_negative("task.robot_clearance", self.robot_clearance))
-        set_("beam_clearance", _non_negative("task.beam_clearance", self.beam_clearance))
+        set_("robot_clearance", _non_negative("task.robot_clearance", self.robot_clearance, maximum=MAX_LENGTH))
+        set_("beam_clearance", _non_negative("task.beam_clearance", self.beam_clearance, maximum=MAX_LENGTH))
         set_("success_position_tolerance", _positive("task.success_position_tolerance",
-                                                     self.success_position_tolerance))
+                                                     self.success_position_tolerance, maximum=MAX_LENGTH))
         set_("success_attitude_tolerance", _positive("task.success_attitude_tolerance",
                                                      self.success_attitude_tolerance, maximum=MAX_ANGLE))
         knows = self.slave_knows_target_position
