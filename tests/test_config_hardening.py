@@ -75,6 +75,10 @@ def test_bounded_aliases_still_work_where_allowed(tmp_path):
     file.write_text("a: &a [1, *a]\n")
     with pytest.raises(ConfigError, match="refers to a node that contains it"):
         read_yaml(file)
+    # each anchor wraps the previous one: real nesting 2, expanded nesting one more per line
+    file.write_text("\n".join(["a0: &a0 1"] + [f"a{i}: &a{i} [*a{i - 1}]" for i in range(1, 40)]) + "\n")
+    with pytest.raises(ConfigError, match=f"expands to more than {MAX_YAML_DEPTH} levels"):
+        read_yaml(file)
     file.write_text("task:\n  internal_force: &f 1.0\n")
     with pytest.raises(ConfigError, match="not allowed in scenario files"):
         load_config(file)

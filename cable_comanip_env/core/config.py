@@ -330,7 +330,7 @@ class _BoundedLoader(yaml.SafeLoader):
             children = [child for pair in node.value for child in pair]
         else:
             children = list(node.value)
-        size, depth = 1, 0
+        size, depth = 1, 1  # a collection is one level more than its deepest child (a scalar is 0)
         for child in children:
             child_size, child_depth = self.extent[child]
             size += child_size

@@ -11,10 +11,15 @@ of the paper), robot 1 is ``"slave"`` (robot 2). Per-agent parameters are stored
 that order.
 
 The dataclasses validate themselves in ``__post_init__`` (rules in
-:mod:`cable_comanip_env.core.validation`: real numbers only, finite, bounded); YAML loading,
-strict key checking and overrides live in :mod:`cable_comanip_env.core.config`. The bounds
-below keep every product of the model and of the admittance law eq. (3) finite for anything
-accepted.
+:mod:`cable_comanip_env.core.validation`: real numbers only, no bools, finite); YAML loading,
+strict key checking and overrides live in :mod:`cable_comanip_env.core.config`.
+
+Every quantity is bounded so that no product in the model, its MuJoCo simulation or the
+admittance law eq. (3) overflows for anything accepted: magnitudes at most 1e9 (SI) unless a
+tighter bound below applies (positions 1e4 m, lengths 1e6 m, episodes 1e6 s, gains 1e6), a few
+quantities that divide have a lower bound (the physics step, a cable's stiffness, a robot's
+acceleration limit, the virtual inertia's eigenvalues), and the physics step must be within the
+cables' stability limit (:func:`max_stable_physics_step`).
 """
 
 from __future__ import annotations
@@ -442,9 +447,9 @@ def max_stable_physics_step(load: LoadParams, cables: Sequence[CableParams]) -> 
     """
     stiffness = math.fsum(c.stiffness for c in cables)
     inertia = min(load.inertia[1], load.inertia[2])
-    omega_squared = stiffness * (1.0 / load.mass + load.anchor_offset ** 2 / inertia)
-    if not math.isfinite(omega_squared) or omega_squared <= 0.0:
-        return 0.0 if omega_squared > 0.0 else math.inf
+    omega_squared = stiffness * (1.0 / load.mass + load.anchor_offset ** 2 / inertia)  # [1/s^2], > 0
+    if not math.isfinite(omega_squared):
+        return 0.0
     return STABILITY_SAFETY_FACTOR * 2.0 / math.sqrt(omega_squared)
 
 

@@ -138,6 +138,11 @@ def _real_array(name: str, value: Any, expected: str, *, max_size: int = 9, max_
             return [walk(x, f"{label}[{i}]", depth + 1) for i, x in enumerate(item)]
         if depth == 0 and not isinstance(item, (str, numbers.Number, np.generic, np.ndarray)):
             raise ConfigError(f"{name}={quote(value)} must be {expected}")  # a dict, None, a set, ...
+        if depth == 0 and isinstance(item, str):
+            try:
+                return _number(label, item)  # one number (the caller checks the shape)
+            except ConfigError:
+                raise ConfigError(f"{name}={quote(value)} must be {expected}") from None
         number = _number(label, item)
         _require(math.isfinite(number), f"{label}={quote(item)} is not finite")
         return number
