@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any, Optional, Sequence, Tuple
 
-from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative
+from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, quote
 
 #: Default lower edge of the tension band [N]: a cable below it is (nearly) slack.
 DEFAULT_TAUT_TENSION = 0.5
@@ -20,13 +20,6 @@ DEFAULT_TAUT_TENSION = 0.5
 DEFAULT_HIGH_FRACTION = 0.5
 #: The weight fields, in the order of the terms of :data:`cable_comanip_env.task.rewards.TERMS`.
 WEIGHT_FIELDS: Tuple[str, ...] = ("position", "attitude", "effort", "action_rate", "tension_band", "storage")
-_MAX_QUOTE = 60  # characters of a refused value's repr in an error message
-
-
-def _quote(value: Any) -> str:
-    """A refused value's repr, cut short so that an error message stays one readable line."""
-    text = repr(value)
-    return text if len(text) <= _MAX_QUOTE else text[:_MAX_QUOTE] + "..."
 
 
 class RewardMode(str, Enum):
@@ -72,13 +65,13 @@ class RewardWeights:
         for name in WEIGHT_FIELDS:
             value = getattr(self, name)
             if name == "tension_band" and isinstance(value, (tuple, list)):
-                raise ConfigError(f"reward.tension_band={_quote(value)} is the weight of the term; "
+                raise ConfigError(f"reward.tension_band={quote(value)} is the weight of the term; "
                                   "give the band as tension_band_limits=(low, high)")
             object.__setattr__(self, name, _non_negative(f"reward.{name}", value))
         try:
             object.__setattr__(self, "mode", RewardMode(self.mode))
         except (ValueError, TypeError):
-            raise ConfigError(f"reward.mode={_quote(self.mode)} must be one of "
+            raise ConfigError(f"reward.mode={quote(self.mode)} must be one of "
                               f"{[m.value for m in RewardMode]}") from None
         object.__setattr__(self, "tension_band_limits", _band_limits(self.tension_band_limits))
 
@@ -92,7 +85,7 @@ class RewardWeights:
         for key in changes:
             if key not in names:
                 hint = difflib.get_close_matches(str(key), names, n=1)
-                raise ConfigError(f"unknown reward key {_quote(str(key))}"
+                raise ConfigError(f"unknown reward key {quote(str(key))}"
                                   + (f"; did you mean {hint[0]!r}?" if hint else f"; expected one of {names}"))
         return dataclasses.replace(self, **changes)
 
@@ -117,7 +110,7 @@ class RewardWeights:
 
 def _band_limits(value: Any) -> Tuple[float, Optional[float]]:
     if isinstance(value, str) or not isinstance(value, Sequence) or len(value) != 2:
-        raise ConfigError(f"reward.tension_band_limits={_quote(value)} must be (low, high) in N")
+        raise ConfigError(f"reward.tension_band_limits={quote(value)} must be (low, high) in N")
     low = _non_negative("reward.tension_band_limits low", value[0])
     if value[1] is None:
         return low, None
