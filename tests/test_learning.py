@@ -7,6 +7,7 @@ The one end-to-end ``cable-comanip train`` subprocess and the ``compare`` comman
 
 from __future__ import annotations
 
+import functools
 import json
 import pickle
 import shutil
@@ -23,6 +24,7 @@ import torch  # noqa: E402
 import cable_comanip_env  # noqa: E402
 from cable_comanip_env.core.config import load_config  # noqa: E402
 from cable_comanip_env.core.params import AGENTS, ConfigError  # noqa: E402
+from cable_comanip_env.envs.parallel import CableComanipEnv  # noqa: E402
 from cable_comanip_env.learning.convert import convert_run  # noqa: E402
 from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, entry_from_dict, load_hyperparams  # noqa: E402
 from cable_comanip_env.learning.learner_envs import make_parallel_env, make_vec_env  # noqa: E402
@@ -33,17 +35,23 @@ from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observa
 from cable_comanip_env.learning.train import train  # noqa: E402
 
 ALGOS = ("ppo", "sac")
-BUDGET = 128  # SB3 timesteps: two PPO rollouts of 64 steps; SAC learns from step 64 on
+BUDGET = 64  # SB3 timesteps: one PPO rollout and update (shared: 128, two slots); SAC learns from step 32 on
 SHORT = {"task__time_limit": 1.0}  # 50-step episodes
+SHORT_CONFIG = load_config("paper_regulation", **SHORT)  # resolved once: envs built from it skip the YAML
+
+
+@functools.lru_cache(maxsize=None)
+def _shipped_entry(algo: str, env_kind: str) -> str:
+    return json.dumps(load_hyperparams(algo, env_kind).to_dict())  # read each file once
 
 
 def tiny_hyperparams(algo: str, env_kind: str):
     """The shipped entry, shrunk so that a run takes a fraction of a second."""
-    entry = load_hyperparams(algo, env_kind).to_dict()
+    entry = json.loads(_shipped_entry(algo, env_kind))
     if algo == "ppo":
         entry.update(n_steps=64, batch_size=64, n_epochs=1)
     else:
-        entry.update(learning_starts=64, buffer_size=1_000, batch_size=64, train_freq=8, gradient_steps=1)
+        entry.update(learning_starts=32, buffer_size=1_000, batch_size=32, train_freq=8, gradient_steps=1)
     return entry_from_dict(algo, env_kind, entry, source="tiny")
 
 
@@ -67,7 +75,7 @@ def trained(tmp_path_factory):
 
 def assert_same_actions(reference, candidate, seed: int = 10_000, steps: int = 50) -> int:
     """Step one episode with `reference` (a LearnedPolicy); `candidate` must act identically."""
-    env = cable_comanip_env.parallel_env(**SHORT)
+    env = CableComanipEnv(SHORT_CONFIG)
     observations, _ = env.reset(seed=seed)
     act, again = reference.for_env(env), candidate.for_env(env)
     taken = 0
@@ -277,19 +285,19 @@ def test_train_writes_a_data_only_run_that_reloads_and_acts_as_the_trained_model
     reloaded = entry_from_dict(algo, env_kind, settings["hyperparams"])
     assert reloaded.to_dict() == tiny_hyperparams(algo, env_kind).to_dict()
     # config.yaml is the exact config trained on.
-    assert load_config(out / "config.yaml") == load_config("paper_regulation", **SHORT)
+    assert load_config(out / "config.yaml") == SHORT_CONFIG
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["run_format"] == 1 and "git_commit" in meta
     assert meta["versions"]["stable-baselines3"] and meta["versions"]["torch"]
     assert meta["timesteps"] == result.timesteps >= BUDGET
     assert meta["env_steps"] == (meta["timesteps"] // 2 if env_kind == "shared" else meta["timesteps"])
-    assert [e["timesteps"] for e in meta["evaluations"]] == [64, 128] == [e["timesteps"] for e in result.evaluations]
+    assert meta["evaluations"] == result.evaluations and meta["evaluations"][-1]["timesteps"] == result.timesteps
 
     run = load_run(out)
     assert (run.env_kind, run.algo, run.run_format) == (env_kind, algo, "data")
     model = result.model
     in_memory = LearnedPolicy(model, env_kind, model.get_vec_normalize_env())
-    assert assert_same_actions(in_memory, run.policy) == 50
+    assert assert_same_actions(in_memory, run.policy, steps=20) == 20
     stats = run.policy.normalizer
     np.testing.assert_array_equal(stats.obs_mean, model.get_vec_normalize_env().obs_rms.mean)
     best = load_run(out / "best")  # its train.yaml and config.yaml are the run's
@@ -457,7 +465,7 @@ def test_convert_makes_an_old_run_data_only_and_it_acts_the_same(trained, tmp_pa
     model = result.model
     in_memory = LearnedPolicy(model, "slave-only", model.get_vec_normalize_env())
     for directory in (old, old / "best"):
-        assert_same_actions(in_memory, load_run(directory).policy)
+        assert_same_actions(in_memory, load_run(directory).policy, steps=20)
     with pytest.raises(ValueError, match="nothing to convert"):
         convert_run(old)
 

@@ -2,7 +2,8 @@
 directory it writes, reloading and evaluating it, and ``cable-comanip compare`` on it, on the
 shipped runs and on an old-format (pickled) run, in-process.
 
-Every learner and algorithm is trained in-process in ``test_learning.py``.
+Every learner and algorithm is trained in-process in ``test_learning.py``; the comparison's
+plot and its other outputs are tested in ``test_comparison.py`` and ``test_cli.py``.
 """
 
 from __future__ import annotations
@@ -88,17 +89,16 @@ def test_cli_train_writes_a_data_only_run_that_reloads_and_evaluates(cli_run):
     assert load_run(out / "best").env_kind == "slave-only"
 
 
-def test_compare_runs_the_baseline_a_run_and_the_shipped_runs_on_the_same_starts(cli_run, tmp_path, capsys):
+def test_compare_runs_the_baseline_a_run_and_the_shipped_runs_on_the_same_starts(cli_run, capsys):
     out, _ = cli_run
-    plot = tmp_path / "compare.png"
     assert cli.main(["compare", str(out), "--pretrained", "--seeds", "10000:10002", "--json", "-", "--no-progress",
-                     "--plot", str(plot), *SHORT]) == 0
+                     *SHORT]) == 0
     captured = capsys.readouterr()
     payload = json.loads(captured.out)
     labels = [c["label"] for c in payload["contenders"]]
     assert labels[:2] == ["admittance", "ppo slave-only (run)"] and len(labels) == 2 + len(pretrained_runs())
     assert payload["seeds"] == [10000, 10001]
-    assert "success" in captured.err and plot.stat().st_size > 0
+    assert "success" in captured.err
     for contender in payload["contenders"]:
         assert [e["seed"] for e in contender["episodes"]] == [10000, 10001]
 

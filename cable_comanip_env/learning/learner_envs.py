@@ -90,7 +90,8 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
 
     Args:
         hyperparams: the learner's entry (env kind, ``env_kwargs``, reward, normalisation).
-        scenario: scenario name or YAML path.
+        scenario: scenario name, YAML path or :class:`~cable_comanip_env.core.params.EnvConfig`
+            (a config is not re-read for every copy).
         overrides: config overrides on top of the entry's ``env_kwargs``.
         seed: env copy ``i`` is reset first with ``seed + i`` (``shared``: slot ``2 i``'s seed).
         n_envs: env copies (default: the entry's).

@@ -47,7 +47,7 @@ from cable_comanip_env.analysis.jsonable import jsonable
 from cable_comanip_env.analysis.metrics import summarize
 from cable_comanip_env.analysis.rollout import rollout
 from cable_comanip_env.core.config import DEFAULT_SCENARIO, config_to_yaml, load_config
-from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.core.params import ConfigError, EnvConfig
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.learning.algorithms import algorithm_class
 from cable_comanip_env.learning.hyperparams import Hyperparams, load_hyperparams
@@ -73,17 +73,17 @@ class PeriodicEvaluation(BaseCallback):
     Args:
         run_dir: the run directory (``best/`` goes in it).
         hyperparams: the learner's entry.
-        scenario, overrides: the training scenario and overrides (on top of ``env_kwargs``).
+        config: the env config trained on (the scenario with ``env_kwargs`` and the overrides).
         freq: evaluate every this many SB3 timesteps.
         episodes: validation episodes per evaluation (the first of :data:`VALIDATION_SEEDS`).
         log: where the one-line evaluation reports go.
     """
 
-    def __init__(self, run_dir: Path, hyperparams: Hyperparams, scenario: Any, overrides: Mapping[str, Any],
-                 freq: int, episodes: int, log: Callable[[str], None]):
+    def __init__(self, run_dir: Path, hyperparams: Hyperparams, config: EnvConfig, freq: int, episodes: int,
+                 log: Callable[[str], None]):
         super().__init__()
         self.run_dir, self.hyperparams, self.freq, self.episodes, self.log = run_dir, hyperparams, freq, episodes, log
-        self.env = CableComanipEnv(scenario, **{**hyperparams.env_kwargs, **overrides})
+        self.env = CableComanipEnv(config)
         self.history: List[Dict[str, Any]] = []
         self.best_key: Optional[Tuple[float, float]] = None
         self.next_at = freq
@@ -214,7 +214,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         progress = _progress_bar_available(log)
 
     torch.set_num_threads(threads)
-    vec_env, _ = make_vec_env(hyperparams, scenario, overrides, seed, n_envs)
+    # Every env copy is built from the config resolved once (re-applying env_kwargs to it changes nothing).
+    vec_env, _ = make_vec_env(hyperparams, config, None, seed, n_envs)
     tensorboard = str(run_dir / "tb") if _tensorboard_available() else None
     model = algorithm_class(algo)(hyperparams.policy, vec_env, seed=seed, verbose=0, device="cpu",
                                   tensorboard_log=tensorboard, policy_kwargs=hyperparams.sb3_policy_kwargs(),
@@ -225,7 +226,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
                 "overrides": overrides, "n_envs": n_envs or hyperparams.n_envs, "hyperparams_file": hyperparams.source,
                 "hyperparams": hyperparams.to_dict()}
     (run_dir / "train.yaml").write_text(yaml.safe_dump(settings, sort_keys=False))
-    callback = PeriodicEvaluation(run_dir, hyperparams, scenario, overrides, freq, episodes, log) if freq else None
+    callback = PeriodicEvaluation(run_dir, hyperparams, config, freq, episodes, log) if freq else None
 
     log(f"training {algo} on {env_kind} for {timesteps:,d} timesteps (seed {seed}) -> {run_dir}")
     start = time.perf_counter()
