@@ -341,6 +341,39 @@ def test_default_weights_reproduce_the_env_reward_exactly(mode):
             assert infos[agent]["reward_components"] == weighted_components(values, wrapped.rule.weights)
 
 
+@pytest.mark.parametrize("mode", ["team", "individual"])
+def test_the_env_and_weighted_terms_share_one_reward_for_any_weights(mode):
+    reward = {**ALL_WEIGHTS, "mode": mode, "tension_band_limits": [3.9, 4.0]}
+    plain = cable_comanip_env.parallel_env(reward=reward)
+    wrapped = weighted_terms(cable_comanip_env.parallel_env(reward=reward))
+    _, infos = plain.reset(options=exact_start(plain))
+    wrapped.reset(options=exact_start(wrapped))
+    assert set(infos["master"]["reward_terms"]) == set(TERM_NAMES)
+    assert infos["master"]["reward_terms"]["effort"] == infos["master"]["reward_terms"]["action_rate"] == 0.0
+    for actions in ACTIONS * 2:
+        _, expected, _, _, plain_infos = plain.step(actions)
+        _, rewards, _, _, infos = wrapped.step(actions)
+        for agent in expected:
+            assert plain_infos[agent]["reward_terms"] == infos[agent]["reward_term_values"]
+            assert rewards[agent] == expected[agent]
+    assert plain_infos["master"]["reward_terms"]["action_rate"] > 0
+
+
+def test_the_env_reports_the_always_terms_and_the_weighted_others():
+    env = cable_comanip_env.parallel_env()
+    _, infos = env.reset(seed=0)
+    assert tuple(infos["slave"]["reward_terms"]) == REWARD_TERMS
+    env = cable_comanip_env.parallel_env(reward={"tension_band": 0.5})
+    env.reset(seed=0)
+    _, _, _, _, infos = env.step(ACTIONS[0])
+    assert tuple(infos["slave"]["reward_terms"]) == REWARD_TERMS + ("tension_band",)
+
+
+def test_the_env_refuses_a_band_that_does_not_fit_a_cable():
+    with pytest.raises(ConfigError, match=r"tension_band_limits low=3\.0 N is not below .* slave cable"):
+        cable_comanip_env.parallel_env(cables__slave__breaking_tension=6.0, reward={"tension_band_limits": [3.0, None]})
+
+
 def test_default_weights_reproduce_the_centralized_view_reward_exactly():
     plain, wrapped = CentralizedView(), weighted_terms(CentralizedView())
     plain.reset(seed=6)
