@@ -22,6 +22,7 @@ pytest.importorskip("stable_baselines3")
 import torch  # noqa: E402
 
 import cable_comanip_env  # noqa: E402
+from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS  # noqa: E402
 from cable_comanip_env.core.config import load_config  # noqa: E402
 from cable_comanip_env.core.params import AGENTS, ConfigError  # noqa: E402
 from cable_comanip_env.envs.parallel import CableComanipEnv  # noqa: E402
@@ -32,7 +33,7 @@ from cable_comanip_env.learning.normalization import NormalizationStats  # noqa:
 from cable_comanip_env.learning.policies import LearnedPolicy, load_run  # noqa: E402
 from cable_comanip_env.learning.pretrained import pretrained_runs  # noqa: E402
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation  # noqa: E402
-from cable_comanip_env.learning.train import train  # noqa: E402
+from cable_comanip_env.learning.train import MAX_TRAINING_SEED, VALIDATION_SEEDS, train  # noqa: E402
 
 ALGOS = ("ppo", "sac")
 BUDGET = 64  # SB3 timesteps: one PPO rollout and update (shared: 128, two slots); SAC learns from step 32 on
@@ -305,6 +306,11 @@ def test_train_writes_a_data_only_run_that_reloads_and_acts_as_the_trained_model
     assert assert_same_actions(best.policy, best.policy, steps=5) == 5
 
 
+def test_training_validation_and_held_out_seeds_never_overlap():
+    assert MAX_TRAINING_SEED < VALIDATION_SEEDS[0] and VALIDATION_SEEDS[-1] < FIRST_HELD_OUT_SEED
+    assert HELD_OUT_SEEDS[0] >= FIRST_HELD_OUT_SEED
+
+
 def test_train_refuses_a_directory_that_already_holds_a_run(trained):
     result, _ = trained("ppo", "slave-only")
     with pytest.raises(FileExistsError, match="policy.pt exists"):
@@ -321,6 +327,7 @@ def test_train_refuses_a_directory_that_already_holds_a_run(trained):
     ({"timesteps": 0}, "timesteps=0 must be >= 1"),
     ({"eval_episodes": 0}, "eval_episodes=0"),
     ({"overrides": {"internal_forc": 1.0}}, "internal_forc"),
+    ({"seed": 4_000, "n_envs": 1_001}, "validation seeds"),  # copy 1000 would reset with seed 5000
 ])
 def test_train_refuses_bad_arguments_before_writing_anything(tmp_path, kwargs, message):
     out = tmp_path / "run"
@@ -486,3 +493,13 @@ def test_pretrained_runs_are_data_only_small_and_act():
         assert settings["scenario"] == "paper_regulation" and settings["seed"] < 5_000
         run = load_run(path)
         assert_same_actions(run.policy, run.policy, steps=3)
+
+
+def test_loading_a_run_leaves_the_callers_random_numbers_alone(trained):
+    """Rebuilding the network draws initial weights; that must not shift the caller's torch stream."""
+    result, _ = trained("ppo", "centralized")
+    torch.manual_seed(0)
+    expected = torch.rand(3)
+    torch.manual_seed(0)
+    load_run(result.run_dir)
+    assert torch.equal(torch.rand(3), expected)

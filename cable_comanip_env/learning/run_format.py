@@ -80,9 +80,8 @@ def load_state_dict(path: Union[str, Path]) -> Dict[str, torch.Tensor]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, TypeError, AttributeError) as error:
-        first = str(error).strip().splitlines()[0][:200] if str(error).strip() else type(error).__name__
         raise ValueError(f"{path}: not a data-only weights file (torch.load with weights_only=True refused it: "
-                         f"{first})") from None
+                         f"{_torch_reason(error)}); nothing in it was run") from None
     if not isinstance(state, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor)
                                               for k, v in state.items()):
         raise ValueError(f"{path}: expected a mapping of parameter names to tensors, got {type(state).__name__}")
@@ -90,6 +89,16 @@ def load_state_dict(path: Union[str, Path]) -> Dict[str, torch.Tensor]:
         if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
             raise ValueError(f"{path}: parameter {name[:60]!r} has non-finite values")
     return state
+
+
+def _torch_reason(error: BaseException) -> str:
+    """The informative part of torch.load's refusal, short (its message also advises weights_only=False)."""
+    text = " ".join(str(error).split())
+    marker = "WeightsUnpickler error:"
+    if marker in text:
+        detail = text.split(marker, 1)[1].split(". ", 1)[0].split(" Check the documentation", 1)[0].strip()
+        return f"{detail or 'unsupported content'}"[:160]
+    return (text or type(error).__name__)[:160]
 
 
 def build_policy(hyperparams: Hyperparams, observation_space: spaces.Space, action_space: spaces.Space) -> BasePolicy:

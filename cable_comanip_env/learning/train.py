@@ -21,7 +21,7 @@ Nothing in it is a pickle (:mod:`~cable_comanip_env.learning.run_format`), so
 
 Seeds: training env copy ``i`` is reset first with ``seed + i`` (then its own generator
 continues), the periodic evaluation uses :data:`VALIDATION_SEEDS`, and the comparison's
-held-out seeds (:data:`cable_comanip_env.tools.compare.HELD_OUT_SEEDS`) lie above both, so the
+held-out seeds (:data:`cable_comanip_env.analysis.seeds.HELD_OUT_SEEDS`) lie above both, so the
 three never overlap.
 """
 
@@ -202,6 +202,11 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     timesteps = int(timesteps if timesteps is not None else hyperparams.n_timesteps)
     if timesteps < 1:
         raise ConfigError(f"timesteps={timesteps} must be >= 1")
+    copies = int(n_envs or hyperparams.n_envs)
+    slots = copies * (2 if env_kind == "shared" else 1)  # the shared learner seeds slot 2 i's copy with seed + 2 i
+    if seed + slots > VALIDATION_SEEDS[0]:
+        raise ConfigError(f"seed={seed} with {copies} env copies would reset copies with the validation seeds "
+                          f"(from {VALIDATION_SEEDS[0]}); use a smaller seed or fewer copies")
     freq = hyperparams.eval_freq if eval_freq is None else int(eval_freq)
     episodes = hyperparams.eval_episodes if eval_episodes is None else int(eval_episodes)
     if freq < 0 or episodes < 1 or episodes > len(VALIDATION_SEEDS):
