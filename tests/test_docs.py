@@ -16,6 +16,7 @@ reward term or a default weight, rewrite every marked table with::
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import subprocess
@@ -263,6 +264,61 @@ def test_architecture_page_names_every_module():
     assert modules
     missing = [str(p.relative_to(ROOT)) for p in modules if not re.search(rf"^\s+{re.escape(p.name)}\s", page, re.M)]
     assert not missing, f"docs/architecture.md has no line for {missing}"
+
+
+_LAYERS = ("core", "sim", "task", "envs", "analysis", "learning", "tools")
+_DOTTED = re.compile(r"`((?:cable_comanip_env|baselines|" + "|".join(_LAYERS) + r")(?:\.\w+)*)[`(]")
+_PATH = re.compile(r"`([\w.-]+(?:/[\w.-]+)+\.(?:py|yaml|md|json|png|toml))`")
+
+
+def resolve(dotted: str) -> object:
+    """The module or attribute a dotted name in the docs stands for (layer names are the package's)."""
+    if dotted.split(".")[0] in _LAYERS:
+        dotted = f"cable_comanip_env.{dotted}"
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            found: object = importlib.import_module(".".join(parts[:cut]))
+        except ModuleNotFoundError:
+            continue
+        for attribute in parts[cut:]:
+            found = getattr(found, attribute)
+        return found
+    raise ModuleNotFoundError(dotted)
+
+
+@pytest.mark.parametrize("path", markdown_files(), ids=lambda p: p.name)
+def test_named_modules_objects_and_files_exist(path):
+    """Every `cable_comanip_env.x.y` (or `core.x`, ...) and every `dir/file.ext` a page names is real."""
+    text = path.read_text(encoding="utf-8")
+    stale = []
+    for dotted in sorted(set(_DOTTED.findall(text))):
+        if "." not in dotted and dotted in _LAYERS:
+            continue  # a bare layer word such as `core` is prose, not a name
+        try:
+            resolve(dotted)
+        except (ImportError, AttributeError):
+            stale.append(dotted)
+    for name in sorted(set(_PATH.findall(text))):
+        if not any((base / name).exists() for base in (ROOT, path.parent)):
+            stale.append(name)
+    assert not stale, f"{path.name} names what does not exist: {stale}"
+
+
+def test_name_check_can_fail():
+    assert resolve("core.statics.equilibrium") is importlib.import_module("cable_comanip_env.core.statics").equilibrium
+    with pytest.raises(AttributeError):
+        resolve("cable_comanip_env.core.statics.no_such_function")
+    with pytest.raises((ImportError, AttributeError)):
+        resolve("cable_comanip_env.maths")  # the pre-layer module, gone
+
+
+def test_architecture_tree_lists_only_existing_modules():
+    page = (DOCS / "architecture.md").read_text(encoding="utf-8")
+    existing = {p.name for base in ("cable_comanip_env", "baselines") for p in (ROOT / base).rglob("*.py")}
+    listed = set(re.findall(r"^\s+(\w+\.py)\s", page, flags=re.M))
+    assert listed, "the module tree of docs/architecture.md is missing"
+    assert not listed - existing, f"docs/architecture.md lists modules that do not exist: {sorted(listed - existing)}"
 
 
 def _write() -> None:
