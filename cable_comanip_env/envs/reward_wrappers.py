@@ -104,9 +104,9 @@ import numpy as np
 import pettingzoo
 from pettingzoo.utils import BaseParallelWrapper
 
-from cable_comanip_env.core.params import AGENTS, EnvConfig
+from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
-from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative
+from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, quote
 from cable_comanip_env.task.rewards import Actions, Band, cable_bands, learner_terms, weighted_components
 
 
@@ -388,10 +388,11 @@ def _config_of(env: Any) -> EnvConfig:
     return config
 
 
-def _cable_index(agent: Any) -> int:
-    if agent not in AGENTS:
-        raise ValueError(f"unknown agent {agent!r}; reward wrappers expect agents among {list(AGENTS)}")
-    return AGENTS.index(agent)
+def _cable_index(agent: Any, config: EnvConfig) -> int:
+    """The index of the agent's robot and cable in the config (agent order)."""
+    if agent not in config.agents:
+        raise ValueError(f"unknown agent {quote(agent)}; reward wrappers expect agents among {list(config.agents)}")
+    return config.agents.index(agent)
 
 
 class RewardParallelWrapper(BaseParallelWrapper):
@@ -403,9 +404,9 @@ class RewardParallelWrapper(BaseParallelWrapper):
 
     def __init__(self, env: pettingzoo.ParallelEnv, rule: RewardRule):
         super().__init__(env)
-        _config_of(env)
+        config = _config_of(env)
         self.rule = rule
-        self._learners = {agent: rule.learner((_cable_index(agent),)) for agent in env.possible_agents}
+        self._learners = {agent: rule.learner((_cable_index(agent, config),)) for agent in env.possible_agents}
 
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         observations, infos = self.env.reset(seed=seed, options=options)
@@ -444,14 +445,14 @@ class RewardGymWrapper(gymnasium.Wrapper):
 
     def __init__(self, env: gymnasium.Env, rule: RewardRule):
         super().__init__(env)
-        _config_of(env)
+        config = _config_of(env)
         controlled = getattr(env.unwrapped, "controlled_agents", None)
         if not controlled:
             raise ValueError(f"{type(env.unwrapped).__name__} has no 'controlled_agents': reward wrappers need a "
                              "Gymnasium view of cable_comanip_env")
         self.controlled_agents = tuple(controlled)
         self.rule = rule
-        self._learner = rule.learner(tuple(_cable_index(a) for a in self.controlled_agents))
+        self._learner = rule.learner(tuple(_cable_index(a, config) for a in self.controlled_agents))
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         observation, info = self.env.reset(seed=seed, options=options)

@@ -231,7 +231,8 @@ class RewardFunction:
     Plain Python floats throughout: it runs at every env step. The terms of :data:`REWARD_TERMS`
     are always computed and reported; ``action_rate``, ``tension_band`` and ``storage`` only when
     their weight is nonzero (then :attr:`terms` lists them), so the default reward costs no more
-    than the three terms it weighs. The reward is the sum of :func:`weighted_reward`, bit for bit.
+    than the three terms it weighs. Each reward is :func:`weighted_reward` of the agent's terms, bit
+for bit (the same sum in the same order).
 
     Args:
         config: the env's config: its agents, its ``reward`` weights, its cables' breaking tensions.
@@ -250,6 +251,7 @@ class RewardFunction:
         #: The names of the terms reported by each call, in the order of :data:`TERMS`.
         self.terms: Tuple[str, ...] = tuple(term.name for term in TERMS if term.name in REWARD_TERMS
                                             or getattr(w, term.weight) != 0.0)
+        self._base = (w.position, w.attitude, w.effort)
         self._weights = (w.position, w.attitude, w.effort, w.action_rate, w.tension_band, w.storage)
         self._rate = w.action_rate != 0.0
         self._extra = self._rate or w.tension_band != 0.0 or w.storage != 0.0
@@ -276,7 +278,7 @@ class RewardFunction:
             ``(rewards, terms)``: per agent, in agent order, its reward and a new dict of its
             terms (the names of :attr:`terms`).
         """
-        w_position, w_attitude, w_effort = self._weights[:3]
+        w_position, w_attitude, w_effort = self._base
         n = len(actions)
         previous = self._previous
         if self._rate:
