@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, List, Optional, Protocol, Sequence, Union
+from typing import Any, List, Optional, Protocol, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -86,11 +86,12 @@ def _log_values(values: np.ndarray) -> np.ndarray:
     return np.maximum(values, _LOG_FLOOR)
 
 
-def _finish(figure: Any, axes: Any, position_tolerance: float, attitude_tolerance: float, title: str,
+def _finish(figure: Any, axes: Any, tolerances: Sequence[Tuple[float, float]], title: str,
             path: Union[str, Path]) -> Path:
-    """Tolerance lines, labels, grid, title; save to `path` and close the figure."""
+    """Tolerance lines ((position [m], attitude [rad]) per column), labels, grid, title; save to
+    `path` and close the figure."""
     plt = pyplot()
-    for top, bottom in zip(axes[0], axes[1]):
+    for top, bottom, (position_tolerance, attitude_tolerance) in zip(axes[0], axes[1], tolerances):
         top.axhline(position_tolerance, color="k", ls="--", lw=0.8)
         bottom.axhline(math.degrees(attitude_tolerance), color="k", ls="--", lw=0.8)
         bottom.set_xlabel("time [s]")
@@ -135,7 +136,7 @@ def plot_cases(cases: Sequence[_Case], path: Union[str, Path], title: Optional[s
             top.semilogy(trace.time, _log_values(trace.position_error), lw=1.0, label=label)
             bottom.semilogy(trace.time, _log_values(np.degrees(trace.attitude_error)), lw=1.0, label=label)
         top.set_title(f"t_L = {force_text(case.internal_force)} N")
-    return _finish(figure, axes, cases[0].position_tolerance, cases[0].attitude_tolerance,
+    return _finish(figure, axes, [(c.position_tolerance, c.attitude_tolerance) for c in cases],
                    f"{title or cases[0].scenario} (dashed: success tolerances)", path)
 
 
@@ -182,5 +183,5 @@ def plot_comparison(comparison: _Comparison, path: Union[str, Path], title: Opti
     top.plot([], [], color="k", ls="--", lw=0.8, label="success tolerance")  # legend entry of the dashed lines
     default = (f"{comparison.scenario}, t_L = {force_text(comparison.internal_force)} N, "
                f"{len(comparison.seeds)} seeds: median and 10-90 % band")
-    return _finish(figure, axes, comparison.position_tolerance, comparison.attitude_tolerance, title or default,
+    return _finish(figure, axes, [(comparison.position_tolerance, comparison.attitude_tolerance)], title or default,
                    path)
