@@ -477,6 +477,22 @@ def test_convert_makes_an_old_run_data_only_and_it_acts_the_same(trained, tmp_pa
         convert_run(old)
 
 
+def test_convert_is_all_or_nothing(trained, tmp_path):
+    """best/ failing to load leaves the run exactly as it was: no half-converted directory."""
+    result, _ = trained("ppo", "slave-only")
+    old = tmp_path / "old"
+    (old / "best").mkdir(parents=True)
+    for name in ("train.yaml", "config.yaml", "metadata.json"):
+        shutil.copy(result.run_dir / name, old / name)
+    result.model.save(old / "model.zip")
+    result.model.get_vec_normalize_env().save(str(old / "vecnormalize.pkl"))
+    (old / "best" / "model.zip").write_bytes(b"not a zip archive")
+    before = {p.relative_to(old): p.read_bytes() for p in old.rglob("*") if p.is_file()}
+    with pytest.raises(ValueError, match="zip"):  # SB3 on the broken archive
+        convert_run(old, remove_old=True, check_steps=5)
+    assert {p.relative_to(old): p.read_bytes() for p in old.rglob("*") if p.is_file()} == before
+
+
 # ---------------------------------------------------------------------------- shipped runs
 def test_pretrained_runs_are_data_only_small_and_act():
     runs = pretrained_runs()

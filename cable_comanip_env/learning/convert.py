@@ -61,22 +61,22 @@ def convert_run(path: Union[str, Path], remove_old: bool = False, check_steps: i
                          f"{POLICY_FILE}); nothing to convert")
     directories = [path] + ([path / "best"] if run_format(path / "best") == "pickle" else [])
     record: Dict[str, Any] = {"from": {}, "to": {}, "checked_env_steps": {}}
-    for directory in directories:
-        key = "run" if directory == path else "best"
-        record["from"][key] = _digests(directory, PICKLE_FILES)
-        old = load_run(directory, trust=True)
-        model = old.policy.model
-        normalizer = old.policy.normalizer
-        save_policy(directory, model.policy,
-                    NormalizationStats.from_vec_normalize(normalizer) if normalizer is not None else None)
-        try:
-            new = load_run(directory)
-            record["checked_env_steps"][key] = _check_same_actions(old, new, check_steps)
-        except Exception:
+    try:
+        for directory in directories:
+            key = "run" if directory == path else "best"
+            record["from"][key] = _digests(directory, PICKLE_FILES)
+            old = load_run(directory, trust=True)
+            normalizer = old.policy.normalizer
+            save_policy(directory, old.policy.model.policy,
+                        NormalizationStats.from_vec_normalize(normalizer) if normalizer is not None else None)
+            record["checked_env_steps"][key] = _check_same_actions(old, load_run(directory), check_steps)
+            record["to"][key] = _digests(directory, (POLICY_FILE, NORMALIZATION_FILE))
+    except BaseException:
+        # All or nothing: a half-converted run would load as data-only with an unconverted best/.
+        for directory in directories:
             for name in (POLICY_FILE, NORMALIZATION_FILE):
                 (directory / name).unlink(missing_ok=True)
-            raise
-        record["to"][key] = _digests(directory, (POLICY_FILE, NORMALIZATION_FILE))
+        raise
     record.update({"created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "by": f"cable_comanip_env {__version__}",
                    "git_commit": git_commit(), "versions": package_versions(), "removed_old_files": remove_old})
     meta_file = path / "metadata.json"

@@ -1,7 +1,7 @@
 """Trained models as policies of the parallel env, for evaluation and the comparison.
 
 A :class:`LearnedPolicy` turns an SB3 model of any learner into the evaluation contract
-``observations dict -> actions dict`` on the parallel env (see :mod:`cable_comanip_env.tools.evaluate`):
+``observations dict -> actions dict`` on the parallel env (see :mod:`cable_comanip_env.analysis.rollout`):
 
 * ``slave-only`` / ``master-only``: the model acts for its robot from that robot's own
   observation; the other robot runs the admittance baseline, as in training;
