@@ -248,6 +248,14 @@ def test_numpy_numbers_are_numbers():
     ({"cables__slave__breaking_tension": 1e9}, r"reach .* too long"),
     ({"robots__master__max_acceleration": 1e-9}, "must be >= 0.001"),
     ({"internal_force": -1e10}, "too large in magnitude"),
+    ({"robots__master__max_acceleration": 1e9, "physics_step": 0.1, "control_period": 100.0, "time_limit": 1e3},
+     r"robots.master.max_acceleration: an acceleration of 1e\+09 m/s\^2 gains 1e\+11 m/s in one "
+     r"task.control_period=100 s and travels 5e\+12 m; each must be at most 1e\+09"),
+    ({"load": {"mass": 1e-3, "inertia": [1e-3] * 3}, "cables__slave__breaking_tension": 1.9e7},
+     r"the load pulled by its cables at breaking tension .* an acceleration of 1.9e\+10 m/s\^2"),
+    ({"load": {"mass": 10.0, "anchor_offset": 1e3, "inertia": [1e3] * 3}, "cables__slave__breaking_tension": 1e9,
+      "cables__slave__stiffness": 1e4, "physics_step": 1e-4},
+     r"the load turned by its cables .* rad/s\^2"),
 ])
 def test_bounds_refuse_what_would_overflow(overrides, message):
     refusal(message, **overrides)
@@ -376,8 +384,10 @@ CORNERS = {
     "light-stiff": dict(load={"mass": 1e-3, "inertia": [1e-3, 1e-3, 1e-3]}, cables__master__stiffness=1.0,
                         cables__slave__stiffness=1.0, physics_step=1e-3),
     "fast-robots": dict(robots={a: {"max_acceleration": 1e9} for a in AGENTS}, max_speed=1e9),
-    "stiff-cables": dict(cables={a: {"stiffness": 1e6, "breaking_tension": 1e9} for a in AGENTS},
+    "stiff-cables": dict(cables={a: {"stiffness": 1e6, "breaking_tension": 4e8} for a in AGENTS},
                          physics_step=5e-4, control_period=0.02),
+    "fast-robots-long-period": dict(robots={a: {"max_acceleration": 1e9} for a in AGENTS}, max_speed=1e9,
+                                    physics_step=0.01, control_period=1.0, time_limit=100.0),
     "noisy": dict(task__observation_noise={"position": 1e9, "velocity": 1e9, "force": 1e9}),
 }
 

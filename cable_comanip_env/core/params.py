@@ -458,7 +458,8 @@ class EnvConfig:
     """Everything that defines a scenario. Per-agent tuples are in the order of :attr:`agents`.
 
     Besides each section's own checks, the whole config needs a positive definite master
-    stiffness K_A1 and a physics step within :func:`max_stable_physics_step`.
+    stiffness K_A1, a physics step within :func:`max_stable_physics_step`, and accelerations that
+    keep every body inside MuJoCo's range over one control period.
     """
 
     load: LoadParams = field(default_factory=LoadParams)
@@ -486,6 +487,35 @@ class EnvConfig:
                  f"stiffness {' + '.join(f'{c.stiffness:g}' for c in self.cables)} N/m on the load "
                  f"(m_L={self.load.mass:g} kg, d={self.load.anchor_offset:g} m, "
                  f"J_perp={min(self.load.inertia[1:]):g} kg m^2) needs physics_step <= {limit:.3g} s")
+        self._check_motion_per_control_period()
+
+    def _check_motion_per_control_period(self) -> None:
+        """No body can leave MuJoCo's range (1e10 on accelerations, velocities and positions;
+        beyond it MuJoCo resets the state) within one control period T, with a margin of 10.
+
+        A robot accelerates at most at its limit; the load at most by both cables at breaking
+        tension plus gravity (a cable pulling harder breaks, which ends the episode at the end of
+        the period), linearly ``sum(t_break) / m_L + g`` and in rotation
+        ``sum(t_break) d / min(J_y, J_z)``. Each such acceleration a needs a <= 1e9, a T <= 1e9
+        and (for translations) a T^2 / 2 <= 1e9.
+        """
+        period = self.task.control_period
+        breaking = math.fsum(c.breaking_tension for c in self.cables)
+        bodies = [(f"robots.{agent}.max_acceleration", robot.max_acceleration, "m/s^2", True)
+                  for agent, robot in zip(self.agents, self.robots)]
+        bodies.append((f"the load pulled by its cables at breaking tension ({breaking:g} N, m_L={self.load.mass:g} kg)",
+                       breaking / self.load.mass + GRAVITY, "m/s^2", True))
+        bodies.append((f"the load turned by its cables at breaking tension ({breaking:g} N, "
+                       f"d={self.load.anchor_offset:g} m, J_perp={min(self.load.inertia[1:]):g} kg m^2)",
+                       breaking * self.load.anchor_offset / min(self.load.inertia[1:]), "rad/s^2", False))
+        for what, acceleration, unit, moves in bodies:
+            gained = acceleration * period
+            travel = 0.5 * acceleration * period ** 2 if moves else 0.0
+            _require(acceleration <= MAX_QUANTITY and gained <= MAX_QUANTITY and travel <= MAX_QUANTITY,
+                     f"{what}: an acceleration of {acceleration:.3g} {unit} gains {gained:.3g} "
+                     f"{unit.replace('^2', '')} in one task.control_period={period:g} s"
+                     + (f" and travels {travel:.3g} m" if moves else "")
+                     + f"; each must be at most {MAX_QUANTITY:g} (MuJoCo resets a state beyond 1e10)")
 
     @property
     def agents(self) -> Tuple[str, ...]:
