@@ -1,4 +1,4 @@
-"""The simulator against the paper's theory (Tognon et al., RA-L 2018; ``../shared/MODEL.md``).
+"""The simulator against the paper's theory (Tognon et al., RA-L 2018; see docs/model.md).
 
 What is checked, and against what:
 

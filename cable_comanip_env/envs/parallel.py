@@ -61,11 +61,14 @@ class CableComanipEnv(ParallelEnv):
     measurement noise: ``task.observation_noise``.
 
     ## Rewards
+    ``r = -sum(reward.<weight> * term)`` over the terms of :mod:`cable_comanip_env.task.rewards`.
     Team reward by default: ``-(1.0 e_p + 1.0 e_R + 0.01 effort)`` with e_p the load position
     error [m], e_R the angle between R_L e1 and R̄_L e1 [rad], effort the squared norm |a|²
-    of an agent's clipped action, averaged over both agents (weights: ``reward.*``;
-    ``reward.mode=individual`` charges each agent its own effort). Unweighted terms in
-    ``infos[agent]["reward_terms"]``.
+    of an agent's clipped action, averaged over the agents (``reward.mode=individual``
+    charges each agent its own). ``action_rate`` (|a_t - a_t-1|²), ``tension_band`` (squared N
+    outside ``reward.tension_band_limits``) and ``storage`` (V [J]) weigh 0 by default.
+    ``infos[agent]["reward_terms"]`` holds the unweighted position error, attitude error and
+    effort, plus every other term of nonzero weight.
 
     ## Starting State
     Load position = target ± 0.3 m per axis, pitch ± 0.3 rad, yaw ± 0.5 rad (uniform,
