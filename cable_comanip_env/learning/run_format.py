@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import pickle
 from pathlib import Path
-from typing import Any, Dict, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, Tuple, Union
 
 import torch
 from gymnasium import spaces
@@ -117,9 +117,9 @@ def build_policy(hyperparams: Hyperparams, observation_space: spaces.Space, acti
                           f"(expected one of {sorted(aliases)})")
     # The algorithms pass use_sde to the policy constructor themselves (PPO directly, SAC via policy_kwargs).
     use_sde = bool(hyperparams.algo_kwargs.get("use_sde", False))
+    kwargs = {**hyperparams.sb3_policy_kwargs(), "optimizer_class": ActingOnlyOptimizer}
     with torch.random.fork_rng(devices=[]):
-        policy = aliases[hyperparams.policy](observation_space, action_space, _no_learning, use_sde=use_sde,
-                                             **hyperparams.sb3_policy_kwargs())
+        policy = aliases[hyperparams.policy](observation_space, action_space, _no_learning, use_sde=use_sde, **kwargs)
     policy.set_training_mode(False)
     return policy
 
@@ -159,6 +159,24 @@ def load_policy(directory: Union[str, Path], hyperparams: Hyperparams, observati
     elif stats_file.is_file():
         raise ValueError(f"{stats_file} exists but the run's hyperparameters say normalize: false")
     return policy, stats
+
+
+class ActingOnlyOptimizer:
+    """The optimizer of a loaded policy, which only acts.
+
+    SB3's policies build their optimizer in the constructor, and building any torch optimizer
+    imports ``torch._dynamo`` (about 1.5 s of CPU), which loading a run for evaluation does not
+    need. Stepping it is an error: train from the algorithm, not from a loaded policy.
+    """
+
+    def __init__(self, params: Any, lr: float = 0.0, **kwargs: Any) -> None:
+        self.param_groups: List[Dict[str, Any]] = []
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        """Nothing to clear."""
+
+    def step(self, closure: Any = None) -> None:
+        raise RuntimeError("this policy was loaded to act (load_run); it has no optimizer to step")
 
 
 def _no_learning(_progress_remaining: float) -> float:
