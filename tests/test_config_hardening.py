@@ -248,6 +248,10 @@ def test_numpy_numbers_are_numbers():
     ({"cables__slave__breaking_tension": 1e9}, r"reach .* too long"),
     ({"robots__master__max_acceleration": 1e-9}, "must be >= 0.001"),
     ({"internal_force": -1e10}, "too large in magnitude"),
+    ({"load": {"mass": 1e9}, "cables__master__stiffness": 0.01},
+     r"cables.master: the start tension .* 4.91e\+09 N\) stretches cable.stiffness=0.01 N/m by up to 4.91e\+11 m"),
+    ({"internal_force": 1e9, "cables__master__stiffness": 2e4, "cables__slave__stiffness": 0.01},
+     r"cables.slave: the start tension"),
     ({"robots__master__max_acceleration": 1e9, "physics_step": 0.1, "control_period": 100.0, "time_limit": 1e3},
      r"robots.master.max_acceleration: an acceleration of 1e\+09 m/s\^2 gains 1e\+11 m/s in one "
      r"task.control_period=100 s and travels 5e\+12 m; each must be at most 1e\+09"),

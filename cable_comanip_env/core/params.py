@@ -458,8 +458,9 @@ class EnvConfig:
     """Everything that defines a scenario. Per-agent tuples are in the order of :attr:`agents`.
 
     Besides each section's own checks, the whole config needs a positive definite master
-    stiffness K_A1, a physics step within :func:`max_stable_physics_step`, and accelerations that
-    keep every body inside MuJoCo's range over one control period.
+    stiffness K_A1, a physics step within :func:`max_stable_physics_step`, a start stretch of the
+    cables of at most 1e6 m, and accelerations that keep every body inside MuJoCo's range over
+    one control period.
     """
 
     load: LoadParams = field(default_factory=LoadParams)
@@ -487,7 +488,19 @@ class EnvConfig:
                  f"stiffness {' + '.join(f'{c.stiffness:g}' for c in self.cables)} N/m on the load "
                  f"(m_L={self.load.mass:g} kg, d={self.load.anchor_offset:g} m, "
                  f"J_perp={min(self.load.inertia[1:]):g} kg m^2) needs physics_step <= {limit:.3g} s")
+        self._check_start_stretch()
         self._check_motion_per_control_period()
+
+    def _check_start_stretch(self) -> None:
+        """The robots start at the equilibrium of Theorem 1, cable i stretched by |f̄_i| / k_i with
+        |f̄_i| = |m_L g e3 / 2 +- t_L R_L e1| <= m_L g / 2 + |t_L| for any attitude: that stretch
+        must be at most :data:`MAX_LENGTH` (else the robots would start beyond MuJoCo's range)."""
+        tension = 0.5 * self.load.mass * GRAVITY + abs(self.task.internal_force)
+        for agent, cable in zip(self.agents, self.cables):
+            stretch = tension / cable.stiffness
+            _require(stretch <= MAX_LENGTH,
+                     f"cables.{agent}: the start tension (up to m_L g / 2 + |t_L| = {tension:.3g} N) stretches "
+                     f"cable.stiffness={cable.stiffness:g} N/m by up to {stretch:.3g} m (at most {MAX_LENGTH:g} m)")
 
     def _check_motion_per_control_period(self) -> None:
         """No body can leave MuJoCo's range (1e10 on accelerations, velocities and positions;
