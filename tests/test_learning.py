@@ -124,13 +124,19 @@ def test_shipped_hyperparameters_load(algo, env_kind):
 @pytest.mark.parametrize("entry, message", [
     ({"n_step": 128}, "unknown key 'n_step'; did you mean 'n_steps'"),
     ({"seed": 3}, "'seed' is set by `cable-comanip train`"),
-    ({"n_envs": 0}, "n_envs=0 must be >= 1"),
+    ({"n_envs": 0}, "n_envs=0 must be a whole number in 1..1,024"),
     ({"n_timesteps": 1.5}, "whole number"),
     ({"normalize": "yes"}, "normalize must be"),
     ({"policy_kwargs": {"activation_fn": "sigmoid"}}, "activation_fn"),
     ({"reward": {"potential_shapng": {}}}, "'potential_shapng'; did you mean 'potential_shaping'"),
     ({"reward": {"potential_shaping": {"gamma": 0.9}}}, "algorithm's gamma"),
-    ({"gamma": 1.5}, r"gamma=1.5 must be in \(0, 1\]"),
+    ({"gamma": 1.5}, r"gamma=1.5 must be a number in \(0, 1\]"),
+    ({"gamma": "high"}, r"gamma='high' must be a number"),
+    ({"n_envs": True}, "n_envs=True is not a number"),
+    ({"n_timesteps": float("inf")}, "n_timesteps=inf must be a whole number"),
+    ({"n_timesteps": 10 ** 400}, r"n_timesteps=<int of 1329 bits> must be a whole number in 1\.\.1,000,000,000,000"),
+    ({"n_envs": 5_000}, r"n_envs=5000 must be a whole number in 1\.\.1,024"),
+    ({"normalize": "x" * 5_000}, r"normalize must be .*got 'x+\.\.\.x+'$"),
     ({"eval": {"every": 10}}, "unknown eval key"),
 ])
 def test_bad_hyperparameters_are_refused_with_the_key_named(entry, message):
@@ -324,15 +330,21 @@ def test_train_refuses_a_directory_that_already_holds_a_run(trained):
 
 @pytest.mark.parametrize("kwargs, message", [
     ({"seed": 4_500}, "validation seeds"),
-    ({"timesteps": 0}, "timesteps=0 must be >= 1"),
-    ({"eval_episodes": 0}, "eval_episodes=0"),
+    ({"timesteps": 0}, r"timesteps=0 must be a whole number in 1\.\."),
+    ({"timesteps": 10 ** 13}, r"timesteps=10000000000000 must be a whole number in 1\.\.1,000,000,000,000"),
+    ({"eval_episodes": 0}, r"eval_episodes=0 must be a whole number in 1\.\.100"),
+    ({"eval_freq": -1}, r"eval_freq=-1 must be a whole number in 0\.\."),
+    ({"n_envs": 2_000}, r"n_envs=2000 must be a whole number in 1\.\.1,024"),
     ({"overrides": {"internal_forc": 1.0}}, "internal_forc"),
     ({"seed": 4_000, "n_envs": 1_001}, "validation seeds"),  # copy 1000 would reset with seed 5000
+    ({"seed": 4_000, "n_envs": 501, "env_kind": "shared"}, "validation seeds"),  # two slots per copy
 ])
 def test_train_refuses_bad_arguments_before_writing_anything(tmp_path, kwargs, message):
     out = tmp_path / "run"
+    kwargs = dict(kwargs)  # the parameter is shared between runs: never edit it
+    env_kind = kwargs.pop("env_kind", "slave-only")
     with pytest.raises(ValueError, match=message):
-        train("slave-only", out=out, hyperparams=tiny_hyperparams("ppo", "slave-only"), progress=False,
+        train(env_kind, out=out, hyperparams=tiny_hyperparams("ppo", env_kind), progress=False,
               log=lambda line: None, **kwargs)
     assert not out.exists()
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Dict, Type
 
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import ConfigError
 from cable_comanip_env.learning import require_sb3
 
@@ -19,7 +20,7 @@ def algorithm_class(name: str) -> Type:
         ImportError: Stable-Baselines3 missing (with the install hint).
     """
     if name not in ALGORITHMS:
-        raise ConfigError(f"unknown algo {name!r}; expected one of {list(ALGORITHMS)}")
+        raise ConfigError(f"unknown algo {quote(name)}; expected one of {list(ALGORITHMS)}")
     require_sb3()
     # Stable-Baselines3 is optional (the train extra); the CLI imports this module without it.
     import stable_baselines3

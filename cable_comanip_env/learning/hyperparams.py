@@ -11,12 +11,14 @@ from __future__ import annotations
 import copy
 import difflib
 import inspect
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Optional, Union
 
 from cable_comanip_env.core.config import read_yaml, scenario_directories
 from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.algorithms import algorithm_class
 
 #: Learner names, as ``cable-comanip train --env`` takes them.
@@ -26,6 +28,10 @@ ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "
 #: Keys of the ``reward`` section, in the order the wrappers are applied.
 REWARD_KEYS = ("weighted_terms", "potential_shaping", "alive_bonus", "success_bonus", "termination_penalty")
 EVAL_KEYS = ("freq", "episodes")
+#: Bound of budgets and evaluation periods (SB3 timesteps): beyond any training this package runs.
+MAX_COUNT = 10 ** 12
+#: Bound of ``n_envs`` (each copy is a MuJoCo model in memory).
+MAX_ENVS = 1024
 _ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 
 
@@ -94,7 +100,7 @@ def hyperparams_path(algo: str) -> Path:
         path = directory / "hyperparams" / f"{algo}.yaml"
         if path.is_file():
             return path
-    raise ConfigError(f"no hyperparameter file for algo {algo!r} (looked for hyperparams/{algo}.yaml)")
+    raise ConfigError(f"no hyperparameter file for algo {quote(algo)} (looked for hyperparams/{algo}.yaml)")
 
 
 def load_hyperparams(algo: str, env_kind: str, path: Union[str, Path, None] = None) -> Hyperparams:
@@ -105,11 +111,12 @@ def load_hyperparams(algo: str, env_kind: str, path: Union[str, Path, None] = No
     """
     algorithm_class(algo)  # an unknown algo is refused before any file is read
     if env_kind not in ENV_KINDS:
-        raise ConfigError(f"unknown learner {env_kind!r}; expected one of {list(ENV_KINDS)}")
+        raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
     path = Path(path) if path is not None else hyperparams_path(algo)
     tree = read_yaml(path)
     if env_kind not in tree:
-        raise ConfigError(f"{path} has no entry {env_kind!r} (entries: {sorted(k for k in tree if k != 'default')})")
+        entries = sorted(str(k) for k in tree if k != "default")
+        raise ConfigError(f"{path} has no entry {quote(env_kind)} (entries: {quote(entries)})")
     try:
         return entry_from_dict(algo, env_kind, tree[env_kind], source=str(path))
     except ConfigError as error:
@@ -126,28 +133,29 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
     for key in algo_kwargs:
         if key not in accepted:
             hint = difflib.get_close_matches(key, sorted(accepted | set(ENTRY_KEYS)), n=1)
-            raise ConfigError(f"unknown key {key!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""))
+            raise ConfigError(f"unknown key {quote(key)}" + (f"; did you mean {hint[0]!r}?" if hint else ""))
     for key in ("seed", "tensorboard_log", "verbose", "device"):
         if key in algo_kwargs:
-            raise ConfigError(f"{key!r} is set by `cable-comanip train`, not by the hyperparameter file")
+            raise ConfigError(f"{quote(key)} is set by `cable-comanip train`, not by the hyperparameter file")
     normalize = entry.get("normalize", False)
     if normalize is True:
         normalize = {}
     if normalize is not False and not isinstance(normalize, dict):
-        raise ConfigError(f"normalize must be true, false or a mapping of VecNormalize arguments, got {normalize!r}")
+        raise ConfigError("normalize must be true, false or a mapping of VecNormalize arguments, "
+                          f"got {quote(normalize)}")
     policy_kwargs = entry.get("policy_kwargs") or {}
     if not isinstance(policy_kwargs, dict):
         raise ConfigError("policy_kwargs must be a mapping")
     activation = policy_kwargs.get("activation_fn")
     if activation is not None and activation not in _ACTIVATIONS:
-        raise ConfigError(f"policy_kwargs.activation_fn={activation!r}; expected one of {list(_ACTIVATIONS)}")
+        raise ConfigError(f"policy_kwargs.activation_fn={quote(activation)}; expected one of {list(_ACTIVATIONS)}")
     reward = entry.get("reward") or {}
     if not isinstance(reward, dict):
         raise ConfigError("reward must be a mapping of wrapper name -> arguments")
     for key, value in reward.items():
         if key not in REWARD_KEYS:
             hint = difflib.get_close_matches(str(key), REWARD_KEYS, n=1)
-            raise ConfigError(f"unknown reward wrapper {key!r}" + (f"; did you mean {hint[0]!r}?" if hint else "")
+            raise ConfigError(f"unknown reward wrapper {quote(key)}" + (f"; did you mean {hint[0]!r}?" if hint else "")
                               + f" (known: {list(REWARD_KEYS)})")
         if not isinstance(value, dict):
             raise ConfigError(f"reward.{key} must be a mapping of arguments")
@@ -162,32 +170,31 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
         raise ConfigError("env_kwargs must be a mapping of config overrides")
     hyperparams = Hyperparams(
         algo=algo, env_kind=env_kind,
-        n_envs=_positive_int("n_envs", entry.get("n_envs", 1)),
-        n_timesteps=_positive_int("n_timesteps", entry.get("n_timesteps", 1_000_000)),
+        n_envs=whole_number("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS),
+        n_timesteps=whole_number("n_timesteps", entry.get("n_timesteps", 1_000_000), 1),
         normalize=None if normalize is False else normalize,
         policy=str(entry.get("policy", "MlpPolicy")), policy_kwargs=policy_kwargs, algo_kwargs=algo_kwargs,
         env_kwargs=env_kwargs, reward=reward,
-        eval_freq=_non_negative_int("eval.freq", evaluation.get("freq", 0)),
-        eval_episodes=_positive_int("eval.episodes", evaluation.get("episodes", 5)),
+        eval_freq=whole_number("eval.freq", evaluation.get("freq", 0)),
+        eval_episodes=whole_number("eval.episodes", evaluation.get("episodes", 5), 1),
         source=source)
-    gamma = hyperparams.gamma
-    if not 0.0 < gamma <= 1.0:
-        raise ConfigError(f"gamma={gamma} must be in (0, 1]")
+    gamma = algo_kwargs.get("gamma", 0.99)
+    if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
+        raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")
     return hyperparams
 
 
-def _positive_int(name: str, value: Any) -> int:
-    number = _non_negative_int(name, value)
-    if number < 1:
-        raise ConfigError(f"{name}={value!r} must be >= 1")
-    return number
+def whole_number(name: str, value: Any, minimum: int = 0, maximum: int = MAX_COUNT) -> int:
+    """`value` as an int in `minimum`..`maximum`; a float is accepted if whole (``2.0e+6``: YAML
+    needs the decimal point for exponents).
 
-
-def _non_negative_int(name: str, value: Any) -> int:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}={value!r} is not a number") from None
-    if number != int(number) or number < 0:
-        raise ConfigError(f"{name}={value!r} must be a whole number >= 0")
-    return int(number)
+    Raises:
+        ConfigError: not a number (booleans are not), not whole, out of range; naming `name`.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name}={quote(value)} is not a number")
+    if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+        raise ConfigError(f"{name}={quote(value)} must be a whole number")
+    if not minimum <= value <= maximum:
+        raise ConfigError(f"{name}={quote(value)} must be a whole number in {minimum:,}..{maximum:,}")
+    return int(value)

@@ -21,6 +21,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.parallel import CableComanipEnv
@@ -60,7 +61,7 @@ def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides:
         ConfigError: unknown learner.
     """
     if env_kind not in ENV_KINDS:
-        raise ConfigError(f"unknown learner {env_kind!r}; expected one of {list(ENV_KINDS)}")
+        raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
     parallel = make_parallel_env(scenario, overrides, reward, gamma)
     if env_kind == "shared":
         return parallel

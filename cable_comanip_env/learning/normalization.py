@@ -28,6 +28,8 @@ from typing import Any, Dict, Mapping, Union
 
 import numpy as np
 
+from cable_comanip_env.core.validation import quote
+
 #: Version of the ``normalization.json`` layout.
 FORMAT = 1
 _FLAGS = ("norm_obs", "norm_reward")
@@ -90,11 +92,11 @@ class NormalizationStats:
         if not isinstance(data, Mapping):
             raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
         if data.get("format") != FORMAT:
-            raise ValueError(f"{source}: format={_short(data.get('format'))}; this version reads format {FORMAT}")
+            raise ValueError(f"{source}: format={quote(data.get('format'))}; this version reads format {FORMAT}")
         flags = {}
         for key in _FLAGS:
             if not isinstance(data.get(key), bool):
-                raise ValueError(f"{source}: {key} must be true or false, got {_short(data.get(key))}")
+                raise ValueError(f"{source}: {key} must be true or false, got {quote(data.get(key))}")
             flags[key] = data[key]
         numbers = {key: _number(data, key, source) for key in _NUMBERS}
         for key in ("clip_obs", "clip_reward", "epsilon"):
@@ -155,28 +157,23 @@ class NormalizationStats:
         return normalized.astype(np.float32)
 
 
-def _short(value: Any, limit: int = 40) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit] + "..."
-
-
 def _number(data: Mapping[str, Any], key: str, source: str) -> float:
     value = data.get(key)
     if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not math.isfinite(value):
-        raise ValueError(f"{source}: {key} must be a finite number, got {_short(value)}")
+        raise ValueError(f"{source}: {key} must be a finite number, got {quote(value)}")
     return float(value)
 
 
 def _statistics(data: Mapping[str, Any], key: str, source: str) -> Dict[str, Any]:
     block = data.get(key)
     if not isinstance(block, Mapping):
-        raise ValueError(f"{source}: {key} must be an object with mean, var and count, got {_short(block)}")
+        raise ValueError(f"{source}: {key} must be an object with mean, var and count, got {quote(block)}")
     out: Dict[str, Any] = {}
     for name in ("mean", "var"):
         try:
             values = np.array(block.get(name), dtype=np.float64)  # a copy: the source may be live
         except (TypeError, ValueError):
-            raise ValueError(f"{source}: {key}.{name} must be numbers, got {_short(block.get(name))}") from None
+            raise ValueError(f"{source}: {key}.{name} must be numbers, got {quote(block.get(name))}") from None
         if values.dtype != np.float64 or not np.isfinite(values).all():
             raise ValueError(f"{source}: {key}.{name} must be finite numbers")
         out[name] = values

@@ -28,6 +28,7 @@ import numpy as np
 from baselines import AdmittancePolicy
 from cable_comanip_env.core.config import load_config, read_yaml
 from cable_comanip_env.core.params import AGENTS, ConfigError
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.algorithms import ALGORITHMS, algorithm_class
 from cable_comanip_env.learning.hyperparams import ENV_KINDS, entry_from_dict
 from cable_comanip_env.learning.learner_envs import learner_spaces
@@ -49,7 +50,7 @@ class LearnedPolicy:
 
     def __init__(self, model: Any, env_kind: str, normalizer: Any = None):
         if env_kind not in ENV_KINDS:
-            raise ConfigError(f"unknown learner {env_kind!r}; expected one of {list(ENV_KINDS)}")
+            raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
         self.model = model
         self.env_kind = env_kind
         self.normalizer = normalizer
@@ -166,9 +167,9 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
     settings = read_yaml(settings_file)
     env_kind, algo = settings.get("env"), settings.get("algo")
     if env_kind not in ENV_KINDS:
-        raise ConfigError(f"{settings_file}: unknown learner {str(env_kind)[:40]!r}; expected one of {list(ENV_KINDS)}")
+        raise ConfigError(f"{settings_file}: unknown learner {quote(env_kind, 40)}; expected one of {list(ENV_KINDS)}")
     if algo not in ALGORITHMS:
-        raise ConfigError(f"{settings_file}: unknown algo {str(algo)[:40]!r}; expected one of {list(ALGORITHMS)}")
+        raise ConfigError(f"{settings_file}: unknown algo {quote(algo, 40)}; expected one of {list(ALGORITHMS)}")
     if found == "pickle":
         return _load_pickled_run(path, env_kind, algo, settings)
     try:

@@ -28,6 +28,7 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 
 from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.algorithms import algorithm_class
 from cable_comanip_env.learning.hyperparams import Hyperparams
 from cable_comanip_env.learning.normalization import NormalizationStats
@@ -87,7 +88,7 @@ def load_state_dict(path: Union[str, Path]) -> Dict[str, torch.Tensor]:
         raise ValueError(f"{path}: expected a mapping of parameter names to tensors, got {type(state).__name__}")
     for name, tensor in state.items():
         if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
-            raise ValueError(f"{path}: parameter {name[:60]!r} has non-finite values")
+            raise ValueError(f"{path}: parameter {quote(name, 60)} has non-finite values")
     return state
 
 
@@ -113,7 +114,7 @@ def build_policy(hyperparams: Hyperparams, observation_space: spaces.Space, acti
     algorithm = algorithm_class(hyperparams.algo)
     aliases: Dict[str, Any] = getattr(algorithm, "policy_aliases", {})
     if hyperparams.policy not in aliases:
-        raise ConfigError(f"policy {hyperparams.policy[:60]!r} is not a {hyperparams.algo} policy "
+        raise ConfigError(f"policy {quote(hyperparams.policy, 60)} is not a {hyperparams.algo} policy "
                           f"(expected one of {sorted(aliases)})")
     # The algorithms pass use_sde to the policy constructor themselves (PPO directly, SAC via policy_kwargs).
     use_sde = bool(hyperparams.algo_kwargs.get("use_sde", False))

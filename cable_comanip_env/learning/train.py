@@ -47,10 +47,11 @@ from cable_comanip_env.analysis.jsonable import jsonable
 from cable_comanip_env.analysis.metrics import summarize
 from cable_comanip_env.analysis.rollout import rollout
 from cable_comanip_env.core.config import DEFAULT_SCENARIO, config_to_yaml, load_config
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import ConfigError, EnvConfig
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.learning.algorithms import algorithm_class
-from cable_comanip_env.learning.hyperparams import Hyperparams, load_hyperparams
+from cable_comanip_env.learning.hyperparams import MAX_ENVS, Hyperparams, load_hyperparams, whole_number
 from cable_comanip_env.learning.learner_envs import make_learner_env, make_parallel_env, make_vec_env
 from cable_comanip_env.learning.policies import LearnedPolicy
 from cable_comanip_env.learning.provenance import git_commit, package_versions
@@ -190,7 +191,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         FileExistsError: `out` already holds a policy (``policy.pt``, or an old ``model.zip``).
     """
     if not isinstance(seed, int) or not 0 <= seed <= MAX_TRAINING_SEED:
-        raise ConfigError(f"seed={seed!r} must be an integer in 0..{MAX_TRAINING_SEED} (validation seeds start "
+        raise ConfigError(f"seed={quote(seed)} must be an integer in 0..{MAX_TRAINING_SEED} (validation seeds start "
                           f"at {VALIDATION_SEEDS[0]})")
     if not isinstance(hyperparams, Hyperparams):
         hyperparams = load_hyperparams(algo, env_kind, hyperparams)
@@ -199,18 +200,15 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     overrides = dict(overrides or {})
     env_overrides = {**hyperparams.env_kwargs, **overrides}
     config = load_config(scenario, **env_overrides)  # fails here, before anything is written
-    timesteps = int(timesteps if timesteps is not None else hyperparams.n_timesteps)
-    if timesteps < 1:
-        raise ConfigError(f"timesteps={timesteps} must be >= 1")
-    copies = int(n_envs or hyperparams.n_envs)
+    timesteps = whole_number("timesteps", timesteps if timesteps is not None else hyperparams.n_timesteps, 1)
+    copies = whole_number("n_envs", n_envs if n_envs is not None else hyperparams.n_envs, 1, MAX_ENVS)
     slots = copies * (2 if env_kind == "shared" else 1)  # the shared learner seeds slot 2 i's copy with seed + 2 i
     if seed + slots > VALIDATION_SEEDS[0]:
         raise ConfigError(f"seed={seed} with {copies} env copies would reset copies with the validation seeds "
                           f"(from {VALIDATION_SEEDS[0]}); use a smaller seed or fewer copies")
-    freq = hyperparams.eval_freq if eval_freq is None else int(eval_freq)
-    episodes = hyperparams.eval_episodes if eval_episodes is None else int(eval_episodes)
-    if freq < 0 or episodes < 1 or episodes > len(VALIDATION_SEEDS):
-        raise ConfigError(f"eval_freq={freq} must be >= 0 and eval_episodes={episodes} in 1..{len(VALIDATION_SEEDS)}")
+    freq = whole_number("eval_freq", hyperparams.eval_freq if eval_freq is None else eval_freq)
+    episodes = whole_number("eval_episodes", hyperparams.eval_episodes if eval_episodes is None else eval_episodes,
+                            1, len(VALIDATION_SEEDS))
     run_dir = Path(out)
     for name in (POLICY_FILE, *PICKLE_FILES):
         if (run_dir / name).exists():
@@ -220,7 +218,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
 
     torch.set_num_threads(threads)
     # Every env copy is built from the config resolved once (re-applying env_kwargs to it changes nothing).
-    vec_env, _ = make_vec_env(hyperparams, config, None, seed, n_envs)
+    vec_env, _ = make_vec_env(hyperparams, config, None, seed, copies)
     tensorboard = str(run_dir / "tb") if _tensorboard_available() else None
     model = algorithm_class(algo)(hyperparams.policy, vec_env, seed=seed, verbose=0, device="cpu",
                                   tensorboard_log=tensorboard, policy_kwargs=hyperparams.sb3_policy_kwargs(),
@@ -228,7 +226,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(config_to_yaml(config))
     settings = {"env": env_kind, "algo": algo, "seed": seed, "timesteps": timesteps, "scenario": str(scenario),
-                "overrides": overrides, "n_envs": n_envs or hyperparams.n_envs, "hyperparams_file": hyperparams.source,
+                "overrides": overrides, "n_envs": copies, "hyperparams_file": hyperparams.source,
                 "hyperparams": hyperparams.to_dict()}
     (run_dir / "train.yaml").write_text(yaml.safe_dump(settings, sort_keys=False))
     callback = PeriodicEvaluation(run_dir, hyperparams, config, freq, episodes, log) if freq else None
