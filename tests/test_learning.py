@@ -531,3 +531,46 @@ def test_loading_a_run_leaves_the_callers_random_numbers_alone(trained):
     torch.manual_seed(0)
     load_run(result.run_dir)
     assert torch.equal(torch.rand(3), expected)
+
+
+def _top_level_imports(path: Path):
+    import ast
+
+    tree = ast.parse(path.read_text())
+    for node in tree.body:  # module level only: function-level imports run when called
+        if isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            yield node.module
+            yield from (f"{node.module}.{alias.name}" for alias in node.names)
+
+
+def _reaches_sb3_or_torch(modules):
+    """The module-level imports of stable_baselines3 or torch that importing `modules` runs."""
+    root = Path(cable_comanip_env.__file__).resolve().parent.parent
+    seen, frontier, reached = set(), list(modules), set()
+    while frontier:
+        module = frontier.pop()
+        if module in seen:
+            continue
+        seen.add(module)
+        base = root / Path(*module.split("."))
+        path = base / "__init__.py" if base.is_dir() else base.with_suffix(".py")
+        if not path.is_file():
+            continue  # a name imported from a module, not a module
+        parts = module.split(".")
+        frontier += [".".join(parts[:i]) for i in range(1, len(parts))]  # its packages' __init__ run first
+        for name in _top_level_imports(path):
+            top = name.split(".")[0]
+            if top in ("stable_baselines3", "torch"):
+                reached.add(f"{module} -> {name}")
+            elif top in ("cable_comanip_env", "baselines"):
+                frontier.append(name)
+    return sorted(reached)
+
+
+def test_the_cli_can_import_the_learning_names_it_needs_without_sb3_or_torch():
+    """cable-comanip builds its train options from these modules, also where the train extra is missing."""
+    cli_needs = ["cable_comanip_env.learning.algorithms", "cable_comanip_env.learning.hyperparams"]
+    assert _reaches_sb3_or_torch(cli_needs) == []
+    assert _reaches_sb3_or_torch(["cable_comanip_env.learning.policies"])  # the check sees what the others need
