@@ -142,6 +142,9 @@ def test_unreadable_files_are_config_errors(tmp_path):
     binary.write_bytes(b"task: {internal_force: \xff\xfe}\n")
     with pytest.raises(ConfigError, match="not UTF-8"):
         load_config(binary)
+    binary.write_bytes(b"task: {internal_force: 1.0\x00}\n")  # PyYAML's reader refuses it on construction
+    with pytest.raises(ConfigError, match="not valid YAML: unacceptable character"):
+        load_config(binary)
 
 
 @pytest.mark.parametrize("scenario, message", [

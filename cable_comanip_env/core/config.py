@@ -368,8 +368,9 @@ def read_yaml(path: Union[str, os.PathLike], *, allow_aliases: bool = True) -> D
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
         raise ConfigError(f"{label} is not UTF-8 text (byte {error.start})") from None
-    loader = _BoundedLoader(text, allow_aliases)
+    loader = None
     try:
+        loader = _BoundedLoader(text, allow_aliases)  # its reader refuses unprintable characters already
         tree = loader.get_single_data()
     except _Refused as error:
         raise ConfigError(f"{label}: {error}") from None
@@ -378,7 +379,8 @@ def read_yaml(path: Union[str, os.PathLike], *, allow_aliases: bool = True) -> D
     except RecursionError:  # not reached within the depth bound; kept so no RecursionError escapes
         raise ConfigError(f"{label}: YAML nested too deeply") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     if tree is None:
         return {}
     if not isinstance(tree, dict):
