@@ -44,7 +44,7 @@ from cable_comanip_env.core.params import (
     RobotParams,
     TaskParams,
 )
-from cable_comanip_env.core.validation import quote
+from cable_comanip_env.core.validation import quote, shorten
 
 DEFAULT_SCENARIO = "paper_regulation"
 _PER_AGENT_SECTIONS = {"cables": CableParams, "robots": RobotParams, "gains": AdmittanceGains}
@@ -127,7 +127,7 @@ def _build(path: str, cls, values: Dict[str, Any], **nested):
     except ConfigError as error:
         raise ConfigError(f"{path}: {error}") from None
     except (TypeError, OverflowError) as error:  # a field given the wrong kind of value
-        raise ConfigError(f"{path}: {quote(str(error), 200)}") from None
+        raise ConfigError(f"{path}: {shorten(str(error), 200)}") from None
 
 
 def config_from_dict(tree: Mapping[str, Any], base: EnvConfig | None = None) -> EnvConfig:
@@ -235,7 +235,7 @@ def _is_file(path: Path) -> bool:
 
 
 def _reason(error: Exception) -> str:
-    return quote(error.strerror if isinstance(error, OSError) and error.strerror else str(error), 120)
+    return shorten(error.strerror if isinstance(error, OSError) and error.strerror else str(error), 120)
 
 
 def scenario_path(scenario: Union[str, os.PathLike]) -> Path:
@@ -375,7 +375,7 @@ def read_yaml(path: Union[str, os.PathLike], *, allow_aliases: bool = True) -> D
     except _Refused as error:
         raise ConfigError(f"{label}: {error}") from None
     except yaml.YAMLError as error:
-        raise ConfigError(f"{label} is not valid YAML: {quote(str(error), 300)}") from None
+        raise ConfigError(f"{label} is not valid YAML: {shorten(str(error))}") from None
     except RecursionError:  # not reached within the depth bound; kept so no RecursionError escapes
         raise ConfigError(f"{label}: YAML nested too deeply") from None
     finally:

@@ -55,6 +55,11 @@ def quote(value: Any, limit: int = QUOTE_LIMIT) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
+def shorten(text: str, limit: int = 300) -> str:
+    """`text` (an error message, not a value) cut to `limit` characters."""
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 def _require(condition: bool, message: str) -> None:
     if not condition:
         raise ConfigError(message)
