@@ -423,7 +423,7 @@ def max_stable_physics_step(load: LoadParams, cables: Sequence[CableParams]) -> 
     joint damping is implicit), and semi-implicit Euler on a spring of stiffness k acting on a
     mass m is stable only for dt < 2/omega, omega = sqrt(k/m). The load is the light body the
     cables pull on (the robots are the double integrators of eq. (2), realised with a huge
-    virtual mass, so their side of the springs is stiff-free). Cable i, of stiffness k_i, acts
+    virtual mass, so the springs barely move them). Cable i, of stiffness k_i, acts
     at the anchor Lb_i = [+-d, 0, 0] along its direction n_i: on the load's translation (mass
     m_L, both cables in parallel: sum k_i) and on its rotation about an axis normal to the beam
     (k_i d^2 against the smaller of J_y, J_z; the cables have no lever arm about the beam's own
