@@ -9,7 +9,10 @@ A robot model owns three things, so that the env never branches on the robot kin
   MuJoCo controls;
 * an optional **inner loop** run before every physics substep (a flight controller, say); a
   model without one (:attr:`RobotModel.has_inner_loop` False) lets all the substeps of a control
-  period run inside one MuJoCo call.
+  period run inside one MuJoCo call;
+* a **reset hook**, :meth:`RobotModel.reset`, to be called after the state was set (the
+  controller's own state starts from the robots' state there);
+* a **thrust read-out**, :meth:`RobotModel.thrusts`: each robot's thrust magnitude [N].
 
 The translational state of every robot is a 3-vector position in ``qpos`` and a 3-vector
 world-frame velocity in ``qvel`` (slide joints along the world axes, or a free joint's
@@ -18,7 +21,7 @@ translational part), at the addresses :meth:`RobotModel.state_addresses` names.
 
 from __future__ import annotations
 
-from typing import Sequence, Tuple
+from typing import List, Sequence, Tuple
 
 import mujoco
 import numpy as np
@@ -30,8 +33,9 @@ class RobotModel:
     """Base class of robot models; one instance serves every robot of a scene.
 
     Subclasses set :attr:`name` and implement :meth:`body_xml`, :meth:`actuator_xml`,
-    :meth:`state_addresses` and :meth:`write_commands`; a model with an inner loop sets
-    :attr:`has_inner_loop` and implements :meth:`inner_loop`.
+    :meth:`state_addresses`, :meth:`write_commands` and :meth:`thrusts`; a model with an inner
+    loop sets :attr:`has_inner_loop` and implements :meth:`inner_loop` (and :meth:`reset` if the
+    loop keeps a state of its own).
     """
 
     #: The value of the config field that selects this model.
@@ -57,7 +61,8 @@ class RobotModel:
         """Resolve the model's ids once, by name, after compilation."""
 
     def write_commands(self, ctrl: np.ndarray, commands: Sequence[float]) -> None:
-        """Write the commands of all robots into ``ctrl``.
+        """Take the commands of all robots for the next control period: write the matching
+        MuJoCo controls into ``ctrl``, or keep them for the inner loop (which then writes ``ctrl``).
 
         Args:
             ctrl: ``MjData.ctrl``.
@@ -68,3 +73,15 @@ class RobotModel:
 
     def inner_loop(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Run before every physics substep (only when :attr:`has_inner_loop`)."""
+
+    def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """The state in ``data`` was just set (and its derived quantities computed): restart
+        whatever the model keeps between substeps from it. The physics calls it after every
+        ``set_state``; it may adjust the robots' own state variables beyond position and velocity
+        (an attitude, say), and then recomputes the derived quantities itself. Default: nothing."""
+
+    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData) -> List[float]:
+        """Each robot's thrust magnitude [N], in agent order, for the current state and the last
+        commands: what the robot's propulsion supplies (or, for an ideal robot, must supply) to
+        realise its commanded acceleration against gravity and its cable's pull."""
+        raise NotImplementedError

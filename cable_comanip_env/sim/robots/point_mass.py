@@ -7,17 +7,19 @@ acceleration divided by the limit. The cable's pull on the robot then changes it
 by ``t / ROBOT_VIRTUAL_MASS``: below 4e-11 m/s² for any unbroken cable (40 N), a position
 residual below 4e-8 m over a 40 s episode. That residual is the price of keeping the whole
 substep loop inside one MuJoCo call (no inner loop). ``mass`` and ``inertia`` of the robot's
-parameters are the airframe's and are not used by this model.
+parameters are the airframe's and are not used by the dynamics; :meth:`PointMassRobot.thrusts`
+uses ``mass`` to report the thrust a real robot of that mass would need.
 """
 
 from __future__ import annotations
 
-from typing import Optional, Sequence, Tuple
+import math
+from typing import List, Optional, Sequence, Tuple
 
 import mujoco
 import numpy as np
 
-from cable_comanip_env.core.params import RobotParams
+from cable_comanip_env.core.params import GRAVITY, RobotParams
 from cable_comanip_env.sim.robots.base import RobotModel
 
 ROBOT_VIRTUAL_MASS = 1.0e12  # kg; see the module docstring for the residual it leaves
@@ -32,6 +34,8 @@ class PointMassRobot(RobotModel):
 
     def __init__(self) -> None:
         self._ctrl_slice: Optional[slice] = None
+        # (dof address, mass [kg], max_acceleration [m/s^2]) per robot, for thrusts().
+        self._thrust_terms: List[Tuple[int, float, float]] = []
 
     def body_xml(self, agent: str, robot: RobotParams, rgba: str) -> str:
         joints = "".join(f'<joint name="{agent}_{axis}" type="slide" axis="{vector}"/>' for axis, vector in _AXES)
@@ -63,7 +67,24 @@ class PointMassRobot(RobotModel):
         if ids != list(range(ids[0], ids[0] + len(ids))):
             raise ValueError("the robots' actuators must be contiguous, robot-major, x y z")
         self._ctrl_slice = slice(ids[0], ids[0] + len(ids))
+        self._thrust_terms = [(self.state_addresses(model, agent)[1], robot.mass, robot.max_acceleration)
+                              for agent, robot in zip(agents, robots)]
 
     def write_commands(self, ctrl: np.ndarray, commands: Sequence[float]) -> None:
         # ctrl is the normalised acceleration itself (gear = virtual mass x limit).
         ctrl[self._ctrl_slice] = commands
+
+    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData) -> List[float]:
+        """The thrust [N] a robot of the configured mass needs: |m_Ri (u_i + g e3) + f_i|.
+
+        u_i is the commanded acceleration (``ctrl`` times the limit, as MuJoCo clamps it) and f_i
+        the cable force on the load (the robot feels -f_i, so its thrust must also supply f_i).
+        """
+        ctrl = data.ctrl[self._ctrl_slice].tolist()
+        spring = data.qfrc_spring.tolist()  # the cable's pull on each robot, -f_i, at its dofs
+        result = []
+        for i, (dof, mass, limit) in enumerate(self._thrust_terms):
+            ux, uy, uz = (min(1.0, max(-1.0, c)) * limit for c in ctrl[3 * i:3 * i + 3])
+            fx, fy, fz = mass * ux - spring[dof], mass * uy - spring[dof + 1], mass * (uz + GRAVITY) - spring[dof + 2]
+            result.append(math.sqrt(fx * fx + fy * fy + fz * fz))
+        return result
