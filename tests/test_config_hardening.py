@@ -183,11 +183,19 @@ def _leaves(tree, prefix=()):
         if isinstance(value, dict):
             yield from _leaves(value, prefix + (key,))
         else:
-            yield prefix + (key,)
+            yield prefix + (key,), value
 
 
-NUMERIC_LEAVES = ["__".join(p) for p in _leaves(config_to_dict(EnvConfig()))
-                  if p[-1] not in ("slave_knows_target_position", "mode")]
+def _numeric(value) -> bool:
+    """A number, or (nested) lists of numbers: the leaves every bad number must be refused at."""
+    if isinstance(value, (list, tuple)):
+        return all(_numeric(v) for v in value)
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+# Optional fields (None by default: the controller's beliefs, 3-D anchors, a start pose) and
+# names (robot_model, mode, ...) are not numbers; their own tests cover them.
+NUMERIC_LEAVES = ["__".join(p) for p, value in _leaves(config_to_dict(EnvConfig())) if _numeric(value)]
 BAD_NUMBERS = {
     "int-too-big-for-float": 10**400,
     "int-too-big-to-print": 10**5000,
@@ -308,9 +316,10 @@ def test_stiff_cables_need_a_small_step(stiffness, message):
 
 
 def test_a_long_beam_on_a_light_rotor_needs_a_small_step():
-    """The rotational mode counts: k d^2 against the smaller inertia normal to the beam."""
+    """The rotational mode counts: k d^2 (d the farthest anchor's reach) against the smaller
+    inertia normal to the beam."""
     text = refusal("beyond the stability limit", load={"anchor_offset": 1e3, "inertia": [0.01, 0.01, 0.01]})
-    assert "d=1000 m" in text and "J_perp=0.01" in text
+    assert "reach=1000 m" in text and "J_perp=0.01" in text
 
 
 def _max_speed(env, step, steps=400, kick=1e-3):

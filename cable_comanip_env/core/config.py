@@ -32,6 +32,14 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 import yaml
 
+from cable_comanip_env.core.scenario_sections import (
+    ControllerCable,
+    ControllerLoad,
+    ControllerModel,
+    ControllerRobot,
+    DisturbanceParams,
+    RandomizationParams,
+)
 from cable_comanip_env.core.params import (
     AdmittanceGains,
     CableParams,
@@ -67,8 +75,10 @@ _MAX_HINT_KEY = 100
 
 def _plain(value: Any) -> Any:
     """Dataclass values as YAML-friendly builtins."""
-    if dataclasses.is_dataclass(value):
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
     if isinstance(value, Enum):
         return value.value
     if isinstance(value, (tuple, list)):
@@ -83,6 +93,10 @@ def config_to_dict(config: EnvConfig) -> Dict[str, Any]:
         value = getattr(config, f.name)
         if f.name in _PER_AGENT_SECTIONS:
             tree[f.name] = {agent: _plain(item) for agent, item in zip(config.agents, value)}
+        elif f.name == "controller":
+            tree[f.name] = {"load": _plain(value.load),
+                            **{name: {agent: _plain(item) for agent, item in zip(config.agents, getattr(value, name))}
+                               for name in ("cables", "robots")}}
         else:
             tree[f.name] = _plain(value)
     return tree
@@ -144,8 +158,18 @@ def config_from_dict(tree: Mapping[str, Any], base: EnvConfig | None = None) -> 
     task = _build("task", TaskParams, task_values, initial_state=initial_state, observation_noise=noise)
     load = _build("load", LoadParams, full["load"])
     reward = _build("reward", RewardWeights, full["reward"])
+    belief = full["controller"]
+    controller = _build("controller", ControllerModel, {}, load=_build("controller.load", ControllerLoad,
+                                                                          belief["load"]),
+                        cables=tuple(_build(f"controller.cables.{a}", ControllerCable, belief["cables"][a])
+                                     for a in base.agents),
+                        robots=tuple(_build(f"controller.robots.{a}", ControllerRobot, belief["robots"][a])
+                                     for a in base.agents))
+    sections = {"disturbances": _build("disturbances", DisturbanceParams, full["disturbances"]),
+                "randomization": _build("randomization", RandomizationParams, full["randomization"])}
     try:  # the checks across sections (master stiffness, the cables' stable step)
-        return EnvConfig(load=load, task=task, reward=reward, **per_agent)
+        return EnvConfig(load=load, task=task, reward=reward, robot_model=full["robot_model"], controller=controller,
+                         **sections, **per_agent)
     except ConfigError as error:
         raise ConfigError(f"config: {error}") from None
 

@@ -53,7 +53,7 @@ def storage_function(config: EnvConfig, eq: Equilibrium, robot_positions, robot_
 
 def alignment_gain(config: EnvConfig) -> float:
     """|Lb_1 - Lb_2| = 2 d [m], the coefficient of t_L in the alignment term of V."""
-    return 2.0 * config.load.anchor_offset
+    return config.load.anchor_span
 
 
 def storage_offset(config: EnvConfig, eq: Equilibrium) -> float:

@@ -2,9 +2,9 @@
 
 Every physical object has one dataclass: the load, a cable, a robot, the admittance gains of a
 robot; plus the task (target, internal force, timing, limits) and the reward weights.
-`EnvConfig` bundles them. Defaults are Table I of Tognon et al., "Control of Motion and Internal
-Stresses for a Chain of Two Underactuated Aerial Robots", RA-L 2018. All quantities are SI: m,
-kg, s, N, rad.
+`EnvConfig` bundles them. Defaults are Table I of Tognon, Gabellieri, Pallottino, Franchi,
+"Aerial Co-Manipulation with Cables: The Role of Internal Force for Equilibria, Stability, and
+Passivity", IEEE RA-L 3(3), 2018. All quantities are SI: m, kg, s, N, rad.
 
 Agents are named in robot order by :attr:`EnvConfig.agents`: robot 0 is ``"master"`` (robot 1
 of the paper), robot 1 is ``"slave"`` (robot 2). Per-agent parameters are stored as tuples in
@@ -27,11 +27,19 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence, Tuple
+from enum import Enum
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
 from cable_comanip_env.core.reward_weights import RewardWeights
+from cable_comanip_env.core.scenario_sections import (
+    AGENT_NAMES,
+    ControllerModel,
+    DisturbanceParams,
+    RandomizationParams,
+    anchor_mapping,
+)
 from cable_comanip_env.core.validation import (
     MAX_QUANTITY,
     ConfigError,  # noqa: F401  (re-exported: `from cable_comanip_env.core.params import ConfigError`)
@@ -43,7 +51,7 @@ from cable_comanip_env.core.validation import (
     quote,
 )
 
-AGENTS: Tuple[str, str] = ("master", "slave")
+AGENTS: Tuple[str, str] = AGENT_NAMES
 GRAVITY = 9.81  # m/s^2, along -z of the world frame
 
 #: Largest coordinate of a position, target or workspace bound [m].
@@ -119,7 +127,10 @@ class LoadParams:
         mass: m_L [kg].
         inertia: diagonal of J_L in the load frame F_L [kg m^2]; x_L is along the beam.
         anchor_offset: d [m]; the anchors are at Lb_1 = [d, 0, 0] (master) and
-            Lb_2 = [-d, 0, 0] (slave) in F_L (Assumption 1: CoM at the midpoint).
+            Lb_2 = [-d, 0, 0] (slave) in F_L (Assumption 1: CoM at the midpoint), unless
+            ``anchors`` is set.
+        anchors: the anchors in F_L relative to the CoM, ``{agent: [x, y, z]}`` [m], for 3-D
+            anchors or a CoM offset (then Assumption 1 does not hold); None: ``+-d e1``.
         angular_damping: B_L [N m s/rad], isotropic viscous torque -B_L w_L on the load.
         radius: visual/collision radius of the beam [m], used for the robot-beam clearance.
     """
@@ -132,9 +143,11 @@ class LoadParams:
     # paper's: 0.01 N m s/rad against J_L,yy = 5.681 kg m^2 is a decay time of ~570 s.
     angular_damping: float = 0.01
     radius: float = 0.02
+    anchors: Optional[Dict[str, Vector3]] = None
 
     def __post_init__(self):
         object.__setattr__(self, "mass", _positive("load.mass", self.mass))
+        object.__setattr__(self, "anchors", anchor_mapping("load.anchors", self.anchors))
         inertia = _positive_vector3("load.inertia", self.inertia)
         a, b, c = inertia
         _require(a + b >= c and b + c >= a and a + c >= b,
@@ -147,9 +160,22 @@ class LoadParams:
 
     @property
     def anchors_body(self) -> np.ndarray:
-        """Anchor positions Lb_i in F_L, shape (2, 3) [m], rows (master, slave)."""
+        """Anchor positions Lb_i in F_L relative to the CoM, shape (2, 3) [m], rows (master, slave)."""
+        if self.anchors is not None:
+            return np.array([self.anchors[agent] for agent in AGENT_NAMES], dtype=float)
         d = self.anchor_offset
         return np.array([[d, 0.0, 0.0], [-d, 0.0, 0.0]])
+
+    @property
+    def anchor_span(self) -> float:
+        """|Lb_1 - Lb_2| [m] (2d for the paper's anchors)."""
+        anchors = self.anchors_body
+        return float(np.linalg.norm(anchors[0] - anchors[1]))
+
+    @property
+    def anchor_reach(self) -> float:
+        """max_i |Lb_i| [m], the farthest anchor from the CoM (d for the paper's anchors)."""
+        return float(np.linalg.norm(self.anchors_body, axis=1).max())
 
 
 @dataclass(frozen=True)
@@ -312,6 +338,20 @@ class ObservationNoise:
         return self.position > 0 or self.velocity > 0 or self.force > 0
 
 
+class ReferenceFeedforward(str, Enum):
+    """The feed-forward of a moving reference in the master's forcing input."""
+
+    NONE = "none"
+    ADMITTANCE = "admittance"
+
+
+class RobotModelName(str, Enum):
+    """``robot_model``: how the robots fly (see :mod:`cable_comanip_env.sim.robots`)."""
+
+    DOUBLE_INTEGRATOR = "double_integrator"
+    QUADROTOR = "quadrotor"
+
+
 @dataclass(frozen=True)
 class TaskParams:
     """The regulation task, its timing and its safety limits.
@@ -338,7 +378,17 @@ class TaskParams:
         success_attitude_tolerance: controllable attitude error counted as success [rad].
         slave_knows_target_position: if true, the slave's pre-mission command also holds its
             own equilibrium position p̄_R2 (the paper's slave does not know it).
-        observation_noise: measurement noise on the local observations.
+        observation_noise: measurement noise on the local observations (standard deviations).
+        start_position, start_rpy: a fixed start pose of the load [m, rad] (both or neither):
+            episodes then start at rest at the plant's Theorem-1 equilibrium of this pose instead
+            of a draw from ``initial_state``.
+        transport_duration: 0 (regulation: the commands are constant) or the duration [s] of a
+            transport: the reference load pose moves from the start pose to the target along a
+            5th-order rest-to-rest polynomial (zero velocity and acceleration at both ends), and
+            the master's pre-mission command follows it. Needs the start pose.
+        reference_feedforward: ``none`` (the paper: pi_A1(t) = K_A1 p̄_R1(t) + f̄_1(t)) or
+            ``admittance`` (adds M_A1 p̈̄_R1 + B_A1 ṗ̄_R1, which makes the reference an exact
+            trajectory of the master's admittance when the cable force matches).
     """
 
     target_position: Vector3 = (0.3, 0.3, 0.2)
@@ -361,6 +411,10 @@ class TaskParams:
     success_attitude_tolerance: float = math.radians(5.0)
     slave_knows_target_position: bool = False
     observation_noise: ObservationNoise = field(default_factory=ObservationNoise)
+    start_position: Optional[Vector3] = None
+    start_rpy: Optional[Vector3] = None
+    transport_duration: float = 0.0
+    reference_feedforward: ReferenceFeedforward = ReferenceFeedforward.NONE
 
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
@@ -404,6 +458,24 @@ class TaskParams:
         _require(isinstance(self.initial_state, InitialStateParams), "task.initial_state must be InitialStateParams")
         _require(isinstance(self.observation_noise, ObservationNoise),
                  "task.observation_noise must be ObservationNoise")
+        _require((self.start_position is None) == (self.start_rpy is None),
+                 "task.start_position and task.start_rpy go together: give both or neither")
+        if self.start_position is not None:
+            set_("start_position", _vector3("task.start_position", self.start_position, MAX_POSITION))
+            set_("start_rpy", _vector3("task.start_rpy", self.start_rpy, MAX_ANGLE))
+            _require(all(lo < p < hi for lo, p, hi in zip(self.workspace_low, self.start_position,
+                                                          self.workspace_high)),
+                     f"task.start_position={list(self.start_position)} is outside the workspace")
+        set_("transport_duration", _non_negative("task.transport_duration", self.transport_duration,
+                                                 maximum=MAX_TIME_LIMIT))
+        _require(self.transport_duration == 0.0 or self.start_position is not None,
+                 f"task.transport_duration={self.transport_duration:g} s needs task.start_position and "
+                 "task.start_rpy (where the transport starts)")
+        try:
+            set_("reference_feedforward", ReferenceFeedforward(self.reference_feedforward))
+        except ValueError:
+            raise ConfigError(f"task.reference_feedforward={quote(self.reference_feedforward)} must be one of "
+                              f"{[f.value for f in ReferenceFeedforward]}") from None
 
     @property
     def frame_skip(self) -> int:
@@ -447,7 +519,7 @@ def max_stable_physics_step(load: LoadParams, cables: Sequence[CableParams]) -> 
     """
     stiffness = math.fsum(c.stiffness for c in cables)
     inertia = min(load.inertia[1], load.inertia[2])
-    omega_squared = stiffness * (1.0 / load.mass + load.anchor_offset ** 2 / inertia)  # [1/s^2], > 0
+    omega_squared = stiffness * (1.0 / load.mass + load.anchor_reach ** 2 / inertia)  # [1/s^2], > 0
     if not math.isfinite(omega_squared):
         return 0.0
     return STABILITY_SAFETY_FACTOR * 2.0 / math.sqrt(omega_squared)
@@ -469,9 +541,23 @@ class EnvConfig:
     gains: Tuple[AdmittanceGains, AdmittanceGains] = field(default_factory=_default_gains)
     task: TaskParams = field(default_factory=TaskParams)
     reward: RewardWeights = field(default_factory=RewardWeights)
+    robot_model: RobotModelName = RobotModelName.DOUBLE_INTEGRATOR
+    controller: ControllerModel = field(default_factory=ControllerModel)
+    disturbances: DisturbanceParams = field(default_factory=DisturbanceParams)
+    randomization: RandomizationParams = field(default_factory=RandomizationParams)
 
     def __post_init__(self):
         agents = self.agents
+        try:
+            object.__setattr__(self, "robot_model", RobotModelName(self.robot_model))
+        except ValueError:
+            raise ConfigError(f"robot_model={quote(self.robot_model)} must be one of "
+                              f"{[m.value for m in RobotModelName]}") from None
+        for section, kind in (("controller", ControllerModel), ("disturbances", DisturbanceParams),
+                              ("randomization", RandomizationParams)):
+            _require(isinstance(getattr(self, section), kind), f"{section} must be {kind.__name__}")
+        for name in ("force_delay", "observation_delay"):
+            self.disturbances.delay_steps(name, self.task.control_period)
         for name, cls in (("cables", CableParams), ("robots", RobotParams), ("gains", AdmittanceGains)):
             value = getattr(self, name)
             _require(isinstance(value, tuple) and len(value) == len(agents) and all(isinstance(v, cls) for v in value),
@@ -486,7 +572,7 @@ class EnvConfig:
         _require(self.task.physics_step <= limit,
                  f"task.physics_step={self.task.physics_step:g} s is beyond the stability limit of the cables: "
                  f"stiffness {' + '.join(f'{c.stiffness:g}' for c in self.cables)} N/m on the load "
-                 f"(m_L={self.load.mass:g} kg, d={self.load.anchor_offset:g} m, "
+                 f"(m_L={self.load.mass:g} kg, reach={self.load.anchor_reach:g} m, "
                  f"J_perp={min(self.load.inertia[1:]):g} kg m^2) needs physics_step <= {limit:.3g} s")
         self._check_start_stretch()
         self._check_motion_per_control_period()
@@ -519,8 +605,8 @@ class EnvConfig:
         bodies.append((f"the load pulled by its cables at breaking tension ({breaking:g} N, m_L={self.load.mass:g} kg)",
                        breaking / self.load.mass + GRAVITY, "m/s^2", True))
         bodies.append((f"the load turned by its cables at breaking tension ({breaking:g} N, "
-                       f"d={self.load.anchor_offset:g} m, J_perp={min(self.load.inertia[1:]):g} kg m^2)",
-                       breaking * self.load.anchor_offset / min(self.load.inertia[1:]), "rad/s^2", False))
+                       f"reach={self.load.anchor_reach:g} m, J_perp={min(self.load.inertia[1:]):g} kg m^2)",
+                       breaking * self.load.anchor_reach / min(self.load.inertia[1:]), "rad/s^2", False))
         for what, acceleration, unit, moves in bodies:
             gained = acceleration * period
             travel = 0.5 * acceleration * period ** 2 if moves else 0.0
@@ -535,6 +621,54 @@ class EnvConfig:
         """The agent names in robot order; robot 0 is the master (today ``("master", "slave")``)."""
         return AGENTS
 
+    def plant_model(self) -> "SystemModel":
+        """The system as it is (what the physics simulates)."""
+        return SystemModel(
+            agents=self.agents, load_mass=self.load.mass,
+            anchors=tuple(tuple(float(x) for x in row) for row in self.load.anchors_body),  # type: ignore[misc]
+            stiffness=tuple(c.stiffness for c in self.cables), rest_length=tuple(c.rest_length for c in self.cables),
+            robot_masses=tuple(r.mass for r in self.robots))
+
+    def controller_model(self) -> "SystemModel":
+        """The system as the controller believes it to be: the ``controller`` section over the plant."""
+        plant, belief = self.plant_model(), self.controller
+        anchors = plant.anchors
+        if belief.load.anchors is not None:
+            anchors = tuple(belief.load.anchors[agent] for agent in self.agents)
+        return SystemModel(
+            agents=self.agents,
+            load_mass=plant.load_mass if belief.load.mass is None else belief.load.mass,
+            anchors=anchors,
+            stiffness=tuple(k if c.stiffness is None else c.stiffness for k, c in zip(plant.stiffness, belief.cables)),
+            rest_length=tuple(l0 if c.rest_length is None else c.rest_length
+                              for l0, c in zip(plant.rest_length, belief.cables)),
+            robot_masses=tuple(m if r.mass is None else r.mass for m, r in zip(plant.robot_masses, belief.robots)))
+
     def replace(self, **changes) -> "EnvConfig":
         """A copy with some top-level sections replaced (validated again)."""
         return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class SystemModel:
+    """The physical parameters the statics (Theorem 1) need: the plant's, or the controller's beliefs.
+
+    Attributes:
+        agents: the agent names in robot order.
+        load_mass: m_L [kg].
+        anchors: Lb_i in the load frame relative to the CoM, one (x, y, z) per robot [m].
+        stiffness, rest_length: k_i [N/m] and l0_i [m] per cable.
+        robot_masses: m_Ri [kg] per robot.
+    """
+
+    agents: Tuple[str, ...]
+    load_mass: float
+    anchors: Tuple[Vector3, ...]
+    stiffness: Tuple[float, ...]
+    rest_length: Tuple[float, ...]
+    robot_masses: Tuple[float, ...]
+
+    @property
+    def anchors_body(self) -> np.ndarray:
+        """Lb_i as an (N, 3) array [m]."""
+        return np.array(self.anchors, dtype=float)

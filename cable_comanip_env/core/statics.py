@@ -12,7 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_comanip_env.core.frames import E3, rotation_from_rpy
-from cable_comanip_env.core.params import GRAVITY, EnvConfig
+from typing import Optional
+
+from cable_comanip_env.core.params import GRAVITY, EnvConfig, SystemModel
 
 
 class SingularEquilibriumError(ValueError):
@@ -54,14 +56,19 @@ class Equilibrium:
     cable_lengths: np.ndarray
 
 
-def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, internal_force=None) -> Equilibrium:
+def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, internal_force=None,
+                model: Optional[SystemModel] = None) -> Equilibrium:
     """Theorem 1 (inverse problem), eqs. (6)-(8).
 
     Args:
-        config: the system parameters.
+        config: the task (target, internal force) and the admittance gains K_Ai.
         load_position: p̄_L [m]; default the task's target.
         load_rotation: R̄_L (3x3); default the task's target attitude.
         internal_force: t_L [N]; default the task's.
+        model: the system whose equilibrium it is: default the plant (``config.plant_model()``);
+            ``config.controller_model()`` gives the pre-mission commands the controller computes
+            from its beliefs. The force split f̄_i = m_L g e3 / 2 +- t_L R̄_L e1 is Theorem 1's
+            (Assumption 1: the CoM midway between the anchors); p̄_Ri uses the model's anchors.
 
     Raises:
         SingularEquilibriumError: if some f̄_i is zero (only possible when m_L g / 2 = 0
@@ -71,17 +78,18 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
     p_load = np.asarray(task.target_position if load_position is None else load_position, dtype=float)
     rotation = rotation_from_rpy(task.target_rpy) if load_rotation is None else np.asarray(load_rotation, dtype=float)
     t_l = task.internal_force if internal_force is None else float(internal_force)
+    model = config.plant_model() if model is None else model
     axis = rotation[:, 0]
-    weight_share = 0.5 * config.load.mass * GRAVITY * E3
+    weight_share = 0.5 * model.load_mass * GRAVITY * E3
     forces = np.stack([weight_share + t_l * axis, weight_share - t_l * axis])
     norms = np.linalg.norm(forces, axis=1)
     for i, agent in enumerate(("master", "slave")):
         if norms[i] < 1e-9:
             raise SingularEquilibriumError(
                 f"internal_force={t_l} makes the cable force of the {agent} zero at this attitude; choose another")
-    stiffness, rest = cable_constants(config)
+    stiffness, rest = np.array(model.stiffness), np.array(model.rest_length)
     lengths = norms / stiffness + rest
-    anchors = p_load + config.load.anchors_body @ rotation.T
+    anchors = p_load + model.anchors_body @ rotation.T
     robots = anchors + (lengths / norms)[:, None] * forces
     gains_k = [np.asarray(g.stiffness) for g in config.gains]
     inputs = np.stack([gains_k[i] @ robots[i] + forces[i] for i in range(2)])

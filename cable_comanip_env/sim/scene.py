@@ -48,8 +48,9 @@ def build_mjcf(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> s
     """
     robot_model = robot_model or make_robot_model()
     load, task = config.load, config.task
-    d = load.anchor_offset
     agents = config.agents
+    # the beam is drawn from the slave's anchor to the master's
+    beam = f"{_vec(load.anchors_body[1])} {_vec(load.anchors_body[0])}"
     robots_xml = [robot_model.body_xml(agent, robot, _COLORS[min(i, 1)])
                   for i, (agent, robot) in enumerate(zip(agents, config.robots))]
     actuators_xml = [robot_model.actuator_xml(agent, robot) for agent, robot in zip(agents, config.robots)]
@@ -79,7 +80,7 @@ def build_mjcf(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> s
       <joint name="load_z" type="slide" axis="0 0 1"/>
       <joint name="load_rotation" type="ball" damping="{load.angular_damping:.17g}"/>
       <inertial pos="0 0 0" mass="{load.mass:.17g}" diaginertia="{_vec(load.inertia)}"/>
-      <geom name="beam" type="capsule" fromto="{-d:.17g} 0 0 {d:.17g} 0 0" size="{load.radius:.17g}"
+      <geom name="beam" type="capsule" fromto="{beam}" size="{load.radius:.17g}"
             rgba="0.8 0.7 0.3 1" contype="0" conaffinity="0" mass="0"/>{anchors_xml}
     </body>
   </worldbody>

@@ -45,7 +45,7 @@ class TerminationCheck:
         self.radii = [r.radius for r in config.robots]
         self.beam_clearance = [task.beam_clearance + r.radius + config.load.radius for r in config.robots]
         # A robot farther than this from the load's centre cannot touch the beam.
-        self.beam_reach = config.load.anchor_offset + max(self.beam_clearance)
+        self.beam_reach = config.load.anchor_reach + max(self.beam_clearance)
         self.load_low, self.load_high = list(task.workspace_low), list(task.workspace_high)
         self.robot_low, self.robot_high = list(robot_low), list(robot_high)
         self.max_speed_sq = task.max_speed ** 2

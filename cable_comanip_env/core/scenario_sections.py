@@ -1,0 +1,227 @@
+"""Config sections beyond the plant and the task: the controller's model of the system, the
+disturbances and sensor faults, and the per-episode randomisation of the plant.
+
+* ``controller``: the system *as the controller believes it to be*. Every field is optional;
+  an unset one means "the plant's value". The pre-mission commands (Theorem 1) come from this
+  model, the physics from the plant, so a mismatch is a model error the admittance law must
+  live with (the paper's robustness studies, tech report VI-B to VI-D).
+* ``disturbances``: an external wrench on the load (constant, plus seeded random gusts),
+  force-sensor bias and delay, observation delay and actuation lag.
+* ``randomization``: per-episode draws of the plant's load mass, anchors and cable stiffnesses,
+  for robustness studies and domain randomisation (the controller's model stays as configured).
+
+All SI units (kg, m, s, N, N m); world frame unless said otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, _positive, _require, quote
+
+#: The agents a per-agent mapping must name (robot order; robot 0 the master).
+AGENT_NAMES: Tuple[str, str] = ("master", "slave")
+#: Largest anchor offset from the load's centre of mass [m].
+MAX_ANCHOR = 1e3
+#: Largest delay or lag [s].
+MAX_DELAY = 10.0
+
+
+def anchor_mapping(name: str, value: Any) -> Optional[Dict[str, Tuple[float, float, float]]]:
+    """``{agent: [x, y, z]}`` anchor positions in the load frame [m] (None: unset), validated."""
+    if value is None:
+        return None
+    _require(isinstance(value, Mapping) and set(value) == set(AGENT_NAMES),
+             f"{name}={quote(value)} must map each of {list(AGENT_NAMES)} to 3 numbers [m] in the load frame")
+    anchors = {}
+    for agent in AGENT_NAMES:
+        vector = value[agent]
+        _require(isinstance(vector, (list, tuple)) and len(vector) == 3,
+                 f"{name}.{agent}={quote(vector)} must be 3 numbers [m]")
+        x, y, z = (_finite(f"{name}.{agent}[{i}]", c, limit=MAX_ANCHOR) for i, c in enumerate(vector))
+        anchors[agent] = (x, y, z)
+    _require(anchors[AGENT_NAMES[0]] != anchors[AGENT_NAMES[1]], f"{name}: the two anchors must differ")
+    return anchors
+
+
+# ---------------------------------------------------------------------------------- controller
+@dataclass(frozen=True)
+class ControllerLoad:
+    """The load as the controller believes it to be (None: the plant's).
+
+    Attributes:
+        mass: believed m_L [kg].
+        anchors: believed anchors ``{agent: [x, y, z]}`` in the load frame, relative to the CoM [m].
+    """
+
+    mass: Optional[float] = None
+    anchors: Optional[Dict[str, Tuple[float, float, float]]] = None
+
+    def __post_init__(self):
+        if self.mass is not None:
+            object.__setattr__(self, "mass", _positive("controller.load.mass", self.mass))
+        object.__setattr__(self, "anchors", anchor_mapping("controller.load.anchors", self.anchors))
+
+
+@dataclass(frozen=True)
+class ControllerCable:
+    """A cable as the controller believes it to be (None: the plant's).
+
+    Attributes:
+        stiffness: believed k_i [N/m]. rest_length: believed l0_i [m].
+    """
+
+    stiffness: Optional[float] = None
+    rest_length: Optional[float] = None
+
+    def __post_init__(self):
+        if self.stiffness is not None:
+            object.__setattr__(self, "stiffness", _positive("controller.cables.stiffness", self.stiffness,
+                                                            minimum=1e-3))
+        if self.rest_length is not None:
+            object.__setattr__(self, "rest_length", _positive("controller.cables.rest_length", self.rest_length,
+                                                              maximum=1e6))
+
+
+@dataclass(frozen=True)
+class ControllerRobot:
+    """A robot as the controller believes it to be (None: the plant's).
+
+    Attributes:
+        mass: believed m_Ri [kg] (used by a robot model's inner loop, e.g. the quadrotor's
+            thrust feed-forward).
+    """
+
+    mass: Optional[float] = None
+
+    def __post_init__(self):
+        if self.mass is not None:
+            object.__setattr__(self, "mass", _positive("controller.robots.mass", self.mass))
+
+
+def _per_agent(kind):
+    return field(default_factory=lambda: tuple(kind() for _ in AGENT_NAMES))
+
+
+@dataclass(frozen=True)
+class ControllerModel:
+    """The ``controller`` section: the system as the controller believes it to be.
+
+    Example (YAML)::
+
+        controller:
+          load: {mass: 1.08}                 # believes the load 20 % heavier
+          cables: {master: {rest_length: 1.05}, slave: {rest_length: 1.05}}
+    """
+
+    load: ControllerLoad = field(default_factory=ControllerLoad)
+    cables: Tuple[ControllerCable, ControllerCable] = _per_agent(ControllerCable)
+    robots: Tuple[ControllerRobot, ControllerRobot] = _per_agent(ControllerRobot)
+
+    def __post_init__(self):
+        _require(isinstance(self.load, ControllerLoad), "controller.load must be ControllerLoad")
+        for name, kind in (("cables", ControllerCable), ("robots", ControllerRobot)):
+            value = getattr(self, name)
+            _require(isinstance(value, tuple) and len(value) == len(AGENT_NAMES)
+                     and all(isinstance(v, kind) for v in value),
+                     f"controller.{name} must hold one {kind.__name__} per agent {list(AGENT_NAMES)}")
+
+    @property
+    def is_plant(self) -> bool:
+        """True when nothing is set: the controller knows the plant exactly."""
+        return (self.load == ControllerLoad() and all(c == ControllerCable() for c in self.cables)
+                and all(r == ControllerRobot() for r in self.robots))
+
+
+# ---------------------------------------------------------------------------------- disturbances
+@dataclass(frozen=True)
+class DisturbanceParams:
+    """The ``disturbances`` section: external wrench on the load, sensor faults, actuation lag.
+
+    Every random draw uses the env's generator (seeded by ``reset(seed=...)``).
+
+    Attributes:
+        load_force: constant external force on the load's CoM, world frame [N].
+        load_torque: constant external torque on the load, world frame [N m].
+        gust_rate: mean number of gusts per second (Poisson arrivals) [1/s]; 0: no gusts.
+        gust_force: standard deviation per world axis of a gust's force on the load's CoM [N].
+        gust_duration: how long a gust blows, constant force [s].
+        force_bias: constant bias added to every robot's measured cable force, world frame [N].
+        force_bias_std: standard deviation per axis of a per-episode random bias of each robot's
+            measured cable force [N].
+        force_delay: the measured cable force is this old [s] (a whole number of control periods).
+        observation_delay: the measured blocks of an observation (position, velocity, cable
+            force) are this old [s] (a whole number of control periods); adds to ``force_delay``.
+        actuation_lag: time constant of a first-order lag between the commanded and the applied
+            acceleration [s]; 0: none.
+    """
+
+    load_force: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    load_torque: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_rate: float = 0.0
+    gust_force: float = 0.0
+    gust_duration: float = 0.5
+    force_bias: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    force_bias_std: float = 0.0
+    force_delay: float = 0.0
+    observation_delay: float = 0.0
+    actuation_lag: float = 0.0
+
+    def __post_init__(self):
+        for name in ("load_force", "load_torque", "force_bias"):
+            value = getattr(self, name)
+            _require(isinstance(value, (list, tuple)) and len(value) == 3,
+                     f"disturbances.{name}={quote(value)} must be 3 numbers")
+            object.__setattr__(self, name, tuple(_finite(f"disturbances.{name}[{i}]", x, limit=1e6)
+                                                 for i, x in enumerate(value)))
+        object.__setattr__(self, "gust_rate", _non_negative("disturbances.gust_rate", self.gust_rate, maximum=1e3))
+        object.__setattr__(self, "gust_force", _non_negative("disturbances.gust_force", self.gust_force,
+                                                             maximum=1e6))
+        object.__setattr__(self, "gust_duration", _positive("disturbances.gust_duration", self.gust_duration,
+                                                            maximum=MAX_DELAY))
+        object.__setattr__(self, "force_bias_std", _non_negative("disturbances.force_bias_std",
+                                                                 self.force_bias_std, maximum=1e6))
+        for name in ("force_delay", "observation_delay", "actuation_lag"):
+            object.__setattr__(self, name, _non_negative(f"disturbances.{name}", getattr(self, name),
+                                                         maximum=MAX_DELAY))
+
+    def delay_steps(self, name: str, control_period: float) -> int:
+        """A delay field as a whole number of control periods.
+
+        Raises:
+            ConfigError: the delay is not a whole multiple of the control period.
+        """
+        delay = getattr(self, name)
+        steps = round(delay / control_period)
+        if abs(steps * control_period - delay) > 1e-9 * max(1.0, delay):
+            raise ConfigError(f"disturbances.{name}={delay:g} s is not a whole multiple of "
+                              f"task.control_period={control_period:g} s")
+        return int(steps)
+
+
+@dataclass(frozen=True)
+class RandomizationParams:
+    """The ``randomization`` section: the plant drawn anew at every reset (uniformly).
+
+    Attributes:
+        load_mass: relative half-width: m_L is drawn from m_L (1 + U(-x, x)); x < 1. The load's
+            inertia scales with it.
+        anchors: half-width per load-frame component of each anchor's offset [m].
+        stiffness: relative half-width: each k_i from k_i (1 + U(-x, x)); x < 1.
+    """
+
+    load_mass: float = 0.0
+    anchors: float = 0.0
+    stiffness: float = 0.0
+
+    def __post_init__(self):
+        for name in ("load_mass", "stiffness"):
+            value = _non_negative(f"randomization.{name}", getattr(self, name))
+            _require(value < 1.0, f"randomization.{name}={value:g} must be below 1 (a relative half-width)")
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "anchors", _non_negative("randomization.anchors", self.anchors, maximum=1.0))
+
+    @property
+    def enabled(self) -> bool:
+        return self.load_mass > 0 or self.anchors > 0 or self.stiffness > 0
