@@ -223,7 +223,8 @@ def _add_train(commands) -> None:
         "train", allow_abbrev=False, help="train a learner with Stable-Baselines3 (needs the train extra)",
         description="Train a policy on one learner view with Stable-Baselines3. Hyperparameters come from "
                     "configs/hyperparams/<algo>.yaml (RL-Zoo style) unless --hyperparams is given. Writes "
-                    "model.zip, vecnormalize.pkl, best/, config.yaml, train.yaml, metadata.json and tb/ to --out.")
+                    "policy.pt, normalization.json, best/, config.yaml, train.yaml, metadata.json and tb/ "
+                    "to --out (data only).")
     parser.add_argument("--env", required=True, choices=ENV_KINDS,
                         help="the learner: slave-only / master-only (the other robot runs the baseline), "
                              "centralized (the oracle with communication), shared (one policy, both robots)")
