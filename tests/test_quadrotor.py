@@ -34,6 +34,7 @@ from cable_comanip_env.sim.robots.quadrotor import (
     THRUST_TO_WEIGHT,
     TORQUE_LIMIT_ANGULAR_ACCELERATION,
     QuadrotorRobot,
+    desired_attitude,
 )
 from cable_comanip_env.sim.scene import build_model
 
@@ -232,6 +233,64 @@ def test_reset_starts_in_trim_and_restarts_the_references():
     # The reference advanced one substep with u = 0 from the new state.
     expected = [list(p) + [0.0, 0.0, 0.0] for p in eq.robot_positions + 0.05]
     np.testing.assert_allclose(sim.robot.references(), expected, rtol=0, atol=1e-15)
+
+
+def _vee(matrix):
+    return np.array([matrix[2, 1], matrix[0, 2], matrix[1, 0]])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_inner_loop_is_lees_controller(seed):
+    """One substep's thrust and torques against Lee's law written out here in NumPy, on random
+    attitudes, rates, velocities, commands and references (a slightly off-nominal airframe)."""
+    config = paper(robots={"master": {"inertia": [0.012, 0.015, 0.02]}})
+    sim = QuadSim(config)
+    rng = np.random.default_rng(seed)
+    sim.start(*target_start(config))
+    model, data, robot = sim.model, sim.data, sim.robot
+    for i, (qpos, dof) in enumerate(sim.addresses):
+        data.qpos[qpos:qpos + 3] += rng.normal(scale=0.1, size=3)
+        data.qpos[qpos + 3:qpos + 7] = frames.quaternion_from_rpy(rng.uniform(-0.6, 0.6, 3))
+        data.qvel[dof:dof + 6] = rng.normal(scale=1.0, size=6)
+    mujoco.mj_forward(model, data)
+    commands = rng.uniform(-1, 1, 6)
+    robot.write_commands(data.ctrl, commands.tolist())
+    references = np.array(robot.references())  # from the state before the perturbation
+    robot.inner_loop(model, data)
+    for i, params in enumerate(config.robots):
+        qpos, dof = sim.addresses[i]
+        gains = robot._gains[i]
+        u = commands[3 * i:3 * i + 3] * params.max_acceleration
+        p, v = data.qpos[qpos:qpos + 3], data.qvel[dof:dof + 3]
+        omega = data.qvel[dof + 3:dof + 6]
+        force = (params.mass * (u + GRAVITY * E3) + gains.k_x * (references[i, :3] - p)
+                 + gains.k_v * (references[i, 3:] - v) - data.qfrc_spring[dof:dof + 3])
+        rotation = data.xmat[model.body(config.agents[i]).id].reshape(3, 3)
+        b3 = force / np.linalg.norm(force)
+        b2 = np.cross(b3, [1.0, 0.0, 0.0])
+        b2 /= np.linalg.norm(b2)
+        desired = np.column_stack([np.cross(b2, b3), b2, b3])
+        e_r = 0.5 * _vee(desired.T @ rotation - rotation.T @ desired)
+        inertia = np.asarray(params.inertia)
+        torque = -np.asarray(gains.k_r) * e_r - np.asarray(gains.k_w) * omega + np.cross(omega, inertia * omega)
+        thrust = np.clip(force @ rotation[:, 2], 0.0, gains.max_thrust)
+        np.testing.assert_allclose(data.ctrl[4 * i], thrust, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(data.ctrl[4 * i + 1:4 * i + 4], torque, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("force", [[1.0, 2.0, 3.0], [0.0, 0.0, -5.0], [2.0, 0.0, 0.0], [-3.0, 1e-12, 0.0],
+                                   [0.0, 0.0, 0.0]])
+def test_desired_attitude_is_a_rotation_along_the_force(force):
+    """R_d is orthonormal with det 1 and b3_d = F / |F|, also where yaw 0 is undefined (F along
+    e1) and where F vanishes (then b3_d is the current body z)."""
+    current = np.array([0.0, 0.6, 0.8])
+    desired = np.array(desired_attitude(*force, current)).reshape(3, 3)
+    np.testing.assert_allclose(desired.T @ desired, np.eye(3), rtol=0, atol=1e-12)
+    assert np.linalg.det(desired) == pytest.approx(1.0, abs=1e-12)
+    norm = np.linalg.norm(force)
+    np.testing.assert_allclose(desired[:, 2], np.asarray(force) / norm if norm > 0 else current, rtol=0, atol=1e-12)
+    if np.hypot(force[1], force[2]) > 1e-6:  # yaw 0: b1_d in the plane of e1 and b3_d, b2_d normal to e1
+        assert abs(desired[0, 1]) < 1e-12 and desired[0, 0] > 0
 
 
 # ---------------------------------------------------------------------------------- hover
