@@ -38,15 +38,15 @@ CDC 2010), run before every physics substep for all robots at once:
 
 **Gains**, per robot and scaled by its mass and inertia so that every robot has the same
 closed-loop poles (critically damped, ζ = 1):
-position k_x = m ω_x², k_v = 2 m ω_x with ω_x = :data:`POSITION_BANDWIDTH` (6 rad/s, above the
-load-cable modes of ~3-7 rad/s the admittance loop excites, which the cable-force feedforward
-handles anyway); attitude K_R = J ω_R², K_Ω = 2 J ω_R per axis with ω_R =
+position k_x = m ω_x², k_v = 2 m ω_x with ω_x = :data:`POSITION_BANDWIDTH` (6 rad/s: it only takes
+back the attitude's lag, as u and the cable force are fed forward, and it is as fast as the
+load-cable modes, pendulum ~3 rad/s and cable stretch ~7 rad/s); attitude K_R = J ω_R², K_Ω = 2 J ω_R per axis with ω_R =
 :data:`ATTITUDE_BANDWIDTH` (40 rad/s, well above the position loop (6.7x) and well inside the
 500 Hz physics rate: ω_R h = 0.08 at h = 2 ms, while explicit stepping needs ω_R h << 1).
 
 **Cost.** Plain Python floats: ids, addresses and gains are resolved once in :meth:`bind`,
 MuJoCo's arrays are read through views fetched once per ``MjData`` (one ``tolist`` each per
-substep), and ``ctrl`` is written in one slice assignment.
+substep), and ``ctrl`` is written with one ``struct.pack_into`` on its buffer.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ from cable_comanip_env.core.params import GRAVITY, RobotParams
 from cable_comanip_env.sim.robots.base import RobotModel
 
 #: Thrust limit as a multiple of the robot's weight: T_max = 4 m g (about 40 N for Table I). A
-#: hover at the paper's equilibrium needs about 1.5 m g; 4 m g leaves room for the commanded
+#: hover at the paper's equilibrium needs 1.4-1.5 m g; 4 m g leaves room for the commanded
 #: accelerations the admittance baseline asks for. Only extreme commands saturate it.
 THRUST_TO_WEIGHT = 4.0
 #: Torque limit per axis as an angular acceleration [rad/s²]: τ_max,i = 200 J_i (3 N m for
@@ -76,7 +76,7 @@ ATTITUDE_BANDWIDTH = 40.0
 DAMPING_RATIO = 1.0
 _ACTUATORS = (("thrust", "site", "0 0 1 0 0 0"), ("torque_x", "joint", "0 0 0 1 0 0"),
               ("torque_y", "joint", "0 0 0 0 1 0"), ("torque_z", "joint", "0 0 0 0 0 1"))
-_TINY = 1e-9  # below this |F| [N] or |b3_d x e1| the desired attitude keeps the current one
+_TINY = 1e-9  # |F| [N] below it: keep the current body z; |b3_d x e1| below it: heading from e2
 
 
 class QuadrotorGains:
