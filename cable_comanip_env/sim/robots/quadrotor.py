@@ -40,9 +40,10 @@ CDC 2010), run before every physics substep for all robots at once:
 closed-loop poles (critically damped, ζ = 1):
 position k_x = m ω_x², k_v = 2 m ω_x with ω_x = :data:`POSITION_BANDWIDTH` (6 rad/s: it only takes
 back the attitude's lag, as u and the cable force are fed forward, and it is as fast as the
-load-cable modes, pendulum ~3 rad/s and cable stretch ~7 rad/s); attitude K_R = J ω_R², K_Ω = 2 J ω_R per axis with ω_R =
-:data:`ATTITUDE_BANDWIDTH` (40 rad/s, well above the position loop (6.7x) and well inside the
-500 Hz physics rate: ω_R h = 0.08 at h = 2 ms, while explicit stepping needs ω_R h << 1).
+load-cable modes, pendulum ~3 rad/s and cable stretch ~7 rad/s); attitude K_R = J ω_R²,
+K_Ω = 2 J ω_R per axis with ω_R = :data:`ATTITUDE_BANDWIDTH` (40 rad/s, well above the position
+loop (6.7x) and well inside the 500 Hz physics rate: ω_R h = 0.08 at h = 2 ms, while explicit
+stepping needs ω_R h << 1).
 
 **Cost.** Plain Python floats: ids, addresses and gains are resolved once in :meth:`bind`,
 MuJoCo's arrays are read through views fetched once per ``MjData`` (one ``tolist`` each per
