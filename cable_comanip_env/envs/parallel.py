@@ -13,8 +13,9 @@ from pettingzoo import ParallelEnv
 
 from cable_comanip_env.core import frames, statics
 from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config
-from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.core.params import EnvConfig, SystemModel
 from cable_comanip_env.sim.physics import CablePhysics
+from cable_comanip_env.sim.robots import make_robot_model
 from cable_comanip_env.task.cable_task import CableTask
 
 
@@ -114,7 +115,7 @@ class CableComanipEnv(ParallelEnv):
         task = self.config.task
         self.possible_agents = list(self.config.agents)
         self.agents: List[str] = []
-        self.physics = CablePhysics(self.config)
+        self.physics = CablePhysics(self.config, make_robot_model(self.config.robot_model.value))
         self.task = CableTask(self.config)
         self.frame_skip = task.frame_skip
         self.dt = task.control_period
@@ -176,11 +177,13 @@ class CableComanipEnv(ParallelEnv):
         saved = rng.bit_generator.state
         try:
             initial = parsed if parsed is not None else self.task.draw_initial_state(rng)
-            start = self._start_state(initial)
+            draw = self.task.draw_episode(rng)
+            start = self._start_state(initial, draw.plant)
         except Exception:
             rng.bit_generator.state = saved
             raise
         self._rng = rng
+        self.task.begin_episode(draw, self.physics)
         self.physics.set_state(**start)
         self.agents = list(self.possible_agents)
         self._steps = 0
@@ -202,7 +205,7 @@ class CableComanipEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         commands, clipped = self._parse_actions(actions)
-        self.task.before_step(commands, self.physics)
+        self.task.before_step(commands, self.physics, self._rng, self._steps * self.dt)
         self.physics.step(None, self.frame_skip)
         self._steps += 1
         return self._after_step(clipped)
@@ -281,7 +284,7 @@ class CableComanipEnv(ParallelEnv):
             return self._end_diverged(time)
         reason = task.check_termination(snapshot, tensions)
         terminated = reason is not None
-        self._observations = observations = task.observe(snapshot, self._rng, clip=terminated)
+        self._observations = observations = task.observe(snapshot, self._rng, clip=terminated, time=time)
         infos, rewards = task.evaluate(snapshot, tensions, storage, actions, reason, time)
         self._last_infos = infos
         truncated = not terminated and self._steps >= self.max_episode_steps
@@ -298,12 +301,13 @@ class CableComanipEnv(ParallelEnv):
         self.agents = []
         return (observations, {a: 0.0 for a in agents}, {a: True for a in agents}, {a: False for a in agents}, infos)
 
-    def _start_state(self, initial: Mapping[str, Any]) -> Dict[str, Any]:
-        """The physics state of a parsed start (robots default to the start pose's equilibrium)."""
+    def _start_state(self, initial: Mapping[str, Any], plant: SystemModel) -> Dict[str, Any]:
+        """The physics state of a parsed start (robots default to the plant's equilibrium of the
+        start pose, at rest: the cables taut)."""
         rotation = frames.rotation_from_rpy(initial["load_rpy"])
         robots = initial.get("robot_positions")
         if robots is None:
-            robots = statics.equilibrium(self.config, initial["load_position"], rotation).robot_positions
+            robots = statics.equilibrium(self.config, initial["load_position"], rotation, model=plant).robot_positions
         return {"robot_positions": robots, "load_position": initial["load_position"],
                 "load_quaternion": frames.quaternion_from_rpy(initial["load_rpy"]),
                 "robot_velocities": initial.get("robot_velocities"), "load_velocity": initial.get("load_velocity"),

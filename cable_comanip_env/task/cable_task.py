@@ -27,9 +27,10 @@ from cable_comanip_env.task.observations import (
     state_space,
 )
 from cable_comanip_env.task.quantities import TaskQuantities
-from cable_comanip_env.task.references import ConstantReference
+from cable_comanip_env.task.disturbances import Disturbances, EpisodeDraw
+from cable_comanip_env.task.references import make_reference
 from cable_comanip_env.task.rewards import RewardFunction
-from cable_comanip_env.task.sensors import MeasurementNoise
+from cable_comanip_env.task.sensors import MeasurementModel
 from cable_comanip_env.task.termination import TerminationCheck, TerminationReason
 
 
@@ -51,15 +52,15 @@ class CableTask:
         self.observation_spaces = {a: observation_space(config, a) for a in self.agents}
         self.state_layout = state_layout(len(self.agents))
         self.state_space = state_space(config)
-        self.reference = ConstantReference(
+        self.reference = make_reference(
             config, {a: [n for n in self.layouts[a] if n in COMMAND_BLOCKS] for a in self.agents})
-        #: The Theorem-1 equilibrium of the target pose.
+        #: The Theorem-1 equilibrium of the target pose (from the controller's model).
         self.target = self.reference.target
         self.quantities = TaskQuantities(config, self.target)
-        self.noise = MeasurementNoise(config, self.agents)
+        self.sensors = MeasurementModel(config, self.agents)
+        self.disturbances = Disturbances(config)
         first = self.observation_spaces[self.agents[0]]
         self.check_termination = TerminationCheck(config, first.low[:3].tolist(), first.high[:3].tolist())
-        self._commands = [self.reference.commands(a) for a in self.agents]
         self._bounds = [(self.observation_spaces[a].low, self.observation_spaces[a].high) for a in self.agents]
         self._target_state = np.concatenate([
             self.target.load_position, quaternion_from_rpy(task.target_rpy), [self.target.internal_force]])
@@ -70,25 +71,44 @@ class CableTask:
 
     # ------------------------------------------------------------------ episode start
     def draw_initial_state(self, rng: np.random.Generator) -> Dict[str, np.ndarray]:
-        """A start from ``task.initial_state``: the load pose only (robots at its equilibrium)."""
-        dist = self.config.task.initial_state
+        """A start: the fixed ``task.start_position``/``start_rpy``, else a draw from
+        ``task.initial_state``; the load pose only (the robots start at its equilibrium)."""
+        task = self.config.task
+        if task.start_position is not None:
+            return {"load_position": np.array(task.start_position), "load_rpy": np.array(task.start_rpy)}
+        dist = task.initial_state
         position = self.target.load_position + rng.uniform(-1.0, 1.0, 3) * np.asarray(dist.position_range)
         ranges = np.array([dist.roll_range, dist.pitch_range, dist.yaw_range])
         rpy = np.asarray(self.config.task.target_rpy) + rng.uniform(-1.0, 1.0, 3) * ranges
         return {"load_position": position, "load_rpy": rpy}
 
+    def draw_episode(self, rng: np.random.Generator) -> EpisodeDraw:
+        """The episode's random draws (the plant, sensor biases, ...), without applying them."""
+        return self.disturbances.draw_episode(rng)
+
+    def begin_episode(self, draw: EpisodeDraw, physics: CablePhysics) -> None:
+        """Apply an episode's draws to the physics and restart every stateful part of the task."""
+        self.disturbances.begin_episode(draw, physics)
+        self.sensors.reset(draw)
+        self.reference.reset()
+        self.reward.reset()
+
     # ------------------------------------------------------------------ per step
-    def before_step(self, commands: List[float], physics: CablePhysics) -> None:
-        """Hand the agents' commands to the robots before the physics runs.
+    def before_step(self, commands: List[float], physics: CablePhysics, rng: np.random.Generator,
+                    time: float) -> None:
+        """Hand the agents' commands to the robots and apply the disturbances, before the physics runs.
 
         Args:
             commands: 3N floats in [-1, 1], robot-major: each robot's commanded acceleration
                 divided by its ``max_acceleration``.
             physics: the simulation (its robot model turns the commands into controls).
-
-        This is where anything between the agents and the robots belongs (today the commands
-        pass unchanged).
+            rng: the env's generator (gusts).
+            time: the time at the start of the step [s].
         """
+        disturbances = self.disturbances
+        if disturbances.active:
+            commands = disturbances.actuate(commands)
+            disturbances.apply(physics, rng, time)
         physics.write_commands(commands)
 
     def read(self, snapshot: Snapshot) -> Tuple[List[float], float]:
@@ -96,21 +116,24 @@ class CableTask:
         tensions = self.quantities.tensions(snapshot.cable_forces)
         return tensions, self.quantities.storage_of(snapshot, tensions)
 
-    def observe(self, snapshot: Snapshot, rng: np.random.Generator, clip: bool) -> Dict[str, np.ndarray]:
+    def observe(self, snapshot: Snapshot, rng: np.random.Generator, clip: bool,
+                time: float = 0.0) -> Dict[str, np.ndarray]:
         """Each agent's local observation: its own measured blocks, then its commands (float32).
 
         Args:
             snapshot: the state.
             rng: the env's generator (measurement noise).
-            clip: clip into the observation spaces (always done when there is noise).
+            clip: clip into the observation spaces (always done when the sensors are not ideal).
+            time: the time of the state [s] (the commands of a moving reference).
         """
         p, v, f = snapshot.robot_positions, snapshot.robot_velocities, snapshot.cable_forces
+        commands = self.reference.commands_at(time)
         observations = {}
         for i, agent in enumerate(self.agents):
             j = 3 * i
-            observations[agent] = np.array(p[j:j + 3] + v[j:j + 3] + f[j:j + 3] + self._commands[i], dtype=np.float32)
-        if self.noise.enabled:
-            self.noise.apply(observations, rng)
+            observations[agent] = np.array(p[j:j + 3] + v[j:j + 3] + f[j:j + 3] + commands[i], dtype=np.float32)
+        if self.sensors.active:
+            self.sensors.apply(observations, rng)
             clip = True
         if clip:
             for (low, high), obs in zip(self._bounds, observations.values()):
@@ -133,9 +156,14 @@ class CableTask:
         quantities = self.quantities
         position_error = quantities.position_error(snapshot.load_position)
         attitude_error = quantities.attitude_error(snapshot.load_axis)
+        to_reference = self.reference.reference_errors(snapshot.load_position, snapshot.load_axis, time)
+        reference_position_error, reference_attitude_error = (
+            (position_error, attitude_error) if to_reference is None else to_reference)
         shared = {
             "load_position_error": position_error,
             "load_attitude_error": attitude_error,
+            "reference_position_error": reference_position_error,
+            "reference_attitude_error": reference_attitude_error,
             "load_pitch_yaw_error": quantities.pitch_yaw_error(snapshot.load_axis),
             "internal_force": quantities.internal_force_of(snapshot.cable_forces),
             "storage": storage,
