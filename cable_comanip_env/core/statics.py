@@ -7,12 +7,13 @@ axis of N robots in the config's agent order (robot 0 the master).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Optional, Tuple
 
 import numpy as np
 
 from cable_comanip_env.core.frames import E3, rotation_from_rpy
-from typing import Optional
 
 from cable_comanip_env.core.params import GRAVITY, EnvConfig, SystemModel
 
@@ -108,3 +109,162 @@ def internal_force(forces, target_rotation) -> float:
     """Eq. (5): t_L = ½ (f_1 - f_2) · (R̄_L e1) [N]; > 0 tension, < 0 compression."""
     forces = np.asarray(forces)
     return 0.5 * float(np.dot(forces[0] - forces[1], np.asarray(target_rotation)[:, 0]))
+
+
+def quintic(tau: float) -> Tuple[float, float, float]:
+    """The 5th-order rest-to-rest profile s = 10 tau^3 - 15 tau^4 + 6 tau^5 and its derivatives.
+
+    s(0) = 0, s(1) = 1, s' = s'' = 0 at both ends, s' >= 0 on [0, 1] (monotone). Outside [0, 1]
+    tau is clamped (the profile rests at 0 before and at 1 after).
+
+    Args:
+        tau: normalised time t / T (dimensionless).
+
+    Returns:
+        (s, ds/dtau, d2s/dtau2); divide by T and T^2 for the time derivatives.
+    """
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    t2 = tau * tau
+    return (t2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau)), 30.0 * t2 * (1.0 - tau) ** 2,
+            60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau))
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _exp_so3(w: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula: the rotation exp([w]x) of a rotation vector w [rad]."""
+    angle = float(np.linalg.norm(w))
+    k = _skew(w)
+    if angle < 1e-12:
+        return np.eye(3) + k
+    return np.eye(3) + math.sin(angle) / angle * k + (1.0 - math.cos(angle)) / angle ** 2 * (k @ k)
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector a onto unit vector b (a . b > -1)."""
+    v, c = np.cross(a, b), float(np.dot(a, b))
+    k = _skew(v)
+    return np.eye(3) + k + (k @ k) / (1.0 + c)
+
+
+def balancing_rotation(anchors_body, forces, guess) -> np.ndarray:
+    """An attitude R at which the cable forces exert no torque on the load about its CoM.
+
+    Solves sum_i (R Lb_i) x f_i = 0 for R, the forces f_i fixed in the world frame, starting from
+    ``guess`` (the solution nearest it is returned):
+
+    * anchors symmetric about the CoM (Lb_2 = -Lb_1, the paper's beam): the torque is
+      (R Lb_1) x (f_1 - f_2), zero iff R Lb_1 is parallel to f_1 - f_2. Of the two directions the
+      one nearer to ``guess`` Lb_1 is taken, and R is the smallest rotation of ``guess`` doing it
+      (the roll about the anchors' line is free; it keeps the guess's);
+    * otherwise Gauss-Newton on the body-frame residual r = sum_i Lb_i x (R^T f_i), with
+      R <- R exp([d]x), dr = sum_i [Lb_i]x [R^T f_i]x d; the least-norm step keeps a free roll
+      at the guess's.
+
+    Args:
+        anchors_body: Lb_i, shape (2, 3) [m], load frame, relative to the CoM.
+        forces: f_i, shape (2, 3) [N], world frame, the forces on the load at the anchors.
+        guess: a rotation (3x3) near the wanted solution (the target attitude).
+
+    Raises:
+        ValueError: if no attitude balances the forces (e.g. f_1 = f_2 with symmetric anchors: any
+            attitude does, none is determined) or the iteration does not converge.
+    """
+    anchors, forces, rotation = (np.asarray(x, dtype=float) for x in (anchors_body, forces, guess))
+    scale = float(np.abs(anchors).max() * np.abs(forces).max())
+    if np.allclose(anchors[1], -anchors[0], rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(anchors).max()))):
+        difference = forces[0] - forces[1]
+        size = float(np.linalg.norm(difference))
+        if size <= 1e-9 * max(1.0, float(np.abs(forces).max())):
+            raise ValueError("f_1 = f_2 on symmetric anchors: every attitude balances the load, none is determined")
+        arm = rotation @ anchors[0]
+        arm = arm / np.linalg.norm(arm)
+        direction = difference / size
+        if float(np.dot(direction, arm)) < 0.0:
+            direction = -direction
+        return _rotation_between(arm, direction) @ rotation
+    for _ in range(100):
+        body = forces @ rotation  # rows R^T f_i
+        residual = np.cross(anchors[0], body[0]) + np.cross(anchors[1], body[1])
+        if float(np.linalg.norm(residual)) <= 1e-13 * max(1.0, scale):
+            return rotation
+        jacobian = _skew(anchors[0]) @ _skew(body[0]) + _skew(anchors[1]) @ _skew(body[1])
+        step = np.linalg.lstsq(jacobian, -residual, rcond=1e-10)[0]
+        size = float(np.linalg.norm(step))
+        if size > 0.5:  # a damped step far from the solution
+            step *= 0.5 / size
+        rotation = rotation @ _exp_so3(step)
+    raise ValueError("no attitude balances the cable forces near the target (the torque iteration did not converge)")
+
+
+def plant_equilibrium_under(config: EnvConfig, commands_model: Optional[SystemModel] = None,
+                            load_position=None, load_rotation=None, internal_force=None) -> Equilibrium:
+    """Where the plant comes to rest under commands computed from a (possibly wrong) model.
+
+    The commands are Theorem 1's for the desired pose (p̄_L, R̄_L, t_L) computed with
+    ``commands_model`` (default ``config.controller_model()``): pi_Ai = K_Ai p̄'_Ri + f̄'_i. The
+    robots are ideal (u_Ri is what they do), the admittances of eq. (3) act on the plant's
+    cable forces f_i (eq. 1 with the plant's k_i, l0_i) and nothing else pushes the load. At rest
+    (all velocities and accelerations zero):
+
+    1. the slave, K_A2 = 0: 0 = -f_2 + pi_A2, so f_2 = pi_A2 (= f̄'_2, the believed force);
+    2. the load's force balance with the PLANT mass: f_1 + f_2 - m_L g e3 = 0, so
+       f_1 = m_L g e3 - f_2 (a mass error lands entirely on the master's cable);
+    3. the load's torque balance about its CoM with the plant anchors Lb_i:
+       (R Lb_1) x f_1 + (R Lb_2) x f_2 = 0 (:func:`balancing_rotation`, from R̄_L): for symmetric
+       anchors the beam axis is parallel to f_1 - f_2 = (m_L - m'_L) g e3 + 2 t_L R̄_L e1, so a
+       mass error tilts it towards the vertical; the roll is free (kept at R̄_L's);
+    4. the master: 0 = -K_A1 p_R1 - f_1 + pi_A1, so p_R1 = K_A1^-1 (pi_A1 - f_1)
+       = p̄'_R1 + K_A1^-1 (f̄'_1 - f_1);
+    5. eq. (1) with the plant's cable: l_1 = (|f_1| / k_1 + l0_1) f_1 / |f_1| from the anchor
+       b_1 = p_R1 - l_1, so p_L = b_1 - R Lb_1; the slave hangs at p_R2 = b_2 + l_2 with
+       b_2 = p_L + R Lb_2 and l_2 = (|f_2| / k_2 + l0_2) f_2 / |f_2|.
+
+    With the plant as the model this is Theorem 1's equilibrium itself (f_i = f̄_i, R = R̄_L,
+    p_R1 = p̄_R1). No external wrench (``disturbances``) is accounted for.
+
+    Args:
+        config: the plant, the admittance gains and the task (target pose, t_L).
+        commands_model: the model the commands are computed from; default the controller's.
+        load_position, load_rotation, internal_force: the desired pose and t_L [m, -, N];
+            default the task's target.
+
+    Returns:
+        The plant's rest state as an :class:`Equilibrium`: its load pose, cable forces, robot
+        positions, cable lengths, the forcing inputs that were commanded, and
+        ``internal_force`` = ½ (f_1 - f_2) · R e1 of eq. (5) at the reached attitude R.
+
+    Raises:
+        ValueError: if the slave's K_A2 is not zero (its rest position then couples the
+            statics), a cable force vanishes, or no attitude balances the load.
+        SingularEquilibriumError: the commands themselves are singular (see :func:`equilibrium`).
+    """
+    commanded = equilibrium(config, load_position, load_rotation, internal_force,
+                            model=config.controller_model() if commands_model is None else commands_model)
+    for agent, gains in zip(config.agents[1:], config.gains[1:]):
+        if np.any(np.asarray(gains.stiffness)):
+            raise ValueError(f"gains.{agent}.stiffness must be zero for the closed form (the slave's K_A2 = 0)")
+    plant = config.plant_model()
+    f_slave = commanded.forcing_inputs[1]
+    f_master = plant.load_mass * GRAVITY * E3 - f_slave
+    forces = np.stack([f_master, f_slave])
+    norms = np.linalg.norm(forces, axis=1)
+    for agent, norm in zip(config.agents, norms):
+        if norm < 1e-9:
+            raise ValueError(f"the {agent}'s cable force is zero at the plant's rest: its direction is not determined")
+    anchors = plant.anchors_body
+    rotation = balancing_rotation(anchors, forces, commanded.load_rotation)
+    gain_master = np.asarray(config.gains[0].stiffness, dtype=float)
+    robot_master = np.linalg.solve(gain_master, commanded.forcing_inputs[0] - f_master)
+    lengths = norms / np.array(plant.stiffness) + np.array(plant.rest_length)
+    cables = (lengths / norms)[:, None] * forces
+    load_position = robot_master - cables[0] - rotation @ anchors[0]
+    robot_slave = load_position + rotation @ anchors[1] + cables[1]
+    t_l = 0.5 * float(np.dot(f_master - f_slave, rotation[:, 0]))
+    return Equilibrium(load_position, rotation, t_l, forces, np.stack([robot_master, robot_slave]),
+                       commanded.forcing_inputs.copy(), lengths)

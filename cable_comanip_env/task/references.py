@@ -1,7 +1,8 @@
 """The pre-mission commands each robot receives: the reference the team regulates to.
 
 The commands come from Theorem 1 applied to the desired load pose and internal force, using the
-system *as the controller believes it to be* (the nominal model; today the plant itself):
+system *as the controller believes it to be* (``config.controller_model()``: the ``controller``
+section over the plant):
 
 * ``forcing_input`` pi_Ai = K_Ai p̄_Ri + f̄_i (eq. 8),
 * ``expected_cable_force`` f̄_i (eqs. 6-7),
@@ -9,16 +10,42 @@ system *as the controller believes it to be* (the nominal model; today the plant
   ``task.slave_knows_target_position``).
 
 :class:`ConstantReference` holds them fixed for the episode, as in the paper's regulation
-experiments; a time-varying reference (a transport trajectory) provides the same blocks as a
-function of time.
+experiments. :class:`TransportReference` moves the reference load pose from the start pose to
+the target along a 5th-order rest-to-rest polynomial and gives the master the commands of the
+reference pose at each time; the slave keeps the target's (it has no communication). Both offer
+the interface the task calls: ``commands_at(time)``, ``reference_errors(...)``, ``reset()``,
+``moving`` and ``target`` (the FINAL equilibrium, what the task's metrics are measured to).
 """
 
 from __future__ import annotations
 
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+import math
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
-from cable_comanip_env.core.params import EnvConfig
-from cable_comanip_env.core.statics import Equilibrium, equilibrium
+import numpy as np
+
+from cable_comanip_env.core.frames import rotation_from_rpy
+from cable_comanip_env.core.params import EnvConfig, ReferenceFeedforward
+from cable_comanip_env.core.statics import Equilibrium, equilibrium, quintic
+
+#: Step in the path parameter s of the central differences of the master's attitude-dependent
+#: offset p̄_R1 - p̄_L (truncation error ~ h^2 / 6 of its third derivative, round-off ~ 1e-16 / h^2).
+PATH_STEP = 1e-3
+
+
+def _flat(blocks: Sequence[str], values: Mapping[str, np.ndarray]) -> List[float]:
+    return [float(x) for name in blocks for x in values[name]]
+
+
+def _equilibrium_blocks(target: Equilibrium, index: int) -> Dict[str, np.ndarray]:
+    return {"forcing_input": target.forcing_inputs[index], "expected_cable_force": target.cable_forces[index],
+            "target_position": target.robot_positions[index]}
+
+
+def _axis_angle(axis: Sequence[float], reference_axis: Sequence[float]) -> float:
+    """Angle between two unit vectors [rad] (the controllable attitude error)."""
+    c = axis[0] * reference_axis[0] + axis[1] * reference_axis[1] + axis[2] * reference_axis[2]
+    return math.acos(min(1.0, max(-1.0, c)))
 
 
 class ConstantReference:
@@ -40,12 +67,8 @@ class ConstantReference:
         #: from the controller's model of the system.
         self.target: Equilibrium = equilibrium(config, model=config.controller_model())
         self.agents = tuple(config.agents)
-        self._commands: Dict[str, List[float]] = {}
-        for i, agent in enumerate(self.agents):
-            values = {"forcing_input": self.target.forcing_inputs[i],
-                      "expected_cable_force": self.target.cable_forces[i],
-                      "target_position": self.target.robot_positions[i]}
-            self._commands[agent] = [float(x) for name in blocks[agent] for x in values[name]]
+        self._commands: Dict[str, List[float]] = {
+            agent: _flat(blocks[agent], _equilibrium_blocks(self.target, i)) for i, agent in enumerate(self.agents)}
         self._ordered = [self._commands[agent] for agent in self.agents]
 
     def commands(self, agent: str) -> List[float]:
@@ -66,6 +89,154 @@ class ConstantReference:
         """Start an episode (the reference starts over)."""
 
 
-def make_reference(config: EnvConfig, blocks: Mapping[str, Sequence[str]]) -> ConstantReference:
-    """The scenario's reference: constant commands of the target pose."""
+class TransportReference:
+    """A rest-to-rest transport of the reference load pose from the start pose to the target.
+
+    The reference pose at time t [s] is, with tau = t / T (T = ``task.transport_duration``) and
+    s = 10 tau^3 - 15 tau^4 + 6 tau^5 (:func:`~cable_comanip_env.core.statics.quintic`):
+
+    * position p_L(t) = p_0 + s (p̄_L - p_0), world frame [m];
+    * attitude: roll, pitch and yaw each linear in s from ``task.start_rpy`` to
+      ``task.target_rpy`` (the numbers as given, not wrapped: the user chooses the way round);
+      R(t) = Rz(yaw) Ry(pitch) Rx(roll). Before 0 it is the start pose, after T the target;
+    * internal force t_L constant.
+
+    The master's commands at t are Theorem 1 at the reference pose with the controller's model:
+    ``target_position`` p̄_R1(t), ``expected_cable_force`` f̄_1(t), ``forcing_input``
+    pi_A1(t) = K_A1 p̄_R1(t) + f̄_1(t), plus M_A1 p̈̄_R1(t) + B_A1 ṗ̄_R1(t) with
+    ``task.reference_feedforward: admittance`` (then p̄_R1(t) is an exact trajectory of the
+    master's eq. (3) when its cable force is f̄_1(t)). The derivatives use the chain rule
+    ṗ̄_R1 = P'(s) ṡ, p̈̄_R1 = P'(s) s̈ + P''(s) ṡ^2 with P(s) = p_L(s) + Q(s): the position part is
+    exact, the attitude-dependent offset Q = p̄_R1 - p_L is differentiated by central differences
+    in s of step :data:`PATH_STEP` (exactly zero when the attitude does not change).
+
+    Every other agent (the slave) keeps the target's commands throughout: it has no
+    communication and only knows its pre-mission command (the paper's pi_A2(t) = pi̅'_A2).
+
+    The commands of the last time asked are cached (the task asks every step, observations and
+    infos at the same time); from T on the final lists are returned.
+
+    Args:
+        config: the controller's model, the task's start pose, target, t_L, duration and
+            feed-forward.
+        blocks: per agent, the names of its command blocks in observation order.
+
+    Raises:
+        ValueError: the config has no transport (``task.transport_duration`` is 0 or there is no
+            start pose).
+        SingularEquilibriumError: the internal force makes some desired cable force zero on the way.
+    """
+
+    moving = True
+
+    def __init__(self, config: EnvConfig, blocks: Mapping[str, Sequence[str]]):
+        task = config.task
+        if task.transport_duration <= 0.0 or task.start_position is None or task.start_rpy is None:
+            raise ValueError("a transport needs task.transport_duration > 0 and task.start_position/start_rpy")
+        self._config = config
+        self._model = config.controller_model()
+        self.agents = tuple(config.agents)
+        #: T [s], the duration of the motion.
+        self.duration: float = task.transport_duration
+        #: The Theorem-1 equilibrium of the target (the final reference), controller's model.
+        self.target: Equilibrium = equilibrium(config, model=self._model)
+        #: The Theorem-1 equilibrium of the start pose, controller's model.
+        self.start: Equilibrium = equilibrium(config, task.start_position, rotation_from_rpy(task.start_rpy),
+                                              model=self._model)
+        self.feedforward = task.reference_feedforward == ReferenceFeedforward.ADMITTANCE
+        self._start_position = np.asarray(task.start_position, dtype=float)
+        self._travel = np.asarray(task.target_position, dtype=float) - self._start_position
+        self._start_rpy = np.asarray(task.start_rpy, dtype=float)
+        self._turn = np.asarray(task.target_rpy, dtype=float) - self._start_rpy
+        self._turns = bool(np.any(self._turn))
+        gains = config.gains[0]
+        self._inertia = np.asarray(gains.inertia, dtype=float)
+        self._damping = np.asarray(gains.damping, dtype=float)
+        self._stiffness = np.asarray(gains.stiffness, dtype=float)
+        self._master_blocks = tuple(blocks[self.agents[0]])
+        self._final = [_flat(blocks[agent], _equilibrium_blocks(self.target, i)) for i, agent in enumerate(self.agents)]
+        self._final_axis = [float(x) for x in self.target.load_rotation[:, 0]]
+        self._final_position = [float(x) for x in self.target.load_position]
+        self._cached_time: Optional[float] = None
+        self._cached: Tuple[List[List[float]], List[float], List[float]] = (self._final, [], [])
+
+    # ------------------------------------------------------------------ the path
+    def path(self, s: float) -> Tuple[np.ndarray, np.ndarray]:
+        """The reference load pose at path parameter s (0 start, 1 target): (p_L [m], R_L)."""
+        return self._start_position + s * self._travel, rotation_from_rpy(self._start_rpy + s * self._turn)
+
+    def pose(self, time: float) -> Tuple[np.ndarray, np.ndarray]:
+        """The reference load pose at `time` [s]: (p_L [m], R_L), world frame."""
+        return self.path(quintic(time / self.duration)[0])
+
+    def _offset(self, s: float) -> np.ndarray:
+        """Q(s) = p̄_R1 - p_L at the path's attitude (controller's model) [m]."""
+        position, rotation = self.path(s)
+        return equilibrium(self._config, position, rotation, model=self._model).robot_positions[0] - position
+
+    def master_equilibrium(self, time: float) -> Tuple[Equilibrium, np.ndarray, np.ndarray]:
+        """Theorem 1 at the reference pose at `time` and the master's ṗ̄_R1 [m/s], p̈̄_R1 [m/s^2]."""
+        tau = time / self.duration
+        s, ds, dds = quintic(tau)
+        position, rotation = self.path(s)
+        reference = equilibrium(self._config, position, rotation, model=self._model)
+        rate, curvature = np.array(self._travel), np.zeros(3)  # P'(s) and P''(s)
+        if self._turns and 0.0 < tau < 1.0:
+            h = PATH_STEP
+            ahead, behind = self._offset(s + h), self._offset(s - h)
+            middle = reference.robot_positions[0] - position
+            rate = rate + (ahead - behind) / (2.0 * h)
+            curvature = (ahead - 2.0 * middle + behind) / (h * h)
+        speed, acceleration = ds / self.duration, dds / self.duration ** 2
+        return reference, rate * speed, rate * acceleration + curvature * speed ** 2
+
+    # ------------------------------------------------------------------ the task's interface
+    def _at(self, time: float) -> Tuple[List[List[float]], List[float], List[float]]:
+        if time == self._cached_time:
+            return self._cached
+        reference, velocity, acceleration = self.master_equilibrium(time)
+        forcing = reference.forcing_inputs[0]
+        if self.feedforward:
+            forcing = forcing + self._inertia @ acceleration + self._damping @ velocity
+        master = _flat(self._master_blocks, {"forcing_input": forcing,
+                                             "expected_cable_force": reference.cable_forces[0],
+                                             "target_position": reference.robot_positions[0]})
+        self._cached_time = time
+        self._cached = ([master] + self._final[1:], [float(x) for x in reference.load_position],
+                        [float(x) for x in reference.load_rotation[:, 0]])
+        return self._cached
+
+    def commands(self, agent: str, time: float = math.inf) -> List[float]:
+        """The agent's command blocks at `time` [s] (default: the final ones) as a flat list (a copy)."""
+        return list(self.commands_at(time)[self.agents.index(agent)])
+
+    def commands_at(self, time: float) -> List[List[float]]:
+        """Every agent's command blocks at `time` [s], in agent order (not to be modified)."""
+        if time >= self.duration:
+            return self._final
+        return self._at(time)[0]
+
+    def reference_errors(self, load_position: Sequence[float], load_axis: Sequence[float],
+                         time: float) -> Optional[Tuple[float, float]]:
+        """|p_L - p_L(t)| [m] and the angle between R_L e1 and R_L(t) e1 [rad], to the reference
+        pose at `time` (the target's from T on)."""
+        if time >= self.duration:
+            position, axis = self._final_position, self._final_axis
+        else:
+            _, position, axis = self._at(time)
+        return math.dist(load_position, position), _axis_angle(load_axis, axis)
+
+    def reset(self) -> None:
+        """Start an episode (the reference is a function of time only: nothing to restart)."""
+
+
+#: Either kind of reference (the interface the task uses).
+Reference = Union[ConstantReference, TransportReference]
+
+
+def make_reference(config: EnvConfig, blocks: Mapping[str, Sequence[str]]) -> Reference:
+    """The scenario's reference: a :class:`TransportReference` when ``task.transport_duration``
+    is positive, else the constant commands of the target pose."""
+    if config.task.transport_duration > 0.0:
+        return TransportReference(config, blocks)
     return ConstantReference(config, blocks)
