@@ -476,3 +476,37 @@ def test_env_with_quadrotor_physics():
     assert info["is_success"]
     needed = [np.linalg.norm(r.mass * GRAVITY * E3 + f) for r, f in zip(env.config.robots, env.target.cable_forces)]
     np.testing.assert_allclose(thrusts, needed, rtol=0, atol=0.05)
+
+
+def test_the_config_bounds_the_physics_step_by_the_attitude_loop():
+    """core.params keeps its own copy of the bound (core may not import sim): they agree."""
+    from cable_comanip_env.core.params import QUADROTOR_MAX_PHYSICS_STEP
+    from cable_comanip_env.core.validation import ConfigError
+    from cable_comanip_env.sim.robots.quadrotor import ATTITUDE_BANDWIDTH
+
+    assert QUADROTOR_MAX_PHYSICS_STEP == pytest.approx(0.5 / ATTITUDE_BANDWIDTH)
+    with pytest.raises(ConfigError, match="attitude loop"):
+        cable_comanip_env.parallel_env(robot_model="quadrotor", physics_step=0.02, control_period=0.02)
+    cable_comanip_env.parallel_env(robot_model="double_integrator", physics_step=0.02, control_period=0.02)
+
+
+@pytest.mark.parametrize("robot_model", ["double_integrator", "quadrotor"])
+def test_robot_model_from_the_config_and_the_thrust_info(robot_model):
+    """`robot_model=` picks the robots; at the start (at rest at the Theorem-1 equilibrium) each
+    robot's thrust info is what statics says: |m_Ri g e3 + f̄_i| (the cable's pull is -f̄_i)."""
+    env = cable_comanip_env.parallel_env(robot_model=robot_model, start_position=[0.3, 0.3, 0.2],
+                                         start_rpy=[0.0, math.pi / 8, math.pi / 7])
+    assert type(env.physics.robot_model).__name__ == ("QuadrotorRobot" if robot_model == "quadrotor"
+                                                      else "PointMassRobot")
+    _, infos = env.reset(seed=0)
+    target = env.target
+    for i, agent in enumerate(env.possible_agents):
+        mass = env.config.robots[i].mass
+        expected = np.linalg.norm(mass * GRAVITY * np.array([0.0, 0.0, 1.0]) + target.cable_forces[i])
+        assert infos[agent]["thrust"] == pytest.approx(expected, abs=1e-6)
+    policy = AdmittancePolicy(env)
+    observations, _ = env.reset(seed=0)
+    for _ in range(50):
+        observations, _, terminations, _, infos = env.step(policy.act(observations))
+    assert not any(terminations.values())
+    assert all(np.isfinite(infos[a]["thrust"]) and infos[a]["thrust"] > 0 for a in env.possible_agents)

@@ -165,11 +165,11 @@ def config_from_dict(tree: Mapping[str, Any], base: EnvConfig | None = None) -> 
                                      for a in base.agents),
                         robots=tuple(_build(f"controller.robots.{a}", ControllerRobot, belief["robots"][a])
                                      for a in base.agents))
-    sections = {"disturbances": _build("disturbances", DisturbanceParams, full["disturbances"]),
-                "randomization": _build("randomization", RandomizationParams, full["randomization"])}
+    disturbances = _build("disturbances", DisturbanceParams, full["disturbances"])
+    randomization = _build("randomization", RandomizationParams, full["randomization"])
     try:  # the checks across sections (master stiffness, the cables' stable step)
         return EnvConfig(load=load, task=task, reward=reward, robot_model=full["robot_model"], controller=controller,
-                         **sections, **per_agent)
+                         disturbances=disturbances, randomization=randomization, **per_agent)
     except ConfigError as error:
         raise ConfigError(f"config: {error}") from None
 

@@ -66,6 +66,10 @@ MAX_ANGLE = 1e3
 MAX_TIME_LIMIT = 1e6
 #: Longest episode in control steps.
 MAX_EPISODE_STEPS = 10**8
+#: Longest physics step with quadrotor robots [s]: half the inverse bandwidth of their attitude
+#: loop (40 rad/s, :data:`cable_comanip_env.sim.robots.quadrotor.ATTITUDE_BANDWIDTH`), which runs
+#: explicitly once per physics step and loses stability near 25 ms.
+QUADROTOR_MAX_PHYSICS_STEP = 0.0125
 #: Smallest physics step [s].
 MIN_PHYSICS_STEP = 1e-6
 #: Most physics steps per control period.
@@ -553,11 +557,16 @@ class EnvConfig:
         except ValueError:
             raise ConfigError(f"robot_model={quote(self.robot_model)} must be one of "
                               f"{[m.value for m in RobotModelName]}") from None
-        for section, kind in (("controller", ControllerModel), ("disturbances", DisturbanceParams),
-                              ("randomization", RandomizationParams)):
+        sections: Tuple[Tuple[str, type], ...] = (("controller", ControllerModel), ("disturbances", DisturbanceParams),
+                                                  ("randomization", RandomizationParams))
+        for section, kind in sections:
             _require(isinstance(getattr(self, section), kind), f"{section} must be {kind.__name__}")
         for name in ("force_delay", "observation_delay"):
             self.disturbances.delay_steps(name, self.task.control_period)
+        if self.robot_model is RobotModelName.QUADROTOR:
+            _require(self.task.physics_step <= QUADROTOR_MAX_PHYSICS_STEP,
+                     f"task.physics_step={self.task.physics_step:g} s is too long for the quadrotors' attitude loop "
+                     f"(an explicit controller at 40 rad/s): at most {QUADROTOR_MAX_PHYSICS_STEP:g} s")
         for name, cls in (("cables", CableParams), ("robots", RobotParams), ("gains", AdmittanceGains)):
             value = getattr(self, name)
             _require(isinstance(value, tuple) and len(value) == len(agents) and all(isinstance(v, cls) for v in value),

@@ -89,8 +89,11 @@ class CableComanipEnv(ParallelEnv):
 
     ## Info
     At reset and every step, per agent: ``load_position_error`` [m], ``load_attitude_error``
-    [rad], ``load_pitch_yaw_error`` [rad], ``cable_tension`` [N, own], ``internal_force`` [N,
-    eq. 5], ``storage`` [J, eq. 18, zero at the target], ``is_success`` (errors below
+    [rad], ``load_pitch_yaw_error`` [rad], ``reference_position_error`` [m] and
+    ``reference_attitude_error`` [rad] (to the moving reference of a transport; the final errors
+    otherwise), ``cable_tension`` [N, own], ``thrust`` [N, own: the commanded collective thrust of
+    a quadrotor; for an ideal robot what one of its mass needs, |m_Ri (u_i + g e3) + f_i|],
+    ``internal_force`` [N, eq. 5], ``storage`` [J, eq. 18, zero at the target], ``is_success`` (errors below
     ``task.success_*_tolerance``, default 0.02 m and 5°), ``time`` [s], ``reward_terms``,
     ``termination_reason`` (None unless terminated).
 
@@ -191,7 +194,7 @@ class CableComanipEnv(ParallelEnv):
         tensions, storage = self.task.read(snapshot)
         # Clipped: an exact start given in options may lie beyond the termination limits.
         self._observations = self.task.observe(snapshot, self._rng, clip=True)
-        infos, _ = self.task.evaluate(snapshot, tensions, storage, None, None, 0.0)
+        infos, _ = self.task.evaluate(snapshot, tensions, storage, None, None, 0.0, self.physics.thrusts())
         self._last_infos = infos
         return self._observations, infos
 
@@ -285,7 +288,7 @@ class CableComanipEnv(ParallelEnv):
         reason = task.check_termination(snapshot, tensions)
         terminated = reason is not None
         self._observations = observations = task.observe(snapshot, self._rng, clip=terminated, time=time)
-        infos, rewards = task.evaluate(snapshot, tensions, storage, actions, reason, time)
+        infos, rewards = task.evaluate(snapshot, tensions, storage, actions, reason, time, physics.thrusts())
         self._last_infos = infos
         truncated = not terminated and self._steps >= self.max_episode_steps
         if terminated or truncated:

@@ -13,7 +13,7 @@ no extra physics and reproduces ``mj_step`` bit for bit (a test).
 
 from __future__ import annotations
 
-from typing import List, NamedTuple, Optional, Sequence
+from typing import List, NamedTuple, Optional, Sequence, Union
 
 import mujoco
 import numpy as np
@@ -43,6 +43,14 @@ def _contiguous(addresses: Sequence[int], what: str) -> slice:
     return slice(addresses[0], addresses[0] + len(addresses))
 
 
+def _index(addresses: Sequence[int]) -> Union[slice, np.ndarray]:
+    """A slice where the addresses are contiguous (the fast path), else an index array."""
+    addresses = list(addresses)
+    if addresses == list(range(addresses[0], addresses[0] + len(addresses))):
+        return slice(addresses[0], addresses[0] + len(addresses))
+    return np.array(addresses)
+
+
 class CablePhysics:
     """The simulated system: MuJoCo model and data with named read-outs.
 
@@ -69,9 +77,13 @@ class CablePhysics:
         joint = mujoco.mjtObj.mjOBJ_JOINT
         self.robot_model.bind(m, self.agents, config.robots)
         addresses = [self.robot_model.state_addresses(m, agent) for agent in self.agents]
-        # Robot-major 3-blocks, contiguous across robots (the scene puts the robots first).
-        self.robot_qpos = _contiguous([q + k for q, _ in addresses for k in range(3)], "robot positions")
-        self.robot_dofs = _contiguous([d + k for _, d in addresses for k in range(3)], "robot velocities")
+        # Robot-major 3-blocks: a slice when contiguous across robots (slide joints), else an
+        # index array (a free joint's quaternion sits between two robots' positions).
+        self.robot_qpos = _index([q + k for q, _ in addresses for k in range(3)])
+        self.robot_dofs = _index([d + k for _, d in addresses for k in range(3)])
+        self._robot_q_list = [int(q + k) for q, _ in addresses for k in range(3)]
+        self._robot_v_list = [int(d + k) for _, d in addresses for k in range(3)]
+        self._robot_slices = isinstance(self.robot_qpos, slice) and isinstance(self.robot_dofs, slice)
 
         def joint_slice(joints, address):
             return _contiguous([int(address[name(m, joint, j)]) for j in joints], f"joints {joints}")
@@ -105,6 +117,10 @@ class CablePhysics:
     def forward(self) -> None:
         """Recompute every derived quantity from qpos/qvel (call after setting state)."""
         mujoco.mj_forward(self.model, self.data)
+
+    def thrusts(self) -> List[float]:
+        """Each robot's thrust magnitude [N], agent order (see :meth:`RobotModel.thrusts`)."""
+        return self.robot_model.thrusts(self.model, self.data)
 
     def write_commands(self, commands: Sequence[float]) -> None:
         """Write the robots' commands (3N floats in [-1, 1], robot-major: the commanded
@@ -157,10 +173,25 @@ class CablePhysics:
         data = self.data
         q = data.qpos.tolist()
         v = data.qvel.tolist()
+        if not self._robot_slices:
+            return self._snapshot_indexed()
         spring = data.qfrc_spring[self.robot_dofs].tolist()
         sensors = data.sensordata.tolist()
         return Snapshot(
             q[self.robot_qpos], v[self.robot_dofs], [-x for x in spring],
+            q[self.load_position_qpos], v[self.load_velocity_dofs], v[self.load_angular_velocity_dofs],
+            sensors[self.axis_sensor], sensors[self.anchor_sensors])
+
+    def _snapshot_indexed(self) -> Snapshot:
+        """:meth:`snapshot` for robots whose states are not contiguous across robots."""
+        data = self.data
+        q = data.qpos.tolist()
+        v = data.qvel.tolist()
+        spring = data.qfrc_spring.tolist()
+        sensors = data.sensordata.tolist()
+        return Snapshot(
+            [q[i] for i in self._robot_q_list], [v[i] for i in self._robot_v_list],
+            [-spring[i] for i in self._robot_v_list],
             q[self.load_position_qpos], v[self.load_velocity_dofs], v[self.load_angular_velocity_dofs],
             sensors[self.axis_sensor], sensors[self.anchor_sensors])
 
@@ -234,3 +265,4 @@ class CablePhysics:
             data.qvel[self.load_angular_velocity_dofs] = load_angular_velocity
         data.time = time
         self.forward()
+        self.robot_model.reset(self.model, data)

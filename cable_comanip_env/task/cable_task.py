@@ -142,7 +142,7 @@ class CableTask:
 
     def evaluate(self, snapshot: Snapshot, tensions: Sequence[float], storage: float,
                  actions: Optional[Sequence[Sequence[float]]], reason: Optional[TerminationReason],
-                 time: float) -> Tuple[Dict[str, dict], Dict[str, float]]:
+                 time: float, thrusts: Sequence[float]) -> Tuple[Dict[str, dict], Dict[str, float]]:
         """Per-agent infos and rewards of a state.
 
         Args:
@@ -152,6 +152,7 @@ class CableTask:
                 reset (then the reward terms start an episode: zero effort and action rate).
             reason: why the episode terminates, or None.
             time: simulated time [s].
+            thrusts: each robot's thrust magnitude [N] (see ``CablePhysics.thrusts``).
         """
         quantities = self.quantities
         position_error = quantities.position_error(snapshot.load_position)
@@ -178,8 +179,8 @@ class CableTask:
             agent_rewards, terms = self.reward(position_error, attitude_error, actions, tensions, storage)
         infos: Dict[str, dict] = {}
         rewards: Dict[str, float] = {}
-        for agent, tension, agent_terms, reward in zip(self.agents, tensions, terms, agent_rewards):
-            infos[agent] = {**shared, "cable_tension": tension, "reward_terms": agent_terms}
+        for agent, tension, thrust, agent_terms, reward in zip(self.agents, tensions, thrusts, terms, agent_rewards):
+            infos[agent] = {**shared, "cable_tension": tension, "thrust": thrust, "reward_terms": agent_terms}
             rewards[agent] = reward
         return infos, rewards
 

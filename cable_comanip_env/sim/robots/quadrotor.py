@@ -236,17 +236,20 @@ class QuadrotorRobot(RobotModel):
         Trim: the attitude R_d of the desired force with u = 0 (hover against gravity and the
         cable's current pull, yaw 0) and zero body rates, so that a robot set at rest at an
         equilibrium starts in equilibrium; then the derived quantities are recomputed. The
-        commands are cleared (u = 0 until the next :meth:`write_commands`).
+        commands are cleared (u = 0 until the next :meth:`write_commands`), and the thrust control
+        holds the trim thrust |F| (what :meth:`thrusts` reports until the first substep).
         """
         spring = data.qfrc_spring.tolist()
         quaternion = np.empty(4)
-        for (qpos, dof, _, _), plan in zip(self._addresses, self._plan):
+        for (qpos, dof, _, thrust), plan in zip(self._addresses, self._plan):
             mass = plan[11]
             fx, fy, fz = -spring[dof], -spring[dof + 1], mass * GRAVITY - spring[dof + 2]
             rotation = np.array(desired_attitude(fx, fy, fz, (0.0, 0.0, 1.0)))
             mujoco.mju_mat2Quat(quaternion, rotation)
             data.qpos[qpos + 3:qpos + 7] = quaternion
             data.qvel[dof + 3:dof + 6] = 0.0
+            low, high = model.actuator_ctrlrange[thrust]
+            data.ctrl[thrust] = min(max(math.sqrt(fx * fx + fy * fy + fz * fz), low), high)
         mujoco.mj_forward(model, data)
         self._commands = [(0.0, 0.0, 0.0) for _ in self._commands]
         self._attach(data)
@@ -339,7 +342,7 @@ class QuadrotorRobot(RobotModel):
     # ------------------------------------------------------------------ read-outs
     def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData) -> List[float]:
         """The collective thrust [N] each robot commanded in the last substep (as applied, within
-        [0, T_max]); 0 before the first substep after a state was set (MuJoCo's reset zeroes ``ctrl``)."""
+        [0, T_max]); the trim thrust after a state was set (see :meth:`reset`)."""
         ctrl = data.ctrl.tolist()
         return [ctrl[thrust] for _, _, _, thrust in self._addresses]
 
