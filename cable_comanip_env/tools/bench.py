@@ -10,7 +10,10 @@ Three loops, each of ``steps`` control steps of ``frame_skip`` physics steps:
 * **aec**: the AEC env (PettingZoo's ``parallel_to_aec`` of the parallel env, what
   ``cable_comanip_env.env()`` returns) in the usual ``agent_iter`` style,
   ``env.last()`` then ``env.step(action)`` per agent; one cycle of the two agents is one
-  physics step and is what the AEC figures count as one step.
+  physics step and is what the AEC figures count as one step;
+* **quadrotor**: the same parallel env with ``robot_model="quadrotor"`` (rigid quadrotors, a
+  geometric inner loop at every physics step) on the same actions; its ratio to **parallel** is
+  what flying real robots costs over ideal ones.
 
 Every loop restarts at episode ends (the time limit, or a termination, which random actions
 cause); the restarts (``reset`` or restoring the raw state) are *not* timed, because they are
@@ -240,6 +243,7 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
         raise ValueError(f"warmup={warmup} must be in 0..{MAX_STEPS:,}")
     parallel = CableComanipEnv(scenario, **overrides)
     aec = parallel_to_aec(CableComanipEnv(scenario, **overrides))
+    quadrotor = CableComanipEnv(scenario, **{**overrides, "robot_model": "quadrotor"})
     parallel.reset(seed=seed)
     model = parallel.model
     data = mujoco.MjData(model)  # a fresh MjData, started from the env's reset state
@@ -251,6 +255,7 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
                 lambda acts: time_raw(model, data, initial, len(acts), nstep, episode_steps)),
         "parallel": ("parallel env.step, random actions", lambda acts: time_parallel(parallel, acts, seed)),
         "aec": ("AEC env, 2 agent steps (last+step)", lambda acts: time_aec(aec, acts, seed)),
+        "quadrotor": ("parallel env.step, quadrotor robots", lambda acts: time_parallel(quadrotor, acts, seed)),
     }
     if warmup:
         for _, run in loops.values():
@@ -265,6 +270,7 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
             seconds[name].append(elapsed)
     parallel.close()
     aec.close()
+    quadrotor.close()
     timings = {name: Timing(name, description, steps, seconds[name], episodes[name])
                for name, (description, _) in loops.items()}
     settings = {"scenario": str(scenario), "overrides": overrides, "steps": steps, "repeats": repeats,
@@ -298,4 +304,7 @@ def format_bench(report: BenchReport) -> str:
     lines.append("")
     lines.append(f"ratio env/raw = {report.ratio('parallel'):.2f}, AEC/raw = {report.ratio('aec'):.2f} "
                  f"(time per env step / time per raw mj_step(nstep={s['frame_skip']}) call)")
+    if "quadrotor" in report.timings:
+        quadrotor_over_ideal = report.ratio("quadrotor") / report.ratio("parallel")
+        lines.append(f"ratio quadrotor/ideal = {quadrotor_over_ideal:.2f} (quadrotor env step / ideal env step)")
     return "\n".join(lines)
