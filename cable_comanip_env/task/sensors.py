@@ -1,8 +1,22 @@
 """Measurement models of the robots' onboard sensors.
 
-Today: zero-mean Gaussian noise on each robot's measured position, velocity and cable force
-(``task.observation_noise``; the values are standard deviations, in m, m/s and N). Every draw
-comes from the env's one generator, so a seeded episode is reproducible.
+What each robot's sensors make of its true measured blocks (observation indices 0-8: position
+[m], velocity [m/s], cable force [N], world frame), in this order:
+
+1. **Delays** (``disturbances.observation_delay``, ``disturbances.force_delay``, whole control
+   periods k_o and k_f): the position and velocity are those of k_o steps ago, the cable force
+   that of k_o + k_f steps ago. Ring buffers of past true blocks, filled with the episode's
+   first measurement at a reset (so the first observations all repeat it).
+2. **Force bias** (``disturbances.force_bias`` + the per-episode draw of ``force_bias_std``, one
+   per robot, from :class:`~cable_comanip_env.task.disturbances.EpisodeDraw`): added to the
+   (delayed) cable force [N, world].
+3. **Noise** (``task.observation_noise``, standard deviations [m, m/s, N]; the tech report's
+   "variances" of 0.005 m, 0.01 m/s and 0.01 N are read as standard deviations, their units
+   being m, m/s and N): zero-mean Gaussian noise on every measured number, one draw of 9
+   standard normals per agent in agent order at every observation.
+
+Every draw comes from the env's one generator, so a seeded episode is reproducible. With none
+of them configured :attr:`MeasurementModel.active` is False and the env skips the model.
 """
 
 from __future__ import annotations
@@ -13,15 +27,16 @@ import numpy as np
 
 from cable_comanip_env.core.params import EnvConfig
 
-#: The measured blocks of an observation (3 numbers each), which the noise acts on.
+#: The measured blocks of an observation (3 numbers each), which the sensor models act on.
 MEASURED_SIZE = 9
+#: Where the cable force sits among the measured numbers.
+FORCE = slice(6, 9)
 
 
 class MeasurementModel:
     """What the robots' sensors make of their true measured blocks (position, velocity, cable force).
 
-    Gaussian noise (``task.observation_noise``, standard deviations [m, m/s, N]) on every
-    measured number, drawn from the env's generator at every observation.
+    Delays, then the force bias, then Gaussian noise (see the module docstring).
 
     Args:
         config: the scenario.
@@ -30,21 +45,63 @@ class MeasurementModel:
 
     def __init__(self, config: EnvConfig, agents: Sequence[str]):
         noise = config.task.observation_noise
+        disturbances = config.disturbances
+        period = config.task.control_period
         self.enabled = noise.enabled
-        #: Whether :meth:`apply` changes anything (else the env skips it).
-        self.active = self.enabled
         self.agents = tuple(agents)
+        n = len(self.agents)
         # (N, 9): the standard deviation of each measured number of each robot
         self.std: Optional[np.ndarray] = (
-            np.repeat([[noise.position, noise.velocity, noise.force]], len(self.agents), axis=0).repeat(3, axis=1)
+            np.repeat([[noise.position, noise.velocity, noise.force]], n, axis=0).repeat(3, axis=1)
             if noise.enabled else None)
+        #: Steps of delay of the position and velocity (k_o) and of the cable force (k_o + k_f).
+        self.observation_delay = disturbances.delay_steps("observation_delay", period)
+        self.force_delay = self.observation_delay + disturbances.delay_steps("force_delay", period)
+        self.delayed = self.force_delay > 0
+        self.biased = disturbances.force_bias_std > 0.0 or any(disturbances.force_bias)
+        #: Whether :meth:`apply` changes anything (else the env skips it).
+        self.active = self.enabled or self.delayed or self.biased
+        #: (N, 3) bias of each robot's measured cable force in this episode [N] (None: none).
+        self.bias: Optional[np.ndarray] = None
+        # (L, N, 9) past true blocks, L = k_o + k_f + 1; slot `_latest` holds the newest.
+        self._history = np.zeros((self.force_delay + 1, n, MEASURED_SIZE), dtype=np.float32)
+        self._latest = 0
+        self._empty = True
 
     def reset(self, draw: Any) -> None:
-        """Start an episode with its draws (see :class:`~cable_comanip_env.task.disturbances.EpisodeDraw`)."""
+        """Start an episode with its draws (see :class:`~cable_comanip_env.task.disturbances.EpisodeDraw`):
+        take its force bias and empty the delay buffers (the next measurement fills them)."""
+        bias = getattr(draw, "force_bias", None)
+        self.bias = None if bias is None else np.array(bias, dtype=float)
+        self._empty = True
 
     def apply(self, observations: Dict[str, np.ndarray], rng: np.random.Generator) -> None:
-        """Add one draw of noise to the measured blocks of each agent's observation, in place."""
+        """Turn the true measured blocks of each agent's observation into the measured ones, in
+        place: delay, then bias, then noise (one draw per agent)."""
+        if self.delayed:
+            self._delay(observations)
+        if self.bias is not None:
+            for i, agent in enumerate(self.agents):
+                observations[agent][FORCE] += self.bias[i]
         if self.std is None:
             return
         for i, agent in enumerate(self.agents):
             observations[agent][:MEASURED_SIZE] += self.std[i] * rng.standard_normal(MEASURED_SIZE)
+
+    def _delay(self, observations: Dict[str, np.ndarray]) -> None:
+        history = self._history
+        length = len(history)
+        if self._empty:
+            for i, agent in enumerate(self.agents):
+                history[:, i] = observations[agent][:MEASURED_SIZE]
+            self._latest, self._empty = 0, False
+        else:
+            self._latest = latest = (self._latest + 1) % length
+            for i, agent in enumerate(self.agents):
+                history[latest, i] = observations[agent][:MEASURED_SIZE]
+        old = history[(self._latest - self.observation_delay) % length]
+        older = history[(self._latest - self.force_delay) % length]
+        for i, agent in enumerate(self.agents):
+            obs = observations[agent]
+            obs[:6] = old[i, :6]
+            obs[FORCE] = older[i, FORCE]
