@@ -194,7 +194,8 @@ class CableComanipEnv(ParallelEnv):
         tensions, storage = self.task.read(snapshot)
         # Clipped: an exact start given in options may lie beyond the termination limits.
         self._observations = self.task.observe(snapshot, self._rng, clip=True)
-        infos, _ = self.task.evaluate(snapshot, tensions, storage, None, None, 0.0, self.physics.thrusts())
+        thrusts = self.physics.thrusts([0.0] * (3 * len(self.agents)), snapshot.cable_forces)
+        infos, _ = self.task.evaluate(snapshot, tensions, storage, None, None, 0.0, thrusts)
         self._last_infos = infos
         return self._observations, infos
 
@@ -211,7 +212,7 @@ class CableComanipEnv(ParallelEnv):
         self.task.before_step(commands, self.physics, self._rng, self._steps * self.dt)
         self.physics.step(None, self.frame_skip)
         self._steps += 1
-        return self._after_step(clipped)
+        return self._after_step(commands, clipped)
 
     def state(self) -> np.ndarray:
         """The full state (layout ``state_layout``), float32, for centralized critics."""
@@ -277,7 +278,7 @@ class CableComanipEnv(ParallelEnv):
             clipped.append((x, y, z))
         return commands, clipped
 
-    def _after_step(self, actions: Sequence[Tuple[float, float, float]]):
+    def _after_step(self, commands: List[float], actions: Sequence[Tuple[float, float, float]]):
         physics, task = self.physics, self.task
         snapshot = physics.snapshot()
         tensions, storage = task.read(snapshot)
@@ -288,7 +289,8 @@ class CableComanipEnv(ParallelEnv):
         reason = task.check_termination(snapshot, tensions)
         terminated = reason is not None
         self._observations = observations = task.observe(snapshot, self._rng, clip=terminated, time=time)
-        infos, rewards = task.evaluate(snapshot, tensions, storage, actions, reason, time, physics.thrusts())
+        thrusts = physics.thrusts(commands, snapshot.cable_forces)
+        infos, rewards = task.evaluate(snapshot, tensions, storage, actions, reason, time, thrusts)
         self._last_infos = infos
         truncated = not terminated and self._steps >= self.max_episode_steps
         if terminated or truncated:

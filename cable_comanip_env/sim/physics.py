@@ -118,9 +118,11 @@ class CablePhysics:
         """Recompute every derived quantity from qpos/qvel (call after setting state)."""
         mujoco.mj_forward(self.model, self.data)
 
-    def thrusts(self) -> List[float]:
-        """Each robot's thrust magnitude [N], agent order (see :meth:`RobotModel.thrusts`)."""
-        return self.robot_model.thrusts(self.model, self.data)
+    def thrusts(self, commands: Optional[Sequence[float]] = None,
+                cable_forces: Optional[Sequence[float]] = None) -> List[float]:
+        """Each robot's thrust magnitude [N], agent order (see :meth:`RobotModel.thrusts`); the
+        last commands and the cable forces, when the caller has them, save reading them again."""
+        return self.robot_model.thrusts(self.model, self.data, commands, cable_forces)
 
     def write_commands(self, commands: Sequence[float]) -> None:
         """Write the robots' commands (3N floats in [-1, 1], robot-major: the commanded

@@ -21,7 +21,7 @@ translational part), at the addresses :meth:`RobotModel.state_addresses` names.
 
 from __future__ import annotations
 
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import mujoco
 import numpy as np
@@ -80,8 +80,15 @@ class RobotModel:
         ``set_state``; it may adjust the robots' own state variables beyond position and velocity
         (an attitude, say), and then recomputes the derived quantities itself. Default: nothing."""
 
-    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData) -> List[float]:
+    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[Sequence[float]] = None,
+                cable_forces: Optional[Sequence[float]] = None) -> List[float]:
         """Each robot's thrust magnitude [N], in agent order, for the current state and the last
         commands: what the robot's propulsion supplies (or, for an ideal robot, must supply) to
-        realise its commanded acceleration against gravity and its cable's pull."""
+        realise its commanded acceleration against gravity and its cable's pull.
+
+        Args:
+            model, data: the simulation.
+            commands: the last commands (3N normalised floats, as written), if the caller has them.
+            cable_forces: the cable forces on the load f_i (3N floats, world), if the caller has them.
+        """
         raise NotImplementedError

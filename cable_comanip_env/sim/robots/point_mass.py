@@ -74,17 +74,25 @@ class PointMassRobot(RobotModel):
         # ctrl is the normalised acceleration itself (gear = virtual mass x limit).
         ctrl[self._ctrl_slice] = commands
 
-    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData) -> List[float]:
+    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[Sequence[float]] = None,
+                cable_forces: Optional[Sequence[float]] = None) -> List[float]:
         """The thrust [N] a robot of the configured mass needs: |m_Ri (u_i + g e3) + f_i|.
 
-        u_i is the commanded acceleration (``ctrl`` times the limit, as MuJoCo clamps it) and f_i
-        the cable force on the load (the robot feels -f_i, so its thrust must also supply f_i).
+        u_i is the commanded acceleration (the commands, or ``ctrl``, times the limit, clamped as
+        MuJoCo does) and f_i the cable force on the load (the robot feels -f_i, so its thrust must
+        also supply f_i); both are read from ``data`` unless given.
         """
-        ctrl = data.ctrl[self._ctrl_slice].tolist()
-        spring = data.qfrc_spring.tolist()  # the cable's pull on each robot, -f_i, at its dofs
+        if commands is None:
+            commands = data.ctrl[self._ctrl_slice].tolist()
+        if cable_forces is None:
+            spring = data.qfrc_spring.tolist()  # the cable's pull on each robot, -f_i, at its dofs
+            cable_forces = [-spring[dof + k] for dof, _, _ in self._thrust_terms for k in range(3)]
         result = []
-        for i, (dof, mass, limit) in enumerate(self._thrust_terms):
-            ux, uy, uz = (min(1.0, max(-1.0, c)) * limit for c in ctrl[3 * i:3 * i + 3])
-            fx, fy, fz = mass * ux - spring[dof], mass * uy - spring[dof + 1], mass * (uz + GRAVITY) - spring[dof + 2]
+        for i, (_, mass, limit) in enumerate(self._thrust_terms):
+            j = 3 * i
+            ux, uy, uz = (min(1.0, max(-1.0, c)) * limit for c in commands[j:j + 3])
+            fx = mass * ux + cable_forces[j]
+            fy = mass * uy + cable_forces[j + 1]
+            fz = mass * (uz + GRAVITY) + cable_forces[j + 2]
             result.append(math.sqrt(fx * fx + fy * fy + fz * fz))
         return result
