@@ -83,16 +83,17 @@ class PointMassRobot(RobotModel):
         also supply f_i); both are read from ``data`` unless given.
         """
         if commands is None:
-            commands = data.ctrl[self._ctrl_slice].tolist()
+            commands = np.clip(data.ctrl[self._ctrl_slice], -1.0, 1.0).tolist()
         if cable_forces is None:
             spring = data.qfrc_spring.tolist()  # the cable's pull on each robot, -f_i, at its dofs
             cable_forces = [-spring[dof + k] for dof, _, _ in self._thrust_terms for k in range(3)]
         result = []
-        for i, (_, mass, limit) in enumerate(self._thrust_terms):
-            j = 3 * i
-            ux, uy, uz = (min(1.0, max(-1.0, c)) * limit for c in commands[j:j + 3])
-            fx = mass * ux + cable_forces[j]
-            fy = mass * uy + cable_forces[j + 1]
-            fz = mass * (uz + GRAVITY) + cable_forces[j + 2]
+        j = 0
+        for _, mass, limit in self._thrust_terms:  # commands are clipped to [-1, 1] already
+            scale = mass * limit
+            fx = scale * commands[j] + cable_forces[j]
+            fy = scale * commands[j + 1] + cable_forces[j + 1]
+            fz = scale * commands[j + 2] + mass * GRAVITY + cable_forces[j + 2]
             result.append(math.sqrt(fx * fx + fy * fy + fz * fz))
+            j += 3
         return result
