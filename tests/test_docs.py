@@ -204,8 +204,10 @@ def test_link_check_can_fail():
 
 
 def test_readme_links_every_docs_page():
+    """A newcomer reaches every page from the README: the required ones and any page added since."""
     links = {target.partition("#")[0] for target in relative_links(README.read_text(encoding="utf-8"))}
-    missing = [page for page in DOC_PAGES if f"docs/{page}" not in links]
+    pages = sorted(set(DOC_PAGES) | {p.name for p in DOCS.glob("*.md")})
+    missing = [page for page in pages if f"docs/{page}" not in links]
     assert not missing, f"README.md does not link {missing}"
 
 
