@@ -7,7 +7,6 @@ axis of N robots in the config's agent order (robot 0 the master).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
@@ -136,70 +135,58 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def _exp_so3(w: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula: the rotation exp([w]x) of a rotation vector w [rad]."""
-    angle = float(np.linalg.norm(w))
-    k = _skew(w)
-    if angle < 1e-12:
-        return np.eye(3) + k
-    return np.eye(3) + math.sin(angle) / angle * k + (1.0 - math.cos(angle)) / angle ** 2 * (k @ k)
-
-
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector a onto unit vector b (a . b > -1)."""
-    v, c = np.cross(a, b), float(np.dot(a, b))
-    k = _skew(v)
-    return np.eye(3) + k + (k @ k) / (1.0 + c)
+    """A rotation taking unit vector a onto unit vector b: the smallest one when a . b >= 0;
+    otherwise a half turn about the axis normal to a nearest the vertical (a beam turned round
+    about the vertical, say), then the smallest one."""
+    c = float(np.dot(a, b))
+    turn = np.eye(3)
+    if c < 0.0:
+        axis = E3 - float(np.dot(E3, a)) * a
+        if float(np.linalg.norm(axis)) < 1e-6:  # a vertical: about the axis normal to a nearest e1
+            axis = np.array([1.0, 0.0, 0.0]) - float(a[0]) * a
+        axis = axis / np.linalg.norm(axis)
+        turn = 2.0 * np.outer(axis, axis) - np.eye(3)
+        a, c = turn @ a, -c
+    k = _skew(np.cross(a, b))
+    return (np.eye(3) + k + (k @ k) / (1.0 + c)) @ turn
 
 
 def balancing_rotation(anchors_body, forces, guess) -> np.ndarray:
-    """An attitude R at which the cable forces exert no torque on the load about its CoM.
+    """The stable attitude R at which the cable forces exert no torque on the load about its CoM.
 
-    Solves sum_i (R Lb_i) x f_i = 0 for R, the forces f_i fixed in the world frame, starting from
-    ``guess`` (the solution nearest it is returned):
+    With the forces f_i fixed in the world frame (at rest the slave's is its commanded force and
+    the master's the rest of the weight), the torque sum_i (R Lb_i) x f_i is minus the gradient
+    on SO(3) of the potential U(R) = -sum_i f_i . (R Lb_i): its zeros are U's stationary points
+    and the stable one is U's minimum, the maximum of tr(R^T M) with M = sum_i f_i Lb_i^T
+    (Wahba's problem): with M = U S V^T, R = U diag(1, 1, det(U V^T)) V^T.
 
-    * anchors symmetric about the CoM (Lb_2 = -Lb_1, the paper's beam): the torque is
-      (R Lb_1) x (f_1 - f_2), zero iff R Lb_1 is parallel to f_1 - f_2. Of the two directions the
-      one nearer to ``guess`` Lb_1 is taken, and R is the smallest rotation of ``guess`` doing it
-      (the roll about the anchors' line is free; it keeps the guess's);
-    * otherwise Gauss-Newton on the body-frame residual r = sum_i Lb_i x (R^T f_i), with
-      R <- R exp([d]x), dr = sum_i [Lb_i]x [R^T f_i]x d; the least-norm step keeps a free roll
-      at the guess's.
+    When the anchors are collinear with the CoM (the paper's beam, Lb_2 = -Lb_1) M has rank one,
+    M = sigma u v^T: R v = u, the anchors' line along f_1 - f_2 for symmetric anchors (so the
+    balanced beam is always in tension, t_L = ½ (f_1 - f_2) . R e1 > 0; under compression the
+    beam turns round), and the roll about that line is free: R is the smallest rotation of
+    ``guess`` doing it (after a half turn about the vertical if the line turns round).
 
     Args:
         anchors_body: Lb_i, shape (2, 3) [m], load frame, relative to the CoM.
         forces: f_i, shape (2, 3) [N], world frame, the forces on the load at the anchors.
-        guess: a rotation (3x3) near the wanted solution (the target attitude).
+        guess: a rotation (3x3) whose roll is kept when the roll is free (the target attitude).
 
     Raises:
-        ValueError: if no attitude balances the forces (e.g. f_1 = f_2 with symmetric anchors: any
-            attitude does, none is determined) or the iteration does not converge.
+        ValueError: if M = 0 (e.g. f_1 = f_2 on symmetric anchors: every attitude balances the
+            load, none is determined).
     """
     anchors, forces, rotation = (np.asarray(x, dtype=float) for x in (anchors_body, forces, guess))
+    moment = forces.T @ anchors  # M = sum_i f_i Lb_i^T [N m]
+    left, sigma, right_t = np.linalg.svd(moment)
     scale = float(np.abs(anchors).max() * np.abs(forces).max())
-    if np.allclose(anchors[1], -anchors[0], rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(anchors).max()))):
-        difference = forces[0] - forces[1]
-        size = float(np.linalg.norm(difference))
-        if size <= 1e-9 * max(1.0, float(np.abs(forces).max())):
-            raise ValueError("f_1 = f_2 on symmetric anchors: every attitude balances the load, none is determined")
-        arm = rotation @ anchors[0]
-        arm = arm / np.linalg.norm(arm)
-        direction = difference / size
-        if float(np.dot(direction, arm)) < 0.0:
-            direction = -direction
-        return _rotation_between(arm, direction) @ rotation
-    for _ in range(100):
-        body = forces @ rotation  # rows R^T f_i
-        residual = np.cross(anchors[0], body[0]) + np.cross(anchors[1], body[1])
-        if float(np.linalg.norm(residual)) <= 1e-13 * max(1.0, scale):
-            return rotation
-        jacobian = _skew(anchors[0]) @ _skew(body[0]) + _skew(anchors[1]) @ _skew(body[1])
-        step = np.linalg.lstsq(jacobian, -residual, rcond=1e-10)[0]
-        size = float(np.linalg.norm(step))
-        if size > 0.5:  # a damped step far from the solution
-            step *= 0.5 / size
-        rotation = rotation @ _exp_so3(step)
-    raise ValueError("no attitude balances the cable forces near the target (the torque iteration did not converge)")
+    if sigma[0] <= 1e-12 * max(1.0, scale):
+        raise ValueError("f_1 = f_2 on symmetric anchors (M = 0): every attitude balances the load, none is determined")
+    if sigma[1] <= 1e-9 * sigma[0]:  # collinear anchors: the roll is free
+        arm = rotation @ right_t[0]
+        return _rotation_between(arm, left[:, 0]) @ rotation
+    flip = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(left @ right_t)))])
+    return left @ flip @ right_t
 
 
 def plant_equilibrium_under(config: EnvConfig, commands_model: Optional[SystemModel] = None,
@@ -216,17 +203,21 @@ def plant_equilibrium_under(config: EnvConfig, commands_model: Optional[SystemMo
     2. the load's force balance with the PLANT mass: f_1 + f_2 - m_L g e3 = 0, so
        f_1 = m_L g e3 - f_2 (a mass error lands entirely on the master's cable);
     3. the load's torque balance about its CoM with the plant anchors Lb_i:
-       (R Lb_1) x f_1 + (R Lb_2) x f_2 = 0 (:func:`balancing_rotation`, from R̄_L): for symmetric
-       anchors the beam axis is parallel to f_1 - f_2 = (m_L - m'_L) g e3 + 2 t_L R̄_L e1, so a
-       mass error tilts it towards the vertical; the roll is free (kept at R̄_L's);
+       (R Lb_1) x f_1 + (R Lb_2) x f_2 = 0, its stable solution (:func:`balancing_rotation`): for
+       symmetric anchors the beam axis points along f_1 - f_2 = (m_L - m'_L) g e3 + 2 t_L R̄_L e1,
+       so a mass error tilts it towards the vertical, and under compression (t_L < 0) the beam
+       turns round (R e1 = -R̄_L e1 with the plant as belief: the simulated rest too); the roll
+       is free (the smallest turn from R̄_L is taken, a half turn about the vertical first if
+       the beam turns round);
     4. the master: 0 = -K_A1 p_R1 - f_1 + pi_A1, so p_R1 = K_A1^-1 (pi_A1 - f_1)
        = p̄'_R1 + K_A1^-1 (f̄'_1 - f_1);
     5. eq. (1) with the plant's cable: l_1 = (|f_1| / k_1 + l0_1) f_1 / |f_1| from the anchor
        b_1 = p_R1 - l_1, so p_L = b_1 - R Lb_1; the slave hangs at p_R2 = b_2 + l_2 with
        b_2 = p_L + R Lb_2 and l_2 = (|f_2| / k_2 + l0_2) f_2 / |f_2|.
 
-    With the plant as the model this is Theorem 1's equilibrium itself (f_i = f̄_i, R = R̄_L,
-    p_R1 = p̄_R1). No external wrench (``disturbances``) is accounted for.
+    With the plant as the model and t_L > 0 this is Theorem 1's equilibrium itself (f_i = f̄_i,
+    R = R̄_L, p_R1 = p̄_R1) when the anchors satisfy Assumption 1 (Lb_2 = -Lb_1 along e1).
+    No external wrench (``disturbances``) is accounted for.
 
     Args:
         config: the plant, the admittance gains and the task (target pose, t_L).
