@@ -14,6 +14,7 @@ from pettingzoo import ParallelEnv
 from cable_comanip_env.core import frames, statics
 from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config
 from cable_comanip_env.core.params import EnvConfig, SystemModel
+from cable_comanip_env.envs.rendering import EnvRenderer
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.robots import make_robot_model
 from cable_comanip_env.task.cable_task import CableTask
@@ -218,13 +219,14 @@ class CableComanipEnv(ParallelEnv):
         """The full state (layout ``state_layout``), float32, for centralized critics."""
         return self.task.state(self.physics)
 
-    def render(self):
-        """An RGB frame (H, W, 3) uint8 from the ``overview`` camera (``render_mode="rgb_array"``)."""
+    def render(self, *args: Any, **kwargs: Any):
+        """An RGB frame (H, W, 3) uint8 (``render_mode="rgb_array"``), or a viewer update
+        (``"human"``); None without a render mode. Positional and keyword arguments (some
+        clients, e.g. RLlib, pass a mode) are accepted and ignored: the mode is the env's."""
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.physics.model, 480, 640)
-        self._renderer.update_scene(self.physics.data, camera="overview")
+            self._renderer = EnvRenderer(self.physics, self.render_mode)
         return self._renderer.render()
 
     def close(self):
