@@ -1,0 +1,398 @@
+"""What every experiment shares: the result type, one episode runner, steady-state read-outs, the set-ups.
+
+An experiment runs the paper's admittance baseline (``baselines.AdmittancePolicy``) through
+:func:`cable_comanip_env.analysis.rollout.rollout` once per case and returns an
+:class:`ExperimentResult`: the table behind the paper's figure (one row per case), verdicts
+against the paper's claims and the curves of the figure (:class:`Panel`).
+
+Units: SI (m, s, N); angles in radians in every field and JSON value, degrees in tables and
+plots only (the headers say so).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from cable_comanip_env.analysis.episode import EpisodeResult
+from cable_comanip_env.analysis.jsonable import jsonable
+from cable_comanip_env.analysis.metrics import convergence_time
+from cable_comanip_env.analysis.rollout import admittance_policy_factory, rollout
+from cable_comanip_env.core.params import AGENTS, GRAVITY
+from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.tools.formatting import align
+from cable_comanip_env.tools.plots import pyplot
+from cable_comanip_env.tools.progress import EpisodeProgress
+
+#: The paper's success tolerances (VII-A): 0.02 m on the position, 5 deg on the attitude.
+POSITION_TOLERANCE = 0.02
+ATTITUDE_TOLERANCE = math.radians(5.0)
+#: The last stretch of an episode over which the steady values are read [s].
+STEADY_WINDOW = 5.0
+#: A run counts as settled when its errors vary less than this over the steady window.
+SETTLED_POSITION_SPREAD = 2e-3   # m
+SETTLED_ATTITUDE_SPREAD = math.radians(0.2)
+
+#: VI-C/VI-D/VII-A: start p_L = [0.5, 0.5, 1] m, pitch pi/8, yaw pi/10; target the same
+#: position, pitch pi/9, yaw pi/8 (roll 0 both); t_L = 1.5 N unless swept; 80 s (a 20 % mass error
+#: still drifts by centimetres at 40 s).
+SENSITIVITY_SETUP: Dict[str, Any] = {
+    "start_position": (0.5, 0.5, 1.0), "start_rpy": (0.0, math.pi / 8, math.pi / 10),
+    "target_position": (0.5, 0.5, 1.0), "target_rpy": (0.0, math.pi / 9, math.pi / 8),
+    "internal_force": 1.5, "time_limit": 80.0,
+}
+#: Table I's nominal anchors Lb_i [m], load frame.
+NOMINAL_ANCHORS = {"master": (0.433, 0.0, 0.0), "slave": (-0.433, 0.0, 0.0)}
+#: VI-A: noise std on the robots' measured position [m], velocity [m/s] and cable force [N].
+PAPER_NOISE = {"position": 0.005, "velocity": 0.01, "force": 0.01}
+
+
+# ---------------------------------------------------------------------------- result
+@dataclass
+class Verdict:
+    """One claim of the paper checked against the runs.
+
+    Attributes:
+        claim: what the paper says, in words.
+        matches: True / False, None when the runs cannot decide (e.g. a reduced sweep).
+        detail: the numbers behind the verdict.
+    """
+
+    claim: str
+    matches: Optional[bool]
+    detail: str
+
+    @property
+    def text(self) -> str:
+        """``MATCHES``, ``DOES NOT MATCH`` or ``INCONCLUSIVE``."""
+        return {True: "MATCHES", False: "DOES NOT MATCH", None: "INCONCLUSIVE"}[self.matches]
+
+    def to_dict(self) -> Dict[str, Any]:
+        """JSON-able."""
+        return {"claim": self.claim, "matches": self.matches, "verdict": self.text, "detail": self.detail}
+
+
+@dataclass
+class Column:
+    """A table column: the row key, the header, and how a value is shown.
+
+    Attributes:
+        key: the row dict's key (the JSON holds the raw value under it).
+        header: the printed header, with its unit.
+        show: value -> text (None shows as ``-``).
+    """
+
+    key: str
+    header: str
+    show: Callable[[Any], str]
+
+
+def number(pattern: str, scale: float = 1.0) -> Callable[[Any], str]:
+    """A formatter: ``pattern.format(value * scale)``, ``-`` for None, ``nan`` for a non-finite value."""
+    def show(value: Any) -> str:
+        if value is None:
+            return "-"
+        if isinstance(value, bool):
+            return "yes" if value else "no"
+        if isinstance(value, str):
+            return value
+        value = float(value) * scale
+        return pattern.format(value) if math.isfinite(value) else "nan"
+    return show
+
+
+DEG = 180.0 / math.pi
+
+
+@dataclass
+class Series:
+    """One curve of a figure panel: x and y values (same length), a legend label (None: none), a
+    matplotlib format string and colour."""
+
+    label: Optional[str]
+    x: np.ndarray
+    y: np.ndarray
+    style: str = "-"
+    color: Optional[str] = None
+
+
+@dataclass
+class Panel:
+    """One axes of an experiment's figure.
+
+    Attributes:
+        xlabel, ylabel: axis labels with units.
+        series: the curves.
+        log: log y axis.
+        hlines: (y, label) dashed horizontal lines (tolerances, the paper's thresholds).
+    """
+
+    xlabel: str
+    ylabel: str
+    series: List[Series] = field(default_factory=list)
+    log: bool = False
+    hlines: List[Tuple[float, str]] = field(default_factory=list)
+
+
+@dataclass
+class ExperimentResult:
+    """The outcome of one experiment: the table behind the paper's figure, verdicts, the figure's curves.
+
+    Attributes:
+        name: the experiment's name (``mass_sensitivity``).
+        title: the paper's figure or section it reproduces.
+        robot_model: ``double_integrator`` or ``quadrotor``.
+        quick: a reduced sweep (smoke test), not the paper's.
+        columns: the table's columns.
+        rows: one dict per case (raw values: SI units, radians).
+        verdicts: the paper's claims checked.
+        notes: how the paper's text was read where it is ambiguous, and the set-up.
+        settings: the set-up as JSON-able values (overrides of every case, sweep values).
+        panels: the figure (sweep or time curves).
+        skipped: why the experiment did not run (e.g. the robot model is not available), or None.
+    """
+
+    name: str
+    title: str
+    robot_model: str
+    quick: bool
+    columns: List[Column] = field(default_factory=list)
+    rows: List[Dict[str, Any]] = field(default_factory=list)
+    verdicts: List[Verdict] = field(default_factory=list)
+    notes: List[str] = field(default_factory=list)
+    settings: Dict[str, Any] = field(default_factory=dict)
+    panels: List[Panel] = field(default_factory=list)
+    skipped: Optional[str] = None
+
+    def column(self, key: str) -> List[Any]:
+        """The raw values of one column, in row order."""
+        return [row.get(key) for row in self.rows]
+
+    def table(self) -> str:
+        """The table, the verdicts and the notes as plain text."""
+        heading = f"{self.name}: {self.title} [{self.robot_model}{', quick' if self.quick else ''}]"
+        if self.skipped is not None:
+            return f"{heading}\nSKIPPED: {self.skipped}"
+        lines = [heading]
+        if self.rows:
+            header = [c.header for c in self.columns]
+            body = [[c.show(row.get(c.key)) for c in self.columns] for row in self.rows]
+            lines.append(align([header, None, *body]))
+        for verdict in self.verdicts:
+            lines.append(f"{verdict.text}: {verdict.claim} ({verdict.detail})")
+        lines.extend(f"note: {note}" for note in self.notes)
+        return "\n".join(lines)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """JSON-able: everything but the figure's curves (non-finite numbers become None)."""
+        return jsonable({
+            "name": self.name, "title": self.title, "robot_model": self.robot_model, "quick": self.quick,
+            "skipped": self.skipped, "settings": self.settings,
+            "columns": {c.key: c.header for c in self.columns}, "rows": self.rows,
+            "verdicts": [v.to_dict() for v in self.verdicts], "notes": self.notes,
+        })
+
+    def plot(self, path: Union[str, Path]) -> Path:
+        """Save the experiment's figure (900 x 500 px at dpi 100; the format follows the suffix).
+
+        Raises:
+            ImportError: matplotlib is not installed (message: how to install it).
+            ValueError: the experiment was skipped or has nothing to draw.
+        """
+        if self.skipped is not None or not self.panels:
+            raise ValueError(f"{self.name}: nothing to plot ({self.skipped or 'no curves'})")
+        plt = pyplot()
+        figure, axes = plt.subplots(1, len(self.panels), figsize=(9.0, 5.0), squeeze=False)
+        for axis, panel in zip(axes[0], self.panels):
+            for series in panel.series:
+                y = np.maximum(series.y, 1e-6) if panel.log else series.y  # an exact zero vanishes on a log axis
+                colour = {} if series.color is None else {"color": series.color}
+                axis.plot(series.x, y, series.style, lw=1.2, ms=4, label=series.label, **colour)
+            for value, label in panel.hlines:
+                axis.axhline(value, color="k", ls="--", lw=0.8, label=label)
+            if panel.log:
+                axis.set_yscale("log")
+            axis.set_xlabel(panel.xlabel)
+            axis.set_ylabel(panel.ylabel)
+            axis.grid(True, which="both", alpha=0.3)
+            axis.legend(fontsize="x-small", loc="best")
+        figure.suptitle(f"{self.title} [{self.robot_model}]", fontsize="medium")
+        figure.tight_layout()
+        out = Path(path)
+        figure.savefig(out, dpi=100)
+        plt.close(figure)
+        return out
+
+
+# ---------------------------------------------------------------------------- running
+class InfoTap:
+    """The parallel env with a record of the per-step infos :func:`rollout` does not keep.
+
+    Records the reference errors (to the moving reference) and each robot's thrust [N]: the
+    ``thrust`` info when the env gives it, else the ideal robot's |m_Ri g e3 + f_i| at the state
+    (u = 0: the steady thrust of a robot at rest).
+    """
+
+    def __init__(self, env: CableComanipEnv) -> None:
+        self.env = env
+        self.reference_position_error: List[float] = []
+        self.reference_attitude_error: List[float] = []
+        self.thrust: List[Tuple[float, ...]] = []
+
+    @property
+    def unwrapped(self) -> CableComanipEnv:
+        """The env itself (rollout reads its config)."""
+        return self.env
+
+    @property
+    def agents(self) -> List[str]:
+        """The env's live agents."""
+        return self.env.agents
+
+    def reset(self, seed: Optional[int] = None, options: Optional[dict] = None) -> Tuple[Any, Any]:
+        """``env.reset``, recording the first sample."""
+        for column in (self.reference_position_error, self.reference_attitude_error, self.thrust):
+            column.clear()
+        observations, infos = self.env.reset(seed=seed, options=options)
+        self._record(infos)
+        return observations, infos
+
+    def step(self, actions: Mapping[str, Any]) -> Tuple[Any, ...]:
+        """``env.step``, recording the sample."""
+        out = self.env.step(actions)
+        self._record(out[4])
+        return out
+
+    def _record(self, infos: Mapping[str, Mapping[str, Any]]) -> None:
+        shared = infos[AGENTS[0]]
+        self.reference_position_error.append(float(shared.get("reference_position_error", math.nan)))
+        self.reference_attitude_error.append(float(shared.get("reference_attitude_error", math.nan)))
+        if all("thrust" in infos[a] for a in AGENTS):
+            self.thrust.append(tuple(float(infos[a]["thrust"]) for a in AGENTS))
+        else:
+            forces = self.env.physics.cable_forces()
+            masses = [robot.mass for robot in self.env.config.robots]
+            self.thrust.append(tuple(float(np.linalg.norm(m * GRAVITY * np.array([0.0, 0.0, 1.0]) + f))
+                                     for m, f in zip(masses, forces)))
+
+
+@dataclass
+class Run:
+    """One episode of an experiment: its case parameters, the rollout's result and the extra record.
+
+    Attributes:
+        params: the case's swept values (``{"internal_force": 1.5}``).
+        episode: the :func:`rollout` result (trace of the errors, final values).
+        reference_position_error, reference_attitude_error: per sample, to the moving reference
+            [m, rad] (equal to the final errors when the reference does not move).
+        thrust: per sample and robot [N], shape (n + 1, 2).
+    """
+
+    params: Dict[str, Any]
+    episode: EpisodeResult
+    reference_position_error: np.ndarray
+    reference_attitude_error: np.ndarray
+    thrust: np.ndarray
+
+    @property
+    def time(self) -> np.ndarray:
+        """Sample times [s]."""
+        return self.episode.trace.time
+
+    @property
+    def terminated(self) -> bool:
+        """The env ended the episode early (a limit broken: unstable)."""
+        return self.episode.termination_reason is not None
+
+    def window(self, seconds: float = STEADY_WINDOW) -> np.ndarray:
+        """Mask of the samples in the last `seconds` of the episode."""
+        return self.time >= self.time[-1] - seconds
+
+    def steady(self) -> Dict[str, Any]:
+        """Steady-state read-outs over the last :data:`STEADY_WINDOW` seconds.
+
+        Returns:
+            ``e_p`` final |p_L - p̄_L| [m], ``e_a`` final |dpitch| + |dyaw| [rad] (the paper's
+            Figs 8-10 attitude error), ``e_axis`` final angle between beam axes [rad],
+            ``e_p_mean``/``e_a_mean`` their means over the window, ``e_p_spread``/``e_a_spread``
+            max - min over the window, ``settled`` (not terminated and both spreads below
+            :data:`SETTLED_POSITION_SPREAD`/:data:`SETTLED_ATTITUDE_SPREAD`), ``terminated``
+            (the reason or None), ``time`` the episode's end [s].
+        """
+        trace = self.episode.trace
+        mask = self.window()
+        position, attitude = trace.position_error[mask], trace.pitch_yaw_error[mask]
+        spread_p = float(np.ptp(position))
+        spread_a = float(np.ptp(attitude))
+        return {
+            "e_p": float(trace.position_error[-1]), "e_a": float(trace.pitch_yaw_error[-1]),
+            "e_axis": float(trace.attitude_error[-1]),
+            "e_p_mean": float(np.mean(position)), "e_a_mean": float(np.mean(attitude)),
+            "e_p_spread": spread_p, "e_a_spread": spread_a,
+            "settled": (not self.terminated and spread_p < SETTLED_POSITION_SPREAD
+                        and spread_a < SETTLED_ATTITUDE_SPREAD),
+            "terminated": self.episode.termination_reason, "time": float(self.time[-1]),
+        }
+
+    def convergence_times(self) -> Dict[str, Optional[float]]:
+        """The paper's t_cp, t_ca (VII-A) and both readings of t_c [s] (None: never settles).
+
+        t_cp is the time after which e_p stays below 0.02 m, t_ca the time after which the
+        pitch-plus-yaw error e_a stays below 5 deg; ``t_c_max`` = max(t_cp, t_ca) (both converged,
+        our reading), ``t_c_min`` = min(t_cp, t_ca) (the text's literal "min"). None if either is None.
+        """
+        trace = self.episode.trace
+        never = np.zeros_like(trace.time)  # an error that is always inside its tolerance
+        t_cp = convergence_time(trace.time, trace.position_error, never, POSITION_TOLERANCE, 1.0)
+        t_ca = convergence_time(trace.time, never, trace.pitch_yaw_error, 1.0, ATTITUDE_TOLERANCE)
+        both = None if t_cp is None or t_ca is None else (t_cp, t_ca)
+        return {"t_cp": t_cp, "t_ca": t_ca, "t_c_max": max(both) if both else None,
+                "t_c_min": min(both) if both else None}
+
+
+class Runner:
+    """Builds every case's env up front (a bad set-up fails before any episode), then runs them.
+
+    Args:
+        scenario: shipped scenario name or YAML path.
+        robot_model: the robots' model (``double_integrator`` or ``quadrotor``).
+        cases: (params, overrides) per case: the swept values and the env overrides of the case.
+        progress: show a progress bar.
+        name: the bar's description.
+        seeds: reset seeds run for every case (one episode each).
+    """
+
+    def __init__(self, scenario: str, robot_model: str, cases: Sequence[Tuple[Dict[str, Any], Dict[str, Any]]],
+                 progress: bool, name: str, seeds: Sequence[int] = (0,)) -> None:
+        self.seeds = list(seeds)
+        self.cases = [(params, CableComanipEnv(scenario, robot_model=robot_model, **overrides))
+                      for params, overrides in cases]
+        self.bar = EpisodeProgress(len(self.cases) * len(self.seeds), progress, name)
+
+    def run(self) -> List[Run]:
+        """One episode per case and seed, in order; the envs are closed afterwards."""
+        runs: List[Run] = []
+        try:
+            for params, env in self.cases:
+                for seed in self.seeds:
+                    tap = InfoTap(env)
+                    episode = rollout(tap, admittance_policy_factory(env), seed, label=str(seed))
+                    runs.append(Run({**params, "seed": seed}, episode,
+                                    np.array(tap.reference_position_error), np.array(tap.reference_attitude_error),
+                                    np.array(tap.thrust, dtype=float).reshape(-1, len(AGENTS))))
+                    self.bar.done(" ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                           for k, v in params.items()))
+        finally:
+            self.bar.close()
+            for _, env in self.cases:
+                env.close()
+        return runs
+
+
+def increasing(values: Sequence[float], tolerance: float = 0.0) -> bool:
+    """Every value at least the one before minus `tolerance` (non-decreasing up to noise)."""
+    return all(b >= a - tolerance for a, b in zip(values, values[1:]))

@@ -1,0 +1,180 @@
+"""``mass_sensitivity``, ``anchor_sensitivity`` and ``convergence_time`` (RA-L 2018 VI-C, VI-D, VII-A; Figs 8-10).
+
+All three start at rest at p_L = [0.5, 0.5, 1] m, pitch pi/8, yaw pi/10 and regulate to the same
+position with pitch pi/9, yaw pi/8 (:data:`~cable_comanip_env.tools.experiments.base.SENSITIVITY_SETUP`).
+The steady errors are the paper's: e_p = |p_L - p̄_L| and e_a = |dpitch| + |dyaw|.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Dict, List, Sequence
+
+import numpy as np
+
+from cable_comanip_env.tools.experiments.base import (ATTITUDE_TOLERANCE, DEG, NOMINAL_ANCHORS, POSITION_TOLERANCE,
+                                                      SENSITIVITY_SETUP, Column, ExperimentResult, Panel, Run,
+                                                      Runner, Series, Verdict, increasing, number)
+
+PLANT_MASS = 0.9  # kg, Table I
+MASS_FACTORS = tuple(round(0.7 + 0.05 * i, 2) for i in range(15))  # 0.7 ... 1.4
+QUICK_MASS_FACTORS = (0.8, 1.0, 1.2)
+ANCHOR_OFFSETS = tuple(round(0.05 * i, 2) for i in range(11))  # 0 ... 0.5
+QUICK_ANCHOR_OFFSETS = (0.0, 0.25, 0.5)
+#: Our reading of VI-D's garbled directions: unit vectors of [1, 1, 1] and [-1, 1, 1] (each
+#: anchor moved outwards along the beam and up-sideways by the same amount).
+ANCHOR_DIRECTIONS = {"master": np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0),
+                     "slave": np.array([-1.0, 1.0, 1.0]) / math.sqrt(3.0)}
+FORCES = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.5, 2.0, 3.0)
+QUICK_FORCES = (0.3, 0.7, 1.5)
+#: An error counts as ~0 below this fraction of the success tolerance.
+ZERO_FRACTION = 0.25
+#: Errors "grow" up to this much noise between neighbours of the sweep [m, rad].
+GROWTH_SLACK = 1e-4
+
+_SETUP_NOTE = ("start at rest p_L = [0.5, 0.5, 1] m, pitch pi/8, yaw pi/10; target the same position, pitch pi/9, "
+               "yaw pi/8; t_L = 1.5 N; 80 s; steady values at the end, settled = the errors vary less than "
+               "2 mm / 0.2 deg over the last 5 s")
+
+
+def _steady_columns() -> List[Column]:
+    return [Column("e_p", "e_p [m]", number("{:.4f}")),
+            Column("e_a", "e_a pitch+yaw [deg]", number("{:.2f}", DEG)),
+            Column("e_axis", "axis err [deg]", number("{:.2f}", DEG)),
+            Column("settled", "settled", number("")),
+            Column("terminated", "terminated", lambda v: v or "-")]
+
+
+def _sweep_panels(xlabel: str, x_key: str, rows: List[Dict[str, Any]]) -> List[Panel]:
+    x = np.array([row[x_key] for row in rows], dtype=float)
+    return [Panel(xlabel, "steady e_p [m]", [Series("e_p", x, np.array([r["e_p"] for r in rows]), style="o-")],
+                  hlines=[(POSITION_TOLERANCE, "0.02 m")]),
+            Panel(xlabel, "steady e_a = |dpitch| + |dyaw| [deg]",
+                  [Series("e_a", x, np.degrees([r["e_a"] for r in rows]), style="o-", color="C1")],
+                  hlines=[(5.0, "5 deg")])]
+
+
+def _growth_verdicts(result: ExperimentResult, key: str, center: float, name: str) -> None:
+    """The error at the nominal value ~0, and growing with the distance from it on each side."""
+    rows = sorted(result.rows, key=lambda row: row[key])
+    nominal = [row for row in rows if row[key] == center]
+    if nominal:
+        row = nominal[0]
+        result.verdicts.append(Verdict(
+            f"no error at {name} = {center:g}",
+            row["e_p"] < ZERO_FRACTION * POSITION_TOLERANCE and row["e_a"] < ZERO_FRACTION * ATTITUDE_TOLERANCE,
+            f"e_p {row['e_p']:.4f} m, e_a {row['e_a'] * DEG:.2f} deg"))
+    stable = [row for row in rows if row["terminated"] is None]
+    above = [row for row in stable if row[key] >= center]
+    below = [row for row in stable if row[key] <= center][::-1]
+    grows = all(increasing([r["e_p"] for r in side], GROWTH_SLACK) and increasing([r["e_a"] for r in side],
+                                                                                     GROWTH_SLACK)
+                for side in (above, below))
+    result.verdicts.append(Verdict(
+        f"the errors grow with |{name} - {center:g}|", grows if len(stable) >= 3 else None,
+        ", ".join(f"{row[key]:g}: {row['e_p']:.3f} m/{row['e_a'] * DEG:.1f} deg" for row in stable)))
+
+
+def run_mass(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
+    """``mass_sensitivity`` (VI-C, Fig 8): the controller believes the load mass Dm m_L."""
+    factors = QUICK_MASS_FACTORS if quick else MASS_FACTORS
+    cases = [({"mass_factor": f}, {**SENSITIVITY_SETUP, "controller": {"load": {"mass": f * PLANT_MASS}}})
+             for f in factors]
+    runs = Runner("paper_regulation", robot_model, cases, progress, "mass_sensitivity").run()
+    result = ExperimentResult(
+        "mass_sensitivity", "steady errors vs the believed load mass (RA-L 2018 VI-C, Fig 8)", robot_model, quick,
+        columns=[Column("mass_factor", "Dm", number("{:.2f}")),
+                 Column("believed_mass", "believed m_L [kg]", number("{:.3f}")), *_steady_columns()],
+        rows=[{**run.params, "believed_mass": run.params["mass_factor"] * PLANT_MASS, **run.steady()} for run in runs],
+        settings={"setup": SENSITIVITY_SETUP, "mass_factors": list(factors), "plant_mass": PLANT_MASS},
+        notes=[_SETUP_NOTE])
+    _growth_verdicts(result, "mass_factor", 1.0, "Dm")
+    within = [row for row in result.rows if abs(row["mass_factor"] - 1.0) <= 0.25 + 1e-9]
+    result.verdicts.append(Verdict(
+        "stable for mass errors up to 25 %", all(row["settled"] for row in within),
+        f"{sum(bool(row['settled']) for row in within)}/{len(within)} settled"))
+    beyond = [row for row in result.rows if row["mass_factor"] > 1.3 + 1e-9]
+    result.verdicts.append(Verdict(
+        "unstable past Dm ~ 1.3 (the paper's quadrotors)",
+        any(not row["settled"] for row in beyond) if beyond else None,
+        (", ".join(f"Dm {row['mass_factor']:g}: {'settled' if row['settled'] else 'not settled'}" for row in beyond)
+         or "the sweep stops at Dm <= 1.3")))
+    result.panels = _sweep_panels("Dm (believed / true load mass)", "mass_factor", result.rows)
+    return result
+
+
+def believed_anchors(offset: float) -> Dict[str, List[float]]:
+    """VI-D: Lb'_i = Lb_i + d_i Db |Lb_1| with our reading of d_i (:data:`ANCHOR_DIRECTIONS`) [m]."""
+    scale = offset * float(np.linalg.norm(NOMINAL_ANCHORS["master"]))
+    return {agent: (np.array(NOMINAL_ANCHORS[agent]) + scale * ANCHOR_DIRECTIONS[agent]).tolist()
+            for agent in NOMINAL_ANCHORS}
+
+
+def run_anchor(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
+    """``anchor_sensitivity`` (VI-D, Fig 9): the controller believes anchors moved by Db |Lb_1|."""
+    offsets = QUICK_ANCHOR_OFFSETS if quick else ANCHOR_OFFSETS
+    cases = [({"anchor_offset": db}, {**SENSITIVITY_SETUP, "controller": {"load": {"anchors": believed_anchors(db)}}})
+             for db in offsets]
+    runs = Runner("paper_regulation", robot_model, cases, progress, "anchor_sensitivity").run()
+    result = ExperimentResult(
+        "anchor_sensitivity", "steady errors vs the believed anchors (RA-L 2018 VI-D, Fig 9)", robot_model, quick,
+        columns=[Column("anchor_offset", "Db", number("{:.2f}")), *_steady_columns()],
+        rows=[{**run.params, **run.steady()} for run in runs],
+        settings={"setup": SENSITIVITY_SETUP, "anchor_offsets": list(offsets),
+                  "directions": {k: v.tolist() for k, v in ANCHOR_DIRECTIONS.items()}},
+        notes=[_SETUP_NOTE, "reading of the garbled directions: d_1 = [1, 1, 1]/sqrt(3), d_2 = [-1, 1, 1]/sqrt(3); "
+                            "Lb'_i = Lb_i + d_i Db |Lb_1| (the plant keeps +-0.433 m)"])
+    _growth_verdicts(result, "anchor_offset", 0.0, "Db")
+    last = max(result.rows, key=lambda row: row["anchor_offset"])
+    result.verdicts.append(Verdict(
+        "still stable at Db = 0.5", bool(last["settled"]) if last["anchor_offset"] >= 0.5 else None,
+        f"Db {last['anchor_offset']:g}: {'settled' if last['settled'] else 'not settled'}, "
+        f"e_p {last['e_p']:.3f} m"))
+    result.panels = _sweep_panels("Db (anchor error / |Lb_1|)", "anchor_offset", result.rows)
+    return result
+
+
+def run_convergence(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
+    """``convergence_time`` (VII-A, Fig 10): t_c against the internal force."""
+    forces = QUICK_FORCES if quick else FORCES
+    limit = SENSITIVITY_SETUP["time_limit"]
+    cases = [({"internal_force": f}, {**SENSITIVITY_SETUP, "internal_force": f, "time_limit": limit}) for f in forces]
+    runs: List[Run] = Runner("paper_regulation", robot_model, cases, progress, "convergence_time").run()
+    rows = [{**run.params, **run.convergence_times(), "terminated": run.episode.termination_reason} for run in runs]
+    result = ExperimentResult(
+        "convergence_time", "convergence time vs the internal force (RA-L 2018 VII-A, Fig 10)", robot_model, quick,
+        columns=[Column("internal_force", "t_L [N]", number("{:g}")),
+                 Column("t_cp", "t_cp [s]", number("{:.2f}")), Column("t_ca", "t_ca [s]", number("{:.2f}")),
+                 Column("t_c_max", "t_c = max [s]", number("{:.2f}")),
+                 Column("t_c_min", "min (literal) [s]", number("{:.2f}")),
+                 Column("terminated", "terminated", lambda v: v or "-")],
+        rows=rows, settings={"setup": SENSITIVITY_SETUP, "internal_forces": list(forces), "time_limit": limit},
+        notes=[_SETUP_NOTE,
+               "t_cp: time after which e_p stays below 0.02 m; t_ca: after which e_a = |dpitch| + |dyaw| stays "
+               "below 5 deg; our reading t_c = max(t_cp, t_ca) (both converged); the literal min is shown too"])
+    result.verdicts.append(_valley_verdict(rows))
+    x = np.array(forces, dtype=float)
+    result.panels = [Panel("t_L [N]", "convergence time [s]", [
+        Series("t_c = max(t_cp, t_ca)", x, _times(rows, "t_c_max"), style="o-"),
+        Series("t_cp (position)", x, _times(rows, "t_cp"), style="s--"),
+        Series("t_ca (attitude)", x, _times(rows, "t_ca"), style="^--")])]
+    return result
+
+
+def _times(rows: Sequence[Dict[str, Any]], key: str) -> np.ndarray:
+    return np.array([math.nan if row[key] is None else row[key] for row in rows], dtype=float)
+
+
+def _valley_verdict(rows: Sequence[Dict[str, Any]]) -> Verdict:
+    """t_c falls as t_L grows to ~0.7 N, then rises: the fastest t_L lies inside the sweep, in 0.4-1.5 N."""
+    claim = "t_c falls as t_L grows to ~0.7 N, then rises"
+    times = _times(rows, "t_c_max")
+    if not np.isfinite(times).any():
+        return Verdict(claim, False, "no run converged")
+    best = int(np.nanargmin(times))
+    force = rows[best]["internal_force"]
+    detail = f"fastest at t_L = {force:g} N ({times[best]:.1f} s)"
+    if len(rows) < 5:
+        return Verdict(claim, None, detail + "; too few forces to see the shape")
+    interior = 0 < best < len(rows) - 1 and 0.4 <= force <= 1.5
+    return Verdict(claim, interior, detail)
