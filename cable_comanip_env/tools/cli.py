@@ -11,6 +11,9 @@ Subcommands:
   (see :mod:`cable_comanip_env.learning.train`; needs the ``train`` extra).
 * ``cable-comanip compare``: evaluate the admittance baseline and trained runs on the same
   held-out starts and print one table (see :mod:`cable_comanip_env.tools.compare`).
+* ``cable-comanip reproduce``: run one of the paper's eight experiments with the baseline on the
+  ideal robots or the quadrotors, print the table behind its figure with verdicts against the
+  paper's claims; ``--list`` names them (see :mod:`cable_comanip_env.tools.reproduce`).
 * ``cable-comanip --version``.
 
 Exit codes: 0 on success (also when a Theorem 3 check does not match: that is a result, not
@@ -28,6 +31,8 @@ Examples::
     cable-comanip train --env slave-only --algo ppo --timesteps 3000000 --seed 0 --out runs/slave
     cable-comanip compare runs/slave runs/shared --plot compare.png
     cable-comanip compare --pretrained
+    cable-comanip reproduce --list
+    cable-comanip reproduce mass_sensitivity --robot-model quadrotor --plot fig8.png --json fig8.json
 """
 
 from __future__ import annotations
@@ -56,6 +61,7 @@ from cable_comanip_env.tools.evaluate import evaluate_cases, format_report, plot
 from cable_comanip_env.tools.formatting import short
 from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, write_json
 from cable_comanip_env.tools.plots import MATPLOTLIB_HINT, check_plot_path
+from cable_comanip_env.tools.reproduce import EXPERIMENTS, ROBOT_MODELS, format_list, run_experiment
 
 PROG = "cable-comanip"
 DEFAULT_INTERNAL_FORCES = (1.5, 0.0, -1.0)  # N, the paper's three regulation cases
@@ -171,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench(commands)
     _add_train(commands)
     _add_compare(commands)
+    _add_reproduce(commands)
     return parser
 
 
@@ -262,6 +269,24 @@ def _add_compare(commands) -> None:
     parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(run=_compare)
+
+
+def _add_reproduce(commands) -> None:
+    parser = commands.add_parser(
+        "reproduce", allow_abbrev=False, help="run one of the paper's eight experiments",
+        description="Run one of the paper's experiments (Tognon et al., RA-L 2018 and its technical report) with "
+                    "the admittance baseline, print the table behind its figure and verdicts against the paper's "
+                    "claims. --list names them.")
+    parser.add_argument("name", nargs="?", choices=list(EXPERIMENTS), metavar="NAME",
+                        help=f"the experiment: {', '.join(EXPERIMENTS)}")
+    parser.add_argument("--list", action="store_true", help="list the experiments, one line each, and exit")
+    parser.add_argument("--robot-model", default="double_integrator", choices=ROBOT_MODELS,
+                        help="the robots: ideal double integrators or quadrotors (default: double_integrator)")
+    parser.add_argument("--quick", action="store_true", help="a reduced sweep (smoke test), not the paper's")
+    parser.add_argument("--plot", metavar="FILE.png", help="save the experiment's figure (needs matplotlib)")
+    parser.add_argument("--json", metavar="FILE", help="write the table and verdicts as JSON; '-' for stdout")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(run=_reproduce)
 
 
 def _finite_float(text: str) -> float:
@@ -413,6 +438,31 @@ def _compare(args: argparse.Namespace) -> int:
         print(f"plot: {plot_comparison(comparison, args.plot)}", file=text_out)
     if args.json:
         write_json({"version": __version__, "elapsed_seconds": elapsed, **comparison_to_dict(comparison)}, args.json)
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    if args.list:
+        print(format_list())
+        return 0
+    if args.name is None:
+        raise ValueError(f"reproduce: name an experiment ({', '.join(EXPERIMENTS)}) or give --list")
+    missing = _check_outputs(args)
+    if missing is not None:
+        return missing
+    text_out = sys.stderr if args.json == "-" else sys.stdout
+    start = time.perf_counter()
+    result = run_experiment(args.name, robot_model=args.robot_model, quick=args.quick, progress=not args.no_progress)
+    elapsed = time.perf_counter() - start
+    print(result.table(), file=text_out)
+    print(f"\n{args.name} in {elapsed:.1f} s", file=text_out)
+    if args.plot:
+        if result.skipped is None:
+            print(f"plot: {result.plot(args.plot)}", file=text_out)
+        else:
+            print("plot: none (skipped)", file=text_out)
+    if args.json:
+        write_json({"version": __version__, "elapsed_seconds": elapsed, **result.to_dict()}, args.json)
     return 0
 
 
