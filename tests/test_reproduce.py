@@ -1,0 +1,192 @@
+"""`cable-comanip reproduce`: the paper's eight experiments, their reduced (--quick) runs on the ideal robots.
+
+Each experiment runs once (module-scoped fixtures) and the tests check what the paper claims
+for it, on the numbers the run produced.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from cable_comanip_env.tools import reproduce
+from cable_comanip_env.tools.cli import main
+from cable_comanip_env.tools.experiments.base import ATTITUDE_TOLERANCE, POSITION_TOLERANCE
+from cable_comanip_env.tools.reproduce import EXPERIMENTS, run_experiment
+
+_cache: dict = {}
+
+
+def quick(name: str):
+    """The experiment's --quick result on the ideal robots, run once per test session."""
+    if name not in _cache:
+        _cache[name] = run_experiment(name, quick=True)
+    return _cache[name]
+
+
+def exit_code(argv) -> int:
+    """main(argv)'s exit code, argparse's own exits (SystemExit) included."""
+    try:
+        return main(argv)
+    except SystemExit as done:
+        return int(done.code)
+
+
+def rows_by(result, key):
+    return {row[key]: row for row in result.rows}
+
+
+# ---------------------------------------------------------------------------- API and CLI
+def test_list_names_every_experiment_once(capsys):
+    assert main(["reproduce", "--list"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split()[0] for line in lines] == list(EXPERIMENTS)
+    assert len(EXPERIMENTS) == 8
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["reproduce"], "name an experiment"),
+    (["reproduce", "nope"], "invalid choice"),
+    (["reproduce", "thrust_cost", "--robot-model", "blimp"], "invalid choice"),
+    (["reproduce", "thrust_cost", "--json", "/no/such/folder/x.json"], "does not exist"),
+    (["reproduce", "thrust_cost", "--plot", "figure.nosuchformat"], "suffix"),
+])
+def test_bad_arguments_are_one_line_errors(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert exit_code(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("kwargs", [{"name": "nope"}, {"name": ["regulation"]},
+                                    {"name": "regulation", "robot_model": "blimp"}])
+def test_run_experiment_refuses_unknown_names(kwargs):
+    with pytest.raises(ValueError):
+        run_experiment(**kwargs)
+
+
+def test_cli_writes_table_json_and_plot(tmp_path, capsys):
+    json_path, plot_path = tmp_path / "thrust.json", tmp_path / "thrust.png"
+    assert main(["reproduce", "thrust_cost", "--quick", "--no-progress", "--json", str(json_path),
+                 "--plot", str(plot_path)]) == 0
+    out = capsys.readouterr().out
+    assert "Delta f_R [%]" in out and "MATCHES: below 0.5 % at t_L = 1 N" in out
+    payload = json.loads(json_path.read_text())
+    assert payload["name"] == "thrust_cost" and payload["quick"] is True and payload["skipped"] is None
+    assert [row["internal_force"] for row in payload["rows"]] == [0.0, 1.0, 2.0]
+    assert plot_path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_model_that_does_not_run_is_skipped_with_its_reason(monkeypatch, capsys, tmp_path):
+    monkeypatch.setattr(reproduce, "robot_model_problem", lambda model: f"the {model} model does not run yet")
+    result = run_experiment("regulation", robot_model="quadrotor", quick=True)
+    assert result.skipped == "the quadrotor model does not run yet" and result.rows == []
+    assert "SKIPPED: the quadrotor model does not run yet" in result.table()
+    assert result.to_dict()["skipped"] == result.skipped
+    with pytest.raises(ValueError, match="nothing to plot"):
+        result.plot(tmp_path / "x.png")
+    assert main(["reproduce", "regulation", "--robot-model", "quadrotor", "--no-progress"]) == 0
+    assert "SKIPPED" in capsys.readouterr().out
+
+
+def test_results_are_strict_json():
+    for name in ("thrust_cost", "convergence_time"):
+        text = json.dumps(quick(name).to_dict(), allow_nan=False)
+        assert json.loads(text)["rows"]
+
+
+# ---------------------------------------------------------------------------- the experiments
+def test_regulation_matches_theorem3_for_tension_and_compression():
+    result = quick("regulation")
+    rows = rows_by(result, "internal_force")
+    assert rows[1.5]["converged_count"] == rows[1.5]["episodes"] == 3
+    assert rows[1.5]["median_e_p"] < POSITION_TOLERANCE
+    assert rows[-1.0]["converged_count"] == 0
+    assert rows[-1.0]["min_e_axis"] > math.pi / 2  # every start ended with the beam reversed (Q-)
+    verdicts = {v.claim.split(":")[0]: v.matches for v in result.verdicts}
+    assert verdicts["t_L > 0 (tension)"] is True and verdicts["t_L < 0 (compression)"] is True
+    assert "t_L = 0" in verdicts
+
+
+def test_transport_stops_at_the_pose_with_tension_only():
+    rows = rows_by(quick("transport"), "internal_force")
+    assert rows[1.5]["at_pose"] and rows[1.5]["terminated"] is None
+    assert rows[1.5]["e_p"] < POSITION_TOLERANCE and rows[1.5]["e_axis"] < ATTITUDE_TOLERANCE
+    assert not rows[-1.0]["at_pose"] and rows[-1.0]["e_axis"] > math.pi / 2
+    assert 0 < rows[1.5]["max_ref_e_p"] < 5.0  # bounded tracking error during the 4 s transport
+
+
+def test_noise_still_reaches_the_pose():
+    result = quick("noise")
+    clean, noisy = result.rows
+    assert clean["noise"] == "none" and noisy["noise"] == "VI-A"
+    assert noisy["e_p"] != clean["e_p"]  # the noise reached the controller
+    assert noisy["terminated"] is None and noisy["e_p_mean"] < POSITION_TOLERANCE
+    assert abs(noisy["e_p_mean"] - clean["e_p_mean"]) < 0.01
+
+
+def test_uncertainty_settles_near_not_at_the_pose():
+    result = quick("uncertainty")
+    assert all(row["terminated"] is None for row in result.rows)
+    for row in result.rows:
+        assert POSITION_TOLERANCE < row["e_p_mean"] < 0.5
+    assert result.verdicts[-1].matches is True
+
+
+def test_mass_sensitivity_error_is_zero_at_the_true_mass_and_grows():
+    rows = rows_by(quick("mass_sensitivity"), "mass_factor")
+    assert rows[1.0]["e_p"] < 0.005 and rows[1.0]["e_a"] < math.radians(0.5)
+    for factor in (0.8, 1.2):
+        assert rows[factor]["e_p"] > 10 * rows[1.0]["e_p"] + 0.05
+        assert rows[factor]["e_a"] > math.radians(5.0)
+    assert all(row["terminated"] is None for row in rows.values())
+    assert rows[0.8]["believed_mass"] == pytest.approx(0.72)
+
+
+def test_anchor_sensitivity_error_grows_with_the_offset():
+    result = quick("anchor_sensitivity")
+    rows = rows_by(result, "anchor_offset")
+    assert rows[0.0]["e_p"] < 0.005
+    assert rows[0.0]["e_p"] < rows[0.25]["e_p"] < rows[0.5]["e_p"]
+    assert rows[0.5]["terminated"] is None
+    assert reproduce.sensitivity.believed_anchors(0.0) == {"master": [0.433, 0.0, 0.0], "slave": [-0.433, 0.0, 0.0]}
+
+
+def test_convergence_times_are_consistent():
+    for row in quick("convergence_time").rows:
+        assert row["t_cp"] is not None and row["t_ca"] is not None
+        assert row["t_c_max"] == max(row["t_cp"], row["t_ca"]) and row["t_c_min"] == min(row["t_cp"], row["t_ca"])
+        assert 0 < row["t_c_max"] < 80.0
+
+
+def test_thrust_cost_is_zero_without_internal_force_and_grows():
+    result = quick("thrust_cost")
+    rows = rows_by(result, "internal_force")
+    assert rows[0.0]["delta"] == 0.0
+    assert 0 < rows[1.0]["delta"] < rows[2.0]["delta"]
+    assert rows[1.0]["delta"] < 0.005  # the paper's bound
+    for row in rows.values():  # at rest at the equilibrium: Theorem 1's thrusts
+        assert row["f_R"] == pytest.approx(row["f_R_theory"], rel=1e-4)
+    assert [v.matches for v in result.verdicts] == [True, True]
+
+
+def test_figures_have_the_papers_axes(tmp_path):
+    result = quick("mass_sensitivity")
+    assert [p.ylabel for p in result.panels] == ["steady e_p [m]", "steady e_a = |dpitch| + |dyaw| [deg]"]
+    path = result.plot(tmp_path / "fig8.png")
+    assert path.stat().st_size > 1000
+
+
+# ---------------------------------------------------------------------------- quadrotors
+def test_quadrotor_thrust_cost_smoke():
+    problem = reproduce.robot_model_problem("quadrotor")
+    if problem is not None:
+        pytest.skip(problem)
+    result = run_experiment("thrust_cost", robot_model="quadrotor", quick=True)
+    assert result.skipped is None and result.robot_model == "quadrotor"
+    rows = rows_by(result, "internal_force")
+    assert rows[0.0]["delta"] == 0.0 and 0 < rows[1.0]["delta"] < rows[2.0]["delta"]
+    assert all(row["terminated"] is None for row in rows.values())
