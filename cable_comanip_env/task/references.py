@@ -25,15 +25,15 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from cable_comanip_env.core.frames import rotation_from_rpy
-from cable_comanip_env.core.params import EnvConfig, ReferenceFeedforward
-from cable_comanip_env.core.statics import Equilibrium, equilibrium, quintic
+from cable_comanip_env.core.params import GRAVITY, EnvConfig, ReferenceFeedforward
+from cable_comanip_env.core.statics import Equilibrium, SingularEquilibriumError, equilibrium, quintic
 
 #: Step in the path parameter s of the central differences of the master's attitude-dependent
 #: offset p̄_R1 - p̄_L (truncation error ~ h^2 / 6 of its third derivative, round-off ~ 1e-16 / h^2).
 PATH_STEP = 1e-3
 
 
-def _flat(blocks: Sequence[str], values: Mapping[str, np.ndarray]) -> List[float]:
+def _flat(blocks: Sequence[str], values: Mapping[str, Union[np.ndarray, Sequence[float]]]) -> List[float]:
     return [float(x) for name in blocks for x in values[name]]
 
 
@@ -150,9 +150,16 @@ class TransportReference:
         self._turn = np.asarray(task.target_rpy, dtype=float) - self._start_rpy
         self._turns = bool(np.any(self._turn))
         gains = config.gains[0]
-        self._inertia = np.asarray(gains.inertia, dtype=float)
-        self._damping = np.asarray(gains.damping, dtype=float)
-        self._stiffness = np.asarray(gains.stiffness, dtype=float)
+        self._inertia = [[float(x) for x in row] for row in np.asarray(gains.inertia, dtype=float)]
+        self._damping = [[float(x) for x in row] for row in np.asarray(gains.damping, dtype=float)]
+        # The hot path (every control step) in plain floats: the master's Theorem 1 at a pose.
+        self._gain_rows = [[float(x) for x in row] for row in np.asarray(gains.stiffness, dtype=float)]
+        self._weight_share = 0.5 * self._model.load_mass * GRAVITY
+        self._t_l = task.internal_force
+        self._anchor = [float(x) for x in self._model.anchors_body[0]]
+        self._stiffness, self._rest = float(self._model.stiffness[0]), float(self._model.rest_length[0])
+        self._p0, self._dp = self._start_position.tolist(), self._travel.tolist()
+        self._rpy0, self._drpy = self._start_rpy.tolist(), self._turn.tolist()
         self._master_blocks = tuple(blocks[self.agents[0]])
         self._final = [_flat(blocks[agent], _equilibrium_blocks(self.target, i)) for i, agent in enumerate(self.agents)]
         self._final_axis = [float(x) for x in self.target.load_rotation[:, 0]]
@@ -169,41 +176,67 @@ class TransportReference:
         """The reference load pose at `time` [s]: (p_L [m], R_L), world frame."""
         return self.path(quintic(time / self.duration)[0])
 
-    def _offset(self, s: float) -> np.ndarray:
-        """Q(s) = p̄_R1 - p_L at the path's attitude (controller's model) [m]."""
-        position, rotation = self.path(s)
-        return equilibrium(self._config, position, rotation, model=self._model).robot_positions[0] - position
+    def _master_at(self, s: float) -> Tuple[List[float], List[float], List[float], List[float]]:
+        """p_L, R_L e1, f̄_1 and p̄_R1 at path parameter s, Theorem 1 (eqs. 6-7) of the controller's
+        model in plain floats (the same arithmetic as :func:`~cable_comanip_env.core.statics.equilibrium`)."""
+        p0, dp, r0, dr = self._p0, self._dp, self._rpy0, self._drpy
+        position = [p0[0] + s * dp[0], p0[1] + s * dp[1], p0[2] + s * dp[2]]
+        roll, pitch, yaw = r0[0] + s * dr[0], r0[1] + s * dr[1], r0[2] + s * dr[2]
+        cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                                  math.cos(yaw), math.sin(yaw))
+        rotation = ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+                    (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+                    (-sp, cp * sr, cp * cr))
+        axis = [rotation[0][0], rotation[1][0], rotation[2][0]]
+        t_l = self._t_l
+        force = [t_l * axis[0], t_l * axis[1], self._weight_share + t_l * axis[2]]
+        norm = math.hypot(force[0], force[1], force[2])
+        if norm < 1e-9:
+            raise SingularEquilibriumError(
+                f"internal_force={t_l} makes the cable force of the {self.agents[0]} zero on the transport; "
+                "choose another")
+        stretch = (norm / self._stiffness + self._rest) / norm
+        a = self._anchor
+        robot = [position[j] + rotation[j][0] * a[0] + rotation[j][1] * a[1] + rotation[j][2] * a[2]
+                 + stretch * force[j] for j in range(3)]
+        return position, axis, force, robot
 
-    def master_equilibrium(self, time: float) -> Tuple[Equilibrium, np.ndarray, np.ndarray]:
-        """Theorem 1 at the reference pose at `time` and the master's ṗ̄_R1 [m/s], p̈̄_R1 [m/s^2]."""
+    def master_equilibrium(self, time: float) -> Tuple[List[float], List[float], List[float], List[float],
+                                                       List[float], List[float]]:
+        """The reference at `time` [s]: p_L [m], R_L e1, the master's f̄_1 [N], p̄_R1 [m],
+        ṗ̄_R1 [m/s] and p̈̄_R1 [m/s^2] (Theorem 1 with the controller's model)."""
         tau = time / self.duration
         s, ds, dds = quintic(tau)
-        position, rotation = self.path(s)
-        reference = equilibrium(self._config, position, rotation, model=self._model)
-        rate, curvature = np.array(self._travel), np.zeros(3)  # P'(s) and P''(s)
+        position, axis, force, robot = self._master_at(s)
+        rate, curvature = list(self._dp), [0.0, 0.0, 0.0]  # P'(s) and P''(s)
         if self._turns and 0.0 < tau < 1.0:
             h = PATH_STEP
-            ahead, behind = self._offset(s + h), self._offset(s - h)
-            middle = reference.robot_positions[0] - position
-            rate = rate + (ahead - behind) / (2.0 * h)
-            curvature = (ahead - 2.0 * middle + behind) / (h * h)
+            p_ahead, _, _, r_ahead = self._master_at(s + h)
+            p_behind, _, _, r_behind = self._master_at(s - h)
+            offsets = [[r[j] - p[j] for j in range(3)] for p, r in ((p_ahead, r_ahead), (position, robot),
+                                                                    (p_behind, r_behind))]
+            rate = [rate[j] + (offsets[0][j] - offsets[2][j]) / (2.0 * h) for j in range(3)]
+            curvature = [(offsets[0][j] - 2.0 * offsets[1][j] + offsets[2][j]) / (h * h) for j in range(3)]
         speed, acceleration = ds / self.duration, dds / self.duration ** 2
-        return reference, rate * speed, rate * acceleration + curvature * speed ** 2
+        velocity = [rate[j] * speed for j in range(3)]
+        return (position, axis, force, robot, velocity,
+                [rate[j] * acceleration + curvature[j] * speed * speed for j in range(3)])
 
     # ------------------------------------------------------------------ the task's interface
     def _at(self, time: float) -> Tuple[List[List[float]], List[float], List[float]]:
         if time == self._cached_time:
             return self._cached
-        reference, velocity, acceleration = self.master_equilibrium(time)
-        forcing = reference.forcing_inputs[0]
+        position, axis, force, robot, velocity, acceleration = self.master_equilibrium(time)
+        k = self._gain_rows
+        forcing = [k[j][0] * robot[0] + k[j][1] * robot[1] + k[j][2] * robot[2] + force[j] for j in range(3)]
         if self.feedforward:
-            forcing = forcing + self._inertia @ acceleration + self._damping @ velocity
-        master = _flat(self._master_blocks, {"forcing_input": forcing,
-                                             "expected_cable_force": reference.cable_forces[0],
-                                             "target_position": reference.robot_positions[0]})
+            m, b = self._inertia, self._damping
+            forcing = [forcing[j] + m[j][0] * acceleration[0] + m[j][1] * acceleration[1] + m[j][2] * acceleration[2]
+                       + b[j][0] * velocity[0] + b[j][1] * velocity[1] + b[j][2] * velocity[2] for j in range(3)]
+        values = {"forcing_input": forcing, "expected_cable_force": force, "target_position": robot}
+        master = [x for name in self._master_blocks for x in values[name]]
         self._cached_time = time
-        self._cached = ([master] + self._final[1:], [float(x) for x in reference.load_position],
-                        [float(x) for x in reference.load_rotation[:, 0]])
+        self._cached = ([master] + self._final[1:], position, axis)
         return self._cached
 
     def commands(self, agent: str, time: float = math.inf) -> List[float]:
