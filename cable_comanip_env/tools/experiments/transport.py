@@ -188,9 +188,10 @@ def _noisy(name: str, title: str, robot_model: str, quick: bool, progress: bool,
                       for row in noisy_rows)))
     else:
         result.verdicts.append(Verdict(
-            "stays stable (no limit broken; the noiseless run settles)",
-            all(row["terminated"] is None for row in result.rows) and bool(clean_row["settled"]),
-            f"noiseless spread {clean_row['e_p_spread']:.4f} m over the last 5 s; "
+            "stays stable (no limit broken; the noiseless run varies less than the tolerances over the last 5 s)",
+            all(row["terminated"] is None for row in result.rows) and clean_row["e_p_spread"] < POSITION_TOLERANCE
+            and clean_row["e_a_spread"] < ATTITUDE_TOLERANCE,
+            f"noiseless spread {clean_row['e_p_spread']:.4f} m, {clean_row['e_a_spread'] * DEG:.2f} deg; "
             f"{sum(row['terminated'] is not None for row in result.rows)} terminated"))
         result.verdicts.append(Verdict(
             "settles near, not at, the pose (steady error above the tolerance, below 0.5 m)",
