@@ -410,6 +410,24 @@ def test_the_model_is_drawn_from_nominal_every_episode():
     np.testing.assert_array_equal(stiffness, draw.plant.stiffness)
 
 
+def test_a_refused_reset_leaves_the_drawn_plant_alone(monkeypatch):
+    """The draw applies nothing: a reset refused after the draw keeps the model and the generator."""
+    env = make(randomization=RANDOM, disturbances={"force_bias_std": 0.1, "gust_rate": 1.0, "gust_force": 0.2})
+    env.reset(seed=1)
+    before, state, bias = model_values(env), env._rng.bit_generator.state, env.task.sensors.bias.copy()
+
+    def refuse(*args, **kwargs):
+        raise ValueError("refused start")
+
+    monkeypatch.setattr(env, "_start_state", refuse)
+    with pytest.raises(ValueError, match="refused start"):
+        env.reset()
+    for a, b in zip(model_values(env), before):
+        np.testing.assert_array_equal(a, b)
+    assert env._rng.bit_generator.state == state
+    np.testing.assert_array_equal(env.task.sensors.bias, bias)
+
+
 def test_a_randomised_episode_runs_like_a_model_compiled_with_its_draw():
     env = make(randomization=RANDOM)
     env.reset(seed=3, options=TILTED)
@@ -486,3 +504,9 @@ def test_the_documented_yaml_example_runs(tmp_path):
         observations, _, terminated, _, _ = env.step(policy.act(observations))
         assert not terminated["master"]
         assert all(np.isfinite(obs).all() for obs in observations.values())
+
+
+@pytest.mark.parametrize("field", ["observation_delay", "force_delay"])
+def test_a_delay_must_be_whole_control_periods(field):
+    with pytest.raises(ValueError, match=f"disturbances.{field}=0.03 s is not a whole multiple"):
+        make(disturbances={field: 0.03})
