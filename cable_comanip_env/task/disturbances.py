@@ -186,8 +186,9 @@ class Disturbances:
 
     def begin_episode(self, draw: EpisodeDraw, physics: CablePhysics) -> None:
         """Apply the episode's draws: the plant into the MuJoCo model (when randomised; this
-        overwrites ``physics.data``, so set the state afterwards), and restart the lag and the gusts. The load's wrench
-        is written by :meth:`apply` (the state set after this clears ``xfrc_applied``)."""
+        overwrites ``physics.data``, so set the state afterwards), and restart the lag and the
+        gusts. The load's wrench is written by :meth:`apply` (the state set after this clears
+        ``xfrc_applied``)."""
         if self.randomization.enabled:
             self._write_plant(draw, physics)
         self.applied = [0.0] * (3 * len(self.agents))
