@@ -101,7 +101,13 @@ class CableComanipEnv(ParallelEnv):
     ## Arguments
     ``parallel_env(scenario="paper_regulation", render_mode=None, **overrides)``: a shipped
     scenario name or a YAML path, and overrides of any config field (``internal_force=0``,
-    ``time_limit=10.0``, ``cables__slave__stiffness=25.0``, ``load={"mass": 1.0}``).
+    ``time_limit=10.0``, ``cables__slave__stiffness=25.0``, ``load={"mass": 1.0}``). Beyond the
+    plant and the task: ``robot_model="quadrotor"`` (rigid quadrotors with a geometric inner loop),
+    ``controller={...}`` (the controller's model of the system, for model errors),
+    ``transport_duration`` with ``start_position``/``start_rpy`` (a transport along a quintic),
+    ``disturbances={...}`` (wrench on the load, gusts, sensor bias and delays, actuation lag) and
+    ``randomization={...}`` (the plant drawn per episode); see docs/references.md and
+    docs/disturbances.md.
 
     ## Version History
     * v0: initial release (ideal double-integrator robots).

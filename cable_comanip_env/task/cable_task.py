@@ -89,6 +89,8 @@ class CableTask:
     def begin_episode(self, draw: EpisodeDraw, physics: CablePhysics) -> None:
         """Apply an episode's draws to the physics and restart every stateful part of the task."""
         self.disturbances.begin_episode(draw, physics)
+        if self.config.randomization.enabled:
+            self.quantities.use_plant(draw.plant, draw.load_inertia)
         self.sensors.reset(draw)
         self.reference.reset()
         self.reward.reset()

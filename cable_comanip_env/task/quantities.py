@@ -20,7 +20,7 @@ import numpy as np
 
 from cable_comanip_env.core.energy import alignment_gain, storage_offset
 from cable_comanip_env.core.frames import pitch_yaw_of_axis, wrap_angle
-from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.core.params import EnvConfig, SystemModel
 from cable_comanip_env.core.statics import Equilibrium
 
 
@@ -60,6 +60,14 @@ class TaskQuantities:
         if all(d is not None for d in diagonals):
             flat = [x for d in diagonals if d is not None for x in d]
             self.diagonal_gains = (flat[:3 * n], flat[3 * n:])
+
+    def use_plant(self, plant: SystemModel, load_inertia: Optional[Sequence[float]] = None) -> None:
+        """Evaluate V on this episode's plant (a randomised load mass, inertia and stiffnesses);
+        the equilibrium it is measured from (the commands') stays. No-op for the configured plant."""
+        self.load_mass = plant.load_mass
+        if load_inertia is not None:
+            self.load_inertia = [float(x) for x in load_inertia]
+        self.inverse_stiffness = [1.0 / k for k in plant.stiffness]
 
     def position_error(self, load_position: Sequence[float]) -> float:
         """|p_L - p̄_L| [m]."""

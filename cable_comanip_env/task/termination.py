@@ -21,6 +21,11 @@ class TerminationReason(str, Enum):
     OVERSPEED = "overspeed"
 
 
+#: The termination reasons by code: ``infos[agent]["termination_code"]`` of numeric infos
+#: (``info_format="numeric"``) indexes this tuple. Code 0, ``"none"``, means not terminated.
+TERMINATION_REASONS = ("none",) + tuple(reason.value for reason in TerminationReason)
+
+
 def _segment_distance(p: Sequence[float], a: Sequence[float], b: Sequence[float]) -> float:
     """Distance from point p to segment [a, b] in plain floats (hot path)."""
     dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
@@ -44,8 +49,10 @@ class TerminationCheck:
         self.breaking = [c.breaking_tension for c in config.cables]
         self.radii = [r.radius for r in config.robots]
         self.beam_clearance = [task.beam_clearance + r.radius + config.load.radius for r in config.robots]
-        # A robot farther than this from the load's centre cannot touch the beam.
-        self.beam_reach = config.load.anchor_reach + max(self.beam_clearance)
+        # A robot farther than this from the load's centre cannot touch the beam (randomised
+        # anchors may reach sqrt(3) times their half-width farther).
+        self.beam_reach = (config.load.anchor_reach + math.sqrt(3.0) * config.randomization.anchors
+                           + max(self.beam_clearance))
         self.load_low, self.load_high = list(task.workspace_low), list(task.workspace_high)
         self.robot_low, self.robot_high = list(robot_low), list(robot_high)
         self.max_speed_sq = task.max_speed ** 2
