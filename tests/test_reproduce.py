@@ -80,6 +80,13 @@ def test_cli_writes_table_json_and_plot(tmp_path, capsys):
     assert plot_path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_json_to_stdout_keeps_stdout_pure(capsys):
+    assert main(["reproduce", "thrust_cost", "--quick", "--no-progress", "--json", "-"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["name"] == "thrust_cost"
+    assert "Delta f_R [%]" in captured.err
+
+
 def test_a_model_that_does_not_run_is_skipped_with_its_reason(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(reproduce, "robot_model_problem", lambda model: f"the {model} model does not run yet")
     result = run_experiment("regulation", robot_model="quadrotor", quick=True)
@@ -133,7 +140,9 @@ def test_uncertainty_settles_near_not_at_the_pose():
     assert all(row["terminated"] is None for row in result.rows)
     for row in result.rows:
         assert POSITION_TOLERANCE < row["e_p_mean"] < 0.5
-    assert result.verdicts[-1].matches is True
+    assert all(v.matches is True for v in result.verdicts)
+    closed = result.settings["closed_form"]
+    assert result.rows[0]["e_p"] == pytest.approx(closed["e_p_theory"], abs=5e-3)
 
 
 def test_mass_sensitivity_error_is_zero_at_the_true_mass_and_grows():
@@ -144,6 +153,10 @@ def test_mass_sensitivity_error_is_zero_at_the_true_mass_and_grows():
         assert rows[factor]["e_a"] > math.radians(5.0)
     assert all(row["terminated"] is None for row in rows.values())
     assert rows[0.8]["believed_mass"] == pytest.approx(0.72)
+    for row in rows.values():  # the rest state of core.statics.plant_equilibrium_under
+        assert row["settled"]
+        assert row["e_p"] == pytest.approx(row["e_p_theory"], abs=1e-3)
+        assert row["e_a"] == pytest.approx(row["e_a_theory"], abs=math.radians(0.1))
 
 
 def test_anchor_sensitivity_error_grows_with_the_offset():
@@ -152,6 +165,7 @@ def test_anchor_sensitivity_error_grows_with_the_offset():
     assert rows[0.0]["e_p"] < 0.005
     assert rows[0.0]["e_p"] < rows[0.25]["e_p"] < rows[0.5]["e_p"]
     assert rows[0.5]["terminated"] is None
+    assert rows[0.5]["e_p"] == pytest.approx(rows[0.5]["e_p_theory"], abs=1e-3)
     assert reproduce.sensitivity.believed_anchors(0.0) == {"master": [0.433, 0.0, 0.0], "slave": [-0.433, 0.0, 0.0]}
 
 

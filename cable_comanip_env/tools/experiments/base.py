@@ -22,7 +22,9 @@ from cable_comanip_env.analysis.episode import EpisodeResult
 from cable_comanip_env.analysis.jsonable import jsonable
 from cable_comanip_env.analysis.metrics import convergence_time
 from cable_comanip_env.analysis.rollout import admittance_policy_factory, rollout
-from cable_comanip_env.core.params import AGENTS, GRAVITY
+from cable_comanip_env.core.frames import attitude_error, pitch_yaw_error, rotation_from_rpy
+from cable_comanip_env.core.params import AGENTS
+from cable_comanip_env.core.statics import plant_equilibrium_under
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.tools.formatting import align
 from cable_comanip_env.tools.plots import pyplot
@@ -33,6 +35,9 @@ POSITION_TOLERANCE = 0.02
 ATTITUDE_TOLERANCE = math.radians(5.0)
 #: The last stretch of an episode over which the steady values are read [s].
 STEADY_WINDOW = 5.0
+#: A settled run agrees with the closed-form rest state within these [m, rad].
+THEORY_POSITION_TOLERANCE = 1e-3
+THEORY_ATTITUDE_TOLERANCE = math.radians(0.1)
 #: A run counts as settled when its errors vary less than this over the steady window.
 SETTLED_POSITION_SPREAD = 2e-3   # m
 SETTLED_ATTITUDE_SPREAD = math.radians(0.2)
@@ -232,9 +237,8 @@ class ExperimentResult:
 class InfoTap:
     """The parallel env with a record of the per-step infos :func:`rollout` does not keep.
 
-    Records the reference errors (to the moving reference) and each robot's thrust [N]: the
-    ``thrust`` info when the env gives it, else the ideal robot's |m_Ri g e3 + f_i| at the state
-    (u = 0: the steady thrust of a robot at rest).
+    Records the reference errors (to the moving reference) and each robot's ``thrust`` [N]; a
+    value missing from the infos is recorded as NaN (as :func:`rollout` does).
     """
 
     def __init__(self, env: CableComanipEnv) -> None:
@@ -271,13 +275,40 @@ class InfoTap:
         shared = infos[AGENTS[0]]
         self.reference_position_error.append(float(shared.get("reference_position_error", math.nan)))
         self.reference_attitude_error.append(float(shared.get("reference_attitude_error", math.nan)))
-        if all("thrust" in infos[a] for a in AGENTS):
-            self.thrust.append(tuple(float(infos[a]["thrust"]) for a in AGENTS))
-        else:
-            forces = self.env.physics.cable_forces()
-            masses = [robot.mass for robot in self.env.config.robots]
-            self.thrust.append(tuple(float(np.linalg.norm(m * GRAVITY * np.array([0.0, 0.0, 1.0]) + f))
-                                     for m, f in zip(masses, forces)))
+        self.thrust.append(tuple(float(infos[a].get("thrust", math.nan)) for a in AGENTS))
+
+
+def closed_form_errors(env: CableComanipEnv) -> Dict[str, float]:
+    """Where the plant comes to rest under the controller's (wrong) model, in closed form.
+
+    :func:`cable_comanip_env.core.statics.plant_equilibrium_under` (ideal robots, no noise or
+    disturbance) for the task's target pose and t_L.
+
+    Returns:
+        ``e_p_theory`` [m], ``e_a_theory`` (pitch + yaw) and ``e_axis_theory`` (beam axis) [rad]
+        of that rest state to the target.
+    """
+    config = env.config
+    rest = plant_equilibrium_under(config)
+    target = rotation_from_rpy(config.task.target_rpy)
+    return {"e_p_theory": float(np.linalg.norm(rest.load_position - np.asarray(config.task.target_position))),
+            "e_a_theory": pitch_yaw_error(rest.load_rotation, target),
+            "e_axis_theory": attitude_error(rest.load_rotation, target)}
+
+
+def theory_verdict(rows: Sequence[Mapping[str, Any]], label: Callable[[Mapping[str, Any]], str]) -> Verdict:
+    """The settled rows' steady errors against the closed form (:func:`closed_form_errors`)."""
+    settled = [row for row in rows if row["settled"]]
+    worst_p = max((abs(row["e_p"] - row["e_p_theory"]) for row in settled), default=math.nan)
+    worst_a = max((abs(row["e_a"] - row["e_a_theory"]) for row in settled), default=math.nan)
+    matches = (bool(settled) and worst_p < THEORY_POSITION_TOLERANCE and worst_a < THEORY_ATTITUDE_TOLERANCE)
+    return Verdict(
+        f"(ours) the settled runs rest where the closed form puts them (within "
+        f"{1000 * THEORY_POSITION_TOLERANCE:g} mm, {math.degrees(THEORY_ATTITUDE_TOLERANCE):g} deg)",
+        matches if settled else None,
+        f"{len(settled)}/{len(rows)} settled; largest differences {worst_p:.2e} m, {math.degrees(worst_a):.2e} deg"
+        + ("" if len(settled) == len(rows) else
+           "; not settled: " + ", ".join(label(row) for row in rows if not row["settled"])))
 
 
 @dataclass
@@ -372,6 +403,10 @@ class Runner:
         self.cases = [(params, CableComanipEnv(scenario, robot_model=robot_model, **overrides))
                       for params, overrides in cases]
         self.bar = EpisodeProgress(len(self.cases) * len(self.seeds), progress, name)
+
+    def theory(self) -> List[Dict[str, float]]:
+        """:func:`closed_form_errors` of every case, in order."""
+        return [closed_form_errors(env) for _, env in self.cases]
 
     def run(self) -> List[Run]:
         """One episode per case and seed, in order; the envs are closed afterwards."""

@@ -2,7 +2,9 @@
 
 All three start at rest at p_L = [0.5, 0.5, 1] m, pitch pi/8, yaw pi/10 and regulate to the same
 position with pitch pi/9, yaw pi/8 (:data:`~cable_comanip_env.tools.experiments.base.SENSITIVITY_SETUP`).
-The steady errors are the paper's: e_p = |p_L - p̄_L| and e_a = |dpitch| + |dyaw|.
+The steady errors are the paper's: e_p = |p_L - p̄_L| and e_a = |dpitch| + |dyaw|; the two model-error
+sweeps also show where the plant rests in closed form
+(:func:`~cable_comanip_env.tools.experiments.base.closed_form_errors`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 
 from cable_comanip_env.tools.experiments.base import (ATTITUDE_TOLERANCE, DEG, NOMINAL_ANCHORS, POSITION_TOLERANCE,
                                                       SENSITIVITY_SETUP, Column, ExperimentResult, Panel, Run,
-                                                      Runner, Series, Verdict, increasing, number)
+                                                      Runner, Series, Verdict, increasing, number, theory_verdict)
 
 PLANT_MASS = 0.9  # kg, Table I
 MASS_FACTORS = tuple(round(0.7 + 0.05 * i, 2) for i in range(15))  # 0.7 ... 1.4
@@ -39,7 +41,9 @@ _SETUP_NOTE = ("start at rest p_L = [0.5, 0.5, 1] m, pitch pi/8, yaw pi/10; targ
 
 def _steady_columns() -> List[Column]:
     return [Column("e_p", "e_p [m]", number("{:.4f}")),
+            Column("e_p_theory", "closed form [m]", number("{:.4f}")),
             Column("e_a", "e_a pitch+yaw [deg]", number("{:.2f}", DEG)),
+            Column("e_a_theory", "closed form [deg]", number("{:.2f}", DEG)),
             Column("e_axis", "axis err [deg]", number("{:.2f}", DEG)),
             Column("settled", "settled", number("")),
             Column("terminated", "terminated", lambda v: v or "-")]
@@ -47,10 +51,13 @@ def _steady_columns() -> List[Column]:
 
 def _sweep_panels(xlabel: str, x_key: str, rows: List[Dict[str, Any]]) -> List[Panel]:
     x = np.array([row[x_key] for row in rows], dtype=float)
-    return [Panel(xlabel, "steady e_p [m]", [Series("e_p", x, np.array([r["e_p"] for r in rows]), style="o-")],
+    column = lambda key, scale=1.0: scale * np.array([row[key] for row in rows], dtype=float)  # noqa: E731
+    return [Panel(xlabel, "steady e_p [m]", [Series("simulated", x, column("e_p"), style="o-"),
+                                             Series("closed form", x, column("e_p_theory"), style="k--")],
                   hlines=[(POSITION_TOLERANCE, "0.02 m")]),
             Panel(xlabel, "steady e_a = |dpitch| + |dyaw| [deg]",
-                  [Series("e_a", x, np.degrees([r["e_a"] for r in rows]), style="o-", color="C1")],
+                  [Series("simulated", x, column("e_a", DEG), style="o-", color="C1"),
+                   Series("closed form", x, column("e_a_theory", DEG), style="k--")],
                   hlines=[(5.0, "5 deg")])]
 
 
@@ -80,15 +87,19 @@ def run_mass(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
     factors = QUICK_MASS_FACTORS if quick else MASS_FACTORS
     cases = [({"mass_factor": f}, {**SENSITIVITY_SETUP, "controller": {"load": {"mass": f * PLANT_MASS}}})
              for f in factors]
-    runs = Runner("paper_regulation", robot_model, cases, progress, "mass_sensitivity").run()
+    runner = Runner("paper_regulation", robot_model, cases, progress, "mass_sensitivity")
+    theory = runner.theory()
+    runs = runner.run()
     result = ExperimentResult(
         "mass_sensitivity", "steady errors vs the believed load mass (RA-L 2018 VI-C, Fig 8)", robot_model, quick,
         columns=[Column("mass_factor", "Dm", number("{:.2f}")),
                  Column("believed_mass", "believed m_L [kg]", number("{:.3f}")), *_steady_columns()],
-        rows=[{**run.params, "believed_mass": run.params["mass_factor"] * PLANT_MASS, **run.steady()} for run in runs],
+        rows=[{**run.params, "believed_mass": run.params["mass_factor"] * PLANT_MASS, **run.steady(), **closed}
+              for run, closed in zip(runs, theory)],
         settings={"setup": SENSITIVITY_SETUP, "mass_factors": list(factors), "plant_mass": PLANT_MASS},
         notes=[_SETUP_NOTE])
     _growth_verdicts(result, "mass_factor", 1.0, "Dm")
+    result.verdicts.append(theory_verdict(result.rows, lambda row: f"Dm {row['mass_factor']:g}"))
     within = [row for row in result.rows if abs(row["mass_factor"] - 1.0) <= 0.25 + 1e-9]
     result.verdicts.append(Verdict(
         "stable for mass errors up to 25 %", all(row["settled"] for row in within),
@@ -115,16 +126,19 @@ def run_anchor(robot_model: str, quick: bool, progress: bool) -> ExperimentResul
     offsets = QUICK_ANCHOR_OFFSETS if quick else ANCHOR_OFFSETS
     cases = [({"anchor_offset": db}, {**SENSITIVITY_SETUP, "controller": {"load": {"anchors": believed_anchors(db)}}})
              for db in offsets]
-    runs = Runner("paper_regulation", robot_model, cases, progress, "anchor_sensitivity").run()
+    runner = Runner("paper_regulation", robot_model, cases, progress, "anchor_sensitivity")
+    theory = runner.theory()
+    runs = runner.run()
     result = ExperimentResult(
         "anchor_sensitivity", "steady errors vs the believed anchors (RA-L 2018 VI-D, Fig 9)", robot_model, quick,
         columns=[Column("anchor_offset", "Db", number("{:.2f}")), *_steady_columns()],
-        rows=[{**run.params, **run.steady()} for run in runs],
+        rows=[{**run.params, **run.steady(), **closed} for run, closed in zip(runs, theory)],
         settings={"setup": SENSITIVITY_SETUP, "anchor_offsets": list(offsets),
                   "directions": {k: v.tolist() for k, v in ANCHOR_DIRECTIONS.items()}},
         notes=[_SETUP_NOTE, "reading of the garbled directions: d_1 = [1, 1, 1]/sqrt(3), d_2 = [-1, 1, 1]/sqrt(3); "
                             "Lb'_i = Lb_i + d_i Db |Lb_1| (the plant keeps +-0.433 m)"])
     _growth_verdicts(result, "anchor_offset", 0.0, "Db")
+    result.verdicts.append(theory_verdict(result.rows, lambda row: f"Db {row['anchor_offset']:g}"))
     last = max(result.rows, key=lambda row: row["anchor_offset"])
     result.verdicts.append(Verdict(
         "still stable at Db = 0.5", bool(last["settled"]) if last["anchor_offset"] >= 0.5 else None,

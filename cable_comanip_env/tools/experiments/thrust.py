@@ -3,8 +3,8 @@
 Delta f_R(t_L) = (f_R(t_L) - f_R(0)) / f_R(0), with f_R the sum of both robots' steady thrusts
 at the paper's target pose ([0.3, 0.3, 0.2] m, pitch pi/8, yaw pi/7). Each run starts at rest at
 the equilibrium of the target pose (``start_position`` = the target) and the thrust is averaged
-over the last 5 s. The measured thrust is the env's ``thrust`` info when it has one, else the
-ideal robot's |m_Ri g e3 + f_i| at the state (u = 0 at rest). Theorem 1's closed form,
+over the last 5 s. The measured thrust is the env's ``thrust`` info (for ideal robots
+|m_Ri (u_i + g e3) + f_i|, for the quadrotors the collective thrust). Theorem 1's closed form,
 sum_i |m_Ri g e3 + f̄_i| with f̄_i = m_L g e3 / 2 +- t_L R̄ e1, is shown beside it.
 """
 
@@ -67,8 +67,8 @@ def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
                  Column("delta_theory", "Theorem 1 [%]", number("{:.3f}", 100.0)),
                  Column("terminated", "terminated", lambda v: v or "-")],
         rows=rows, settings={"setup": setup, "internal_forces": list(forces)},
-        notes=["steady thrusts: the mean over the last 5 s of a run started at rest at the target's equilibrium; "
-               "the env's thrust info when present, else |m_Ri g e3 + f_i| at the state"])
+        notes=["steady thrusts: the env's thrust info, mean over the last 5 s of a run started at rest at the "
+               "target's equilibrium"])
     deltas = [row["delta"] for row in sorted(rows, key=lambda row: row["internal_force"])]
     result.verdicts.append(Verdict("Delta f_R grows with t_L", increasing(deltas, 1e-6),
                                    ", ".join(f"{row['internal_force']:g} N: {100 * row['delta']:.3f} %"

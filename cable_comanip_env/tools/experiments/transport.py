@@ -17,7 +17,7 @@ import numpy as np
 from cable_comanip_env.core.config import available_scenarios
 from cable_comanip_env.tools.experiments.base import (ATTITUDE_TOLERANCE, DEG, NOMINAL_ANCHORS, PAPER_NOISE,
                                                       POSITION_TOLERANCE, Column, ExperimentResult, Panel, Run,
-                                                      Runner, Series, Verdict, number)
+                                                      Runner, Series, Verdict, closed_form_errors, number)
 from cable_comanip_env.tools.formatting import force_text
 
 #: Used when ``configs/paper_transport.yaml`` is not shipped (yet): the same set-up inline.
@@ -157,14 +157,16 @@ def run_uncertainty(robot_model: str, quick: bool, progress: bool) -> Experiment
 def _noisy(name: str, title: str, robot_model: str, quick: bool, progress: bool, beliefs: bool) -> ExperimentResult:
     scenario, (clean, noisy), note = _noise_cases(beliefs)
     seeds = range(QUICK_NOISE_SEEDS if quick else NOISE_SEEDS)
-    runs = Runner(scenario, robot_model, [clean], progress, name).run()
+    clean_runner = Runner(scenario, robot_model, [clean], progress, name)
+    closed = closed_form_errors(clean_runner.cases[0][1])
+    runs = clean_runner.run()
     runs += Runner(scenario, robot_model, [noisy], progress, name, seeds=seeds).run()
     result = ExperimentResult(
         name, title, robot_model, quick,
         columns=[Column("noise", "noise", str), Column("seed", "seed", str), *_COMMON_COLUMNS[:3],
                  *_steady_columns(), Column("terminated", "terminated", lambda v: v or "-")],
         rows=[_row(run, 4.0) for run in runs],
-        settings={"scenario": scenario, "noise_std": PAPER_NOISE, "seeds": list(seeds),
+        settings={"scenario": scenario, "noise_std": PAPER_NOISE, "seeds": list(seeds), "closed_form": closed,
                   **({"controller": UNCERTAIN_BELIEFS, "plant_anchors": UNCERTAIN_PLANT_ANCHORS} if beliefs else {})},
         notes=[note, "noise: zero-mean Gaussian, std 0.005 m, 0.01 m/s, 0.01 N on each robot's measured "
                      "position, velocity and cable force; steady values over the last 5 s"])
@@ -199,5 +201,11 @@ def _noisy(name: str, title: str, robot_model: str, quick: bool, progress: bool,
                                            or row["e_a_mean"] >= ATTITUDE_TOLERANCE) for row in result.rows),
             ", ".join(f"{row['noise']}/{row['seed']}: {row['e_p_mean']:.3f} m, {row['e_a_mean'] * DEG:.1f} deg"
                       for row in result.rows)))
+        result.verdicts.append(Verdict(
+            "(ours) the noiseless run rests where the closed form puts it (within 5 mm, 0.5 deg)",
+            abs(clean_row["e_p"] - closed["e_p_theory"]) < 5e-3 and abs(clean_row["e_a"] - closed["e_a_theory"])
+            < math.radians(0.5),
+            f"simulated {clean_row['e_p']:.4f} m, {clean_row['e_a'] * DEG:.2f} deg; closed form "
+            f"{closed['e_p_theory']:.4f} m, {closed['e_a_theory'] * DEG:.2f} deg (ideal robots, no noise)"))
     result.panels = _trace_panels(runs, lambda r: f"noise {r.params['noise']}, seed {r.params['seed']}")
     return result
