@@ -203,7 +203,7 @@ def exit_code(argv) -> int:
 def test_every_parser_refuses_abbreviations():
     parser = cli.build_parser()
     parsers = [parser, *subparsers(parser).values()]
-    assert {p.prog.split()[-1] for p in parsers[1:]} == {"evaluate", "bench", "train", "compare"}
+    assert {p.prog.split()[-1] for p in parsers[1:]} == {"evaluate", "bench", "train", "compare", "reproduce"}
     assert all(p.allow_abbrev is False for p in parsers)
 
 
