@@ -17,7 +17,7 @@ learning with SB3: :mod:`cable_comanip_env.learning`; the comparison with the ba
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional
 
 from pettingzoo.utils.conversions import parallel_to_aec
 
@@ -26,21 +26,32 @@ from cable_comanip_env.core.config import available_scenarios, load_config
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.core.params import AGENTS, ConfigError, EnvConfig
 from cable_comanip_env.envs.registration import GYM_IDS, register_envs
+from cable_comanip_env.task.termination import TERMINATION_REASONS
 
 register_envs()
 
 raw_env = CableComanipEnv
 
 
-def parallel_env(scenario: Any = "paper_regulation", render_mode=None, **overrides: Any) -> CableComanipEnv:
-    """The PettingZoo parallel env; see :class:`CableComanipEnv` for the card and arguments."""
-    return CableComanipEnv(scenario, render_mode=render_mode, **overrides)
+def parallel_env(scenario: Any = "paper_regulation", render_mode=None, info_format: str = "readable",
+                 observation_format: str = "local", max_cycles: Optional[int] = None,
+                 **overrides: Any) -> CableComanipEnv:
+    """The PettingZoo parallel env; see :class:`CableComanipEnv` for the card and arguments.
+
+    ``info_format="numeric"`` (infos of numbers only, for TorchRL), ``observation_format="shared"``
+    (one observation space for both agents, for SuperSuit/parameter sharing) and ``max_cycles``
+    (the episode length in steps, PettingZoo's name) are for MARL clients; see the README's Clients.
+    """
+    return CableComanipEnv(scenario, render_mode=render_mode, info_format=info_format,
+                           observation_format=observation_format, max_cycles=max_cycles, **overrides)
 
 
-def env(scenario: Any = "paper_regulation", render_mode=None, **overrides: Any):
-    """The AEC version, through PettingZoo's ``parallel_to_aec`` converter."""
-    return parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))
+def env(scenario: Any = "paper_regulation", render_mode=None, info_format: str = "readable",
+        observation_format: str = "local", max_cycles: Optional[int] = None, **overrides: Any):
+    """The AEC version, through PettingZoo's ``parallel_to_aec`` converter (arguments as :func:`parallel_env`)."""
+    return parallel_to_aec(parallel_env(scenario, render_mode=render_mode, info_format=info_format,
+                                        observation_format=observation_format, max_cycles=max_cycles, **overrides))
 
 
-__all__ = ["AGENTS", "GYM_IDS", "CableComanipEnv", "ConfigError", "EnvConfig", "available_scenarios", "env",
-           "load_config", "parallel_env", "raw_env", "__version__"]
+__all__ = ["AGENTS", "GYM_IDS", "TERMINATION_REASONS", "CableComanipEnv", "ConfigError", "EnvConfig",
+           "available_scenarios", "env", "load_config", "parallel_env", "raw_env", "__version__"]

@@ -12,9 +12,12 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from cable_comanip_env.core import frames, statics
-from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config
+from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig, SystemModel
+from cable_comanip_env.envs.client_options import check_choice, load_env_config
+from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
 from cable_comanip_env.envs.rendering import EnvRenderer
+from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, SharedObservations
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.robots import make_robot_model
 from cable_comanip_env.task.cable_task import CableTask
@@ -109,6 +112,15 @@ class CableComanipEnv(ParallelEnv):
     ``randomization={...}`` (the plant drawn per episode); see docs/references.md and
     docs/disturbances.md.
 
+    For MARL clients, ``parallel_env(scenario, render_mode=None, info_format="readable",
+    observation_format="local", max_cycles=None, **overrides)``: ``info_format="numeric"`` gives
+    infos of numbers and arrays only, with fixed keys (``termination_code`` indexes
+    ``cable_comanip_env.TERMINATION_REASONS``, 0 = ``"none"``; one ``reward_term_<name>`` per
+    term; :mod:`cable_comanip_env.envs.numeric_infos`); ``observation_format="shared"`` gives both
+    agents one observation space: the local observation zero-padded to the largest agent's size,
+    then a one-hot agent id (:mod:`cable_comanip_env.envs.shared_observations`); ``max_cycles=N``
+    (PettingZoo's name) sets ``time_limit = N * control_period``, refused together with ``time_limit``.
+
     ## Version History
     * v0: initial release (ideal double-integrator robots).
     """
@@ -116,11 +128,15 @@ class CableComanipEnv(ParallelEnv):
     metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": ["rgb_array"], "render_fps": 50,
                                 "is_parallelizable": True}
 
-    def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None, **overrides: Any):
+    def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None,
+                 info_format: str = "readable", observation_format: str = "local", max_cycles: Optional[int] = None,
+                 **overrides: Any):
         render_modes = self.metadata["render_modes"]
         if render_mode is not None and render_mode not in render_modes:
             raise ValueError(f"render_mode={_quote(render_mode)}; expected None or one of {render_modes}")
-        self.config: EnvConfig = load_config(scenario, **overrides)
+        self.info_format = check_choice("info_format", info_format, INFO_FORMATS)
+        self.observation_format = check_choice("observation_format", observation_format, OBSERVATION_FORMATS)
+        self.config: EnvConfig = load_env_config(scenario, max_cycles, overrides)
         self.render_mode = render_mode
         task = self.config.task
         self.possible_agents = list(self.config.agents)
@@ -134,6 +150,13 @@ class CableComanipEnv(ParallelEnv):
         #: The Theorem-1 equilibrium of the target (p̄_L, R̄_L, t_L, f̄_i, p̄_Ri, pi_Ai).
         self.target = self.task.target
         self.observation_spaces = self.task.observation_spaces
+        # The clients' formats convert what reset/step hand out; None (the defaults) costs one `if` a step.
+        self._numeric_infos = NumericInfos(self.task.reward.terms) if info_format == "numeric" else None
+        self._shared_observations: Optional[SharedObservations] = None
+        if observation_format == "shared":
+            self._shared_observations = SharedObservations(self.observation_spaces, self.possible_agents)
+            self.observation_spaces = {a: self._shared_observations.space for a in self.possible_agents}
+        self._client_formats = self._numeric_infos is not None or self._shared_observations is not None
         self.action_spaces = {a: spaces.Box(-1.0, 1.0, (3,), np.float32) for a in self.possible_agents}
         self.state_space = self.task.state_space
         self.state_layout = self.task.state_layout
@@ -151,8 +174,9 @@ class CableComanipEnv(ParallelEnv):
         return self.action_spaces[self._known(agent)]
 
     def observation_layout(self, agent: str) -> Dict[str, slice]:
-        """Name -> slice of the agent's observation vector."""
-        return dict(self.task.layouts[self._known(agent)])
+        """Name -> slice of the agent's observation vector (plus ``agent_id`` in the shared format)."""
+        layout = dict(self.task.layouts[self._known(agent)])
+        return layout if self._shared_observations is None else self._shared_observations.layout(layout)
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -204,6 +228,8 @@ class CableComanipEnv(ParallelEnv):
         thrusts = self.physics.thrusts([0.0] * (3 * len(self.agents)), snapshot.cable_forces)
         infos, _ = self.task.evaluate(snapshot, tensions, storage, None, None, 0.0, thrusts)
         self._last_infos = infos
+        if self._client_formats:
+            return self._client_view(self._observations, infos)
         return self._observations, infos
 
     def step(self, actions: Mapping[str, Any]):
@@ -219,7 +245,11 @@ class CableComanipEnv(ParallelEnv):
         self.task.before_step(commands, self.physics, self._rng, self._steps * self.dt)
         self.physics.step(None, self.frame_skip)
         self._steps += 1
-        return self._after_step(commands, clipped)
+        result = self._after_step(commands, clipped)
+        if self._client_formats:
+            observations, infos = self._client_view(result[0], result[4])
+            return observations, result[1], result[2], result[3], infos
+        return result
 
     def state(self) -> np.ndarray:
         """The full state (layout ``state_layout``), float32, for centralized critics."""
@@ -246,6 +276,14 @@ class CableComanipEnv(ParallelEnv):
         return state
 
     # ------------------------------------------------------------------ internals
+    def _client_view(self, observations: Dict[str, np.ndarray], infos: Dict[str, dict]):
+        """Observations and infos in the constructor's ``observation_format`` and ``info_format``."""
+        if self._shared_observations is not None:
+            observations = self._shared_observations(observations)
+        if self._numeric_infos is not None:
+            infos = self._numeric_infos(infos)
+        return observations, infos
+
     def _known(self, agent: str) -> str:
         if not isinstance(agent, str) or agent not in self.task.layouts:
             raise ValueError(f"unknown agent {_quote(agent)}; expected one of {self.possible_agents}")

@@ -1,0 +1,73 @@
+"""One observation size for every agent (``parallel_env(observation_format="shared")``).
+
+Parameter-sharing clients (SuperSuit's ``pettingzoo_env_to_vec_env_v1``, RLlib's shared
+policies) need every agent to have the same observation space, but the master observes 18
+numbers and the paper's slave 15 (it does not know its target position). The shared format
+gives each agent its own local observation zero-padded to the largest agent's size, then a
+one-hot agent id in agent order (``[1, 0]`` for the master, ``[0, 1]`` for the slave): the slave's
+padding is zeros, so it learns nothing it should not know, and a shared policy can still tell
+the roles apart. It is the observation of the package's own shared learner
+(:mod:`cable_comanip_env.learning.shared`), number for number.
+
+Layout of a shared observation of ``size + n_agents`` numbers: the agent's local blocks at their
+usual indices (``env.observation_layout(agent)``), zeros up to ``size``, then ``agent_id``.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, Mapping, Sequence, Tuple
+
+import numpy as np
+from gymnasium import spaces
+
+#: The values of ``observation_format``.
+OBSERVATION_FORMATS: Tuple[str, ...] = ("local", "shared")
+
+
+def shared_observation_space(local_spaces: Mapping[str, spaces.Box], agents: Sequence[str]) -> spaces.Box:
+    """The one observation space of every agent: the union of the local bounds over the padded
+    size (zero included: the padding), then the agent id in [0, 1]."""
+    size = max(local_spaces[a].shape[0] for a in agents)
+    low = np.zeros(size + len(agents), np.float32)
+    high = np.zeros(size + len(agents), np.float32)
+    for agent in agents:
+        box = local_spaces[agent]
+        n = box.shape[0]
+        low[:n] = np.minimum(low[:n], box.low)
+        high[:n] = np.maximum(high[:n], box.high)
+    high[size:] = 1.0
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+class SharedObservations:
+    """Pads local observations into the shared format; one per env.
+
+    Args:
+        local_spaces: each agent's local observation space.
+        agents: the agents, in the order of the one-hot id.
+    """
+
+    def __init__(self, local_spaces: Mapping[str, spaces.Box], agents: Sequence[str]):
+        self.agents: Tuple[str, ...] = tuple(agents)
+        #: The padded size of the local part (the largest agent's observation).
+        self.size = max(local_spaces[a].shape[0] for a in self.agents)
+        #: Every agent's observation space (one object, shared: clients compare them).
+        self.space = shared_observation_space(local_spaces, self.agents)
+        self._templates: Dict[str, np.ndarray] = {}
+        for i, agent in enumerate(self.agents):
+            template = np.zeros(self.size + len(self.agents), np.float32)
+            template[self.size + i] = 1.0
+            self._templates[agent] = template
+
+    def __call__(self, observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+        """New shared observations (float32) of the local ones."""
+        out = {}
+        for agent, observation in observations.items():
+            padded = self._templates[agent].copy()
+            padded[:observation.shape[0]] = observation
+            out[agent] = padded
+        return out
+
+    def layout(self, local_layout: Mapping[str, slice]) -> Dict[str, slice]:
+        """An agent's local layout plus ``agent_id`` (the last ``len(agents)`` numbers)."""
+        return {**local_layout, "agent_id": slice(self.size, self.size + len(self.agents))}
