@@ -38,6 +38,8 @@ class PointMassRobot(RobotModel):
         self._thrust_terms: List[Tuple[int, float, float]] = []
 
     def body_xml(self, agent: str, robot: RobotParams, rgba: str) -> str:
+        # Looks only: a sphere of the robot's radius (its clearance) in the agent's colour and a
+        # translucent rotor disc of twice the radius, so it reads as a vehicle from a distance.
         joints = "".join(f'<joint name="{agent}_{axis}" type="slide" axis="{vector}"/>' for axis, vector in _AXES)
         return f"""
     <body name="{agent}" gravcomp="1">
@@ -45,6 +47,8 @@ class PointMassRobot(RobotModel):
       <inertial pos="0 0 0" mass="{ROBOT_VIRTUAL_MASS:.17g}" diaginertia="1 1 1"/>
       <geom name="{agent}_body" type="sphere" size="{robot.radius:.17g}" rgba="{rgba}"
             contype="0" conaffinity="0" mass="0"/>
+      <geom name="{agent}_disc" type="cylinder" size="{2.0 * robot.radius:.17g} {0.08 * robot.radius:.17g}"
+            rgba="0.15 0.15 0.15 0.45" contype="0" conaffinity="0" mass="0"/>
       <site name="{agent}_attachment" size="0.01"/>
     </body>"""
 
