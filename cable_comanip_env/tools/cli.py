@@ -51,6 +51,7 @@ from cable_comanip_env._version import __version__
 from cable_comanip_env.analysis.seeds import HELD_OUT_SEEDS
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.envs.rendering import CAMERAS
 from cable_comanip_env.learning import TRAIN_HINT
 from cable_comanip_env.learning.algorithms import ALGORITHMS
 from cable_comanip_env.learning.hyperparams import ENV_KINDS
@@ -62,6 +63,7 @@ from cable_comanip_env.tools.formatting import short
 from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, write_json
 from cable_comanip_env.tools.plots import MATPLOTLIB_HINT, check_plot_path
 from cable_comanip_env.tools.reproduce import EXPERIMENTS, ROBOT_MODELS, format_list, run_experiment
+from cable_comanip_env.tools.video import require_video
 
 PROG = "cable-comanip"
 DEFAULT_INTERNAL_FORCES = (1.5, 0.0, -1.0)  # N, the paper's three regulation cases
@@ -207,6 +209,11 @@ def _add_evaluate(commands) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-near-start", dest="near_start", action="store_false",
                         help="skip the extra episode per case that starts 1 cm / 0.02 rad from the target")
+    parser.add_argument("--video", metavar="DIR",
+                        help="write one mp4 per episode into DIR (steps + 1 frames at the control rate; needs "
+                             "the video extra; headless: MUJOCO_GL=egl)")
+    parser.add_argument("--video-camera", choices=list(CAMERAS), default=None,
+                        help="the videos' camera (default: track, which follows the system)")
     parser.set_defaults(run=_evaluate)
 
 
@@ -352,16 +359,26 @@ def _evaluate(args: argparse.Namespace) -> int:
     missing = _check_outputs(args)
     if missing is not None:
         return missing
+    if args.video is not None:  # checked before the runs, like --plot
+        check_output_dir(args.video, "--video")
+        try:
+            require_video()
+        except ImportError as error:
+            print(f"{PROG} {args.command}: {error}", file=sys.stderr)
+            return 1
     text_out = sys.stderr if args.json == "-" else sys.stdout  # keep stdout pure JSON
     start = time.perf_counter()
     cases = evaluate_cases(args.scenario, args.internal_forces, seeds, progress=not args.no_progress,
-                           near_start=args.near_start, **overrides)
+                           near_start=args.near_start, video_dir=args.video, video_camera=args.video_camera,
+                           **overrides)
     elapsed = time.perf_counter() - start
     episodes = sum(len(c.episodes) for c in cases)
     print(format_report(cases), file=text_out)
     print(f"\n{episodes} episodes in {elapsed:.1f} s", file=text_out)
     if args.plot:
         print(f"plot: {plot_cases(cases, args.plot, title=f'{args.scenario}, admittance baseline')}", file=text_out)
+    if args.video:
+        print(f"videos: {episodes} mp4 files (steps + 1 frames each) in {args.video}", file=text_out)
     if args.json:
         payload = {"version": __version__, "scenario": str(args.scenario), "seeds": seeds,
                    "internal_forces": [float(f) for f in args.internal_forces], "overrides": overrides,

@@ -36,6 +36,7 @@ from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.tools.formatting import align, fmt, fmt_deg, force_text
 from cable_comanip_env.tools.plots import MATPLOTLIB_HINT, plot_cases
 from cable_comanip_env.tools.progress import EpisodeProgress
+from cable_comanip_env.tools.video import EpisodeVideos
 
 #: A case's aggregate (the one :class:`~cable_comanip_env.analysis.metrics.Summary`).
 CaseSummary = Summary
@@ -118,6 +119,7 @@ def near_start_options(env: Any) -> dict:
 def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float], seeds: Iterable[int],
                    progress: bool = True, *, policy_factory: Optional[PolicyFactory] = None,
                    options: Optional[dict] = None, near_start: bool = False,
+                   video_dir: Optional[Union[str, Path]] = None, video_camera: Optional[str] = None,
                    **overrides: Any) -> List[CaseResult]:
     """Run `scenario` at every internal force for every seed.
 
@@ -134,6 +136,12 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
         options: ``env.reset`` options for every seeded episode.
         near_start: add one episode per case from :func:`near_start_options` (labelled
             "near"), after the seeded ones.
+        video_dir: write one mp4 per episode there, ``tL<force>_seed<seed>.mp4`` (and
+            ``tL<force>_near.mp4``), steps + 1 frames at the control rate (see
+            :mod:`cable_comanip_env.tools.video`; needs the ``video`` extra). The directory is
+            created if missing.
+        video_camera: the videos' camera (default the tracking camera), see
+            :data:`cable_comanip_env.envs.rendering.CAMERAS`.
         **overrides: config overrides in the env's keyword form (``task__time_limit=5.0``);
             ``internal_force`` is not allowed here.
 
@@ -141,8 +149,10 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
         One :class:`CaseResult` per internal force, in the given order.
 
     Raises:
-        ValueError: no internal force, no seed, or a non-finite internal force.
+        ValueError: no internal force, no seed, a non-finite internal force, or a video
+            directory that is a file.
         ConfigError: unknown scenario or bad override (a ValueError).
+        ImportError: `video_dir` without imageio / imageio-ffmpeg installed.
     """
     forces = [float(f) for f in internal_forces]
     seed_list = [int(s) for s in seeds]
@@ -156,24 +166,41 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
     _check_no_internal_force_override(overrides)
     factory = policy_factory or admittance_policy_factory
     envs: List[CableComanipEnv] = []
+    videos: List[EpisodeVideos] = []
     try:
         for force in forces:
             envs.append(CableComanipEnv(scenario, internal_force=force, **overrides))
+        if video_dir is not None:
+            directory = Path(video_dir)
+            if directory.exists() and not directory.is_dir():
+                raise ValueError(f"video directory {str(directory)[-60:]!r} is a file")
+            names = [f"seed{s}" for s in seed_list] + (["near"] if near_start else [])
+            for force, env in zip(forces, envs):  # checks imageio and the camera before any rollout
+                videos.append(EpisodeVideos(env, directory, f"tL{force_text(force)}", names, camera=video_camera))
+            directory.mkdir(parents=True, exist_ok=True)
         bar = EpisodeProgress(len(forces) * (len(seed_list) + int(near_start)), progress, "evaluate")
         try:
-            return [_run_case(scenario, force, overrides, env, factory, seed_list, options, near_start, bar)
-                    for force, env in zip(forces, envs)]
+            return [_run_case(scenario, force, overrides, env, factory, seed_list, options, near_start, bar,
+                              videos[i] if videos else None)
+                    for i, (force, env) in enumerate(zip(forces, envs))]
         finally:
             bar.close()
     finally:
+        for video in videos:
+            video.close()
         for env in envs:
             env.close()
 
 
 def _run_case(scenario: Union[str, Path], force: float, overrides: Mapping[str, Any], env: CableComanipEnv,
               factory: PolicyFactory, seeds: Sequence[int], options: Optional[dict], near_start: bool,
-              bar: EpisodeProgress) -> CaseResult:
+              bar: EpisodeProgress, videos: Optional[EpisodeVideos] = None) -> CaseResult:
+    if videos is not None:
+        factory = videos.policy_factory(factory)
+
     def count(result: EpisodeResult) -> None:
+        if videos is not None:
+            videos.end_episode()  # the env still holds the episode's final state
         bar.done(f"t_L={force_text(force)} N seed={result.label}")
 
     episodes = rollouts(env, factory, seeds, options, on_episode=count)
