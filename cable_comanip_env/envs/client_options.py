@@ -14,7 +14,7 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from cable_comanip_env.core.config import load_config, overrides_to_tree
-from cable_comanip_env.core.params import MAX_EPISODE_STEPS, EnvConfig
+from cable_comanip_env.core.params import MAX_EPISODE_STEPS, MAX_TIME_LIMIT, EnvConfig
 
 
 def check_choice(name: str, value: Any, choices: Sequence[str]) -> str:
@@ -50,6 +50,9 @@ def load_env_config(scenario: Any, max_cycles: Optional[Any], overrides: Mapping
     config = load_config(scenario, **overrides)
     period = config.task.control_period
     time_limit = steps * period
+    if time_limit > MAX_TIME_LIMIT:
+        raise ValueError(f"max_cycles={steps} control steps of {period:g} s last {time_limit:.3g} s; "
+                         f"the time limit is at most {MAX_TIME_LIMIT:.0e} s")
     # N * T / T may round a hair above N, which the step count would round up: step down by ulps.
     for _ in range(8):
         candidate = load_config(config, time_limit=time_limit)
