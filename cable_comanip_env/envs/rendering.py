@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from cable_comanip_env.core.statics import Equilibrium, equilibrium
+from cable_comanip_env.envs.fork_safety import check_gl_usable, mark_gl_used
 from cable_comanip_env.sim.scene import FOVY, MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH
 
 #: Frame size of ``rgb_array`` frames by default [pixels].
@@ -175,6 +176,7 @@ class EnvRenderer:
         self._breaking = [float(c.breaking_tension) for c in physics.config.cables]
         self._margin = 2.0 * max(float(r.radius) for r in physics.config.robots)
         self._static_target: Optional[Equilibrium] = None
+        self._moving_target: Optional[Tuple[float, Equilibrium]] = None  # (time [s], Theorem 1 there)
         self._free_camera = mujoco.MjvCamera()
         self._free_camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self._free_camera.azimuth, self._free_camera.elevation = TRACK_AZIMUTH, TRACK_ELEVATION
@@ -186,11 +188,17 @@ class EnvRenderer:
 
     # ------------------------------------------------------------------ the frame's content
     def target(self) -> Equilibrium:
-        """The equilibrium drawn now: the task's reference at the current time, else Theorem 1
-        at the config's target (computed once)."""
+        """The equilibrium drawn now (Theorem 1 with the controller's model): at the task's moving
+        reference pose at the current time (``reference.pose``), else the task's target, else
+        (no task) at the config's target."""
         reference = getattr(self.task, "reference", None)
-        if reference is not None and hasattr(reference, "master_equilibrium"):
-            return reference.master_equilibrium(float(self.physics.data.time))[0]
+        if reference is not None and hasattr(reference, "pose"):  # a moving reference
+            time = float(self.physics.data.time)
+            if self._moving_target is None or self._moving_target[0] != time:
+                config = self.physics.config
+                position, rotation = reference.pose(time)
+                self._moving_target = (time, equilibrium(config, position, rotation, model=config.controller_model()))
+            return self._moving_target[1]
         if self.task is not None:
             return self.task.target
         if self._static_target is None:
@@ -262,7 +270,9 @@ class EnvRenderer:
         """Draw the current state offscreen: (height, width, 3) uint8, whatever the mode."""
         self.update()
         if self._renderer is None:
+            check_gl_usable()  # a fork of a process that rendered would hang in the GL driver
             self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            mark_gl_used()
         self._renderer.update_scene(self.data, camera=self._camera())
         if self.show_forces:
             self._add_force_arrows(self._renderer.scene)
