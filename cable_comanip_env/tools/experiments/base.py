@@ -134,6 +134,8 @@ class Panel:
         series: the curves.
         log: log y axis.
         hlines: (y, label) dashed horizontal lines (tolerances, the paper's thresholds).
+        ymin: the y axis' lower end (None: matplotlib's choice), e.g. to keep a log axis off the
+            exact zeros of the first samples.
     """
 
     xlabel: str
@@ -141,6 +143,7 @@ class Panel:
     series: List[Series] = field(default_factory=list)
     log: bool = False
     hlines: List[Tuple[float, str]] = field(default_factory=list)
+    ymin: Optional[float] = None
 
 
 @dataclass
@@ -217,10 +220,13 @@ class ExperimentResult:
                 y = np.maximum(series.y, 1e-6) if panel.log else series.y  # an exact zero vanishes on a log axis
                 colour = {} if series.color is None else {"color": series.color}
                 axis.plot(series.x, y, series.style, lw=1.2, ms=4, label=series.label, **colour)
-            for value, label in panel.hlines:
-                axis.axhline(value, color="k", ls="--", lw=0.8, label=label)
+            for index, (value, label) in enumerate(panel.hlines):  # the first black dashed, the rest red dotted
+                axis.axhline(value, color="k" if index == 0 else "C3", ls="--" if index == 0 else ":", lw=0.9,
+                             label=label)
             if panel.log:
                 axis.set_yscale("log")
+            if panel.ymin is not None:
+                axis.set_ylim(bottom=panel.ymin)
             axis.set_xlabel(panel.xlabel)
             axis.set_ylabel(panel.ylabel)
             axis.grid(True, which="both", alpha=0.3)

@@ -42,8 +42,8 @@ def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
         notes=["starts: the scenario's initial-state distribution, one per seed (+-0.3 m per axis, "
                "pitch +-0.3 rad, yaw +-0.5 rad around the target); 40 s each",
                "axis err is the angle between the beam axes (the controllable attitude), Q- is at 180 deg"])
-    position = Panel("time [s]", "load position error [m]", log=True, hlines=[(0.02, "0.02 m")])
-    attitude = Panel("time [s]", "beam axis error [deg]", log=True, hlines=[(5.0, "5 deg")])
+    position = Panel("time [s]", "load position error [m]", log=True, hlines=[(0.02, "0.02 m")], ymin=1e-4)
+    attitude = Panel("time [s]", "beam axis error [deg]", log=True, hlines=[(5.0, "5 deg")], ymin=1e-2)
     for index, case in enumerate(cases):
         summary = case.summary()
         result.rows.append({

@@ -76,8 +76,9 @@ _COMMON_COLUMNS = [
 
 
 def _trace_panels(runs: List[Run], label_of) -> List[Panel]:
-    position = Panel("time [s]", "load position error [m]", log=True, hlines=[(POSITION_TOLERANCE, "0.02 m")])
-    attitude = Panel("time [s]", "beam axis error [deg]", log=True, hlines=[(5.0, "5 deg")])
+    position = Panel("time [s]", "load position error [m]", log=True, hlines=[(POSITION_TOLERANCE, "0.02 m")],
+                     ymin=1e-4)
+    attitude = Panel("time [s]", "beam axis error [deg]", log=True, hlines=[(5.0, "5 deg")], ymin=1e-2)
     for index, run in enumerate(runs):
         trace, color = run.episode.trace, f"C{index % 10}"
         position.series.append(Series(label_of(run), trace.time, trace.position_error, color=color))
@@ -208,4 +209,7 @@ def _noisy(name: str, title: str, robot_model: str, quick: bool, progress: bool,
             f"simulated {clean_row['e_p']:.4f} m, {clean_row['e_a'] * DEG:.2f} deg; closed form "
             f"{closed['e_p_theory']:.4f} m, {closed['e_a_theory'] * DEG:.2f} deg (ideal robots, no noise)"))
     result.panels = _trace_panels(runs, lambda r: f"noise {r.params['noise']}, seed {r.params['seed']}")
+    if beliefs:
+        result.panels[0].hlines.append((closed["e_p_theory"], "closed form"))
+        result.panels[1].hlines.append((closed["e_axis_theory"] * DEG, "closed form"))
     return result
