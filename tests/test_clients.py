@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -439,3 +441,20 @@ def test_async_vector_env_with_fork_after_the_parent_rendered_fails_clearly(tmp_
         pytest.fail("the forked worker hung in render()")
     assert result.returncode == 3, result.stderr[-2000:]
     assert "context='spawn'" in result.stdout
+
+
+# ----------------------------------------------------------------------------- the README's lines
+@pytest.mark.clients
+def test_the_readme_client_examples_run():
+    pytest.importorskip("torchrl")
+    pytest.importorskip("supersuit")
+    pytest.importorskip("stable_baselines3")
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = readme.split("\n## Clients\n", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"^```py\n(.*?)^```", section, flags=re.S | re.M)
+    assert len(blocks) == 2 and "PettingZooWrapper" in blocks[0] and "concat_vec_envs_v1" in blocks[1]
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
+    assert namespace["rollout"].batch_size[0] == 10
+    assert namespace["vec"].observation_space.shape == (20,)
