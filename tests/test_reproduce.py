@@ -62,7 +62,8 @@ def test_bad_arguments_are_one_line_errors(argv, message, capsys, tmp_path, monk
 
 
 @pytest.mark.parametrize("kwargs", [{"name": "nope"}, {"name": ["regulation"]},
-                                    {"name": "regulation", "robot_model": "blimp"}])
+                                    {"name": "regulation", "robot_model": "blimp"},
+                                    {"name": "regulation", "quick": "no"}, {"name": "regulation", "progress": 1}])
 def test_run_experiment_refuses_unknown_names(kwargs):
     with pytest.raises(ValueError):
         run_experiment(**kwargs)

@@ -110,14 +110,18 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
         The result; ``skipped`` holds the reason when the robot model does not run yet.
 
     Raises:
-        ValueError: an unknown experiment or robot model (nothing is run).
+        ValueError: an unknown experiment or robot model, or `quick`/`progress` not a bool
+            (nothing is run).
     """
     if not isinstance(name, str) or name not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {short(name)}; expected one of {', '.join(EXPERIMENTS)}")
     if not isinstance(robot_model, str) or robot_model not in ROBOT_MODELS:
         raise ValueError(f"robot_model={short(robot_model)}: expected one of {', '.join(ROBOT_MODELS)}")
+    for flag, value in (("quick", quick), ("progress", progress)):
+        if not isinstance(value, bool):
+            raise ValueError(f"{flag}={short(value)}: expected True or False")
     experiment = EXPERIMENTS[name]
     problem = robot_model_problem(robot_model)
     if problem is not None:
-        return ExperimentResult(name, experiment.source, robot_model, bool(quick), skipped=problem)
-    return experiment.run(robot_model, bool(quick), bool(progress))
+        return ExperimentResult(name, experiment.source, robot_model, quick, skipped=problem)
+    return experiment.run(robot_model, quick, progress)

@@ -34,8 +34,9 @@ ZERO_FRACTION = 0.25
 #: Errors "grow" up to this much noise between neighbours of the sweep [m, rad].
 GROWTH_SLACK = 1e-4
 
-_SETUP_NOTE = ("start at rest p_L = [0.5, 0.5, 1] m, pitch pi/8, yaw pi/10; target the same position, pitch pi/9, "
-               "yaw pi/8; t_L = 1.5 N; 80 s; steady values at the end, settled = the errors vary less than "
+_POSES_NOTE = ("start at rest p_L = [0.5, 0.5, 1] m, pitch pi/8, yaw pi/10; target the same position, pitch pi/9, "
+               "yaw pi/8; 80 s")
+_SETUP_NOTE = (_POSES_NOTE + "; t_L = 1.5 N; steady values at the end, settled = the errors vary less than "
                "2 mm / 0.2 deg over the last 5 s")
 
 
@@ -163,7 +164,7 @@ def run_convergence(robot_model: str, quick: bool, progress: bool) -> Experiment
                  Column("t_c_min", "min (literal) [s]", number("{:.2f}")),
                  Column("terminated", "terminated", lambda v: v or "-")],
         rows=rows, settings={"setup": SENSITIVITY_SETUP, "internal_forces": list(forces), "time_limit": limit},
-        notes=[_SETUP_NOTE,
+        notes=[_POSES_NOTE,
                "t_cp: time after which e_p stays below 0.02 m; t_ca: after which e_a = |dpitch| + |dyaw| stays "
                "below 5 deg; our reading t_c = max(t_cp, t_ca) (both converged); the literal min is shown too"])
     result.verdicts.append(_valley_verdict(rows))
