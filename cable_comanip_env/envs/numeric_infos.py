@@ -53,7 +53,9 @@ class NumericInfos:
         """
         out: Dict[str, Any] = {}
         for key, value in info.items():
-            if key == "termination_reason":
+            if type(value) is float or type(value) is bool:  # nearly every value: the fast path
+                out[key] = value
+            elif key == "termination_reason":
                 code = self._codes.get(value)
                 if code is None:
                     raise ValueError(f"unknown termination_reason {str(value)[:60]!r}; expected None or one of "
