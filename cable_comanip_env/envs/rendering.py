@@ -50,7 +50,7 @@ BREAKING_RGBA = (0.9, 0.05, 0.05, 1.0)
 #: Tracking view: azimuth and elevation [deg] (MuJoCo's convention: azimuth 90 looks along +y).
 TRACK_AZIMUTH, TRACK_ELEVATION = 60.0, -25.0
 #: Tracking view: margin on the distance that just fits the system's bounding sphere.
-TRACK_MARGIN = 1.15
+TRACK_MARGIN = 1.0
 #: Cable-force arrows: length per newton [m/N] and shaft radius [m].
 FORCE_SCALE, FORCE_ARROW_RADIUS = 0.05, 0.02
 #: ``human`` mode: a viewer more than this behind real time [s] stops catching up.
