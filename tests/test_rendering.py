@@ -505,3 +505,37 @@ def test_gymnasium_record_video_works_on_a_view(tmp_path):
     frames = read_video_frames(files[0])
     assert len(frames) in (10, 11)  # moviepy's encoder may drop the last of the 11 frames
     assert frames[0].shape == (480, 640, 3) and _dominant_fraction(frames[0]) < 0.6
+
+
+# ---------------------------------------------------------------------------- the scene's looks are physics-free
+@pytest.mark.parametrize("robot_model", ["double_integrator", "quadrotor"])
+def test_the_looks_add_no_mass_no_contacts_and_no_degrees_of_freedom(robot_model):
+    env = cable_comanip_env.parallel_env(robot_model=robot_model)
+    model = env.physics.model
+    assert np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)
+    visual = ["target_ghost"] + [f"equilibrium_{agent}" for agent in env.possible_agents]
+    for name in visual:
+        body = model.body(name)
+        assert int(model.body_mocapid[body.id]) >= 0 and float(body.mass[0]) == 0.0
+        assert int(model.body_jntnum[body.id]) == 0
+    assert model.nmocap == len(visual)
+    # the degrees of freedom are the robots' and the load's only (3 slides + a ball for the load)
+    robot_dofs = 3 if robot_model == "double_integrator" else 6
+    assert model.nv == 2 * robot_dofs + 6
+    floor = model.geom("floor")
+    assert float(floor.pos[2]) == env.config.task.workspace_low[2]
+    env.close()
+
+
+@needs_gl
+def test_quadrotor_frames_show_the_beam():
+    env = _env(robot_model="quadrotor")
+    renderer = EnvRenderer(env.physics, "rgb_array", task=env.task)
+    try:
+        frame = renderer.render()
+        assert _dominant_fraction(frame) < 0.6
+        assert _geom_pixels(renderer, "beam") > 100
+        assert _geom_pixels(renderer, "target_ghost_beam") > 100
+    finally:
+        renderer.close()
+        env.close()
