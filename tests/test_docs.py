@@ -155,8 +155,9 @@ def test_rewriting_repairs_a_stale_table():
 
 
 # --------------------------------------------------------------------------------------- examples
-def test_readme_python_examples_run():
+def test_readme_python_examples_run(tmp_path, monkeypatch):
     """Every ```python block of the README runs as written, in one namespace, in order."""
+    monkeypatch.chdir(tmp_path)  # whatever an example writes lands here, not in the repository
     blocks = python_blocks(README.read_text(encoding="utf-8"))
     assert len(blocks) >= 3, "the quick start has a parallel env, a gym id and a reward wrapper example"
     namespace: dict = {}
@@ -169,8 +170,9 @@ def test_readme_python_examples_run():
 
 
 @pytest.mark.parametrize("path", sorted(DOCS.glob("*.md")), ids=lambda p: p.name)
-def test_docs_python_examples_run(path):
+def test_docs_python_examples_run(path, tmp_path, monkeypatch):
     """Every ```python block of a docs/ page runs as written (one namespace per page)."""
+    monkeypatch.chdir(tmp_path)  # whatever an example writes lands here, not in the repository
     namespace: dict = {}
     for block in python_blocks(path.read_text(encoding="utf-8")):
         exec(compile(block, str(path.relative_to(ROOT)), "exec"), namespace)
