@@ -155,6 +155,22 @@ def test_frame_size_and_force_arrows():
 
 
 @needs_gl
+def test_shadows_can_be_switched_off_per_renderer():
+    env = _env()
+    shaded = EnvRenderer(env.physics, "rgb_array", width=320, height=240, camera="top", task=env.task)
+    flat = EnvRenderer(env.physics, "rgb_array", width=320, height=240, camera="top", task=env.task, shadows=False)
+    try:
+        with_shadows, without = shaded.render(), flat.render()
+        assert np.any(with_shadows != without)
+        assert np.array_equal(shaded.render(), with_shadows)  # the other renderer left the model's lights alone
+        assert env.physics.model.light_castshadow.any()
+    finally:
+        shaded.close()
+        flat.close()
+        env.close()
+
+
+@needs_gl
 def test_env_render_returns_the_same_frame_twice_and_leaves_the_physics_alone():
     env = cable_comanip_env.parallel_env(render_mode="rgb_array")
     env.reset(seed=3)
@@ -275,6 +291,7 @@ def test_tracking_view_fits_the_points():
     ({"camera": "nope"}, "camera"),
     ({"camera": "x" * 500}, "camera"),
     ({"show_forces": "yes"}, "show_forces"),
+    ({"shadows": 1}, "shadows"),
 ])
 def test_bad_renderer_arguments_are_value_errors(kwargs, words):
     env = _env()

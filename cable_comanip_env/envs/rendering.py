@@ -130,6 +130,8 @@ class EnvRenderer:
             its reference pose (a moving one at the current time) and the markers its
             equilibrium robot positions; without it, Theorem 1 for the config's target.
         show_forces: draw each cable's force on the load as an arrow (:data:`FORCE_SCALE`).
+        shadows: let the sun cast shadows (``rgb_array``; off saves about a third of a frame's
+            time with software rendering).
         launcher: ``(model, data) -> viewer`` for ``human`` mode (default
             ``mujoco.viewer.launch_passive``); a viewer has ``sync()``, ``is_running()``,
             ``close()``, ``lock()`` and ``cam``.
@@ -140,7 +142,7 @@ class EnvRenderer:
     """
 
     def __init__(self, physics: Any, mode: str, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
-                 camera: Optional[str] = None, task: Any = None, show_forces: bool = False,
+                 camera: Optional[str] = None, task: Any = None, show_forces: bool = False, shadows: bool = True,
                  launcher: Optional[Callable[[mujoco.MjModel, mujoco.MjData], Any]] = None,
                  clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep):
         if mode not in RENDER_MODES:
@@ -154,14 +156,16 @@ class EnvRenderer:
         camera = DEFAULT_CAMERA if camera is None else camera
         if camera not in CAMERAS:
             raise ValueError(f"camera={_short(camera)}; expected one of {list(CAMERAS)}")
-        if not isinstance(show_forces, bool):
-            raise ValueError(f"show_forces={_short(show_forces)}; expected True or False")
+        for name, flag in (("show_forces", show_forces), ("shadows", shadows)):
+            if not isinstance(flag, bool):
+                raise ValueError(f"{name}={_short(flag)}; expected True or False")
         self.physics = physics
         self.mode = mode
         self.width, self.height = int(width), int(height)
         self.camera = camera
         self.task = task
         self.show_forces = show_forces
+        self.shadows = shadows
         model = physics.model
         self.model = model
         #: The state drawn: a copy of the env's, updated before each frame.
@@ -274,6 +278,10 @@ class EnvRenderer:
             self._renderer = mujoco.Renderer(self.model, self.height, self.width)
             mark_gl_used()
         self._renderer.update_scene(self.data, camera=self._camera())
+        if not self.shadows:  # in this frame's scene only: the model keeps its lights
+            scene = self._renderer.scene
+            for light in range(scene.nlight):
+                scene.lights[light].castshadow = 0
         if self.show_forces:
             self._add_force_arrows(self._renderer.scene)
         return self._renderer.render()
