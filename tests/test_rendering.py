@@ -22,7 +22,7 @@ import cable_comanip_env  # noqa: E402
 from cable_comanip_env.envs import rendering  # noqa: E402
 from cable_comanip_env.envs.rendering import (BREAKING_RGBA, CAMERAS, SLACK_RGBA, TAUT_RGBA,  # noqa: E402
                                               EnvRenderer, display_problem, frame_colours, tension_rgba,
-                                              tracking_view)
+                                              tracking_view, validate_render_options)
 from cable_comanip_env.sim.scene import MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH  # noqa: E402
 
 BEAM_RGBA = (0.8, 0.7, 0.3)
@@ -299,7 +299,17 @@ def test_bad_renderer_arguments_are_value_errors(kwargs, words):
     with pytest.raises(ValueError, match=words) as error:
         EnvRenderer(env.physics, **arguments)
     assert len(str(error.value)) < 300  # the value is quoted short
+    if "show_forces" not in kwargs and "shadows" not in kwargs:  # the constructor's own check says the same
+        with pytest.raises(ValueError, match=words):
+            validate_render_options(**arguments)
     env.close()
+
+
+def test_validate_render_options_returns_the_camera():
+    assert validate_render_options("rgb_array") == "track"
+    assert validate_render_options("human", 16, MAX_FRAME_HEIGHT, "top") == "top"
+    with pytest.raises(ValueError, match="camera"):
+        validate_render_options("rgb_array", camera=["side"])
 
 
 # ---------------------------------------------------------------------------- human mode

@@ -109,6 +109,31 @@ def display_problem(environ: Optional[Mapping[str, str]] = None, platform: Optio
     return None
 
 
+def validate_render_options(mode: Any, width: Any = DEFAULT_WIDTH, height: Any = DEFAULT_HEIGHT,
+                            camera: Any = None) -> str:
+    """Check the env's render options (for its constructor: bad ones fail before any episode).
+
+    Returns:
+        The camera name (:data:`DEFAULT_CAMERA` for None).
+
+    Raises:
+        ValueError: a mode not in :data:`RENDER_MODES`, a frame side that is not an integer
+            from :data:`MIN_FRAME_SIDE` to the offscreen buffer's, or a camera not in :data:`CAMERAS`.
+    """
+    if mode not in RENDER_MODES:
+        raise ValueError(f"render mode {_short(mode)}; expected one of {list(RENDER_MODES)}")
+    for name, value, largest in (("render_width", width, MAX_FRAME_WIDTH),
+                                 ("render_height", height, MAX_FRAME_HEIGHT)):
+        integer = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+        if not integer or not MIN_FRAME_SIDE <= value <= largest:
+            raise ValueError(f"{name}={_short(value)}; expected an integer from {MIN_FRAME_SIDE} to {largest} "
+                             "pixels (the offscreen buffer's size)")
+    camera = DEFAULT_CAMERA if camera is None else camera
+    if not isinstance(camera, str) or camera not in CAMERAS:
+        raise ValueError(f"camera={_short(camera)}; expected one of {list(CAMERAS)}")
+    return camera
+
+
 def _launch_passive(model: mujoco.MjModel, data: mujoco.MjData) -> Any:
     # mujoco.viewer loads GLFW, which a headless (rgb_array) process must never need.
     import mujoco.viewer
@@ -145,17 +170,7 @@ class EnvRenderer:
                  camera: Optional[str] = None, task: Any = None, show_forces: bool = False, shadows: bool = True,
                  launcher: Optional[Callable[[mujoco.MjModel, mujoco.MjData], Any]] = None,
                  clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep):
-        if mode not in RENDER_MODES:
-            raise ValueError(f"render mode {_short(mode)}; expected one of {list(RENDER_MODES)}")
-        for name, value, largest in (("render_width", width, MAX_FRAME_WIDTH), ("render_height", height,
-                                                                               MAX_FRAME_HEIGHT)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-                    or not MIN_FRAME_SIDE <= value <= largest:
-                raise ValueError(f"{name}={_short(value)}; expected an integer from {MIN_FRAME_SIDE} to {largest} "
-                                 "pixels (the offscreen buffer's size)")
-        camera = DEFAULT_CAMERA if camera is None else camera
-        if camera not in CAMERAS:
-            raise ValueError(f"camera={_short(camera)}; expected one of {list(CAMERAS)}")
+        camera = validate_render_options(mode, width, height, camera)
         for name, flag in (("show_forces", show_forces), ("shadows", shadows)):
             if not isinstance(flag, bool):
                 raise ValueError(f"{name}={_short(flag)}; expected True or False")
