@@ -458,3 +458,31 @@ def test_the_readme_client_examples_run():
         exec(compile(block, "README.md", "exec"), namespace)
     assert namespace["rollout"].batch_size[0] == 10
     assert namespace["vec"].observation_space.shape == (20,)
+
+
+def test_readable_info_consumers_refuse_numeric_infos():
+    """The reward wrappers and the rollout read termination_reason names and the reward_terms
+    dict: built on numeric infos they say so instead of silently missing a failure."""
+    from baselines import AdmittancePolicy
+    from cable_comanip_env.analysis.rollout import rollout
+    from cable_comanip_env.reward_wrappers import termination_penalty
+
+    numeric = cable_comanip_env.parallel_env(info_format="numeric")
+    for build in (lambda: termination_penalty(numeric),
+                  lambda: rollout(numeric, AdmittancePolicy(numeric).act, seed=0)):
+        with pytest.raises(ValueError, match="info_format='readable'"):
+            build()
+
+
+@pytest.mark.parametrize("env_id", ["CableComanip/SlaveOnly-v0", "CableComanip/Centralized-v0"])
+def test_views_on_numeric_infos_give_numbers_only(env_id):
+    """A view on numeric infos keeps numbers and arrays only, and still sees a divergence."""
+    view = gym.make(env_id, info_format="numeric")
+    view.reset(seed=0)
+    _, _, _, _, info = view.step(np.zeros(view.action_space.shape, np.float32))
+    assert all(isinstance(v, (int, float, np.ndarray, np.number)) for v in info.values()), info
+    core = view.unwrapped.parallel_env
+    core.physics.data.qvel[:] = 1.0e300
+    _, reward, terminated, _, info = view.step(np.zeros(view.action_space.shape, np.float32))
+    assert terminated and reward == 0.0
+    assert cable_comanip_env.TERMINATION_REASONS[info["termination_code"]] == "non_finite_state"

@@ -27,6 +27,7 @@ from cable_comanip_env.analysis.episode import EpisodeResult, EpisodeTrace
 from cable_comanip_env.analysis.metrics import convergence_time, nan_reduce
 from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.task.rewards import effort
+from cable_comanip_env.envs.client_options import require_readable_infos
 
 #: ``observations -> actions`` on the parallel env's per-agent dicts.
 Policy = Callable[[Mapping[str, np.ndarray]], Mapping[str, Any]]
@@ -86,6 +87,7 @@ def rollout(env: Any, policy: Policy, seed: Optional[int], options: Optional[dic
     Raises:
         ValueError: from the env, for invalid actions or reset options.
     """
+    require_readable_infos(env, "analysis.rollout")
     task = getattr(env, "unwrapped", env).config.task
     observations, infos = env.reset(seed=seed, options=options)
     recorder = TraceRecorder()

@@ -62,3 +62,16 @@ def load_env_config(scenario: Any, max_cycles: Optional[Any], overrides: Mapping
     if candidate.task.max_episode_steps != steps:  # pragma: no cover - float arithmetic has no such case
         raise ValueError(f"max_cycles={steps} has no time limit of whole control periods of {period:g} s")
     return candidate
+
+
+def require_readable_infos(env: Any, user: str) -> None:
+    """Refuse an env built with ``info_format="numeric"`` for a consumer that reads the readable
+    infos (``termination_reason`` names, the ``reward_terms`` dict).
+
+    Raises:
+        ValueError: naming `user` and the fix.
+    """
+    core = getattr(env, "unwrapped", env)
+    if getattr(core, "info_format", "readable") != "readable":
+        raise ValueError(f"{user} reads the readable infos; build the env with info_format='readable' "
+                         "(the default). info_format='numeric' is for clients that stack infos (TorchRL).")

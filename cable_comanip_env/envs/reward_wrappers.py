@@ -104,6 +104,7 @@ import numpy as np
 import pettingzoo
 from pettingzoo.utils import BaseParallelWrapper
 
+from cable_comanip_env.envs.client_options import require_readable_infos
 from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, quote
@@ -495,6 +496,7 @@ def _check_kind(env: Any) -> EnvConfig:
     """The env's config; raises TypeError/ValueError if `env` is neither kind of cable_comanip_env env."""
     if not isinstance(env, (pettingzoo.ParallelEnv, gymnasium.Env)):
         raise _not_an_env(env)
+    require_readable_infos(env, "a reward wrapper")
     return _config_of(env)
 
 

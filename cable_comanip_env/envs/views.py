@@ -47,7 +47,7 @@ from gymnasium import spaces
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.envs.parallel import CableComanipEnv
-from cable_comanip_env.task.termination import TerminationReason
+from cable_comanip_env.task.termination import TERMINATION_REASONS, TerminationReason
 
 #: ``observation (one agent's vector) -> action (3,)``: the scripted robot of a single-agent view.
 PartnerPolicy = Callable[[np.ndarray], np.ndarray]
@@ -65,6 +65,8 @@ class _ParallelView(gym.Env):
             raise ValueError("pass either parallel_env or scenario/overrides, not both")
         self.parallel_env = parallel_env
         core: CableComanipEnv = parallel_env.unwrapped
+        #: Numeric infos (``info_format="numeric"``): the views' own info entries are arrays too.
+        self._numeric = core.info_format == "numeric"
         #: The parallel env's :class:`~cable_comanip_env.core.params.EnvConfig`.
         self.config = core.config
         self.render_mode = core.render_mode
@@ -141,7 +143,8 @@ class SingleAgentView(_ParallelView):
 
     def _info(self, infos: Dict[str, dict]) -> dict:
         info = dict(infos[self.learner])
-        info["cable_tensions"] = (info["cable_tension"],)
+        tensions = (info["cable_tension"],)
+        info["cable_tensions"] = np.array(tensions) if self._numeric else tensions
         return info
 
 
@@ -198,7 +201,7 @@ class CentralizedView(_ParallelView):
             reward = sum(info["reward_components"].values())  # exactly the sum of its components
         else:
             reward = sum(float(rewards[a]) for a in agents) / len(agents)
-        if infos[agents[0]]["termination_reason"] != TerminationReason.NON_FINITE_STATE.value:
+        if not _diverged(infos[agents[0]]):
             self._last_observation = self._observation()
         # else: MuJoCo diverged; the learner keeps the last finite state, as the parallel env does.
         return self._last_observation, reward, any(terminations.values()), any(truncations.values()), info
@@ -213,7 +216,10 @@ class CentralizedView(_ParallelView):
         agents = self.controlled_agents
         info = {key: value for key, value in infos[agents[0]].items()
                 if key not in ("cable_tension", "reward_terms", "reward_components", "reward_term_values")}
-        info["cable_tensions"] = tuple(infos[a]["cable_tension"] for a in agents)
+        tensions = tuple(infos[a]["cable_tension"] for a in agents)
+        info["cable_tensions"] = np.array(tensions) if self._numeric else tensions
+        if self._numeric:  # numbers and arrays only: no nested agent infos
+            return info
         components = [infos[a].get("reward_components") for a in agents]
         present = [c for c in components if c is not None]
         if len(present) == len(agents) and all(c.keys() == present[0].keys() for c in present):
@@ -221,3 +227,13 @@ class CentralizedView(_ParallelView):
             info["reward_components"] = {name: sum(c[name] for c in present) / len(agents) for name in present[0]}
         info["agent_infos"] = infos
         return info
+
+
+_NON_FINITE_CODE = TERMINATION_REASONS.index(TerminationReason.NON_FINITE_STATE.value)
+
+
+def _diverged(info: Dict[str, Any]) -> bool:
+    """Whether the step's info says MuJoCo diverged (readable or numeric infos)."""
+    if "termination_code" in info:
+        return int(info["termination_code"]) == _NON_FINITE_CODE
+    return info["termination_reason"] == TerminationReason.NON_FINITE_STATE.value
