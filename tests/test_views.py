@@ -19,23 +19,14 @@ from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
 IDS = sorted(GYM_IDS)
 
 
-def _renderable() -> bool:
-    try:
-        env = cable_comanip_env.parallel_env(render_mode="rgb_array")
-        env.reset(seed=0)
-        env.render()
-        env.close()
-        return True
-    except Exception:  # no GL on this machine: the render check of check_env is skipped
-        return False
-
-
 @pytest.mark.parametrize("env_id", IDS)
 def test_gymnasium_check_env_passes_without_warnings(env_id):
     env = gym.make(env_id, time_limit=2.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        gymnasium_check_env(env.unwrapped, skip_render_check=not _renderable())
+        # Gymnasium's render check makes an env per declared render mode and renders it; "human"
+        # needs a display, which these machines lack: tests/test_rendering.py checks both modes.
+        gymnasium_check_env(env.unwrapped, skip_render_check=True)
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -16,7 +16,7 @@ from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig, SystemModel
 from cable_comanip_env.envs.client_options import check_choice, load_env_config
 from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
-from cable_comanip_env.envs.rendering import EnvRenderer
+from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH, EnvRenderer, validate_render_options
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, SharedObservations
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.robots import make_robot_model
@@ -110,7 +110,10 @@ class CableComanipEnv(ParallelEnv):
     ``transport_duration`` with ``start_position``/``start_rpy`` (a transport along a quintic),
     ``disturbances={...}`` (wrench on the load, gusts, sensor bias and delays, actuation lag) and
     ``randomization={...}`` (the plant drawn per episode); see docs/references.md and
-    docs/disturbances.md.
+    docs/disturbances.md. Rendering: ``render_mode="rgb_array"`` (frames; headless with
+    ``MUJOCO_GL=egl``) or ``"human"`` (MuJoCo's viewer), ``render_width``/``render_height``
+    [pixels], ``camera`` (``track``, the default, follows the system; ``side``, ``top``,
+    ``overview``); see docs/rendering.md.
 
     For MARL clients, ``parallel_env(scenario, render_mode=None, info_format="readable",
     observation_format="local", max_cycles=None, **overrides)``: ``info_format="numeric"`` gives
@@ -125,15 +128,20 @@ class CableComanipEnv(ParallelEnv):
     * v0: initial release (ideal double-integrator robots).
     """
 
-    metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": ["rgb_array"], "render_fps": 50,
-                                "is_parallelizable": True}
+    metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": ["rgb_array", "human"],
+                                "render_fps": 50, "is_parallelizable": True}
 
     def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None,
                  info_format: str = "readable", observation_format: str = "local", max_cycles: Optional[int] = None,
+                 render_width: int = DEFAULT_WIDTH, render_height: int = DEFAULT_HEIGHT, camera: Optional[str] = None,
                  **overrides: Any):
         render_modes = self.metadata["render_modes"]
         if render_mode is not None and render_mode not in render_modes:
             raise ValueError(f"render_mode={_quote(render_mode)}; expected None or one of {render_modes}")
+        #: Frame size [pixels] and camera (``track``, ``side``, ``top`` or ``overview``) of render().
+        self.render_width, self.render_height = render_width, render_height
+        self.camera = camera if render_mode is None else validate_render_options(
+            render_mode, render_width, render_height, camera)
         self.info_format = check_choice("info_format", info_format, INFO_FORMATS)
         self.observation_format = check_choice("observation_format", observation_format, OBSERVATION_FORMATS)
         self.config: EnvConfig = load_env_config(scenario, max_cycles, overrides)
@@ -262,7 +270,8 @@ class CableComanipEnv(ParallelEnv):
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            self._renderer = EnvRenderer(self.physics, self.render_mode)
+            self._renderer = EnvRenderer(self.physics, self.render_mode, width=self.render_width,
+                                         height=self.render_height, camera=self.camera, task=self.task)
         return self._renderer.render()
 
     def close(self):

@@ -56,7 +56,7 @@ PartnerPolicy = Callable[[np.ndarray], np.ndarray]
 class _ParallelView(gym.Env):
     """What every view shares: owning the parallel env, seeding, rendering, closing."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
     def __init__(self, scenario: Any, render_mode: Optional[str], parallel_env, overrides: Dict[str, Any]):
         if parallel_env is None:
@@ -95,7 +95,8 @@ class SingleAgentView(_ParallelView):
     Args:
         learner: ``"slave"`` or ``"master"``.
         scenario: a shipped scenario name or a YAML path (as ``parallel_env``).
-        render_mode: ``None`` or ``"rgb_array"``.
+        render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (with ``render_width``,
+            ``render_height``, ``camera`` among the keywords, as for the parallel env).
         partner_policy: ``observation -> action`` for the other robot, fed that robot's own
             observation; default the paper's admittance controller (``baselines``).
         parallel_env: use this (possibly wrapped) parallel env instead of building one; then
