@@ -566,3 +566,24 @@ def test_quadrotor_frames_show_the_beam():
     finally:
         renderer.close()
         env.close()
+
+
+@needs_gl
+@pytest.mark.parametrize("env_id", [None, "CableComanip/SlaveOnly-v0"])
+def test_the_env_and_the_views_take_the_render_keywords(env_id):
+    """render_width/render_height/camera reach the renderer from the env's (or a view's) constructor."""
+    import gymnasium as gym
+
+    keywords = dict(render_mode="rgb_array", render_width=320, render_height=240, camera="side")
+    env = cable_comanip_env.parallel_env(**keywords) if env_id is None else gym.make(env_id, **keywords)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8
+    env.close()
+
+
+@pytest.mark.parametrize("keywords, message", [
+    ({"camera": "nowhere"}, "camera"), ({"render_width": 3}, "width"), ({"render_height": 10**6}, "height")])
+def test_bad_render_keywords_fail_at_construction(keywords, message):
+    with pytest.raises(ValueError, match=message):
+        cable_comanip_env.parallel_env(render_mode="rgb_array", **keywords)
