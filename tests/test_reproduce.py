@@ -205,3 +205,33 @@ def test_quadrotor_thrust_cost_smoke():
     rows = rows_by(result, "internal_force")
     assert rows[0.0]["delta"] == 0.0 and 0 < rows[1.0]["delta"] < rows[2.0]["delta"]
     assert all(row["terminated"] is None for row in rows.values())
+
+
+def test_videos_of_an_experiments_episodes(tmp_path):
+    """Inside recording_videos every episode an experiment's runner plays is an mp4 named after
+    its case and seed, with steps + 1 frames (the reset state and the state after every step)."""
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    pytest.importorskip("imageio")
+    from cable_comanip_env.tools.experiments.base import Runner, recording_videos
+    from cable_comanip_env.tools.video import read_video_frames
+
+    try:
+        with recording_videos(tmp_path):
+            runs = Runner("paper_regulation", "double_integrator", [({"internal_force": 1.5}, {"time_limit": 0.1})],
+                          False, "probe", seeds=(0, 1)).run()
+    except Exception as error:  # no offscreen GL on this machine
+        if "GL" in str(error) or "EGL" in str(error):
+            pytest.skip(f"no offscreen GL: {error}")
+        raise
+    assert len(runs) == 2
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["probe_internal_force1.5_seed0.mp4", "probe_internal_force1.5_seed1.mp4"]
+    assert len(read_video_frames(tmp_path / names[0])) in (5, 6)  # 5 steps; the encoder may drop the last
+
+
+def test_reproduce_video_into_a_missing_directory_fails_before_running(tmp_path, capsys):
+    assert main(["reproduce", "thrust_cost", "--quick", "--video", str(tmp_path / "missing")]) == 2
+    error = capsys.readouterr().err
+    assert "video directory" in error and "does not exist" in error

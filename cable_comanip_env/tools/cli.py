@@ -292,6 +292,11 @@ def _add_reproduce(commands) -> None:
     parser.add_argument("--quick", action="store_true", help="a reduced sweep (smoke test), not the paper's")
     parser.add_argument("--plot", metavar="FILE.png", help="save the experiment's figure (needs matplotlib)")
     parser.add_argument("--json", metavar="FILE", help="write the table and verdicts as JSON; '-' for stdout")
+    parser.add_argument("--video", metavar="DIR",
+                        help="write one mp4 per episode into DIR, named after the case and seed (needs the video "
+                             "extra; headless: MUJOCO_GL=egl)")
+    parser.add_argument("--video-camera", choices=list(CAMERAS), default=None,
+                        help="the videos' camera (default: track, which follows the system)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(run=_reproduce)
 
@@ -359,13 +364,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     missing = _check_outputs(args)
     if missing is not None:
         return missing
-    if args.video is not None:  # checked before the runs, like --plot
-        check_output_dir(args.video, "--video")
-        try:
-            require_video()
-        except ImportError as error:
-            print(f"{PROG} {args.command}: {error}", file=sys.stderr)
-            return 1
+    missing = _check_video(args)
+    if missing is not None:
+        return missing
     text_out = sys.stderr if args.json == "-" else sys.stdout  # keep stdout pure JSON
     start = time.perf_counter()
     cases = evaluate_cases(args.scenario, args.internal_forces, seeds, progress=not args.no_progress,
@@ -458,6 +459,19 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_video(args: argparse.Namespace) -> Optional[int]:
+    """Check --video before the runs, like --plot: the directory, and the video extra (exit 1 without it)."""
+    if args.video is None:
+        return None
+    check_output_dir(args.video, "--video")
+    try:
+        require_video()
+    except ImportError as error:
+        print(f"{PROG} {args.command}: {error}", file=sys.stderr)
+        return 1
+    return None
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     if args.list:
         print(format_list())
@@ -467,9 +481,13 @@ def _reproduce(args: argparse.Namespace) -> int:
     missing = _check_outputs(args)
     if missing is not None:
         return missing
+    missing = _check_video(args)
+    if missing is not None:
+        return missing
     text_out = sys.stderr if args.json == "-" else sys.stdout
     start = time.perf_counter()
-    result = run_experiment(args.name, robot_model=args.robot_model, quick=args.quick, progress=not args.no_progress)
+    result = run_experiment(args.name, robot_model=args.robot_model, quick=args.quick, progress=not args.no_progress,
+                            video_dir=args.video, video_camera=args.video_camera)
     elapsed = time.perf_counter() - start
     print(result.table(), file=text_out)
     print(f"\n{args.name} in {elapsed:.1f} s", file=text_out)

@@ -19,12 +19,13 @@ Units: SI (m, s, N); radians in every field, degrees in tables and plots only.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Dict, Optional
+from pathlib import Path
+from typing import Callable, Dict, Optional, Union
 
 from cable_comanip_env.core.params import RobotModelName
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.tools.experiments import regulation, sensitivity, thrust, transport
-from cable_comanip_env.tools.experiments.base import ExperimentResult
+from cable_comanip_env.tools.experiments.base import ExperimentResult, recording_videos
 from cable_comanip_env.tools.formatting import short
 
 __all__ = ["EXPERIMENTS", "ROBOT_MODELS", "Experiment", "ExperimentResult", "format_list", "robot_model_problem",
@@ -96,7 +97,8 @@ def robot_model_problem(robot_model: str) -> Optional[str]:
 
 
 def run_experiment(name: str, robot_model: str = "double_integrator", quick: bool = False,
-                   progress: bool = False) -> ExperimentResult:
+                   progress: bool = False, video_dir: Optional[Union[str, Path]] = None,
+                   video_camera: Optional[str] = None) -> ExperimentResult:
     """Run one of the paper's experiments with the admittance baseline.
 
     Args:
@@ -105,6 +107,9 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
         quick: a reduced sweep (fewer cases, seeds and seconds) for smoke tests; the verdicts
             that need the whole sweep are then INCONCLUSIVE.
         progress: show a progress bar on stderr (none if tqdm is missing or stderr is no terminal).
+        video_dir: an existing directory: write one mp4 per episode there (needs the ``video``
+            extra), named after the experiment's case and seed.
+        video_camera: the videos' camera (default the tracking camera).
 
     Returns:
         The result; ``skipped`` holds the reason when the robot model does not run yet.
@@ -124,4 +129,5 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
     problem = robot_model_problem(robot_model)
     if problem is not None:
         return ExperimentResult(name, experiment.source, robot_model, quick, skipped=problem)
-    return experiment.run(robot_model, quick, progress)
+    with recording_videos(video_dir, video_camera):
+        return experiment.run(robot_model, quick, progress)

@@ -11,6 +11,8 @@ plots only (the headers say so).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +31,7 @@ from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.tools.formatting import align
 from cable_comanip_env.tools.plots import pyplot
 from cable_comanip_env.tools.progress import EpisodeProgress
+from cable_comanip_env.tools.video import EpisodeVideos
 
 #: The paper's success tolerances (VII-A): 0.02 m on the position, 5 deg on the attitude.
 POSITION_TOLERANCE = 0.02
@@ -391,6 +394,32 @@ class Run:
                 "t_c_min": min(both) if both else None}
 
 
+#: (directory, camera) while :func:`recording_videos` is active: every episode the experiments
+#: run is then written as an mp4 (``reproduce NAME --video DIR``).
+_VIDEOS: contextvars.ContextVar[Optional[Tuple[Path, Optional[str]]]] = contextvars.ContextVar(
+    "reproduce_videos", default=None)
+
+
+@contextlib.contextmanager
+def recording_videos(directory: Union[str, Path, None], camera: Optional[str] = None):
+    """Within the block, every episode of an experiment is written into `directory` (an existing
+    directory; None: no videos), one mp4 per episode named after its case and seed."""
+    token = _VIDEOS.set(None if directory is None else (Path(directory), camera))
+    try:
+        yield
+    finally:
+        _VIDEOS.reset(token)
+
+
+def video_request() -> Optional[Tuple[Path, Optional[str]]]:
+    """The active :func:`recording_videos` (directory, camera), or None."""
+    return _VIDEOS.get()
+
+
+def _case_name(name: str, params: Mapping[str, Any]) -> str:
+    return "_".join([name] + [f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}" for k, v in params.items()])
+
+
 class Runner:
     """Builds every case's env up front (a bad set-up fails before any episode), then runs them.
 
@@ -405,6 +434,7 @@ class Runner:
 
     def __init__(self, scenario: str, robot_model: str, cases: Sequence[Tuple[Dict[str, Any], Dict[str, Any]]],
                  progress: bool, name: str, seeds: Sequence[int] = (0,)) -> None:
+        self.name = name
         self.seeds = list(seeds)
         self.cases = [(params, CableComanipEnv(scenario, robot_model=robot_model, **overrides))
                       for params, overrides in cases]
@@ -418,15 +448,25 @@ class Runner:
         """One episode per case and seed, in order; the envs are closed afterwards."""
         runs: List[Run] = []
         try:
+            request = video_request()
             for params, env in self.cases:
+                videos = (None if request is None else
+                          EpisodeVideos(env, request[0], _case_name(self.name, params),
+                                        [f"seed{seed}" for seed in self.seeds], camera=request[1]))
                 for seed in self.seeds:
                     tap = InfoTap(env)
-                    episode = rollout(tap, admittance_policy_factory(env), seed, label=str(seed))
+                    factory = admittance_policy_factory if videos is None else videos.policy_factory(
+                        admittance_policy_factory)
+                    episode = rollout(tap, factory(env), seed, label=str(seed))
+                    if videos is not None:
+                        videos.end_episode()
                     runs.append(Run({**params, "seed": seed}, episode,
                                     np.array(tap.reference_position_error), np.array(tap.reference_attitude_error),
                                     np.array(tap.thrust, dtype=float).reshape(-1, len(AGENTS))))
                     self.bar.done(" ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
                                            for k, v in params.items()))
+                if videos is not None:
+                    videos.close()
         finally:
             self.bar.close()
             for _, env in self.cases:

@@ -15,7 +15,7 @@ import numpy as np
 
 from cable_comanip_env.tools.evaluate import evaluate_cases, theorem3_check
 from cable_comanip_env.tools.experiments.base import (DEG, Column, ExperimentResult, Panel, Series, Verdict,
-                                                      number)
+                                                      number, video_request)
 from cable_comanip_env.tools.formatting import force_text
 
 FORCES = (1.5, 0.0, -1.0)
@@ -25,7 +25,10 @@ SEEDS, QUICK_SEEDS = 5, 3
 def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
     """Run ``regulation`` (see the module docstring)."""
     seeds = range(QUICK_SEEDS if quick else SEEDS)
-    cases = evaluate_cases("paper_regulation", FORCES, seeds, progress=progress, robot_model=robot_model)
+    videos = video_request()
+    cases = evaluate_cases("paper_regulation", FORCES, seeds, progress=progress, robot_model=robot_model,
+                           video_dir=None if videos is None else videos[0],
+                           video_camera=None if videos is None else videos[1])
     result = ExperimentResult(
         "regulation", "regulation from several starts (RA-L 2018, Figs 5-6)", robot_model, quick,
         columns=[
