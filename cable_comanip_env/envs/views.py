@@ -204,7 +204,8 @@ class CentralizedView(_ParallelView):
             reward = sum(float(rewards[a]) for a in agents) / len(agents)
         if not _diverged(infos[agents[0]]):
             self._last_observation = self._observation()
-        # else: MuJoCo diverged; the learner keeps the last finite state, as the parallel env does.
+        elif self._last_observation is not None:  # MuJoCo diverged: a copy of the last finite state, as the
+            self._last_observation = self._last_observation.copy()  # parallel env does
         return self._last_observation, reward, any(terminations.values()), any(truncations.values()), info
 
     def _observation(self) -> np.ndarray:
