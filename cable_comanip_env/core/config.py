@@ -21,7 +21,9 @@ Overrides (keyword arguments of :func:`cable_comanip_env.parallel_env`) use one 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import difflib
 import os
 import re
@@ -392,24 +394,34 @@ def read_yaml(path: Union[str, os.PathLike], *, allow_aliases: bool = True) -> D
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
         raise ConfigError(f"{label} is not UTF-8 text (byte {error.start})") from None
-    loader = None
     try:
-        loader = _BoundedLoader(text, allow_aliases)  # its reader refuses unprintable characters already
-        tree = loader.get_single_data()
+        tree = _parse(text, allow_aliases) if len(text) <= _CACHED_TEXT else _parse.__wrapped__(text, allow_aliases)
     except _Refused as error:
         raise ConfigError(f"{label}: {error}") from None
     except yaml.YAMLError as error:
         raise ConfigError(f"{label} is not valid YAML: {shorten(str(error))}") from None
     except RecursionError:  # not reached within the depth bound; kept so no RecursionError escapes
         raise ConfigError(f"{label}: YAML nested too deeply") from None
-    finally:
-        if loader is not None:
-            loader.dispose()
     if tree is None:
         return {}
     if not isinstance(tree, dict):
         raise ConfigError(f"{label} must hold a YAML mapping at the top level, got {type(tree).__name__}")
-    return tree
+    return copy.deepcopy(tree)  # the cache's copy stays as parsed
+
+
+#: Texts up to this many characters are parsed once (every env built from a scenario re-reads
+#: its file; parsing is most of the cost of building a config).
+_CACHED_TEXT = 64 * 1024
+
+
+@functools.lru_cache(maxsize=32)
+def _parse(text: str, allow_aliases: bool) -> Any:
+    """The YAML document of `text`, bounded (exceptions propagate and are not cached)."""
+    loader = _BoundedLoader(text, allow_aliases)  # its reader refuses unprintable characters already
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
 
 
 def load_config(scenario: Union[str, os.PathLike, EnvConfig, None] = DEFAULT_SCENARIO, **overrides: Any) -> EnvConfig:

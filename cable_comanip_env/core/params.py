@@ -92,8 +92,10 @@ Matrix3 = Tuple[Vector3, Vector3, Vector3]
 def _vector3(name: str, value: Any, limit: float = MAX_QUANTITY) -> Vector3:
     """Three finite numbers, each at most `limit` in magnitude."""
     array = _real_array(name, value, "a list of 3 numbers", max_size=3, max_depth=1)
-    _require(array.shape == (3,), f"{name}={quote(value)} must be a list of 3 numbers")
-    _require(bool(np.all(np.abs(array) <= limit)), f"{name}={quote(value)} is too large (at most {limit:g} per axis)")
+    if not (array.shape == (3,)):
+        raise ConfigError(f"{name}={quote(value)} must be a list of 3 numbers")
+    if not (bool(np.all(np.abs(array) <= limit))):
+        raise ConfigError(f"{name}={quote(value)} is too large (at most {limit:g} per axis)")
     return (float(array[0]), float(array[1]), float(array[2]))
 
 
@@ -111,10 +113,12 @@ def _matrix3(name: str, value: Any) -> Matrix3:
         array = float(array) * np.eye(3)
     elif array.shape == (3,):
         array = np.diag(array)
-    _require(array.shape == (3, 3), f"{name}={quote(value)} must be {expected}")
+    if not (array.shape == (3, 3)):
+        raise ConfigError(f"{name}={quote(value)} must be {expected}")
     _require(bool(np.all(np.abs(array) <= MAX_GAIN)),
              f"{name}={quote(value)} is too large (entries at most {MAX_GAIN:g})")
-    _require(np.allclose(array, array.T, rtol=0.0, atol=1e-12), f"{name}={quote(array.tolist())} must be symmetric")
+    if not (np.allclose(array, array.T, rtol=0.0, atol=1e-12)):
+        raise ConfigError(f"{name}={quote(array.tolist())} must be symmetric")
     rows = [(float(r[0]), float(r[1]), float(r[2])) for r in array]
     return (rows[0], rows[1], rows[2])
 
@@ -265,11 +269,13 @@ class AdmittanceGains:
         for name in ("inertia", "damping", "stiffness"):
             object.__setattr__(self, name, _matrix3(f"gains.{name}", getattr(self, name)))
         smallest = _min_eigenvalue(self.inertia)
-        _require(smallest > 0, f"gains.inertia={quote(self.inertia)} is not positive definite")
+        if not (smallest > 0):
+            raise ConfigError(f"gains.inertia={quote(self.inertia)} is not positive definite")
         _require(smallest >= MIN_VIRTUAL_INERTIA,
                  f"gains.inertia={quote(self.inertia)} has smallest eigenvalue {smallest:.3g} kg; it must be "
                  f">= {MIN_VIRTUAL_INERTIA:g} kg (M_A^-1 of eq. (3) would exceed {1 / MIN_VIRTUAL_INERTIA:g})")
-        _require(_min_eigenvalue(self.damping) > 0, f"gains.damping={quote(self.damping)} is not positive definite")
+        if not (_min_eigenvalue(self.damping) > 0):
+            raise ConfigError(f"gains.damping={quote(self.damping)} is not positive definite")
         _require(_min_eigenvalue(self.stiffness) >= 0,
                  f"gains.stiffness={quote(self.stiffness)} is not positive semi-definite")
 

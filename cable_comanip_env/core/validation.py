@@ -96,7 +96,8 @@ def _number(name: str, value: Any) -> float:
 def _finite(name: str, value: Any, *, limit: Optional[float] = MAX_QUANTITY) -> float:
     """A finite number with ``|value| <= limit`` (no bound if `limit` is None)."""
     number = _number(name, value)
-    _require(math.isfinite(number), f"{name}={quote(value)} is not finite")
+    if not (math.isfinite(number)):
+        raise ConfigError(f"{name}={quote(value)} is not finite")
     if limit is not None and abs(number) > limit:
         raise ConfigError(f"{name}={number:g} is too large in magnitude (at most {limit:g})")
     return number
@@ -149,7 +150,8 @@ def _real_array(name: str, value: Any, expected: str, *, max_size: int = 9, max_
             except ConfigError:
                 raise ConfigError(f"{name}={quote(value)} must be {expected}") from None
         number = _number(label, item)
-        _require(math.isfinite(number), f"{label}={quote(item)} is not finite")
+        if not (math.isfinite(number)):
+            raise ConfigError(f"{label}={quote(item)} is not finite")
         return number
 
     nested = walk(value, name, 0)
