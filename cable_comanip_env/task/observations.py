@@ -1,18 +1,10 @@
 """Observation and state layouts, their spaces, and the tables the docs are built from.
 
-Each agent's observation is strictly local (what a robot of the paper knows onboard):
-
-========================  ===  ==================================================  ======
-name                      dim  meaning                                             unit
-========================  ===  ==================================================  ======
-position                  3    own position p_Ri, world frame (onboard estimate)   m
-velocity                  3    own velocity dp_Ri/dt, world frame                  m/s
-cable_force               3    own measured cable force f_i, world frame           N
-forcing_input             3    pre-mission command pi_Ai = K_Ai p̄_Ri + f̄_i          N
-expected_cable_force      3    pre-mission command f̄_i (Theorem 1)                 N
-target_position           3    pre-mission command p̄_Ri (master; slave only with   m
-                               ``task.slave_knows_target_position``)
-========================  ===  ==================================================  ======
+Each agent's observation is strictly local (what a robot of the paper knows onboard): its own
+position, velocity and measured cable force, then its pre-mission command blocks. The layout is
+:func:`observation_blocks` (the names) with the meanings in ``_DESCRIPTIONS``; the env card (the
+class docstring of ``CableComanipEnv``) and the README show :func:`observation_table`'s output,
+which ``tests/test_docs.py`` keeps equal to the code.
 
 ``cable_force`` follows the paper's convention: f_i is the force of the cable on the load
 (from the anchor towards the robot); the robot feels -f_i. With K_A2 = 0 the slave's
@@ -154,7 +146,8 @@ def state_space(config: EnvConfig) -> spaces.Box:
 
 
 def observation_table(config: EnvConfig) -> str:
-    """Markdown table of both agents' observation layouts (the README's table)."""
+    """Markdown table of both agents' observation layouts (the generated tables of the README and
+    docs; tests/test_docs.py keeps them equal)."""
     rows: List[str] = ["| index | master | slave | meaning | unit |", "|---|---|---|---|---|"]
     master = observation_blocks(config, config.agents[0])
     slave = observation_blocks(config, config.agents[1])

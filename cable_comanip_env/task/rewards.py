@@ -213,7 +213,8 @@ def reward_terms(position_error: float, attitude_error: float, efforts: Sequence
 
 
 def reward_table(weights: RewardWeights) -> str:
-    """Markdown table of the reward terms and their weights (the README's table)."""
+    """Markdown table of the reward terms and their weights (the generated tables of the README and
+    docs; tests/test_docs.py keeps them equal)."""
     low, high = weights.tension_band_limits
     band = f"[{low:g} N, " + ("half the breaking tension]" if high is None else f"{high:g} N]")
     rows = ["| term | definition | unit | weight in the reward |", "|---|---|---|---|"]

@@ -40,7 +40,7 @@ centralized:
   <<: *default
 
 # SB3 counts agent-steps here: two per env step (both robots act). Trials on this learner
-# oscillated and, at the default learning rate, collapsed late (see the README), hence the lower
+# oscillated and, at the default learning rate, collapsed late (see docs/learning.md), hence the lower
 # learning rate.
 shared:
   <<: *default
