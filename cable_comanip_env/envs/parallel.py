@@ -126,6 +126,9 @@ class CableComanipEnv(ParallelEnv):
 
     ## Version History
     * v0: initial release (ideal double-integrator robots).
+    * v0, package 0.2.0: the same default dynamics, spaces and reward (golden trajectories replayed
+      to 1e-9); added quadrotor robots, the controller's model, transports, disturbances, the
+      ``thrust`` and ``reference_*`` infos, rendering and the clients' formats (all opt-in).
     """
 
     metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": ["rgb_array", "human"],
