@@ -24,20 +24,13 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from cable_comanip_env.core.params import AGENTS
+from cable_comanip_env.envs.shared_observations import shared_observation_space as shared_space
 
 
 def shared_observation_space(parallel_env) -> spaces.Box:
-    """The padded, id-tagged observation space of the shared policy."""
-    boxes = [parallel_env.observation_space(a) for a in AGENTS]
-    size = max(b.shape[0] for b in boxes)
-    low = np.zeros(size + len(AGENTS), np.float32)
-    high = np.zeros(size + len(AGENTS), np.float32)
-    for box in boxes:
-        n = box.shape[0]
-        low[:n] = np.minimum(low[:n], box.low)
-        high[:n] = np.maximum(high[:n], box.high)
-    high[size:] = 1.0
-    return spaces.Box(low, high, dtype=np.float32)
+    """The padded, id-tagged observation space of the shared policy (the env's own
+    ``observation_format="shared"`` space, :mod:`cable_comanip_env.envs.shared_observations`)."""
+    return shared_space({a: parallel_env.observation_space(a) for a in AGENTS}, AGENTS)
 
 
 def shared_observation(observation: np.ndarray, agent: str, size: int) -> np.ndarray:
