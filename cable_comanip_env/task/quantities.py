@@ -22,6 +22,7 @@ from cable_comanip_env.core.energy import alignment_gain, storage_offset
 from cable_comanip_env.core.frames import pitch_yaw_of_axis, wrap_angle
 from cable_comanip_env.core.params import EnvConfig, SystemModel
 from cable_comanip_env.core.statics import Equilibrium
+from cable_comanip_env.task.rewards import attitude_error, position_error
 
 
 def _diagonal_or_none(matrix) -> Optional[List[float]]:
@@ -70,13 +71,12 @@ class TaskQuantities:
         self.inverse_stiffness = [1.0 / k for k in plant.stiffness]
 
     def position_error(self, load_position: Sequence[float]) -> float:
-        """|p_L - p̄_L| [m]."""
-        return math.dist(load_position, self.target_position)
+        """|p_L - p̄_L| [m] (:func:`cable_comanip_env.task.rewards.position_error`)."""
+        return position_error(load_position, self.target_position)
 
     def attitude_error(self, axis: Sequence[float]) -> float:
-        """Angle between R_L e1 and R̄_L e1 [rad]."""
-        t = self.target_axis
-        return math.acos(min(1.0, max(-1.0, axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2])))
+        """Angle between R_L e1 and R̄_L e1 [rad] (:func:`cable_comanip_env.task.rewards.attitude_error`)."""
+        return attitude_error(axis, self.target_axis)
 
     def pitch_yaw_error(self, axis: Sequence[float]) -> float:
         """|Δpitch| + |Δyaw| of the beam axis [rad]."""

@@ -27,6 +27,7 @@ import numpy as np
 from cable_comanip_env.core.frames import rotation_from_rpy
 from cable_comanip_env.core.params import GRAVITY, EnvConfig, ReferenceFeedforward
 from cable_comanip_env.core.statics import Equilibrium, SingularEquilibriumError, equilibrium, quintic
+from cable_comanip_env.task.rewards import attitude_error, position_error
 
 #: Step in the path parameter s of the central differences of the master's attitude-dependent
 #: offset p̄_R1 - p̄_L (truncation error ~ h^2 / 6 of its third derivative, round-off ~ 1e-16 / h^2).
@@ -40,12 +41,6 @@ def _flat(blocks: Sequence[str], values: Mapping[str, Union[np.ndarray, Sequence
 def _equilibrium_blocks(target: Equilibrium, index: int) -> Dict[str, np.ndarray]:
     return {"forcing_input": target.forcing_inputs[index], "expected_cable_force": target.cable_forces[index],
             "target_position": target.robot_positions[index]}
-
-
-def _axis_angle(axis: Sequence[float], reference_axis: Sequence[float]) -> float:
-    """Angle between two unit vectors [rad] (the controllable attitude error)."""
-    c = axis[0] * reference_axis[0] + axis[1] * reference_axis[1] + axis[2] * reference_axis[2]
-    return math.acos(min(1.0, max(-1.0, c)))
 
 
 class ConstantReference:
@@ -257,7 +252,7 @@ class TransportReference:
             position, axis = self._final_position, self._final_axis
         else:
             _, position, axis = self._at(time)
-        return math.dist(load_position, position), _axis_angle(load_axis, axis)
+        return position_error(load_position, position), attitude_error(load_axis, axis)
 
     def reset(self) -> None:
         """Start an episode (the reference is a function of time only: nothing to restart)."""
