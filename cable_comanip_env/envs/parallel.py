@@ -14,6 +14,7 @@ from pettingzoo import ParallelEnv
 from cable_comanip_env.core import frames, statics
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig, SystemModel
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import check_choice, load_env_config
 from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
 from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH, EnvRenderer, validate_render_options
@@ -140,7 +141,7 @@ class CableComanipEnv(ParallelEnv):
                  **overrides: Any):
         render_modes = self.metadata["render_modes"]
         if render_mode is not None and render_mode not in render_modes:
-            raise ValueError(f"render_mode={_quote(render_mode)}; expected None or one of {render_modes}")
+            raise ValueError(f"render_mode={quote(render_mode)}; expected None or one of {render_modes}")
         #: Frame size [pixels] and camera (``track``, ``side``, ``top`` or ``overview``) of render().
         self.render_width, self.render_height = render_width, render_height
         self.camera = camera if render_mode is None else validate_render_options(
@@ -298,7 +299,7 @@ class CableComanipEnv(ParallelEnv):
 
     def _known(self, agent: str) -> str:
         if not isinstance(agent, str) or agent not in self.task.layouts:
-            raise ValueError(f"unknown agent {_quote(agent)}; expected one of {self.possible_agents}")
+            raise ValueError(f"unknown agent {quote(agent)}; expected one of {self.possible_agents}")
         return agent
 
     def _parse_actions(self, actions: Mapping[str, Any]) -> Tuple[List[float], List[Tuple[float, float, float]]]:
@@ -312,7 +313,7 @@ class CableComanipEnv(ParallelEnv):
             if not isinstance(actions, Mapping):
                 raise ValueError(f"actions must be a dict {{agent: array of shape (3,)}}, "
                                  f"got {type(actions).__name__}")
-            unknown = sorted(_quote(a) for a in set(actions) - set(agents))
+            unknown = sorted(quote(a) for a in set(actions) - set(agents))
             missing = sorted(set(agents) - set(actions))
             if unknown or missing:
                 raise ValueError(f"actions need exactly the agents {agents}; missing {missing}, "
@@ -328,7 +329,7 @@ class CableComanipEnv(ParallelEnv):
             # x - x is 0.0 exactly for a finite x, NaN for NaN and +-inf (checked per component:
             # a sum of huge finite values must not read as non-finite).
             if not (x - x == 0.0 and y - y == 0.0 and z - z == 0.0):
-                raise ValueError(f"action of {agent!r} is not finite: {_quote(value)}")
+                raise ValueError(f"action of {agent!r} is not finite: {quote(value)}")
             # MuJoCo would clamp ctrl to [-1, 1] too; the reward sees the clamped command.
             if x > 1.0 or x < -1.0 or y > 1.0 or y < -1.0 or z > 1.0 or z < -1.0:
                 x, y, z = (1.0 if c > 1.0 else -1.0 if c < -1.0 else c for c in (x, y, z))
@@ -378,7 +379,6 @@ class CableComanipEnv(ParallelEnv):
 
 
 # ---------------------------------------------------------------------- input parsing
-_MAX_QUOTE = 60
 #: initial_state key -> (largest magnitude accepted, unit): far beyond any workspace, but small
 #: enough that every derived quantity (tensions, V, float32 observations) stays finite.
 INITIAL_STATE_LIMITS = {"load_position": (1.0e4, "m"), "load_rpy": (1.0e3, "rad"),
@@ -386,14 +386,9 @@ INITIAL_STATE_LIMITS = {"load_position": (1.0e4, "m"), "load_rpy": (1.0e3, "rad"
                         "load_velocity": (1.0e3, "m/s"), "load_angular_velocity": (1.0e3, "rad/s")}
 
 
-def _quote(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= _MAX_QUOTE else text[:_MAX_QUOTE] + "..."
-
-
 def _seed(seed: Any) -> int:
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed={_quote(seed)} must be a non-negative integer or None")
+        raise ValueError(f"seed={quote(seed)} must be a non-negative integer or None")
     return int(seed)
 
 
@@ -402,9 +397,9 @@ def _real_vector(what: str, value: Any) -> np.ndarray:
     try:
         array = np.asarray(value)
     except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{what} is not numeric: {_quote(value)}") from None
+        raise ValueError(f"{what} is not numeric: {quote(value)}") from None
     if array.dtype.kind not in "fiu":
-        raise ValueError(f"{what} must be 3 real numbers (int or float), got {_quote(value)} "
+        raise ValueError(f"{what} must be 3 real numbers (int or float), got {quote(value)} "
                          f"(dtype {array.dtype})")
     if array.shape != (3,):
         raise ValueError(f"{what} has shape {array.shape}; expected (3,)")
@@ -429,7 +424,7 @@ def parse_initial_state(options: Optional[Mapping[str, Any]], agents: Sequence[s
     unknown = set(options) - {"initial_state"}
     if unknown:
         # Warn rather than raise: PettingZoo's own API test resets with an arbitrary option.
-        warnings.warn(f"reset ignores unknown option(s) {sorted(_quote(k) for k in unknown)}; "
+        warnings.warn(f"reset ignores unknown option(s) {sorted(quote(k) for k in unknown)}; "
                       "the env understands 'initial_state'", stacklevel=3)
     initial = options.get("initial_state")
     if initial is None:
@@ -438,7 +433,7 @@ def parse_initial_state(options: Optional[Mapping[str, Any]], agents: Sequence[s
         raise ValueError("options['initial_state'] must be a dict")
     unknown = set(initial) - set(INITIAL_STATE_LIMITS)
     if unknown:
-        raise ValueError(f"unknown initial_state key(s) {sorted(_quote(k) for k in unknown)}; "
+        raise ValueError(f"unknown initial_state key(s) {sorted(quote(k) for k in unknown)}; "
                          f"expected {sorted(INITIAL_STATE_LIMITS)}")
     for required in ("load_position", "load_rpy"):
         if required not in initial:
@@ -448,9 +443,9 @@ def parse_initial_state(options: Optional[Mapping[str, Any]], agents: Sequence[s
         limit, unit = INITIAL_STATE_LIMITS[key]
         array = _real_vector(f"initial_state[{name!r}]", value)
         if not np.isfinite(array).all():
-            raise ValueError(f"initial_state[{name!r}]={_quote(value)} must be 3 finite numbers")
+            raise ValueError(f"initial_state[{name!r}]={quote(value)} must be 3 finite numbers")
         if np.abs(array).max() > limit:
-            raise ValueError(f"initial_state[{name!r}]={_quote(value)} must lie within +-{limit:g} {unit}")
+            raise ValueError(f"initial_state[{name!r}]={quote(value)} must lie within +-{limit:g} {unit}")
         return array
 
     def per_agent(key: str, value: Any) -> np.ndarray:

@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from cable_comanip_env.core.statics import Equilibrium, equilibrium
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.fork_safety import check_gl_usable, mark_gl_used
 from cable_comanip_env.sim.scene import FOVY, MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH
 
@@ -55,11 +56,6 @@ TRACK_MARGIN = 1.0
 FORCE_SCALE, FORCE_ARROW_RADIUS = 0.05, 0.02
 #: ``human`` mode: a viewer more than this behind real time [s] stops catching up.
 MAX_LAG = 0.25
-
-
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def tension_rgba(tension: float, breaking_tension: float) -> Tuple[float, float, float, float]:
@@ -121,16 +117,16 @@ def validate_render_options(mode: Any, width: Any = DEFAULT_WIDTH, height: Any =
             from :data:`MIN_FRAME_SIDE` to the offscreen buffer's, or a camera not in :data:`CAMERAS`.
     """
     if mode not in RENDER_MODES:
-        raise ValueError(f"render mode {_short(mode)}; expected one of {list(RENDER_MODES)}")
+        raise ValueError(f"render mode {quote(mode)}; expected one of {list(RENDER_MODES)}")
     for name, value, largest in (("render_width", width, MAX_FRAME_WIDTH),
                                  ("render_height", height, MAX_FRAME_HEIGHT)):
         integer = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
         if not integer or not MIN_FRAME_SIDE <= value <= largest:
-            raise ValueError(f"{name}={_short(value)}; expected an integer from {MIN_FRAME_SIDE} to {largest} "
+            raise ValueError(f"{name}={quote(value)}; expected an integer from {MIN_FRAME_SIDE} to {largest} "
                              "pixels (the offscreen buffer's size)")
     camera = DEFAULT_CAMERA if camera is None else camera
     if not isinstance(camera, str) or camera not in CAMERAS:
-        raise ValueError(f"camera={_short(camera)}; expected one of {list(CAMERAS)}")
+        raise ValueError(f"camera={quote(camera)}; expected one of {list(CAMERAS)}")
     return camera
 
 
@@ -173,7 +169,7 @@ class EnvRenderer:
         camera = validate_render_options(mode, width, height, camera)
         for name, flag in (("show_forces", show_forces), ("shadows", shadows)):
             if not isinstance(flag, bool):
-                raise ValueError(f"{name}={_short(flag)}; expected True or False")
+                raise ValueError(f"{name}={quote(flag)}; expected True or False")
         self.physics = physics
         self.mode = mode
         self.width, self.height = int(width), int(height)
