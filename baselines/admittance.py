@@ -9,6 +9,9 @@ input pi_Ai it received before the mission. The gains are the controller's desig
 taken from the env's config (``gains.<agent>``). The action is u_Ri divided by the robot's
 acceleration limit (the env clips it to [-1, 1]; :attr:`AdmittancePolicy.saturated` counts
 how often that was needed).
+
+``act_batch`` runs the same controller on a batch of observations (one row per env of a batched
+env), returning row for row exactly what the one-observation call returns.
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ class AdmittanceAgent:
         self.stiffness = np.asarray(gains.stiffness)
         self.scale = 1.0 / config.robots[index].max_acceleration
         self.slices = tuple(layout[name] for name in ("position", "velocity", "cable_force", "forcing_input"))
+        #: The observation size the layout describes (``act_batch`` checks its rows against it).
+        self.observation_size = max(s.stop for s in layout.values())
         self.saturated = 0
 
     def acceleration(self, observation: np.ndarray) -> np.ndarray:
@@ -50,6 +55,34 @@ class AdmittanceAgent:
             self.saturated += 1
         return action.astype(np.float32)
 
+    def acceleration_batch(self, observations: np.ndarray) -> np.ndarray:
+        """u_Ri [m/s^2], world frame, for each row of an (n, obs_dim) array: (n, 3) float64.
+
+        Row i equals ``acceleration(observations[i])`` bit for bit: every product is the same
+        matrix-vector product (a stack of (3, 3) @ (3, 1) products, not one (n, 3) @ (3, 3)
+        product, whose BLAS kernel sums in another order), and the sums are taken in the same order.
+        """
+        obs = np.asarray(observations, dtype=np.float64)
+        if obs.ndim != 2 or obs.shape[1] != self.observation_size:
+            raise ValueError(f"{self.agent} observations must be an (n, {self.observation_size}) array, "
+                             f"got shape {obs.shape}")
+        position, velocity, force, forcing = (np.ascontiguousarray(obs[:, s])[:, :, None] for s in self.slices)
+        inner = np.matmul(-self.damping, velocity) - np.matmul(self.stiffness, position) - force + forcing
+        return np.matmul(self.inverse_inertia, inner)[:, :, 0]
+
+    def act_batch(self, observations: np.ndarray) -> np.ndarray:
+        """The normalised actions of an (n, obs_dim) batch of observations: (n, 3) float32.
+
+        Row i equals ``self(observations[i])``. :attr:`saturated` counts the rows that exceeded
+        [-1, 1], as n one-observation calls would.
+        """
+        return self._finish_batch(self.acceleration_batch(observations) * self.scale)
+
+    def _finish_batch(self, actions: np.ndarray) -> np.ndarray:
+        """Count the saturated rows of float64 normalised actions and hand them out as float32."""
+        self.saturated += int(np.count_nonzero(np.abs(actions).max(axis=1, initial=0.0) > 1.0))
+        return actions.astype(np.float32)
+
 
 class AdmittancePolicy:
     """Master-slave admittance control for the parallel env, from observations alone.
@@ -60,7 +93,9 @@ class AdmittancePolicy:
             ``layouts`` directly.
 
     ``policy.act(observations) -> actions`` maps the parallel env's observation dict to its
-    action dict; ``policy(agent, observation)`` acts for one agent.
+    action dict; ``policy(agent, observation)`` acts for one agent;
+    ``policy.act_batch({agent: (n, obs_dim)}) -> {agent: (n, 3)}`` acts for n envs at once (row i
+    as ``act`` on row i; saturation counted per row).
     """
 
     def __init__(self, env=None, *, config: EnvConfig | None = None, layouts: Mapping[str, Mapping] | None = None):
@@ -79,6 +114,15 @@ class AdmittancePolicy:
 
     def act(self, observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
         return {agent: self.agents[agent](obs) for agent, obs in observations.items()}
+
+    def act_batch(self, observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+        """``{agent: (n, obs_dim) observations} -> {agent: (n, 3) float32 actions}``, row by row as :meth:`act`."""
+        unknown = [a for a in observations if a not in self.agents]
+        if unknown:
+            raise ValueError(f"unknown agent {str(unknown[0])[:60]!r}; expected one of {list(self.agents)}")
+        # Every batch is checked (acceleration_batch raises) before any saturation is counted.
+        raw = {a: self.agents[a].acceleration_batch(obs) * self.agents[a].scale for a, obs in observations.items()}
+        return {agent: self.agents[agent]._finish_batch(actions) for agent, actions in raw.items()}
 
     @property
     def saturated(self) -> Dict[str, int]:

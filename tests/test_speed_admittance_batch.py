@@ -1,0 +1,80 @@
+"""The admittance baseline's batched form: row for row what the one-observation call returns."""
+
+import numpy as np
+import pytest
+
+import cable_comanip_env
+from baselines import AdmittancePolicy
+from baselines.admittance import AdmittanceAgent
+from cable_comanip_env.core.params import AGENTS
+
+
+def _recorded_observations(env, policy, seed, steps):
+    """{agent: (steps, obs_dim)} observations of one baseline episode."""
+    rows = {agent: [] for agent in AGENTS}
+    observations, _ = env.reset(seed=seed)
+    for _ in range(steps):
+        for agent in AGENTS:
+            rows[agent].append(observations[agent])
+        observations, *_ = env.step(policy.act(observations))
+    return {agent: np.stack(r) for agent, r in rows.items()}
+
+
+@pytest.mark.parametrize("observation_format", ["local", "shared"])
+def test_act_batch_equals_act_row_by_row(observation_format):
+    env = cable_comanip_env.parallel_env(observation_format=observation_format)
+    batch = _recorded_observations(env, AdmittancePolicy(env), seed=3, steps=200)
+    policy = AdmittancePolicy(env)
+    actions = policy.act_batch(batch)
+    assert set(actions) == set(AGENTS)
+    for agent in AGENTS:
+        assert actions[agent].shape == (200, 3) and actions[agent].dtype == np.float32
+        single = np.stack([policy(agent, row) for row in batch[agent]])
+        np.testing.assert_array_equal(actions[agent], single)
+        assert np.any(actions[agent] != 0.0)
+
+
+def test_act_batch_equals_act_for_general_gains_and_saturated_rows():
+    """Full (non-diagonal) gains and observations large enough to saturate: still bit-equal, and
+    the saturation count is what the one-observation calls count."""
+    env = cable_comanip_env.parallel_env()
+    rng = np.random.default_rng(5)
+    layout = env.observation_layout("master")
+    agent = AdmittanceAgent(env.config, "master", layout)
+    reference = AdmittanceAgent(env.config, "master", layout)
+    gains = (np.linalg.inv(rng.normal(size=(3, 3)) + 3.0 * np.eye(3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3)))
+    for candidate in (agent, reference):
+        candidate.inverse_inertia, candidate.damping, candidate.stiffness = (g.copy() for g in gains)
+    observations = rng.normal(size=(500, agent.observation_size)) * 10.0 ** rng.uniform(-3, 1.5, size=(500, 1))
+    actions = agent.act_batch(observations.astype(np.float32))
+    single = np.stack([reference(row) for row in observations.astype(np.float32)])
+    np.testing.assert_array_equal(actions, single)
+    assert 0 < reference.saturated < 500
+    assert agent.saturated == reference.saturated
+
+
+def test_act_batch_of_one_row_and_of_none():
+    env = cable_comanip_env.parallel_env()
+    policy = AdmittancePolicy(env)
+    observations, _ = env.reset(seed=1)
+    one = policy.act_batch({agent: obs[None, :] for agent, obs in observations.items()})
+    for agent in AGENTS:
+        np.testing.assert_array_equal(one[agent][0], policy(agent, observations[agent]))
+    none = policy.act_batch({"slave": np.zeros((0, observations["slave"].shape[0]))})
+    assert list(none) == ["slave"] and none["slave"].shape == (0, 3)
+
+
+@pytest.mark.parametrize("bad", [np.zeros(18), np.zeros((4, 17)), np.zeros((2, 4, 18))])
+def test_act_batch_refuses_bad_shapes_and_changes_nothing(bad):
+    env = cable_comanip_env.parallel_env()
+    policy = AdmittancePolicy(env)
+    big = np.full((3, policy.agents["slave"].observation_size), 1e6)
+    with pytest.raises(ValueError, match=r"master observations must be an \(n, 18\) array"):
+        policy.act_batch({"slave": big, "master": bad})
+    assert policy.saturated == {"master": 0, "slave": 0}
+
+
+def test_act_batch_refuses_unknown_agents():
+    policy = AdmittancePolicy(cable_comanip_env.parallel_env())
+    with pytest.raises(ValueError, match="unknown agent 'pilot'"):
+        policy.act_batch({"pilot": np.zeros((1, 18))})
