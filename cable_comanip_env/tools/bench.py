@@ -13,7 +13,15 @@ Three loops, each of ``steps`` control steps of ``frame_skip`` physics steps:
   physics step and is what the AEC figures count as one step;
 * **quadrotor**: the same parallel env with ``robot_model="quadrotor"`` (rigid quadrotors, a
   geometric inner loop at every physics step) on the same actions; its ratio to **parallel** is
-  what flying real robots costs over ideal ones.
+  what flying real robots costs over ideal ones;
+* **view**: the SlaveOnly Gymnasium view as ``gym.make("CableComanip/SlaveOnly-v0")`` builds it
+  (its wrappers included), ``view.step(action)`` with the slave's random actions; the scripted
+  admittance master acts inside the step, so its cost is in the figure;
+* **baseline_episode**: whole episodes of :data:`BASELINE_EPISODE_SECONDS` (60 s, whatever the
+  scenario's time limit) with both robots scripted by the admittance baseline, the loop of
+  ``cable-comanip evaluate``: ``policy.act(observations)`` then ``env.step(actions)``, one
+  episode per seed ``seed, seed + 1, ...``, as many as make at least ``steps`` control steps. Its
+  "x real time" column is the real-time factor: simulated seconds per wall-clock second.
 
 Every loop restarts at episode ends (the time limit, or a termination, which random actions
 cause); the restarts (``reset`` or restoring the raw state) are *not* timed, because they are
@@ -30,17 +38,24 @@ from dataclasses import asdict, dataclass
 from time import perf_counter
 from typing import Any, Callable, Dict, List, Optional
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 import pettingzoo
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from baselines import AdmittancePolicy
 from cable_comanip_env._version import __version__
 from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.envs.registration import register_envs
 
 #: Upper bound of ``steps`` and ``warmup``: the random actions are drawn beforehand (48 bytes a step).
 MAX_STEPS = 10_000_000
+#: Length of the baseline loop's episodes [s] (the 60-s episodes of ``cable-comanip evaluate``'s figures).
+BASELINE_EPISODE_SECONDS = 60.0
+#: The Gymnasium id of the view loop.
+VIEW_ID = "CableComanip/SlaveOnly-v0"
 
 
 @dataclass
@@ -88,7 +103,8 @@ class BenchReport:
     Attributes:
         machine: platform, CPU, library versions.
         settings: scenario, steps, repeats, warm-up, frame_skip, physics step [s], control period [s].
-        timings: ``raw``, ``parallel`` and ``aec``.
+        timings: ``raw``, ``parallel``, ``aec``, ``quadrotor``, ``view`` and ``baseline_episode``
+            (reports of older versions lack the last ones).
     """
 
     machine: Dict[str, Any]
@@ -99,10 +115,21 @@ class BenchReport:
         """Time per step of loop `name` / time per raw ``mj_step(nstep=frame_skip)`` call."""
         return self.timings[name].seconds_per_step / self.timings["raw"].seconds_per_step
 
+    def real_time_factor(self, name: str) -> float:
+        """Simulated seconds per wall-clock second of loop `name` (its steps/s times the control period)."""
+        return self.timings[name].steps_per_second * self.settings["control_period"]
+
     def to_dict(self) -> Dict[str, Any]:
-        return {"machine": self.machine, "settings": self.settings,
-                "timings": {name: t.to_dict() for name, t in self.timings.items()},
-                "ratio_parallel_to_raw": self.ratio("parallel"), "ratio_aec_to_raw": self.ratio("aec")}
+        out = {"machine": self.machine, "settings": self.settings,
+               "timings": {name: t.to_dict() for name, t in self.timings.items()},
+               "ratio_parallel_to_raw": self.ratio("parallel"), "ratio_aec_to_raw": self.ratio("aec")}
+        for name in ("quadrotor", "view"):
+            if name in self.timings:
+                out[f"ratio_{name}_to_raw"] = self.ratio(name)
+        if "baseline_episode" in self.timings:
+            out["ratio_baseline_episode_to_raw"] = self.ratio("baseline_episode")
+            out["real_time_factor_baseline_episode"] = self.real_time_factor("baseline_episode")
+        return out
 
 
 # ---------------------------------------------------------------------------- machine
@@ -202,6 +229,44 @@ def time_aec(aec, actions: List[Dict[str, np.ndarray]], seed: int) -> tuple:
     return total, episodes
 
 
+def time_view(view, actions: List[Dict[str, np.ndarray]], seed: int, learner: str = "slave") -> tuple:
+    """Time ``view.step`` with the learner's actions of `actions`, resetting (untimed) at episode
+    ends. Returns (seconds, episodes)."""
+    view.reset(seed=seed)
+    step = view.step
+    total, i, n, episodes = 0.0, 0, len(actions), 1
+    while i < n:
+        start = perf_counter()
+        while i < n:
+            _, _, terminated, truncated, _ = step(actions[i][learner])
+            i += 1
+            if terminated or truncated:
+                break
+        total += perf_counter() - start
+        if (terminated or truncated) and i < n:
+            view.reset()
+            episodes += 1
+    return total, episodes
+
+
+def time_baseline_episodes(env, policy: AdmittancePolicy, episodes: int, seed: int) -> tuple:
+    """Time `episodes` whole episodes of `env` driven by `policy` (``policy.act`` then
+    ``env.step``), seeds ``seed, seed + 1, ...``; the resets are not timed. Returns (seconds,
+    control steps)."""
+    act, step = policy.act, env.step
+    total, steps = 0.0, 0
+    for k in range(episodes):
+        observations, _ = env.reset(seed=seed + k)
+        done = 0
+        start = perf_counter()
+        while env.agents:
+            observations = step(act(observations))[0]
+            done += 1
+        total += perf_counter() - start
+        steps += done
+    return total, steps
+
+
 def _snapshot(data: mujoco.MjData) -> Dict[str, np.ndarray]:
     return {"qpos": data.qpos.copy(), "qvel": data.qvel.copy(), "time": np.array(data.time)}
 
@@ -218,7 +283,7 @@ def _restore(model: mujoco.MjModel, data: mujoco.MjData, state: Dict[str, np.nda
 def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: int = 5,
               warmup: Optional[int] = None, seed: int = 0,
               progress: Optional[Callable[[str], None]] = None, **overrides: Any) -> BenchReport:
-    """Time the raw, parallel and AEC loops (see the module docstring).
+    """Time the raw, parallel, AEC, quadrotor, view and baseline-episode loops (see the module docstring).
 
     Args:
         scenario: scenario name or YAML path.
@@ -244,18 +309,32 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
     parallel = CableComanipEnv(scenario, **overrides)
     aec = parallel_to_aec(CableComanipEnv(scenario, **overrides))
     quadrotor = CableComanipEnv(scenario, **{**overrides, "robot_model": "quadrotor"})
+    register_envs()
+    view = gym.make(VIEW_ID, scenario=scenario, **overrides)
+    baseline_env = CableComanipEnv(parallel.config, time_limit=BASELINE_EPISODE_SECONDS)
+    baseline = AdmittancePolicy(baseline_env)
     parallel.reset(seed=seed)
     model = parallel.model
     data = mujoco.MjData(model)  # a fresh MjData, started from the env's reset state
     initial = _snapshot(parallel.data)
     nstep, episode_steps = parallel.frame_skip, parallel.max_episode_steps
     actions = random_actions(steps, seed)
+    baseline_episodes = -(-steps // baseline_env.max_episode_steps)  # at least `steps` control steps
+    baseline_steps: Dict[str, int] = {}
+
+    def run_baseline(acts: List[Dict[str, np.ndarray]]) -> tuple:
+        count = baseline_episodes if len(acts) == steps else 1  # one episode for the warm-up
+        elapsed, baseline_steps["done"] = time_baseline_episodes(baseline_env, baseline, count, seed)
+        return elapsed, count
+
     loops = {
         "raw": (f"mj_step(nstep={nstep})",
                 lambda acts: time_raw(model, data, initial, len(acts), nstep, episode_steps)),
         "parallel": ("parallel env.step, random actions", lambda acts: time_parallel(parallel, acts, seed)),
         "aec": ("AEC env, 2 agent steps (last+step)", lambda acts: time_aec(aec, acts, seed)),
         "quadrotor": ("parallel env.step, quadrotor robots", lambda acts: time_parallel(quadrotor, acts, seed)),
+        "view": ("SlaveOnly view.step, scripted master", lambda acts: time_view(view, acts, seed)),
+        "baseline_episode": (f"{BASELINE_EPISODE_SECONDS:g}-s baseline episode, act+step", run_baseline),
     }
     if warmup:
         for _, run in loops.values():
@@ -268,14 +347,15 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
                 progress(f"bench: {name} repeat {repeat + 1}/{repeats}")
             elapsed, episodes[name] = run(actions)
             seconds[name].append(elapsed)
-    parallel.close()
-    aec.close()
-    quadrotor.close()
+    for env in (parallel, aec, quadrotor, view, baseline_env):
+        env.close()
     timings = {name: Timing(name, description, steps, seconds[name], episodes[name])
                for name, (description, _) in loops.items()}
+    timings["baseline_episode"].steps = baseline_steps["done"]
     settings = {"scenario": str(scenario), "overrides": overrides, "steps": steps, "repeats": repeats,
                 "warmup": warmup, "seed": seed, "frame_skip": nstep, "physics_step": parallel.config.task.physics_step,
-                "control_period": parallel.dt, "max_episode_steps": episode_steps}
+                "control_period": parallel.dt, "max_episode_steps": episode_steps,
+                "baseline_episode_seconds": BASELINE_EPISODE_SECONDS, "view_id": VIEW_ID}
     return BenchReport(machine_info(), settings, timings)
 
 
@@ -307,4 +387,11 @@ def format_bench(report: BenchReport) -> str:
     if "quadrotor" in report.timings:
         quadrotor_over_ideal = report.ratio("quadrotor") / report.ratio("parallel")
         lines.append(f"ratio quadrotor/ideal = {quadrotor_over_ideal:.2f} (quadrotor env step / ideal env step)")
+    if "view" in report.timings:
+        lines.append(f"ratio view/raw = {report.ratio('view'):.2f} (SlaveOnly view step with its scripted master "
+                     "/ raw call)")
+    if "baseline_episode" in report.timings:
+        lines.append(f"baseline episode = {report.real_time_factor('baseline_episode'):,.0f}x real time "
+                     f"({s.get('baseline_episode_seconds', BASELINE_EPISODE_SECONDS):g}-s episodes, both robots "
+                     "scripted: policy.act + env.step)")
     return "\n".join(lines)
