@@ -1,0 +1,418 @@
+"""The batched env: ``num_envs`` copies of the parallel env stepped together, arrays in and out.
+
+:func:`batched_env` (``cable_comanip_env.batched_env``) builds a :class:`BatchedCableEnv`. It is
+the parallel env of :class:`~cable_comanip_env.envs.parallel.CableComanipEnv` with a leading
+``num_envs`` axis on everything:
+
+* ``reset(seed=s)`` seeds copy ``i`` with ``s + i`` (or pass one seed per copy) and returns
+  ``observations {agent: (N, obs_dim) float32}`` and ``infos {agent: {key: (N,) array}}``;
+* ``step({agent: (N, 3) actions})`` returns ``observations``, ``rewards {agent: (N,) float64}``,
+  ``terminations`` and ``truncations {agent: (N,) bool}`` and ``infos``;
+* the infos are the single env's numeric infos (``info_format="numeric"``: ``termination_code``
+  indexes ``cable_comanip_env.TERMINATION_REASONS``, one ``reward_term_<name>`` per term), one
+  (N,) array per key.
+
+**Autoreset: Gymnasium's ``SAME_STEP`` mode.** A copy whose episode ends (terminated or
+truncated) is reset inside the same ``step`` call, from its own generator (as a single env's
+``reset()`` without a seed): the step returns the new episode's first observation and reset
+infos for that copy, and its reward and flags of the step that ended the old episode. The old
+episode's last observation is in ``infos[agent]["final_obs"]`` (N, obs_dim) and its last infos in
+``infos[agent]["final_info"]`` ({key: (N,)}), valid where ``infos[agent]["_final_obs"]`` (N,) is
+True (other rows are zeros). Copy ``i`` thus runs exactly the episodes of a single env reset with
+seed ``s + i`` and then reset without a seed after each episode; a test checks it step by step.
+
+**Backends.** Scenarios with ideal robots, a constant reference and at most measurement noise (the
+paper's regulation and noise scenarios and their overrides) run on ``mujoco.batch``: every copy's
+physics substeps in one MuJoCo call on ``num_threads`` threads, and the task's observations,
+rewards, terminations and infos as NumPy arrays (:mod:`cable_comanip_env.task.batched_task`);
+``backend == "mujoco.batch"``. Other scenarios (quadrotor robots, whose inner loop runs in Python at
+every physics step; transports; disturbances; randomisation) step one single env per copy with
+the same interface and results; ``backend == "loop"`` and ``fallback_reason`` says why.
+
+Resets (rare: once per episode and copy) run the single env's own reset code on a template env
+and copy the resulting MuJoCo state into the copy's row, so every start is the single env's.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from cable_comanip_env.core.config import DEFAULT_SCENARIO
+from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.core.validation import quote
+from cable_comanip_env.envs.client_options import check_choice
+from cable_comanip_env.envs.parallel import CableComanipEnv, parse_initial_state
+from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, shared_observation_space
+from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
+from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
+
+#: The most copies one batched env accepts.
+MAX_NUM_ENVS = 65_536
+#: The most threads one batched env accepts.
+MAX_THREADS = 1_024
+#: The autoreset convention (Gymnasium's ``AutoresetMode`` value).
+AUTORESET_MODE = "same_step"
+#: Keys of the final observation and final infos of episodes that ended (Gymnasium's names).
+FINAL_OBS, FINAL_INFO = "final_obs", "final_info"
+
+
+def batched_env(num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Optional[int] = None,
+                **overrides: Any) -> "BatchedCableEnv":
+    """``num_envs`` copies of ``parallel_env(scenario, **overrides)`` stepped together.
+
+    Args:
+        num_envs: copies (1 to 65,536).
+        scenario: a shipped scenario name, a YAML path or an ``EnvConfig``.
+        num_threads: MuJoCo's threads for the batch (default: the CPUs this process may use, at
+            most ``num_envs``).
+        **overrides: config overrides as for ``parallel_env`` (``internal_force=0``), plus
+            ``observation_format`` (``"local"`` or ``"shared"``) and ``max_cycles``.
+
+    Raises:
+        ValueError: bad counts, an unknown keyword or a bad override (``ConfigError``).
+    """
+    return BatchedCableEnv(num_envs, scenario, num_threads=num_threads, **overrides)
+
+
+class BatchedCableEnv:
+    """``num_envs`` copies of the cable env, stepped together, with arrays in and out.
+
+    See the module docstring for the API, the autoreset convention and the backends. Spaces are
+    per copy (PettingZoo's): ``observation_space(agent)``, ``action_space(agent)``; the arrays add
+    a leading ``num_envs`` axis. ``state()`` is (N, state_dim) for centralized critics.
+
+    Attributes:
+        num_envs: copies. num_threads: MuJoCo's threads (the ``mujoco.batch`` backend).
+        model: the ``MjModel`` every copy simulates. frame_skip: physics substeps per step.
+        dt: the control period [s]. max_episode_steps: steps until truncation.
+        config: the scenario. backend: ``"mujoco.batch"`` or ``"loop"``; fallback_reason: why a
+            loop (None on the batch backend).
+    """
+
+    metadata: Dict[str, Any] = {"name": "cable_comanip_batched_v0", "autoreset_mode": AUTORESET_MODE}
+
+    def __init__(self, num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Optional[int] = None,
+                 observation_format: str = "local", max_cycles: Optional[int] = None, **overrides: Any):
+        self.num_envs = _count("num_envs", num_envs, MAX_NUM_ENVS)
+        if num_threads is not None:
+            num_threads = _count("num_threads", num_threads, MAX_THREADS)
+        self.observation_format = check_choice("observation_format", observation_format, OBSERVATION_FORMATS)
+        # The template: the single env whose reset code starts every episode of every copy.
+        self._template = CableComanipEnv(scenario, info_format="numeric", max_cycles=max_cycles, **overrides)
+        template = self._template
+        self.config: EnvConfig = template.config
+        self.possible_agents: List[str] = list(template.possible_agents)
+        self.agents: List[str] = []
+        self.frame_skip, self.dt = template.frame_skip, template.dt
+        self.max_episode_steps = template.max_episode_steps
+        self.model: mujoco.MjModel = template.model
+        self.state_space, self.state_layout = template.state_space, template.state_layout
+        self.action_spaces = dict(template.action_spaces)
+        self._local_spaces = dict(template.observation_spaces)
+        self._shared_size: Optional[int] = None
+        if observation_format == "shared":
+            shared = shared_observation_space(self._local_spaces, self.possible_agents)
+            self._shared_size = max(s.shape[0] for s in self._local_spaces.values())
+            self.observation_spaces = {a: shared for a in self.possible_agents}
+        else:
+            self.observation_spaces = dict(self._local_spaces)
+        missing = unsupported_features(template.task)
+        self.fallback_reason: Optional[str] = None
+        self._physics: Optional[BatchedPhysics] = None
+        self._task: Optional[BatchedTask] = None
+        self._envs: List[CableComanipEnv] = []
+        if missing:
+            self.backend = "loop"
+            self.fallback_reason = f"the scenario uses {', '.join(missing)}"
+            self.num_threads = 1
+            self._envs = [CableComanipEnv(self.config, info_format="numeric") for _ in range(self.num_envs)]
+        else:
+            self.backend = "mujoco.batch"
+            self.num_threads = num_threads or default_threads(self.num_envs)
+            self._physics = BatchedPhysics(template.physics, self.num_envs, self.num_threads)
+            self._task = BatchedTask(template.task)
+        self._rate = template.task.reward.weights.action_rate != 0.0
+        n = self.num_envs
+        self._rngs: List[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
+        self._steps = np.zeros(n, np.int64)
+        self._observations: List[np.ndarray] = []
+        self._infos: List[Dict[str, np.ndarray]] = []
+        self._previous = np.full((n, len(self.possible_agents), 3), np.nan)
+
+    # ------------------------------------------------------------------ API
+    def observation_space(self, agent: str) -> spaces.Box:
+        """One copy's observation space of `agent`."""
+        return self.observation_spaces[self._known(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        """One copy's action space of `agent`."""
+        return self.action_spaces[self._known(agent)]
+
+    def observation_layout(self, agent: str) -> Dict[str, slice]:
+        """Name -> slice of the agent's observation vector (as the parallel env's)."""
+        layout = dict(self._template.task.layouts[self._known(agent)])
+        if self._shared_size is not None:
+            layout["agent_id"] = slice(self._shared_size, self._shared_size + len(self.possible_agents))
+        return layout
+
+    def reset(self, seed: Any = None, options: Optional[dict] = None):
+        """Start an episode in every copy.
+
+        Args:
+            seed: None (each copy's generator continues; fresh entropy before the first seed), an
+                int ``s`` (copy ``i`` gets ``s + i``) or one non-negative int per copy.
+            options: as the parallel env's (``{"initial_state": {...}}``), applied to every copy.
+
+        Raises:
+            ValueError: a bad seed or options; nothing changes then.
+        """
+        seeds = self._seeds(seed)
+        parse_initial_state(options, self.possible_agents)  # refuses bad options before anything changes
+        rngs = list(self._rngs) if seeds is None else [np.random.default_rng(s) for s in seeds]
+        saved = [rng.bit_generator.state for rng in rngs]
+        try:
+            starts = [self._start_copy(i, rngs[i], options) for i in range(self.num_envs)]
+        except Exception:
+            for rng, state in zip(rngs, saved):
+                rng.bit_generator.state = state
+            raise
+        self._rngs = rngs
+        self._steps[:] = 0
+        self._previous[:] = np.nan
+        self._observations = [np.stack([start[0][a] for start in starts]) for a in self.possible_agents]
+        self._infos = [{key: np.array([start[1][a][key] for start in starts]) for key in starts[0][1][a]}
+                       for a in self.possible_agents]
+        self._commit_starts(range(self.num_envs), starts)
+        self.agents = list(self.possible_agents)
+        infos = {a: {k: v.copy() for k, v in info.items()} for a, info in zip(self.possible_agents, self._infos)}
+        return self._per_agent(self._observations), infos
+
+    def step(self, actions: Mapping[str, Any]):
+        """Advance every copy one control period; finished copies reset (``SAME_STEP``).
+
+        Args:
+            actions: ``{agent: (N, 3)}`` normalised accelerations (clipped to [-1, 1]).
+
+        Raises:
+            ValueError: a missing or unknown agent, a wrong shape, non-real or non-finite values;
+                nothing changes then.
+            RuntimeError: before the first :meth:`reset`.
+        """
+        if not self.agents:
+            raise RuntimeError("step() before reset(); call reset() first")
+        commands = self._parse_actions(actions)
+        if self._physics is not None:
+            observations, rewards, codes, infos = self._step_batch(commands)
+        else:
+            observations, rewards, codes, infos = self._step_loop(commands)
+        self._steps += 1
+        terminated = codes != 0
+        truncated = ~terminated & (self._steps >= self.max_episode_steps)
+        done = terminated | truncated
+        self._observations, self._infos = observations, infos
+        final: Optional[Tuple[List[np.ndarray], List[Dict[str, np.ndarray]]]] = None
+        if done.any():
+            final = self._autoreset(np.flatnonzero(done))
+        out_infos = []
+        for k, info in enumerate(self._infos):
+            out = {key: value.copy() for key, value in info.items()}
+            if final is not None:
+                out[FINAL_OBS] = self._format(final[0][k], self.possible_agents[k])
+                out["_" + FINAL_OBS] = done.copy()
+                out[FINAL_INFO] = final[1][k]
+                out["_" + FINAL_INFO] = done.copy()
+            out_infos.append(out)
+        agents = self.possible_agents
+        return (self._per_agent(self._observations), {a: r for a, r in zip(agents, rewards)},
+                {a: terminated.copy() for a in agents}, {a: truncated.copy() for a in agents},
+                {a: info for a, info in zip(agents, out_infos)})
+
+    def state(self) -> np.ndarray:
+        """Every copy's full state, (N, state_dim) float32 (layout ``state_layout``)."""
+        if self._physics is None:
+            return np.stack([env.state() for env in self._envs])
+        s = self._physics.readouts()
+        n = self.num_envs
+        target = self._template.task._target_state
+        state = np.concatenate([
+            s.robot_positions.reshape(n, -1), s.robot_velocities.reshape(n, -1), s.cable_forces.reshape(n, -1),
+            s.load_position, s.load_quaternion, s.load_velocity, s.load_angular_velocity,
+            np.broadcast_to(target, (n, target.size))], axis=1).astype(np.float32)
+        if not np.isfinite(state).all():
+            state = np.clip(np.nan_to_num(state, nan=0.0), self.state_space.low, self.state_space.high)
+        return state
+
+    def close(self) -> None:
+        """Release the batch and the copies."""
+        if self._physics is not None:
+            self._physics.close()
+        for env in self._envs:
+            env.close()
+        self._template.close()
+
+    def __repr__(self) -> str:
+        return (f"BatchedCableEnv(num_envs={self.num_envs}, backend={self.backend!r}, "
+                f"num_threads={self.num_threads})")
+
+    # ------------------------------------------------------------------ stepping
+    def _step_batch(self, commands: np.ndarray):
+        physics, task = self._physics, self._task
+        assert physics is not None and task is not None
+        physics.write_commands(commands.reshape(self.num_envs, -1))
+        failed = physics.step(self.frame_skip)
+        time = (self._steps + 1) * self.dt
+        s = physics.readouts()
+        with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
+            tensions = task.tensions(s.cable_forces)
+            storage = task.storage(s, tensions)
+            diverged = failed | ~np.isfinite(storage) | physics.diverged(time)
+            codes = task.termination_codes(s, tensions)
+            observations = task.observe(s, self._rngs, clip=codes != 0)
+            rewards, infos = task.evaluate(s, tensions, storage, commands, self._previous if self._rate else None,
+                                           codes, time)
+        if self._rate:
+            self._previous = commands.copy()
+        if diverged.any():
+            codes = np.where(diverged, NON_FINITE_CODE, codes)
+            for k in range(len(self.possible_agents)):
+                observations[k][diverged] = self._observations[k][diverged]
+                rewards[k] = np.where(diverged, 0.0, rewards[k])
+                info, last = infos[k], self._infos[k]
+                for key in info:
+                    if key.startswith("reward_term_"):
+                        info[key] = np.where(diverged, 0.0, info[key])
+                    elif key not in ("time", "termination_code", "is_success"):
+                        info[key] = np.where(diverged, last[key], info[key])
+                info["is_success"] = info["is_success"] & ~diverged
+                info["termination_code"] = codes
+        return observations, rewards, codes, infos
+
+    def _step_loop(self, commands: np.ndarray):
+        agents = self.possible_agents
+        n, k = self.num_envs, len(agents)
+        observations = [np.empty_like(obs) for obs in self._observations]
+        rewards = [np.empty(n) for _ in agents]
+        codes = np.zeros(n, np.int64)
+        infos = [{key: np.empty_like(value) for key, value in info.items()} for info in self._infos]
+        for i, env in enumerate(self._envs):
+            obs, reward, _, _, info = env.step({a: commands[i, j] for j, a in enumerate(agents)})
+            for j in range(k):
+                a = agents[j]
+                observations[j][i] = obs[a]
+                rewards[j][i] = reward[a]
+                for key, value in info[a].items():
+                    infos[j][key][i] = value
+            codes[i] = info[agents[0]]["termination_code"]
+        return observations, rewards, codes, infos
+
+    # ------------------------------------------------------------------ resets
+    def _start_copy(self, i: int, rng: np.random.Generator, options: Optional[dict]):
+        """Copy i's episode start by the single env's reset code: ``(observations, infos, state)``
+        (infos numeric; state: the MuJoCo integration state, or None for the loop backend)."""
+        env = self._envs[i] if self._envs else self._template
+        env._rng = rng  # the copy's generator continues, as a single env's reset() without a seed
+        observations, infos = env.reset(options=options)
+        row = None if self._physics is None else self._physics.state_of(self._template.data)
+        return observations, infos, row
+
+    def _commit_starts(self, rows: Sequence[int], starts: Sequence[tuple]) -> None:
+        if self._physics is not None:
+            self._physics.load_states(rows, np.stack([start[2] for start in starts]))
+
+    def _autoreset(self, rows: np.ndarray):
+        """Reset the finished copies `rows`; return the final observations and infos (per agent,
+        (N, ...) arrays, zeros outside `rows`)."""
+        final_obs = [np.zeros_like(obs) for obs in self._observations]
+        final_info = [{key: np.zeros_like(value) for key, value in info.items()} for info in self._infos]
+        for k in range(len(self.possible_agents)):
+            final_obs[k][rows] = self._observations[k][rows]
+            for key, value in self._infos[k].items():
+                final_info[k][key][rows] = value[rows]
+        starts = [self._start_copy(int(i), self._rngs[int(i)], None) for i in rows]
+        observations = [obs.copy() for obs in self._observations]
+        infos = [{key: value.copy() for key, value in info.items()} for info in self._infos]
+        for start, i in zip(starts, rows):
+            for k, a in enumerate(self.possible_agents):
+                observations[k][i] = start[0][a]
+                for key, value in start[1][a].items():
+                    infos[k][key][i] = value
+        self._observations, self._infos = observations, infos
+        self._commit_starts([int(i) for i in rows], starts)
+        self._steps[rows] = 0
+        self._previous[rows] = np.nan
+        return final_obs, final_info
+
+    # ------------------------------------------------------------------ parsing and formats
+    def _parse_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """(N, R, 3) float64 clipped commands, or ValueError naming the agent."""
+        agents = self.possible_agents
+        if not isinstance(actions, Mapping):
+            raise ValueError(f"actions must be a dict {{agent: array of shape ({self.num_envs}, 3)}}, "
+                             f"got {type(actions).__name__}")
+        unknown = sorted(quote(a) for a in set(actions) - set(agents))
+        missing = sorted(set(agents) - set(actions))
+        if unknown or missing:
+            raise ValueError(f"actions need exactly the agents {agents}; missing {missing}, "
+                             f"unknown [{', '.join(unknown)}]")
+        commands = np.empty((self.num_envs, len(agents), 3))
+        for j, agent in enumerate(agents):
+            try:
+                value = np.asarray(actions[agent])
+            except (TypeError, ValueError, OverflowError):
+                raise ValueError(f"actions of {agent!r} are not numeric: {quote(actions[agent])}") from None
+            if value.dtype.kind not in "fiu":
+                raise ValueError(f"actions of {agent!r} must be real numbers, got dtype {value.dtype}")
+            if value.shape != (self.num_envs, 3):
+                raise ValueError(f"actions of {agent!r} have shape {value.shape}; expected ({self.num_envs}, 3)")
+            if not np.isfinite(value).all():
+                bad = np.flatnonzero(~np.isfinite(value).all(axis=1))
+                raise ValueError(f"actions of {agent!r} are not finite in copies {bad[:5].tolist()}")
+            commands[:, j] = value
+        # The single env clips a float32 action after widening it to float64, as here.
+        return np.clip(commands, -1.0, 1.0)
+
+    def _format(self, observations: np.ndarray, agent: str) -> np.ndarray:
+        """An agent's (N, d) observations in the env's ``observation_format``."""
+        if self._shared_size is None:
+            return observations.copy()
+        n = observations.shape[0]
+        out = np.zeros((n, self._shared_size + len(self.possible_agents)), np.float32)
+        out[:, :observations.shape[1]] = observations
+        out[:, self._shared_size + self.possible_agents.index(agent)] = 1.0
+        return out
+
+    def _per_agent(self, observations: List[np.ndarray]) -> Dict[str, np.ndarray]:
+        return {a: self._format(obs, a) for a, obs in zip(self.possible_agents, observations)}
+
+    def _known(self, agent: str) -> str:
+        if not isinstance(agent, str) or agent not in self.action_spaces:
+            raise ValueError(f"unknown agent {quote(agent)}; expected one of {self.possible_agents}")
+        return agent
+
+    def _seeds(self, seed: Any) -> Optional[List[int]]:
+        if seed is None:
+            return None
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+            if seed < 0:
+                raise ValueError(f"seed={quote(seed)} must be a non-negative integer or None")
+            return [int(seed) + i for i in range(self.num_envs)]
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = list(seed)
+            if len(seeds) != self.num_envs or not all(
+                    isinstance(s, (int, np.integer)) and not isinstance(s, (bool, np.bool_)) and s >= 0 for s in seeds):
+                raise ValueError(f"seed must be None, a non-negative int or {self.num_envs} non-negative ints; "
+                                 f"got {quote(seed)}")
+            return [int(s) for s in seeds]
+        raise ValueError(f"seed={quote(seed)} must be None, a non-negative int or one per copy")
+
+
+def _count(name: str, value: Any, limit: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}={quote(value)} must be a whole number")
+    if not 1 <= value <= limit:
+        raise ValueError(f"{name}={int(value)} must lie in [1, {limit}]")
+    return int(value)
