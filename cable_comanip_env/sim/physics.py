@@ -105,13 +105,21 @@ class CablePhysics:
 
         self.anchor_sensors = sensor_slice([f"anchor_{a}_position" for a in self.agents])
         self.axis_sensor = sensor_slice(["load_axis"])
-        self.ctrl = self.data.ctrl  # a view; written by the robot model
         self._shape = (n, 3)
         self._half_timestep = 0.5 * float(m.opt.timestep)
         bad = sorted(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                       mujoco.mjtWarning.mjWARN_BADQACC))
         self._bad_state_warnings = _contiguous(bad, "MuJoCo's bad-state warnings")
-        self._warning_counts = self.data.warning.number  # a view of MjData's warning counters
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views of the MjData arrays the hot path reads (fetching one from ``data`` costs a
+        binding call each time; the arrays live as long as the MjData)."""
+        data = self.data
+        self.ctrl = data.ctrl  # a view; written by the robot model
+        self._warning_counts = data.warning.number  # MjData's warning counters
+        self._qpos, self._qvel = data.qpos, data.qvel
+        self._spring, self._sensordata = data.qfrc_spring, data.sensordata
 
     # ----------------------------------------------------------------- stepping
     def forward(self) -> None:
@@ -158,7 +166,8 @@ class CablePhysics:
     def bad_state_warnings(self) -> int:
         """How many times MuJoCo has flagged a non-finite or huge (> 1e10) position, velocity
         or acceleration since the last :meth:`set_state` (it then resets the data and carries on)."""
-        return sum(self._warning_counts.tolist()[self._bad_state_warnings])
+        counts = self._warning_counts.tolist()[self._bad_state_warnings]
+        return counts[0] + counts[1] + counts[2]
 
     def was_reset(self, expected_time: float) -> bool:
         """True if MuJoCo reset the data during the last steps (the simulation diverged).
@@ -172,25 +181,22 @@ class CablePhysics:
 
     def snapshot(self) -> Snapshot:
         """All per-step read-outs in one pass, as Python floats (the env's hot path)."""
-        data = self.data
-        q = data.qpos.tolist()
-        v = data.qvel.tolist()
         if not self._robot_slices:
             return self._snapshot_indexed()
-        spring = data.qfrc_spring[self.robot_dofs].tolist()
-        sensors = data.sensordata.tolist()
+        q = self._qpos.tolist()
+        v = self._qvel.tolist()
+        sensors = self._sensordata.tolist()
         return Snapshot(
-            q[self.robot_qpos], v[self.robot_dofs], [-x for x in spring],
+            q[self.robot_qpos], v[self.robot_dofs], [-x for x in self._spring.tolist()[self.robot_dofs]],
             q[self.load_position_qpos], v[self.load_velocity_dofs], v[self.load_angular_velocity_dofs],
             sensors[self.axis_sensor], sensors[self.anchor_sensors])
 
     def _snapshot_indexed(self) -> Snapshot:
         """:meth:`snapshot` for robots whose states are not contiguous across robots."""
-        data = self.data
-        q = data.qpos.tolist()
-        v = data.qvel.tolist()
-        spring = data.qfrc_spring.tolist()
-        sensors = data.sensordata.tolist()
+        q = self._qpos.tolist()
+        v = self._qvel.tolist()
+        spring = self._spring.tolist()
+        sensors = self._sensordata.tolist()
         return Snapshot(
             [q[i] for i in self._robot_q_list], [v[i] for i in self._robot_v_list],
             [-spring[i] for i in self._robot_v_list],
@@ -199,13 +205,13 @@ class CablePhysics:
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        del state["ctrl"], state["_warning_counts"]
+        for view in ("ctrl", "_warning_counts", "_qpos", "_qvel", "_spring", "_sensordata"):
+            del state[view]
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        self.ctrl = self.data.ctrl
-        self._warning_counts = self.data.warning.number
+        self._bind_views()
 
     # ----------------------------------------------------------------- read-outs
     @property
