@@ -30,6 +30,8 @@ from cable_comanip_env.task.quantities import TaskQuantities
 from cable_comanip_env.task.disturbances import Disturbances, EpisodeDraw
 from cable_comanip_env.task.references import make_reference
 from cable_comanip_env.task.rewards import RewardFunction
+from cable_comanip_env.task.rewards import attitude_error as _attitude_error
+from cable_comanip_env.task.rewards import position_error as _position_error
 from cable_comanip_env.task.sensors import MeasurementModel
 from cable_comanip_env.task.termination import TerminationCheck, TerminationReason
 
@@ -61,6 +63,8 @@ class CableTask:
         self.disturbances = Disturbances(config)
         first = self.observation_spaces[self.agents[0]]
         self.check_termination = TerminationCheck(config, first.low[:3].tolist(), first.high[:3].tolist())
+        # (agent, offset of its robot in the snapshot's 3N lists, observation size) in agent order
+        self._observation_rows = [(a, 3 * i, self.observation_spaces[a].shape[0]) for i, a in enumerate(self.agents)]
         self._bounds = [(self.observation_spaces[a].low, self.observation_spaces[a].high) for a in self.agents]
         self._target_state = np.concatenate([
             self.target.load_position, quaternion_from_rpy(task.target_rpy), [self.target.internal_force]])
@@ -131,9 +135,10 @@ class CableTask:
         p, v, f = snapshot.robot_positions, snapshot.robot_velocities, snapshot.cable_forces
         commands = self.reference.commands_at(time)
         observations = {}
-        for i, agent in enumerate(self.agents):
-            j = 3 * i
-            observations[agent] = np.array(p[j:j + 3] + v[j:j + 3] + f[j:j + 3] + commands[i], dtype=np.float32)
+        fromiter, float32 = np.fromiter, np.float32
+        for (agent, j, size), command in zip(self._observation_rows, commands):
+            # fromiter rounds each float to float32 as np.array(list, float32) does, in less time
+            observations[agent] = fromiter(p[j:j + 3] + v[j:j + 3] + f[j:j + 3] + command, float32, size)
         if self.sensors.active:
             self.sensors.apply(observations, rng)
             clip = True
@@ -157,9 +162,11 @@ class CableTask:
             thrusts: each robot's thrust magnitude [N] (see ``CablePhysics.thrusts``).
         """
         quantities = self.quantities
-        position_error = quantities.position_error(snapshot.load_position)
-        attitude_error = quantities.attitude_error(snapshot.load_axis)
-        to_reference = self.reference.reference_errors(snapshot.load_position, snapshot.load_axis, time)
+        load_position, load_axis = snapshot.load_position, snapshot.load_axis
+        position_error = _position_error(load_position, quantities.target_position)
+        attitude_error = _attitude_error(load_axis, quantities.target_axis)
+        reference = self.reference
+        to_reference = None if not reference.moving else reference.reference_errors(load_position, load_axis, time)
         reference_position_error, reference_attitude_error = (
             (position_error, attitude_error) if to_reference is None else to_reference)
         shared = {
@@ -167,7 +174,7 @@ class CableTask:
             "load_attitude_error": attitude_error,
             "reference_position_error": reference_position_error,
             "reference_attitude_error": reference_attitude_error,
-            "load_pitch_yaw_error": quantities.pitch_yaw_error(snapshot.load_axis),
+            "load_pitch_yaw_error": quantities.pitch_yaw_error(load_axis),
             "internal_force": quantities.internal_force_of(snapshot.cable_forces),
             "storage": storage,
             "is_success": position_error < self._success_position and attitude_error < self._success_attitude,
@@ -179,12 +186,10 @@ class CableTask:
             self.reward.reset()
         else:
             agent_rewards, terms = self.reward(position_error, attitude_error, actions, tensions, storage)
-        infos: Dict[str, dict] = {}
-        rewards: Dict[str, float] = {}
-        for agent, tension, thrust, agent_terms, reward in zip(self.agents, tensions, thrusts, terms, agent_rewards):
-            infos[agent] = {**shared, "cable_tension": tension, "thrust": thrust, "reward_terms": agent_terms}
-            rewards[agent] = reward
-        return infos, rewards
+        # One dict per agent: the shared entries, then its own three in one literal.
+        infos = {agent: {**shared, "cable_tension": tension, "thrust": thrust, "reward_terms": agent_terms}
+                 for agent, tension, thrust, agent_terms in zip(self.agents, tensions, thrusts, terms)}
+        return infos, dict(zip(self.agents, agent_rewards))
 
     def diverged_infos(self, last_infos: Dict[str, dict], time: float) -> Dict[str, dict]:
         """The infos of a step on which MuJoCo diverged: the last finite metrics, zero reward terms,

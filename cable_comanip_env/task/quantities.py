@@ -19,10 +19,13 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 from cable_comanip_env.core.energy import alignment_gain, storage_offset
-from cable_comanip_env.core.frames import pitch_yaw_of_axis, wrap_angle
+from cable_comanip_env.core.frames import pitch_yaw_of_axis
 from cable_comanip_env.core.params import EnvConfig, SystemModel
 from cable_comanip_env.core.statics import Equilibrium
 from cable_comanip_env.task.rewards import attitude_error, position_error
+
+
+_TWO_PI = 2.0 * math.pi
 
 
 def _diagonal_or_none(matrix) -> Optional[List[float]]:
@@ -41,6 +44,7 @@ class TaskQuantities:
 
     def __init__(self, config: EnvConfig, target: Equilibrium):
         self.robots = len(config.robots)
+        self._starts = range(0, 3 * self.robots, 3)
         self.target_position = target.load_position.tolist()
         self.target_axis = target.load_rotation[:, 0].tolist()
         self.target_pitch, self.target_yaw = pitch_yaw_of_axis(self.target_axis)
@@ -80,12 +84,18 @@ class TaskQuantities:
 
     def pitch_yaw_error(self, axis: Sequence[float]) -> float:
         """|Δpitch| + |Δyaw| of the beam axis [rad]."""
-        pitch, yaw = pitch_yaw_of_axis(axis)
-        return abs(wrap_angle(pitch - self.target_pitch)) + abs(wrap_angle(yaw - self.target_yaw))
+        # pitch_yaw_of_axis and wrap_angle of core.frames, inlined (the same operations: bit-equal).
+        x, y, z = axis
+        pi = math.pi
+        pitch_error = (math.atan2(-z, math.hypot(x, y)) - self.target_pitch + pi) % _TWO_PI - pi
+        yaw_error = (math.atan2(y, x) - self.target_yaw + pi) % _TWO_PI - pi
+        return abs(pitch_error) + abs(yaw_error)
 
     def tensions(self, forces: Sequence[float]) -> List[float]:
         """|f_i| of every cable [N]."""
-        return [math.hypot(forces[j], forces[j + 1], forces[j + 2]) for j in range(0, len(forces), 3)]
+        hypot = math.hypot
+        starts = self._starts if len(forces) == 3 * self.robots else range(0, len(forces), 3)
+        return [hypot(forces[j], forces[j + 1], forces[j + 2]) for j in starts]
 
     def internal_force_of(self, forces: Sequence[float]) -> float:
         """Eq. (5), t_L = ½ (f_1 - f_2) · R̄_L e1 [N], of the master's (1) and the first slave's (2) cables."""
@@ -108,10 +118,10 @@ class TaskQuantities:
         work = 0.0
         if self.diagonal_gains is not None:
             m, k = self.diagonal_gains
-            for j in range(3 * self.robots):
-                e = pr[j] - p[j]
-                twice_kinetic += m[j] * v[j] * v[j] + k[j] * e * e
-                work += (p[j] - b[j]) * f[j]
+            for target_j, p_j, v_j, b_j, f_j, m_j, k_j in zip(pr, p, v, b, f, m, k):
+                e = target_j - p_j
+                twice_kinetic += m_j * v_j * v_j + k_j * e * e
+                work += (p_j - b_j) * f_j
         else:
             for i in range(self.robots):
                 s = slice(3 * i, 3 * i + 3)

@@ -285,11 +285,14 @@ for bit (the same sum in the same order).
         if self._rate:
             self._previous = [tuple(action) for action in actions]  # a copy: callers may reuse their buffers
         if self.team:  # every per-robot term is the mean over agents
-            terms = {"position_error": position_error, "attitude_error": attitude_error, "effort": effort(actions)}
+            team_effort = effort(actions)
+            terms = {"position_error": position_error, "attitude_error": attitude_error, "effort": team_effort}
             # Summed left to right in the order of TERMS, as weighted_reward does.
-            total = w_position * position_error + w_attitude * attitude_error + w_effort * terms["effort"]
+            total = w_position * position_error + w_attitude * attitude_error + w_effort * team_effort
             if self._extra:
                 total = self._add_extras(terms, total, actions, previous, tensions, self.bands, storage)
+            if n == 2:  # the env's team: no list comprehension for one copy
+                return [-total, -total], [terms, terms.copy()]
             return [-total] * n, [terms] + [terms.copy() for _ in range(n - 1)]
         shared = w_position * position_error + w_attitude * attitude_error
         rewards, all_terms = [], []
