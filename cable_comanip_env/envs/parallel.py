@@ -152,6 +152,7 @@ class CableComanipEnv(ParallelEnv):
         self.render_mode = render_mode
         task = self.config.task
         self.possible_agents = list(self.config.agents)
+        self._agent_set = frozenset(self.possible_agents)
         self.agents: List[str] = []
         self.physics = CablePhysics(self.config, make_robot_model(self.config.robot_model.value))
         self.task = CableTask(self.config)
@@ -308,7 +309,7 @@ class CableComanipEnv(ParallelEnv):
         Raises ValueError (naming the agent) before anything changes.
         """
         agents = self.possible_agents
-        if type(actions) is not dict or len(actions) != len(agents) or any(a not in actions for a in agents):
+        if type(actions) is not dict or actions.keys() != self._agent_set:
             # Slow path: any mapping with exactly the agents is fine; say what is wrong otherwise.
             if not isinstance(actions, Mapping):
                 raise ValueError(f"actions must be a dict {{agent: array of shape (3,)}}, "
@@ -355,7 +356,7 @@ class CableComanipEnv(ParallelEnv):
         if terminated or truncated:
             self.agents = []
         agents = self.possible_agents
-        return (observations, rewards, {a: terminated for a in agents}, {a: truncated for a in agents}, infos)
+        return (observations, rewards, dict.fromkeys(agents, terminated), dict.fromkeys(agents, truncated), infos)
 
     def _end_diverged(self, time: float):
         """MuJoCo diverged: end the episode with the last finite observations and metrics (reward 0)."""
