@@ -16,11 +16,14 @@ env), returning row for row exactly what the one-observation call returns.
 
 from __future__ import annotations
 
-from typing import Dict, Mapping
+from typing import Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
 from cable_comanip_env.core.params import EnvConfig
+
+#: The observation dtypes the diagonal fast path takes (float32, the env's; float64).
+_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 class AdmittanceAgent:
@@ -41,6 +44,15 @@ class AdmittanceAgent:
         #: The observation size the layout describes (``act_batch`` checks its rows against it).
         self.observation_size = max(s.stop for s in layout.values())
         self.saturated = 0
+        # Diagonal M_A^-1, B_A and K_A (the paper's gains): the one-observation call runs on Python
+        # floats, which gives what the matrix products give (a diagonal matrix times a vector is
+        # one rounded product per component, the zeros add nothing) at a fraction of the cost.
+        matrices = (self.inverse_inertia, -self.damping, self.stiffness)
+        self._diagonals: Optional[Tuple[List[float], ...]] = None
+        if all(np.array_equal(m, np.diag(np.diag(m))) for m in matrices) and all(
+                s.step in (None, 1) and s.stop - s.start == 3 for s in self.slices):
+            self._diagonals = tuple(np.diag(m).tolist() for m in matrices)
+        self._starts = tuple(s.start for s in self.slices)
 
     def acceleration(self, observation: np.ndarray) -> np.ndarray:
         """u_Ri [m/s^2], world frame."""
@@ -50,10 +62,25 @@ class AdmittanceAgent:
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """The normalised action, float32 (3,)."""
+        if (self._diagonals is not None and type(observation) is np.ndarray
+                and observation.shape == (self.observation_size,) and observation.dtype in _FLOATS):
+            return self._diagonal_action(observation.tolist())
         action = self.acceleration(observation) * self.scale
         if np.abs(action).max() > 1.0:
             self.saturated += 1
         return action.astype(np.float32)
+
+    def _diagonal_action(self, x: List[float]) -> np.ndarray:
+        """``__call__`` for diagonal gains, on the observation's floats: the same operations in the
+        same order as the matrix form, u_j = m_j ((-b_j v_j - k_j p_j) - f_j + pi_j), times the scale."""
+        inverse_inertia, damping, stiffness = self._diagonals  # type: ignore[misc]  # damping is -B_A
+        p, v, f, pi = self._starts
+        scale = self.scale
+        action = [inverse_inertia[j] * (damping[j] * x[v + j] - stiffness[j] * x[p + j] - x[f + j] + x[pi + j])
+                  * scale for j in range(3)]
+        if max(abs(action[0]), abs(action[1]), abs(action[2])) > 1.0:
+            self.saturated += 1
+        return np.fromiter(action, np.float32, 3)
 
     def acceleration_batch(self, observations: np.ndarray) -> np.ndarray:
         """u_Ri [m/s^2], world frame, for each row of an (n, obs_dim) array: (n, 3) float64.

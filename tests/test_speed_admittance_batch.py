@@ -34,23 +34,61 @@ def test_act_batch_equals_act_row_by_row(observation_format):
         assert np.any(actions[agent] != 0.0)
 
 
+#: Full (non-diagonal) symmetric gains of the master, positive definite.
+FULL_GAINS = {"gains__master__inertia": [[2.0, 0.3, 0.0], [0.3, 1.5, 0.1], [0.0, 0.1, 1.0]],
+              "gains__master__damping": [[1.0, 0.2, 0.0], [0.2, 1.0, 0.0], [0.0, 0.0, 2.0]],
+              "gains__master__stiffness": [[0.5, 0.1, 0.0], [0.1, 0.4, 0.0], [0.0, 0.0, 0.3]]}
+
+
+def _large_observations(size, rows=500, seed=5):
+    """float32 observations from 1e-3 to 30 in magnitude: many rows saturate, many do not."""
+    rng = np.random.default_rng(seed)
+    return (rng.normal(size=(rows, size)) * 10.0 ** rng.uniform(-3, 1.5, size=(rows, 1))).astype(np.float32)
+
+
 def test_act_batch_equals_act_for_general_gains_and_saturated_rows():
-    """Full (non-diagonal) gains and observations large enough to saturate: still bit-equal, and
-    the saturation count is what the one-observation calls count."""
-    env = cable_comanip_env.parallel_env()
-    rng = np.random.default_rng(5)
+    """Full gains and observations large enough to saturate: still bit-equal, and the saturation
+    count is what the one-observation calls count."""
+    env = cable_comanip_env.parallel_env(**FULL_GAINS)
     layout = env.observation_layout("master")
     agent = AdmittanceAgent(env.config, "master", layout)
     reference = AdmittanceAgent(env.config, "master", layout)
-    gains = (np.linalg.inv(rng.normal(size=(3, 3)) + 3.0 * np.eye(3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3)))
-    for candidate in (agent, reference):
-        candidate.inverse_inertia, candidate.damping, candidate.stiffness = (g.copy() for g in gains)
-    observations = rng.normal(size=(500, agent.observation_size)) * 10.0 ** rng.uniform(-3, 1.5, size=(500, 1))
-    actions = agent.act_batch(observations.astype(np.float32))
-    single = np.stack([reference(row) for row in observations.astype(np.float32)])
+    assert reference._diagonals is None  # the matrix form
+    observations = _large_observations(agent.observation_size)
+    actions = agent.act_batch(observations)
+    single = np.stack([reference(row) for row in observations])
     np.testing.assert_array_equal(actions, single)
     assert 0 < reference.saturated < 500
     assert agent.saturated == reference.saturated
+
+
+@pytest.mark.parametrize("agent_name", AGENTS)
+def test_the_diagonal_fast_path_is_the_matrix_form(agent_name):
+    """The paper's diagonal gains take the Python-float path; it gives the matrix form's float32
+    actions and saturation count exactly (float32 and float64 observations alike)."""
+    env = cable_comanip_env.parallel_env(gains__slave__damping=[[0.5, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 3.0]])
+    agent = AdmittanceAgent(env.config, agent_name, env.observation_layout(agent_name))
+    assert agent._diagonals is not None
+    observations = _large_observations(agent.observation_size, seed=8)
+    matrix_saturated = 0
+    for row in observations:
+        expected64 = agent.acceleration(row) * agent.scale
+        matrix_saturated += bool(np.abs(expected64).max() > 1.0)
+        expected = expected64.astype(np.float32)
+        np.testing.assert_array_equal(agent(row), expected)
+        np.testing.assert_array_equal(agent(row.astype(np.float64)), expected)
+        assert agent(row).dtype == np.float32 and agent(row).shape == (3,)
+    assert 0 < matrix_saturated < len(observations)
+    assert agent.saturated == 4 * matrix_saturated  # four calls per row above
+
+
+def test_other_inputs_take_the_matrix_form():
+    env = cable_comanip_env.parallel_env()
+    agent = AdmittanceAgent(env.config, "slave", env.observation_layout("slave"))
+    row = _large_observations(agent.observation_size, rows=1)[0]
+    for other in (row.tolist(), row.astype(np.float16)):
+        expected = (agent.acceleration(other) * agent.scale).astype(np.float32)
+        np.testing.assert_array_equal(agent(other), expected)
 
 
 def test_act_batch_of_one_row_and_of_none():
