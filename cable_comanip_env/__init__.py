@@ -8,6 +8,12 @@ Cables: The Role of Internal Force for Equilibria, Stability, and Passivity", RA
     >>> env = cable_comanip_env.parallel_env(internal_force=1.5)
     >>> observations, infos = env.reset(seed=0)
 
+Many copies at once, stepped in one MuJoCo call, with arrays in and out
+(:mod:`cable_comanip_env.envs.batched`)::
+
+    >>> batch = cable_comanip_env.batched_env(64)
+    >>> observations, infos = batch.reset(seed=0)   # observations["slave"].shape == (64, 15)
+
 Importing the package registers the Gymnasium views :data:`GYM_IDS`
 (``CableComanip/SlaveOnly-v0``, ``MasterOnly-v0``, ``Centralized-v0``; see
 :mod:`cable_comanip_env.envs.views`). Reward wrappers: :mod:`cable_comanip_env.reward_wrappers`;
@@ -23,6 +29,7 @@ from pettingzoo.utils.conversions import parallel_to_aec
 
 from cable_comanip_env._version import __version__
 from cable_comanip_env.core.config import available_scenarios, load_config
+from cable_comanip_env.envs.batched import BatchedCableEnv, batched_env
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.core.params import AGENTS, ConfigError, EnvConfig
 from cable_comanip_env.envs.registration import GYM_IDS, register_envs
@@ -53,5 +60,5 @@ def env(scenario: Any = "paper_regulation", render_mode=None, info_format: str =
                                         observation_format=observation_format, max_cycles=max_cycles, **overrides))
 
 
-__all__ = ["AGENTS", "GYM_IDS", "TERMINATION_REASONS", "CableComanipEnv", "ConfigError", "EnvConfig",
-           "available_scenarios", "env", "load_config", "parallel_env", "raw_env", "__version__"]
+__all__ = ["AGENTS", "GYM_IDS", "TERMINATION_REASONS", "BatchedCableEnv", "CableComanipEnv", "ConfigError", "EnvConfig",
+           "available_scenarios", "batched_env", "env", "load_config", "parallel_env", "raw_env", "__version__"]

@@ -142,6 +142,7 @@ class BatchedCableEnv:
         self._observations: List[np.ndarray] = []
         self._infos: List[Dict[str, np.ndarray]] = []
         self._previous = np.full((n, len(self.possible_agents), 3), np.nan)
+        self._closed = False
 
     # ------------------------------------------------------------------ API
     def observation_space(self, agent: str) -> spaces.Box:
@@ -170,6 +171,8 @@ class BatchedCableEnv:
         Raises:
             ValueError: a bad seed or options; nothing changes then.
         """
+        if self._closed:
+            raise RuntimeError("reset() on a closed BatchedCableEnv; build a new one")
         seeds = self._seeds(seed)
         parse_initial_state(options, self.possible_agents)  # refuses bad options before anything changes
         rngs = list(self._rngs) if seeds is None else [np.random.default_rng(s) for s in seeds]
@@ -219,7 +222,7 @@ class BatchedCableEnv:
             final = self._autoreset(np.flatnonzero(done))
         out_infos = []
         for k, info in enumerate(self._infos):
-            out = {key: value.copy() for key, value in info.items()}
+            out: Dict[str, Any] = dict(info)  # new arrays at every step; the env never writes into them later
             if final is not None:
                 out[FINAL_OBS] = self._format(final[0][k], self.possible_agents[k])
                 out["_" + FINAL_OBS] = done.copy()
@@ -247,9 +250,9 @@ class BatchedCableEnv:
         return state
 
     def close(self) -> None:
-        """Release the batch and the copies."""
-        if self._physics is not None:
-            self._physics.close()
+        """Release the copies; the env cannot step afterwards (a closed env refuses reset and step)."""
+        self.agents = []
+        self._closed = True
         for env in self._envs:
             env.close()
         self._template.close()

@@ -74,7 +74,7 @@ class BatchedPhysics:
         self.model = template.model
         self.num_envs = num_envs
         self.num_threads = num_threads
-        self.batch = Batch(self.model, nsim=num_envs, nthread=num_threads)
+        self.batch = Batch(self.model, nsim=num_envs, nthread=num_threads, persistent=True)
         self.robots = len(template.agents)
         # State fields are live views of the rows; outputs are refreshed after every call.
         self.qpos, self.qvel, self.ctrl = self.batch.bind("qpos"), self.batch.bind("qvel"), self.batch.bind("ctrl")
@@ -149,10 +149,6 @@ class BatchedPhysics:
             load_angular_velocity=v[:, t.load_angular_velocity_dofs].copy(),
             load_axis=sensors[:, t.axis_sensor].copy(),
             anchors=sensors[:, t.anchor_sensors].reshape(n, r, 3))
-
-    def close(self) -> None:
-        """Release the batch's threads and memory."""
-        self.batch = None  # type: ignore[assignment]
 
 
 def _ctrl_columns(robot_model, model: mujoco.MjModel, size: int) -> slice:

@@ -151,23 +151,22 @@ class BatchedTask:
 
     def termination_codes(self, s: BatchReadouts, tensions: np.ndarray) -> np.ndarray:
         """The first violated limit of each copy as a termination code, (N,) int64 (0: none), in
-        ``TerminationCheck``'s order (cable, collision, beam, load workspace, robot workspace, speed)."""
+        ``TerminationCheck``'s order (cable, collision, beam, load workspace, robot workspace, speed).
+
+        Each limit is tested as ``TerminationCheck`` tests it; the cheap tests come first and the
+        beam's segment distance is computed only for copies with a robot within reach of the beam.
+        """
         p = s.robot_positions
+        n = len(p)
         broken = (tensions > self.breaking).any(axis=1)
-        collision = np.zeros(len(p), bool)
+        collision = np.zeros(n, bool)
         for i, j, clearance in self.pairs:
             collision |= _norm(p[:, i] - p[:, j]) < clearance
-        # the beam is the segment between the first two anchors
-        a = s.anchors[:, 0]
-        d = s.anchors[:, 1] - a
-        den = (d * d).sum(axis=1)
-        rel = p - a[:, None]                                        # (N, R, 3)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            fraction = np.clip(np.einsum("nrk,nk->nr", rel, d) / den[:, None], 0.0, 1.0)
-        fraction[den == 0.0] = 0.0
-        segment = _norm(rel - fraction[:, :, None] * d[:, None])
-        near = _norm(p - s.load_position[:, None]) < self.beam_reach
-        hit = (near & (segment < self.beam_clearance)).any(axis=1)
+        near = _norm(p - s.load_position[:, None]) < self.beam_reach  # (N, R)
+        hit = np.zeros(n, bool)
+        if near.any():
+            rows = np.flatnonzero(near.any(axis=1))
+            hit[rows] = self._hits_beam(p[rows], s.anchors[rows], near[rows])
         load = s.load_position
         load_out = ~((self.load_low < load) & (load < self.load_high)).all(axis=1)
         robot_out = ~((self.robot_low < p) & (p < self.robot_high)).all(axis=(1, 2))
@@ -176,12 +175,26 @@ class BatchedTask:
                      | (np.einsum("nk,nk->n", vl, vl) > self.max_speed_sq)
                      | (np.einsum("nk,nk->n", w, w) > self.max_angular_speed_sq))
         checks = (broken, collision, hit, load_out, robot_out, overspeed)
-        codes = np.zeros(len(p), np.int64)
+        codes = np.zeros(n, np.int64)
         if not (broken | collision | hit | load_out | robot_out | overspeed).any():
             return codes  # the usual step: nothing to sort out
         for code, violated in reversed(list(zip(_CHECK_CODES, checks))):  # the earlier checks win
             codes[violated] = code
         return codes
+
+    def _hits_beam(self, p: np.ndarray, anchors: np.ndarray, near: np.ndarray) -> np.ndarray:
+        """Whether a robot near the beam is closer to it than its clearance, (n,) bool, for robot
+        positions (n, R, 3), anchors (n, R, 3) and the (n, R) near mask. The beam is the segment
+        between the first two anchors (``termination._segment_distance``)."""
+        a = anchors[:, 0]
+        d = anchors[:, 1] - a
+        den = (d * d).sum(axis=1)
+        rel = p - a[:, None]                                        # (n, R, 3)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            fraction = np.clip(np.einsum("nrk,nk->nr", rel, d) / den[:, None], 0.0, 1.0)
+        fraction[den == 0.0] = 0.0
+        segment = _norm(rel - fraction[:, :, None] * d[:, None])
+        return np.asarray((near & (segment < self.beam_clearance)).any(axis=1))
 
     # ------------------------------------------------------------------ observations
     def observe(self, s: BatchReadouts, rngs: Sequence[np.random.Generator], clip: np.ndarray) -> List[np.ndarray]:

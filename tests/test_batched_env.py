@@ -1,0 +1,325 @@
+"""The batched env (``cable_comanip_env.batched_env``) against the single env it batches.
+
+Every copy must run exactly the episodes of a single ``parallel_env(info_format="numeric")``
+reset with seed ``s + i`` and then reset without a seed after each episode: observations bit for
+bit (both come from the same MuJoCo states: the batch is documented bit-identical to a loop of
+``mj_step``), rewards and infos to 1e-10 (NumPy and Python float arithmetic round differently in
+the last bits; 1e-10 is far above that and far below any physical difference).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import cable_comanip_env
+from cable_comanip_env.envs.batched import BatchedCableEnv
+from cable_comanip_env.envs.parallel import CableComanipEnv
+
+AGENTS = ("master", "slave")
+TOLERANCE = 1e-10
+TARGET = {"load_position": [0.3, 0.3, 0.2], "load_rpy": [0.0, math.pi / 8, math.pi / 7]}
+
+
+def _assert_rows_equal(batched: dict, single: dict, row: int, what: str) -> None:
+    """One copy's numeric infos against a single env's (same keys, same values)."""
+    assert set(single) <= set(batched), f"{what}: missing keys {set(single) - set(batched)}"
+    for key, value in single.items():
+        np.testing.assert_allclose(batched[key][row], value, rtol=0, atol=TOLERANCE, err_msg=f"{what}: {key}")
+
+
+def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, steps: int = 150, seed: int = 7,
+                         scale: float = 1.5, num_threads=None) -> int:
+    """Step a batched env and one single env per copy with the same random actions; return how
+    many episodes ended (so that callers can require resets to have been exercised)."""
+    batched = cable_comanip_env.batched_env(num_envs, scenario, num_threads=num_threads, **overrides)
+    singles = [CableComanipEnv(scenario, info_format="numeric", **overrides) for _ in range(num_envs)]
+    observations, infos = batched.reset(seed=seed)
+    for i, env in enumerate(singles):
+        obs, info = env.reset(seed=seed + i)
+        for agent in AGENTS:
+            np.testing.assert_array_equal(observations[agent][i], obs[agent])
+            _assert_rows_equal(infos[agent], info[agent], i, "reset")
+    rng = np.random.default_rng(0)
+    ended = 0
+    push = {a: np.zeros((num_envs, 3)) for a in AGENTS}
+    for t in range(steps):
+        if t % 15 == 0:  # a sustained push in a random direction now and then: terminations
+            push = {a: rng.choice([-1.0, 0.0, 0.0, 1.0], (num_envs, 3)) for a in AGENTS}
+        actions = {a: (rng.uniform(-scale, scale, (num_envs, 3)) + push[a]).astype(np.float32) for a in AGENTS}
+        observations, rewards, terminations, truncations, infos = batched.step(actions)
+        for i, env in enumerate(singles):
+            obs, reward, terminated, truncated, info = env.step({a: actions[a][i] for a in AGENTS})
+            done = terminated["master"] or truncated["master"]
+            for agent in AGENTS:
+                assert terminations[agent][i] == terminated[agent] and truncations[agent][i] == truncated[agent]
+                assert abs(rewards[agent][i] - reward[agent]) <= TOLERANCE
+                assert infos[agent]["_final_obs"][i] == done if "_final_obs" in infos[agent] else not done
+                if done:
+                    np.testing.assert_array_equal(infos[agent]["final_obs"][i], obs[agent])
+                    _assert_rows_equal(infos[agent]["final_info"], info[agent], i, f"final step {t}")
+                else:
+                    np.testing.assert_array_equal(observations[agent][i], obs[agent])
+                    _assert_rows_equal(infos[agent], info[agent], i, f"step {t}")
+            if done:
+                ended += 1
+                obs, info = env.reset()
+                for agent in AGENTS:
+                    np.testing.assert_array_equal(observations[agent][i], obs[agent])
+                    _assert_rows_equal(infos[agent], info[agent], i, f"autoreset at step {t}")
+    batched.close()
+    return ended
+
+
+# ------------------------------------------------------------------------------- equality
+@pytest.mark.parametrize("scenario, overrides", [
+    ("paper_regulation", {}),
+    ("paper_noise", {}),
+    ("paper_regulation", {"reward": {"action_rate": 0.1, "tension_band": 0.2, "storage": 0.5}}),
+    ("paper_regulation", {"reward": {"action_rate": 0.1, "tension_band": 0.2, "storage": 0.5, "mode": "individual"}}),
+    ("paper_regulation", {"time_limit": 0.7, "internal_force": 0.0}),
+    ("paper_regulation", {"gains": {"slave": {"inertia": [[1.0, 0.2, 0.0], [0.2, 1.0, 0.0], [0.0, 0.0, 1.0]]}}}),
+])
+def test_each_copy_equals_a_single_env(scenario, overrides):
+    batched = cable_comanip_env.batched_env(1, scenario, **overrides)
+    assert batched.backend == "mujoco.batch" and batched.fallback_reason is None
+    assert _run_against_singles(scenario, overrides) >= 3  # episodes ended and copies were reset
+
+
+@pytest.mark.parametrize("scenario, overrides, reason", [
+    ("paper_regulation", {"robot_model": "quadrotor"}, "robot_model='quadrotor'"),
+    ("paper_transport", {}, "transport"),
+    ("paper_regulation", {"disturbances": {"force_bias": [0.1, 0.0, 0.0]}}, "force bias"),
+])
+def test_other_scenarios_run_on_the_loop_backend_with_the_same_results(scenario, overrides, reason):
+    batched = cable_comanip_env.batched_env(2, scenario, **overrides)
+    assert batched.backend == "loop" and reason in batched.fallback_reason
+    _run_against_singles(scenario, {**overrides, "time_limit": 0.5}, num_envs=2, steps=40)
+
+
+def test_the_shared_observation_format_pads_and_tags():
+    batched = cable_comanip_env.batched_env(2, observation_format="shared")
+    single = CableComanipEnv(observation_format="shared")
+    observations, _ = batched.reset(seed=3)
+    for i in range(2):
+        obs, _ = single.reset(seed=3 + i)
+        for agent in AGENTS:
+            np.testing.assert_array_equal(observations[agent][i], obs[agent])
+            assert batched.observation_space(agent) == single.observation_space(agent)
+    assert batched.observation_layout("slave")["agent_id"] == single.observation_layout("slave")["agent_id"]
+
+
+def test_threads_do_not_change_results():
+    outputs = []
+    for threads in (1, 2):
+        env = cable_comanip_env.batched_env(5, num_threads=threads)
+        env.reset(seed=1)
+        rng = np.random.default_rng(2)
+        for _ in range(30):
+            observations, rewards, *_ = env.step({a: rng.uniform(-1, 1, (5, 3)) for a in AGENTS})
+        outputs.append((observations, rewards, env.state()))
+    for agent in AGENTS:
+        np.testing.assert_array_equal(outputs[0][0][agent], outputs[1][0][agent])
+        np.testing.assert_array_equal(outputs[0][1][agent], outputs[1][1][agent])
+    np.testing.assert_array_equal(outputs[0][2], outputs[1][2])
+
+
+def test_state_is_each_copys_single_env_state():
+    batched = cable_comanip_env.batched_env(3)
+    singles = [CableComanipEnv() for _ in range(3)]
+    batched.reset(seed=4)
+    for i, env in enumerate(singles):
+        env.reset(seed=4 + i)
+    actions = {a: np.full((3, 3), 0.3, np.float32) for a in AGENTS}
+    for _ in range(5):
+        batched.step(actions)
+        for i, env in enumerate(singles):
+            env.step({a: actions[a][i] for a in AGENTS})
+    state = batched.state()
+    assert state.shape == (3,) + batched.state_space.shape and state.dtype == np.float32
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(state[i], env.state())
+
+
+# ------------------------------------------------------------------------------- seeds and resets
+def test_seeds_per_copy_and_generators_that_continue():
+    batched = cable_comanip_env.batched_env(3)
+    first, _ = batched.reset(seed=[10, 20, 30])
+    singles = [CableComanipEnv() for _ in range(3)]
+    for i, seed in enumerate([10, 20, 30]):
+        np.testing.assert_array_equal(first["master"][i], singles[i].reset(seed=seed)[0]["master"])
+    again, _ = batched.reset()  # no seed: each copy's generator continues, as a single env's
+    for i in range(3):
+        np.testing.assert_array_equal(again["master"][i], singles[i].reset()[0]["master"])
+    assert not np.array_equal(first["master"], again["master"])
+    same, _ = batched.reset(seed=10)  # an int seeds copy i with 10 + i
+    np.testing.assert_array_equal(same["master"][0], first["master"][0])
+
+
+def test_reset_options_apply_to_every_copy():
+    batched = cable_comanip_env.batched_env(2)
+    observations, infos = batched.reset(options={"initial_state": TARGET})
+    single = CableComanipEnv()
+    obs, info = single.reset(options={"initial_state": TARGET})
+    for i in range(2):
+        np.testing.assert_array_equal(observations["slave"][i], obs["slave"])
+
+
+@pytest.mark.parametrize("initial, reason", [
+    ({"robot_positions": {"master": [0.7, 0.5, 4.0], "slave": [0.0, 0.0, 1.5]}}, "cable_broken"),
+    ({"robot_positions": {"master": [0.6, 0.6, 1.0], "slave": [0.62, 0.6, 1.0]}}, "robot_collision"),
+    ({"robot_positions": {"master": [0.3, 0.3, 0.25], "slave": [0.0, 0.0, 1.5]}}, "robot_hit_beam"),
+    ({"load_position": [0.3, 0.3, 0.2], "load_velocity": [0.0, 0.0, 60.0]}, "overspeed"),
+    ({"load_position": [9.9, 0.3, 0.2]}, "load_left_workspace"),
+])
+def test_terminations_match_the_single_env(initial, reason):
+    options = {"initial_state": {**TARGET, **initial}}
+    batched = cable_comanip_env.batched_env(2)
+    single = CableComanipEnv(info_format="numeric")
+    batched.reset(seed=0, options=options)
+    single.reset(seed=0, options=options)
+    for _ in range(20):
+        zeros = {a: np.zeros(3, np.float32) for a in AGENTS}
+        _, _, terminated, _, info = single.step(zeros)
+        _, _, terminations, _, infos = batched.step({a: np.zeros((2, 3), np.float32) for a in AGENTS})
+        np.testing.assert_array_equal(terminations["master"], [terminated["master"]] * 2)
+        if terminated["master"]:
+            break
+    code = cable_comanip_env.TERMINATION_REASONS.index(reason)
+    assert info["master"]["termination_code"] == code
+    np.testing.assert_array_equal(infos["master"]["final_info"]["termination_code"], [code, code])
+    assert infos["master"]["_final_obs"].all()
+    assert (infos["master"]["termination_code"] == 0).all()  # the rows are the new episodes' resets
+
+
+def test_a_diverging_copy_ends_with_finite_numbers(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the cwd
+    batched = cable_comanip_env.batched_env(3)
+    single = CableComanipEnv(info_format="numeric")
+    batched.reset(seed=0)
+    single.reset(seed=1)
+    zeros = {a: np.zeros((3, 3), np.float32) for a in AGENTS}
+    batched.step(zeros)
+    single.step({a: zeros[a][1] for a in AGENTS})
+    batched._physics.qvel[1] = 1.0e300  # a state MuJoCo will refuse, in copy 1 only
+    single.data.qvel[:] = 1.0e300
+    observations, rewards, terminations, truncations, infos = batched.step(zeros)
+    obs, reward, terminated, _, info = single.step({a: zeros[a][1] for a in AGENTS})
+    code = cable_comanip_env.TERMINATION_REASONS.index("non_finite_state")
+    np.testing.assert_array_equal(terminations["slave"], [False, True, False])
+    for agent in AGENTS:
+        assert infos[agent]["final_info"]["termination_code"][1] == code == info[agent]["termination_code"]
+        _assert_rows_equal(infos[agent]["final_info"], info[agent], 1, "diverged")
+        np.testing.assert_array_equal(infos[agent]["final_obs"][1], obs[agent])
+        assert rewards[agent][1] == 0.0 == reward[agent]
+        assert np.isfinite(observations[agent]).all() and np.isfinite(rewards[agent]).all()
+        assert all(np.isfinite(np.asarray(v, float)).all() for v in infos[agent]["final_info"].values())
+    assert np.isfinite(batched.state()).all()
+    batched.step(zeros)  # the diverged copy was reset and runs on
+
+
+# ------------------------------------------------------------------------------- the interface
+def test_interface_exposes_the_batch():
+    env = cable_comanip_env.batched_env(4, num_threads=2)
+    assert isinstance(env, BatchedCableEnv)
+    assert env.num_envs == 4 and env.num_threads == 2 and env.frame_skip == 10 and env.dt == pytest.approx(0.02)
+    assert env.model.nq == CableComanipEnv().model.nq
+    assert env.metadata["autoreset_mode"] == "same_step"
+    assert env.possible_agents == list(AGENTS)
+    assert env.observation_space("master").shape == (18,) and env.action_space("slave").shape == (3,)
+    observations, infos = env.reset(seed=0)
+    assert observations["slave"].shape == (4, 15) and observations["slave"].dtype == np.float32
+    assert all(value.shape == (4,) for value in infos["master"].values())
+    _, rewards, terminations, truncations, infos = env.step({a: np.zeros((4, 3)) for a in AGENTS})
+    assert rewards["master"].shape == (4,) and terminations["slave"].dtype == bool
+    assert truncations["slave"].shape == (4,) and "final_obs" not in infos["master"]
+    assert all(np.asarray(value).dtype.kind in "biuf" for value in infos["master"].values())  # numbers only
+    assert "mujoco.batch" in repr(env)
+    env.close()
+
+
+def test_max_cycles_truncates_every_copy():
+    env = cable_comanip_env.batched_env(2, max_cycles=3)
+    env.reset(seed=0)
+    for step in range(3):
+        _, _, terminations, truncations, infos = env.step({a: np.zeros((2, 3)) for a in AGENTS})
+    assert truncations["master"].all() and not terminations["master"].any()
+    assert infos["master"]["_final_obs"].all() and (infos["master"]["time"] == 0.0).all()
+
+
+# ------------------------------------------------------------------------------- bad input
+def _snapshot(env: BatchedCableEnv):
+    return (env._physics.batch.state.copy(), [o.copy() for o in env._observations], env._steps.copy(),
+            [rng.bit_generator.state for rng in env._rngs])
+
+
+def _assert_unchanged(env, before):
+    after = _snapshot(env)
+    np.testing.assert_array_equal(before[0], after[0])
+    for a, b in zip(before[1], after[1]):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(before[2], after[2])
+    assert before[3] == after[3]
+
+
+@pytest.mark.parametrize("actions, match", [
+    ({"master": np.zeros((3, 3))}, "missing"),
+    ({"master": np.zeros((3, 3)), "slave": np.zeros((3, 3)), "ghost": np.zeros((3, 3))}, "unknown"),
+    ({"master": np.zeros((2, 3)), "slave": np.zeros((3, 3))}, "shape"),
+    ({"master": np.zeros((3, 3)), "slave": np.zeros(3)}, "shape"),
+    ({"master": np.full((3, 3), np.nan), "slave": np.zeros((3, 3))}, "not finite"),
+    ({"master": np.zeros((3, 3)), "slave": np.full((3, 3), np.inf)}, "not finite"),
+    ({"master": np.full((3, 3), "a"), "slave": np.zeros((3, 3))}, "real numbers"),
+    ({"master": np.zeros((3, 3), complex), "slave": np.zeros((3, 3))}, "real numbers"),
+    ({"master": [[object()] * 3] * 3, "slave": np.zeros((3, 3))}, "real numbers"),
+    (np.zeros((3, 2, 3)), "dict"),
+])
+def test_bad_actions_are_refused_and_change_nothing(actions, match):
+    env = cable_comanip_env.batched_env(3)
+    env.reset(seed=0)
+    before = _snapshot(env)
+    with pytest.raises(ValueError, match=match):
+        env.step(actions)
+    _assert_unchanged(env, before)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "3", True, [1, 2], [1, 2, -3], [0.5, 1, 2], object()])
+def test_bad_seeds_are_refused_and_change_nothing(seed):
+    env = cable_comanip_env.batched_env(3)
+    env.reset(seed=0)
+    before = _snapshot(env)
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=seed)
+    _assert_unchanged(env, before)
+
+
+def test_bad_options_are_refused_and_change_nothing():
+    env = cable_comanip_env.batched_env(3)
+    env.reset(seed=0)
+    before = _snapshot(env)
+    with pytest.raises(ValueError):
+        env.reset(options={"initial_state": {"load_position": [np.nan, 0, 0], "load_rpy": [0, 0, 0]}})
+    _assert_unchanged(env, before)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"num_envs": 0}, "num_envs"), ({"num_envs": -2}, "num_envs"), ({"num_envs": True}, "num_envs"),
+    ({"num_envs": 2.0}, "num_envs"), ({"num_envs": 10**9}, "num_envs"), ({"num_envs": "4"}, "num_envs"),
+    ({"num_envs": 2, "num_threads": 0}, "num_threads"), ({"num_envs": 2, "num_threads": 1.5}, "num_threads"),
+    ({"num_envs": 2, "observation_format": "global"}, "observation_format"),
+    ({"num_envs": 2, "no_such_field": 1.0}, "no_such_field"),
+    ({"num_envs": 2, "max_cycles": 0}, "max_cycles"),
+])
+def test_bad_constructor_arguments_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        cable_comanip_env.batched_env(**kwargs)
+
+
+def test_step_before_reset_and_unknown_agents():
+    env = cable_comanip_env.batched_env(2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step({a: np.zeros((2, 3)) for a in AGENTS})
+    with pytest.raises(ValueError, match="unknown agent"):
+        env.observation_space("ghost")
