@@ -5,6 +5,11 @@ import (Gymnasium imports the module before the colon). The episode length has o
 scenario's ``task.time_limit``: the parallel env truncates there, so the ids are registered
 without a ``TimeLimit`` wrapper (``max_episode_steps=None``) and ``gym.make(id, time_limit=60.0)``
 runs 60 s. The number of control steps of an episode is ``env.unwrapped.max_episode_steps``.
+
+Each id also has a ``vector_entry_point``, the batched view of :mod:`cable_comanip_env.envs.batched_views`:
+``gym.make_vec(id, num_envs=8, vectorization_mode="vector_entry_point", **overrides)`` steps the
+8 copies together on the batched env (Gymnasium's ``SAME_STEP`` autoreset, numeric infos), copy ``i``
+as ``gym.make(id, info_format="numeric", **overrides)`` reset with seed ``s + i``.
 """
 
 from __future__ import annotations
@@ -19,10 +24,17 @@ GYM_IDS: Dict[str, str] = {
     "CableComanip/MasterOnly-v0": "cable_comanip_env.envs.views:MasterOnlyView",
     "CableComanip/Centralized-v0": "cable_comanip_env.envs.views:CentralizedView",
 }
+#: Gymnasium id -> vector entry point (the batched view).
+VECTOR_ENTRY_POINTS: Dict[str, str] = {
+    "CableComanip/SlaveOnly-v0": "cable_comanip_env.envs.batched_views:BatchedSlaveOnlyView",
+    "CableComanip/MasterOnly-v0": "cable_comanip_env.envs.batched_views:BatchedMasterOnlyView",
+    "CableComanip/Centralized-v0": "cable_comanip_env.envs.batched_views:BatchedCentralizedView",
+}
 
 
 def register_envs() -> None:
     """Register the Gymnasium ids (idempotent)."""
     for env_id, entry_point in GYM_IDS.items():
         if env_id not in gym.registry:
-            gym.register(env_id, entry_point=entry_point, max_episode_steps=None)
+            gym.register(env_id, entry_point=entry_point, vector_entry_point=VECTOR_ENTRY_POINTS[env_id],
+                         max_episode_steps=None)

@@ -1,0 +1,171 @@
+"""The batched views (envs.batched_views): gym.make_vec(..., "vector_entry_point") equals the sync vector env
+of the single views copy for copy (obs exact, rewards 1e-9, flags, infos, final_obs/final_info), through
+terminations and truncations."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import cable_comanip_env  # noqa: F401  (registers the ids)
+from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config
+from cable_comanip_env.envs.batched import batched_env
+from cable_comanip_env.envs.batched_views import (BATCHED_VIEWS, BatchedCentralizedView, BatchedMasterOnlyView,
+                                                  BatchedSlaveOnlyView)
+from cable_comanip_env.envs.registration import GYM_IDS
+
+IDS = sorted(GYM_IDS)
+WIDTH = {"CableComanip/SlaveOnly-v0": 3, "CableComanip/MasterOnly-v0": 3, "CableComanip/Centralized-v0": 6}
+
+
+def _pair(env_id, n, **overrides):
+    batched = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **overrides)
+    sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, info_format="numeric", **overrides)
+    return batched, sync
+
+
+def _same_infos(got, want, where):
+    assert set(got) == set(want), (where, sorted(set(got) ^ set(want)))
+    for key, value in want.items():
+        if key == "final_obs":
+            mask = want["_final_obs"]
+            assert got[key].dtype == object and got[key].shape == value.shape, where
+            for i in np.flatnonzero(mask):
+                np.testing.assert_array_equal(got[key][i], value[i], err_msg=f"{where} final_obs {i}")
+            assert all(got[key][i] is None for i in np.flatnonzero(~mask)), where
+        elif key == "final_info":
+            _same_infos(got[key], value, f"{where} final_info")
+        else:
+            assert got[key].dtype == value.dtype, (where, key, got[key].dtype, value.dtype)
+            assert got[key].shape == value.shape, (where, key)
+            if value.dtype == bool or value.dtype.kind in "iu":
+                np.testing.assert_array_equal(got[key], value, err_msg=f"{where} {key}")
+            else:
+                np.testing.assert_allclose(got[key], value, rtol=0, atol=1e-9, err_msg=f"{where} {key}")
+
+
+def _replay(env_id, n, steps, scale, seed, bias=0.0, **overrides):
+    batched, sync = _pair(env_id, n, **overrides)
+    try:
+        assert batched.num_envs == sync.num_envs == n
+        assert batched.single_observation_space == sync.single_observation_space
+        assert batched.single_action_space == sync.single_action_space
+        assert batched.observation_space == sync.observation_space
+        assert batched.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        got, want = batched.reset(seed=seed), sync.reset(seed=seed)
+        np.testing.assert_array_equal(got[0], want[0])
+        assert got[0].dtype == want[0].dtype
+        _same_infos(got[1], want[1], "reset")
+        rng = np.random.default_rng(seed)
+        counts = {"terminated": 0, "truncated": 0}
+        for t in range(steps):
+            action = (bias + scale * rng.uniform(-1, 1, (n, WIDTH[env_id]))).astype(np.float32)
+            got, want = batched.step(action), sync.step(action)
+            np.testing.assert_array_equal(got[0], want[0], err_msg=f"obs at step {t}")
+            np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-9, err_msg=f"reward at step {t}")
+            np.testing.assert_array_equal(got[2], want[2], err_msg=f"terminated at step {t}")
+            np.testing.assert_array_equal(got[3], want[3], err_msg=f"truncated at step {t}")
+            _same_infos(got[4], want[4], f"step {t}")
+            counts["terminated"] += int(want[2].sum())
+            counts["truncated"] += int(want[3].sum())
+        return counts
+    finally:
+        batched.close()
+        sync.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_each_copy_is_the_single_view_through_truncations(env_id):
+    counts = _replay(env_id, 3, 45, 0.3, 11, time_limit=0.3)
+    assert counts["truncated"] >= 6 and counts["terminated"] == 0
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_each_copy_is_the_single_view_through_terminations(env_id):
+    counts = _replay(env_id, 3, 150, 0.3, 3, bias=0.8, time_limit=20.0)  # the robots fly off: terminations
+    assert counts["terminated"] >= 1, counts
+
+
+def test_loop_backend_view_equals_the_sync_views():
+    counts = _replay("CableComanip/SlaveOnly-v0", 2, 30, 0.3, 5, time_limit=0.2, robot_model="quadrotor")
+    assert counts["truncated"] >= 2
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_make_vec_uses_the_batched_view_and_spaces(env_id):
+    envs = gym.make_vec(env_id, num_envs=4, vectorization_mode="vector_entry_point", internal_force=2.5)
+    try:
+        assert type(envs) is BATCHED_VIEWS[env_id]
+        assert envs.config == load_config(DEFAULT_SCENARIO, internal_force=2.5) != load_config(DEFAULT_SCENARIO)
+        observations, _ = envs.reset(seed=0)
+        assert observations.shape == (4, *envs.single_observation_space.shape)
+        assert envs.observation_space.contains(observations)
+        assert envs.spec is not None and envs.spec.kwargs["num_envs"] == 4
+    finally:
+        envs.close()
+
+
+def test_seed_list_seeds_each_copy():
+    envs = BatchedSlaveOnlyView(3, time_limit=0.2)
+    single = gym.make("CableComanip/SlaveOnly-v0", time_limit=0.2)
+    try:
+        observations, _ = envs.reset(seed=[7, 2, 9])
+        for i, seed in enumerate([7, 2, 9]):
+            np.testing.assert_array_equal(observations[i], single.reset(seed=seed)[0])
+    finally:
+        envs.close()
+        single.close()
+
+
+def test_a_reward_wrapped_or_given_batched_env_is_used_as_is():
+    env = batched_env(2, time_limit=0.2)
+    view = BatchedMasterOnlyView(batched_env=env)
+    try:
+        assert view.batched_env is env and view.num_envs == 2
+        observations, _ = view.reset(seed=1)
+        assert observations.shape == (2, env.observation_space("master").shape[0])
+    finally:
+        view.close()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"render_mode": "rgb_array"}, "do not render"),
+    ({"info_format": "readable"}, "numeric"),
+    ({"observation_format": "shared"}, "observation_format"),
+    ({"time_limit": -1.0}, "time_limit"),
+])
+def test_bad_options_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        BatchedCentralizedView(2, **kwargs)
+
+
+def test_given_env_and_overrides_are_refused():
+    env = batched_env(2)
+    try:
+        with pytest.raises(ValueError, match="not both"):
+            BatchedSlaveOnlyView(batched_env=env, internal_force=1.0)
+        with pytest.raises(ValueError, match="num_envs"):
+            BatchedSlaveOnlyView(3, batched_env=env)
+    finally:
+        env.close()
+
+
+def test_bad_actions_and_early_steps_are_refused_and_change_nothing():
+    view = BatchedCentralizedView(2, time_limit=0.2)
+    try:
+        with pytest.raises(RuntimeError, match="reset"):
+            view.step(np.zeros((2, 6)))
+        observations, _ = view.reset(seed=0)
+        with pytest.raises(ValueError, match="shape"):
+            view.step(np.zeros((2, 3)))
+        with pytest.raises(ValueError, match="finite"):
+            view.step(np.full((2, 6), np.nan))
+        again = view.step(np.zeros((2, 6)))[0]
+        reference = BatchedCentralizedView(2, time_limit=0.2)
+        reference.reset(seed=0)
+        np.testing.assert_array_equal(again, reference.step(np.zeros((2, 6)))[0])
+        reference.close()
+        assert observations.shape == (2, 39)
+    finally:
+        view.close()
