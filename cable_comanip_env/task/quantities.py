@@ -116,7 +116,18 @@ class TaskQuantities:
         pr, f = self.target_robots, self.target_forces
         twice_kinetic = 0.0
         work = 0.0
-        if self.diagonal_gains is not None:
+        if self.diagonal_gains is not None and self.robots == 2:
+            # The loop below unrolled for the env's two robots: the same sums in the same order.
+            (m0, m1, m2, m3, m4, m5), (k0, k1, k2, k3, k4, k5) = self.diagonal_gains
+            p0, p1, p2, p3, p4, p5 = p
+            v0, v1, v2, v3, v4, v5 = v
+            e0, e1, e2, e3, e4, e5 = pr[0] - p0, pr[1] - p1, pr[2] - p2, pr[3] - p3, pr[4] - p4, pr[5] - p5
+            twice_kinetic = (0.0 + (m0 * v0 * v0 + k0 * e0 * e0) + (m1 * v1 * v1 + k1 * e1 * e1)
+                             + (m2 * v2 * v2 + k2 * e2 * e2) + (m3 * v3 * v3 + k3 * e3 * e3)
+                             + (m4 * v4 * v4 + k4 * e4 * e4) + (m5 * v5 * v5 + k5 * e5 * e5))
+            work = (0.0 + (p0 - b[0]) * f[0] + (p1 - b[1]) * f[1] + (p2 - b[2]) * f[2] + (p3 - b[3]) * f[3]
+                    + (p4 - b[4]) * f[4] + (p5 - b[5]) * f[5])
+        elif self.diagonal_gains is not None:
             m, k = self.diagonal_gains
             for target_j, p_j, v_j, b_j, f_j, m_j, k_j in zip(pr, p, v, b, f, m, k):
                 e = target_j - p_j
@@ -132,8 +143,12 @@ class TaskQuantities:
         twice_kinetic += (self.load_mass * (vl[0] * vl[0] + vl[1] * vl[1] + vl[2] * vl[2])
                           + inertia[0] * w[0] * w[0] + inertia[1] * w[1] * w[1] + inertia[2] * w[2] * w[2])
         spring = 0.0
-        for tension, inverse_k in zip(tensions, self.inverse_stiffness):
-            spring += tension * tension * inverse_k
+        if self.robots == 2:
+            (t0, t1), (i0, i1) = tensions, self.inverse_stiffness
+            spring = 0.0 + t0 * t0 * i0 + t1 * t1 * i1
+        else:
+            for tension, inverse_k in zip(tensions, self.inverse_stiffness):
+                spring += tension * tension * inverse_k
         t = self.target_axis
         alignment = self.alignment * (1.0 - (axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2]))
         return 0.5 * (twice_kinetic + spring) - work + alignment + self.offset

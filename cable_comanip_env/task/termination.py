@@ -65,6 +65,8 @@ class TerminationCheck:
         self.beam_clearances = list(zip(self.robot_starts, self.beam_clearance))
         self.robot_lows = self.robot_low * self.robots
         self.robot_highs = self.robot_high * self.robots
+        self._load_box = (tuple(self.load_low), tuple(self.load_high))
+        self._robot_box = (tuple(self.robot_low), tuple(self.robot_high))
 
     def __call__(self, snapshot, tensions: Sequence[float]) -> Optional[TerminationReason]:
         """The first violated limit, in the order of :class:`TerminationReason` after
@@ -78,20 +80,24 @@ class TerminationCheck:
             if tension > breaking:
                 return TerminationReason.CABLE_BROKEN
         p, load_position, anchors = snapshot.robot_positions, snapshot.load_position, snapshot.anchors
+        dist = math.dist
         for i, j, clearance in self.pairs:
-            if math.dist(p[i:i + 3], p[j:j + 3]) < clearance:
+            if dist(p[i:i + 3], p[j:j + 3]) < clearance:
                 return TerminationReason.ROBOT_COLLISION
         # the beam is the segment between the first two anchors (master, first slave)
-        a, b = anchors[0:3], anchors[3:6]
         for i, clearance in self.beam_clearances:
             robot = p[i:i + 3]
-            if math.dist(robot, load_position) < self.beam_reach and _segment_distance(robot, a, b) < clearance:
+            if dist(robot, load_position) < self.beam_reach and _segment_distance(robot, anchors[0:3],
+                                                                                 anchors[3:6]) < clearance:
                 return TerminationReason.ROBOT_HIT_BEAM
-        for x, low, high in zip(load_position, self.load_low, self.load_high):
-            if not low < x < high:
-                return TerminationReason.LOAD_LEFT_WORKSPACE
-        for x, low, high in zip(p, self.robot_lows, self.robot_highs):
-            if not low < x < high:
+        # Each bound as one chained comparison (False for NaN, as `not low < x < high` is True).
+        (l0, l1, l2), (h0, h1, h2) = self._load_box
+        x, y, z = load_position
+        if not (l0 < x < h0 and l1 < y < h1 and l2 < z < h2):
+            return TerminationReason.LOAD_LEFT_WORKSPACE
+        (l0, l1, l2), (h0, h1, h2) = self._robot_box
+        for j in self.robot_starts:
+            if not (l0 < p[j] < h0 and l1 < p[j + 1] < h1 and l2 < p[j + 2] < h2):
                 return TerminationReason.ROBOT_LEFT_WORKSPACE
         v, vl, w = snapshot.robot_velocities, snapshot.load_velocity, snapshot.load_angular_velocity
         limit = self.max_speed_sq
