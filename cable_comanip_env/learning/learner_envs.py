@@ -8,6 +8,13 @@ Learners (:data:`~cable_comanip_env.learning.hyperparams.ENV_KINDS`):
 * ``shared``: the parallel env itself, each robot a slot of a
   :class:`~cable_comanip_env.learning.shared.SharedPolicyVecEnv`.
 
+:func:`make_vec_env` builds the SB3 vector env of a learner. By default (``vec_env="batched"``) its
+copies are one :class:`~cable_comanip_env.envs.batched.BatchedCableEnv` (the ``mujoco.batch``
+backend where the scenario allows it, a loop of single envs otherwise, same results) under the
+adapters of :mod:`cable_comanip_env.learning.batched_vec_env`; ``vec_env="dummy"`` keeps the
+original path (a ``DummyVecEnv`` of single views, or the ``SharedPolicyVecEnv``), slot for slot
+the same episodes.
+
 :func:`learner_spaces` gives the observation and action spaces a learner's policy has, which is
 what rebuilding a saved policy from a run's ``config.yaml`` needs.
 """
@@ -24,8 +31,11 @@ from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.envs import reward_wrappers
+from cable_comanip_env.envs.batched import BatchedCableEnv
+from cable_comanip_env.envs.batched_views import BatchedCentralizedView, BatchedSingleAgentView
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
+from cable_comanip_env.learning.batched_vec_env import BatchedSharedVecEnv, BatchedViewVecEnv
 from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, Hyperparams
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation_space
 
@@ -84,9 +94,30 @@ def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO) -> Tuple[spa
         env.close()
 
 
+#: The values of ``make_vec_env(vec_env=...)``.
+VEC_ENV_KINDS = ("auto", "batched", "dummy")
+
+
+def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
+                     reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
+                     num_threads: Optional[int] = None) -> Any:
+    """The batched env of `n_envs` copies with the reward wrappers of a hyperparameter entry.
+
+    Args: as :func:`make_parallel_env`, plus the copies and MuJoCo's threads (default: the
+    batched env's).
+
+    Raises:
+        ConfigError: a reward spec (the batched reward wrappers are not available yet).
+    """
+    if reward:
+        raise ConfigError("the batched env has no reward wrappers yet; use vec_env='dummy' for a reward spec")
+    return BatchedCableEnv(n_envs, scenario, num_threads=num_threads, **dict(overrides or {}))
+
+
 def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
                  overrides: Optional[Mapping[str, Any]] = None, seed: int = 0,
-                 n_envs: Optional[int] = None) -> Tuple[VecEnv, Optional[VecNormalize]]:
+                 n_envs: Optional[int] = None, vec_env: str = "auto",
+                 num_threads: Optional[int] = None) -> Tuple[VecEnv, Optional[VecNormalize]]:
     """The SB3 vector env of a learner, monitored, normalised as the entry says, seeded.
 
     Args:
@@ -96,22 +127,49 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         overrides: config overrides on top of the entry's ``env_kwargs``.
         seed: env copy ``i`` is reset first with ``seed + i`` (``shared``: slot ``2 i``'s seed).
         n_envs: env copies (default: the entry's).
+        vec_env: ``"batched"`` (one batched env under an SB3 adapter), ``"dummy"`` (the
+            original loop over single envs; the same episodes slot for slot) or ``"auto"``
+            (batched whenever the entry's reward can be computed on it).
+        num_threads: MuJoCo's threads of the batched env (default: the CPUs, at most the copies).
 
     Returns:
         ``(vec_env, vec_normalize or None)``.
+
+    Raises:
+        ConfigError: an unknown `vec_env`.
     """
+    if vec_env not in VEC_ENV_KINDS:
+        raise ConfigError(f"vec_env={quote(vec_env)}; expected one of {list(VEC_ENV_KINDS)}")
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
+    if vec_env == "auto":
+        vec_env = "dummy" if hyperparams.reward else "batched"
+    if vec_env == "batched":
+        batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads)
+        adapter: VecEnv
+        if hyperparams.env_kind == "shared":
+            adapter = BatchedSharedVecEnv(batched)
+        elif hyperparams.env_kind == "centralized":
+            adapter = BatchedViewVecEnv(BatchedCentralizedView(batched_env=batched))
+        else:
+            adapter = BatchedViewVecEnv(BatchedSingleAgentView(hyperparams.env_kind.split("-")[0],
+                                                               batched_env=batched))
+        return _seeded_and_normalized(VecMonitor(adapter), hyperparams, seed)
 
     def build() -> Any:
         return make_learner_env(hyperparams.env_kind, scenario, merged, hyperparams.reward, hyperparams.gamma)
 
-    vec_env: VecEnv
+    dummy: VecEnv
     if hyperparams.env_kind == "shared":
-        vec_env = VecMonitor(SharedPolicyVecEnv([build] * count))
+        dummy = VecMonitor(SharedPolicyVecEnv([build] * count))
     else:
         monitored: List[Callable[[], Any]] = [lambda: Monitor(build())] * count
-        vec_env = DummyVecEnv(monitored)
+        dummy = DummyVecEnv(monitored)
+    return _seeded_and_normalized(dummy, hyperparams, seed)
+
+
+def _seeded_and_normalized(vec_env: VecEnv, hyperparams: Hyperparams,
+                           seed: int) -> Tuple[VecEnv, Optional[VecNormalize]]:
     vec_env.seed(seed)
     normalizer = None
     if hyperparams.normalize is not None:
