@@ -40,6 +40,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 import mujoco
 import numpy as np
 from gymnasium import spaces
+from mujoco.batch import Batch
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig
@@ -134,7 +135,7 @@ class BatchedCableEnv:
             self.backend = "mujoco.batch"
             self.num_threads = num_threads or default_threads(self.num_envs)
             self._physics = BatchedPhysics(template.physics, self.num_envs, self.num_threads)
-            self._task = BatchedTask(template.task)
+            self._task = BatchedTask(template.task, self._physics.columns)
         self._rate = template.task.reward.weights.action_rate != 0.0
         n = self.num_envs
         self._rngs: List[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
@@ -159,6 +160,12 @@ class BatchedCableEnv:
         if self._shared_size is not None:
             layout["agent_id"] = slice(self._shared_size, self._shared_size + len(self.possible_agents))
         return layout
+
+    @property
+    def batch(self) -> Optional[Batch]:
+        """The ``mujoco.batch.Batch`` of the copies (None on the loop backend). Its state rows are
+        the copies' states: writing them changes the episodes (at your own risk)."""
+        return None if self._physics is None else self._physics.batch
 
     def reset(self, seed: Any = None, options: Optional[dict] = None):
         """Start an episode in every copy.

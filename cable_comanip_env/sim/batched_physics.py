@@ -16,7 +16,7 @@ the load's angular velocity in the load frame [rad/s], cable forces f_i on the l
 from __future__ import annotations
 
 import os
-from typing import NamedTuple, Optional, Sequence
+from typing import Dict, List, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
@@ -29,7 +29,9 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 class BatchReadouts(NamedTuple):
-    """The per-step read-outs of every copy, float64, world frame (leading axis: copies)."""
+    """The per-step read-outs of every copy, float64, world frame (leading axis: copies).
+
+    The fields are views into :attr:`flat`: write into none of them."""
 
     robot_positions: np.ndarray        # (N, R, 3) m
     robot_velocities: np.ndarray       # (N, R, 3) m/s
@@ -40,6 +42,8 @@ class BatchReadouts(NamedTuple):
     load_angular_velocity: np.ndarray  # (N, 3) rad/s, load frame
     load_axis: np.ndarray              # (N, 3) R_L e1
     anchors: np.ndarray                # (N, R, 3) m
+    #: All of the above are views into this (N, K) array; ``BatchedPhysics.columns`` names its columns.
+    flat: np.ndarray
 
 
 def default_threads(num_envs: int) -> int:
@@ -88,6 +92,7 @@ class BatchedPhysics:
                                 mujoco.mjtWarning.mjWARN_BADQACC)]
         self._bad_warnings = np.asarray(bad)
         self._half_timestep = 0.5 * float(self.model.opt.timestep)
+        self._layout()
 
     # ----------------------------------------------------------------- state
     def state_of(self, data: mujoco.MjData) -> np.ndarray:
@@ -132,23 +137,50 @@ class BatchedPhysics:
         return (warnings > 0) | (np.abs(self.time - expected_time) > self._half_timestep)
 
     # ----------------------------------------------------------------- read-outs
-    def readouts(self, rows: Optional[Sequence[int]] = None) -> BatchReadouts:
-        """Every copy's read-outs (or those of `rows`), as new float64 arrays."""
-        t = self.template
-        q, v, spring, sensors = self.qpos, self.qvel, self._spring, self._sensors
-        if rows is not None:
-            q, v, spring, sensors = q[rows], v[rows], spring[rows], sensors[rows]
-        n, r = q.shape[0], self.robots
+    def readouts(self) -> BatchReadouts:
+        """Every copy's read-outs: views into one new (N, K) float64 array (:attr:`BatchReadouts.flat`),
+        gathered from the state rows, the spring forces and the sensors in three calls."""
+        flat = np.concatenate((self.batch.state[:, self._state_columns], self._spring[:, self._robot_v],
+                               self._sensors[:, self._sensor_columns]), axis=1)
+        forces = flat[:, self._force_columns]
+        np.negative(forces, out=forces)  # the cable's pull on the robot is -f_i
+        n, r = flat.shape[0], self.robots
+        c = self.columns
         return BatchReadouts(
-            robot_positions=q[:, self._robot_q].reshape(n, r, 3),
-            robot_velocities=v[:, self._robot_v].reshape(n, r, 3),
-            cable_forces=-spring[:, self._robot_v].reshape(n, r, 3),
-            load_position=q[:, t.load_position_qpos].copy(),
-            load_quaternion=q[:, t.load_quaternion_qpos].copy(),
-            load_velocity=v[:, t.load_velocity_dofs].copy(),
-            load_angular_velocity=v[:, t.load_angular_velocity_dofs].copy(),
-            load_axis=sensors[:, t.axis_sensor].copy(),
-            anchors=sensors[:, t.anchor_sensors].reshape(n, r, 3))
+            robot_positions=flat[:, c["robot_positions"]].reshape(n, r, 3),
+            robot_velocities=flat[:, c["robot_velocities"]].reshape(n, r, 3),
+            cable_forces=forces.reshape(n, r, 3),
+            load_position=flat[:, c["load_position"]], load_quaternion=flat[:, c["load_quaternion"]],
+            load_velocity=flat[:, c["load_velocity"]], load_angular_velocity=flat[:, c["load_angular_velocity"]],
+            load_axis=flat[:, c["load_axis"]], anchors=flat[:, c["anchors"]].reshape(n, r, 3), flat=flat)
+
+    def _layout(self) -> None:
+        """The columns of :attr:`BatchReadouts.flat` and where each is read from."""
+        t, m = self.template, self.model
+        qpos0 = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_TIME)  # a state row: time, qpos, qvel, ...
+        qvel0 = qpos0 + m.nq
+
+        def of(part: slice) -> List[int]:
+            return list(range(part.start, part.stop))
+
+        r3 = 3 * self.robots
+        state_parts = [("robot_positions", [qpos0 + i for i in t._robot_q_list]),
+                       ("robot_velocities", [qvel0 + i for i in t._robot_v_list]),
+                       ("load_position", [qpos0 + i for i in of(t.load_position_qpos)]),
+                       ("load_quaternion", [qpos0 + i for i in of(t.load_quaternion_qpos)]),
+                       ("load_velocity", [qvel0 + i for i in of(t.load_velocity_dofs)]),
+                       ("load_angular_velocity", [qvel0 + i for i in of(t.load_angular_velocity_dofs)])]
+        self.columns: Dict[str, slice] = {}
+        start = 0
+        for name, indices in state_parts:
+            self.columns[name] = slice(start, start + len(indices))
+            start += len(indices)
+        self._state_columns = np.array([i for _, indices in state_parts for i in indices])
+        self.columns["cable_forces"] = self._force_columns = slice(start, start + r3)
+        start += r3
+        self._sensor_columns = np.array(of(t.axis_sensor) + of(t.anchor_sensors))
+        self.columns["load_axis"] = slice(start, start + 3)
+        self.columns["anchors"] = slice(start + 3, start + 3 + r3)
 
 
 def _ctrl_columns(robot_model, model: mujoco.MjModel, size: int) -> slice:

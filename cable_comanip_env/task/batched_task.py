@@ -19,7 +19,7 @@ card (m, m/s, N, rad, J).
 
 from __future__ import annotations
 
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -64,12 +64,13 @@ class BatchedTask:
 
     Args:
         task: the single env's task of the scenario (its constants are read, never changed).
+        columns: the columns of ``BatchReadouts.flat`` by field (``BatchedPhysics.columns``).
 
     Raises:
         ValueError: the scenario uses a feature listed by :func:`unsupported_features`.
     """
 
-    def __init__(self, task: CableTask):
+    def __init__(self, task: CableTask, columns: Mapping[str, slice]):
         missing = unsupported_features(task)
         if missing:
             raise ValueError(f"BatchedTask does not vectorise {', '.join(missing)}")
@@ -111,6 +112,12 @@ class BatchedTask:
             if size != MEASURED_SIZE + command.size or any(n not in COMMAND_BLOCKS for n in list(layout)[3:]):
                 raise ValueError(f"unexpected observation layout of {agent!r}: {list(layout)}")
         self.noise_std = task.sensors.std  # (R, 9) or None
+        # Each agent's measured blocks (position, velocity, cable force) as columns of the flat read-outs.
+        self._measured_columns = [
+            np.concatenate([np.arange(columns[field].start, columns[field].stop)[3 * i:3 * i + 3]
+                            for field in ("robot_positions", "robot_velocities", "cable_forces")])
+            for i in range(self.robots)]
+        self._commands32 = [command.astype(np.float32) for command in self.commands]
         # --- reward and infos (RewardFunction)
         reward = task.reward
         weights = reward.weights
@@ -207,15 +214,13 @@ class BatchedTask:
             clip: (N,) bool, copies to clip into the observation spaces (terminated ones; all of
                 them when the sensors are noisy).
         """
-        n = len(s.load_position)
+        n = len(s.flat)
         observations = []
-        for i, command in enumerate(self.commands):
-            block = np.empty((n, MEASURED_SIZE + command.size))
-            block[:, 0:3] = s.robot_positions[:, i]
-            block[:, 3:6] = s.robot_velocities[:, i]
-            block[:, 6:9] = s.cable_forces[:, i]
-            block[:, 9:] = command
-            observations.append(block.astype(np.float32))
+        for size, columns, command in zip(self.observation_sizes, self._measured_columns, self._commands32):
+            obs = np.empty((n, size), np.float32)
+            obs[:, :MEASURED_SIZE] = s.flat[:, columns]  # float64 rounded to float32, as np.array(..., float32)
+            obs[:, MEASURED_SIZE:] = command
+            observations.append(obs)
         if self.noise_std is not None:
             normals = np.stack([rng.standard_normal((self.robots, MEASURED_SIZE)) for rng in rngs])
             for i, obs in enumerate(observations):

@@ -1,0 +1,137 @@
+"""Throughput of the batched env against bare ``mujoco.batch``, in one process.
+
+Two loops per configuration (``num_envs`` copies on ``num_threads`` threads), each of ``steps``
+batch steps:
+
+* **bare**: ``mujoco.batch.Batch(model, nsim=num_envs, nthread=num_threads).step(nstep=frame_skip)``
+  on the env's own ``MjModel``, every copy started from the batched env's reset state, ``ctrl``
+  left as it is: MuJoCo's physics of the same system and nothing else;
+* **batched**: ``env.step(actions)`` of :func:`cable_comanip_env.batched_env` with the same copies
+  and threads, on small uniformly random actions drawn beforehand (``action_scale`` = 0.1 of the
+  range: the robots hover and the load swings, and episodes do not end within the timed steps, as
+  in the bare loop, which never resets): the physics plus the observations, rewards, termination
+  checks and infos. A reset costs a few hundred microseconds per copy (it runs the single env's
+  reset code); with ``action_scale=1`` random actions end an episode every ~150 steps and the
+  autoresets are timed too, which the ``episodes`` count shows.
+
+The loops alternate, once untimed (warm-up), then ``repeats`` times each; the best (minimum) time
+of each is reported. The figure of merit is the throughput ratio batched / bare (env-steps per
+second), the issue's goal being >= 0.9.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from time import perf_counter
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from mujoco.batch import Batch
+
+from cable_comanip_env.core.params import AGENTS
+from cable_comanip_env.envs.batched import BatchedCableEnv
+
+#: The configurations ``cable-comanip bench`` times by default: (copies, threads).
+DEFAULT_CONFIGURATIONS: Tuple[Tuple[int, int], ...] = ((64, 1), (256, 1), (256, 2))
+
+
+@dataclass
+class BatchedTiming:
+    """Best-of-repeats timings of one configuration.
+
+    Attributes:
+        num_envs, num_threads: the configuration.
+        steps: batch steps per repeat (each ``num_envs`` env-steps).
+        bare_seconds, batched_seconds: wall time of each repeat [s].
+        episodes: episodes that ended (and were reset) in the batched env's timed repeats.
+    """
+
+    num_envs: int
+    num_threads: int
+    steps: int
+    bare_seconds: List[float]
+    batched_seconds: List[float]
+    episodes: int
+
+    def env_steps_per_second(self, which: str) -> float:
+        """Env-steps per wall-clock second of the best repeat of ``"bare"`` or ``"batched"`` [1/s]."""
+        best = min(self.bare_seconds if which == "bare" else self.batched_seconds)
+        return self.num_envs * self.steps / best
+
+    @property
+    def ratio(self) -> float:
+        """Throughput of the batched env / throughput of bare ``mujoco.batch`` (goal: >= 0.9)."""
+        return self.env_steps_per_second("batched") / self.env_steps_per_second("bare")
+
+    def to_dict(self) -> Dict[str, Any]:
+        return {**asdict(self), "bare_env_steps_per_second": self.env_steps_per_second("bare"),
+                "batched_env_steps_per_second": self.env_steps_per_second("batched"), "ratio": self.ratio}
+
+
+def time_configuration(num_envs: int, num_threads: int, steps: int = 200, repeats: int = 5, seed: int = 0,
+                       scenario: str = "paper_regulation", progress: Optional[Callable[[str], None]] = None,
+                       action_scale: float = 0.1, **overrides: Any) -> BatchedTiming:
+    """Time the bare and batched loops of one configuration (see the module docstring)."""
+    if steps < 1 or repeats < 1:
+        raise ValueError(f"steps={steps} and repeats={repeats} must be >= 1")
+    env = BatchedCableEnv(num_envs, scenario, num_threads=num_threads, **overrides)
+    if env.backend != "mujoco.batch":
+        raise ValueError(f"scenario {scenario!r} runs on the {env.backend!r} backend ({env.fallback_reason}); "
+                         "the batched benchmark needs the mujoco.batch backend")
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    actions = [{a: rng.uniform(-action_scale, action_scale, (num_envs, 3)).astype(np.float32) for a in AGENTS}
+               for _ in range(steps)]
+    bare = Batch(env.model, nsim=num_envs, nthread=num_threads)
+    assert env.batch is not None
+    start_state = env.batch.state.copy()  # every copy's reset state
+    frame_skip = env.frame_skip
+
+    def run_bare() -> float:
+        bare.state[:] = start_state
+        begin = perf_counter()
+        for _ in range(steps):
+            bare.step(nstep=frame_skip)
+        return perf_counter() - begin
+
+    def run_batched() -> Tuple[float, int]:
+        env.reset(seed=seed)  # untimed: every repeat starts where the bare loop starts
+        env_step = env.step
+        ended = 0
+        begin = perf_counter()
+        for batch_actions in actions:
+            _, _, terminated, truncated, _ = env_step(batch_actions)
+            ended += int(terminated["master"].sum() + truncated["master"].sum())
+        return perf_counter() - begin, ended
+
+    run_bare()
+    run_batched()
+    bare_seconds, batched_seconds, episodes = [], [], 0
+    for k in range(repeats):
+        if progress is not None:
+            progress(f"batched {num_envs} x {num_threads} thread(s): repeat {k + 1}/{repeats}")
+        bare_seconds.append(run_bare())
+        seconds, ended = run_batched()
+        batched_seconds.append(seconds)
+        episodes += ended
+    env.close()
+    return BatchedTiming(num_envs, num_threads, steps, bare_seconds, batched_seconds, episodes)
+
+
+def run_batched_bench(configurations: Sequence[Tuple[int, int]] = DEFAULT_CONFIGURATIONS, steps: int = 200,
+                      repeats: int = 5, seed: int = 0, progress: Optional[Callable[[str], None]] = None,
+                      scenario: str = "paper_regulation", action_scale: float = 0.1,
+                      **overrides: Any) -> List[BatchedTiming]:
+    """:func:`time_configuration` of every ``(num_envs, num_threads)`` configuration."""
+    return [time_configuration(n, t, steps, repeats, seed, scenario, progress, action_scale, **overrides)
+            for n, t in configurations]
+
+
+def format_batched(timings: Sequence[BatchedTiming]) -> str:
+    """A Markdown table of the timings (one row per configuration)."""
+    rows = ["| copies | threads | bare mujoco.batch [env-steps/s] | batched env [env-steps/s] | ratio |",
+            "|---:|---:|---:|---:|---:|"]
+    for t in timings:
+        rows.append(f"| {t.num_envs} | {t.num_threads} | {t.env_steps_per_second('bare'):,.0f} | "
+                    f"{t.env_steps_per_second('batched'):,.0f} | {t.ratio:.2f}x |")
+    return "\n".join(rows)
