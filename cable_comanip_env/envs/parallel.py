@@ -255,10 +255,30 @@ class CableComanipEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         commands, clipped = self._parse_actions(actions)
-        self.task.before_step(commands, self.physics, self._rng, self._steps * self.dt)
-        self.physics.step(None, self.frame_skip)
-        self._steps += 1
-        result = self._after_step(commands, clipped)
+        physics, task = self.physics, self.task
+        task.before_step(commands, physics, self._rng, self._steps * self.dt)
+        physics.step(None, self.frame_skip)
+        self._steps = steps = self._steps + 1
+        # One pass, in locals: read the state, check it, observe it, evaluate it.
+        snapshot = physics.snapshot()
+        tensions, storage = task.read(snapshot)
+        time = steps * self.dt
+        # V depends on every state variable, so a non-finite V is a non-finite state.
+        if not math.isfinite(storage) or physics.was_reset(time):
+            result = self._end_diverged(time)
+        else:
+            reason = task.check_termination(snapshot, tensions)
+            terminated = reason is not None
+            self._observations = observations = task.observe(snapshot, self._rng, terminated, time)
+            thrusts = physics.thrusts(commands, snapshot.cable_forces)
+            infos, rewards = task.evaluate(snapshot, tensions, storage, clipped, reason, time, thrusts)
+            self._last_infos = infos
+            truncated = not terminated and steps >= self.max_episode_steps
+            if terminated or truncated:
+                self.agents = []
+            agents = self.possible_agents
+            result = (observations, rewards, dict.fromkeys(agents, terminated), dict.fromkeys(agents, truncated),
+                      infos)
         if self._client_formats:
             observations, infos = self._client_view(result[0], result[4])
             return observations, result[1], result[2], result[3], infos
@@ -337,26 +357,6 @@ class CableComanipEnv(ParallelEnv):
             commands += (x, y, z)
             clipped.append((x, y, z))
         return commands, clipped
-
-    def _after_step(self, commands: List[float], actions: Sequence[Tuple[float, float, float]]):
-        physics, task = self.physics, self.task
-        snapshot = physics.snapshot()
-        tensions, storage = task.read(snapshot)
-        time = self._steps * self.dt
-        # V depends on every state variable, so a non-finite V is a non-finite state.
-        if not math.isfinite(storage) or physics.was_reset(time):
-            return self._end_diverged(time)
-        reason = task.check_termination(snapshot, tensions)
-        terminated = reason is not None
-        self._observations = observations = task.observe(snapshot, self._rng, clip=terminated, time=time)
-        thrusts = physics.thrusts(commands, snapshot.cable_forces)
-        infos, rewards = task.evaluate(snapshot, tensions, storage, actions, reason, time, thrusts)
-        self._last_infos = infos
-        truncated = not terminated and self._steps >= self.max_episode_steps
-        if terminated or truncated:
-            self.agents = []
-        agents = self.possible_agents
-        return (observations, rewards, dict.fromkeys(agents, terminated), dict.fromkeys(agents, truncated), infos)
 
     def _end_diverged(self, time: float):
         """MuJoCo diverged: end the episode with the last finite observations and metrics (reward 0)."""

@@ -180,6 +180,9 @@ class CentralizedView(_ParallelView):
         self.observation_space = self.parallel_env.unwrapped.state_space
         self.action_space = spaces.Box(-1.0, 1.0, (3 * len(self.controlled_agents),), np.float32)
         self._last_observation: Optional[np.ndarray] = None
+        state_space = self.parallel_env.unwrapped.state_space
+        self._state_bounds = (state_space.low, state_space.high)
+        self._action_slices = tuple((agent, slice(3 * i, 3 * i + 3)) for i, agent in enumerate(self.controlled_agents))
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         _, infos = self._reset_parallel(seed, options)
@@ -195,7 +198,7 @@ class CentralizedView(_ParallelView):
         if action.shape != self.action_space.shape:
             raise ValueError(f"action has shape {action.shape}; expected {self.action_space.shape} "
                              "(3 numbers per robot, in agent order)")
-        actions = {agent: action[3 * i:3 * i + 3] for i, agent in enumerate(agents)}
+        actions = {agent: action[part] for agent, part in self._action_slices}
         _, rewards, terminations, truncations, infos = self.parallel_env.step(actions)
         info = self._info(infos)
         if "reward_components" in info:
@@ -211,8 +214,8 @@ class CentralizedView(_ParallelView):
     def _observation(self) -> np.ndarray:
         # The state at a termination may lie beyond the bounds (e.g. a cable over its breaking
         # tension); the learner gets it clipped, as the parallel env clips its observations.
-        space = self.parallel_env.unwrapped.state_space
-        return np.clip(self.parallel_env.state(), space.low, space.high)
+        low, high = self._state_bounds
+        return np.clip(self.parallel_env.state(), low, high)
 
     def _info(self, infos: Dict[str, dict]) -> dict:
         agents = self.controlled_agents

@@ -110,6 +110,21 @@ class CablePhysics:
         bad = sorted(int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                       mujoco.mjtWarning.mjWARN_BADQACC))
         self._bad_state_warnings = _contiguous(bad, "MuJoCo's bad-state warnings")
+        # state_vector(): indices into (qpos, qvel, qfrc_spring) concatenated, and where the
+        # spring forces (to be negated into cable forces) land.
+        nq, nv = m.nq, m.nv
+
+        def indices(index, base: int) -> List[int]:
+            if isinstance(index, slice):
+                return [base + k for k in range(index.start, index.stop)]
+            return [base + int(k) for k in index]
+
+        spring = indices(self.robot_dofs, nq + nv)
+        self._state_index = np.array(
+            indices(self.robot_qpos, 0) + indices(self.robot_dofs, nq) + spring
+            + indices(self.load_position_qpos, 0) + indices(self.load_quaternion_qpos, 0)
+            + indices(self.load_velocity_dofs, nq) + indices(self.load_angular_velocity_dofs, nq))
+        self._state_forces = slice(6 * n, 6 * n + len(spring))
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -212,6 +227,15 @@ class CablePhysics:
     def __setstate__(self, state):
         self.__dict__.update(state)
         self._bind_views()
+
+    def state_vector(self) -> np.ndarray:
+        """The physical state in one new float64 array: robot positions (3N), robot velocities
+        (3N), cable forces f_i (3N), load position (3), load quaternion (4), load velocity (3),
+        load angular velocity (3, load frame); the numbers of the read-outs below, in three NumPy
+        calls instead of seven."""
+        state = np.concatenate((self._qpos, self._qvel, self._spring))[self._state_index]
+        np.negative(state[self._state_forces], out=state[self._state_forces])
+        return state
 
     # ----------------------------------------------------------------- read-outs
     @property

@@ -200,10 +200,8 @@ class CableTask:
 
     def state(self, physics: CablePhysics) -> np.ndarray:
         """The full state (layout :attr:`state_layout`), float32, inside :attr:`state_space` when finite."""
-        state = np.concatenate([
-            physics.robot_positions().ravel(), physics.robot_velocities().ravel(), physics.cable_forces().ravel(),
-            physics.load_position(), physics.load_quaternion(), physics.load_velocity(),
-            physics.load_angular_velocity(), self._target_state]).astype(np.float32)
+        # concatenate's dtype rounds to float32 as astype does
+        state = np.concatenate((physics.state_vector(), self._target_state), dtype=np.float32)
         if not np.isfinite(state).all():  # a float64 beyond float32's range; the env has ended the episode
             state = np.clip(np.nan_to_num(state, nan=0.0), self.state_space.low, self.state_space.high)
         return state
