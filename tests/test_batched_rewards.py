@@ -65,66 +65,89 @@ def close(value, reference):
     return abs(float(value) - float(reference)) <= TOL * max(1.0, abs(float(reference)))
 
 
+class Twins:
+    """A wrapped batched env of N copies and the N wrapped single envs it must equal, stepped with
+    the same actions; :meth:`step` checks every row (counting what happened, for coverage asserts)."""
+
+    def __init__(self, spec, scenario=SCENARIO, overrides=OVERRIDES, gamma=GAMMA, copies=N):
+        self.n = copies
+        self.env = wrap_rewards(batched_env(copies, scenario, **overrides), spec, gamma)
+        self.singles = [make_parallel_env(scenario, overrides, spec, gamma) for _ in range(copies)]
+        self.agents = self.env.possible_agents
+        self.counts = dict(terminated=0, truncated=0, failures_and_ends_together=0, success=0, success_unpaid=0,
+                           band=0, rate=0, diverged=0)
+
+    def reset(self, seed=SEED):
+        env = self.env
+        _, infos = env.reset(seed=seed)
+        for i, single in enumerate(self.singles):
+            _, single_infos = single.reset(seed=seed + i)
+            assert all(single_infos[a].get("reward_components", {}) == {} for a in self.agents)
+        keys = [COMPONENT_PREFIX + name for name in env.component_names] + \
+            [TERM_VALUE_PREFIX + name for name in env.term_names]
+        for a in self.agents:  # fixed keys: zeros at reset
+            assert keys == [k for k in infos[a] if k.startswith(("reward_component", "reward_term_value"))]
+            for key in keys:
+                np.testing.assert_array_equal(infos[a][key], np.zeros(self.n))
+
+    def step(self, actions, label=""):
+        env, agents, counts = self.env, self.agents, self.counts
+        _, rewards, terminations, truncations, infos = env.step(actions)
+        ended = terminations[agents[0]] | truncations[agents[0]]
+        counts["terminated"] += int(terminations[agents[0]].sum())
+        counts["truncated"] += int(truncations[agents[0]].sum())
+        counts["failures_and_ends_together"] += int(terminations[agents[0]].any() and truncations[agents[0]].any())
+        for i, single in enumerate(self.singles):
+            _, r, te, tr, info = single.step({a: actions[a][i] for a in agents})
+            for a in agents:
+                where = f"{label}, copy {i}, {a}"
+                assert te[a] == terminations[a][i] and tr[a] == truncations[a][i], where
+                assert close(rewards[a][i], r[a]), (where, rewards[a][i], r[a])
+                components = info[a].get("reward_components")
+                if components is None:  # no rule: the env's own reward, no keys
+                    assert not [k for k in infos[a] if k.startswith(COMPONENT_PREFIX)], where
+                    continue
+                assert tuple(components) == env.component_names, where
+                for name, value in components.items():
+                    assert close(infos[a][COMPONENT_PREFIX + name][i], value), (where, name)
+                    if ended[i]:  # the final infos hold the components of the episode's last step
+                        assert infos[a]["final_info"][COMPONENT_PREFIX + name][i] == \
+                            infos[a][COMPONENT_PREFIX + name][i], (where, name)
+                term_values = info[a].get("reward_term_values", {})
+                assert set(term_values) == set(env.term_names), where
+                for name, value in term_values.items():
+                    assert close(infos[a][TERM_VALUE_PREFIX + name][i], value), (where, name)
+                counts["success"] += components.get("success_bonus", 0.0) > 0.0
+                counts["success_unpaid"] += bool(info[a]["is_success"]) and components.get("success_bonus", 1.0) == 0.0
+                counts["band"] += term_values.get("tension_band", 0.0) > 0.0
+                counts["rate"] += term_values.get("action_rate", 0.0) > 0.0
+                counts["diverged"] += info[a]["termination_reason"] == "non_finite_state"
+            if te[agents[0]] or tr[agents[0]]:
+                single.reset()
+        for a in agents:  # the returned reward is the sum of the components, in their order
+            assert rewards[a].shape == (self.n,) and rewards[a].dtype == np.float64
+            if env.component_names:
+                total = sum(infos[a][COMPONENT_PREFIX + name] for name in env.component_names)
+                np.testing.assert_array_equal(rewards[a], total)
+        return rewards, infos
+
+    def close(self):
+        self.env.close()
+        for single in self.singles:
+            single.close()
+
+
 def run_both(spec, scenario=SCENARIO, overrides=OVERRIDES, steps=STEPS, gamma=GAMMA):
-    """Step the wrapped batched env and N wrapped single envs with the same actions; check every
-    row at every step. Returns counts of what happened (for the coverage asserts)."""
-    env = wrap_rewards(batched_env(N, scenario, **overrides), spec, gamma)
-    singles = [make_parallel_env(scenario, overrides, spec, gamma) for _ in range(N)]
-    agents = env.possible_agents
-    counts = dict(terminated=0, truncated=0, failures_and_ends_together=0, success=0, success_unpaid=0,
-                  band=0, rate=0)
+    """Run :class:`Twins` of `spec` for `steps` steps of :func:`actions_at`; return its counts."""
+    twins = Twins(spec, scenario, overrides, gamma)
     try:
-        _, infos = env.reset(seed=SEED)
-        for i, single in enumerate(singles):
-            _, single_infos = single.reset(seed=SEED + i)
-            assert all(single_infos[a].get("reward_components", {}) == {} for a in agents)
-        for a in agents:  # fixed keys: zeros at reset
-            for key in env._keys():
-                np.testing.assert_array_equal(infos[a][key], np.zeros(N))
+        twins.reset()
         rng = np.random.default_rng(0)
         for step in range(steps):
-            actions = actions_at(rng, step)
-            _, rewards, terminations, truncations, infos = env.step(actions)
-            ended = terminations[agents[0]] | truncations[agents[0]]
-            counts["terminated"] += int(terminations[agents[0]].sum())
-            counts["truncated"] += int(truncations[agents[0]].sum())
-            counts["failures_and_ends_together"] += int(terminations[agents[0]].any() and truncations[agents[0]].any())
-            for i, single in enumerate(singles):
-                _, r, te, tr, info = single.step({a: actions[a][i] for a in agents})
-                for a in agents:
-                    where = f"step {step}, copy {i}, {a}"
-                    assert te[a] == terminations[a][i] and tr[a] == truncations[a][i], where
-                    assert close(rewards[a][i], r[a]), (where, rewards[a][i], r[a])
-                    components = info[a].get("reward_components")
-                    if components is None:  # no rule: the env's own reward, no keys
-                        assert not [k for k in infos[a] if k.startswith(COMPONENT_PREFIX)], where
-                        continue
-                    assert tuple(components) == env.component_names, where
-                    for name, value in components.items():
-                        assert close(infos[a][COMPONENT_PREFIX + name][i], value), (where, name)
-                        if ended[i]:  # the final infos hold the components of the episode's last step
-                            assert infos[a]["final_info"][COMPONENT_PREFIX + name][i] == \
-                                infos[a][COMPONENT_PREFIX + name][i], (where, name)
-                    for name, value in info[a].get("reward_term_values", {}).items():
-                        assert close(infos[a][TERM_VALUE_PREFIX + name][i], value), (where, name)
-                    assert set(info[a].get("reward_term_values", {})) == set(env.term_names)
-                    counts["success"] += components.get("success_bonus", 0.0) > 0.0
-                    counts["success_unpaid"] += bool(info[a]["is_success"]) and \
-                        components.get("success_bonus", 1.0) == 0.0
-                    counts["band"] += info[a].get("reward_term_values", {}).get("tension_band", 0.0) > 0.0
-                    counts["rate"] += info[a].get("reward_term_values", {}).get("action_rate", 0.0) > 0.0
-                if te[agents[0]] or tr[agents[0]]:
-                    single.reset()
-            for a in agents:  # the returned reward is the sum of the components, in their order
-                if env.component_names:
-                    total = sum(infos[a][COMPONENT_PREFIX + name] for name in env.component_names)
-                    np.testing.assert_array_equal(rewards[a], total)
-                    assert rewards[a].shape == (N,) and rewards[a].dtype == np.float64
+            twins.step(actions_at(rng, step), f"step {step}")
     finally:
-        env.close()
-        for single in singles:
-            single.close()
-    return counts
+        twins.close()
+    return twins.counts
 
 
 @pytest.mark.parametrize("name", list(SPECS))
@@ -152,6 +175,25 @@ def test_the_loop_backend_too():
     env.close()
     counts = run_both(SPECS["everything_individual"], scenario="paper_transport", steps=110)
     assert counts["terminated"] > 0 and counts["truncated"] > 0
+
+
+def test_a_diverging_copy(monkeypatch, tmp_path):
+    """MuJoCo diverges in copy 1 (as in test_batched_env): its reward and components are the single
+    env's (the last finite metrics, no potential after the terminal step), and it runs on."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the cwd
+    twins = Twins(SPECS["everything_individual"], overrides={}, copies=3)
+    twins.reset(seed=0)
+    rng = np.random.default_rng(2)
+    for step in range(3):
+        twins.step({a: rng.normal(0.0, 0.5, (3, 3)) for a in twins.agents}, f"step {step}")
+    twins.env.unwrapped._physics.qvel[1] = 1.0e300  # a state MuJoCo will refuse, in copy 1 only
+    twins.singles[1].unwrapped.data.qvel[:] = 1.0e300
+    rewards, infos = twins.step({a: rng.normal(0.0, 0.5, (3, 3)) for a in twins.agents}, "diverged")
+    assert twins.counts["diverged"] == 2 and infos["master"]["_final_info"].tolist() == [False, True, False]
+    assert infos["master"]["reward_component_termination_penalty"][1] == -100.0
+    for step in range(5):
+        twins.step({a: rng.normal(0.0, 0.5, (3, 3)) for a in twins.agents}, f"after, step {step}")
+    twins.close()
 
 
 def test_gamma_reaches_the_shaping():

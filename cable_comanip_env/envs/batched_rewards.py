@@ -10,13 +10,15 @@ spec, the same spec ``cable-comanip train`` reads (``configs/hyperparams/ppo.yam
                              "alive_bonus": {"bonus": 10.0},
                              "termination_penalty": {"penalty": 100.0}}, gamma=0.995)
 
-Copy ``i`` of the result pays exactly the reward of
+Copy ``i`` of the result pays the reward of
 ``learning.learner_envs.make_parallel_env(scenario, overrides, reward, gamma)`` (the parallel env
 under the wrapper stack) reset with seed ``s + i`` and then reset without a seed after each
 episode: the rules are the wrappers' own (:class:`~.reward_wrappers.WeightedTermsRule`,
 :class:`~.reward_wrappers.PotentialShapingRule`, ...; their validation, defaults and constants),
 applied in the order of :data:`REWARD_KEYS`, each agent a learner, on (N,) arrays instead of
-floats. A test checks every copy's reward and components against the single env to 1e-9.
+floats, with the same operations in the same order (so the rewards differ from the single env's
+only as far as the batched env's infos do; a test checks every copy's reward, components and
+term values against the single env to 1e-9).
 
 Spec
 ----
