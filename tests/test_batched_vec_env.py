@@ -4,9 +4,11 @@ wrappers and PPO run on them; make_vec_env builds them."""
 
 import numpy as np
 import pytest
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+from cable_comanip_env import TERMINATION_REASONS
 from cable_comanip_env.core.params import ConfigError
 from cable_comanip_env.envs.batched import batched_env
 from cable_comanip_env.envs.batched_views import BatchedSlaveOnlyView
@@ -18,20 +20,41 @@ from cable_comanip_env.learning.shared import SharedPolicyVecEnv
 WIDTH = {"slave-only": 3, "master-only": 3, "centralized": 6, "shared": 3}
 
 
-def _hyperparams(kind, n_envs=3, normalize=None):
-    return Hyperparams(algo="ppo", env_kind=kind, n_envs=n_envs, normalize=normalize,
-                       algo_kwargs={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
+def _hyperparams(kind, n_envs=3, normalize=None, reward=None):
+    return Hyperparams(algo="ppo", env_kind=kind, n_envs=n_envs, normalize=normalize, reward=reward or {},
+                       algo_kwargs={"n_steps": 64, "batch_size": 64, "n_epochs": 1, "gamma": 0.995})
 
 
-def _pair(kind, n, seed, **overrides):
-    hp = _hyperparams(kind, n)
+def _pair(kind, n, seed, reward=None, **overrides):
+    hp = _hyperparams(kind, n, reward=reward)
     new, _ = make_vec_env(hp, overrides=overrides, seed=seed, vec_env="batched")
-    old, _ = make_vec_env(hp, overrides={**overrides, "info_format": "numeric"}, seed=seed, vec_env="dummy")
+    # The reward wrappers read readable infos; _flat maps those onto the numeric keys.
+    numeric = {} if reward else {"info_format": "numeric"}
+    old, _ = make_vec_env(hp, overrides={**overrides, **numeric}, seed=seed, vec_env="dummy")
     return new, old
 
 
-def _same_info(got, want, where):
-    assert set(got) == set(want), (where, sorted(set(got) ^ set(want)))
+def _flat(info):
+    """The single env's nested reward infos under the batched env's flat keys."""
+    nested = ("reward_components", "reward_term_values", "reward_terms", "termination_reason", "agent_infos")
+    out = {key: value for key, value in info.items() if key not in nested}
+    if "termination_reason" in info:
+        reason = info["termination_reason"]
+        out["termination_code"] = 0 if reason is None else TERMINATION_REASONS.index(reason)
+    out.update({f"reward_term_{k}": v for k, v in info.get("reward_terms", {}).items()})
+    if isinstance(out.get("cable_tensions"), tuple):
+        out["cable_tensions"] = np.array(out["cable_tensions"])
+    out.update({f"reward_component_{k}": v for k, v in info.get("reward_components", {}).items()})
+    out.update({f"reward_term_value_{k}": v for k, v in info.get("reward_term_values", {}).items()})
+    return out
+
+
+def _same_info(got, want, where, subset=False):
+    want = _flat(want)
+    if subset:  # the batched centralized view reports the agents' mean components, the single one none
+        assert set(want) <= set(got), (where, sorted(set(want) - set(got)))
+    else:
+        assert set(got) == set(want), (where, sorted(set(got) ^ set(want)))
     for key, value in want.items():
         if key == "episode":
             assert got[key]["l"] == value["l"], where
@@ -48,15 +71,16 @@ def _inner(vec_env):
     return getattr(vec_env, "venv", vec_env)  # VecMonitor keeps reset_infos of its own
 
 
-def _replay(kind, n, steps, seed, bias, scale, **overrides):
-    new, old = _pair(kind, n, seed, **overrides)
+def _replay(kind, n, steps, seed, bias, scale, reward=None, **overrides):
+    new, old = _pair(kind, n, seed, reward, **overrides)
+    subset = bool(reward) and kind == "centralized"
     try:
         assert new.num_envs == old.num_envs
         assert isinstance(_inner(old), SharedPolicyVecEnv) == (kind == "shared")
         assert new.observation_space == old.observation_space and new.action_space == old.action_space
         np.testing.assert_array_equal(new.reset(), old.reset())
         for i, (got, want) in enumerate(zip(_inner(new).reset_infos, _inner(old).reset_infos)):
-            _same_info(got, want, f"reset slot {i}")
+            _same_info(got, want, f"reset slot {i}", subset or bool(reward))
         rng = np.random.default_rng(seed)
         dones = {"terminal": 0, "truncated": 0}
         for t in range(steps):
@@ -67,11 +91,11 @@ def _replay(kind, n, steps, seed, bias, scale, **overrides):
             np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-6, err_msg=f"reward at step {t}")
             np.testing.assert_array_equal(got[2], want[2], err_msg=f"dones at step {t}")
             for i, (a, b) in enumerate(zip(got[3], want[3])):
-                _same_info(a, b, f"step {t} slot {i}")
+                _same_info(a, b, f"step {t} slot {i}", subset)
                 if "terminal_observation" in b:
                     dones["truncated" if b["TimeLimit.truncated"] else "terminal"] += 1
             for i, (a, b) in enumerate(zip(_inner(new).reset_infos, _inner(old).reset_infos)):
-                _same_info(a, b, f"reset_infos after step {t} slot {i}")
+                _same_info(a, b, f"reset_infos after step {t} slot {i}", subset or bool(reward))
         return dones
     finally:
         new.close()
@@ -88,6 +112,18 @@ def test_adapter_equals_the_old_vec_env_through_truncations(kind):
 def test_adapter_equals_the_old_vec_env_through_terminations(kind):
     dones = _replay(kind, 2, 150, 9, 0.8, 0.3, time_limit=20.0)
     assert dones["terminal"] >= 1, dones
+
+
+@pytest.mark.parametrize("kind", ENV_KINDS)
+def test_adapter_with_the_shipped_reward_equals_the_old_vec_env(kind):
+    """The shipped entry's reward spec (weighted terms, shaping, bonuses, penalty): through truncations
+    and terminations (the penalty and the shaping's last step)."""
+    reward = load_hyperparams("ppo", kind).reward
+    assert {"potential_shaping", "termination_penalty"} <= set(reward)
+    dones = _replay(kind, 2, 60, 2, 0.0, 0.3, reward, time_limit=0.3)
+    assert dones["truncated"] >= 4
+    dones = _replay(kind, 2, 150, 9, 0.8, 0.3, reward, time_limit=20.0)
+    assert dones["terminal"] >= 1
 
 
 def test_shared_seeds_copy_i_with_seed_plus_2i():
@@ -129,12 +165,17 @@ def test_shared_accepts_the_shared_observation_format_too():
 @pytest.mark.parametrize("kind", ENV_KINDS)
 def test_sb3_wrappers_and_ppo_run_on_the_adapters(kind):
     hp = _hyperparams(kind, 2, normalize={"norm_obs": True, "norm_reward": True, "clip_obs": 10.0})
-    vec_env, normalizer = make_vec_env(hp, overrides={"time_limit": 0.5}, seed=0, vec_env="batched")
+    vec_env, normalizer = make_vec_env(hp, overrides={"time_limit": 0.5}, seed=0, vec_env="batched", num_threads=1)
     assert isinstance(normalizer, VecNormalize) and isinstance(normalizer.venv, VecMonitor)
     inner = normalizer.venv.venv
     assert isinstance(inner, BatchedSharedVecEnv if kind == "shared" else BatchedViewVecEnv)
     model = PPO("MlpPolicy", vec_env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
-    model.learn(1024)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # torch's threads against MuJoCo's on a shared machine: slow, not wrong
+    try:
+        model.learn(1024)
+    finally:
+        torch.set_num_threads(threads)
     assert model.num_timesteps >= 1024
     assert np.isfinite(normalizer.obs_rms.mean).all() and normalizer.obs_rms.count > 1000
     vec_env.close()
@@ -169,9 +210,11 @@ def test_bad_arguments_are_refused():
     shared.close()
 
 
-def test_auto_uses_the_batched_env_where_the_reward_allows():
-    hp = load_hyperparams("ppo", "slave-only")
-    vec_env, _ = make_vec_env(_hyperparams("slave-only", 2), seed=0)
-    assert isinstance(vec_env.venv, BatchedViewVecEnv)
+@pytest.mark.parametrize("kind", ENV_KINDS)
+def test_make_vec_env_builds_the_batched_adapters_by_default(kind):
+    hp = load_hyperparams("ppo", kind)
+    vec_env, normalizer = make_vec_env(hp, seed=0, n_envs=2)
+    inner = normalizer.venv.venv if normalizer is not None else vec_env.venv
+    assert isinstance(inner, BatchedSharedVecEnv if kind == "shared" else BatchedViewVecEnv)
+    assert inner.num_envs == 2 * (2 if kind == "shared" else 1)  # n_envs keeps its meaning: copies
     vec_env.close()
-    assert hp.reward  # the shipped entries shape the reward

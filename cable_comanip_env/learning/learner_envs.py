@@ -32,6 +32,7 @@ from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import BatchedCableEnv
+from cable_comanip_env.envs.batched_rewards import wrap_rewards
 from cable_comanip_env.envs.batched_views import BatchedCentralizedView, BatchedSingleAgentView
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
@@ -95,28 +96,29 @@ def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO) -> Tuple[spa
 
 
 #: The values of ``make_vec_env(vec_env=...)``.
-VEC_ENV_KINDS = ("auto", "batched", "dummy")
+VEC_ENV_KINDS = ("batched", "dummy")
 
 
 def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
                      num_threads: Optional[int] = None) -> Any:
-    """The batched env of `n_envs` copies with the reward wrappers of a hyperparameter entry.
+    """The batched env of `n_envs` copies paying the reward of a hyperparameter entry's spec.
+
+    Copy ``i`` pays what :func:`make_parallel_env` (same scenario, overrides, reward, gamma) pays
+    reset with seed ``s + i`` (:func:`~cable_comanip_env.envs.batched_rewards.wrap_rewards`).
 
     Args: as :func:`make_parallel_env`, plus the copies and MuJoCo's threads (default: the
     batched env's).
-
-    Raises:
-        ConfigError: a reward spec (the batched reward wrappers are not available yet).
     """
+    env: Any = BatchedCableEnv(n_envs, scenario, num_threads=num_threads, **dict(overrides or {}))
     if reward:
-        raise ConfigError("the batched env has no reward wrappers yet; use vec_env='dummy' for a reward spec")
-    return BatchedCableEnv(n_envs, scenario, num_threads=num_threads, **dict(overrides or {}))
+        env = wrap_rewards(env, dict(reward), gamma)
+    return env
 
 
 def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
                  overrides: Optional[Mapping[str, Any]] = None, seed: int = 0,
-                 n_envs: Optional[int] = None, vec_env: str = "auto",
+                 n_envs: Optional[int] = None, vec_env: str = "batched",
                  num_threads: Optional[int] = None) -> Tuple[VecEnv, Optional[VecNormalize]]:
     """The SB3 vector env of a learner, monitored, normalised as the entry says, seeded.
 
@@ -127,9 +129,8 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         overrides: config overrides on top of the entry's ``env_kwargs``.
         seed: env copy ``i`` is reset first with ``seed + i`` (``shared``: slot ``2 i``'s seed).
         n_envs: env copies (default: the entry's).
-        vec_env: ``"batched"`` (one batched env under an SB3 adapter), ``"dummy"`` (the
-            original loop over single envs; the same episodes slot for slot) or ``"auto"``
-            (batched whenever the entry's reward can be computed on it).
+        vec_env: ``"batched"`` (one batched env under an SB3 adapter) or ``"dummy"`` (the
+            original loop over single envs); the same episodes and rewards slot for slot.
         num_threads: MuJoCo's threads of the batched env (default: the CPUs, at most the copies).
 
     Returns:
@@ -142,8 +143,6 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         raise ConfigError(f"vec_env={quote(vec_env)}; expected one of {list(VEC_ENV_KINDS)}")
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
-    if vec_env == "auto":
-        vec_env = "dummy" if hyperparams.reward else "batched"
     if vec_env == "batched":
         batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads)
         adapter: VecEnv

@@ -168,7 +168,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
           seed: int = 0, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
           hyperparams: Union[Hyperparams, str, Path, None] = None, progress: bool = True,
           eval_freq: Optional[int] = None, eval_episodes: Optional[int] = None, n_envs: Optional[int] = None,
-          threads: int = 1, log: Callable[[str], None] = print) -> TrainResult:
+          threads: int = 1, log: Callable[[str], None] = print, vec_env: str = "batched") -> TrainResult:
     """Train `algo` on the `env_kind` learner and write the run directory `out`.
 
     Args:
@@ -184,10 +184,13 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         eval_freq, eval_episodes: override the entry's periodic evaluation (0: none).
         n_envs: override the entry's number of env copies.
         threads: torch threads (one is as fast as two on a 2-core machine).
+        vec_env: ``"batched"`` (the copies as one batched env) or ``"dummy"`` (the original loop over
+            single envs, for comparison); the same episodes and rewards
+            (:func:`~cable_comanip_env.learning.learner_envs.make_vec_env`).
         log: where progress lines go.
 
     Raises:
-        ConfigError: bad learner, algo, hyperparameters, scenario or overrides (before training).
+        ConfigError: bad learner, algo, hyperparameters, scenario, overrides or vec_env (before training).
         FileExistsError: `out` already holds a policy (``policy.pt``, or an old ``model.zip``).
     """
     if not isinstance(seed, int) or not 0 <= seed <= MAX_TRAINING_SEED:
@@ -218,9 +221,9 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
 
     torch.set_num_threads(threads)
     # Every env copy is built from the config resolved once (re-applying env_kwargs to it changes nothing).
-    vec_env, _ = make_vec_env(hyperparams, config, None, seed, copies)
+    vector_env, _ = make_vec_env(hyperparams, config, None, seed, copies, vec_env=vec_env)
     tensorboard = str(run_dir / "tb") if _tensorboard_available() else None
-    model = algorithm_class(algo)(hyperparams.policy, vec_env, seed=seed, verbose=0, device="cpu",
+    model = algorithm_class(algo)(hyperparams.policy, vector_env, seed=seed, verbose=0, device="cpu",
                                   tensorboard_log=tensorboard, policy_kwargs=hyperparams.sb3_policy_kwargs(),
                                   **hyperparams.algo_kwargs)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -238,7 +241,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
                     tb_log_name=f"{algo}_{env_kind}")
     finally:
         wall_time = time.perf_counter() - start
-        vec_env.close()
+        vector_env.close()
     if callback is not None and (not callback.history or callback.history[-1]["timesteps"] != model.num_timesteps):
         callback.evaluate()
     save_model(run_dir, model)
@@ -247,7 +250,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [], model)
     meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
             "versions": package_versions(),
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads, "vec_env": vec_env,
             "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine()},
             "timesteps": trained, "env_steps": env_steps, "wall_time_seconds": round(wall_time, 2),
             "env_steps_per_second": round(result.env_steps_per_second, 1),
