@@ -226,9 +226,9 @@ def test_header_says_when_seeds_are_not_held_out():
 def test_markdown_table_has_a_separator_and_one_row_per_contender():
     comparison = hand_comparison()
     text = format_comparison_markdown(comparison)
-    caption, blank, header, separator, *rows = text.splitlines()
+    caption, blank, header, separator, *rows, blank_2, flags = text.splitlines()
     assert caption.startswith("paper_regulation, t_L = +1.5 N") and "`task__time_limit=1.0`" in caption
-    assert blank == ""
+    assert blank == blank_2 == "" and flags.startswith("Flags: admittance: flags unknown;")
     columns = header.count("|") - 1
     assert header.startswith("| contender | success |") and columns == 11
     assert re.fullmatch(r"\|(:?-{3,}:?\|)+", separator) and separator.count("|") - 1 == columns

@@ -31,6 +31,8 @@ Examples::
     cable-comanip train --env slave-only --algo ppo --timesteps 3000000 --seed 0 --out runs/slave
     cable-comanip compare runs/slave runs/shared --plot compare.png
     cable-comanip compare --pretrained
+    cable-comanip compare runs/seed0 runs/seed1 runs/seed2 --json compare.json
+    cable-comanip compare --robustness --pretrained --episodes 5 --markdown robustness.md
     cable-comanip reproduce --list
     cable-comanip reproduce mass_sensitivity --robot-model quadrotor --plot fig8.png --json fig8.json
 """
@@ -43,12 +45,13 @@ import math
 import re
 import sys
 import time
+from pathlib import Path
 from typing import Any, Dict, List, NoReturn, Optional, Sequence
 
 import yaml
 
 from cable_comanip_env._version import __version__
-from cable_comanip_env.analysis.seeds import HELD_OUT_SEEDS
+from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import ConfigError
 from cable_comanip_env.envs.rendering import CAMERAS
@@ -56,12 +59,15 @@ from cable_comanip_env.learning import TRAIN_HINT
 from cable_comanip_env.learning.algorithms import ALGORITHMS
 from cable_comanip_env.learning.hyperparams import ENV_KINDS
 from cable_comanip_env.tools.bench import format_bench, run_bench
-from cable_comanip_env.tools.compare import (Contender, baseline_contender, compare, comparison_to_dict,
-                                             format_comparison, format_comparison_markdown, plot_comparison)
+from cable_comanip_env.tools.compare import (baseline_contender, compare, comparison_to_dict, format_comparison,
+                                             format_comparison_markdown, learned_contender, plot_comparison,
+                                             torch_threads)
 from cable_comanip_env.tools.evaluate import evaluate_cases, format_report, plot_cases, results_to_dict
 from cable_comanip_env.tools.formatting import short
 from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, write_json
 from cable_comanip_env.tools.plots import MATPLOTLIB_HINT, check_plot_path
+from cable_comanip_env.tools.robustness import (VARIANTS, format_robustness, format_robustness_markdown,
+                                                robustness_to_dict, run_robustness, select_variants)
 from cable_comanip_env.tools.reproduce import EXPERIMENTS, ROBOT_MODELS, format_list, run_experiment
 from cable_comanip_env.tools.video import require_video
 
@@ -262,18 +268,34 @@ def _add_compare(commands) -> None:
     parser = commands.add_parser(
         "compare", allow_abbrev=False, help="evaluate the baseline and trained runs on the same held-out starts",
         description="Evaluate the admittance baseline and each trained run on the same scenario and the same "
-                    "held-out initial states (seeds no training run uses) and print one table.")
+                    "held-out initial states (seeds no training run uses) and print one table. Runs of one "
+                    "learner (train.yaml equal but for the seed) are grouped: one row with the mean over the runs "
+                    "and a 95 %% Student-t interval. --robustness runs the contenders on a named set of scenario "
+                    "variants instead and prints one table (rows variants, columns contenders).")
     parser.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run directories written by cable-comanip train")
     parser.add_argument("--pretrained", action="store_true", help="also compare the policies shipped with the package")
     parser.add_argument("--trust", action="store_true",
                         help="load old-format run directories by unpickling; only for files you trust")
     _add_common(parser)
-    parser.add_argument("--seeds", nargs="+", default=None, metavar="SEED",
-                        help="as for evaluate (default: the 20 held-out seeds 10000:10020)")
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument("--seeds", nargs="+", default=None, metavar="SEED",
+                       help="as for evaluate (default: the 20 held-out seeds 10000:10020)")
+    seeds.add_argument("--episodes", type=_positive_int, default=None, metavar="N",
+                       help=f"the first N held-out seeds ({FIRST_HELD_OUT_SEED}:{FIRST_HELD_OUT_SEED}+N; default 20); "
+                            "fewer cut the cost")
     parser.add_argument("--no-baseline", dest="baseline", action="store_false", help="leave the baseline out")
+    parser.add_argument("--no-group", dest="group", action="store_false",
+                        help="one row per run, also for runs of one learner with different training seeds")
+    parser.add_argument("--robustness", action="store_true",
+                        help="run every contender on the robustness variants (tools/robustness.py) instead")
+    parser.add_argument("--variants", nargs="+", default=None, metavar="NAME",
+                        help=f"with --robustness: only these variants ({', '.join(v.name for v in VARIANTS)})")
+    parser.add_argument("--threads", "--torch-threads", dest="threads", type=_positive_int, default=1,
+                        help="torch threads, set before any model is loaded (default: 1, as for train)")
     parser.add_argument("--plot", metavar="FILE.png", help="plot the error curves (needs matplotlib)")
     parser.add_argument("--json", metavar="FILE", help="write every metric as JSON; '-' for stdout")
-    parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    parser.add_argument("--markdown", nargs="?", const="-", default=None, metavar="FILE",
+                        help="the table as Markdown: printed instead of the text table, or written to FILE")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(run=_compare)
 
@@ -418,45 +440,93 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    seeds = parse_seeds(args.seeds) if args.seeds is not None else list(HELD_OUT_SEEDS)
+    seeds = _compare_seeds(args)
     overrides = parse_set(args.overrides)
     missing = _check_outputs(args)
     if missing is not None:
         return missing
+    _check_compare_options(args)
     run_dirs = list(args.runs)
-    if args.runs or args.pretrained:
-        if importlib.util.find_spec("stable_baselines3") is None:
-            print(f"{PROG} compare: loading trained runs needs Stable-Baselines3: {TRAIN_HINT}", file=sys.stderr)
-            return 1
-        # These need stable_baselines3 and torch, an optional extra.
-        from cable_comanip_env.learning.policies import load_run
-        from cable_comanip_env.learning.pretrained import pretrained_runs
+    text_out = sys.stderr if args.json == "-" else sys.stdout  # keep stdout pure JSON
+    with torch_threads(args.threads):  # before any model is loaded, as train does
+        contenders = [baseline_contender()] if args.baseline else []
+        if args.runs or args.pretrained:
+            if importlib.util.find_spec("stable_baselines3") is None:
+                print(f"{PROG} compare: loading trained runs needs Stable-Baselines3: {TRAIN_HINT}", file=sys.stderr)
+                return 1
+            # These need stable_baselines3 and torch, an optional extra.
+            from cable_comanip_env.learning.policies import load_run
+            from cable_comanip_env.learning.pretrained import pretrained_runs
 
-        if args.pretrained:
-            run_dirs += [str(path) for path in pretrained_runs()]
-    if not run_dirs and not args.baseline:
-        raise ValueError("nothing to compare: give run directories or --pretrained, or keep the baseline")
-    contenders = [baseline_contender()] if args.baseline else []
-    text_out = sys.stderr if args.json == "-" else sys.stdout
-    for directory in run_dirs:
-        run = load_run(directory, trust=args.trust)
-        contenders.append(Contender(run.label, run.policy_factory, source=str(run.path)))
-        trained_on = (run.settings.get("scenario"), run.settings.get("overrides") or {},
-                      run.settings.get("hyperparams", {}).get("env_kwargs") or {})
-        if trained_on != (str(args.scenario), overrides, {}):
-            print(f"note: {run.label} was trained on scenario {trained_on[0]} with overrides "
-                  f"{ {**trained_on[2], **trained_on[1]} }; compared on {args.scenario} with {overrides}",
+            if args.pretrained:
+                run_dirs += [str(path) for path in pretrained_runs()]
+        if not run_dirs and not args.baseline:
+            raise ValueError("nothing to compare: give run directories or --pretrained, or keep the baseline")
+        for directory in run_dirs:
+            run = load_run(directory, trust=args.trust)
+            contenders.append(learned_contender(run))
+            _note_training_scenario(run, args.scenario, overrides, text_out)
+        if len(seeds) < len(HELD_OUT_SEEDS):
+            print(f"note: {len(seeds)} episodes per contender; the validation default is {len(HELD_OUT_SEEDS)}",
                   file=text_out)
-    start = time.perf_counter()
-    comparison = compare(contenders, args.scenario, seeds, progress=not args.no_progress, **overrides)
+        start = time.perf_counter()
+        comparison = None
+        if args.robustness:
+            result = run_robustness(contenders, args.scenario, seeds, variants=args.variants,
+                                    progress=not args.no_progress, torch_threads=args.threads, **overrides)
+            text, markdown = format_robustness(result), format_robustness_markdown(result)
+            payload = robustness_to_dict(result)
+            episodes = sum(len(c.episodes) for v in result.variants for c in v.comparison.contenders)
+        else:
+            comparison = compare(contenders, args.scenario, seeds, progress=not args.no_progress, group=args.group,
+                                 torch_threads=args.threads, **overrides)
+            text, markdown = format_comparison(comparison), format_comparison_markdown(comparison)
+            payload = comparison_to_dict(comparison)
+            episodes = sum(len(c.episodes) for c in comparison.contenders)
     elapsed = time.perf_counter() - start
-    print(format_comparison_markdown(comparison) if args.markdown else format_comparison(comparison), file=text_out)
-    print(f"\n{sum(len(c.episodes) for c in comparison.contenders)} episodes in {elapsed:.1f} s", file=text_out)
-    if args.plot:
+    print(markdown if args.markdown == "-" else text, file=text_out)
+    print(f"\n{episodes} episodes in {elapsed:.1f} s", file=text_out)
+    if args.markdown not in (None, "-"):
+        Path(args.markdown).write_text(markdown + "\n", encoding="utf-8")
+        print(f"markdown: {args.markdown}", file=text_out)
+    if args.plot and comparison is not None:
         print(f"plot: {plot_comparison(comparison, args.plot)}", file=text_out)
     if args.json:
-        write_json({"version": __version__, "elapsed_seconds": elapsed, **comparison_to_dict(comparison)}, args.json)
+        write_json({"version": __version__, "elapsed_seconds": elapsed, "torch_threads": args.threads, **payload},
+                   args.json)
     return 0
+
+
+def _compare_seeds(args: argparse.Namespace) -> List[int]:
+    """``--seeds``, or the first ``--episodes`` held-out seeds, or the 20 held-out seeds."""
+    if args.seeds is not None:
+        return parse_seeds(args.seeds)
+    if args.episodes is not None:
+        if args.episodes > MAX_SEEDS:
+            raise ValueError(f"--episodes {args.episodes}: at most {MAX_SEEDS:,}")
+        return list(range(FIRST_HELD_OUT_SEED, FIRST_HELD_OUT_SEED + args.episodes))
+    return list(HELD_OUT_SEEDS)
+
+
+def _check_compare_options(args: argparse.Namespace) -> None:
+    """Options of compare that do not go together, and the --markdown file, before any run."""
+    if args.variants is not None and not args.robustness:
+        raise ValueError("--variants selects robustness variants: give --robustness too")
+    if args.robustness:
+        select_variants(args.variants)  # an unknown name fails now, not after the first variants ran
+        if args.plot:
+            raise ValueError("--plot draws one comparison's error curves; it does not go with --robustness")
+    if args.markdown not in (None, "-"):
+        check_output_file(args.markdown, "--markdown")
+
+
+def _note_training_scenario(run: Any, scenario: str, overrides: Dict[str, Any], out: Any) -> None:
+    """Say when a run was trained on another scenario or overrides than it is compared on."""
+    trained_on = (run.settings.get("scenario"), run.settings.get("overrides") or {},
+                  run.settings.get("hyperparams", {}).get("env_kwargs") or {})
+    if trained_on != (str(scenario), overrides, {}):
+        print(f"note: {run.label} was trained on scenario {trained_on[0]} with overrides "
+              f"{ {**trained_on[2], **trained_on[1]} }; compared on {scenario} with {overrides}", file=out)
 
 
 def _check_video(args: argparse.Namespace) -> Optional[int]:
