@@ -187,9 +187,10 @@ class CableTask:
         else:
             agent_rewards, terms = self.reward(position_error, attitude_error, actions, tensions, storage)
         # One dict per agent: the shared entries, then its own three in one literal.
+        agents = self.agents
         infos = {agent: {**shared, "cable_tension": tension, "thrust": thrust, "reward_terms": agent_terms}
-                 for agent, tension, thrust, agent_terms in zip(self.agents, tensions, thrusts, terms)}
-        return infos, dict(zip(self.agents, agent_rewards))
+                 for agent, tension, thrust, agent_terms in zip(agents, tensions, thrusts, terms)}
+        return infos, dict(zip(agents, agent_rewards))
 
     def diverged_infos(self, last_infos: Dict[str, dict], time: float) -> Dict[str, dict]:
         """The infos of a step on which MuJoCo diverged: the last finite metrics, zero reward terms,
