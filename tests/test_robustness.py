@@ -12,7 +12,8 @@ import pytest
 from cable_comanip_env.core.config import load_config
 from cable_comanip_env.tools import cli
 from cable_comanip_env.tools import compare as compare_module
-from cable_comanip_env.tools.compare import Contender, baseline_contender, compare
+from cable_comanip_env.tools.compare import Contender, baseline_contender, compare, run_info, t_quantile
+from cable_comanip_env.tools.evaluate import admittance_policy_factory
 from cable_comanip_env.tools.robustness import (
     VARIANTS,
     format_robustness,
@@ -159,6 +160,43 @@ def test_table_markdown_and_json(result):
         pytest.approx(summary.median_final_position_error)
 
 
+def detuned(seed):
+    """A fake training run of seed `seed`: the baseline with its commands scaled by 1 + 0.05 seed."""
+    def factory(env):
+        policy = admittance_policy_factory(env)
+        return lambda observations: {a: (1.0 + 0.05 * seed) * np.asarray(u) for a, u in policy(observations).items()}
+    settings = {"env": "master-only", "algo": "ppo", "seed": seed, "timesteps": 10}
+    return Contender(f"run {seed}", factory, f"runs/{seed}", run=run_info(settings))
+
+
+def test_runs_of_one_learner_make_one_column_of_means():
+    contenders = [baseline_contender(), detuned(0), detuned(1), detuned(2)]
+    result = run_robustness(contenders, seeds=SEEDS, variants=["wrench"], progress=False, task__time_limit=0.5)
+    assert result.columns == ["admittance", "ppo master-only"] and result.labels[1:] == ["run 0", "run 1", "run 2"]
+    (variant,) = result.variants
+    (group,) = variant.comparison.groups
+    statistics = group.statistics()
+    line = format_robustness(result).splitlines()[5]
+    position = statistics["median_final_position_error"]
+    assert line.startswith("wrench") and f"{position.mean:.4f}" in line
+    rates = [m.summary().success_rate for m in group.members]
+    mean = 2 * np.mean(rates)
+    assert f"{mean:.1f}/2" in line
+    half = 2 * t_quantile(0.975, 2) * np.std(rates, ddof=1) / math.sqrt(3)
+    assert f"[{max(0.0, mean - half):.1f}, {min(2.0, mean + half):.1f}]" in line
+    assert "for runs of one learner" in format_robustness(result)
+    data = json.loads(json.dumps(robustness_to_dict(result), allow_nan=False))
+    assert data["variants"][0]["groups"][0]["members"] == ["run 0", "run 1", "run 2"]
+    assert set(data["variants"][0]["results"]) == {"admittance", "run 0", "run 1", "run 2"}
+    ungrouped = run_robustness(contenders, seeds=[10_000], variants=["nominal"], progress=False, group=False,
+                               task__time_limit=0.2)
+    assert ungrouped.columns == ["admittance", "run 0", "run 1", "run 2"]
+    with pytest.raises(ValueError, match="same training seed"):
+        twin = detuned(1)
+        twin.label = "copy of run 1"
+        run_robustness([detuned(1), twin], seeds=[10_000], progress=False)
+
+
 def test_bad_input_fails_before_any_episode(monkeypatch):
     monkeypatch.setattr(compare_module, "rollouts", lambda *a, **k: pytest.fail("an episode ran"))
     with pytest.raises(ValueError, match="unknown robustness variant"):
@@ -184,6 +222,7 @@ def exit_code(argv):
     (["--plot", "x.png"], "does not go with --robustness"),
     (["--episodes", "0"], "must be >= 1"),
     (["--markdown", "/no/such/dir/x.md"], "--markdown"),
+    (["--markdown", "."], "is a directory"),           # a run directory after --markdown is not its file
 ])
 def test_cli_bad_input_exits_2_before_any_episode(argv, fragment, capsys, monkeypatch, tmp_path):
     monkeypatch.setattr(compare_module, "rollouts", lambda *a, **k: pytest.fail("an episode ran"))

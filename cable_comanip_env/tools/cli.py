@@ -295,7 +295,8 @@ def _add_compare(commands) -> None:
     parser.add_argument("--plot", metavar="FILE.png", help="plot the error curves (needs matplotlib)")
     parser.add_argument("--json", metavar="FILE", help="write every metric as JSON; '-' for stdout")
     parser.add_argument("--markdown", nargs="?", const="-", default=None, metavar="FILE",
-                        help="the table as Markdown: printed instead of the text table, or written to FILE")
+                        help="the table as Markdown: printed instead of the text table, or written to FILE "
+                             "(give FILE after the run directories, or as --markdown=FILE)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(run=_compare)
 
@@ -473,7 +474,8 @@ def _compare(args: argparse.Namespace) -> int:
         comparison = None
         if args.robustness:
             result = run_robustness(contenders, args.scenario, seeds, variants=args.variants,
-                                    progress=not args.no_progress, torch_threads=args.threads, **overrides)
+                                    progress=not args.no_progress, torch_threads=args.threads, group=args.group,
+                                    **overrides)
             text, markdown = format_robustness(result), format_robustness_markdown(result)
             payload = robustness_to_dict(result)
             episodes = sum(len(c.episodes) for v in result.variants for c in v.comparison.contenders)

@@ -6,7 +6,9 @@ comparison (the admittance baseline, learned runs) on each :class:`Variant` of
 trained or tuned for. Each variant is one :func:`~cable_comanip_env.tools.compare.compare` on
 the same seeds, so within a variant every contender starts from the same states.
 :func:`format_robustness` prints one table (rows variants, columns contenders; each cell the
-successes, the median final position and attitude errors), :func:`format_robustness_markdown`
+successes, the median final position and attitude errors; runs of one learner with several
+training seeds make one column of means, see :mod:`~cable_comanip_env.tools.compare`),
+:func:`format_robustness_markdown`
 the same as Markdown and :func:`robustness_to_dict` as JSON.
 
 A variant's overrides are a function of the scenario's config (with the user's overrides), so
@@ -31,7 +33,8 @@ from cable_comanip_env.analysis.jsonable import json_float, jsonable
 from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, all_held_out
 from cable_comanip_env.core.config import load_config
 from cable_comanip_env.core.params import EnvConfig
-from cable_comanip_env.tools.compare import Comparison, Contender, _check_contenders, _check_seeds, compare
+from cable_comanip_env.tools.compare import (Comparison, ContenderGroup, Contender, _check_contenders, _check_seeds,
+                                             compare, group_contenders)
 from cable_comanip_env.tools.experiments.base import NOMINAL_ANCHORS, PAPER_NOISE
 from cable_comanip_env.tools.experiments.sensitivity import ANCHOR_DIRECTIONS
 from cable_comanip_env.tools.experiments.transport import UNCERTAIN_PLANT_ANCHORS
@@ -203,13 +206,22 @@ class RobustnessResult:
 
     @property
     def labels(self) -> List[str]:
-        """The contenders' labels (the table's columns)."""
+        """The contenders' labels, every run's (the JSON's results)."""
         return self.variants[0].comparison.labels if self.variants else []
+
+    @property
+    def columns(self) -> List[str]:
+        """The table's columns: the contenders in no group, then the groups of runs of one learner."""
+        if not self.variants:
+            return []
+        first = self.variants[0].comparison
+        return [c.label for c in first.ungrouped] + [g.label for g in first.groups]
 
 
 def run_robustness(contenders: Sequence[Contender], scenario: Union[str, Path] = "paper_regulation",
                    seeds: Iterable[int] = HELD_OUT_SEEDS, variants: Optional[Iterable[str]] = None,
-                   progress: bool = True, torch_threads: Optional[int] = 1, **overrides: Any) -> RobustnessResult:
+                   progress: bool = True, torch_threads: Optional[int] = 1, group: bool = True,
+                   **overrides: Any) -> RobustnessResult:
     """Evaluate every contender on every variant (see the module docstring).
 
     Every variant's config is built before the first episode runs, so a bad variant or
@@ -222,6 +234,8 @@ def run_robustness(contenders: Sequence[Contender], scenario: Union[str, Path] =
         variants: names of :data:`VARIANTS` to run (default: all, in table order).
         progress: a progress bar per variant on stderr.
         torch_threads: torch's threads during the runs (see :func:`~cable_comanip_env.tools.compare.torch_threads`).
+        group: runs of one learner with different training seeds make one column (mean over the
+            runs and Student-t interval, see :func:`~cable_comanip_env.tools.compare.group_contenders`).
         **overrides: config overrides (env keyword form) applied before each variant's.
 
     Raises:
@@ -233,6 +247,8 @@ def run_robustness(contenders: Sequence[Contender], scenario: Union[str, Path] =
     _check_contenders(contenders)
     _check_seeds(seed_list)
     chosen = select_variants(variants)
+    if group:
+        group_contenders(contenders)  # two runs with one seed fail now, not after the first variant
     base = load_config(scenario, **overrides)
     planned: List[Tuple[Variant, Dict[str, Any], EnvConfig]] = []
     for variant in chosen:
@@ -243,7 +259,7 @@ def run_robustness(contenders: Sequence[Contender], scenario: Union[str, Path] =
             raise type(error)(f"robustness variant {variant.name}: {error}") from None
     result = RobustnessResult(str(scenario), dict(overrides), seed_list)
     for variant, resolved, config in planned:
-        comparison = compare(contenders, config, seed_list, progress=progress, group=False,
+        comparison = compare(contenders, config, seed_list, progress=progress, group=group,
                              torch_threads=torch_threads)
         comparison.scenario, comparison.overrides = str(scenario), {**overrides, **resolved}
         result.variants.append(VariantResult(variant, resolved, comparison))
@@ -252,13 +268,32 @@ def run_robustness(contenders: Sequence[Contender], scenario: Union[str, Path] =
 
 # ---------------------------------------------------------------------------- presentation
 _CELL = "successes/episodes, median final position error [m], median final attitude error [deg]"
+_GROUP_CELL = ("for runs of one learner: the mean over the runs of each of the three [the 95 % Student-t interval of "
+               "the successes over the runs]")
 
 
-def _cell(comparison: Comparison, index: int) -> str:
-    s = comparison.contenders[index].summary()
+def _cells(comparison: Comparison) -> List[str]:
+    """One cell per column (:attr:`RobustnessResult.columns`) of one variant's row."""
+    return [*(_cell(c.summary()) for c in comparison.ungrouped), *(_group_cell(g) for g in comparison.groups)]
+
+
+def _cell(s: Any) -> str:
     text = (f"{s.successes}/{s.episodes}  {fmt(s.median_final_position_error, '{:.4f}')}  "
             f"{fmt_deg(s.median_final_attitude_error)}")
     return text + (f"  ({s.terminated} ended early)" if s.terminated else "")
+
+
+def _group_cell(group: ContenderGroup) -> str:
+    statistics = group.statistics()
+    episodes = group.members[0].summary().episodes
+    rate = statistics["success_rate"]
+    successes = f"{fmt(rate.mean * episodes, '{:.1f}')}/{episodes}"
+    if rate.n > 1:
+        successes += f" [{fmt(rate.low * episodes, '{:.1f}')}, {fmt(rate.high * episodes, '{:.1f}')}]"
+    terminated = sum(m.summary().terminated for m in group.members)
+    return (f"{successes}  {fmt(statistics['median_final_position_error'].mean, '{:.4f}')}  "
+            f"{fmt_deg(statistics['median_final_attitude_error'].mean)}"
+            + (f"  ({terminated} ended early)" if terminated else ""))
 
 
 def _header(result: RobustnessResult, markdown: bool) -> str:
@@ -274,14 +309,17 @@ def _header(result: RobustnessResult, markdown: bool) -> str:
 
 def format_robustness(result: RobustnessResult) -> str:
     """The header, one table (rows variants, columns contenders) and the variants' descriptions."""
-    labels = result.labels
-    rows = [["variant", *labels]] + [[v.variant.name, *(_cell(v.comparison, i) for i in range(len(labels)))]
-                                     for v in result.variants]
+    rows = [["variant", *result.columns]] + [[v.variant.name, *_cells(v.comparison)] for v in result.variants]
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows]
     lines.insert(1, "-" * len(lines[0]))
     described = [f"  {v.variant.name}: {v.variant.description}" for v in result.variants]
-    return "\n".join([_header(result, markdown=False), f"cell: {_CELL}", *lines, "variants:", *described])
+    legend = [f"cell: {_CELL}"] + ([f"      {_GROUP_CELL}"] if _grouped(result) else [])
+    return "\n".join([_header(result, markdown=False), *legend, *lines, "variants:", *described])
+
+
+def _grouped(result: RobustnessResult) -> bool:
+    return bool(result.variants and result.variants[0].comparison.groups)
 
 
 def format_robustness_markdown(result: RobustnessResult) -> str:
@@ -289,17 +327,18 @@ def format_robustness_markdown(result: RobustnessResult) -> str:
     def cells(row: Sequence[str]) -> str:
         return "| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |"
 
-    labels = result.labels
-    table = [cells(["variant", *labels]), "|" + "|".join([":---"] + ["---:"] * len(labels)) + "|"]
-    table += [cells([f"`{v.variant.name}`", *(_cell(v.comparison, i) for i in range(len(labels)))])
-              for v in result.variants]
+    columns = result.columns
+    table = [cells(["variant", *columns]), "|" + "|".join([":---"] + ["---:"] * len(columns)) + "|"]
+    table += [cells([f"`{v.variant.name}`", *_cells(v.comparison)]) for v in result.variants]
     described = [f"- `{v.variant.name}`: {v.variant.description}" for v in result.variants]
-    return "\n".join([_header(result, markdown=True), "", f"Each cell: {_CELL}.", "", *table, "", *described])
+    legend = f"Each cell: {_CELL}" + (f"; {_GROUP_CELL}" if _grouped(result) else "") + "."
+    return "\n".join([_header(result, markdown=True), "", legend, "", *table, "", *described])
 
 
 def robustness_to_dict(result: RobustnessResult) -> Dict[str, Any]:
     """JSON-able: the settings, the contenders (with their flags), and per variant its resolved
-    overrides and each contender's summary (angles in rad, non-finite numbers as null)."""
+    overrides, each contender's summary and the groups of runs across training seeds (angles in
+    rad, non-finite numbers as null)."""
     first = result.variants[0].comparison if result.variants else None
     contenders = ([{k: v for k, v in c.to_dict(include_episodes=False).items() if k != "summary"}
                    for c in first.contenders] if first else [])
@@ -314,5 +353,6 @@ def robustness_to_dict(result: RobustnessResult) -> Dict[str, Any]:
             "internal_force": json_float(v.comparison.internal_force),
             "time_limit": json_float(v.comparison.time_limit),
             "results": {c.label: c.summary().to_dict() for c in v.comparison.contenders},
+            "groups": [g.to_dict() for g in v.comparison.groups],
         } for v in result.variants],
     }
