@@ -3,7 +3,8 @@
 The harness behind ``cable-comanip compare``: :func:`compare` evaluates every
 :class:`Contender` (a label and a policy factory, see :func:`baseline_contender`) on one
 scenario and one list of reset seeds and returns a :class:`Comparison`;
-:func:`format_comparison` prints it as one aligned table (one row per contender),
+:func:`format_comparison` prints it as one aligned table (one row per contender, the runs of
+one learner as one row of a second table, see below),
 :func:`format_comparison_markdown` as a Markdown table, :func:`comparison_to_dict` as JSON-able
 data and :func:`plot_comparison` draws the error curves.
 
@@ -49,7 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
 
-from scipy import stats
+from scipy import special  # stdtrit; scipy.stats would add ~1.5 s to every CLI start
 
 from cable_comanip_env.analysis.episode import EpisodeResult
 from cable_comanip_env.analysis.jsonable import json_float, jsonable
@@ -326,7 +327,7 @@ def t_quantile(probability: float, df: int) -> float:
         raise ValueError(f"probability {probability!r} must be in (0, 1)")
     if isinstance(df, bool) or not isinstance(df, int) or df < 1:
         raise ValueError(f"degrees of freedom {df!r} must be an integer >= 1")
-    return float(stats.t.ppf(probability, df))
+    return float(special.stdtrit(df, probability))
 
 
 @dataclass(frozen=True)
