@@ -16,8 +16,8 @@ agent id). ``per-agent`` trains one policy per agent on the local observations (
 
 Output (``--output DIR``): ``DIR/checkpoint`` (RLlib's ``Algorithm.save_to_path``; restore it with
 ``Algorithm.from_checkpoint``) and ``DIR/results.json``: the settings and, per iteration, the mean episode
-return (null while no episode has finished), the env steps sampled and the sampling throughput (env steps/s,
-one env step being one step of the parallel env, both agents acting).
+return (null while no episode has finished), the env steps sampled and the throughput (env steps per second
+of the iteration, sampling and learning; one env step is one step of the parallel env, both agents acting).
 """
 
 from __future__ import annotations
@@ -114,9 +114,8 @@ def summarize(iteration: int, result: Dict[str, Any], wall_seconds: float) -> Di
     steps = int(runners.get("num_env_steps_sampled", 0) or 0)
     per_agent = runners.get("agent_episode_returns_mean", {}) or {}
     agent_steps = runners.get("num_agent_steps_sampled", {}) or {}
+    # RLlib's own timers are smoothed over iterations (EMA); the iteration's wall time is not.
     seconds = _finite_or_none(result.get("time_this_iter_s")) or wall_seconds
-    # The driver's wall time of the sampling phase (all env runners in parallel), learning excluded.
-    sampling = _finite_or_none(result.get("timers", {}).get("env_runner_sampling_timer"))
     return {
         "iteration": iteration,
         "episode_return_mean": _finite_or_none(runners.get("episode_return_mean")),
@@ -126,9 +125,7 @@ def summarize(iteration: int, result: Dict[str, Any], wall_seconds: float) -> Di
         "agent_steps": int(sum(int(v) for v in agent_steps.values())),
         "env_steps_lifetime": int(result.get("num_env_steps_sampled_lifetime", 0) or 0),
         "seconds": seconds,
-        "sampling_seconds": sampling,
         "env_steps_per_s": steps / seconds if seconds > 0 else None,
-        "sampling_env_steps_per_s": steps / sampling if sampling else None,
     }
 
 
@@ -143,8 +140,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> argparse.Namespace:
                         help="envs each runner steps as one batch (amortizes the policy's forward pass)")
     parser.add_argument("--iterations", type=int, default=10, help="PPO iterations (Algorithm.train calls)")
     parser.add_argument("--address", default=None,
-                        help="Ray cluster to join: 'auto' (this node is in a cluster) or 'ray://host:10001'; "
-                             "None starts a local Ray")
+                        help="Ray cluster to join: 'auto' (this node is in a cluster), 'host:6379' or "
+                             "'ray://host:10001' (Ray Client); None starts a local Ray of its own")
     parser.add_argument("--num-cpus", type=int, default=None,
                         help="CPUs of the local Ray (only without --address; default: every core)")
     parser.add_argument("--scenario", default="paper_regulation", help="the env scenario")
@@ -198,8 +195,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     threads = str(args.torch_threads)
     runtime_env = {"env_vars": {"OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads,
                                 "OPENBLAS_NUM_THREADS": threads, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}}
-    ray.init(address=args.address, num_cpus=args.num_cpus, runtime_env=runtime_env, include_dashboard=False,
-             log_to_driver=False)
+    if args.address is None:
+        # "local": a new Ray of this process's own, even where RAY_ADDRESS is set or `ray start` runs here
+        # (address=None would join those). No dashboard, and the workers' log lines stay in Ray's log files.
+        ray.init(address="local", num_cpus=args.num_cpus, runtime_env=runtime_env, include_dashboard=False,
+                 log_to_driver=False)
+    else:
+        ray.init(address=args.address, runtime_env=runtime_env)
     try:
         register_env(ENV_NAME, make_env)
         algo = build_config(args).build_algo()
@@ -211,8 +213,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             rows.append(row)
             ret = row["episode_return_mean"]
             print(f"iteration {iteration}: return {'n/a' if ret is None else f'{ret:.3f}'}, "
-                  f"{row['env_steps']} env steps, {row['env_steps_per_s'] or 0:.0f} env steps/s "
-                  f"({row['sampling_env_steps_per_s'] or 0:.0f} while sampling)", flush=True)
+                  f"{row['env_steps']} env steps, {row['env_steps_per_s'] or 0:.0f} env steps/s", flush=True)
         args.output.mkdir(parents=True, exist_ok=True)
         checkpoint = algo.save_to_path(str((args.output / "checkpoint").resolve()))
         algo.stop()

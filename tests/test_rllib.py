@@ -45,16 +45,15 @@ BATCH = 200  # env steps per PPO iteration
 
 
 def _make(config: dict) -> ParallelPettingZooEnv:
-    """The env creator a user registers: the shipped env, RLlib's wrapper, nothing else."""
-    return ParallelPettingZooEnv(cable_comanip_env.parallel_env(
-        observation_format=config.get("observation_format", "local"), max_cycles=config.get("max_cycles"),
-        render_mode=config.get("render_mode")))
+    """The env creator of the README: the shipped env, RLlib's wrapper, nothing else (env_config = keywords)."""
+    return ParallelPettingZooEnv(cable_comanip_env.parallel_env(**config))
 
 
 @pytest.fixture(scope="module")
 def local_ray():
     """One small local Ray for this module's in-process tests, shut down even when a test fails."""
-    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False,
+    # address="local": a Ray of its own, never a cluster that `ray start` left running on the machine.
+    ray.init(address="local", num_cpus=1, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
     register_env("cable_comanip_test", _make)
     try:
@@ -222,7 +221,7 @@ def test_train_rllib_script_with_two_env_runners(tmp_path):
     assert math.isfinite(row["episode_return_mean"]) and row["episodes"] >= 1
     assert set(row["agent_episode_returns_mean"]) == {"master", "slave"}
     assert all(math.isfinite(v) for v in row["agent_episode_returns_mean"].values())
-    assert row["env_steps_per_s"] > 0 and row["sampling_env_steps_per_s"] > 0
+    assert row["env_steps_per_s"] > 0 and row["seconds"] > 0
     assert (out / "checkpoint" / "rllib_checkpoint.json").is_file()
     assert "iteration 1: return" in output
 
