@@ -77,15 +77,10 @@ from cable_comanip_env.core.validation import ConfigError, quote
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import FINAL_INFO, BatchedCableEnv
 from cable_comanip_env.envs.reward_wrappers import (
-    AliveBonusRule, Contribution, PotentialShapingRule, RewardRule, SuccessBonusRule, TerminationPenaltyRule,
-    WeightedTermsRule, resolve_weights)
+    REWARD_KEYS, AliveBonusRule, Contribution, PotentialShapingRule, RewardRule, SuccessBonusRule,
+    TerminationPenaltyRule, WeightedTermsRule, resolve_weights)
 from cable_comanip_env.task.rewards import TERM_NAMES, TERMS, Band, squared_change, squared_norm, weighted_components
 
-#: The rules of a spec, in the order they are applied: the order of
-#: ``cable_comanip_env.learning.hyperparams.REWARD_KEYS`` (copied: ``envs`` may not import
-#: ``learning``; a test keeps the two equal).
-REWARD_KEYS: Tuple[str, ...] = ("weighted_terms", "potential_shaping", "alive_bonus", "success_bonus",
-                                "termination_penalty")
 #: Prefixes of the info keys written by the wrapper.
 COMPONENT_PREFIX, TERM_VALUE_PREFIX = "reward_component_", "reward_term_value_"
 #: The component of the inner env's reward when no rule replaces it (the wrappers' name).

@@ -501,6 +501,13 @@ def _check_kind(env: Any) -> EnvConfig:
 
 
 # ---------------------------------------------------------------------------------------- public API
+#: The wrapper functions a training ``reward:`` spec may name, in the order they are applied
+#: (``learning.hyperparams`` reads specs with it; :mod:`~cable_comanip_env.envs.batched_rewards`
+#: applies them to the batched env in the same order).
+REWARD_KEYS: Tuple[str, ...] = ("weighted_terms", "potential_shaping", "alive_bonus", "success_bonus",
+                                "termination_penalty")
+
+
 def weighted_terms(env: Any, weights: Union[None, Mapping[str, Any], RewardWeights] = None,
                    **keyword_weights: Any):
     """Replace the reward with ``-sum(w * term)`` over the terms of the module docstring.
@@ -553,7 +560,7 @@ def termination_penalty(env: Any, penalty: float = 100.0):
     return wrap(env, TerminationPenaltyRule(penalty))
 
 
-__all__ = ["AliveBonusRule", "Contribution", "Learner", "PotentialShapingRule", "RewardGymWrapper",
+__all__ = ["AliveBonusRule", "Contribution", "Learner", "PotentialShapingRule", "REWARD_KEYS", "RewardGymWrapper",
            "RewardParallelWrapper", "RewardRule", "StepData", "SuccessBonusRule",
            "TerminationPenaltyRule", "WeightedTermsRule", "alive_bonus", "potential_shaping", "success_bonus",
            "termination_penalty", "weighted_terms", "wrap"]

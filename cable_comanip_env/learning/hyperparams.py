@@ -19,14 +19,13 @@ from typing import Any, Dict, Optional, Union
 from cable_comanip_env.core.config import read_yaml, scenario_directories
 from cable_comanip_env.core.params import ConfigError
 from cable_comanip_env.core.validation import quote
+from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS  # the reward section's keys, in the order applied
 from cable_comanip_env.learning.algorithms import algorithm_class
 
 #: Learner names, as ``cable-comanip train --env`` takes them.
 ENV_KINDS = ("slave-only", "master-only", "centralized", "shared")
 #: Keys of an entry that are not algorithm keywords.
 ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval")
-#: Keys of the ``reward`` section, in the order the wrappers are applied.
-REWARD_KEYS = ("weighted_terms", "potential_shaping", "alive_bonus", "success_bonus", "termination_penalty")
 EVAL_KEYS = ("freq", "episodes")
 #: Bound of budgets and evaluation periods (SB3 timesteps): beyond any training this package runs.
 MAX_COUNT = 10 ** 12
