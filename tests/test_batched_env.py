@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -323,3 +324,42 @@ def test_step_before_reset_and_unknown_agents():
         env.step({a: np.zeros((2, 3)) for a in AGENTS})
     with pytest.raises(ValueError, match="unknown agent"):
         env.observation_space("ghost")
+
+
+# ------------------------------------------------------------------------------- read-outs and final states
+def test_computed_read_outs_agree_with_mujocos_own():
+    """The anchors, beam axis and cable forces the batch computes from the state (no extra MuJoCo
+    stage) agree with MuJoCo's sensors and spring forces of the same states, to rounding."""
+    batched = cable_comanip_env.batched_env(4)
+    batched.reset(seed=5)
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        batched.step({a: rng.uniform(-1, 1, (4, 3)) for a in AGENTS})
+    readouts = batched._physics.readouts()
+    for i in range(4):
+        mujoco_data = batched.batch.get_data(i)
+        mujoco.mj_forward(batched.model, mujoco_data)
+        template = CableComanipEnv().physics
+        template.data = mujoco_data  # a single env's named read-outs, on copy i's MjData
+        np.testing.assert_allclose(readouts.anchors[i], template.anchor_positions(), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(readouts.load_axis[i], template.load_rotation()[:, 0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(readouts.cable_forces[i], template.cable_forces(), rtol=0, atol=1e-10)
+        assert np.abs(readouts.cable_forces[i]).max() > 1.0  # taut cables: the comparison means something
+
+
+def test_final_state_is_the_single_envs_last_state():
+    batched = cable_comanip_env.batched_env(2, time_limit=0.1)
+    singles = [CableComanipEnv(time_limit=0.1) for _ in range(2)]
+    batched.reset(seed=3)
+    for i, env in enumerate(singles):
+        env.reset(seed=3 + i)
+    actions = {a: np.full((2, 3), 0.5, np.float32) for a in AGENTS}
+    for _ in range(batched.max_episode_steps):
+        _, _, _, truncations, infos = batched.step(actions)
+        for i, env in enumerate(singles):
+            env.step({a: actions[a][i] for a in AGENTS})
+    assert truncations["master"].all()
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(infos["master"]["final_state"][i], env.state())
+    assert infos["slave"]["final_state"] is infos["master"]["final_state"]
+    assert not np.array_equal(batched.state()[0], singles[0].state())  # the copies run their next episodes

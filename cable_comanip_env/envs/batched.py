@@ -16,15 +16,18 @@ the parallel env of :class:`~cable_comanip_env.envs.parallel.CableComanipEnv` wi
 truncated) is reset inside the same ``step`` call, from its own generator (as a single env's
 ``reset()`` without a seed): the step returns the new episode's first observation and reset
 infos for that copy, and its reward and flags of the step that ended the old episode. The old
-episode's last observation is in ``infos[agent]["final_obs"]`` (N, obs_dim) and its last infos in
-``infos[agent]["final_info"]`` ({key: (N,)}), valid where ``infos[agent]["_final_obs"]`` (N,) is
+episode's last observation is in ``infos[agent]["final_obs"]`` (N, obs_dim), its last infos in
+``infos[agent]["final_info"]`` ({key: (N,)}) and its last ``state()`` in
+``infos[agent]["final_state"]`` (N, state_dim), valid where ``infos[agent]["_final_obs"]`` (N,) is
 True (other rows are zeros). Copy ``i`` thus runs exactly the episodes of a single env reset with
 seed ``s + i`` and then reset without a seed after each episode; a test checks it step by step.
 
 **Backends.** Scenarios with ideal robots, a constant reference and at most measurement noise (the
 paper's regulation and noise scenarios and their overrides) run on ``mujoco.batch``: every copy's
 physics substeps in one MuJoCo call on ``num_threads`` threads, and the task's observations,
-rewards, terminations and infos as NumPy arrays (:mod:`cable_comanip_env.task.batched_task`);
+rewards, terminations and infos as NumPy arrays (:mod:`cable_comanip_env.task.batched_task`; the
+read-outs that need more than the state, the anchors, beam axis and cable forces, are computed
+from it with MuJoCo's formulas, :mod:`cable_comanip_env.sim.batched_physics`);
 ``backend == "mujoco.batch"``. Other scenarios (quadrotor robots, whose inner loop runs in Python at
 every physics step; transports; disturbances; randomisation) step one single env per copy with
 the same interface and results; ``backend == "loop"`` and ``fallback_reason`` says why.
@@ -59,6 +62,8 @@ MAX_THREADS = 1_024
 AUTORESET_MODE = "same_step"
 #: Keys of the final observation and final infos of episodes that ended (Gymnasium's names).
 FINAL_OBS, FINAL_INFO = "final_obs", "final_info"
+#: Key of the final ``state()`` rows of episodes that ended (for centralized critics and learners).
+FINAL_STATE = "final_state"
 
 
 def batched_env(num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Optional[int] = None,
@@ -68,8 +73,8 @@ def batched_env(num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Op
     Args:
         num_envs: copies (1 to 65,536).
         scenario: a shipped scenario name, a YAML path or an ``EnvConfig``.
-        num_threads: MuJoCo's threads for the batch (default: the CPUs this process may use, at
-            most ``num_envs``).
+        num_threads: MuJoCo's threads for the batch (default: one per 32 copies, at most the CPUs
+            this process may use).
         **overrides: config overrides as for ``parallel_env`` (``internal_force=0``), plus
             ``observation_format`` (``"local"`` or ``"shared"``) and ``max_cycles``.
 
@@ -95,6 +100,8 @@ class BatchedCableEnv:
     """
 
     metadata: Dict[str, Any] = {"name": "cable_comanip_batched_v0", "autoreset_mode": AUTORESET_MODE}
+    #: The batched env does not render (render one copy with a single env of the same seed).
+    render_mode = None
 
     def __init__(self, num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Optional[int] = None,
                  observation_format: str = "local", max_cycles: Optional[int] = None, **overrides: Any):
@@ -224,7 +231,7 @@ class BatchedCableEnv:
         truncated = ~terminated & (self._steps >= self.max_episode_steps)
         done = terminated | truncated
         self._observations, self._infos = observations, infos
-        final: Optional[Tuple[List[np.ndarray], List[Dict[str, np.ndarray]]]] = None
+        final: Optional[Tuple[List[np.ndarray], List[Dict[str, np.ndarray]], np.ndarray]] = None
         if done.any():
             final = self._autoreset(np.flatnonzero(done))
         out_infos = []
@@ -235,6 +242,7 @@ class BatchedCableEnv:
                 out["_" + FINAL_OBS] = done.copy()
                 out[FINAL_INFO] = final[1][k]
                 out["_" + FINAL_INFO] = done.copy()
+                out[FINAL_STATE] = final[2]
             out_infos.append(out)
         agents = self.possible_agents
         return (self._per_agent(self._observations), {a: r for a, r in zip(agents, rewards)},
@@ -335,7 +343,9 @@ class BatchedCableEnv:
 
     def _autoreset(self, rows: np.ndarray):
         """Reset the finished copies `rows`; return the final observations and infos (per agent,
-        (N, ...) arrays, zeros outside `rows`)."""
+        (N, ...) arrays, zeros outside `rows`) and the final states (N, state_dim)."""
+        final_state = np.zeros((self.num_envs,) + self.state_space.shape, np.float32)
+        final_state[rows] = self.state()[rows]
         final_obs = [np.zeros_like(obs) for obs in self._observations]
         final_info = [{key: np.zeros_like(value) for key, value in info.items()} for info in self._infos]
         for k in range(len(self.possible_agents)):
@@ -354,7 +364,7 @@ class BatchedCableEnv:
         self._commit_starts([int(i) for i in rows], starts)
         self._steps[rows] = 0
         self._previous[rows] = np.nan
-        return final_obs, final_info
+        return final_obs, final_info, final_state
 
     # ------------------------------------------------------------------ parsing and formats
     def _parse_actions(self, actions: Mapping[str, Any]) -> np.ndarray:

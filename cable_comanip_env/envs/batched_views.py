@@ -37,7 +37,7 @@ from gymnasium.vector.utils import batch_space
 from baselines.admittance import AdmittancePolicy
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.validation import quote
-from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, BatchedCableEnv
+from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, FINAL_STATE, BatchedCableEnv
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE
 
 #: ``(n, obs_dim) observations -> (n, 3) actions``: the scripted robot of a single-learner view.
@@ -257,23 +257,6 @@ class BatchedCentralizedView(_BatchedView):
         self._set_spaces(self._state_space,
                          spaces.Box(-1.0, 1.0, (3 * len(self.controlled_agents),), np.float32))
         self._last_observation: Optional[np.ndarray] = None
-        self._final_state: Optional[np.ndarray] = None
-        self._hook_final_state()
-
-    def _hook_final_state(self) -> None:
-        """Record the state of the copies that end, before the batched env resets them.
-
-        The batched env's ``final_obs`` holds the agents' last observations, not the last state the
-        centralized learner observes; its autoreset is the one moment that state exists.
-        """
-        base = self._base
-        autoreset = base._autoreset
-
-        def capture(rows: np.ndarray):
-            self._final_state = base.state()
-            return autoreset(rows)
-
-        base._autoreset = capture  # type: ignore[method-assign]
 
     def reset(self, *, seed: Any = None, options: Optional[dict] = None):
         _, infos = self._reset_batched(seed, options)
@@ -283,7 +266,6 @@ class BatchedCentralizedView(_BatchedView):
     def step(self, actions: Any):
         array = self._actions(actions, self._action_width)
         agents = self.controlled_agents
-        self._final_state = None
         _, rewards, terminations, truncations, infos = self.batched_env.step(
             {agent: array[:, 3 * k:3 * k + 3] for k, agent in enumerate(agents)})
         reward = sum(rewards[a] for a in agents) / len(agents)
@@ -297,9 +279,7 @@ class BatchedCentralizedView(_BatchedView):
         final_obs = final_info = None
         if done.any():
             final_info = self._info({a: infos[a][FINAL_INFO] for a in agents}, True)
-            final_obs = np.zeros_like(observation)
-            if self._final_state is not None:
-                final_obs = self._observation(self._final_state)
+            final_obs = self._observation(first[FINAL_STATE])  # the old episodes' last states
             diverged = done & (np.asarray(first[FINAL_INFO]["termination_code"]) == NON_FINITE_CODE)
             final_obs[diverged] = previous[diverged]  # MuJoCo diverged: the last finite observation
         self._last_observation = observation
@@ -323,7 +303,7 @@ class BatchedCentralizedView(_BatchedView):
 
 
 def _is_final(key: str) -> bool:
-    return key in (FINAL_OBS, FINAL_INFO, "_" + FINAL_OBS, "_" + FINAL_INFO)
+    return key in (FINAL_OBS, FINAL_INFO, FINAL_STATE, "_" + FINAL_OBS, "_" + FINAL_INFO)
 
 
 def _none(view: _BatchedView) -> np.ndarray:

@@ -26,7 +26,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from cable_comanip_env.core.params import AGENTS
-from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS
+from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, FINAL_STATE
 from cable_comanip_env.envs.shared_observations import shared_observation_space
 
 
@@ -34,7 +34,7 @@ def _slot_infos(info: Mapping[str, np.ndarray], n: int) -> List[Dict[str, Any]]:
     """One dict per row of `info` ({key: (n, ...) array}): Python scalars for (n,) arrays, row copies otherwise."""
     columns: Dict[str, List[Any]] = {}
     for key, value in info.items():
-        if key.startswith("_") or key in (FINAL_OBS, FINAL_INFO):
+        if key.startswith("_") or key in (FINAL_OBS, FINAL_INFO, FINAL_STATE):
             continue
         array = np.asarray(value)
         columns[key] = array.tolist() if array.ndim == 1 else [row.copy() for row in array]

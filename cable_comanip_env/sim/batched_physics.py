@@ -4,10 +4,13 @@
 the same ``MjModel`` (taken from a template ``CablePhysics``, so both simulate exactly the same
 system), ``num_envs`` state rows, and named read-outs as ``(num_envs, ...)`` float64 arrays.
 ``Batch.step`` runs every copy's ``frame_skip`` substeps on ``num_threads`` threads without
-Python in between, then computes the position and velocity stages at the new state
-(``mjSTAGE_VEL``), exactly as the single env's ``mj_step2 -> mj_step(n-1) -> mj_step1``: MuJoCo
-documents the batch as bit-identical to a loop over one ``MjData`` per copy, and a test checks it
-against the single env.
+Python in between: the same MuJoCo computations as the single env's ``mj_step2 -> mj_step(n-1) ->
+mj_step1`` (MuJoCo documents the batch as bit-identical to a loop over one ``MjData`` per copy),
+so each copy's state is the single env's, bit for bit (a test).
+
+The beam axis, the anchors and the cable forces at the new state are computed from the state with
+MuJoCo's formulas (see :meth:`BatchedPhysics.readouts`) rather than by an extra MuJoCo stage: that
+stage would cost a tenth of a step. The physics itself is MuJoCo's, bit for bit.
 
 Frames and units are those of ``CablePhysics``: world-frame positions [m] and velocities [m/s],
 the load's angular velocity in the load frame [rad/s], cable forces f_i on the load [N].
@@ -47,13 +50,13 @@ class BatchReadouts(NamedTuple):
 
 
 def default_threads(num_envs: int) -> int:
-    """The batch's threads when the caller gives none: the CPUs this process may use, at most one
-    per copy."""
+    """The batch's threads when the caller gives none: one per 32 copies (fewer copies per thread
+    cost more in synchronisation than they save), at most the CPUs this process may use."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # not on Linux
         cpus = os.cpu_count() or 1
-    return max(1, min(cpus, num_envs))
+    return max(1, min(cpus, num_envs // 32))
 
 
 class BatchedPhysics:
@@ -78,13 +81,11 @@ class BatchedPhysics:
         self.model = template.model
         self.num_envs = num_envs
         self.num_threads = num_threads
-        self.batch = Batch(self.model, nsim=num_envs, nthread=num_threads, persistent=True)
+        self.batch = Batch(self.model, nsim=num_envs, nthread=num_threads)
         self.robots = len(template.agents)
         # State fields are live views of the rows; outputs are refreshed after every call.
         self.qpos, self.qvel, self.ctrl = self.batch.bind("qpos"), self.batch.bind("qvel"), self.batch.bind("ctrl")
         self.time = self.batch.bind("time")
-        self._spring = self.batch.bind("qfrc_spring")
-        self._sensors = self.batch.bind("sensordata")
         self._robot_q = np.asarray(template._robot_q_list)
         self._robot_v = np.asarray(template._robot_v_list)
         self._ctrl_columns = _ctrl_columns(template.robot_model, self.model, 3 * self.robots)
@@ -104,11 +105,10 @@ class BatchedPhysics:
 
     def load_states(self, rows: Sequence[int], states: np.ndarray) -> None:
         """Start copies `rows` from integration states (one row each, see :meth:`state_of`): a
-        reset (warning counters zeroed), the state, then the position and velocity stages."""
+        reset (warning counters zeroed), then the state (the next step computes everything from it)."""
         ids = [int(i) for i in rows]
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE.value)
         self.batch.state[ids] = states
-        self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_VEL.value)
 
     # ----------------------------------------------------------------- stepping
     def write_commands(self, commands: np.ndarray) -> None:
@@ -117,7 +117,7 @@ class BatchedPhysics:
         self.ctrl[:, self._ctrl_columns] = commands
 
     def step(self, nstep: int) -> np.ndarray:
-        """Run `nstep` substeps of every copy, then the position/velocity stages.
+        """Run `nstep` substeps of every copy (``mj_step`` each; no stage beyond them).
 
         Returns:
             (N,) bool: copies in which MuJoCo raised an error (they keep their state before the
@@ -125,7 +125,7 @@ class BatchedPhysics:
         """
         failed = np.zeros(self.num_envs, bool)
         try:
-            self.batch.step(nstep=nstep, stage=mujoco.mjtStage.mjSTAGE_VEL.value)
+            self.batch.step(nstep=nstep)
         except SimulationError as error:
             failed[np.asarray(error.ids, dtype=int)] = True
         return failed
@@ -138,24 +138,52 @@ class BatchedPhysics:
 
     # ----------------------------------------------------------------- read-outs
     def readouts(self) -> BatchReadouts:
-        """Every copy's read-outs: views into one new (N, K) float64 array (:attr:`BatchReadouts.flat`),
-        gathered from the state rows, the spring forces and the sensors in three calls."""
-        flat = np.concatenate((self.batch.state[:, self._state_columns], self._spring[:, self._robot_v],
-                               self._sensors[:, self._sensor_columns]), axis=1)
-        forces = flat[:, self._force_columns]
-        np.negative(forces, out=forces)  # the cable's pull on the robot is -f_i
-        n, r = flat.shape[0], self.robots
+        """Every copy's read-outs: views into one new (N, K) float64 array (:attr:`BatchReadouts.flat`).
+
+        Positions, velocities and the load's attitude are the state rows' numbers. The beam axis, the
+        anchors and the cable forces are computed from them here, with MuJoCo's own formulas on the
+        model's own constants (``mju_normalize4``, ``mju_quat2Mat``, the site transform, the dead-band
+        tendon spring of eq. (1): f_i = k_i max(|l_i| - l0_i, 0) l_i / |l_i|, l_i from the anchor to the
+        robot), so that a step needs no MuJoCo stage beyond the substeps themselves; they agree with
+        MuJoCo's ``sensordata`` and ``qfrc_spring`` to rounding (a test: 1e-12).
+        """
+        flat = np.empty((self.num_envs, self._width))
         c = self.columns
+        flat[:, :self._state_columns.size] = self.batch.state[:, self._state_columns]
+        n, r = flat.shape[0], self.robots
+        q = flat[:, c["load_quaternion"]]
+        # Component rows (contiguous) rather than columns: several times cheaper per copy.
+        w, x, y, z = q.T * (1.0 / np.sqrt(np.einsum("nk,nk->n", q, q)))  # mju_normalize4 scales by 1/|q|
+        ww, xx, yy, zz = w * w, x * x, y * y, z * z
+        xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+        rotation = ((ww + xx - yy - zz, 2.0 * (xy - wz), 2.0 * (xz + wy)),   # mju_quat2Mat, row by row
+                    (2.0 * (xy + wz), ww - xx + yy - zz, 2.0 * (yz - wx)),
+                    (2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz))
+        axis = flat[:, c["load_axis"]]
+        anchors = flat[:, c["anchors"]].reshape(n, r, 3)
+        load = flat[:, c["load_position"]].T
+        for k in range(3):
+            axis[:, k] = rotation[k][0]
+            row = rotation[k]
+            for i, (b0, b1, b2) in enumerate(self._anchors_body.tolist()):  # the site transform, per anchor
+                anchors[:, i, k] = (row[0] * b0 + row[1] * b1 + row[2] * b2) + load[k]
+        robots = flat[:, c["robot_positions"]].reshape(n, r, 3)
+        cable = robots - anchors                                           # l_i, anchor -> robot
+        length = np.sqrt(np.einsum("nrk,nrk->nr", cable, cable))
+        tension = self._stiffness * np.maximum(length - self._rest_length, 0.0)
+        forces = flat[:, c["cable_forces"]].reshape(n, r, 3)
+        np.multiply(cable, (tension / length)[:, :, None], out=forces)
         return BatchReadouts(
-            robot_positions=flat[:, c["robot_positions"]].reshape(n, r, 3),
+            robot_positions=robots,
             robot_velocities=flat[:, c["robot_velocities"]].reshape(n, r, 3),
-            cable_forces=forces.reshape(n, r, 3),
-            load_position=flat[:, c["load_position"]], load_quaternion=flat[:, c["load_quaternion"]],
+            cable_forces=forces,
+            load_position=flat[:, c["load_position"]], load_quaternion=q,
             load_velocity=flat[:, c["load_velocity"]], load_angular_velocity=flat[:, c["load_angular_velocity"]],
-            load_axis=flat[:, c["load_axis"]], anchors=flat[:, c["anchors"]].reshape(n, r, 3), flat=flat)
+            load_axis=flat[:, c["load_axis"]], anchors=anchors, flat=flat)
 
     def _layout(self) -> None:
-        """The columns of :attr:`BatchReadouts.flat` and where each is read from."""
+        """The columns of :attr:`BatchReadouts.flat`, where the state's are read from, and the
+        model's constants of the anchors and the cables."""
         t, m = self.template, self.model
         qpos0 = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_TIME)  # a state row: time, qpos, qvel, ...
         qvel0 = qpos0 + m.nq
@@ -176,11 +204,17 @@ class BatchedPhysics:
             self.columns[name] = slice(start, start + len(indices))
             start += len(indices)
         self._state_columns = np.array([i for _, indices in state_parts for i in indices])
-        self.columns["cable_forces"] = self._force_columns = slice(start, start + r3)
-        start += r3
-        self._sensor_columns = np.array(of(t.axis_sensor) + of(t.anchor_sensors))
-        self.columns["load_axis"] = slice(start, start + 3)
-        self.columns["anchors"] = slice(start + 3, start + 3 + r3)
+        for name, size in (("cable_forces", r3), ("load_axis", 3), ("anchors", r3)):
+            self.columns[name] = slice(start, start + size)
+            start += size
+        self._width = start
+        load = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "load")
+        if np.any(m.body_pos[load] != 0.0) or np.any(m.body_quat[load] != [1.0, 0.0, 0.0, 0.0]):
+            raise ValueError("the load body must sit at the world origin (its joints carry its pose)")
+        self._anchors_body = m.site_pos[t.anchor_sites].copy()            # (R, 3), load frame
+        tendons = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"cable_{a}") for a in t.agents]
+        self._stiffness = m.tendon_stiffness[tendons].copy()              # (R,) N/m
+        self._rest_length = m.tendon_lengthspring[tendons, 1].copy()      # (R,) m: the dead band's top
 
 
 def _ctrl_columns(robot_model, model: mujoco.MjModel, size: int) -> slice:

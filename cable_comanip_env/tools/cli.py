@@ -59,6 +59,8 @@ from cable_comanip_env.learning import TRAIN_HINT
 from cable_comanip_env.learning.algorithms import ALGORITHMS
 from cable_comanip_env.learning.hyperparams import ENV_KINDS
 from cable_comanip_env.tools.bench import format_bench, run_bench
+from cable_comanip_env.tools.bench_batched import DEFAULT_CONFIGURATIONS as DEFAULT_BATCHED
+from cable_comanip_env.tools.bench_batched import format_batched, run_batched_bench
 from cable_comanip_env.tools.compare import (baseline_contender, compare, comparison_to_dict, format_comparison,
                                              format_comparison_markdown, learned_contender, plot_comparison,
                                              torch_threads)
@@ -225,7 +227,7 @@ def _add_evaluate(commands) -> None:
 
 def _add_bench(commands) -> None:
     parser = commands.add_parser(
-        "bench", allow_abbrev=False, help="steps/s of raw MuJoCo, the parallel env and the AEC env",
+        "bench", allow_abbrev=False, help="steps/s of raw MuJoCo, the parallel, AEC, view and batched envs",
         description="Time raw mj_step(nstep=frame_skip), the parallel env and the AEC env in one process "
                     "(best of several repeats; resets not timed) and print the env/raw ratios.")
     _add_common(parser)
@@ -235,6 +237,14 @@ def _add_bench(commands) -> None:
                         help="untimed warm-up steps per loop (default: min(steps, 2000))")
     parser.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the random actions (default: 0)")
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON; '-' for stdout")
+    parser.add_argument("--batched", nargs="+", type=_copies_and_threads, metavar="COPIES:THREADS",
+                        default=list(DEFAULT_BATCHED),
+                        help="batched env against bare mujoco.batch for these copies and threads (default: "
+                             + " ".join(f"{n}:{t}" for n, t in DEFAULT_BATCHED) + ")")
+    parser.add_argument("--batched-steps", type=_positive_int, default=200,
+                        help="batch steps per repeat of the batched loops (default: 200)")
+    parser.add_argument("--no-batched", dest="batched", action="store_const", const=[],
+                        help="skip the batched env")
     parser.set_defaults(run=_bench)
 
 
@@ -256,6 +266,9 @@ def _add_train(commands) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="run directory to create")
     parser.add_argument("--hyperparams", metavar="FILE.yaml", help="hyperparameter file (default: the shipped one)")
     parser.add_argument("--n-envs", type=_positive_int, default=None, help="override the entry's env copies")
+    parser.add_argument("--vec-env", choices=("batched", "dummy"), default="batched",
+                        help="the env copies: batched (one mujoco.batch call for all, the default) or dummy "
+                             "(SB3's DummyVecEnv of single envs, the path before the batched env)")
     parser.add_argument("--eval-freq", type=_non_negative_int, default=None,
                         help="evaluate on validation seeds every N timesteps (0: never; default: the entry's)")
     parser.add_argument("--eval-episodes", type=_positive_int, default=None, help="episodes per evaluation")
@@ -420,9 +433,29 @@ def _bench(args: argparse.Namespace) -> int:
     report = run_bench(args.scenario, steps=args.steps, repeats=args.repeats, warmup=args.warmup,
                        seed=args.seed, progress=progress, **overrides)
     print(format_bench(report), file=text_out)
+    out = report.to_dict()
+    if args.batched:
+        batched = run_batched_bench(args.batched, steps=args.batched_steps, repeats=args.repeats, seed=args.seed,
+                                    progress=progress, scenario=args.scenario, **overrides)
+        print("\nbatched env against bare mujoco.batch (same model, copies and threads; env-steps/s):",
+              file=text_out)
+        print(format_batched(batched), file=text_out)
+        out["batched"] = [timing.to_dict() for timing in batched]
     if args.json:
-        write_json(report.to_dict(), args.json)
+        write_json(out, args.json)
     return 0
+
+
+def _copies_and_threads(text: str) -> tuple:
+    """``COPIES:THREADS`` (e.g. ``64:1``) of ``bench --batched``."""
+    copies, _, threads = text.partition(":")
+    try:
+        pair = (int(copies), int(threads or 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not COPIES:THREADS (e.g. 64:1)") from None
+    if not (1 <= pair[0] <= 65_536 and 1 <= pair[1] <= 1_024):
+        raise argparse.ArgumentTypeError(f"{text[:40]!r}: copies must lie in 1..65536 and threads in 1..1024")
+    return pair
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -436,7 +469,7 @@ def _train(args: argparse.Namespace) -> int:
     train(args.env, args.algo, out=args.out, timesteps=args.timesteps, seed=args.seed, scenario=args.scenario,
           overrides=overrides, hyperparams=args.hyperparams, progress=not args.no_progress,
           eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, n_envs=args.n_envs, threads=args.threads,
-          log=lambda line: print(line, file=sys.stderr, flush=True))
+          log=lambda line: print(line, file=sys.stderr, flush=True), vec_env=args.vec_env)
     return 0
 
 
