@@ -48,7 +48,7 @@ from mujoco.batch import Batch
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.validation import quote
-from cable_comanip_env.envs.client_options import check_choice
+from cable_comanip_env.envs.client_options import check_choice, require_agent_keys
 from cable_comanip_env.envs.parallel import CableComanipEnv, parse_initial_state
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, shared_observation_space
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
@@ -370,14 +370,7 @@ class BatchedCableEnv:
     def _parse_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
         """(N, R, 3) float64 clipped commands, or ValueError naming the agent."""
         agents = self.possible_agents
-        if not isinstance(actions, Mapping):
-            raise ValueError(f"actions must be a dict {{agent: array of shape ({self.num_envs}, 3)}}, "
-                             f"got {type(actions).__name__}")
-        unknown = sorted(quote(a) for a in set(actions) - set(agents))
-        missing = sorted(set(agents) - set(actions))
-        if unknown or missing:
-            raise ValueError(f"actions need exactly the agents {agents}; missing {missing}, "
-                             f"unknown [{', '.join(unknown)}]")
+        require_agent_keys(actions, agents, f"({self.num_envs}, 3)")
         commands = np.empty((self.num_envs, len(agents), 3))
         for j, agent in enumerate(agents):
             try:

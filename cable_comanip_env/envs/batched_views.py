@@ -38,6 +38,7 @@ from baselines.admittance import AdmittancePolicy
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, FINAL_STATE, BatchedCableEnv
+from cable_comanip_env.envs.views import learner_and_partner
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE
 
 #: ``(n, obs_dim) observations -> (n, 3) actions``: the scripted robot of a single-learner view.
@@ -182,13 +183,7 @@ class BatchedSingleAgentView(_BatchedView):
                  num_threads: Optional[int] = None, partner_policy: Optional[BatchPartnerPolicy] = None,
                  batched_env: Any = None, **overrides: Any):
         super().__init__(num_envs, scenario, num_threads, batched_env, overrides)
-        agents = list(self._base.possible_agents)
-        if learner not in agents:
-            raise ValueError(f"learner={quote(learner)}; expected one of {agents}")
-        if len(agents) != 2:
-            raise ValueError(f"a single-learner view needs a team of two robots, not {len(agents)}")
-        self.learner = learner
-        self.partner = next(a for a in agents if a != learner)
+        self.learner, self.partner = learner_and_partner(learner, self._base.possible_agents)
         #: The agents whose actions the learner chooses.
         self.controlled_agents: Tuple[str, ...] = (learner,)
         if partner_policy is None:

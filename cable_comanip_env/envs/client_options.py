@@ -15,6 +15,7 @@ import numpy as np
 
 from cable_comanip_env.core.config import load_config, overrides_to_tree
 from cable_comanip_env.core.params import MAX_EPISODE_STEPS, MAX_TIME_LIMIT, EnvConfig
+from cable_comanip_env.core.validation import quote
 
 
 def check_choice(name: str, value: Any, choices: Sequence[str]) -> str:
@@ -75,3 +76,15 @@ def require_readable_infos(env: Any, user: str) -> None:
     if getattr(core, "info_format", "readable") != "readable":
         raise ValueError(f"{user} reads the readable infos; build the env with info_format='readable' "
                          "(the default). info_format='numeric' is for clients that stack infos (TorchRL).")
+
+
+def require_agent_keys(actions: Any, agents: Sequence[str], shape: str) -> None:
+    """ValueError unless `actions` is a mapping with exactly the keys `agents` (`shape`: what one
+    agent's action must be, for the message, e.g. ``"(3,)"``)."""
+    if not isinstance(actions, Mapping):
+        raise ValueError(f"actions must be a dict {{agent: array of shape {shape}}}, got {type(actions).__name__}")
+    unknown = sorted(quote(a) for a in set(actions) - set(agents))
+    missing = sorted(set(agents) - set(actions))
+    if unknown or missing:
+        raise ValueError(f"actions need exactly the agents {list(agents)}; missing {missing}, "
+                         f"unknown [{', '.join(unknown)}]")

@@ -15,7 +15,7 @@ from cable_comanip_env.core import frames, statics
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig, SystemModel
 from cable_comanip_env.core.validation import quote
-from cable_comanip_env.envs.client_options import check_choice, load_env_config
+from cable_comanip_env.envs.client_options import check_choice, load_env_config, require_agent_keys
 from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
 from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH, EnvRenderer, validate_render_options
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, SharedObservations
@@ -331,14 +331,7 @@ class CableComanipEnv(ParallelEnv):
         agents = self.possible_agents
         if type(actions) is not dict or actions.keys() != self._agent_set:
             # Slow path: any mapping with exactly the agents is fine; say what is wrong otherwise.
-            if not isinstance(actions, Mapping):
-                raise ValueError(f"actions must be a dict {{agent: array of shape (3,)}}, "
-                                 f"got {type(actions).__name__}")
-            unknown = sorted(quote(a) for a in set(actions) - set(agents))
-            missing = sorted(set(agents) - set(actions))
-            if unknown or missing:
-                raise ValueError(f"actions need exactly the agents {agents}; missing {missing}, "
-                                 f"unknown [{', '.join(unknown)}]")
+            require_agent_keys(actions, agents, "(3,)")
         commands: List[float] = []
         clipped: List[Tuple[float, float, float]] = []
         for agent in agents:

@@ -46,6 +46,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.task.termination import TERMINATION_REASONS, TerminationReason
 
@@ -89,6 +90,16 @@ class _ParallelView(gym.Env):
         self.parallel_env.close()
 
 
+def learner_and_partner(learner: str, agents) -> Tuple[str, str]:
+    """``(learner, partner)`` of a single-learner view of a team of two `agents`, or ValueError."""
+    agents = list(agents)
+    if learner not in agents:
+        raise ValueError(f"learner={quote(learner)}; expected one of {agents}")
+    if len(agents) != 2:
+        raise ValueError(f"a single-learner view needs a team of two robots, not {len(agents)}")
+    return learner, next(a for a in agents if a != learner)
+
+
 class SingleAgentView(_ParallelView):
     """One robot learns from its own local observation; the other runs a scripted policy.
 
@@ -110,13 +121,7 @@ class SingleAgentView(_ParallelView):
     def __init__(self, learner: str = "slave", scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None,
                  partner_policy: Optional[PartnerPolicy] = None, parallel_env=None, **overrides: Any):
         super().__init__(scenario, render_mode, parallel_env, overrides)
-        agents = self.parallel_env.possible_agents
-        if learner not in agents:
-            raise ValueError(f"learner={str(learner)[:60]!r}; expected one of {list(agents)}")
-        if len(agents) != 2:
-            raise ValueError(f"a single-learner view needs a team of two robots, not {len(agents)}")
-        self.learner = learner
-        self.partner = next(a for a in agents if a != learner)
+        self.learner, self.partner = learner_and_partner(learner, self.parallel_env.possible_agents)
         #: The agents whose actions the learner chooses.
         self.controlled_agents: Tuple[str, ...] = (learner,)
         if partner_policy is None:
