@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
 from cable_comanip_env import TERMINATION_REASONS
 from cable_comanip_env.core.params import ConfigError
@@ -14,7 +14,7 @@ from cable_comanip_env.envs.batched import batched_env
 from cable_comanip_env.envs.batched_views import BatchedSlaveOnlyView
 from cable_comanip_env.learning.batched_vec_env import BatchedSharedVecEnv, BatchedViewVecEnv
 from cable_comanip_env.learning.hyperparams import ENV_KINDS, Hyperparams, load_hyperparams
-from cable_comanip_env.learning.learner_envs import make_vec_env
+from cable_comanip_env.learning.learner_envs import AUTO_BATCHED_MIN_COPIES, make_vec_env, resolve_vec_env
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv
 
 WIDTH = {"slave-only": 3, "master-only": 3, "centralized": 6, "shared": 3}
@@ -211,10 +211,17 @@ def test_bad_arguments_are_refused():
 
 
 @pytest.mark.parametrize("kind", ENV_KINDS)
-def test_make_vec_env_builds_the_batched_adapters_by_default(kind):
+def test_make_vec_env_batches_from_eight_copies_by_default(kind):
     hp = load_hyperparams("ppo", kind)
-    vec_env, normalizer = make_vec_env(hp, seed=0, n_envs=2)
-    inner = normalizer.venv.venv if normalizer is not None else vec_env.venv
-    assert isinstance(inner, BatchedSharedVecEnv if kind == "shared" else BatchedViewVecEnv)
-    assert inner.num_envs == 2 * (2 if kind == "shared" else 1)  # n_envs keeps its meaning: copies
-    vec_env.close()
+    for copies, batched in ((8, True), (2, False)):  # vec_env="auto"
+        vec_env, normalizer = make_vec_env(hp, seed=0, n_envs=copies)
+        inner = normalizer.venv if normalizer is not None else vec_env
+        inner = getattr(inner, "venv", inner)  # under VecMonitor
+        expected = (BatchedSharedVecEnv if kind == "shared" else BatchedViewVecEnv) if batched else (
+            SharedPolicyVecEnv if kind == "shared" else DummyVecEnv)
+        assert isinstance(inner, expected), (copies, type(inner))
+        assert inner.num_envs == copies * (2 if kind == "shared" else 1)  # n_envs keeps its meaning: copies
+        vec_env.close()
+    assert resolve_vec_env("auto", AUTO_BATCHED_MIN_COPIES) == "batched" == resolve_vec_env("batched", 1)
+    with pytest.raises(ValueError, match="vec_env"):
+        resolve_vec_env("subproc", 8)

@@ -30,7 +30,7 @@ from cable_comanip_env.learning.learner_envs import VEC_ENV_KINDS, make_vec_env
 
 
 def bench_learner(env_kind: str, algo: str, timesteps: int, seed: int = 0, threads: int = 1,
-                  vec_env_kind: str = "batched", n_envs: Optional[int] = None,
+                  vec_env_kind: str = "auto", n_envs: Optional[int] = None,
                   n_steps: Optional[int] = None) -> Dict[str, float]:
     """Time the vector env alone and ``learn`` for `timesteps` (SB3 timesteps).
 
@@ -38,7 +38,7 @@ def bench_learner(env_kind: str, algo: str, timesteps: int, seed: int = 0, threa
         env_kind, algo: the learner and the algorithm (the shipped hyperparameters).
         timesteps: SB3 timesteps of each part (agent-steps for ``shared``).
         seed: the training seed. threads: torch threads.
-        vec_env_kind: ``"batched"`` or ``"dummy"`` (``make_vec_env``'s ``vec_env``).
+        vec_env_kind: ``"auto"``, ``"batched"`` or ``"dummy"`` (``make_vec_env``'s ``vec_env``).
         n_envs, n_steps: override the entry's copies and (PPO) rollout length.
     """
     torch.set_num_threads(threads)

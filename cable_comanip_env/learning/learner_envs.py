@@ -96,7 +96,26 @@ def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO) -> Tuple[spa
 
 
 #: The values of ``make_vec_env(vec_env=...)``.
-VEC_ENV_KINDS = ("batched", "dummy")
+VEC_ENV_KINDS = ("auto", "batched", "dummy")
+#: ``vec_env="auto"`` batches from this many copies on: below it the batched env's fixed NumPy cost
+#: per step (~0.35 ms, plus the batched reward rules') exceeds what it saves over a loop of single envs
+#: (measured: 4 copies of the shared learner 2,508 env-steps/s in learn on the loop, 2,187 batched;
+#: 8 copies of the slave-only learner 3,017 on the loop, 4,004 batched; docs/benchmarks.md).
+AUTO_BATCHED_MIN_COPIES = 8
+
+
+def resolve_vec_env(vec_env: str, copies: int) -> str:
+    """``"batched"`` or ``"dummy"``: `vec_env` itself, or for ``"auto"`` batched from
+    :data:`AUTO_BATCHED_MIN_COPIES` copies on.
+
+    Raises:
+        ConfigError: an unknown `vec_env`.
+    """
+    if vec_env not in VEC_ENV_KINDS:
+        raise ConfigError(f"vec_env={quote(vec_env)}; expected one of {list(VEC_ENV_KINDS)}")
+    if vec_env == "auto":
+        return "batched" if copies >= AUTO_BATCHED_MIN_COPIES else "dummy"
+    return vec_env
 
 
 def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
@@ -118,7 +137,7 @@ def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: O
 
 def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
                  overrides: Optional[Mapping[str, Any]] = None, seed: int = 0,
-                 n_envs: Optional[int] = None, vec_env: str = "batched",
+                 n_envs: Optional[int] = None, vec_env: str = "auto",
                  num_threads: Optional[int] = None) -> Tuple[VecEnv, Optional[VecNormalize]]:
     """The SB3 vector env of a learner, monitored, normalised as the entry says, seeded.
 
@@ -129,8 +148,9 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         overrides: config overrides on top of the entry's ``env_kwargs``.
         seed: env copy ``i`` is reset first with ``seed + i`` (``shared``: slot ``2 i``'s seed).
         n_envs: env copies (default: the entry's).
-        vec_env: ``"batched"`` (one batched env under an SB3 adapter) or ``"dummy"`` (the
-            original loop over single envs); the same episodes and rewards slot for slot.
+        vec_env: ``"batched"`` (one batched env under an SB3 adapter), ``"dummy"`` (the
+            original loop over single envs; the same episodes and rewards slot for slot) or
+            ``"auto"`` (:func:`resolve_vec_env`: batched from 8 copies on, the faster there).
         num_threads: MuJoCo's threads of the batched env (default: the CPUs, at most the copies).
 
     Returns:
@@ -139,11 +159,9 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     Raises:
         ConfigError: an unknown `vec_env`.
     """
-    if vec_env not in VEC_ENV_KINDS:
-        raise ConfigError(f"vec_env={quote(vec_env)}; expected one of {list(VEC_ENV_KINDS)}")
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
-    if vec_env == "batched":
+    if resolve_vec_env(vec_env, count) == "batched":
         batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads)
         adapter: VecEnv
         if hyperparams.env_kind == "shared":

@@ -52,7 +52,7 @@ from cable_comanip_env.core.params import ConfigError, EnvConfig
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.learning.algorithms import algorithm_class
 from cable_comanip_env.learning.hyperparams import MAX_ENVS, Hyperparams, load_hyperparams, whole_number
-from cable_comanip_env.learning.learner_envs import make_learner_env, make_parallel_env, make_vec_env
+from cable_comanip_env.learning.learner_envs import make_learner_env, make_parallel_env, make_vec_env, resolve_vec_env
 from cable_comanip_env.learning.policies import LearnedPolicy
 from cable_comanip_env.learning.provenance import git_commit, package_versions
 from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, RUN_FORMAT, save_policy
@@ -168,7 +168,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
           seed: int = 0, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
           hyperparams: Union[Hyperparams, str, Path, None] = None, progress: bool = True,
           eval_freq: Optional[int] = None, eval_episodes: Optional[int] = None, n_envs: Optional[int] = None,
-          threads: int = 1, log: Callable[[str], None] = print, vec_env: str = "batched") -> TrainResult:
+          threads: int = 1, log: Callable[[str], None] = print, vec_env: str = "auto") -> TrainResult:
     """Train `algo` on the `env_kind` learner and write the run directory `out`.
 
     Args:
@@ -184,9 +184,10 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         eval_freq, eval_episodes: override the entry's periodic evaluation (0: none).
         n_envs: override the entry's number of env copies.
         threads: torch threads (one is as fast as two on a 2-core machine).
-        vec_env: ``"batched"`` (the copies as one batched env) or ``"dummy"`` (the original loop over
-            single envs, for comparison); the same episodes and rewards
-            (:func:`~cable_comanip_env.learning.learner_envs.make_vec_env`).
+        vec_env: ``"auto"`` (batched from 8 copies on), ``"batched"`` (the copies as one batched
+            env) or ``"dummy"`` (the original loop over single envs); the same episodes and rewards
+            (:func:`~cable_comanip_env.learning.learner_envs.make_vec_env`). The metadata records
+            the one used.
         log: where progress lines go.
 
     Raises:
@@ -250,7 +251,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [], model)
     meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
             "versions": package_versions(),
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads, "vec_env": vec_env,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
+            "vec_env": resolve_vec_env(vec_env, copies),
             "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine()},
             "timesteps": trained, "env_steps": env_steps, "wall_time_seconds": round(wall_time, 2),
             "env_steps_per_second": round(result.env_steps_per_second, 1),

@@ -266,9 +266,9 @@ def _add_train(commands) -> None:
     parser.add_argument("--out", required=True, metavar="DIR", help="run directory to create")
     parser.add_argument("--hyperparams", metavar="FILE.yaml", help="hyperparameter file (default: the shipped one)")
     parser.add_argument("--n-envs", type=_positive_int, default=None, help="override the entry's env copies")
-    parser.add_argument("--vec-env", choices=("batched", "dummy"), default="batched",
-                        help="the env copies: batched (one mujoco.batch call for all, the default) or dummy "
-                             "(SB3's DummyVecEnv of single envs, the path before the batched env)")
+    parser.add_argument("--vec-env", choices=("auto", "batched", "dummy"), default="auto",
+                        help="the env copies: batched (one mujoco.batch call for all), dummy (SB3's DummyVecEnv "
+                             "of single envs) or auto (the default: batched from 8 copies on, where it is faster)")
     parser.add_argument("--eval-freq", type=_non_negative_int, default=None,
                         help="evaluate on validation seeds every N timesteps (0: never; default: the entry's)")
     parser.add_argument("--eval-episodes", type=_positive_int, default=None, help="episodes per evaluation")
