@@ -97,11 +97,13 @@ def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO) -> Tuple[spa
 
 #: The values of ``make_vec_env(vec_env=...)``.
 VEC_ENV_KINDS = ("auto", "batched", "dummy")
-#: ``vec_env="auto"`` batches from this many copies on: below it the batched env's fixed NumPy cost
-#: per step (~0.35 ms, plus the batched reward rules') exceeds what it saves over a loop of single envs
-#: (measured: 4 copies of the shared learner 2,508 env-steps/s in learn on the loop, 2,187 batched;
-#: 8 copies of the slave-only learner 3,017 on the loop, 4,004 batched; docs/benchmarks.md).
-AUTO_BATCHED_MIN_COPIES = 8
+#: ``vec_env="auto"`` batches from this many copies on. Below it the batched path's fixed Python cost
+#: per step (the batched env ~0.35 ms, its reward rules ~0.45 ms, the views and adapter ~0.2 ms) is
+#: about what a loop of single envs costs: measured in ``learn`` (PPO, shipped hyperparameters, one
+#: torch thread, 100k timesteps): slave-only, 8 copies, 2,918 env-steps/s on the loop against 2,830
+#: batched; shared, 4 copies, 2,508 against 2,187; shared, 32 copies x 32 steps (the same samples per
+#: update), 4,785 batched. See docs/benchmarks.md.
+AUTO_BATCHED_MIN_COPIES = 16
 
 
 def resolve_vec_env(vec_env: str, copies: int) -> str:
@@ -150,7 +152,7 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         n_envs: env copies (default: the entry's).
         vec_env: ``"batched"`` (one batched env under an SB3 adapter), ``"dummy"`` (the
             original loop over single envs; the same episodes and rewards slot for slot) or
-            ``"auto"`` (:func:`resolve_vec_env`: batched from 8 copies on, the faster there).
+            ``"auto"`` (:func:`resolve_vec_env`: batched from 16 copies on, where it is faster).
         num_threads: MuJoCo's threads of the batched env (default: the CPUs, at most the copies).
 
     Returns:
