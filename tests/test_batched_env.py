@@ -1,10 +1,12 @@
 """The batched env (``cable_comanip_env.batched_env``) against the single env it batches.
 
 Every copy must run exactly the episodes of a single ``parallel_env(info_format="numeric")``
-reset with seed ``s + i`` and then reset without a seed after each episode: observations bit for
-bit (both come from the same MuJoCo states: the batch is documented bit-identical to a loop of
-``mj_step``), rewards and infos to 1e-10 (NumPy and Python float arithmetic round differently in
-the last bits; 1e-10 is far above that and far below any physical difference).
+reset with seed ``s + i`` and then reset without a seed after each episode: the MuJoCo states and
+the observations bit for bit (the batch is documented bit-identical to a loop of ``mj_step``; the
+positions and velocities are the state's numbers and the cable forces, computed from it with
+MuJoCo's formulas, have rounded to the same float32 in every run so far), rewards and infos to
+1e-10 (NumPy and Python float arithmetic round differently in the last bits; 1e-10 is far above
+that and far below any physical difference).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ noise drawn from each copy's own generator, in the single env's order), the rewa
 rewards and the numeric infos (the keys of ``info_format="numeric"``). It reads every constant
 (targets, gains, limits, weights, bands, bounds) from a ``CableTask`` of the same scenario, so the
 two cannot drift apart; a test checks every copy against a single env stepped with the same seed
-and actions (observations bit for bit, numbers to 1e-12).
+and actions (observations bit for bit in the tests, numbers to 1e-10).
 
 It covers the scenarios one batched MuJoCo call can step with no per-copy Python: the ideal
 robots, a constant reference, and measurement noise (:func:`unsupported_features` names what
