@@ -79,7 +79,8 @@ from cable_comanip_env.envs.batched import FINAL_INFO, BatchedCableEnv
 from cable_comanip_env.envs.reward_wrappers import (
     REWARD_KEYS, AliveBonusRule, Contribution, PotentialShapingRule, RewardRule, SuccessBonusRule,
     TerminationPenaltyRule, WeightedTermsRule, resolve_weights)
-from cable_comanip_env.task.rewards import TERM_NAMES, TERMS, Band, squared_change, squared_norm, weighted_components
+from cable_comanip_env.task.rewards import (TERM_NAMES, TERMS, Band, band_violations, squared_change, squared_norm,
+                                           weighted_components)
 
 #: Prefixes of the info keys written by the wrapper.
 COMPONENT_PREFIX, TERM_VALUE_PREFIX = "reward_component_", "reward_term_value_"
@@ -187,8 +188,7 @@ def batch_learner_terms(position_error: np.ndarray, attitude_error: np.ndarray, 
     before: Any = previous.T
     low, high = band
     t = tensions
-    # band_violation vectorised: (t_low - T)² below the band, (T - t_high)² above, 0 inside.
-    outside = np.where(t < low, (low - t) * (low - t), np.where(t > high, (t - high) * (t - high), 0.0))
+    outside = band_violations(t, low, high)  # band_violation, elementwise
     values = (position_error, attitude_error, np.asarray(squared_norm(current), np.float64),
               np.where(has_previous, squared_change(current, before), 0.0), outside, storage)
     return dict(zip(TERM_NAMES, values))

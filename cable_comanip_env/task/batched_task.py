@@ -29,6 +29,7 @@ from cable_comanip_env.sim.batched_physics import BatchReadouts
 from cable_comanip_env.task.cable_task import CableTask
 from cable_comanip_env.task.observations import COMMAND_BLOCKS
 from cable_comanip_env.task.references import ConstantReference
+from cable_comanip_env.task.rewards import band_violations
 from cable_comanip_env.task.sensors import MEASURED_SIZE
 from cable_comanip_env.task.termination import TERMINATION_REASONS, TerminationReason
 
@@ -267,8 +268,7 @@ class BatchedTask:
             per_robot["action_rate"] = np.nan_to_num(np.einsum("nrk,nrk->nr", change, change), nan=0.0)
         if w_band:
             low, high = self.bands[:, 0], self.bands[:, 1]
-            per_robot["tension_band"] = (np.square(np.maximum(low - tensions, 0.0))
-                                         + np.square(np.maximum(tensions - high, 0.0)))
+            per_robot["tension_band"] = band_violations(tensions, low, high)
         if self.team:  # every per-robot term is the mean over the agents
             per_robot = {name: np.repeat(values.mean(axis=1, keepdims=True), self.robots, axis=1)
                          for name, values in per_robot.items()}

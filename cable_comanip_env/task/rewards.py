@@ -35,6 +35,8 @@ from __future__ import annotations
 import math
 from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
+import numpy as np
+
 from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 
@@ -108,6 +110,14 @@ def band_violation(tension: float, band: Band) -> float:
     if tension > high:
         return (tension - high) * (tension - high)
     return 0.0
+
+
+def band_violations(tensions, low, high):
+    """:func:`band_violation` elementwise on NumPy arrays of tensions [N] (the batched env's and the
+    batched reward rules'); ``low``/``high`` broadcast against them. The same operations as
+    :func:`band_violation`: ``(low - T)²`` below the band, ``(T - high)²`` above, 0 inside."""
+    return np.where(tensions < low, (low - tensions) * (low - tensions),
+                    np.where(tensions > high, (tensions - high) * (tensions - high), 0.0))
 
 
 def effort(actions) -> float:
