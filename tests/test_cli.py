@@ -329,17 +329,32 @@ def test_evaluate_writes_plot_and_json_file(tmp_path):
 
 
 def test_bench_prints_the_ratio_line(capsys):
-    assert cli.main(["bench", "--steps", "200", "--repeats", "1", "--warmup", "10"]) == 0
+    assert cli.main(["bench", "--steps", "200", "--repeats", "1", "--warmup", "10", "--no-batched"]) == 0
     out = capsys.readouterr().out
     assert "ratio env/raw = " in out and "AEC/raw = " in out
-    assert "mujoco " in out and "steps/s" in out
+    assert "mujoco " in out and "steps/s" in out and "bare mujoco.batch" not in out
 
 
 def test_bench_json(capsys):
-    assert cli.main(["bench", "--steps", "50", "--repeats", "2", "--warmup", "0", "--json", "-"]) == 0
-    data = json.loads(capsys.readouterr().out)
+    assert cli.main(["bench", "--steps", "50", "--repeats", "2", "--warmup", "0", "--json", "-",
+                     "--batched", "4:1", "3:2", "--batched-steps", "5"]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
     assert data["ratio_parallel_to_raw"] > 0 and len(data["timings"]["aec"]["seconds"]) == 2
     assert data["machine"]["mujoco"] and data["settings"]["frame_skip"] == 10
+    assert [(b["num_envs"], b["num_threads"]) for b in data["batched"]] == [(4, 1), (3, 2)]
+    assert all(b["ratio"] > 0 and len(b["batched_seconds"]) == 2 for b in data["batched"])
+    assert "bare mujoco.batch" in captured.err  # the tables go to stderr when the JSON goes to stdout
+
+
+@pytest.mark.parametrize("value", ["0:1", "4:0", "a:b", "4:1:2", "70000:1", ":2"])
+def test_bench_refuses_bad_batched_configurations(value, capsys):
+    assert exit_code(["bench", "--batched", value]) == 2
+    assert "--batched" in capsys.readouterr().err
+
+
+def test_bench_batched_configuration_threads_default_to_one():
+    assert cli._copies_and_threads("64") == (64, 1) and cli._copies_and_threads("256:2") == (256, 2)
 
 
 def test_version():
