@@ -50,7 +50,7 @@ from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import check_choice, require_agent_keys
 from cable_comanip_env.envs.parallel import CableComanipEnv, parse_initial_state
-from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, shared_observation_space
+from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, pad_and_tag, shared_observation_space
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
 
@@ -392,11 +392,8 @@ class BatchedCableEnv:
         """An agent's (N, d) observations in the env's ``observation_format``."""
         if self._shared_size is None:
             return observations.copy()
-        n = observations.shape[0]
-        out = np.zeros((n, self._shared_size + len(self.possible_agents)), np.float32)
-        out[:, :observations.shape[1]] = observations
-        out[:, self._shared_size + self.possible_agents.index(agent)] = 1.0
-        return out
+        agents = self.possible_agents
+        return pad_and_tag(observations, agents.index(agent), self._shared_size, len(agents))
 
     def _per_agent(self, observations: List[np.ndarray]) -> Dict[str, np.ndarray]:
         return {a: self._format(obs, a) for a, obs in zip(self.possible_agents, observations)}

@@ -39,6 +39,17 @@ def shared_observation_space(local_spaces: Mapping[str, spaces.Box], agents: Seq
     return spaces.Box(low, high, dtype=np.float32)
 
 
+def pad_and_tag(observations, agent_index: int, size: int, n_agents: int) -> np.ndarray:
+    """Local observations (..., d) in the shared format, float32 (..., size + n_agents): zero-padded
+    to `size`, then the one-hot id of agent number `agent_index`. One observation (d,) or a batch
+    (n, d) alike (the batched env, the shared learner's VecEnvs)."""
+    observations = np.asarray(observations)
+    out = np.zeros(observations.shape[:-1] + (size + n_agents,), np.float32)
+    out[..., :observations.shape[-1]] = observations
+    out[..., size + agent_index] = 1.0
+    return out
+
+
 class SharedObservations:
     """Pads local observations into the shared format; one per env.
 

@@ -20,14 +20,14 @@ the convention of ``SharedPolicyVecEnv``, so a run's seed means the same on eith
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, FINAL_STATE
-from cable_comanip_env.envs.shared_observations import shared_observation_space
+from cable_comanip_env.envs.shared_observations import pad_and_tag, shared_observation_space
 
 
 def _slot_infos(info: Mapping[str, np.ndarray], n: int) -> List[Dict[str, Any]]:
@@ -86,9 +86,8 @@ class BatchedViewVecEnv(VecEnv):
         rows = np.flatnonzero(done)
         if rows.size:
             self.reset_infos = list(self.reset_infos)
-            for row, reset_info in zip(rows, _pick(infos, rows)):
+            for row, reset_info in zip(rows, _pick(infos, rows)):  # copies: the rows change below
                 self.reset_infos[row] = reset_info
-            infos = [dict(info) for info in infos]
             _replace_rows(infos, _masked(vector_infos[FINAL_INFO]), rows)
             final_obs = vector_infos[FINAL_OBS]
             for row in rows:
@@ -166,11 +165,11 @@ class BatchedSharedVecEnv(VecEnv):
         slot_infos = self._interleave_infos(infos)
         rows = np.flatnonzero(done)
         if rows.size:
-            reset = self._interleave_infos(infos)
+            # The done slots' infos are the new episodes' reset infos until the final infos replace them.
+            slots = [self.n_agents * int(row) + k for row in rows for k in range(self.n_agents)]
             self.reset_infos = list(self.reset_infos)
-            for row in rows:
-                for k in range(self.n_agents):
-                    self.reset_infos[self.n_agents * row + k] = reset[self.n_agents * row + k]
+            for slot, reset_info in zip(slots, _pick(slot_infos, slots)):
+                self.reset_infos[slot] = reset_info
             for k, agent in enumerate(AGENTS):
                 _replace_rows(slot_infos, infos[agent][FINAL_INFO], rows, self.n_agents, k)
                 final = self._format(np.asarray(infos[agent][FINAL_OBS]), agent)
@@ -189,8 +188,7 @@ class BatchedSharedVecEnv(VecEnv):
         self.env.close()
 
     def get_attr(self, attr_name: str, indices=None) -> List[Any]:
-        # The batched env does not render: its render_mode (SB3 asks at construction) is None.
-        value = getattr(self.env, attr_name, None) if attr_name == "render_mode" else getattr(self.env, attr_name)
+        value = getattr(self.env, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
@@ -207,11 +205,7 @@ class BatchedSharedVecEnv(VecEnv):
     def _format(self, observations: np.ndarray, agent: str) -> np.ndarray:
         if not self._pad:
             return np.asarray(observations, np.float32)
-        n, width = observations.shape
-        out = np.zeros((n, self.observation_size + self.n_agents), np.float32)
-        out[:, :width] = observations
-        out[:, self.observation_size + AGENTS.index(agent)] = 1.0
-        return out
+        return pad_and_tag(observations, AGENTS.index(agent), self.observation_size, self.n_agents)
 
     def _slots(self, observations: Mapping[str, np.ndarray]) -> np.ndarray:
         out = np.empty((self.num_envs, self.observation_size + self.n_agents), np.float32)
@@ -247,5 +241,6 @@ def _masked(final: Mapping[str, Any]) -> Dict[str, np.ndarray]:
     return {key: value for key, value in final.items() if not key.startswith("_")}
 
 
-def _pick(items: List[Dict[str, Any]], rows: np.ndarray) -> List[Dict[str, Any]]:
+def _pick(items: List[Dict[str, Any]], rows: Iterable[Any]) -> List[Dict[str, Any]]:
+    """Copies of the dicts of `rows`."""
     return [dict(items[int(row)]) for row in rows]

@@ -24,6 +24,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from cable_comanip_env.core.params import AGENTS
+from cable_comanip_env.envs.shared_observations import pad_and_tag
 from cable_comanip_env.envs.shared_observations import shared_observation_space as shared_space
 
 
@@ -35,10 +36,7 @@ def shared_observation_space(parallel_env) -> spaces.Box:
 
 def shared_observation(observation: np.ndarray, agent: str, size: int) -> np.ndarray:
     """``observation`` zero-padded to ``size``, then the one-hot id of ``agent`` (float32)."""
-    out = np.zeros(size + len(AGENTS), np.float32)
-    out[:observation.shape[0]] = observation
-    out[size + AGENTS.index(agent)] = 1.0
-    return out
+    return pad_and_tag(observation, AGENTS.index(agent), size, len(AGENTS))
 
 
 class SharedPolicyVecEnv(VecEnv):
