@@ -224,10 +224,10 @@ class BatchedTask:
             observations.append(obs)
         if self.noise_std is not None:
             normals = np.stack([rng.standard_normal((self.robots, MEASURED_SIZE)) for rng in rngs])
-            for i, obs in enumerate(observations):
+            for (low, high), i, obs in zip(self.bounds, range(self.robots), observations):
                 obs[:, :MEASURED_SIZE] += self.noise_std[i] * normals[:, i]
-            clip = np.ones(n, bool)
-        if clip.any():
+                np.clip(obs, low, high, out=obs)  # noisy sensors: every copy is clipped, in place
+        elif clip.any():
             for (low, high), obs in zip(self.bounds, observations):
                 obs[clip] = np.clip(obs[clip], low, high)
         return observations
