@@ -375,7 +375,8 @@ def _non_negative_int(text: str) -> int:
 
 # ---------------------------------------------------------------------------- commands
 def _check_outputs(args: argparse.Namespace) -> Optional[int]:
-    """Check every output path of `args` before the run; 1 if plotting is asked without matplotlib.
+    """Check every output path of `args` before the run (--json, --plot, --video); 1 if plotting
+    is asked without matplotlib or videos without the video extra.
 
     Raises:
         ValueError: an output path that cannot be written.
@@ -391,16 +392,13 @@ def _check_outputs(args: argparse.Namespace) -> Optional[int]:
             print(f"{PROG} {args.command}: {MATPLOTLIB_HINT}", file=sys.stderr)
             return 1
         check_plot_path(plot)
-    return None
+    return _check_video(args)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
     seeds = parse_seeds(args.seeds)
     overrides = parse_set(args.overrides)
     missing = _check_outputs(args)
-    if missing is not None:
-        return missing
-    missing = _check_video(args)
     if missing is not None:
         return missing
     text_out = sys.stderr if args.json == "-" else sys.stdout  # keep stdout pure JSON
@@ -566,7 +564,7 @@ def _note_training_scenario(run: Any, scenario: str, overrides: Dict[str, Any], 
 
 def _check_video(args: argparse.Namespace) -> Optional[int]:
     """Check --video before the runs, like --plot: the directory, and the video extra (exit 1 without it)."""
-    if args.video is None:
+    if getattr(args, "video", None) is None:
         return None
     check_output_dir(args.video, "--video")
     try:
@@ -584,9 +582,6 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.name is None:
         raise ValueError(f"reproduce: name an experiment ({', '.join(EXPERIMENTS)}) or give --list")
     missing = _check_outputs(args)
-    if missing is not None:
-        return missing
-    missing = _check_video(args)
     if missing is not None:
         return missing
     text_out = sys.stderr if args.json == "-" else sys.stdout
