@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cable_comanip_env.analysis.episode import EpisodeResult, EpisodeTrace
 from cable_comanip_env.analysis.jsonable import json_float, json_list, jsonable
 from cable_comanip_env.analysis.metrics import (convergence_time, nan_median, nan_percentile, nan_percentile_bands,
                                                 nan_reduce, summarize)
@@ -21,6 +20,7 @@ from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS
 from cable_comanip_env.core.config import load_config
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.task.rewards import effort
+from episodes import HAND, episode  # tests/episodes.py: hand-made episode results
 
 # ---------------------------------------------------------------------------- convergence time
 TOL_P, TOL_A = 0.02, math.radians(5.0)
@@ -93,22 +93,6 @@ def test_percentile_bands_per_sample_with_an_all_nan_column():
 
 
 # ---------------------------------------------------------------------------- summaries
-def episode(seed, success, position, attitude, converge=None, tension=5.0, reason=None, ret=-10.0,
-            effort_=0.1) -> EpisodeResult:
-    trace = EpisodeTrace(np.array([0.0, 0.5, 1.0]), np.array([0.5, 0.2, position]), np.array([0.5, 0.2, attitude]),
-                         np.zeros(3), np.full((3, 2), tension))
-    return EpisodeResult(seed=seed, label=str(seed), success=success, final_position_error=position,
-                         final_attitude_error=attitude, final_pitch_yaw_error=0.0, convergence_time=converge,
-                         peak_tension=tension, termination_reason=reason, episode_return=ret,
-                         control_effort=effort_, steps=2, trace=trace)
-
-
-HAND = [episode(10_000, True, 0.01, 0.02, converge=1.0, tension=5.0, ret=-4.0),
-        episode(10_001, False, 0.30, 0.50, tension=9.0, reason="overspeed", ret=-2.0, effort_=0.3),
-        episode(10_002, True, 0.002, 0.01, converge=3.0, tension=4.0, ret=-6.0),
-        episode(10_003, False, math.nan, 0.1, tension=6.0, reason="cable_broken", ret=-8.0)]
-
-
 def test_summary_of_hand_made_episodes():
     s = summarize(HAND)
     assert (s.episodes, s.successes, s.converged, s.success_rate) == (4, 2, 2, 0.5)
@@ -130,7 +114,7 @@ def test_summary_of_hand_made_episodes():
 def test_summary_of_nothing_and_of_all_nan_metrics_is_nan_not_an_error():
     empty = summarize([])
     assert empty.episodes == 0 and math.isnan(empty.success_rate) and math.isnan(empty.max_peak_tension)
-    lost = summarize([episode(0, False, math.nan, math.nan, tension=math.nan, ret=math.nan, effort_=math.nan)])
+    lost = summarize([episode(0, False, math.nan, math.nan, tension=math.nan, ret=math.nan, effort=math.nan)])
     assert math.isnan(lost.median_final_position_error) and math.isnan(lost.mean_return)
     data = json.loads(json.dumps(lost.to_dict(), allow_nan=False))
     assert data["median_final_position_error"] is None and data["final_attitude_error_spread"] is None

@@ -27,7 +27,8 @@ from cable_comanip_env.tools.compare import (
 )
 from cable_comanip_env.analysis import seeds as seed_contract
 from cable_comanip_env.analysis.metrics import Summary, summarize
-from cable_comanip_env.tools.evaluate import EpisodeResult, EpisodeTrace, admittance_policy_factory
+from cable_comanip_env.tools.evaluate import admittance_policy_factory
+from episodes import HAND  # tests/episodes.py: hand-made episode results
 
 SEEDS = (10_000, 10_001, 10_002)
 SHORT = {"task__time_limit": 2.0}  # 100 steps per episode
@@ -150,22 +151,6 @@ def test_summaries_match_a_hand_computation(comparison):
         assert s.terminations == {r: reasons.count(r) for r in sorted(set(reasons))}
     assert summaries["flipped"].terminated > 0 and summaries["admittance"].terminated == 0
     assert summaries["hold still"].mean_control_effort == 0.0
-
-
-def episode(seed, success, position, attitude, converge=None, tension=5.0, reason=None, ret=-10.0,
-            effort=0.1) -> EpisodeResult:
-    trace = EpisodeTrace(np.array([0.0, 0.5, 1.0]), np.array([0.5, 0.2, position]), np.array([0.5, 0.2, attitude]),
-                         np.zeros(3), np.full((3, 2), tension))
-    return EpisodeResult(seed=seed, label=str(seed), success=success, final_position_error=position,
-                         final_attitude_error=attitude, final_pitch_yaw_error=0.0, convergence_time=converge,
-                         peak_tension=tension, termination_reason=reason, episode_return=ret,
-                         control_effort=effort, steps=2, trace=trace)
-
-
-HAND = [episode(10_000, True, 0.01, 0.02, converge=1.0, tension=5.0, ret=-4.0),
-        episode(10_001, False, 0.30, 0.50, tension=9.0, reason="overspeed", ret=-2.0, effort=0.3),
-        episode(10_002, True, 0.002, 0.01, converge=3.0, tension=4.0, ret=-6.0),
-        episode(10_003, False, math.nan, 0.1, tension=6.0, reason="cable_broken", ret=-8.0)]
 
 
 def hand_comparison(labels=("admittance", "learned | v2")) -> Comparison:
