@@ -465,15 +465,22 @@ def test_normalization_stats_apply_exactly_as_vec_normalize(trained):
     assert again.normalize_obs(batch).dtype == np.float32
 
 
-def test_convert_makes_an_old_run_data_only_and_it_acts_the_same(trained, tmp_path):
-    result, _ = trained("sac", "slave-only")
-    old = tmp_path / "old"
+def _old_format_run(result, old, pickled):
+    """A run directory in the old (pickled) format: `result`'s settings, and its model as SB3's
+    model.zip and vecnormalize.pkl in each of the subdirectories `pickled` ("" the run itself);
+    best/ exists either way."""
     (old / "best").mkdir(parents=True)
     for name in ("train.yaml", "config.yaml", "metadata.json"):
         shutil.copy(result.run_dir / name, old / name)
-    for directory in (old, old / "best"):
+    for directory in (old / sub for sub in pickled):
         result.model.save(directory / "model.zip")
         result.model.get_vec_normalize_env().save(str(directory / "vecnormalize.pkl"))
+    return old
+
+
+def test_convert_makes_an_old_run_data_only_and_it_acts_the_same(trained, tmp_path):
+    result, _ = trained("sac", "slave-only")
+    old = _old_format_run(result, tmp_path / "old", ("", "best"))
     record = convert_run(old, remove_old=True, check_steps=20)
     assert record["checked_env_steps"] == {"run": 20, "best": 20}
     assert set(record["from"]["run"]) == {"model.zip", "vecnormalize.pkl"}
@@ -492,12 +499,7 @@ def test_convert_makes_an_old_run_data_only_and_it_acts_the_same(trained, tmp_pa
 def test_convert_is_all_or_nothing(trained, tmp_path):
     """best/ failing to load leaves the run exactly as it was: no half-converted directory."""
     result, _ = trained("ppo", "slave-only")
-    old = tmp_path / "old"
-    (old / "best").mkdir(parents=True)
-    for name in ("train.yaml", "config.yaml", "metadata.json"):
-        shutil.copy(result.run_dir / name, old / name)
-    result.model.save(old / "model.zip")
-    result.model.get_vec_normalize_env().save(str(old / "vecnormalize.pkl"))
+    old = _old_format_run(result, tmp_path / "old", ("",))
     (old / "best" / "model.zip").write_bytes(b"not a zip archive")
     before = {p.relative_to(old): p.read_bytes() for p in old.rglob("*") if p.is_file()}
     with pytest.raises(ValueError, match="zip"):  # SB3 on the broken archive
