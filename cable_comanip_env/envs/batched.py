@@ -49,7 +49,7 @@ from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import check_choice, require_agent_keys
-from cable_comanip_env.envs.parallel import CableComanipEnv, parse_initial_state
+from cable_comanip_env.envs.parallel import CableComanipEnv, check_seed, parse_initial_state
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, pad_and_tag, shared_observation_space
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
@@ -404,20 +404,15 @@ class BatchedCableEnv:
         return agent
 
     def _seeds(self, seed: Any) -> Optional[List[int]]:
+        """Each copy's reset seed (None: their generators continue), or ValueError."""
         if seed is None:
             return None
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            if seed < 0:
-                raise ValueError(f"seed={quote(seed)} must be a non-negative integer or None")
-            return [int(seed) + i for i in range(self.num_envs)]
         if isinstance(seed, (list, tuple, np.ndarray)):
-            seeds = list(seed)
-            if len(seeds) != self.num_envs or not all(
-                    isinstance(s, (int, np.integer)) and not isinstance(s, (bool, np.bool_)) and s >= 0 for s in seeds):
+            if len(seed) != self.num_envs:
                 raise ValueError(f"seed must be None, a non-negative int or {self.num_envs} non-negative ints; "
-                                 f"got {quote(seed)}")
-            return [int(s) for s in seeds]
-        raise ValueError(f"seed={quote(seed)} must be None, a non-negative int or one per copy")
+                                 f"got {len(seed)} seeds")
+            return [check_seed(s) for s in seed]
+        return [check_seed(seed) + i for i in range(self.num_envs)]
 
 
 def _count(name: str, value: Any, limit: int) -> int:

@@ -220,7 +220,7 @@ class CableComanipEnv(ParallelEnv):
                 changes nothing (the state, the episode and the generator stay as they were).
         """
         parsed = parse_initial_state(options, self.possible_agents)
-        rng = self._rng if seed is None else np.random.default_rng(_seed(seed))
+        rng = self._rng if seed is None else np.random.default_rng(check_seed(seed))
         saved = rng.bit_generator.state
         try:
             initial = parsed if parsed is not None else self.task.draw_initial_state(rng)
@@ -380,7 +380,8 @@ INITIAL_STATE_LIMITS = {"load_position": (1.0e4, "m"), "load_rpy": (1.0e3, "rad"
                         "load_velocity": (1.0e3, "m/s"), "load_angular_velocity": (1.0e3, "rad/s")}
 
 
-def _seed(seed: Any) -> int:
+def check_seed(seed: Any) -> int:
+    """A reset seed as an int, or ValueError: a non-negative integer (not a bool)."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed={quote(seed)} must be a non-negative integer or None")
     return int(seed)

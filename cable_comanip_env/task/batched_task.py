@@ -138,7 +138,7 @@ class BatchedTask:
     # ------------------------------------------------------------------ quantities
     def tensions(self, forces: np.ndarray) -> np.ndarray:
         """|f_i| of every cable, (N, R) [N]."""
-        return np.sqrt(np.einsum("nrk,nrk->nr", forces, forces))
+        return _norm(forces)
 
     def storage(self, s: BatchReadouts, tensions: np.ndarray) -> np.ndarray:
         """V of eq. (18) per copy, (N,) [J], zero at the target (``TaskQuantities.storage``)."""
