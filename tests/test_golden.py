@@ -3,7 +3,8 @@
 ``tests/golden/trajectories.npz`` was recorded by ``tests/golden/record.py`` at the commit it
 names (the last commit before the layered core); this test drives today's env through the same
 cases with the same recorder and compares every stored quantity: observations, rewards, the
-numeric infos, ``state()`` and the float64 physics read-outs, every 5th step.
+numeric infos, ``state()`` and the float64 physics read-outs, every 5th step; once on the compiled
+step kernel (where the configuration allows it) and once on the Python path.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from cable_comanip_env.task.step_kernel import PURE_PYTHON_VARIABLE
 
 GOLDEN = Path(__file__).parent / "golden"
 TOLERANCE = 1e-9  # absolute, on every stored number (m, m/s, N, J, rad, reward units)
@@ -29,8 +32,11 @@ RECORDER = _recorder()
 STORED = np.load(GOLDEN / "trajectories.npz")
 
 
+@pytest.mark.parametrize("path", ["kernel", "python"])
 @pytest.mark.parametrize("case", RECORDER.CASES, ids=[c[0] for c in RECORDER.CASES])
-def test_reproduces_golden_trajectory(case):
+def test_reproduces_golden_trajectory(case, path, monkeypatch):
+    if path == "python":
+        monkeypatch.setenv(PURE_PYTHON_VARIABLE, "1")
     name, scenario, overrides, policy, seed, steps = case
     replayed = RECORDER.record_case(scenario, overrides, policy, seed, steps)
     stored_keys = sorted(k.split("/", 1)[1] for k in STORED.files if k.startswith(f"{name}/"))

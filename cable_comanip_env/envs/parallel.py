@@ -22,6 +22,7 @@ from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, Shar
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.robots import make_robot_model
 from cable_comanip_env.task.cable_task import CableTask
+from cable_comanip_env.task.step_kernel import kernel_support, make_step_kernel
 
 
 class CableComanipEnv(ParallelEnv):
@@ -154,8 +155,8 @@ class CableComanipEnv(ParallelEnv):
         self.possible_agents = list(self.config.agents)
         self._agent_set = frozenset(self.possible_agents)
         self.agents: List[str] = []
-        self.physics = CablePhysics(self.config, make_robot_model(self.config.robot_model.value))
         self.task = CableTask(self.config)
+        self._physics = CablePhysics(self.config, make_robot_model(self.config.robot_model.value))
         self.frame_skip = task.frame_skip
         self.dt = task.control_period
         self.max_episode_steps = task.max_episode_steps
@@ -178,6 +179,7 @@ class CableComanipEnv(ParallelEnv):
         self._observations: Dict[str, np.ndarray] = {}
         self._last_infos: Dict[str, dict] = {}
         self._renderer: Any = None
+        self._bind_kernel()
 
     # ------------------------------------------------------------------ API
     def observation_space(self, agent: str) -> spaces.Box:
@@ -190,6 +192,23 @@ class CableComanipEnv(ParallelEnv):
         """Name -> slice of the agent's observation vector (plus ``agent_id`` in the shared format)."""
         layout = dict(self.task.layouts[self._known(agent)])
         return layout if self._shared_observations is None else self._shared_observations.layout(layout)
+
+    @property
+    def physics(self) -> CablePhysics:
+        """The simulation (:class:`~cable_comanip_env.sim.physics.CablePhysics`). Assigning another
+        one rebinds the compiled step kernel to it."""
+        return self._physics
+
+    @physics.setter
+    def physics(self, physics: CablePhysics) -> None:
+        self._physics = physics
+        self._bind_kernel()
+
+    def _bind_kernel(self) -> None:
+        #: The compiled step kernel (``cable_comanip_env.task.step_kernel``) bound to this physics, or
+        #: None: the Python path, for the reason in :attr:`kernel_fallback_reason`.
+        self.step_kernel = make_step_kernel(self.task, self._physics)
+        self.kernel_fallback_reason: Optional[str] = kernel_support(self.task, self._physics)
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -231,6 +250,9 @@ class CableComanipEnv(ParallelEnv):
             raise
         self._rng = rng
         self.task.begin_episode(draw, self.physics)
+        if self.step_kernel is not None:  # the episode's plant (randomised load mass, inertia, stiffnesses)
+            quantities = self.task.quantities
+            self.step_kernel.set_plant(quantities.load_mass, quantities.load_inertia, quantities.inverse_stiffness)
         self.physics.set_state(**start)
         self.agents = list(self.possible_agents)
         self._steps = 0
@@ -254,6 +276,9 @@ class CableComanipEnv(ParallelEnv):
         """
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
+        kernel = self.step_kernel
+        if kernel is not None and kernel.write_actions(actions):
+            return self._kernel_step(kernel)
         commands, clipped = self._parse_actions(actions)
         physics, task = self.physics, self.task
         task.before_step(commands, physics, self._rng, self._steps * self.dt)
@@ -284,6 +309,27 @@ class CableComanipEnv(ParallelEnv):
             return observations, result[1], result[2], result[3], infos
         return result
 
+    def _kernel_step(self, kernel) -> tuple:
+        """:meth:`step` by the compiled kernel, which has written the clipped actions into ``ctrl``:
+        the same numbers as the Python path, bit for bit (``cable_comanip_env.task.step_kernel``)."""
+        physics = self._physics
+        physics.step(None, self.frame_skip)
+        self._steps = steps = self._steps + 1
+        time = steps * self.dt
+        outcome = kernel.finish(steps, time, physics.data.time, self.max_episode_steps)
+        if outcome is None:  # MuJoCo diverged
+            result = self._end_diverged(time)
+        else:
+            observations, rewards, terminations, truncations, infos, done = outcome
+            self._observations, self._last_infos = observations, infos
+            if done:
+                self.agents = []
+            result = (observations, rewards, terminations, truncations, infos)
+        if self._client_formats:
+            observations, infos = self._client_view(result[0], result[4])
+            return observations, result[1], result[2], result[3], infos
+        return result
+
     def state(self) -> np.ndarray:
         """The full state (layout ``state_layout``), float32, for centralized critics."""
         return self.task.state(self.physics)
@@ -307,7 +353,12 @@ class CableComanipEnv(ParallelEnv):
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_renderer"] = None
+        state["step_kernel"] = None  # it holds views of this MjData; rebuilt on the copy's
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_kernel()  # built from the task as it is: this episode's plant included
 
     # ------------------------------------------------------------------ internals
     def _client_view(self, observations: Dict[str, np.ndarray], infos: Dict[str, dict]):

@@ -1,0 +1,279 @@
+"""The compiled step kernel (cable_comanip_env/task/_step_kernel.c) hands out what the Python path
+hands out, bit for bit: every observation, reward, flag and info (types, key order and values),
+the physics it leaves behind, on random actions, every termination kind, divergence, slow-path
+inputs, the clients' formats, randomised plants and copies of the env."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+import shlex
+import shutil
+import sysconfig
+
+import numpy as np
+import pytest
+
+import cable_comanip_env
+from cable_comanip_env.task import step_kernel
+from cable_comanip_env.task.step_kernel import PURE_PYTHON_VARIABLE, kernel_parameters, kernel_support
+from cable_comanip_env.task.termination import TerminationReason
+
+
+def _have_compiler() -> bool:
+    compiler = shlex.split(sysconfig.get_config_var("CC") or "cc")[:1]
+    return bool(compiler) and shutil.which(compiler[0]) is not None
+
+
+needs_kernel = pytest.mark.skipif(step_kernel.StepKernel is None, reason="the step kernel is not built")
+
+
+def test_the_kernel_is_built_where_a_compiler_is():
+    if not _have_compiler():
+        pytest.skip("no C compiler: the package installs without its kernel (the Python path)")
+    assert step_kernel.StepKernel is not None, ("the C step kernel was not built: reinstall with "
+                                                "`pip install -e .` and read the build hook's warning")
+    env = cable_comanip_env.parallel_env()
+    assert env.step_kernel is not None and env.kernel_fallback_reason is None
+
+
+def _pair(scenario="paper_regulation", **overrides):
+    """The same env twice: the first on the kernel, the second on the Python path."""
+    fast = cable_comanip_env.parallel_env(scenario, **overrides)
+    slow = cable_comanip_env.parallel_env(scenario, **overrides)
+    assert fast.step_kernel is not None, fast.kernel_fallback_reason
+    slow.step_kernel = None
+    return fast, slow
+
+
+def assert_identical(a, b, path="step"):
+    """Equal types, key orders, dtypes and values (NaN equal to NaN), recursively."""
+    assert type(a) is type(b), f"{path}: {type(a).__name__} != {type(b).__name__}"
+    if isinstance(a, dict):
+        assert list(a) == list(b), f"{path}: keys {list(a)} != {list(b)}"
+        for key in a:
+            assert_identical(a[key], b[key], f"{path}[{key!r}]")
+    elif isinstance(a, (tuple, list)):
+        assert len(a) == len(b), f"{path}: length {len(a)} != {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_identical(x, y, f"{path}[{i}]")
+    elif isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape, f"{path}: {a.dtype}{a.shape} != {b.dtype}{b.shape}"
+        np.testing.assert_array_equal(a, b, err_msg=path)
+    elif isinstance(a, float):
+        assert a == b or (a != a and b != b), f"{path}: {a!r} != {b!r}"
+    else:
+        assert a == b, f"{path}: {a!r} != {b!r}"
+
+
+def _step_both(fast, slow, actions, label):
+    out_fast, out_slow = fast.step(actions), slow.step(actions)
+    assert_identical(out_fast, out_slow, label)
+    np.testing.assert_array_equal(fast.physics.data.qpos, slow.physics.data.qpos)
+    np.testing.assert_array_equal(fast.physics.data.ctrl, slow.physics.data.ctrl)
+    np.testing.assert_array_equal(fast.state(), slow.state())
+    assert fast.agents == slow.agents
+    return out_fast
+
+
+def _random_actions(rng, agents, scale, step):
+    # float32 and float64 arrays, strided views too: the kernel's fast inputs
+    if step % 3 == 0:
+        return {a: rng.uniform(-scale, scale, 6)[::2] for a in agents}
+    dtype = np.float32 if step % 3 == 1 else np.float64
+    return {a: rng.uniform(-scale, scale, 3).astype(dtype) for a in agents}
+
+
+@needs_kernel
+@pytest.mark.parametrize("overrides", [
+    {},
+    {"reward": {"tension_band": 0.2, "storage": 0.5}},
+    {"reward": {"tension_band": 0.2, "storage": 0.5, "mode": "individual"}},
+    {"reward": {"mode": "individual", "effort": 0.3}},
+    {"internal_force": -1.0, "time_limit": 0.7, "target_rpy": [0.0, 0.2, -0.4]},
+    {"randomization": {"load_mass": 0.3, "anchors": 0.05, "stiffness": 0.2}},
+])
+def test_random_episodes_match_the_python_path(overrides):
+    fast, slow = _pair(**overrides)
+    rng = np.random.default_rng(7)
+    assert_identical(fast.reset(seed=3), slow.reset(seed=3), "reset")
+    episodes = 0
+    for step in range(1500):
+        scale = 3.0 if step % 400 > 300 else 1.0  # bursts of saturated commands end episodes
+        _step_both(fast, slow, _random_actions(rng, fast.agents, scale, step), f"step {step}")
+        if not fast.agents:
+            episodes += 1
+            assert_identical(fast.reset(), slow.reset(), "reset")
+    assert episodes >= 2  # the comparison went through episode ends and resets
+
+
+def _random_start(rng, env, spread, close):
+    """A random exact start: robots up to `spread` [m] from the load (within 8 cm of each other if
+    `close`), random velocities."""
+    load = env.target.load_position + rng.uniform(-0.3, 0.3, 3)
+    robots = load + rng.uniform(-spread, spread, (2, 3))
+    if close:
+        robots[1] = robots[0] + rng.uniform(-0.08, 0.08, 3)
+    return {"initial_state": {
+        "load_position": load, "load_rpy": rng.uniform(-0.3, 0.3, 3),
+        "robot_positions": {"master": robots[0], "slave": robots[1]},
+        "robot_velocities": {"master": rng.normal(0.0, 2.5, 3), "slave": rng.normal(0.0, 2.5, 3)},
+        "load_velocity": rng.normal(0.0, 1.5, 3), "load_angular_velocity": rng.normal(0.0, 2.0, 3)}}
+
+
+@needs_kernel
+def test_every_termination_kind_matches_the_python_path():
+    """Random starts end by every failure the task knows: robots anywhere around the load, close
+    together, or beyond the robots' box (shrunk here: the shipped box lies beyond the breaking
+    length of the cables, so a cable breaks first)."""
+    rng = np.random.default_rng(11)
+    seen = set()
+    for small_box in (False, True):
+        fast, slow = _pair()
+        if small_box:
+            for env in (fast, slow):
+                check = env.task.check_termination
+                check.robot_low, check.robot_high = [-1.0, -1.0, -0.5], [1.5, 1.5, 2.0]
+                check._robot_box = (tuple(check.robot_low), tuple(check.robot_high))
+            fast.step_kernel = step_kernel.StepKernel(kernel_parameters(fast.task, fast.physics))
+        for episode in range(150):
+            options = _random_start(rng, fast, 1.6, close=episode % 3 == 0)
+            assert_identical(fast.reset(options=options), slow.reset(options=options), f"reset {episode}")
+            for step in range(40):
+                _, _, _, _, infos = _step_both(fast, slow, _random_actions(rng, fast.agents, 1.0, step),
+                                               f"episode {episode} step {step}")
+                if not fast.agents:
+                    seen.add(infos["master"]["termination_reason"])
+                    break
+    expected = {reason.value for reason in TerminationReason} - {TerminationReason.NON_FINITE_STATE.value}
+    assert expected <= seen, f"not reached: {sorted(expected - seen)}"
+
+
+@needs_kernel
+def test_a_diverged_state_ends_as_on_the_python_path():
+    fast, slow = _pair()
+    for env in (fast, slow):
+        env.reset(seed=0)
+        env.step({a: np.zeros(3, np.float32) for a in env.agents})
+        env.physics.data.qvel[:] = 1.0e300  # a state MuJoCo refuses (it resets its data)
+    out = _step_both(fast, slow, {a: np.zeros(3, np.float32) for a in fast.agents}, "diverged")
+    assert out[4]["master"]["termination_reason"] == "non_finite_state" and fast.agents == []
+
+
+@needs_kernel
+@pytest.mark.parametrize("make_actions", [
+    lambda: {"master": [0.1, -0.2, 0.3], "slave": (0.0, 0.5, -2.0)},           # lists, tuples
+    lambda: {"master": np.array([0.1, 0.2, 0.3], np.float16), "slave": np.zeros(3)},  # float16
+    lambda: {"master": np.array([1, 0, -1]), "slave": np.zeros(3, np.float32)},  # integers
+    lambda: dict(reversed(list({"master": np.full(3, 0.4), "slave": np.full(3, -0.4)}.items()))),  # key order
+])
+def test_other_action_inputs_take_the_python_path_with_the_same_result(make_actions):
+    fast, slow = _pair()
+    fast.reset(seed=1)
+    slow.reset(seed=1)
+    for step in range(3):
+        _step_both(fast, slow, make_actions(), f"step {step}")
+
+
+@needs_kernel
+@pytest.mark.parametrize("actions, message", [
+    ({"master": np.array([np.nan, 0.0, 0.0], np.float32), "slave": np.zeros(3, np.float32)}, "not finite"),
+    ({"master": np.array([0.0, np.inf, 0.0]), "slave": np.zeros(3)}, "not finite"),
+    ({"master": np.zeros(3, np.float32)}, "slave"),
+    ({"master": np.zeros(3), "slave": np.zeros(3), "pilot": np.zeros(3)}, "pilot"),
+    ({"master": np.zeros(4), "slave": np.zeros(3)}, "master"),
+])
+def test_bad_actions_are_refused_and_change_nothing(actions, message):
+    env = cable_comanip_env.parallel_env()
+    env.reset(seed=2)
+    env.step({a: np.full(3, 0.2, np.float32) for a in env.agents})
+    before = (env.physics.data.qpos.copy(), env.physics.data.ctrl.copy(), env._steps, env.state())
+    with pytest.raises(ValueError, match=message):
+        env.step(actions)
+    after = (env.physics.data.qpos.copy(), env.physics.data.ctrl.copy(), env._steps, env.state())
+    for a, b in zip(before, after):
+        np.testing.assert_array_equal(a, b)
+
+
+@needs_kernel
+@pytest.mark.parametrize("formats", [{"info_format": "numeric"}, {"observation_format": "shared"}])
+def test_the_clients_formats_match_the_python_path(formats):
+    fast, slow = _pair(**formats)
+    rng = np.random.default_rng(5)
+    assert_identical(fast.reset(seed=9), slow.reset(seed=9), "reset")
+    for step in range(200):
+        _step_both(fast, slow, _random_actions(rng, fast.agents, 1.0, step), f"step {step}")
+        if not fast.agents:
+            assert_identical(fast.reset(), slow.reset(), "reset")
+
+
+@needs_kernel
+@pytest.mark.parametrize("duplicate", [copy.deepcopy, lambda env: pickle.loads(pickle.dumps(env))])
+def test_a_copy_steps_its_own_physics(duplicate):
+    env = cable_comanip_env.parallel_env(randomization={"load_mass": 0.3})
+    env.reset(seed=4)
+    twin = duplicate(env)
+    assert twin.step_kernel is not None and twin.step_kernel is not env.step_kernel
+    original = env.physics.data.qpos.copy()
+    reference = copy.deepcopy(env)
+    reference.step_kernel = None  # the Python path on the same state
+    actions = {a: np.full(3, 0.3, np.float32) for a in env.agents}
+    assert_identical(twin.step(actions), reference.step(actions), "copy")
+    np.testing.assert_array_equal(env.physics.data.qpos, original)  # the copy's kernel wrote its own MjData
+
+
+@pytest.mark.parametrize("scenario, overrides, reason", [
+    ("paper_noise", {}, "sensors"),
+    ("paper_transport", {}, "reference moves"),
+    ("paper_regulation", {"robot_model": "quadrotor"}, "double integrator"),
+    ("paper_regulation", {"reward": {"action_rate": 0.1}}, "action rate"),
+    ("paper_regulation", {"disturbances": {"load_force": [0.0, 0.0, 0.5]}}, "disturbances"),
+    ("paper_regulation", {"gains": {"slave": {"inertia": [[1.0, 0.2, 0.0], [0.2, 1.0, 0.0], [0.0, 0.0, 1.0]]}}},
+     "diagonal"),
+])
+def test_configurations_beyond_the_kernel_run_the_python_path(scenario, overrides, reason):
+    env = cable_comanip_env.parallel_env(scenario, **overrides)
+    assert env.step_kernel is None and reason in env.kernel_fallback_reason
+    assert kernel_support(env.task, env.physics) == env.kernel_fallback_reason
+
+
+def test_the_environment_variable_switches_the_kernel_off(monkeypatch):
+    monkeypatch.setenv(PURE_PYTHON_VARIABLE, "1")
+    env = cable_comanip_env.parallel_env()
+    assert env.step_kernel is None and PURE_PYTHON_VARIABLE in env.kernel_fallback_reason
+
+
+@needs_kernel
+@pytest.mark.parametrize("change, error", [
+    (lambda p: p.pop("qpos"), KeyError),
+    (lambda p: p.update(qpos=np.zeros(13, np.float32)), ValueError),
+    (lambda p: p.update(qpos=[0.0] * 13), ValueError),
+    (lambda p: p.update(robot_qpos=10 ** 6), ValueError),
+    (lambda p: p.update(anchor_sensors=-1), ValueError),
+    (lambda p: p.update(breaking=[1.0]), ValueError),
+    (lambda p: p.update(agents=["master"]), ValueError),
+    (lambda p: p.update(commands=[[0.0] * 40, [0.0] * 6]), ValueError),
+])
+def test_the_kernel_refuses_bad_parameters(change, error):
+    env = cable_comanip_env.parallel_env()
+    params = kernel_parameters(env.task, env.physics)
+    change(params)
+    with pytest.raises(error):
+        step_kernel.StepKernel(params)
+
+
+@needs_kernel
+def test_assigning_another_physics_rebinds_the_kernel():
+    from cable_comanip_env.sim.physics import CablePhysics
+    from cable_comanip_env.sim.robots import make_robot_model
+
+    env = cable_comanip_env.parallel_env()
+    old_kernel = env.step_kernel
+    env.physics = CablePhysics(env.config, make_robot_model("quadrotor"))
+    assert env.step_kernel is None and "double integrator" in env.kernel_fallback_reason
+    env.physics = CablePhysics(env.config, make_robot_model("double_integrator"))
+    assert env.step_kernel is not None and env.step_kernel is not old_kernel
+    fast, slow = env, cable_comanip_env.parallel_env()
+    slow.step_kernel = None
+    assert_identical(fast.reset(seed=6), slow.reset(seed=6), "reset")
+    _step_both(fast, slow, {a: np.full(3, 0.1) for a in fast.agents}, "rebound")
