@@ -355,7 +355,9 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
     settings = {"scenario": str(scenario), "overrides": overrides, "steps": steps, "repeats": repeats,
                 "warmup": warmup, "seed": seed, "frame_skip": nstep, "physics_step": parallel.config.task.physics_step,
                 "control_period": parallel.dt, "max_episode_steps": episode_steps,
-                "baseline_episode_seconds": BASELINE_EPISODE_SECONDS, "view_id": VIEW_ID}
+                "baseline_episode_seconds": BASELINE_EPISODE_SECONDS, "view_id": VIEW_ID,
+                "step_path": "compiled step kernel" if parallel.step_kernel is not None
+                else f"Python ({parallel.kernel_fallback_reason})"}
     return BenchReport(machine_info(), settings, timings)
 
 
@@ -369,6 +371,7 @@ def format_bench(report: BenchReport) -> str:
         f"settings: {s['scenario']}, {s['steps']} steps per repeat, best of {s['repeats']} repeats "
         f"after {s['warmup']} warm-up steps; frame_skip {s['frame_skip']} x {s['physics_step']:g} s "
         f"= {s['control_period']:g} s per step; resets not timed",
+        f"env step: {s.get('step_path', 'Python')}",
         "",
     ]
     header = ("loop", "one step", "steps/s", "us/step", "x real time", "x raw", "episodes")
