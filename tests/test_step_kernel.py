@@ -277,3 +277,30 @@ def test_assigning_another_physics_rebinds_the_kernel():
     slow.step_kernel = None
     assert_identical(fast.reset(seed=6), slow.reset(seed=6), "reset")
     _step_both(fast, slow, {a: np.full(3, 0.1) for a in fast.agents}, "rebound")
+
+
+@needs_kernel
+def test_finish_batch_refuses_bad_arrays():
+    env = cable_comanip_env.batched_env(3)
+    env.reset(seed=0)
+    kernel, physics = env.step_kernel, env._physics
+    assert kernel is not None
+    states, commands, time = physics.batch.state, np.zeros((3, 6)), np.full(3, 0.02)
+    q0, v0 = physics.state_qpos_column, physics.state_qvel_column
+    bad_calls = [
+        (states.astype(np.float32), q0, v0, commands, time),
+        (states, q0, v0, np.zeros((2, 6)), time),           # rows disagree
+        (states, q0, v0, np.zeros((3, 5)), time),
+        (states, q0, v0, commands, np.zeros(3, np.float32)),
+        (states, q0, 10 ** 6, commands, time),               # columns outside the rows
+        (states, -1, v0, commands, time),
+        (np.asfortranarray(np.zeros((3, states.shape[1]))), q0, v0, commands, time),
+    ]
+    for call in bad_calls:
+        with pytest.raises(ValueError):
+            kernel.finish_batch(*call)
+    with pytest.raises(TypeError):
+        kernel.finish_batch(states, q0, v0, commands)
+    observations, rewards, codes, infos = kernel.finish_batch(states, q0, v0, commands, time)
+    assert [o.shape for o in observations] == [(3, 18), (3, 15)] and codes.dtype == np.int64
+    assert infos[0]["storage"] is infos[1]["storage"] and infos[0]["time"] is time

@@ -187,6 +187,8 @@ class BatchedPhysics:
         t, m = self.template, self.model
         qpos0 = mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_TIME)  # a state row: time, qpos, qvel, ...
         qvel0 = qpos0 + m.nq
+        #: Where qpos and qvel start in a row of ``batch.state``.
+        self.state_qpos_column, self.state_qvel_column = qpos0, qvel0
 
         def of(part: slice) -> List[int]:
             return list(range(part.start, part.stop))

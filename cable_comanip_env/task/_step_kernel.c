@@ -70,6 +70,10 @@ typedef struct {
     /* names */
     PyObject *shared_keys[NSHARED], *agent_keys[3], *term_keys[MAXTERMS], *reasons[NREASONS];
     PyObject *hypot;
+    /* the batched env's read-outs (BatchedPhysics.readouts) and info names */
+    Py_ssize_t load_quaternion;
+    double anchor_body[6], cable_stiffness[NAGENTS], cable_rest_length[NAGENTS];
+    PyObject *batch_shared_keys[NSHARED], *batch_term_keys[MAXTERMS];
     /* the step's clipped commands (written by write_actions) */
     double commands[6];
 } StepKernel;
@@ -191,6 +195,8 @@ static void kernel_dealloc(StepKernel *self) {
     for (int i = 0; i < 3; i++) Py_XDECREF(self->agent_keys[i]);
     for (int i = 0; i < MAXTERMS; i++) Py_XDECREF(self->term_keys[i]);
     for (int i = 0; i < NREASONS; i++) Py_XDECREF(self->reasons[i]);
+    for (int i = 0; i < NSHARED; i++) Py_XDECREF(self->batch_shared_keys[i]);
+    for (int i = 0; i < MAXTERMS; i++) Py_XDECREF(self->batch_term_keys[i]);
     Py_XDECREF(self->hypot);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
@@ -337,8 +343,19 @@ static int kernel_init(StepKernel *self, PyObject *args, PyObject *kwds) {
     if (set_strings(params, "shared_keys", self->shared_keys, NSHARED, 1)
             || set_strings(params, "agent_keys", self->agent_keys, 3, 1)
             || set_strings(params, "term_keys", self->term_keys, MAXTERMS, 1)
-            || set_strings(params, "reasons", self->reasons, NREASONS, 1))
+            || set_strings(params, "reasons", self->reasons, NREASONS, 1)
+            || set_strings(params, "batch_shared_keys", self->batch_shared_keys, NSHARED, 1)
+            || set_strings(params, "batch_term_keys", self->batch_term_keys, MAXTERMS, 1))
         return -1;
+    if (item_index(params, "load_quaternion_qpos", &self->load_quaternion)
+            || item_doubles(params, "anchor_body", self->anchor_body, 6)
+            || item_doubles(params, "cable_stiffness", self->cable_stiffness, NAGENTS)
+            || item_doubles(params, "cable_rest_length", self->cable_rest_length, NAGENTS))
+        return -1;
+    if (self->load_quaternion < 0 || self->load_quaternion + 4 > sizes[0]) {
+        PyErr_SetString(PyExc_ValueError, "StepKernel: the load quaternion lies outside qpos");
+        return -1;
+    }
     PyObject *math = PyImport_ImportModule("math");
     if (math == NULL) return -1;
     self->hypot = PyObject_GetAttrString(math, "hypot");
@@ -403,20 +420,10 @@ static PyObject *kernel_set_plant(StepKernel *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
-/* The first violated limit (TerminationCheck.__call__'s order), or -1; -2 on a Python error. */
-static int termination(StepKernel *self, const double *p, const double *rv, const double *tensions,
-                       const double *lp, const double *lv, const double *w, const double *anchors) {
-    for (int i = 0; i < NAGENTS; i++)
-        if (tensions[i] > self->breaking[i]) return CABLE_BROKEN;
-    double d;
-    if (py_hypot(self, &d, 3, p[0] - p[3], p[1] - p[4], p[2] - p[5])) return -2;
-    if (d < self->pair_clearance) return ROBOT_COLLISION;
-    for (int i = 0; i < NAGENTS; i++) {
-        const double *robot = p + 3 * i;
-        if (py_hypot(self, &d, 3, robot[0] - lp[0], robot[1] - lp[1], robot[2] - lp[2])) return -2;
-        if (d < self->beam_reach && segment_distance(robot, anchors, anchors + 3) < self->beam_clearance[i])
-            return ROBOT_HIT_BEAM;
-    }
+/* The limits after the distance checks (TerminationCheck.__call__'s order): the workspaces and
+ * the speeds; the first violated, or -1. */
+static int termination_tail(StepKernel *self, const double *p, const double *rv, const double *lp,
+                            const double *lv, const double *w) {
     const double *l = self->load_low, *h = self->load_high;
     if (!(l[0] < lp[0] && lp[0] < h[0] && l[1] < lp[1] && lp[1] < h[1] && l[2] < lp[2] && lp[2] < h[2]))
         return LOAD_LEFT_WORKSPACE;
@@ -454,27 +461,6 @@ static double storage(StepKernel *self, const double *p, const double *v, const 
     return 0.5 * (twice_kinetic + spring) - work + alignment + self->offset;
 }
 
-static PyObject *new_observation(StepKernel *self, int i, const double *p, const double *v, const double *f, int clip) {
-    npy_intp size = self->obs_size[i];
-    PyObject *array = PyArray_SimpleNew(1, &size, NPY_FLOAT32);
-    if (array == NULL) return NULL;
-    float *out = (float *)PyArray_DATA((PyArrayObject *)array);
-    int j = 3 * i;
-    for (int k = 0; k < 3; k++) {
-        out[k] = (float)p[j + k];
-        out[3 + k] = (float)v[j + k];
-        out[6 + k] = (float)f[j + k];
-    }
-    for (int k = 0; k < self->command_size[i]; k++) out[9 + k] = (float)self->commands_block[i][k];
-    if (clip) {  /* np.clip(obs, low, high) of finite values */
-        for (npy_intp k = 0; k < size; k++) {
-            float x = out[k];
-            out[k] = x < self->low[i][k] ? self->low[i][k] : x > self->high[i][k] ? self->high[i][k] : x;
-        }
-    }
-    return array;
-}
-
 /* Steal `value` into dict[key]; -1 on error (value released). */
 static int put(PyObject *dict, PyObject *key, PyObject *value) {
     if (value == NULL) return -1;
@@ -499,6 +485,131 @@ static PyObject *terms_dict(StepKernel *self, double position_error, double atti
     return terms;
 }
 
+/* One state's read-outs: CablePhysics.Snapshot's fields as flat arrays (agent order, world frame). */
+typedef struct {
+    double p[6], v[6], f[6], lp[3], lv[3], w[3], axis[3], anchors[6];
+} State;
+
+/* What the task makes of one state and the step's commands. */
+typedef struct {
+    double tensions[NAGENTS], V;
+    int reason;  /* TerminationReason index, -1 for none */
+    double position_error, attitude_error, pitch_yaw, internal;
+    int success;
+    double thrusts[NAGENTS], rewards[NAGENTS], efforts[NAGENTS], bands[NAGENTS];
+} Outcome;
+
+/* |(x, y[, z])|: Python's math.hypot where the single env's numbers must be reproduced bit for bit
+ * (`exact`), else the square root of the sum of squares (the batched env's NumPy formula). */
+static int norm(StepKernel *self, int exact, double *out, Py_ssize_t n, double x, double y, double z) {
+    if (exact) return py_hypot(self, out, n, x, y, z);
+    *out = n == 3 ? sqrt(x * x + y * y + z * z) : sqrt(x * x + y * y);
+    return 0;
+}
+
+/* The termination check with the norms of `exact` (see norm): the first violated limit
+ * (TerminationCheck.__call__'s order), -1 for none, -2 on a Python error. */
+static int check_state(StepKernel *self, int exact, const State *s, const double *tensions) {
+    const double *p = s->p, *lp = s->lp;
+    for (int i = 0; i < NAGENTS; i++)
+        if (tensions[i] > self->breaking[i]) return CABLE_BROKEN;
+    double d;
+    if (norm(self, exact, &d, 3, p[0] - p[3], p[1] - p[4], p[2] - p[5])) return -2;
+    if (d < self->pair_clearance) return ROBOT_COLLISION;
+    for (int i = 0; i < NAGENTS; i++) {
+        const double *robot = p + 3 * i;
+        if (norm(self, exact, &d, 3, robot[0] - lp[0], robot[1] - lp[1], robot[2] - lp[2])) return -2;
+        if (d < self->beam_reach && segment_distance(robot, s->anchors, s->anchors + 3) < self->beam_clearance[i])
+            return ROBOT_HIT_BEAM;
+    }
+    return termination_tail(self, s->p, s->v, s->lp, s->lv, s->w);
+}
+
+/* CableTask.read, check_termination and evaluate, RewardFunction and the thrusts of one state; -1 on
+ * a Python error. */
+static int evaluate_state(StepKernel *self, int exact, const State *s, const double *c, Outcome *o) {
+    const double *f = s->f, *axis = s->axis, *lp = s->lp;
+    for (int i = 0; i < NAGENTS; i++)
+        if (norm(self, exact, &o->tensions[i], 3, f[3 * i], f[3 * i + 1], f[3 * i + 2])) return -1;
+    o->V = storage(self, s->p, s->v, o->tensions, s->lv, s->w, axis, s->anchors);
+    o->reason = check_state(self, exact, s, o->tensions);
+    if (o->reason == -2) return -1;
+    double pitch_norm;
+    if (norm(self, exact, &o->position_error, 3, lp[0] - self->target_position[0], lp[1] - self->target_position[1],
+             lp[2] - self->target_position[2]))
+        return -1;
+    const double *t = self->target_axis;
+    o->attitude_error = acos(py_min(1.0, py_max(-1.0, axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2])));
+    if (norm(self, exact, &pitch_norm, 2, axis[0], axis[1], 0.0)) return -1;
+    double two_pi = 2.0 * M_PI;
+    double pitch_error = py_mod(atan2(-axis[2], pitch_norm) - self->target_pitch + M_PI, two_pi) - M_PI;
+    double yaw_error = py_mod(atan2(axis[1], axis[0]) - self->target_yaw + M_PI, two_pi) - M_PI;
+    o->pitch_yaw = fabs(pitch_error) + fabs(yaw_error);
+    o->internal = 0.5 * ((f[0] - f[3]) * t[0] + (f[1] - f[4]) * t[1] + (f[2] - f[5]) * t[2]);
+    o->success = o->position_error < self->success_position && o->attitude_error < self->success_attitude;
+    /* physics.thrusts (the point-mass robot's) */
+    for (int i = 0, j = 0; i < NAGENTS; i++, j += 3) {
+        double mass = self->thrust_mass[i], scale = mass * self->thrust_limit[i];
+        double fx = scale * c[j] + f[j];
+        double fy = scale * c[j + 1] + f[j + 1];
+        double fz = scale * c[j + 2] + mass * self->gravity + f[j + 2];
+        o->thrusts[i] = sqrt(fx * fx + fy * fy + fz * fz);
+    }
+    /* RewardFunction.__call__ */
+    if (self->team) {
+        double total_effort = 0.0;
+        for (int j = 0; j < 6; j += 3) total_effort += c[j] * c[j] + c[j + 1] * c[j + 1] + c[j + 2] * c[j + 2];
+        double team_effort = total_effort / NAGENTS;
+        double total = self->w_position * o->position_error + self->w_attitude * o->attitude_error
+                       + self->w_effort * team_effort;
+        double band = 0.0;
+        if (self->w_band != 0.0) {
+            double sum = 0.0;
+            for (int i = 0; i < NAGENTS; i++)
+                sum += band_violation(o->tensions[i], self->band_low[i], self->band_high[i]);
+            band = sum / NAGENTS;
+            total += self->w_band * band;
+        }
+        if (self->w_storage != 0.0) total += self->w_storage * o->V;
+        for (int i = 0; i < NAGENTS; i++) {
+            o->rewards[i] = -total;
+            o->efforts[i] = team_effort;
+            o->bands[i] = band;
+        }
+    } else {
+        double shared = self->w_position * o->position_error + self->w_attitude * o->attitude_error;
+        for (int i = 0, j = 0; i < NAGENTS; i++, j += 3) {
+            o->efforts[i] = c[j] * c[j] + c[j + 1] * c[j + 1] + c[j + 2] * c[j + 2];
+            double total = shared + self->w_effort * o->efforts[i];
+            o->bands[i] = 0.0;
+            if (self->w_band != 0.0) {
+                o->bands[i] = (0.0 + band_violation(o->tensions[i], self->band_low[i], self->band_high[i])) / 1;
+                total += self->w_band * o->bands[i];
+            }
+            if (self->w_storage != 0.0) total += self->w_storage * o->V;
+            o->rewards[i] = -total;
+        }
+    }
+    return 0;
+}
+
+/* One agent's observation into `out` (float32, its layout), clipped into its space if `clip`. */
+static void write_observation(StepKernel *self, int i, const State *s, int clip, float *out) {
+    int j = 3 * i, size = self->obs_size[i];
+    for (int k = 0; k < 3; k++) {
+        out[k] = (float)s->p[j + k];
+        out[3 + k] = (float)s->v[j + k];
+        out[6 + k] = (float)s->f[j + k];
+    }
+    for (int k = 0; k < self->command_size[i]; k++) out[9 + k] = (float)self->commands_block[i][k];
+    if (clip) {  /* np.clip(obs, low, high) of finite values */
+        for (int k = 0; k < size; k++) {
+            float x = out[k];
+            out[k] = x < self->low[i][k] ? self->low[i][k] : x > self->high[i][k] ? self->high[i][k] : x;
+        }
+    }
+}
+
 /* finish(steps, time, data_time, max_episode_steps) -> (observations, rewards, terminations,
  * truncations, infos, done), or None when the state diverged (the env then ends the episode). */
 static PyObject *kernel_finish(StepKernel *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -512,104 +623,44 @@ static PyObject *kernel_finish(StepKernel *self, PyObject *const *args, Py_ssize
     long max_steps = PyLong_AsLong(args[3]);
     if (PyErr_Occurred()) return NULL;
     /* CablePhysics.snapshot */
-    double p[6], v[6], f[6], lp[3], lv[3], w[3], axis[3], anchors[6];
+    State s;
     for (int j = 0; j < 6; j++) {
-        p[j] = self->qpos[self->robot_q + j];
-        v[j] = self->qvel[self->robot_v + j];
-        f[j] = -self->spring[self->robot_v + j];
-        anchors[j] = self->sensordata[self->anchor_s + j];
+        s.p[j] = self->qpos[self->robot_q + j];
+        s.v[j] = self->qvel[self->robot_v + j];
+        s.f[j] = -self->spring[self->robot_v + j];
+        s.anchors[j] = self->sensordata[self->anchor_s + j];
     }
     for (int j = 0; j < 3; j++) {
-        lp[j] = self->qpos[self->load_q + j];
-        lv[j] = self->qvel[self->load_v + j];
-        w[j] = self->qvel[self->load_w + j];
-        axis[j] = self->sensordata[self->axis_s + j];
+        s.lp[j] = self->qpos[self->load_q + j];
+        s.lv[j] = self->qvel[self->load_v + j];
+        s.w[j] = self->qvel[self->load_w + j];
+        s.axis[j] = self->sensordata[self->axis_s + j];
     }
-    /* CableTask.read */
-    double tensions[NAGENTS];
-    for (int i = 0; i < NAGENTS; i++)
-        if (py_hypot(self, &tensions[i], 3, f[3 * i], f[3 * i + 1], f[3 * i + 2])) return NULL;
-    double V = storage(self, p, v, tensions, lv, w, axis, anchors);
-    /* CablePhysics.was_reset */
+    Outcome o;
+    if (evaluate_state(self, 1, &s, self->commands, &o)) return NULL;
+    /* a non-finite V (V depends on every state variable) or CablePhysics.was_reset: diverged */
     const char *counts = self->warnings + self->warning_start * self->warning_stride;
     npy_intp stride = self->warning_stride;
     int bad_state = *(const int *)counts + *(const int *)(counts + stride) + *(const int *)(counts + 2 * stride);
-    if (!isfinite(V) || fabs(data_time - time) > self->half_timestep || bad_state > 0)
+    if (!isfinite(o.V) || fabs(data_time - time) > self->half_timestep || bad_state > 0)
         Py_RETURN_NONE;
-    int reason = termination(self, p, v, tensions, lp, lv, w, anchors);
-    if (reason == -2) return NULL;
-    int terminated = reason >= 0;
+    int terminated = o.reason >= 0;
     int truncated = !terminated && steps >= max_steps;
-    /* CableTask.evaluate */
-    double position_error, pitch_norm;
-    if (py_hypot(self, &position_error, 3, lp[0] - self->target_position[0], lp[1] - self->target_position[1],
-                 lp[2] - self->target_position[2]))
-        return NULL;
-    const double *t = self->target_axis;
-    double attitude_error = acos(py_min(1.0, py_max(-1.0, axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2])));
-    if (py_hypot(self, &pitch_norm, 2, axis[0], axis[1], 0.0)) return NULL;
-    double two_pi = 2.0 * M_PI;
-    double pitch_error = py_mod(atan2(-axis[2], pitch_norm) - self->target_pitch + M_PI, two_pi) - M_PI;
-    double yaw_error = py_mod(atan2(axis[1], axis[0]) - self->target_yaw + M_PI, two_pi) - M_PI;
-    double pitch_yaw = fabs(pitch_error) + fabs(yaw_error);
-    double internal = 0.5 * ((f[0] - f[3]) * t[0] + (f[1] - f[4]) * t[1] + (f[2] - f[5]) * t[2]);
-    int success = position_error < self->success_position && attitude_error < self->success_attitude;
-    /* physics.thrusts (the point-mass robot's) */
-    double thrusts[NAGENTS];
-    const double *c = self->commands;
-    for (int i = 0, j = 0; i < NAGENTS; i++, j += 3) {
-        double mass = self->thrust_mass[i], scale = mass * self->thrust_limit[i];
-        double fx = scale * c[j] + f[j];
-        double fy = scale * c[j + 1] + f[j + 1];
-        double fz = scale * c[j + 2] + mass * self->gravity + f[j + 2];
-        thrusts[i] = sqrt(fx * fx + fy * fy + fz * fz);
-    }
-    /* RewardFunction.__call__ */
-    double rewards[NAGENTS], efforts[NAGENTS], bands[NAGENTS];
-    if (self->team) {
-        double total_effort = 0.0;
-        for (int j = 0; j < 6; j += 3) total_effort += c[j] * c[j] + c[j + 1] * c[j + 1] + c[j + 2] * c[j + 2];
-        double team_effort = total_effort / NAGENTS;
-        double total = self->w_position * position_error + self->w_attitude * attitude_error
-                       + self->w_effort * team_effort;
-        double band = 0.0;
-        if (self->w_band != 0.0) {
-            double sum = 0.0;
-            for (int i = 0; i < NAGENTS; i++) sum += band_violation(tensions[i], self->band_low[i], self->band_high[i]);
-            band = sum / NAGENTS;
-            total += self->w_band * band;
-        }
-        if (self->w_storage != 0.0) total += self->w_storage * V;
-        for (int i = 0; i < NAGENTS; i++) {
-            rewards[i] = -total;
-            efforts[i] = team_effort;
-            bands[i] = band;
-        }
-    } else {
-        double shared = self->w_position * position_error + self->w_attitude * attitude_error;
-        for (int i = 0, j = 0; i < NAGENTS; i++, j += 3) {
-            efforts[i] = c[j] * c[j] + c[j + 1] * c[j + 1] + c[j + 2] * c[j + 2];
-            double total = shared + self->w_effort * efforts[i];
-            bands[i] = 0.0;
-            if (self->w_band != 0.0) {
-                bands[i] = (0.0 + band_violation(tensions[i], self->band_low[i], self->band_high[i])) / 1;
-                total += self->w_band * bands[i];
-            }
-            if (self->w_storage != 0.0) total += self->w_storage * V;
-            rewards[i] = -total;
-        }
-    }
     /* the step tuple */
     PyObject *observations = PyDict_New(), *reward_dict = PyDict_New(), *terminations = PyDict_New();
     PyObject *truncations = PyDict_New(), *infos = PyDict_New();
     PyObject *result = NULL;
     if (observations == NULL || reward_dict == NULL || terminations == NULL || truncations == NULL || infos == NULL)
         goto done;
-    double shared_values[7] = {position_error, attitude_error, position_error, attitude_error, pitch_yaw, internal, V};
+    double shared_values[7] = {o.position_error, o.attitude_error, o.position_error, o.attitude_error, o.pitch_yaw,
+                               o.internal, o.V};
     for (int i = 0; i < NAGENTS; i++) {
         PyObject *agent = self->agents[i];
-        if (put(observations, agent, new_observation(self, i, p, v, f, terminated))
-                || put(reward_dict, agent, PyFloat_FromDouble(rewards[i]))
+        npy_intp size = self->obs_size[i];
+        PyObject *observation = PyArray_SimpleNew(1, &size, NPY_FLOAT32);
+        if (observation != NULL)
+            write_observation(self, i, &s, terminated, (float *)PyArray_DATA((PyArrayObject *)observation));
+        if (put(observations, agent, observation) || put(reward_dict, agent, PyFloat_FromDouble(o.rewards[i]))
                 || PyDict_SetItem(terminations, agent, terminated ? Py_True : Py_False)
                 || PyDict_SetItem(truncations, agent, truncated ? Py_True : Py_False))
             goto done;
@@ -617,13 +668,13 @@ static PyObject *kernel_finish(StepKernel *self, PyObject *const *args, Py_ssize
         if (put(infos, agent, info)) goto done;  /* infos holds it now; `info` stays valid */
         for (int k = 0; k < 7; k++)
             if (put(info, self->shared_keys[k], PyFloat_FromDouble(shared_values[k]))) goto done;
-        if (PyDict_SetItem(info, self->shared_keys[7], success ? Py_True : Py_False)
+        if (PyDict_SetItem(info, self->shared_keys[7], o.success ? Py_True : Py_False)
                 || put(info, self->shared_keys[8], PyFloat_FromDouble(time))
-                || PyDict_SetItem(info, self->shared_keys[9], terminated ? self->reasons[reason] : Py_None)
-                || put(info, self->agent_keys[0], PyFloat_FromDouble(tensions[i]))
-                || put(info, self->agent_keys[1], PyFloat_FromDouble(thrusts[i]))
-                || put(info, self->agent_keys[2], terms_dict(self, position_error, attitude_error, efforts[i],
-                                                             bands[i], V)))
+                || PyDict_SetItem(info, self->shared_keys[9], terminated ? self->reasons[o.reason] : Py_None)
+                || put(info, self->agent_keys[0], PyFloat_FromDouble(o.tensions[i]))
+                || put(info, self->agent_keys[1], PyFloat_FromDouble(o.thrusts[i]))
+                || put(info, self->agent_keys[2], terms_dict(self, o.position_error, o.attitude_error, o.efforts[i],
+                                                             o.bands[i], o.V)))
             goto done;
     }
     result = PyTuple_Pack(6, observations, reward_dict, terminations, truncations, infos,
@@ -637,6 +688,174 @@ done:
     return result;
 }
 
+/* A new (n,) or (n, m) array of `type` into *out; -1 on error. */
+static int new_array(PyObject **out, npy_intp n, npy_intp m, int type) {
+    npy_intp dims[2] = {n, m};
+    *out = PyArray_SimpleNew(m > 0 ? 2 : 1, dims, type);
+    return *out == NULL ? -1 : 0;
+}
+
+static int is_array(PyObject *value, int type, int ndim, npy_intp columns, npy_intp rows) {
+    if (!PyArray_Check(value)) return 0;
+    PyArrayObject *array = (PyArrayObject *)value;
+    return PyArray_TYPE(array) == type && PyArray_NDIM(array) == ndim && PyArray_IS_C_CONTIGUOUS(array)
+           && (rows < 0 || PyArray_DIM(array, 0) == rows) && (ndim == 1 || columns < 0 || PyArray_DIM(array, 1) == columns);
+}
+
+/* finish_batch(states, qpos_start, qvel_start, commands, time) -> (observations, rewards, codes, infos)
+ *
+ * The batched env's task of N copies: states (N, nstate) float64 (MuJoCo integration states, the
+ * copies' qpos at column qpos_start, qvel at qvel_start), commands (N, 6) float64 clipped, time (N,)
+ * float64 [s]. Returns per agent (lists in agent order) the (N, d) float32 observations and (N,)
+ * rewards, the (N,) int64 termination codes (TERMINATION_REASONS), and per agent a dict of (N,)
+ * arrays with BatchedTask.evaluate's keys in its order (shared quantities one array in both dicts).
+ * The beam axis, the anchors and the cable forces are computed from the state as
+ * BatchedPhysics.readouts does; norms are square roots of sums of squares, as BatchedTask's. */
+static PyObject *kernel_finish_batch(StepKernel *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "finish_batch(states, qpos_start, qvel_start, commands, time)");
+        return NULL;
+    }
+    PyObject *states_obj = args[0], *commands_obj = args[3], *time_obj = args[4];
+    Py_ssize_t qpos_start = PyNumber_AsSsize_t(args[1], PyExc_OverflowError);
+    Py_ssize_t qvel_start = PyNumber_AsSsize_t(args[2], PyExc_OverflowError);
+    if (PyErr_Occurred()) return NULL;
+    if (!is_array(states_obj, NPY_FLOAT64, 2, -1, -1)) {
+        PyErr_SetString(PyExc_ValueError, "states must be a C-contiguous (N, nstate) float64 array");
+        return NULL;
+    }
+    npy_intp n = PyArray_DIM((PyArrayObject *)states_obj, 0), width = PyArray_DIM((PyArrayObject *)states_obj, 1);
+    if (!is_array(commands_obj, NPY_FLOAT64, 2, 6, n) || !is_array(time_obj, NPY_FLOAT64, 1, -1, n)) {
+        PyErr_SetString(PyExc_ValueError, "commands must be a C-contiguous (N, 6) and time an (N,) float64 array");
+        return NULL;
+    }
+    Py_ssize_t q_end = self->robot_q + 6, v_end = self->robot_v + 6;
+    if (self->load_q + 3 > q_end) q_end = self->load_q + 3;
+    if (self->load_quaternion + 4 > q_end) q_end = self->load_quaternion + 4;
+    if (self->load_v + 3 > v_end) v_end = self->load_v + 3;
+    if (self->load_w + 3 > v_end) v_end = self->load_w + 3;
+    if (qpos_start < 0 || qvel_start < 0 || qpos_start + q_end > width || qvel_start + v_end > width) {
+        PyErr_SetString(PyExc_ValueError, "finish_batch: the state columns lie outside the state rows");
+        return NULL;
+    }
+    enum { POS, ATT, PITCH_YAW, INTERNAL, STORAGE, SHARED_DOUBLES };
+    PyObject *obs[NAGENTS] = {NULL}, *rewards[NAGENTS] = {NULL}, *tension[NAGENTS] = {NULL};
+    PyObject *thrust[NAGENTS] = {NULL}, *effort[NAGENTS] = {NULL}, *band[NAGENTS] = {NULL};
+    PyObject *shared[SHARED_DOUBLES] = {NULL}, *success = NULL, *codes = NULL, *result = NULL;
+    PyObject *observations = NULL, *reward_list = NULL, *infos = NULL;
+    int status = 0;
+    for (int i = 0; i < NAGENTS && status == 0; i++)
+        status = new_array(&obs[i], n, self->obs_size[i], NPY_FLOAT32) || new_array(&rewards[i], n, 0, NPY_FLOAT64)
+                 || new_array(&tension[i], n, 0, NPY_FLOAT64) || new_array(&thrust[i], n, 0, NPY_FLOAT64)
+                 || new_array(&effort[i], n, 0, NPY_FLOAT64) || new_array(&band[i], n, 0, NPY_FLOAT64);
+    for (int k = 0; k < SHARED_DOUBLES && status == 0; k++) status = new_array(&shared[k], n, 0, NPY_FLOAT64);
+    if (status == 0) status = new_array(&success, n, 0, NPY_BOOL) || new_array(&codes, n, 0, NPY_INT64);
+    if (status) goto done;
+    const double *rows = (const double *)PyArray_DATA((PyArrayObject *)states_obj);
+    const double *all_commands = (const double *)PyArray_DATA((PyArrayObject *)commands_obj);
+    double *shared_data[SHARED_DOUBLES];
+    for (int k = 0; k < SHARED_DOUBLES; k++) shared_data[k] = (double *)PyArray_DATA((PyArrayObject *)shared[k]);
+    npy_bool *success_data = (npy_bool *)PyArray_DATA((PyArrayObject *)success);
+    npy_int64 *code_data = (npy_int64 *)PyArray_DATA((PyArrayObject *)codes);
+    for (npy_intp r = 0; r < n; r++) {
+        const double *qpos = rows + r * width + qpos_start, *qvel = rows + r * width + qvel_start;
+        State s;
+        for (int j = 0; j < 6; j++) {
+            s.p[j] = qpos[self->robot_q + j];
+            s.v[j] = qvel[self->robot_v + j];
+        }
+        for (int j = 0; j < 3; j++) {
+            s.lp[j] = qpos[self->load_q + j];
+            s.lv[j] = qvel[self->load_v + j];
+            s.w[j] = qvel[self->load_w + j];
+        }
+        /* BatchedPhysics.readouts: mju_normalize4, mju_quat2Mat, the site transform, the cable spring */
+        const double *q = qpos + self->load_quaternion;
+        double scale = 1.0 / sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+        double qw = q[0] * scale, qx = q[1] * scale, qy = q[2] * scale, qz = q[3] * scale;
+        double ww = qw * qw, xx = qx * qx, yy = qy * qy, zz = qz * qz;
+        double xy = qx * qy, xz = qx * qz, yz = qy * qz, wx = qw * qx, wy = qw * qy, wz = qw * qz;
+        double R[3][3] = {{ww + xx - yy - zz, 2.0 * (xy - wz), 2.0 * (xz + wy)},
+                          {2.0 * (xy + wz), ww - xx + yy - zz, 2.0 * (yz - wx)},
+                          {2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz}};
+        for (int k = 0; k < 3; k++) {
+            s.axis[k] = R[k][0];
+            for (int i = 0; i < NAGENTS; i++) {
+                const double *b = self->anchor_body + 3 * i;
+                s.anchors[3 * i + k] = (R[k][0] * b[0] + R[k][1] * b[1] + R[k][2] * b[2]) + s.lp[k];
+            }
+        }
+        for (int i = 0; i < NAGENTS; i++) {
+            double cable[3];
+            for (int k = 0; k < 3; k++) cable[k] = s.p[3 * i + k] - s.anchors[3 * i + k];
+            double length = sqrt(cable[0] * cable[0] + cable[1] * cable[1] + cable[2] * cable[2]);
+            double stretch = length - self->cable_rest_length[i];
+            double pull = self->cable_stiffness[i] * (stretch < 0.0 ? 0.0 : stretch);
+            for (int k = 0; k < 3; k++) s.f[3 * i + k] = cable[k] * (pull / length);
+        }
+        Outcome o;
+        if (evaluate_state(self, 0, &s, all_commands + 6 * r, &o)) goto done;
+        int terminated = o.reason >= 0;
+        for (int i = 0; i < NAGENTS; i++) {
+            write_observation(self, i, &s, terminated, (float *)PyArray_GETPTR2((PyArrayObject *)obs[i], r, 0));
+            ((double *)PyArray_DATA((PyArrayObject *)rewards[i]))[r] = o.rewards[i];
+            ((double *)PyArray_DATA((PyArrayObject *)tension[i]))[r] = o.tensions[i];
+            ((double *)PyArray_DATA((PyArrayObject *)thrust[i]))[r] = o.thrusts[i];
+            ((double *)PyArray_DATA((PyArrayObject *)effort[i]))[r] = o.efforts[i];
+            ((double *)PyArray_DATA((PyArrayObject *)band[i]))[r] = o.bands[i];
+        }
+        shared_data[POS][r] = o.position_error;
+        shared_data[ATT][r] = o.attitude_error;
+        shared_data[PITCH_YAW][r] = o.pitch_yaw;
+        shared_data[INTERNAL][r] = o.internal;
+        shared_data[STORAGE][r] = o.V;
+        success_data[r] = (npy_bool)o.success;
+        code_data[r] = terminated ? o.reason + 1 : 0;  /* TERMINATION_REASONS: "none" first */
+    }
+    observations = PyList_New(NAGENTS);
+    reward_list = PyList_New(NAGENTS);
+    infos = PyList_New(NAGENTS);
+    if (observations == NULL || reward_list == NULL || infos == NULL) goto done;
+    PyObject *shared_values[NSHARED] = {shared[POS], shared[ATT], shared[POS], shared[ATT], shared[PITCH_YAW],
+                                        shared[INTERNAL], shared[STORAGE], success, time_obj, codes};
+    for (int i = 0; i < NAGENTS; i++) {
+        Py_INCREF(obs[i]);
+        PyList_SET_ITEM(observations, i, obs[i]);
+        Py_INCREF(rewards[i]);
+        PyList_SET_ITEM(reward_list, i, rewards[i]);
+        PyObject *info = PyDict_New();
+        if (info == NULL) goto done;
+        PyList_SET_ITEM(infos, i, info);
+        for (int k = 0; k < NSHARED; k++)
+            if (PyDict_SetItem(info, self->batch_shared_keys[k], shared_values[k])) goto done;
+        /* reward_term_*: position_error, attitude_error, effort, [tension_band], [storage] */
+        if (PyDict_SetItem(info, self->agent_keys[0], tension[i]) || PyDict_SetItem(info, self->agent_keys[1], thrust[i])
+                || PyDict_SetItem(info, self->batch_term_keys[0], shared[POS])
+                || PyDict_SetItem(info, self->batch_term_keys[1], shared[ATT])
+                || PyDict_SetItem(info, self->batch_term_keys[2], effort[i])
+                || (self->w_band != 0.0 && PyDict_SetItem(info, self->batch_term_keys[4], band[i]))
+                || (self->w_storage != 0.0 && PyDict_SetItem(info, self->batch_term_keys[5], shared[STORAGE])))
+            goto done;
+    }
+    result = PyTuple_Pack(4, observations, reward_list, codes, infos);
+done:
+    for (int i = 0; i < NAGENTS; i++) {
+        Py_XDECREF(obs[i]);
+        Py_XDECREF(rewards[i]);
+        Py_XDECREF(tension[i]);
+        Py_XDECREF(thrust[i]);
+        Py_XDECREF(effort[i]);
+        Py_XDECREF(band[i]);
+    }
+    for (int k = 0; k < SHARED_DOUBLES; k++) Py_XDECREF(shared[k]);
+    Py_XDECREF(success);
+    Py_XDECREF(codes);
+    Py_XDECREF(observations);
+    Py_XDECREF(reward_list);
+    Py_XDECREF(infos);
+    return result;
+}
+
 static PyMethodDef kernel_methods[] = {
     {"write_actions", (PyCFunction)kernel_write_actions, METH_O,
      "write_actions(actions) -> bool: clip a dict of the two agents' finite float (3,) arrays into ctrl and keep "
@@ -646,6 +865,9 @@ static PyMethodDef kernel_methods[] = {
     {"finish", (PyCFunction)(void (*)(void))kernel_finish, METH_FASTCALL,
      "finish(steps, time, data_time, max_episode_steps) -> (observations, rewards, terminations, truncations, "
      "infos, done) after the physics ran, or None when the state diverged."},
+    {"finish_batch", (PyCFunction)(void (*)(void))kernel_finish_batch, METH_FASTCALL,
+     "finish_batch(states, qpos_start, qvel_start, commands, time) -> (observations, rewards, codes, infos) of N "
+     "copies of the batched env, as arrays."},
     {NULL, NULL, 0, NULL},
 };
 

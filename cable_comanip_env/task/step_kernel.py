@@ -19,6 +19,8 @@ from __future__ import annotations
 import os
 from typing import Any, Dict, Optional
 
+import mujoco
+
 from cable_comanip_env.core.params import GRAVITY
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.robots.point_mass import PointMassRobot
@@ -40,6 +42,8 @@ SHARED_INFO_KEYS = ("load_position_error", "load_attitude_error", "reference_pos
                     "time", "termination_reason")
 #: Each agent's own entries, after the shared ones.
 AGENT_INFO_KEYS = ("cable_tension", "thrust", "reward_terms")
+#: The batched env's shared info arrays (its numeric infos), in ``BatchedTask.evaluate``'s order.
+BATCH_SHARED_INFO_KEYS = SHARED_INFO_KEYS[:-1] + ("termination_code",)
 
 
 def kernel_support(task: CableTask, physics: CablePhysics) -> Optional[str]:
@@ -72,6 +76,8 @@ def kernel_parameters(task: CableTask, physics: CablePhysics) -> Dict[str, Any]:
     weights = reward.weights
     commands = task.reference.commands_at(0.0)  # a constant reference: the same at every time
     (_, _, pair_clearance), = check.pairs
+    model = physics.model
+    tendons = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, f"cable_{a}") for a in task.agents]
     masses, gains = quantities.diagonal_gains  # type: ignore[misc]  # kernel_support checked it
     return {
         "qpos": data.qpos, "qvel": data.qvel, "qfrc_spring": data.qfrc_spring, "sensordata": data.sensordata,
@@ -104,6 +110,12 @@ def kernel_parameters(task: CableTask, physics: CablePhysics) -> Dict[str, Any]:
         "band_low": [low for low, _ in reward.bands], "band_high": [high for _, high in reward.bands],
         "shared_keys": SHARED_INFO_KEYS, "agent_keys": AGENT_INFO_KEYS, "term_keys": TERM_NAMES,
         "reasons": [reason.value for reason in TerminationReason],
+        # the batched env (finish_batch): the read-outs BatchedPhysics.readouts computes from the state
+        "load_quaternion_qpos": physics.load_quaternion_qpos.start,
+        "anchor_body": model.site_pos[physics.anchor_sites].ravel().tolist(),
+        "cable_stiffness": model.tendon_stiffness[tendons].tolist(),
+        "cable_rest_length": model.tendon_lengthspring[tendons, 1].tolist(),
+        "batch_shared_keys": BATCH_SHARED_INFO_KEYS, "batch_term_keys": ["reward_term_" + n for n in TERM_NAMES],
     }
 
 
