@@ -1,10 +1,12 @@
-"""Build hook: compile the env's step kernel (``cable_comanip_env/task/_step_kernel.c``).
+"""Build hook: compile the package's C extensions, the env's step kernel
+(``cable_comanip_env/task/_step_kernel.c``) and the quadrotor's inner loop
+(``cable_comanip_env/sim/robots/_lee_loop.c``).
 
 Hatchling runs it for wheels and editable installs (``[tool.hatch.build.targets.wheel.hooks.custom]``
-in pyproject.toml). The kernel is an optional speed-up: where no C compiler or Python headers are
-found, the hook says so and the package installs without it (the env then runs its Python path,
-which gives the same numbers). An editable install puts the compiled module next to its source;
-re-run ``pip install -e .`` after editing the C file.
+in pyproject.toml). They are an optional speed-up: where no C compiler or Python headers are
+found, the hook says so and the package installs without them (the env then runs its Python
+paths, which give the same numbers). An editable install puts the compiled modules next to their
+sources; re-run ``pip install -e .`` after editing a C file.
 
 setuptools does the compiling (its ``build_ext`` knows every platform's compiler and flags), NumPy
 gives its C headers; both are build requirements only.
@@ -20,8 +22,11 @@ from typing import Any, Dict
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-KERNEL = "cable_comanip_env.task._step_kernel"
-SOURCE = os.path.join("cable_comanip_env", "task", "_step_kernel.c")
+#: The C extensions: module name -> source (each the compiled twin of Python code that stays the specification).
+EXTENSIONS = {
+    "cable_comanip_env.task._step_kernel": os.path.join("cable_comanip_env", "task", "_step_kernel.c"),
+    "cable_comanip_env.sim.robots._lee_loop": os.path.join("cable_comanip_env", "sim", "robots", "_lee_loop.c"),
+}
 
 
 class StepKernelBuildHook(BuildHookInterface):
@@ -34,15 +39,16 @@ class StepKernelBuildHook(BuildHookInterface):
         build_dir = self._build_dir = tempfile.mkdtemp(prefix="cable-comanip-kernel-")  # removed in finalize
         try:
             built = self._compile(build_dir)
-        except Exception as error:  # no compiler, no headers: install the Python path only
-            self.app.display_warning(f"cable_comanip_env: the step kernel was not compiled ({error}); "
-                                     "the env runs its Python path (same results, slower)")
+        except Exception as error:  # no compiler, no headers: install the Python paths only
+            self.app.display_warning(f"cable_comanip_env: the C extensions were not compiled ({error}); "
+                                     "the env runs its Python paths (same results, slower)")
             return
-        name = os.path.basename(built)
-        if version == "editable":  # imported from the source tree
-            shutil.copyfile(built, os.path.join(self.root, "cable_comanip_env", "task", name))
-        else:
-            build_data["force_include"][built] = f"cable_comanip_env/task/{name}"
+        for module, path in built.items():
+            target = module.replace(".", "/").rsplit("/", 1)[0] + "/" + os.path.basename(path)
+            if version == "editable":  # imported from the source tree
+                shutil.copyfile(path, os.path.join(self.root, *target.split("/")))
+            else:
+                build_data["force_include"][path] = target
         build_data["pure_python"] = False
         build_data["infer_tag"] = True
 
@@ -50,18 +56,19 @@ class StepKernelBuildHook(BuildHookInterface):
         if self._build_dir is not None:
             shutil.rmtree(self._build_dir, ignore_errors=True)
 
-    def _compile(self, build_dir: str) -> str:
+    def _compile(self, build_dir: str) -> Dict[str, str]:
+        """Compile every extension; their built files by module name."""
         import numpy
         from setuptools import Distribution, Extension
         from setuptools.command.build_ext import build_ext
 
-        # No fused multiply-add: the kernel must round every product and sum as Python does.
+        # No fused multiply-add: the C code must round every product and sum as Python does.
         flags = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off"]
-        extension = Extension(KERNEL, sources=[os.path.join(self.root, SOURCE)], include_dirs=[numpy.get_include()],
-                              extra_compile_args=flags)
-        command = build_ext(Distribution({"name": "cable-comanip-env", "ext_modules": [extension]}))
+        extensions = [Extension(module, sources=[os.path.join(self.root, source)], include_dirs=[numpy.get_include()],
+                                extra_compile_args=flags) for module, source in EXTENSIONS.items()]
+        command = build_ext(Distribution({"name": "cable-comanip-env", "ext_modules": extensions}))
         command.build_lib = os.path.join(build_dir, "lib")
         command.build_temp = os.path.join(build_dir, "temp")
         command.ensure_finalized()
         command.run()
-        return command.get_ext_fullpath(KERNEL)
+        return {module: command.get_ext_fullpath(module) for module in EXTENSIONS}

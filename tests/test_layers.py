@@ -38,9 +38,11 @@ FACADE_MODULES = {PACKAGE, f"{PACKAGE}.reward_wrappers"}
 
 
 def _modules() -> Dict[str, Path]:
+    """Every module by name: the Python files, and the C extensions (``name.c``, compiled into the
+    module ``name``; they import no project module, so they are leaves of their package's layer)."""
     found = {}
     for base in (ROOT / PACKAGE, ROOT / "baselines"):
-        for path in base.rglob("*.py"):
+        for path in sorted(base.rglob("*.py")) + sorted(base.rglob("*.c")):
             parts = list(path.relative_to(ROOT).with_suffix("").parts)
             if parts[-1] == "__init__":
                 parts = parts[:-1]
@@ -75,6 +77,8 @@ def imports_of(module: str) -> Set[str]:
     """Every project module that `module` imports, at any depth of its code (lazy imports included)."""
     path = MODULES[module]
     found: Set[str] = set()
+    if path.suffix == ".c":
+        return found
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         targets = []
         if isinstance(node, ast.Import):

@@ -16,12 +16,12 @@ or for a configuration :func:`kernel_support` declines, the env runs the Python 
 
 from __future__ import annotations
 
-import os
 from typing import Any, Dict, Optional
 
 import mujoco
 
 from cable_comanip_env.core.params import GRAVITY
+from cable_comanip_env.sim.compiled import PURE_PYTHON_VARIABLE, compiled_paths_allowed
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.robots.point_mass import PointMassRobot
 from cable_comanip_env.task.cable_task import CableTask
@@ -33,8 +33,6 @@ try:  # built at install time; optional (the Python path is the specification)
 except ImportError:  # pragma: no cover - depends on the installation
     StepKernel = None
 
-#: Set to 1 to run the Python path even where the kernel is built (debugging, comparisons).
-PURE_PYTHON_VARIABLE = "CABLE_COMANIP_PURE_PYTHON"
 
 #: The shared info entries, in :meth:`CableTask.evaluate`'s order (the kernel writes them in this order).
 SHARED_INFO_KEYS = ("load_position_error", "load_attitude_error", "reference_position_error",
@@ -50,7 +48,7 @@ def kernel_support(task: CableTask, physics: CablePhysics) -> Optional[str]:
     """Why the kernel cannot run this configuration (a sentence), or None when it can."""
     if StepKernel is None:
         return "the compiled extension cable_comanip_env.task._step_kernel is not built"
-    if os.environ.get(PURE_PYTHON_VARIABLE, "") not in ("", "0"):
+    if not compiled_paths_allowed():
         return f"{PURE_PYTHON_VARIABLE} is set"
     checks = (
         (len(task.agents) == 2, "the kernel is written for a team of two robots"),

@@ -45,9 +45,13 @@ K_Ω = 2 J ω_R per axis with ω_R = :data:`ATTITUDE_BANDWIDTH` (40 rad/s, well 
 loop (6.7x) and well inside the 500 Hz physics rate: ω_R h = 0.08 at h = 2 ms, while explicit
 stepping needs ω_R h << 1).
 
-**Cost.** Plain Python floats: ids, addresses and gains are resolved once in :meth:`bind`,
-MuJoCo's arrays are read through views fetched once per ``MjData`` (one ``tolist`` each per
-substep), and ``ctrl`` is written with one ``struct.pack_into`` on its buffer.
+**Cost.** The substep runs in C (``_lee_loop.c``, built when the package is installed): the same
+double operations in the same order as :meth:`QuadrotorRobot.inner_loop`'s Python code, which
+stays the specification and runs where the extension is not built, with
+``CABLE_COMANIP_PURE_PYTHON=1``, and for the general attitude path (a desired force that vanishes
+or points along e1). The Python code is plain floats: ids, addresses and gains are resolved once
+in :meth:`bind`, MuJoCo's arrays are read through views fetched once per ``MjData`` (one
+``tolist`` each per substep), and ``ctrl`` is written with one ``struct.pack_into`` on its buffer.
 """
 
 from __future__ import annotations
@@ -60,7 +64,13 @@ import mujoco
 import numpy as np
 
 from cable_comanip_env.core.params import GRAVITY, RobotParams
+from cable_comanip_env.sim.compiled import compiled_paths_allowed
 from cable_comanip_env.sim.robots.base import RobotModel
+
+try:  # built at install time; optional (inner_loop's Python code is the specification)
+    from cable_comanip_env.sim.robots._lee_loop import LeeLoop
+except ImportError:  # pragma: no cover - depends on the installation
+    LeeLoop = None
 
 #: Thrust limit as a multiple of the robot's weight: T_max = 4 m g (about 40 N for Table I). A
 #: hover at the paper's equilibrium needs 1.4-1.5 m g; 4 m g leaves room for the commanded
@@ -145,6 +155,7 @@ class QuadrotorRobot(RobotModel):
         self._commands: List[Tuple[float, float, float]] = []  # u per robot [m/s^2], world
         self._references: List[List[float]] = []  # per robot [p_ref (3), v_ref (3)]
         self._plan: List[Tuple[Any, ...]] = []  # see bind
+        self._compiled: Any = None  # the inner loop in C on the attached MjData, or None (see _attach)
         self._views: Optional[Tuple[Any, ...]] = None
         self._data: Optional[mujoco.MjData] = None
         self._next_time: Optional[float] = None  # data.time expected at the next substep [s]
@@ -222,6 +233,7 @@ class QuadrotorRobot(RobotModel):
                                *(0.5 * k for k in gains.k_r), *(-k for k in gains.k_w),
                                jz - jy, jx - jz, jy - jx, gains.max_thrust))
         self._data, self._views, self._next_time, self._unpickled = None, None, None, False
+        self._compiled = None
 
     # ------------------------------------------------------------------ commands and state
     def write_commands(self, ctrl: np.ndarray, commands: Sequence[float]) -> None:
@@ -264,6 +276,11 @@ class QuadrotorRobot(RobotModel):
         self._data = data
         views = self._views = (data.qpos, data.qvel, data.xmat[self._bodies].reshape(-1), data.qfrc_spring,
                                memoryview(data.ctrl).cast("B"))
+        self._compiled = None
+        if LeeLoop is not None and compiled_paths_allowed():
+            assert self._ctrl_slice is not None
+            self._compiled = LeeLoop(self._plan, data.qpos, data.qvel, views[2], data.qfrc_spring, data.ctrl,
+                                     self._ctrl_slice.start, self._timestep, GRAVITY, _TINY)
         return views
 
     def _anchor(self, data: mujoco.MjData) -> None:
@@ -277,7 +294,7 @@ class QuadrotorRobot(RobotModel):
         state = self.__dict__.copy()
         # Views of an MjData do not survive pickling (nor does a struct method): the next inner
         # loop fetches them again from the unpickled MjData, and the references carry on.
-        state["_views"] = state["_data"] = state["_pack"] = None
+        state["_views"] = state["_data"] = state["_pack"] = state["_compiled"] = None
         state["_unpickled"] = True
         return state
 
@@ -295,6 +312,10 @@ class QuadrotorRobot(RobotModel):
             views = self._attach(data)
         if time != self._next_time:  # the state was set since the last substep
             self._anchor(data)
+        compiled = self._compiled
+        if compiled is not None and compiled.run(self._commands, self._references):
+            self._next_time = time + self._timestep  # the same substep in C (_lee_loop.c), bit for bit
+            return
         qpos, qvel, xmat, spring, ctrl = views
         q, v, xm, s = qpos.tolist(), qvel.tolist(), xmat.tolist(), spring.tolist()
         h, g = self._timestep, GRAVITY
