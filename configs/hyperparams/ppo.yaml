@@ -48,3 +48,25 @@ shared:
   n_timesteps: 6.0e+6
   learning_rate: 1.0e-4
   eval: {freq: 200000, episodes: 5}
+
+# Residual learners (cable_comanip_env.envs.residual): each robot adds residual_scale x the policy's
+# action (a fraction of its acceleration limit) to its own admittance command. With a zero action they
+# fly the baseline, so they start from the baseline's success; log_std_init -3 keeps the first
+# corrections small.
+residual-shared:
+  <<: *default
+  n_envs: 4
+  n_timesteps: 2.0e+6
+  learning_rate: 1.0e-4
+  residual_scale: 0.3
+  eval: {freq: 200000, episodes: 5}
+
+residual-slave-only:
+  <<: *default
+  n_timesteps: 1.0e+6
+  residual_scale: 0.3
+
+residual-master-only:
+  <<: *default
+  n_timesteps: 1.0e+6
+  residual_scale: 0.3

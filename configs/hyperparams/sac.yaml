@@ -35,3 +35,18 @@ centralized:
 shared:
   <<: *default
   n_envs: 1
+
+# Residual learners (see ppo.yaml): residual_scale bounds each robot's correction to its own
+# admittance command.
+residual-shared:
+  <<: *default
+  n_envs: 1
+  residual_scale: 0.3
+
+residual-slave-only:
+  <<: *default
+  residual_scale: 0.3
+
+residual-master-only:
+  <<: *default
+  residual_scale: 0.3
