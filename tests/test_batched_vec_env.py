@@ -13,7 +13,8 @@ from cable_comanip_env.core.params import ConfigError
 from cable_comanip_env.envs.batched import batched_env
 from cable_comanip_env.envs.batched_views import BatchedSlaveOnlyView
 from cable_comanip_env.learning.batched_vec_env import BatchedSharedVecEnv, BatchedViewVecEnv
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, Hyperparams, load_hyperparams
+from cable_comanip_env.envs.residual import MAX_SCALE
+from cable_comanip_env.learning.hyperparams import ENV_KINDS, RESIDUAL_KINDS, Hyperparams, base_kind, load_hyperparams
 from cable_comanip_env.learning.learner_envs import AUTO_BATCHED_MIN_COPIES, make_vec_env, resolve_vec_env
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv
 
@@ -21,8 +22,10 @@ WIDTH = {"slave-only": 3, "master-only": 3, "centralized": 6, "shared": 3}
 
 
 def _hyperparams(kind, n_envs=3, normalize=None, reward=None):
+    # residual learners at the largest correction: biased actions then end episodes as for the others
     return Hyperparams(algo="ppo", env_kind=kind, n_envs=n_envs, normalize=normalize, reward=reward or {},
-                       algo_kwargs={"n_steps": 64, "batch_size": 64, "n_epochs": 1, "gamma": 0.995})
+                       algo_kwargs={"n_steps": 64, "batch_size": 64, "n_epochs": 1, "gamma": 0.995},
+                       residual_scale=MAX_SCALE if kind in RESIDUAL_KINDS else 0.0)
 
 
 def _pair(kind, n, seed, reward=None, **overrides):
@@ -67,16 +70,24 @@ def _same_info(got, want, where, subset=False):
             assert got[key] == pytest.approx(value, rel=0, abs=1e-9), (where, key)
 
 
+def _fragile(kind):
+    """Overrides under which biased actions end episodes: none needed but for the residual learners,
+    whose admittance part holds the load against any bounded correction; their cables break at 9 N."""
+    if kind not in RESIDUAL_KINDS:
+        return {}
+    return {"cables": {agent: {"breaking_tension": 9.0} for agent in ("master", "slave")}}
+
+
 def _inner(vec_env):
     return getattr(vec_env, "venv", vec_env)  # VecMonitor keeps reset_infos of its own
 
 
 def _replay(kind, n, steps, seed, bias, scale, reward=None, **overrides):
     new, old = _pair(kind, n, seed, reward, **overrides)
-    subset = bool(reward) and kind == "centralized"
+    subset = bool(reward) and base_kind(kind) == "centralized"
     try:
         assert new.num_envs == old.num_envs
-        assert isinstance(_inner(old), SharedPolicyVecEnv) == (kind == "shared")
+        assert isinstance(_inner(old), SharedPolicyVecEnv) == (base_kind(kind) == "shared")
         assert new.observation_space == old.observation_space and new.action_space == old.action_space
         np.testing.assert_array_equal(new.reset(), old.reset())
         for i, (got, want) in enumerate(zip(_inner(new).reset_infos, _inner(old).reset_infos)):
@@ -84,7 +95,8 @@ def _replay(kind, n, steps, seed, bias, scale, reward=None, **overrides):
         rng = np.random.default_rng(seed)
         dones = {"terminal": 0, "truncated": 0}
         for t in range(steps):
-            actions = np.clip(bias + scale * rng.uniform(-1, 1, (new.num_envs, WIDTH[kind])), -1, 1).astype(np.float32)
+            width = WIDTH[base_kind(kind)]
+            actions = np.clip(bias + scale * rng.uniform(-1, 1, (new.num_envs, width)), -1, 1).astype(np.float32)
             got, want = new.step(actions), old.step(actions)
             np.testing.assert_array_equal(got[0], want[0], err_msg=f"obs at step {t}")
             assert got[1].dtype == want[1].dtype == np.float32
@@ -110,7 +122,7 @@ def test_adapter_equals_the_old_vec_env_through_truncations(kind):
 
 @pytest.mark.parametrize("kind", ENV_KINDS)
 def test_adapter_equals_the_old_vec_env_through_terminations(kind):
-    dones = _replay(kind, 2, 150, 9, 0.8, 0.3, time_limit=20.0)
+    dones = _replay(kind, 2, 150, 9, 0.8, 0.3, time_limit=20.0, **_fragile(kind))
     assert dones["terminal"] >= 1, dones
 
 
@@ -122,7 +134,7 @@ def test_adapter_with_the_shipped_reward_equals_the_old_vec_env(kind):
     assert {"potential_shaping", "termination_penalty"} <= set(reward)
     dones = _replay(kind, 2, 60, 2, 0.0, 0.3, reward, time_limit=0.3)
     assert dones["truncated"] >= 4
-    dones = _replay(kind, 2, 150, 9, 0.8, 0.3, reward, time_limit=20.0)
+    dones = _replay(kind, 2, 150, 9, 0.8, 0.3, reward, time_limit=20.0, **_fragile(kind))
     assert dones["terminal"] >= 1
 
 
@@ -168,7 +180,7 @@ def test_sb3_wrappers_and_ppo_run_on_the_adapters(kind):
     vec_env, normalizer = make_vec_env(hp, overrides={"time_limit": 0.5}, seed=0, vec_env="batched", num_threads=1)
     assert isinstance(normalizer, VecNormalize) and isinstance(normalizer.venv, VecMonitor)
     inner = normalizer.venv.venv
-    assert isinstance(inner, BatchedSharedVecEnv if kind == "shared" else BatchedViewVecEnv)
+    assert isinstance(inner, BatchedSharedVecEnv if base_kind(kind) == "shared" else BatchedViewVecEnv)
     model = PPO("MlpPolicy", vec_env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # torch's threads against MuJoCo's on a shared machine: slow, not wrong
@@ -217,10 +229,10 @@ def test_make_vec_env_batches_from_sixteen_copies_by_default(kind):
         vec_env, normalizer = make_vec_env(hp, seed=0, n_envs=copies)
         inner = normalizer.venv if normalizer is not None else vec_env
         inner = getattr(inner, "venv", inner)  # under VecMonitor
-        expected = (BatchedSharedVecEnv if kind == "shared" else BatchedViewVecEnv) if batched else (
-            SharedPolicyVecEnv if kind == "shared" else DummyVecEnv)
+        expected = (BatchedSharedVecEnv if base_kind(kind) == "shared" else BatchedViewVecEnv) if batched else (
+            SharedPolicyVecEnv if base_kind(kind) == "shared" else DummyVecEnv)
         assert isinstance(inner, expected), (copies, type(inner))
-        assert inner.num_envs == copies * (2 if kind == "shared" else 1)  # n_envs keeps its meaning: copies
+        assert inner.num_envs == copies * (2 if base_kind(kind) == "shared" else 1)  # n_envs keeps its meaning: copies
         vec_env.close()
     assert resolve_vec_env("auto", AUTO_BATCHED_MIN_COPIES) == "batched" == resolve_vec_env("batched", 1)
     with pytest.raises(ValueError, match="vec_env"):

@@ -27,7 +27,13 @@ from cable_comanip_env.core.config import load_config  # noqa: E402
 from cable_comanip_env.core.params import AGENTS, ConfigError  # noqa: E402
 from cable_comanip_env.envs.parallel import CableComanipEnv  # noqa: E402
 from cable_comanip_env.learning.convert import convert_run  # noqa: E402
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, entry_from_dict, load_hyperparams  # noqa: E402
+from cable_comanip_env.learning.hyperparams import (  # noqa: E402
+    ENV_KINDS,
+    REWARD_KEYS,
+    base_kind,
+    entry_from_dict,
+    load_hyperparams,
+)
 from cable_comanip_env.learning.learner_envs import make_parallel_env, make_vec_env  # noqa: E402
 from cable_comanip_env.learning.normalization import NormalizationStats  # noqa: E402
 from cable_comanip_env.learning.policies import LearnedPolicy, load_run  # noqa: E402
@@ -298,7 +304,7 @@ def test_train_writes_a_data_only_run_that_reloads_and_acts_as_the_trained_model
     assert meta["versions"]["stable-baselines3"] and meta["versions"]["torch"]
     assert meta["versions"]["step_kernel"] in ("compiled", "python")
     assert meta["timesteps"] == result.timesteps >= BUDGET
-    assert meta["env_steps"] == (meta["timesteps"] // 2 if env_kind == "shared" else meta["timesteps"])
+    assert meta["env_steps"] == (meta["timesteps"] // 2 if base_kind(env_kind) == "shared" else meta["timesteps"])
     assert meta["evaluations"] == result.evaluations and meta["evaluations"][-1]["timesteps"] == result.timesteps
 
     run = load_run(out)

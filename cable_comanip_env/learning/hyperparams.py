@@ -1,6 +1,7 @@
 """RL-Zoo style hyperparameter files (``configs/hyperparams/<algo>.yaml``), strictly read.
 
-A file maps a learner name (``slave-only``, ``master-only``, ``centralized``, ``shared``) to
+A file maps a learner name (``slave-only``, ``master-only``, ``centralized``, ``shared``, and
+the residual learners ``residual-shared``, ``residual-slave-only``, ``residual-master-only``) to
 its entry; YAML anchors share a ``default``. An entry's own keys are in :data:`ENTRY_KEYS`;
 every other key is a keyword of the SB3 algorithm's constructor and is checked against its
 signature (a misspelt key is an error that suggests the closest name).
@@ -14,18 +15,40 @@ import inspect
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, Optional, Union
+from typing import Any, Dict, Optional, Tuple, Union
 
 from cable_comanip_env.core.config import read_yaml, scenario_directories
-from cable_comanip_env.core.params import ConfigError
+from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
+from cable_comanip_env.envs.residual import check_residual
 from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS  # the reward section's keys, in the order applied
 from cable_comanip_env.learning.algorithms import algorithm_class
 
+#: The learners that act on the robots' commands directly.
+BASE_KINDS = ("slave-only", "master-only", "centralized", "shared")
+#: Residual learners: the base learner's robots add a bounded learned correction to their own
+#: admittance command (:mod:`cable_comanip_env.envs.residual`); ``residual_scale`` bounds it.
+RESIDUAL_KINDS = ("residual-shared", "residual-slave-only", "residual-master-only")
 #: Learner names, as ``cable-comanip train --env`` takes them.
-ENV_KINDS = ("slave-only", "master-only", "centralized", "shared")
+ENV_KINDS = BASE_KINDS + RESIDUAL_KINDS
 #: Keys of an entry that are not algorithm keywords.
-ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval")
+ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval",
+              "residual_scale")
+#: The correction bound of a residual learner when its entry gives none (30 % of the acceleration limit).
+DEFAULT_RESIDUAL_SCALE = 0.3
+
+
+def base_kind(env_kind: str) -> str:
+    """The learner whose env and policy shape a learner has: ``residual-shared`` -> ``shared``."""
+    return env_kind[len("residual-"):] if env_kind in RESIDUAL_KINDS else env_kind
+
+
+def residual_agents(env_kind: str) -> Tuple[str, ...]:
+    """The robots that act residually in a learner (none for the base learners)."""
+    if env_kind not in RESIDUAL_KINDS:
+        return ()
+    kind = base_kind(env_kind)
+    return tuple(AGENTS) if kind == "shared" else (kind.split("-")[0],)
 EVAL_KEYS = ("freq", "episodes")
 #: Bound of budgets and evaluation periods (SB3 timesteps): beyond any training this package runs.
 MAX_COUNT = 10 ** 12
@@ -51,6 +74,8 @@ class Hyperparams:
         reward: reward wrapper specs, ``{wrapper name: keyword arguments}``.
         eval_freq: periodic evaluation every this many SB3 timesteps (0: never).
         eval_episodes: episodes per periodic evaluation.
+        residual_scale: a residual learner's correction bound (a fraction of the acceleration
+            limit, in (0, 2]); 0 for the base learners.
         source: the file it came from.
     """
 
@@ -66,6 +91,7 @@ class Hyperparams:
     reward: Dict[str, Dict[str, Any]] = field(default_factory=dict)
     eval_freq: int = 0
     eval_episodes: int = 5
+    residual_scale: float = 0.0
     source: str = ""
 
     @property
@@ -79,7 +105,8 @@ class Hyperparams:
                 "normalize": self.normalize if self.normalize is not None else False,
                 "policy": self.policy, "policy_kwargs": copy.deepcopy(self.policy_kwargs),
                 **copy.deepcopy(self.algo_kwargs), "env_kwargs": copy.deepcopy(self.env_kwargs),
-                "reward": copy.deepcopy(self.reward), "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes}}
+                "reward": copy.deepcopy(self.reward), "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes},
+                **({"residual_scale": self.residual_scale} if self.env_kind in RESIDUAL_KINDS else {})}
 
     def sb3_policy_kwargs(self) -> Dict[str, Any]:
         """``policy_kwargs`` with ``activation_fn`` resolved to the torch module class."""
@@ -167,6 +194,15 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
     env_kwargs = entry.get("env_kwargs") or {}
     if not isinstance(env_kwargs, dict):
         raise ConfigError("env_kwargs must be a mapping of config overrides")
+    residual_scale = 0.0
+    if env_kind in RESIDUAL_KINDS:
+        residual_scale = entry.get("residual_scale", DEFAULT_RESIDUAL_SCALE)
+        try:
+            residual_scale, _ = check_residual(residual_scale, residual_agents(env_kind), AGENTS)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+    elif "residual_scale" in entry:
+        raise ConfigError(f"residual_scale is for the residual learners {list(RESIDUAL_KINDS)}, not {env_kind!r}")
     hyperparams = Hyperparams(
         algo=algo, env_kind=env_kind,
         n_envs=whole_number("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS),
@@ -176,7 +212,7 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
         env_kwargs=env_kwargs, reward=reward,
         eval_freq=whole_number("eval.freq", evaluation.get("freq", 0)),
         eval_episodes=whole_number("eval.episodes", evaluation.get("episodes", 5), 1),
-        source=source)
+        residual_scale=residual_scale, source=source)
     gamma = algo_kwargs.get("gamma", 0.99)
     if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
         raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")

@@ -6,7 +6,10 @@ Learners (:data:`~cable_comanip_env.learning.hyperparams.ENV_KINDS`):
   of that robot (the other robot runs the admittance baseline);
 * ``centralized``: the :class:`~cable_comanip_env.envs.views.CentralizedView` (the oracle);
 * ``shared``: the parallel env itself, each robot a slot of a
-  :class:`~cable_comanip_env.learning.shared.SharedPolicyVecEnv`.
+  :class:`~cable_comanip_env.learning.shared.SharedPolicyVecEnv`;
+* ``residual-shared``, ``residual-slave-only``, ``residual-master-only``: those learners on
+  residual actions (:mod:`cable_comanip_env.envs.residual`): the learned action is a bounded
+  correction to the robot's own admittance command.
 
 :func:`make_vec_env` builds the SB3 vector env of a learner. By default (``vec_env="batched"``) its
 copies are one :class:`~cable_comanip_env.envs.batched.BatchedCableEnv` (the ``mujoco.batch``
@@ -35,14 +38,23 @@ from cable_comanip_env.envs.batched import BatchedCableEnv
 from cable_comanip_env.envs.batched_rewards import wrap_rewards
 from cable_comanip_env.envs.batched_views import BatchedCentralizedView, BatchedSingleAgentView
 from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.envs.residual import BatchedResidualActions, ResidualActions
 from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
 from cable_comanip_env.learning.batched_vec_env import BatchedSharedVecEnv, BatchedViewVecEnv
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, REWARD_KEYS, Hyperparams
+from cable_comanip_env.learning.hyperparams import (
+    DEFAULT_RESIDUAL_SCALE,
+    ENV_KINDS,
+    REWARD_KEYS,
+    Hyperparams,
+    base_kind,
+    residual_agents,
+)
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation_space
 
 
 def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
-                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99) -> Any:
+                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
+                      residual: Optional[Tuple[float, Tuple[str, ...]]] = None) -> Any:
     """The parallel env with the reward wrappers of a hyperparameter entry.
 
     Args:
@@ -51,6 +63,9 @@ def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapp
         reward: ``{wrapper: kwargs}`` (keys of :data:`~.hyperparams.REWARD_KEYS`), applied in
             that order; ``potential_shaping`` gets ``gamma``.
         gamma: the learner's discount [-].
+        residual: ``(scale, agents)`` of a residual learner: the outermost wrapper is
+            :class:`~cable_comanip_env.envs.residual.ResidualActions` (the reward sees the
+            composed commands); None for the other learners.
     """
     env: Any = CableComanipEnv(scenario, **dict(overrides or {}))
     specs = dict(reward or {})
@@ -60,32 +75,43 @@ def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapp
             if name == "potential_shaping":
                 kwargs["gamma"] = gamma
             env = getattr(reward_wrappers, name)(env, **kwargs)
+    if residual is not None:
+        env = ResidualActions(env, *residual)
     return env
 
 
+def _residual(env_kind: str, scale: float) -> Optional[Tuple[float, Tuple[str, ...]]]:
+    agents = residual_agents(env_kind)
+    return (scale or DEFAULT_RESIDUAL_SCALE, agents) if agents else None
+
+
 def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
-                     reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99) -> Any:
+                     reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
+                     residual_scale: float = 0.0) -> Any:
     """One learner env: a Gymnasium view (``slave-only``, ``master-only``, ``centralized``) or,
-    for ``shared``, the (reward-wrapped) parallel env itself.
+    for ``shared``, the (reward-wrapped) parallel env itself; a residual learner's is its base
+    learner's on residual actions (``residual_scale``, default 0.3).
 
     Raises:
         ConfigError: unknown learner.
     """
     if env_kind not in ENV_KINDS:
         raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
-    parallel = make_parallel_env(scenario, overrides, reward, gamma)
-    if env_kind == "shared":
+    parallel = make_parallel_env(scenario, overrides, reward, gamma, _residual(env_kind, residual_scale))
+    kind = base_kind(env_kind)
+    if kind == "shared":
         return parallel
-    if env_kind == "centralized":
+    if kind == "centralized":
         return CentralizedView(parallel_env=parallel)
-    return SingleAgentView(env_kind.split("-")[0], parallel_env=parallel)
+    return SingleAgentView(kind.split("-")[0], parallel_env=parallel)
 
 
 def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO) -> Tuple[spaces.Box, spaces.Box]:
     """``(observation_space, action_space)`` of the `env_kind` learner's policy on `scenario`.
 
-    Reward wrappers change neither space, so none are applied.
+    Reward wrappers and residual actions change neither space, so none are applied.
     """
+    env_kind = base_kind(env_kind)
     env = make_learner_env(env_kind, scenario)
     try:
         if env_kind == "shared":
@@ -122,11 +148,13 @@ def resolve_vec_env(vec_env: str, copies: int) -> str:
 
 def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
-                     num_threads: Optional[int] = None) -> Any:
+                     num_threads: Optional[int] = None,
+                     residual: Optional[Tuple[float, Tuple[str, ...]]] = None) -> Any:
     """The batched env of `n_envs` copies paying the reward of a hyperparameter entry's spec.
 
-    Copy ``i`` pays what :func:`make_parallel_env` (same scenario, overrides, reward, gamma) pays
-    reset with seed ``s + i`` (:func:`~cable_comanip_env.envs.batched_rewards.wrap_rewards`).
+    Copy ``i`` pays what :func:`make_parallel_env` (same scenario, overrides, reward, gamma,
+    residual) pays reset with seed ``s + i`` (:func:`~cable_comanip_env.envs.batched_rewards.wrap_rewards`,
+    :class:`~cable_comanip_env.envs.residual.BatchedResidualActions`).
 
     Args: as :func:`make_parallel_env`, plus the copies and MuJoCo's threads (default: the
     batched env's).
@@ -134,6 +162,8 @@ def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: O
     env: Any = BatchedCableEnv(n_envs, scenario, num_threads=num_threads, **dict(overrides or {}))
     if reward:
         env = wrap_rewards(env, dict(reward), gamma)
+    if residual is not None:
+        env = BatchedResidualActions(env, *residual)
     return env
 
 
@@ -163,23 +193,25 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     """
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
+    kind = base_kind(hyperparams.env_kind)
     if resolve_vec_env(vec_env, count) == "batched":
-        batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads)
+        batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads,
+                                   _residual(hyperparams.env_kind, hyperparams.residual_scale))
         adapter: VecEnv
-        if hyperparams.env_kind == "shared":
+        if kind == "shared":
             adapter = BatchedSharedVecEnv(batched)
-        elif hyperparams.env_kind == "centralized":
+        elif kind == "centralized":
             adapter = BatchedViewVecEnv(BatchedCentralizedView(batched_env=batched))
         else:
-            adapter = BatchedViewVecEnv(BatchedSingleAgentView(hyperparams.env_kind.split("-")[0],
-                                                               batched_env=batched))
+            adapter = BatchedViewVecEnv(BatchedSingleAgentView(kind.split("-")[0], batched_env=batched))
         return _seeded_and_normalized(VecMonitor(adapter), hyperparams, seed)
 
     def build() -> Any:
-        return make_learner_env(hyperparams.env_kind, scenario, merged, hyperparams.reward, hyperparams.gamma)
+        return make_learner_env(hyperparams.env_kind, scenario, merged, hyperparams.reward, hyperparams.gamma,
+                                hyperparams.residual_scale)
 
     dummy: VecEnv
-    if hyperparams.env_kind == "shared":
+    if kind == "shared":
         dummy = VecMonitor(SharedPolicyVecEnv([build] * count))
     else:
         monitored: List[Callable[[], Any]] = [lambda: Monitor(build())] * count

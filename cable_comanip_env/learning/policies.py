@@ -30,7 +30,13 @@ from cable_comanip_env.core.config import load_config, read_yaml
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.algorithms import ALGORITHMS, algorithm_class
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, entry_from_dict
+from cable_comanip_env.learning.hyperparams import (
+    DEFAULT_RESIDUAL_SCALE,
+    ENV_KINDS,
+    base_kind,
+    entry_from_dict,
+    residual_agents,
+)
 from cable_comanip_env.learning.learner_envs import learner_spaces
 from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, load_policy, run_format
 from cable_comanip_env.learning.shared import shared_observation
@@ -46,14 +52,19 @@ class LearnedPolicy:
         normalizer: the run's observation normalisation (a ``VecNormalize``, a
             :class:`~cable_comanip_env.learning.normalization.NormalizationStats`: anything with
             ``normalize_obs``), or None.
+        residual_scale: a residual learner's correction bound (its entry's ``residual_scale``):
+            its robots act ``clip(admittance + residual_scale * policy, -1, 1)`` from their own
+            observations, as in training (:mod:`cable_comanip_env.envs.residual`).
     """
 
-    def __init__(self, model: Any, env_kind: str, normalizer: Any = None):
+    def __init__(self, model: Any, env_kind: str, normalizer: Any = None, residual_scale: float = 0.0):
         if env_kind not in ENV_KINDS:
             raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
         self.model = model
         self.env_kind = env_kind
         self.normalizer = normalizer
+        self.residual_agents = residual_agents(env_kind)
+        self.residual_scale = (residual_scale or DEFAULT_RESIDUAL_SCALE) if self.residual_agents else 0.0
 
     def for_env(self, env):
         """``observations -> actions`` for one episode of the parallel env `env`.
@@ -61,16 +72,33 @@ class LearnedPolicy:
         Raises:
             ValueError: the env's spaces do not match what the model was trained on.
         """
+        act = self._base_actor(env)
+        if not self.residual_agents:
+            return act
+        controller = AdmittancePolicy(env.unwrapped)
+        scale, agents = self.residual_scale, self.residual_agents
+
+        def residual_act(observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+            actions = act(observations)
+            for agent in agents:  # ResidualActions.step's composition, from the robot's own observation
+                baseline = controller(agent, observations[agent]).astype(np.float64)
+                learned = np.clip(np.asarray(actions[agent], np.float64), -1.0, 1.0)
+                actions[agent] = np.clip(baseline + scale * learned, -1.0, 1.0)
+            return actions
+        return residual_act
+
+    def _base_actor(self, env):
         core = env.unwrapped
         expected = self.model.observation_space.shape
-        if self.env_kind == "centralized":
+        kind = base_kind(self.env_kind)
+        if kind == "centralized":
             self._check(expected, core.state_space.shape)
             return lambda observations: self._centralized(core)
-        if self.env_kind == "shared":
+        if kind == "shared":
             size = max(core.observation_space(a).shape[0] for a in AGENTS)
             self._check(expected, (size + len(AGENTS),))
             return lambda observations: self._shared(observations, size)
-        learner = self.env_kind.split("-")[0]
+        learner = kind.split("-")[0]
         self._check(expected, core.observation_space(learner).shape)
         partner = AdmittancePolicy(core)
         return lambda observations: {**partner.act({a: o for a, o in observations.items() if a != learner}),
@@ -179,7 +207,8 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
     config = load_config(_run_file(path, "config.yaml"))
     observation_space, action_space = learner_spaces(env_kind, config)
     policy, stats = load_policy(path, hyperparams, observation_space, action_space)
-    return TrainedRun(path, env_kind, algo, settings, LearnedPolicy(policy, env_kind, stats))
+    learned = LearnedPolicy(policy, env_kind, stats, hyperparams.residual_scale)
+    return TrainedRun(path, env_kind, algo, settings, learned)
 
 
 def _run_file(path: Path, name: str) -> Path:

@@ -51,7 +51,7 @@ from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import ConfigError, EnvConfig
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.learning.algorithms import algorithm_class
-from cable_comanip_env.learning.hyperparams import MAX_ENVS, Hyperparams, load_hyperparams, whole_number
+from cable_comanip_env.learning.hyperparams import MAX_ENVS, Hyperparams, base_kind, load_hyperparams, whole_number
 from cable_comanip_env.learning.learner_envs import make_learner_env, make_parallel_env, make_vec_env, resolve_vec_env
 from cable_comanip_env.learning.policies import LearnedPolicy
 from cable_comanip_env.learning.provenance import git_commit, package_versions
@@ -98,7 +98,8 @@ class PeriodicEvaluation(BaseCallback):
     def evaluate(self) -> Dict[str, Any]:
         """Run the validation episodes now, record and log them, keep ``best/``; returns the record."""
         model = self.model
-        learned = LearnedPolicy(model, self.hyperparams.env_kind, model.get_vec_normalize_env())
+        learned = LearnedPolicy(model, self.hyperparams.env_kind, model.get_vec_normalize_env(),
+                                self.hyperparams.residual_scale)
         results = [rollout(self.env, learned.for_env(self.env), seed) for seed in VALIDATION_SEEDS[:self.episodes]]
         summary = summarize(results)
         record = {"timesteps": int(self.num_timesteps), "success_rate": summary.success_rate,
@@ -172,7 +173,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     """Train `algo` on the `env_kind` learner and write the run directory `out`.
 
     Args:
-        env_kind: ``slave-only``, ``master-only``, ``centralized`` or ``shared``.
+        env_kind: ``slave-only``, ``master-only``, ``centralized``, ``shared`` or a residual learner
+            (``residual-shared``, ``residual-slave-only``, ``residual-master-only``).
         algo: ``ppo`` or ``sac``.
         out: run directory (created; one that already holds a policy is an error).
         timesteps: SB3 timesteps (default: the entry's ``n_timesteps``); agent-steps for ``shared``.
@@ -206,7 +208,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     config = load_config(scenario, **env_overrides)  # fails here, before anything is written
     timesteps = whole_number("timesteps", timesteps if timesteps is not None else hyperparams.n_timesteps, 1)
     copies = whole_number("n_envs", n_envs if n_envs is not None else hyperparams.n_envs, 1, MAX_ENVS)
-    slots = copies * (2 if env_kind == "shared" else 1)  # the shared learner seeds slot 2 i's copy with seed + 2 i
+    # the shared learner seeds slot 2 i's copy with seed + 2 i
+    slots = copies * (2 if base_kind(env_kind) == "shared" else 1)
     if seed + slots > VALIDATION_SEEDS[0]:
         raise ConfigError(f"seed={seed} with {copies} env copies would reset copies with the validation seeds "
                           f"(from {VALIDATION_SEEDS[0]}); use a smaller seed or fewer copies")
@@ -247,7 +250,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         callback.evaluate()
     save_model(run_dir, model)
     trained = int(model.num_timesteps)
-    env_steps = trained // 2 if env_kind == "shared" else trained
+    env_steps = trained // 2 if base_kind(env_kind) == "shared" else trained
     result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [], model)
     meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
             "versions": package_versions(),

@@ -257,7 +257,9 @@ def _add_train(commands) -> None:
                     "to --out (data only).")
     parser.add_argument("--env", required=True, choices=ENV_KINDS,
                         help="the learner: slave-only / master-only (the other robot runs the baseline), "
-                             "centralized (the oracle with communication), shared (one policy, both robots)")
+                             "centralized (the oracle with communication), shared (one policy, both robots), "
+                             "residual-* (those learners as bounded corrections to the robots' admittance "
+                             "commands)")
     parser.add_argument("--algo", default="ppo", choices=sorted(ALGORITHMS), help="SB3 algorithm (default: ppo)")
     parser.add_argument("--timesteps", type=_positive_float_int, default=None,
                         help="SB3 timesteps (agent-steps for shared; default: the hyperparameter entry's)")

@@ -129,6 +129,10 @@ LEARNER_FLAGS: Dict[str, ContenderFlags] = {
     "shared": ContenderFlags(communication_less=True, baseline_role="none"),
     # reads the env's full state(): the oracle with communication
     "centralized": ContenderFlags(communication_less=False, baseline_role="none"),
+    # each robot's correction to its own admittance command, from its own observation
+    "residual-shared": ContenderFlags(communication_less=True, baseline_role="residual"),
+    "residual-slave-only": ContenderFlags(communication_less=True, baseline_role="residual"),
+    "residual-master-only": ContenderFlags(communication_less=True, baseline_role="residual"),
 }
 
 
