@@ -33,7 +33,9 @@ RESIDUAL_KINDS = ("residual-shared", "residual-slave-only", "residual-master-onl
 ENV_KINDS = BASE_KINDS + RESIDUAL_KINDS
 #: Keys of an entry that are not algorithm keywords.
 ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval",
-              "residual_scale")
+              "residual_scale", "frame_stack")
+#: The longest observation history a policy may see (``frame_stack``).
+MAX_FRAME_STACK = 32
 #: The correction bound of a residual learner when its entry gives none (30 % of the acceleration limit).
 DEFAULT_RESIDUAL_SCALE = 0.3
 
@@ -76,6 +78,9 @@ class Hyperparams:
         eval_episodes: episodes per periodic evaluation.
         residual_scale: a residual learner's correction bound (a fraction of the acceleration
             limit, in (0, 2]); 0 for the base learners.
+        frame_stack: the policy sees its robot's last ``frame_stack`` (normalised) observations,
+            oldest first, zeros before the episode's first (SB3's ``VecFrameStack``); 1: the
+            current one only. Each robot's history is its own: still communication-less.
         source: the file it came from.
     """
 
@@ -92,6 +97,7 @@ class Hyperparams:
     eval_freq: int = 0
     eval_episodes: int = 5
     residual_scale: float = 0.0
+    frame_stack: int = 1
     source: str = ""
 
     @property
@@ -106,7 +112,8 @@ class Hyperparams:
                 "policy": self.policy, "policy_kwargs": copy.deepcopy(self.policy_kwargs),
                 **copy.deepcopy(self.algo_kwargs), "env_kwargs": copy.deepcopy(self.env_kwargs),
                 "reward": copy.deepcopy(self.reward), "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes},
-                **({"residual_scale": self.residual_scale} if self.env_kind in RESIDUAL_KINDS else {})}
+                **({"residual_scale": self.residual_scale} if self.env_kind in RESIDUAL_KINDS else {}),
+                **({"frame_stack": self.frame_stack} if self.frame_stack > 1 else {})}
 
     def sb3_policy_kwargs(self) -> Dict[str, Any]:
         """``policy_kwargs`` with ``activation_fn`` resolved to the torch module class."""
@@ -212,7 +219,8 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
         env_kwargs=env_kwargs, reward=reward,
         eval_freq=whole_number("eval.freq", evaluation.get("freq", 0)),
         eval_episodes=whole_number("eval.episodes", evaluation.get("episodes", 5), 1),
-        residual_scale=residual_scale, source=source)
+        residual_scale=residual_scale,
+        frame_stack=whole_number("frame_stack", entry.get("frame_stack", 1), 1, MAX_FRAME_STACK), source=source)
     gamma = algo_kwargs.get("gamma", 0.99)
     if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
         raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 from typing import Any, Callable, List, Mapping, Optional, Tuple
 
+import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.validation import quote
@@ -106,8 +107,10 @@ def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides:
     return SingleAgentView(kind.split("-")[0], parallel_env=parallel)
 
 
-def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO) -> Tuple[spaces.Box, spaces.Box]:
-    """``(observation_space, action_space)`` of the `env_kind` learner's policy on `scenario`.
+def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO,
+                   frame_stack: int = 1) -> Tuple[spaces.Box, spaces.Box]:
+    """``(observation_space, action_space)`` of the `env_kind` learner's policy on `scenario`
+    (with `frame_stack` observations stacked along the last axis, as ``VecFrameStack`` stacks them).
 
     Reward wrappers and residual actions change neither space, so none are applied.
     """
@@ -115,10 +118,16 @@ def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO) -> Tuple[spa
     env = make_learner_env(env_kind, scenario)
     try:
         if env_kind == "shared":
-            return shared_observation_space(env), env.action_space(AGENTS[0])
-        return env.observation_space, env.action_space
+            observation_space, action_space = shared_observation_space(env), env.action_space(AGENTS[0])
+        else:
+            observation_space, action_space = env.observation_space, env.action_space
     finally:
         env.close()
+    if frame_stack > 1:
+        observation_space = spaces.Box(np.repeat(observation_space.low, frame_stack, axis=-1),
+                                       np.repeat(observation_space.high, frame_stack, axis=-1),
+                                       dtype=observation_space.dtype)
+    return observation_space, action_space
 
 
 #: The values of ``make_vec_env(vec_env=...)``.
@@ -221,9 +230,13 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
 
 def _seeded_and_normalized(vec_env: VecEnv, hyperparams: Hyperparams,
                            seed: int) -> Tuple[VecEnv, Optional[VecNormalize]]:
+    """Seeded, normalised (``VecNormalize``: statistics of single observations), then stacked
+    (``VecFrameStack`` of normalised observations), as RL Zoo orders them."""
     vec_env.seed(seed)
     normalizer = None
     if hyperparams.normalize is not None:
         normalizer = VecNormalize(vec_env, gamma=hyperparams.gamma, **hyperparams.normalize)
         vec_env = normalizer
+    if hyperparams.frame_stack > 1:
+        vec_env = VecFrameStack(vec_env, hyperparams.frame_stack)
     return vec_env, normalizer

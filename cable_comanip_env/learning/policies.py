@@ -21,7 +21,7 @@ from __future__ import annotations
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Union
 
 import numpy as np
 
@@ -57,7 +57,8 @@ class LearnedPolicy:
             observations, as in training (:mod:`cable_comanip_env.envs.residual`).
     """
 
-    def __init__(self, model: Any, env_kind: str, normalizer: Any = None, residual_scale: float = 0.0):
+    def __init__(self, model: Any, env_kind: str, normalizer: Any = None, residual_scale: float = 0.0,
+                 frame_stack: int = 1):
         if env_kind not in ENV_KINDS:
             raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
         self.model = model
@@ -65,14 +66,17 @@ class LearnedPolicy:
         self.normalizer = normalizer
         self.residual_agents = residual_agents(env_kind)
         self.residual_scale = (residual_scale or DEFAULT_RESIDUAL_SCALE) if self.residual_agents else 0.0
+        #: How many of each robot's last (normalised) observations the model sees (``frame_stack``).
+        self.frame_stack = frame_stack
 
     def for_env(self, env):
-        """``observations -> actions`` for one episode of the parallel env `env`.
+        """``observations -> actions`` for one episode of the parallel env `env` (a policy that sees
+        an observation history starts the episode's with zeros, as ``VecFrameStack`` does).
 
         Raises:
             ValueError: the env's spaces do not match what the model was trained on.
         """
-        act = self._base_actor(env)
+        act = self._base_actor(env, ObservationHistory(self.frame_stack) if self.frame_stack > 1 else None)
         if not self.residual_agents:
             return act
         controller = AdmittancePolicy(env.unwrapped)
@@ -87,44 +91,67 @@ class LearnedPolicy:
             return actions
         return residual_act
 
-    def _base_actor(self, env):
+    def _base_actor(self, env, history: Optional["ObservationHistory"]):
         core = env.unwrapped
         expected = self.model.observation_space.shape
         kind = base_kind(self.env_kind)
         if kind == "centralized":
             self._check(expected, core.state_space.shape)
-            return lambda observations: self._centralized(core)
+            return lambda observations: self._centralized(core, history)
         if kind == "shared":
             size = max(core.observation_space(a).shape[0] for a in AGENTS)
             self._check(expected, (size + len(AGENTS),))
-            return lambda observations: self._shared(observations, size)
+            return lambda observations: self._shared(observations, size, history)
         learner = kind.split("-")[0]
         self._check(expected, core.observation_space(learner).shape)
         partner = AdmittancePolicy(core)
         return lambda observations: {**partner.act({a: o for a, o in observations.items() if a != learner}),
-                                     learner: self._predict(observations[learner][None])[0]}
+                                     learner: self._predict(observations[learner][None], history)[0]}
 
     # ------------------------------------------------------------------ internals
-    def _predict(self, batch: np.ndarray) -> np.ndarray:
+    def _predict(self, batch: np.ndarray, history: Optional["ObservationHistory"] = None) -> np.ndarray:
         if self.normalizer is not None:
             batch = self.normalizer.normalize_obs(batch)
+        if history is not None:
+            batch = history.push(batch)
         actions, _ = self.model.predict(batch.astype(np.float32), deterministic=True)
         return np.asarray(actions, dtype=np.float32)
 
-    def _shared(self, observations: Mapping[str, np.ndarray], size: int) -> Dict[str, np.ndarray]:
+    def _shared(self, observations: Mapping[str, np.ndarray], size: int,
+                history: Optional["ObservationHistory"]) -> Dict[str, np.ndarray]:
         batch = np.stack([shared_observation(observations[a], a, size) for a in AGENTS])
-        actions = self._predict(batch)
+        actions = self._predict(batch, history)
         return {agent: actions[i] for i, agent in enumerate(AGENTS)}
 
-    def _centralized(self, core) -> Dict[str, np.ndarray]:
+    def _centralized(self, core, history: Optional["ObservationHistory"]) -> Dict[str, np.ndarray]:
         space = core.state_space
-        action = self._predict(np.clip(core.state(), space.low, space.high)[None])[0]
+        action = self._predict(np.clip(core.state(), space.low, space.high)[None], history)[0]
         return {agent: action[3 * i:3 * i + 3] for i, agent in enumerate(AGENTS)}
 
     def _check(self, expected, actual) -> None:
+        if self.frame_stack > 1:
+            actual = tuple(actual)[:-1] + (tuple(actual)[-1] * self.frame_stack,)
         if tuple(expected) != tuple(actual):
             raise ValueError(f"the {self.env_kind} model takes observations of shape {tuple(expected)}, "
                              f"but this env gives {tuple(actual)} (trained on another observation layout?)")
+
+
+class ObservationHistory:
+    """The last `frames` observations of each row (robot) of a batch, oldest first, stacked along the
+    last axis: what SB3's ``VecFrameStack`` hands a policy (zeros before an episode's first)."""
+
+    def __init__(self, frames: int):
+        self.frames = frames
+        self._stack: Optional[np.ndarray] = None
+
+    def push(self, batch: np.ndarray) -> np.ndarray:
+        """Add this step's (n, d) observations; return the (n, frames * d) stacks (a copy)."""
+        size = batch.shape[-1]
+        if self._stack is None:
+            self._stack = np.zeros(batch.shape[:-1] + (size * self.frames,), np.float32)
+        self._stack = np.roll(self._stack, -size, axis=-1)  # StackedObservations.update's order
+        self._stack[..., -size:] = batch
+        return self._stack.copy()
 
 
 @dataclass
@@ -205,9 +232,9 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
     except ConfigError as error:
         raise ConfigError(f"{settings_file}: hyperparams: {error}") from None
     config = load_config(_run_file(path, "config.yaml"))
-    observation_space, action_space = learner_spaces(env_kind, config)
+    observation_space, action_space = learner_spaces(env_kind, config, hyperparams.frame_stack)
     policy, stats = load_policy(path, hyperparams, observation_space, action_space)
-    learned = LearnedPolicy(policy, env_kind, stats, hyperparams.residual_scale)
+    learned = LearnedPolicy(policy, env_kind, stats, hyperparams.residual_scale, hyperparams.frame_stack)
     return TrainedRun(path, env_kind, algo, settings, learned)
 
 

@@ -153,8 +153,10 @@ def load_policy(directory: Union[str, Path], hyperparams: Hyperparams, observati
         if not stats_file.is_file():
             raise FileNotFoundError(f"{stats_file} is missing (the run normalises its observations)")
         stats = NormalizationStats.load(stats_file)
-        shape = observation_space.shape or ()
-        if stats.obs_mean.shape != tuple(shape):
+        shape = tuple(observation_space.shape or ())
+        if hyperparams.frame_stack > 1:  # the statistics are those of one observation of the stack
+            shape = shape[:-1] + (shape[-1] // hyperparams.frame_stack,)
+        if stats.obs_mean.shape != shape:
             raise ValueError(f"{stats_file}: statistics of {stats.obs_mean.size} observation entries, but the "
                              f"policy observes {tuple(shape)}")
     elif stats_file.is_file():
