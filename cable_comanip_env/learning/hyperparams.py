@@ -20,6 +20,7 @@ from typing import Any, Dict, Optional, Tuple, Union
 from cable_comanip_env.core.config import read_yaml, scenario_directories
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
+from cable_comanip_env.envs.communication import check_delay
 from cable_comanip_env.envs.residual import check_residual
 from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS  # the reward section's keys, in the order applied
 from cable_comanip_env.learning.algorithms import algorithm_class
@@ -33,7 +34,7 @@ RESIDUAL_KINDS = ("residual-shared", "residual-slave-only", "residual-master-onl
 ENV_KINDS = BASE_KINDS + RESIDUAL_KINDS
 #: Keys of an entry that are not algorithm keywords.
 ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval",
-              "residual_scale", "frame_stack")
+              "residual_scale", "frame_stack", "communication_delay")
 #: The longest observation history a policy may see (``frame_stack``).
 MAX_FRAME_STACK = 32
 #: The correction bound of a residual learner when its entry gives none (30 % of the acceleration limit).
@@ -81,6 +82,9 @@ class Hyperparams:
         frame_stack: the policy sees its robot's last ``frame_stack`` (normalised) observations,
             oldest first, zeros before the episode's first (SB3's ``VecFrameStack``); 1: the
             current one only. Each robot's history is its own: still communication-less.
+        communication_delay: None (the default: communication-less), or the latency [control
+            steps] of the opt-in channel through which each robot also receives the other's
+            observation (:mod:`cable_comanip_env.envs.communication`).
         source: the file it came from.
     """
 
@@ -98,6 +102,7 @@ class Hyperparams:
     eval_episodes: int = 5
     residual_scale: float = 0.0
     frame_stack: int = 1
+    communication_delay: Optional[int] = None
     source: str = ""
 
     @property
@@ -113,7 +118,8 @@ class Hyperparams:
                 **copy.deepcopy(self.algo_kwargs), "env_kwargs": copy.deepcopy(self.env_kwargs),
                 "reward": copy.deepcopy(self.reward), "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes},
                 **({"residual_scale": self.residual_scale} if self.env_kind in RESIDUAL_KINDS else {}),
-                **({"frame_stack": self.frame_stack} if self.frame_stack > 1 else {})}
+                **({"frame_stack": self.frame_stack} if self.frame_stack > 1 else {}),
+                **({"communication_delay": self.communication_delay} if self.communication_delay is not None else {})}
 
     def sb3_policy_kwargs(self) -> Dict[str, Any]:
         """``policy_kwargs`` with ``activation_fn`` resolved to the torch module class."""
@@ -210,6 +216,14 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
             raise ConfigError(str(error)) from None
     elif "residual_scale" in entry:
         raise ConfigError(f"residual_scale is for the residual learners {list(RESIDUAL_KINDS)}, not {env_kind!r}")
+    communication_delay = entry.get("communication_delay")
+    if communication_delay is not None:
+        if base_kind(env_kind) == "centralized":
+            raise ConfigError("communication_delay: the centralized learner sees the whole state already")
+        try:
+            communication_delay = check_delay(communication_delay)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
     hyperparams = Hyperparams(
         algo=algo, env_kind=env_kind,
         n_envs=whole_number("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS),
@@ -220,7 +234,8 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
         eval_freq=whole_number("eval.freq", evaluation.get("freq", 0)),
         eval_episodes=whole_number("eval.episodes", evaluation.get("episodes", 5), 1),
         residual_scale=residual_scale,
-        frame_stack=whole_number("frame_stack", entry.get("frame_stack", 1), 1, MAX_FRAME_STACK), source=source)
+        frame_stack=whole_number("frame_stack", entry.get("frame_stack", 1), 1, MAX_FRAME_STACK),
+        communication_delay=communication_delay, source=source)
     gamma = algo_kwargs.get("gamma", 0.99)
     if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
         raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")

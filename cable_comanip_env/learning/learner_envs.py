@@ -38,6 +38,7 @@ from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import BatchedCableEnv
 from cable_comanip_env.envs.batched_rewards import wrap_rewards
 from cable_comanip_env.envs.batched_views import BatchedCentralizedView, BatchedSingleAgentView
+from cable_comanip_env.envs.communication import ObservationSharing
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.residual import BatchedResidualActions, ResidualActions
 from cable_comanip_env.envs.views import CentralizedView, SingleAgentView
@@ -55,7 +56,8 @@ from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observa
 
 def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                       reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
-                      residual: Optional[Tuple[float, Tuple[str, ...]]] = None) -> Any:
+                      residual: Optional[Tuple[float, Tuple[str, ...]]] = None,
+                      communication_delay: Optional[int] = None) -> Any:
     """The parallel env with the reward wrappers of a hyperparameter entry.
 
     Args:
@@ -67,6 +69,9 @@ def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapp
         residual: ``(scale, agents)`` of a residual learner: the outermost wrapper is
             :class:`~cable_comanip_env.envs.residual.ResidualActions` (the reward sees the
             composed commands); None for the other learners.
+        communication_delay: the opt-in communication channel's latency [control steps]
+            (:class:`~cable_comanip_env.envs.communication.ObservationSharing`, inside the
+            residual actions, which take the robot's own blocks); None: communication-less.
     """
     env: Any = CableComanipEnv(scenario, **dict(overrides or {}))
     specs = dict(reward or {})
@@ -76,6 +81,8 @@ def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapp
             if name == "potential_shaping":
                 kwargs["gamma"] = gamma
             env = getattr(reward_wrappers, name)(env, **kwargs)
+    if communication_delay is not None:
+        env = ObservationSharing(env, communication_delay)
     if residual is not None:
         env = ResidualActions(env, *residual)
     return env
@@ -88,7 +95,7 @@ def _residual(env_kind: str, scale: float) -> Optional[Tuple[float, Tuple[str, .
 
 def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
-                     residual_scale: float = 0.0) -> Any:
+                     residual_scale: float = 0.0, communication_delay: Optional[int] = None) -> Any:
     """One learner env: a Gymnasium view (``slave-only``, ``master-only``, ``centralized``) or,
     for ``shared``, the (reward-wrapped) parallel env itself; a residual learner's is its base
     learner's on residual actions (``residual_scale``, default 0.3).
@@ -98,7 +105,8 @@ def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides:
     """
     if env_kind not in ENV_KINDS:
         raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
-    parallel = make_parallel_env(scenario, overrides, reward, gamma, _residual(env_kind, residual_scale))
+    parallel = make_parallel_env(scenario, overrides, reward, gamma, _residual(env_kind, residual_scale),
+                                 communication_delay)
     kind = base_kind(env_kind)
     if kind == "shared":
         return parallel
@@ -107,15 +115,16 @@ def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides:
     return SingleAgentView(kind.split("-")[0], parallel_env=parallel)
 
 
-def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO,
-                   frame_stack: int = 1) -> Tuple[spaces.Box, spaces.Box]:
+def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO, frame_stack: int = 1,
+                   communication_delay: Optional[int] = None) -> Tuple[spaces.Box, spaces.Box]:
     """``(observation_space, action_space)`` of the `env_kind` learner's policy on `scenario`
-    (with `frame_stack` observations stacked along the last axis, as ``VecFrameStack`` stacks them).
+    (with the communication channel's received observations when `communication_delay` is set, and
+    `frame_stack` observations stacked along the last axis, as ``VecFrameStack`` stacks them).
 
     Reward wrappers and residual actions change neither space, so none are applied.
     """
     env_kind = base_kind(env_kind)
-    env = make_learner_env(env_kind, scenario)
+    env = make_learner_env(env_kind, scenario, communication_delay=communication_delay)
     try:
         if env_kind == "shared":
             observation_space, action_space = shared_observation_space(env), env.action_space(AGENTS[0])
@@ -203,7 +212,13 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
     kind = base_kind(hyperparams.env_kind)
-    if resolve_vec_env(vec_env, count) == "batched":
+    resolved = resolve_vec_env(vec_env, count)
+    if hyperparams.communication_delay is not None:  # the channel wraps single envs only
+        if vec_env == "batched":
+            raise ConfigError("the communication channel (communication_delay) runs on single envs: "
+                              "use vec_env='dummy' or 'auto'")
+        resolved = "dummy"
+    if resolved == "batched":
         batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads,
                                    _residual(hyperparams.env_kind, hyperparams.residual_scale))
         adapter: VecEnv
@@ -217,7 +232,7 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
 
     def build() -> Any:
         return make_learner_env(hyperparams.env_kind, scenario, merged, hyperparams.reward, hyperparams.gamma,
-                                hyperparams.residual_scale)
+                                hyperparams.residual_scale, hyperparams.communication_delay)
 
     dummy: VecEnv
     if kind == "shared":

@@ -26,6 +26,7 @@ from typing import Any, Callable, Dict, Mapping, Optional, Union
 import numpy as np
 
 from baselines import AdmittancePolicy
+from cable_comanip_env.envs.communication import Channel
 from cable_comanip_env.core.config import load_config, read_yaml
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
@@ -55,10 +56,13 @@ class LearnedPolicy:
         residual_scale: a residual learner's correction bound (its entry's ``residual_scale``):
             its robots act ``clip(admittance + residual_scale * policy, -1, 1)`` from their own
             observations, as in training (:mod:`cable_comanip_env.envs.residual`).
+        frame_stack: the observation history the model sees (its entry's ``frame_stack``).
+        communication_delay: the communication channel the model was trained with (its entry's
+            ``communication_delay``; :mod:`cable_comanip_env.envs.communication`), or None.
     """
 
     def __init__(self, model: Any, env_kind: str, normalizer: Any = None, residual_scale: float = 0.0,
-                 frame_stack: int = 1):
+                 frame_stack: int = 1, communication_delay: Optional[int] = None):
         if env_kind not in ENV_KINDS:
             raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
         self.model = model
@@ -68,6 +72,8 @@ class LearnedPolicy:
         self.residual_scale = (residual_scale or DEFAULT_RESIDUAL_SCALE) if self.residual_agents else 0.0
         #: How many of each robot's last (normalised) observations the model sees (``frame_stack``).
         self.frame_stack = frame_stack
+        #: The communication channel's latency [control steps] the model was trained with, or None.
+        self.communication_delay = communication_delay
 
     def for_env(self, env):
         """``observations -> actions`` for one episode of the parallel env `env` (a policy that sees
@@ -76,7 +82,17 @@ class LearnedPolicy:
         Raises:
             ValueError: the env's spaces do not match what the model was trained on.
         """
-        act = self._base_actor(env, ObservationHistory(self.frame_stack) if self.frame_stack > 1 else None)
+        core = env.unwrapped
+        sizes = {a: core.observation_space(a).shape[0] for a in core.possible_agents}
+        history = ObservationHistory(self.frame_stack) if self.frame_stack > 1 else None
+        if self.communication_delay is not None:  # the model observes what the channel delivers
+            channel = Channel(core.possible_agents, sizes, self.communication_delay)
+            channel.start()
+            total = sum(sizes.values())
+            base = self._base_actor(env, history, {a: total for a in sizes})
+            act = lambda observations: base(channel.extend(observations))  # noqa: E731
+        else:
+            act = self._base_actor(env, history, sizes)
         if not self.residual_agents:
             return act
         controller = AdmittancePolicy(env.unwrapped)
@@ -91,7 +107,8 @@ class LearnedPolicy:
             return actions
         return residual_act
 
-    def _base_actor(self, env, history: Optional["ObservationHistory"]):
+    def _base_actor(self, env, history: Optional["ObservationHistory"], sizes: Mapping[str, int]):
+        """The base learner's actor on observations of `sizes` (the channel's, when there is one)."""
         core = env.unwrapped
         expected = self.model.observation_space.shape
         kind = base_kind(self.env_kind)
@@ -99,11 +116,11 @@ class LearnedPolicy:
             self._check(expected, core.state_space.shape)
             return lambda observations: self._centralized(core, history)
         if kind == "shared":
-            size = max(core.observation_space(a).shape[0] for a in AGENTS)
+            size = max(sizes[a] for a in AGENTS)
             self._check(expected, (size + len(AGENTS),))
             return lambda observations: self._shared(observations, size, history)
         learner = kind.split("-")[0]
-        self._check(expected, core.observation_space(learner).shape)
+        self._check(expected, (sizes[learner],))
         partner = AdmittancePolicy(core)
         return lambda observations: {**partner.act({a: o for a, o in observations.items() if a != learner}),
                                      learner: self._predict(observations[learner][None], history)[0]}
@@ -232,9 +249,11 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
     except ConfigError as error:
         raise ConfigError(f"{settings_file}: hyperparams: {error}") from None
     config = load_config(_run_file(path, "config.yaml"))
-    observation_space, action_space = learner_spaces(env_kind, config, hyperparams.frame_stack)
+    observation_space, action_space = learner_spaces(env_kind, config, hyperparams.frame_stack,
+                                                     hyperparams.communication_delay)
     policy, stats = load_policy(path, hyperparams, observation_space, action_space)
-    learned = LearnedPolicy(policy, env_kind, stats, hyperparams.residual_scale, hyperparams.frame_stack)
+    learned = LearnedPolicy(policy, env_kind, stats, hyperparams.residual_scale, hyperparams.frame_stack,
+                            hyperparams.communication_delay)
     return TrainedRun(path, env_kind, algo, settings, learned)
 
 

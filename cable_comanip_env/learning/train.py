@@ -99,7 +99,8 @@ class PeriodicEvaluation(BaseCallback):
         """Run the validation episodes now, record and log them, keep ``best/``; returns the record."""
         model = self.model
         learned = LearnedPolicy(model, self.hyperparams.env_kind, model.get_vec_normalize_env(),
-                                self.hyperparams.residual_scale, self.hyperparams.frame_stack)
+                                self.hyperparams.residual_scale, self.hyperparams.frame_stack,
+                                self.hyperparams.communication_delay)
         results = [rollout(self.env, learned.for_env(self.env), seed) for seed in VALIDATION_SEEDS[:self.episodes]]
         summary = summarize(results)
         record = {"timesteps": int(self.num_timesteps), "success_rate": summary.success_rate,

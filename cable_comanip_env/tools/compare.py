@@ -46,7 +46,7 @@ import sys
 import textwrap
 from collections import Counter
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -264,6 +264,9 @@ def learned_contender(run: Any, label: Optional[str] = None) -> Contender:
     """
     info = run_info(run.settings, run.path)
     flags = learner_flags(info.learner) if info is not None else None
+    hyperparams = run.settings.get("hyperparams") if isinstance(run.settings, dict) else None
+    if flags is not None and isinstance(hyperparams, dict) and hyperparams.get("communication_delay") is not None:
+        flags = replace(flags, communication_less=False)  # trained with the opt-in channel
     return Contender(run.label if label is None else label, run.policy_factory, source=str(run.path), flags=flags,
                      run=info)
 
