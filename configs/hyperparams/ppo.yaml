@@ -52,14 +52,16 @@ shared:
 # Residual learners (cable_comanip_env.envs.residual): each robot adds residual_scale x the policy's
 # action (a fraction of its acceleration limit) to its own admittance command. With a zero action they
 # fly the baseline, so they start from the baseline's success; log_std_init -3 keeps the first
-# corrections small.
+# corrections small. residual-shared: 32 copies (the batched env); a trial of 2M agent-steps (seed 0)
+# had its validation-best policy at 200k (held-out convergence 14.1 s against the baseline's 20.4 s)
+# and drifted later (16.1 s at 2M; residual_scale 0.5: 24.3 s), hence 500k with validation every 100k.
 residual-shared:
   <<: *default
-  n_envs: 4
-  n_timesteps: 2.0e+6
+  n_envs: 32
+  n_timesteps: 5.0e+5
   learning_rate: 1.0e-4
   residual_scale: 0.3
-  eval: {freq: 200000, episodes: 5}
+  eval: {freq: 100000, episodes: 5}
 
 residual-slave-only:
   <<: *default
