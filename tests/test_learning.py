@@ -525,7 +525,10 @@ def test_pretrained_runs_are_data_only_small_and_act():
                                            "metadata.json"}
         meta = json.loads((path / "metadata.json").read_text())
         assert meta["git_commit"] and meta["versions"]["stable-baselines3"] and meta["run_format"] == 1
-        assert set(meta["converted"]["from"]["run"]) == {"model.zip", "vecnormalize.pkl"}
+        if "converted" in meta:  # the first three runs, written as pickles and converted
+            assert set(meta["converted"]["from"]["run"]) == {"model.zip", "vecnormalize.pkl"}
+        else:  # trained in the data-only format, from a committed tree
+            assert not meta["git_commit"].endswith("+dirty") and meta["run_format"] == 1
         settings = yaml.safe_load((path / "train.yaml").read_text())
         assert settings["scenario"] == "paper_regulation" and settings["seed"] < 5_000
         run = load_run(path)
