@@ -138,6 +138,7 @@ def test_main_times_the_shipped_entry_alongside_the_candidate(tiny, capsys):
     (["--env", "slave-only", "--algo", "sac", "--n-steps", "64"], "PPO keyword"),
     (["--env", "shared", "--n-epochs", "0"], "must be at least 1"),
     (["--env", "shared", "--timesteps", "many"], "not a whole number"),
+    (["--env", "shared", "--seed", "-1"], "must be at least 0"),
 ])
 def test_main_refuses_bad_arguments_before_timing_anything(argv, message, capsys):
     with pytest.raises(SystemExit) as exit_info:

@@ -182,14 +182,22 @@ def summary(rows: List[Dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _positive(text: str) -> int:
+def _whole(text: str, minimum: int) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{quote(text)} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"{value} must be at least {minimum}")
     return value
+
+
+def _positive(text: str) -> int:
+    return _whole(text, 1)
+
+
+def _non_negative(text: str) -> int:
+    return _whole(text, 0)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -199,7 +207,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--algo", nargs="+", choices=["ppo", "sac"], default=["ppo"])
     parser.add_argument("--timesteps", type=_positive, default=50_000)
     parser.add_argument("--threads", type=_positive, default=1, help="torch threads")
-    parser.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    parser.add_argument("--seed", type=_non_negative, default=0, help="training seed (default: 0)")
     parser.add_argument("--vec-env", nargs="+", choices=VEC_ENV_KINDS, default=["batched"])
     parser.add_argument("--hyperparams", metavar="FILE.yaml", default=None,
                         help="hyperparameter file of the candidate (default: the shipped one)")
