@@ -45,8 +45,16 @@ def check_residual(scale: Any, agents: Sequence[str], possible: Sequence[str]) -
     return float(scale), agents
 
 
+def residual_command(baseline: Any, learned: Any, scale: float) -> np.ndarray:
+    """``clip(baseline + scale * clip(learned, -1, 1), -1, 1)`` in float64: the one composition of
+    the wrappers below and of a loaded residual run (``LearnedPolicy``). `baseline` is the
+    admittance controller's normalised action (float32), `learned` the policy's."""
+    part = np.clip(np.asarray(learned, dtype=np.float64), -1.0, 1.0)
+    return np.clip(np.asarray(baseline, dtype=np.float64) + scale * part, -1.0, 1.0)
+
+
 def _learned_part(agent: str, value: Any, shape: Tuple[int, ...]) -> np.ndarray:
-    """The learner's action of `agent` as float64 in [-1, 1], or ValueError (nothing changes)."""
+    """The learner's action of `agent` as float64, or ValueError (nothing changes)."""
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
@@ -55,7 +63,7 @@ def _learned_part(agent: str, value: Any, shape: Tuple[int, ...]) -> np.ndarray:
         raise ValueError(f"residual action of {agent!r} has shape {array.shape}; expected {shape}")
     if not np.isfinite(array).all():
         raise ValueError(f"residual action of {agent!r} is not finite: {quote(value)}")
-    return np.clip(array, -1.0, 1.0)
+    return array
 
 
 class ResidualActions(BaseParallelWrapper):
@@ -99,8 +107,7 @@ class ResidualActions(BaseParallelWrapper):
         composed = dict(actions)
         learned = {a: _learned_part(a, actions[a], (3,)) for a in self.residual_agents if a in actions}
         for agent, part in learned.items():
-            baseline = self.controllers[agent](self._observations[agent]).astype(np.float64)
-            composed[agent] = np.clip(baseline + self.scale * part, -1.0, 1.0)
+            composed[agent] = residual_command(self.controllers[agent](self._observations[agent]), part, self.scale)
         observations, rewards, terminations, truncations, infos = self.env.step(composed)
         self._observations = observations
         return observations, rewards, terminations, truncations, infos
@@ -143,8 +150,8 @@ class BatchedResidualActions:
         shape = (self.env.num_envs, 3)
         learned = {a: _learned_part(a, actions[a], shape) for a in self.residual_agents if a in actions}
         for agent, part in learned.items():
-            baseline = self.controllers[agent].act_batch(self._observations[agent]).astype(np.float64)
-            composed[agent] = np.clip(baseline + self.scale * part, -1.0, 1.0)
+            baseline = self.controllers[agent].act_batch(self._observations[agent])
+            composed[agent] = residual_command(baseline, part, self.scale)
         observations, rewards, terminations, truncations, infos = self.env.step(composed)
         self._observations = observations
         return observations, rewards, terminations, truncations, infos

@@ -27,6 +27,7 @@ import numpy as np
 
 from baselines import AdmittancePolicy
 from cable_comanip_env.envs.communication import Channel
+from cable_comanip_env.envs.residual import residual_command
 from cable_comanip_env.core.config import load_config, read_yaml
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
@@ -100,10 +101,8 @@ class LearnedPolicy:
 
         def residual_act(observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
             actions = act(observations)
-            for agent in agents:  # ResidualActions.step's composition, from the robot's own observation
-                baseline = controller(agent, observations[agent]).astype(np.float64)
-                learned = np.clip(np.asarray(actions[agent], np.float64), -1.0, 1.0)
-                actions[agent] = np.clip(baseline + scale * learned, -1.0, 1.0)
+            for agent in agents:  # the training composition, from the robot's own observation
+                actions[agent] = residual_command(controller(agent, observations[agent]), actions[agent], scale)
             return actions
         return residual_act
 
