@@ -24,6 +24,8 @@ from pathlib import Path
 from typing import Any, Callable, Dict, Mapping, Optional, Union
 
 import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
 from baselines import AdmittancePolicy
 from cable_comanip_env.envs.communication import Channel
@@ -154,20 +156,22 @@ class LearnedPolicy:
 
 class ObservationHistory:
     """The last `frames` observations of each row (robot) of a batch, oldest first, stacked along the
-    last axis: what SB3's ``VecFrameStack`` hands a policy (zeros before an episode's first)."""
+    last axis, zeros before an episode's first: SB3's ``StackedObservations``, the stack
+    ``VecFrameStack`` hands a policy in training, kept for one episode."""
 
     def __init__(self, frames: int):
         self.frames = frames
-        self._stack: Optional[np.ndarray] = None
+        self._stacks: Optional[StackedObservations] = None
 
     def push(self, batch: np.ndarray) -> np.ndarray:
         """Add this step's (n, d) observations; return the (n, frames * d) stacks (a copy)."""
-        size = batch.shape[-1]
-        if self._stack is None:
-            self._stack = np.zeros(batch.shape[:-1] + (size * self.frames,), np.float32)
-        self._stack = np.roll(self._stack, -size, axis=-1)  # StackedObservations.update's order
-        self._stack[..., -size:] = batch
-        return self._stack.copy()
+        if self._stacks is None:  # the episode's first observations
+            space = spaces.Box(-np.inf, np.inf, batch.shape[-1:], np.float32)
+            self._stacks = StackedObservations(len(batch), self.frames, space)
+            return np.array(self._stacks.reset(batch))
+        rows = len(batch)
+        stacked, _ = self._stacks.update(batch, np.zeros(rows, bool), [{} for _ in range(rows)])
+        return np.array(stacked)
 
 
 @dataclass
