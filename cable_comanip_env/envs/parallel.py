@@ -22,7 +22,7 @@ from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, Shar
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.robots import make_robot_model
 from cable_comanip_env.task.cable_task import CableTask
-from cable_comanip_env.task.step_kernel import kernel_support, make_step_kernel
+from cable_comanip_env.task.step_kernel import make_step_kernel
 
 
 class CableComanipEnv(ParallelEnv):
@@ -207,8 +207,7 @@ class CableComanipEnv(ParallelEnv):
     def _bind_kernel(self) -> None:
         #: The compiled step kernel (``cable_comanip_env.task.step_kernel``) bound to this physics, or
         #: None: the Python path, for the reason in :attr:`kernel_fallback_reason`.
-        self.step_kernel = make_step_kernel(self.task, self._physics)
-        self.kernel_fallback_reason: Optional[str] = kernel_support(self.task, self._physics)
+        self.step_kernel, self.kernel_fallback_reason = make_step_kernel(self.task, self._physics)
 
     @property
     def model(self) -> mujoco.MjModel:

@@ -16,7 +16,7 @@ or for a configuration :func:`kernel_support` declines, the env runs the Python 
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Tuple
 
 import mujoco
 
@@ -117,8 +117,8 @@ def kernel_parameters(task: CableTask, physics: CablePhysics) -> Dict[str, Any]:
     }
 
 
-def make_step_kernel(task: CableTask, physics: CablePhysics) -> Optional[Any]:
-    """The kernel of this task and physics, or None when :func:`kernel_support` declines."""
-    if kernel_support(task, physics) is not None:
-        return None
-    return StepKernel(kernel_parameters(task, physics))
+def make_step_kernel(task: CableTask, physics: CablePhysics) -> Tuple[Optional[Any], Optional[str]]:
+    """``(kernel, None)`` for this task and physics, or ``(None, reason)`` when :func:`kernel_support`
+    declines."""
+    reason = kernel_support(task, physics)
+    return (None, reason) if reason is not None else (StepKernel(kernel_parameters(task, physics)), None)
