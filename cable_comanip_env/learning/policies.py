@@ -108,6 +108,31 @@ class LearnedPolicy:
             return actions
         return residual_act
 
+    def robot_actor(self, env, agent: str) -> Callable[[np.ndarray], np.ndarray]:
+        """``observation -> action`` of the one robot a per-robot learner flies, from that robot's own
+        observation only, for one episode of `env` (a fresh observation history). A residual learner
+        adds its correction to the robot's own admittance command, as in training. This is how a
+        :mod:`team <cable_comanip_env.learning.team>` flies each robot with its own learner.
+
+        Raises:
+            ValueError: not a per-robot learner of `agent` (``slave-only`` flies only the slave), a
+                learner trained with the communication channel, or an env of another layout.
+        """
+        kind = base_kind(self.env_kind)
+        if kind != f"{agent}-only":
+            raise ValueError(f"a {self.env_kind} learner does not fly the {quote(agent, 20)} alone")
+        if self.communication_delay is not None:
+            raise ValueError(f"this {self.env_kind} learner was trained with the communication channel: "
+                             f"it needs the other robot's observation")
+        core = env.unwrapped
+        self._check(self.model.observation_space.shape, core.observation_space(agent).shape)
+        history = ObservationHistory(self.frame_stack) if self.frame_stack > 1 else None
+        if not self.residual_agents:
+            return lambda observation: self._predict(np.asarray(observation)[None], history)[0]
+        controller, scale = AdmittancePolicy(core), self.residual_scale
+        return lambda observation: residual_command(
+            controller(agent, observation), self._predict(np.asarray(observation)[None], history)[0], scale)
+
     def _base_actor(self, env, history: Optional["ObservationHistory"], sizes: Mapping[str, int]):
         """The base learner's actor on observations of `sizes` (the channel's, when there is one)."""
         core = env.unwrapped

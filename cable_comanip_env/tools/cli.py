@@ -33,6 +33,7 @@ Examples::
     cable-comanip compare --pretrained
     cable-comanip compare runs/seed0 runs/seed1 runs/seed2 --json compare.json
     cable-comanip compare --robustness --pretrained --episodes 5 --markdown robustness.md
+    cable-comanip team --master runs/master/best --slave runs/slave --out runs/team
     cable-comanip reproduce --list
     cable-comanip reproduce mass_sensitivity --robot-model quadrotor --plot fig8.png --json fig8.json
 """
@@ -63,7 +64,7 @@ from cable_comanip_env.tools.bench_batched import DEFAULT_CONFIGURATIONS as DEFA
 from cable_comanip_env.tools.bench_batched import format_batched, run_batched_bench
 from cable_comanip_env.tools.compare import (baseline_contender, compare, comparison_to_dict, format_comparison,
                                              format_comparison_markdown, learned_contender, plot_comparison,
-                                             torch_threads)
+                                             team_contender, torch_threads)
 from cable_comanip_env.tools.evaluate import evaluate_cases, format_report, plot_cases, results_to_dict
 from cable_comanip_env.tools.formatting import short
 from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, write_json
@@ -188,6 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train(commands)
     _add_compare(commands)
     _add_reproduce(commands)
+    _add_team(commands)
     return parser
 
 
@@ -314,6 +316,33 @@ def _add_compare(commands) -> None:
                              "(give FILE after the run directories, or as --markdown=FILE)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(run=_compare)
+
+
+def _add_team(commands) -> None:
+    parser = commands.add_parser(
+        "team", allow_abbrev=False, help="put a master-only and a slave-only run together as one team",
+        description="Write a team directory: the master flown by a master-only run's policy and the slave by a "
+                    "slave-only run's, each from its own observation (no baseline, no communication). Either "
+                    "run may be a validation-best best/ directory. compare takes the team like a run directory.")
+    parser.add_argument("--master", required=True, metavar="RUN_DIR",
+                        help="a master-only (or residual-master-only) run")
+    parser.add_argument("--slave", required=True, metavar="RUN_DIR", help="a slave-only (or residual-slave-only) run")
+    parser.add_argument("--out", required=True, metavar="DIR", help="team directory to create")
+    parser.set_defaults(run=_team)
+
+
+def _team(args: argparse.Namespace) -> int:
+    if importlib.util.find_spec("stable_baselines3") is None:
+        print(f"{PROG} team: loading trained runs needs Stable-Baselines3: {TRAIN_HINT}", file=sys.stderr)
+        return 1
+    from cable_comanip_env.learning.team import make_team  # needs stable_baselines3 and torch (the train extra)
+
+    team = make_team(args.master, args.slave, args.out)
+    for agent, run in team.members.items():
+        print(f"{agent}: {run.algo} {run.env_kind} (seed {run.settings.get('seed')}) from "
+              f"{team.settings['sources'][agent]['run']}")
+    print(f"team: {team.path} (compare it: {PROG} compare {team.path})")
+    return 0
 
 
 def _add_reproduce(commands) -> None:
@@ -490,13 +519,20 @@ def _compare(args: argparse.Namespace) -> int:
                 return 1
             # These need stable_baselines3 and torch, an optional extra.
             from cable_comanip_env.learning.policies import load_run
-            from cable_comanip_env.learning.pretrained import pretrained_runs
+            from cable_comanip_env.learning.pretrained import pretrained_runs, pretrained_teams
+            from cable_comanip_env.learning.team import is_team, load_team
 
             if args.pretrained:
-                run_dirs += [str(path) for path in pretrained_runs()]
+                run_dirs += [str(path) for path in pretrained_runs() + pretrained_teams()]
         if not run_dirs and not args.baseline:
             raise ValueError("nothing to compare: give run directories or --pretrained, or keep the baseline")
         for directory in run_dirs:
+            if is_team(directory):  # one run per robot, each flying its own
+                team = load_team(directory)
+                contenders.append(team_contender(team))
+                for run in team.members.values():
+                    _note_training_scenario(run, args.scenario, overrides, text_out)
+                continue
             run = load_run(directory, trust=args.trust)
             contenders.append(learned_contender(run))
             _note_training_scenario(run, args.scenario, overrides, text_out)

@@ -68,7 +68,7 @@ __all__ = ["BASELINE_FLAGS", "BASELINE_LABEL", "BASELINE_ROLES", "CONFIDENCE", "
            "compare", "comparison_to_dict", "format_comparison", "format_comparison_header",
            "format_comparison_markdown", "format_groups", "group_contenders", "learned_contender", "learner_flags",
            "plot_comparison", "run_info", "seed_interval", "seeds_text", "summarize_contender", "t_quantile",
-           "torch_threads"]
+           "team_contender", "torch_threads"]
 
 BASELINE_LABEL = "admittance"
 #: Confidence level of the intervals across training seeds.
@@ -268,6 +268,34 @@ def learned_contender(run: Any, label: Optional[str] = None) -> Contender:
     if flags is not None and isinstance(hyperparams, dict) and hyperparams.get("communication_delay") is not None:
         flags = replace(flags, communication_less=False)  # trained with the opt-in channel
     return Contender(run.label if label is None else label, run.policy_factory, source=str(run.path), flags=flags,
+                     run=info)
+
+
+def team_contender(team: Any, label: Optional[str] = None) -> Contender:
+    """A loaded team of per-robot learners (:mod:`cable_comanip_env.learning.team`) as a contender.
+
+    Each robot acts with its own member's policy from its own observation: communication-less,
+    with no baseline inside unless a member is residual. Teams whose members have equal training
+    settings (but for the seed) and checkpoints group across seeds like the runs of one learner.
+
+    Args:
+        team: a :class:`~cable_comanip_env.learning.team.TrainedTeam` (anything with ``label``,
+            ``path``, ``members``, ``settings``, ``algo``, ``uses_baseline`` and ``policy_factory``).
+        label: the table label (default: the team's).
+    """
+    sources = team.settings.get("sources")
+    sources = sources if isinstance(sources, dict) else {}
+    identity, seeds = {}, set()
+    for agent, run in sorted(team.members.items()):
+        identity[agent] = {k: v for k, v in run.settings.items() if k not in _NOT_THE_LEARNER}
+        seeds.add(run.settings.get("seed"))
+        source = sources.get(agent)
+        identity[agent]["checkpoint"] = source.get("checkpoint", "final") if isinstance(source, dict) else "final"
+    seed = seeds.pop() if len(seeds) == 1 else None
+    key = json.dumps({"team": jsonable(identity)}, sort_keys=True)
+    info = RunInfo("team", team.algo, seed if isinstance(seed, int) else None, key)
+    flags = ContenderFlags(communication_less=True, baseline_role="residual" if team.uses_baseline else "none")
+    return Contender(team.label if label is None else label, team.policy_factory, source=str(team.path), flags=flags,
                      run=info)
 
 
