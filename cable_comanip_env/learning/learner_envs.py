@@ -95,10 +95,13 @@ def _residual(env_kind: str, scale: float) -> Optional[Tuple[float, Tuple[str, .
 
 def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
-                     residual_scale: float = 0.0, communication_delay: Optional[int] = None) -> Any:
+                     residual_scale: float = 0.0, communication_delay: Optional[int] = None,
+                     partner: Any = None) -> Any:
     """One learner env: a Gymnasium view (``slave-only``, ``master-only``, ``centralized``) or,
     for ``shared``, the (reward-wrapped) parallel env itself; a residual learner's is its base
-    learner's on residual actions (``residual_scale``, default 0.3).
+    learner's on residual actions (``residual_scale``, default 0.3). A per-robot learner's other
+    robot runs the admittance baseline, or `partner` (a trained
+    :class:`~cable_comanip_env.learning.policies.LearnedPolicy` of that robot's per-robot learner).
 
     Raises:
         ConfigError: unknown learner.
@@ -112,7 +115,11 @@ def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides:
         return parallel
     if kind == "centralized":
         return CentralizedView(parallel_env=parallel)
-    return SingleAgentView(kind.split("-")[0], parallel_env=parallel)
+    learner = kind.split("-")[0]
+    if partner is None:
+        return SingleAgentView(learner, parallel_env=parallel)
+    other = next(a for a in AGENTS if a != learner)
+    return SingleAgentView(learner, parallel_env=parallel, partner_policy=partner.robot_actor(parallel, other))
 
 
 def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO, frame_stack: int = 1,
@@ -188,7 +195,7 @@ def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: O
 def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
                  overrides: Optional[Mapping[str, Any]] = None, seed: int = 0,
                  n_envs: Optional[int] = None, vec_env: str = "auto",
-                 num_threads: Optional[int] = None) -> Tuple[VecEnv, Optional[VecNormalize]]:
+                 num_threads: Optional[int] = None, partner: Any = None) -> Tuple[VecEnv, Optional[VecNormalize]]:
     """The SB3 vector env of a learner, monitored, normalised as the entry says, seeded.
 
     Args:
@@ -202,6 +209,7 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
             original loop over single envs; the same episodes and rewards slot for slot) or
             ``"auto"`` (:func:`resolve_vec_env`: batched from 16 copies on, where it is faster).
         num_threads: MuJoCo's threads of the batched env (default: the CPUs, at most the copies).
+        partner: a per-robot learner's trained partner (:func:`make_learner_env`); None: the baseline.
 
     Returns:
         ``(vec_env, vec_normalize or None)``.
@@ -227,12 +235,16 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         elif kind == "centralized":
             adapter = BatchedViewVecEnv(BatchedCentralizedView(batched_env=batched))
         else:
-            adapter = BatchedViewVecEnv(BatchedSingleAgentView(kind.split("-")[0], batched_env=batched))
+            learner = kind.split("-")[0]
+            other = next(a for a in AGENTS if a != learner)
+            partner_policy = None if partner is None else partner.robot_actor_batch(batched, other)
+            adapter = BatchedViewVecEnv(BatchedSingleAgentView(learner, batched_env=batched,
+                                                               partner_policy=partner_policy))
         return _seeded_and_normalized(VecMonitor(adapter), hyperparams, seed)
 
     def build() -> Any:
         return make_learner_env(hyperparams.env_kind, scenario, merged, hyperparams.reward, hyperparams.gamma,
-                                hyperparams.residual_scale, hyperparams.communication_delay)
+                                hyperparams.residual_scale, hyperparams.communication_delay, partner)
 
     dummy: VecEnv
     if kind == "shared":

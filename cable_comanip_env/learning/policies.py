@@ -42,7 +42,7 @@ from cable_comanip_env.learning.hyperparams import (
     residual_agents,
 )
 from cable_comanip_env.learning.learner_envs import learner_spaces
-from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, load_policy, run_format
+from cable_comanip_env.learning.run_format import PARTNER_DIR, PICKLE_FILES, POLICY_FILE, load_policy, run_format
 from cable_comanip_env.learning.shared import shared_observation
 
 
@@ -62,10 +62,14 @@ class LearnedPolicy:
         frame_stack: the observation history the model sees (its entry's ``frame_stack``).
         communication_delay: the communication channel the model was trained with (its entry's
             ``communication_delay``; :mod:`cable_comanip_env.envs.communication`), or None.
+        partner: a per-robot learner's trained partner (a :class:`LearnedPolicy` of the other
+            robot's per-robot learner, ``cable-comanip train --partner``), which flies the other
+            robot instead of the admittance baseline, as in training; None: the baseline.
     """
 
     def __init__(self, model: Any, env_kind: str, normalizer: Any = None, residual_scale: float = 0.0,
-                 frame_stack: int = 1, communication_delay: Optional[int] = None):
+                 frame_stack: int = 1, communication_delay: Optional[int] = None,
+                 partner: Optional["LearnedPolicy"] = None):
         if env_kind not in ENV_KINDS:
             raise ConfigError(f"unknown learner {quote(env_kind)}; expected one of {list(ENV_KINDS)}")
         self.model = model
@@ -77,6 +81,10 @@ class LearnedPolicy:
         self.frame_stack = frame_stack
         #: The communication channel's latency [control steps] the model was trained with, or None.
         self.communication_delay = communication_delay
+        #: The learned partner robot's policy (None: the admittance baseline flies it).
+        self.partner = partner
+        if partner is not None:
+            check_partner(env_kind, partner)
 
     def for_env(self, env):
         """``observations -> actions`` for one episode of the parallel env `env` (a policy that sees
@@ -124,7 +132,7 @@ class LearnedPolicy:
         if self.communication_delay is not None:
             raise ValueError(f"this {self.env_kind} learner was trained with the communication channel: "
                              f"it needs the other robot's observation")
-        core = env.unwrapped
+        core = getattr(env, "unwrapped", env)  # a batched env has no wrapper stack to unwrap
         self._check(self.model.observation_space.shape, core.observation_space(agent).shape)
         history = ObservationHistory(self.frame_stack) if self.frame_stack > 1 else None
         if not self.residual_agents:
@@ -132,6 +140,23 @@ class LearnedPolicy:
         controller, scale = AdmittancePolicy(core), self.residual_scale
         return lambda observation: residual_command(
             controller(agent, observation), self._predict(np.asarray(observation)[None], history)[0], scale)
+
+    def robot_actor_batch(self, env, agent: str) -> Callable[[np.ndarray], np.ndarray]:
+        """``(n, obs_dim) -> (n, 3)``: :meth:`robot_actor` for the copies of a batched env at once
+        (one network call; a partner in batched training). Only for a learner without an observation
+        history (the copies' histories would be the batched env's to keep).
+
+        Raises:
+            ValueError: as :meth:`robot_actor`, or a learner with ``frame_stack`` > 1.
+        """
+        if self.frame_stack > 1:
+            raise ValueError(f"a {self.env_kind} learner with frame_stack {self.frame_stack} cannot act for a batch")
+        self.robot_actor(env, agent)  # the same checks
+        if not self.residual_agents:
+            return lambda observations: self._predict(np.asarray(observations, dtype=np.float32))
+        controller, scale = AdmittancePolicy(getattr(env, "unwrapped", env)).agents[agent], self.residual_scale
+        return lambda observations: residual_command(
+            controller.act_batch(observations), self._predict(np.asarray(observations, dtype=np.float32)), scale)
 
     def _base_actor(self, env, history: Optional["ObservationHistory"], sizes: Mapping[str, int]):
         """The base learner's actor on observations of `sizes` (the channel's, when there is one)."""
@@ -147,6 +172,11 @@ class LearnedPolicy:
             return lambda observations: self._shared(observations, size, history)
         learner = kind.split("-")[0]
         self._check(expected, (sizes[learner],))
+        if self.partner is not None:  # the learned partner flies the other robot, from its own observation
+            other = next(a for a in core.possible_agents if a != learner)
+            partner_act = self.partner.robot_actor(env, other)
+            return lambda observations: {other: partner_act(observations[other]),
+                                         learner: self._predict(observations[learner][None], history)[0]}
         partner = AdmittancePolicy(core)
         return lambda observations: {**partner.act({a: o for a, o in observations.items() if a != learner}),
                                      learner: self._predict(observations[learner][None], history)[0]}
@@ -177,6 +207,29 @@ class LearnedPolicy:
         if tuple(expected) != tuple(actual):
             raise ValueError(f"the {self.env_kind} model takes observations of shape {tuple(expected)}, "
                              f"but this env gives {tuple(actual)} (trained on another observation layout?)")
+
+
+def check_partner(env_kind: str, partner: Any) -> None:
+    """A per-robot learner's trained partner must be the other robot's per-robot learner, acting
+    from its own observation alone (no communication channel).
+
+    Raises:
+        ValueError: the learner has no partner robot (``shared``, ``centralized``), or the partner
+            is not the other robot's per-robot learner, or was trained with the channel.
+    """
+    kind = base_kind(env_kind)
+    if kind not in ("slave-only", "master-only"):
+        raise ValueError(f"a {quote(env_kind, 30)} learner flies both robots: it has no partner")
+    other = "master" if kind == "slave-only" else "slave"
+    partner_kind = getattr(partner, "env_kind", None)
+    if partner_kind is None or base_kind(partner_kind) != f"{other}-only":
+        raise ValueError(f"the partner of a {env_kind} learner must be a {other}-only (or residual-{other}-only) "
+                         f"run, not {quote(partner_kind, 30)}")
+    if getattr(partner, "communication_delay", None) is not None:
+        raise ValueError("the partner was trained with the communication channel: it needs the other observation")
+    if getattr(partner, "partner", None) is not None:
+        raise ValueError("the partner was itself trained with a learned partner; give a run trained next to the "
+                         "baseline (one level of partners keeps runs self-contained)")
 
 
 class ObservationHistory:
@@ -280,8 +333,12 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
     observation_space, action_space = learner_spaces(env_kind, config, hyperparams.frame_stack,
                                                      hyperparams.communication_delay)
     policy, stats = load_policy(path, hyperparams, observation_space, action_space)
+    partner = None
+    if settings.get("partner") is not None:  # trained next to a learned partner, shipped inside the run
+        partner_dir = _run_file(path, PARTNER_DIR + "/" + POLICY_FILE).parent
+        partner = load_run(partner_dir).policy
     learned = LearnedPolicy(policy, env_kind, stats, hyperparams.residual_scale, hyperparams.frame_stack,
-                            hyperparams.communication_delay)
+                            hyperparams.communication_delay, partner)
     return TrainedRun(path, env_kind, algo, settings, learned)
 
 

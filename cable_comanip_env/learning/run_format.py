@@ -20,6 +20,7 @@ cloudpickled model and the pickled ``VecNormalize``) are recognised by :func:`ru
 from __future__ import annotations
 
 import pickle
+import shutil
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple, Union
 
@@ -39,6 +40,10 @@ POLICY_FILE = "policy.pt"
 NORMALIZATION_FILE = "normalization.json"
 #: Files of old run directories: loading them unpickles, which can run arbitrary code.
 PICKLE_FILES = ("model.zip", "vecnormalize.pkl")
+#: The subdirectory of a run trained next to a learned partner (``train --partner``): that partner's run.
+PARTNER_DIR = "partner"
+#: The files of a run directory that describe it (a ``best/`` checkpoint holds only the weights).
+RUN_FILES = ("config.yaml", "train.yaml", "metadata.json")
 
 
 def run_format(directory: Union[str, Path]) -> Optional[str]:
@@ -49,6 +54,31 @@ def run_format(directory: Union[str, Path]) -> Optional[str]:
     if any((directory / name).is_file() for name in PICKLE_FILES):
         return "pickle"
     return None
+
+
+def checkpoint_name(source: Union[str, Path]) -> str:
+    """``best`` for a run's validation-best ``best/`` directory (weights only), else ``final``."""
+    source = Path(source)
+    return "best" if source.name == "best" and not (source / "train.yaml").is_file() else "final"
+
+
+def copy_run(source: Union[str, Path], target: Union[str, Path]) -> None:
+    """Copy the data-only run `source` (a run directory, or its ``best/``) into the new directory
+    `target` as a complete run: the weights of `source`, the description files of its run.
+
+    Raises:
+        FileExistsError: `target` exists. FileNotFoundError: a file the run needs is missing.
+    """
+    source, target = Path(source), Path(target)
+    run_dir = source.parent if checkpoint_name(source) == "best" else source
+    if not (source / POLICY_FILE).is_file():
+        raise FileNotFoundError(f"{source} is not a data-only run directory: {POLICY_FILE} is missing")
+    target.mkdir(parents=True)
+    for name in (POLICY_FILE, NORMALIZATION_FILE):
+        if (source / name).is_file():
+            shutil.copy2(source / name, target / name)
+    for name in RUN_FILES:
+        shutil.copy2(run_dir / name, target / name)
 
 
 def save_policy(directory: Union[str, Path], policy: BasePolicy, normalizer: Any = None) -> None:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Union
 
 import numpy as np
 import yaml
@@ -33,7 +33,7 @@ from cable_comanip_env.core.config import read_yaml
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.policies import TrainedRun, load_run
-from cable_comanip_env.learning.run_format import POLICY_FILE
+from cable_comanip_env.learning.run_format import checkpoint_name, copy_run
 
 __all__ = ["MEMBER_KINDS", "TEAM_FILE", "TEAM_FORMAT", "TrainedTeam", "is_team", "load_team", "make_team",
            "member_seed"]
@@ -44,9 +44,6 @@ TEAM_FILE = "team.yaml"
 TEAM_FORMAT = 1
 #: Robot -> the learner kinds that fly it alone (a per-robot learner and its residual form).
 MEMBER_KINDS: Dict[str, tuple] = {agent: (f"{agent}-only", f"residual-{agent}-only") for agent in AGENTS}
-#: The files of a member run (``best/`` holds only the first two; the rest come from its run).
-_WEIGHT_FILES = (POLICY_FILE, "normalization.json")
-_RUN_FILES = ("config.yaml", "train.yaml", "metadata.json")
 
 
 def is_team(path: Union[str, Path]) -> bool:
@@ -160,23 +157,14 @@ def make_team(master: Union[str, Path], slave: Union[str, Path], out: Union[str,
     if len({run.algo for run in loaded.values()}) != 1:
         algos = sorted(run.algo for run in loaded.values())
         raise ValueError(f"the members were trained with different algorithms {algos}")
-    written: List[Path] = []
     try:
         out.mkdir(parents=True)
         for agent, source in sources.items():
-            target = out / agent
-            target.mkdir()
-            run_dir = source.parent if source.name == "best" and not (source / "train.yaml").is_file() else source
-            for name in _WEIGHT_FILES:
-                if (source / name).is_file():
-                    shutil.copy2(source / name, target / name)
-            for name in _RUN_FILES:
-                shutil.copy2(run_dir / name, target / name)
-            written.append(target)
+            copy_run(source, out / agent)
         team_settings = {
             "format": TEAM_FORMAT,
             "members": {agent: agent for agent in sources},
-            "sources": {agent: {"run": str(path.resolve()), "checkpoint": "best" if path.name == "best" else "final",
+            "sources": {agent: {"run": str(path.resolve()), "checkpoint": checkpoint_name(path),
                                 "learner": loaded[agent].env_kind, "seed": loaded[agent].settings.get("seed")}
                         for agent, path in sources.items()},
         }

@@ -53,9 +53,10 @@ from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.learning.algorithms import algorithm_class
 from cable_comanip_env.learning.hyperparams import MAX_ENVS, Hyperparams, base_kind, load_hyperparams, whole_number
 from cable_comanip_env.learning.learner_envs import make_learner_env, make_parallel_env, make_vec_env, resolve_vec_env
-from cable_comanip_env.learning.policies import LearnedPolicy
+from cable_comanip_env.learning.policies import LearnedPolicy, check_partner, load_run
 from cable_comanip_env.learning.provenance import git_commit, package_versions
-from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, RUN_FORMAT, save_policy
+from cable_comanip_env.learning.run_format import (PARTNER_DIR, PICKLE_FILES, POLICY_FILE, RUN_FORMAT, checkpoint_name,
+                                                   copy_run, save_policy)
 
 __all__ = ["MAX_TRAINING_SEED", "VALIDATION_SEEDS", "TrainResult", "git_commit", "make_learner_env",
            "make_parallel_env", "make_vec_env", "package_versions", "save_model", "train"]
@@ -81,9 +82,10 @@ class PeriodicEvaluation(BaseCallback):
     """
 
     def __init__(self, run_dir: Path, hyperparams: Hyperparams, config: EnvConfig, freq: int, episodes: int,
-                 log: Callable[[str], None]):
+                 log: Callable[[str], None], partner: Optional[LearnedPolicy] = None):
         super().__init__()
         self.run_dir, self.hyperparams, self.freq, self.episodes, self.log = run_dir, hyperparams, freq, episodes, log
+        self.partner = partner
         self.env = CableComanipEnv(config)
         self.history: List[Dict[str, Any]] = []
         self.best_key: Optional[Tuple[float, float]] = None
@@ -100,7 +102,7 @@ class PeriodicEvaluation(BaseCallback):
         model = self.model
         learned = LearnedPolicy(model, self.hyperparams.env_kind, model.get_vec_normalize_env(),
                                 self.hyperparams.residual_scale, self.hyperparams.frame_stack,
-                                self.hyperparams.communication_delay)
+                                self.hyperparams.communication_delay, self.partner)
         results = [rollout(self.env, learned.for_env(self.env), seed) for seed in VALIDATION_SEEDS[:self.episodes]]
         summary = summarize(results)
         record = {"timesteps": int(self.num_timesteps), "success_rate": summary.success_rate,
@@ -170,7 +172,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
           seed: int = 0, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
           hyperparams: Union[Hyperparams, str, Path, None] = None, progress: bool = True,
           eval_freq: Optional[int] = None, eval_episodes: Optional[int] = None, n_envs: Optional[int] = None,
-          threads: int = 1, log: Callable[[str], None] = print, vec_env: str = "auto") -> TrainResult:
+          threads: int = 1, log: Callable[[str], None] = print, vec_env: str = "auto",
+          partner: Union[str, Path, None] = None) -> TrainResult:
     """Train `algo` on the `env_kind` learner and write the run directory `out`.
 
     Args:
@@ -192,9 +195,14 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
             (:func:`~cable_comanip_env.learning.learner_envs.make_vec_env`). The metadata records
             the one used.
         log: where progress lines go.
+        partner: for a per-robot learner, a run directory (or its ``best/``) of the other robot's
+            per-robot learner, which flies that robot in training instead of the admittance baseline
+            (from its own observation). It is copied into the run (``partner/``), so the run stays
+            self-contained; evaluation and ``compare`` fly the two together, no baseline inside.
 
     Raises:
-        ConfigError: bad learner, algo, hyperparameters, scenario, overrides or vec_env (before training).
+        ConfigError: bad learner, algo, hyperparameters, scenario, overrides, vec_env or partner
+            (before training).
         FileExistsError: `out` already holds a policy (``policy.pt``, or an old ``model.zip``).
     """
     if not isinstance(seed, int) or not 0 <= seed <= MAX_TRAINING_SEED:
@@ -218,15 +226,23 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     episodes = whole_number("eval_episodes", hyperparams.eval_episodes if eval_episodes is None else eval_episodes,
                             1, len(VALIDATION_SEEDS))
     run_dir = Path(out)
-    for name in (POLICY_FILE, *PICKLE_FILES):
+    for name in (POLICY_FILE, *PICKLE_FILES, PARTNER_DIR):
         if (run_dir / name).exists():
             raise FileExistsError(f"{run_dir / name} exists; choose another --out")
+    partner_run = None
+    if partner is not None:
+        partner_run = load_run(partner)
+        try:
+            check_partner(env_kind, partner_run.policy)
+        except ValueError as error:
+            raise ConfigError(f"partner {partner}: {error}") from None
     if progress:
         progress = _progress_bar_available(log)
 
     torch.set_num_threads(threads)
     # Every env copy is built from the config resolved once (re-applying env_kwargs to it changes nothing).
-    vector_env, _ = make_vec_env(hyperparams, config, None, seed, copies, vec_env=vec_env)
+    partner_policy = partner_run.policy if partner_run is not None else None
+    vector_env, _ = make_vec_env(hyperparams, config, None, seed, copies, vec_env=vec_env, partner=partner_policy)
     tensorboard = str(run_dir / "tb") if _tensorboard_available() else None
     model = algorithm_class(algo)(hyperparams.policy, vector_env, seed=seed, verbose=0, device="cpu",
                                   tensorboard_log=tensorboard, policy_kwargs=hyperparams.sb3_policy_kwargs(),
@@ -236,8 +252,13 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     settings = {"env": env_kind, "algo": algo, "seed": seed, "timesteps": timesteps, "scenario": str(scenario),
                 "overrides": overrides, "n_envs": copies, "hyperparams_file": hyperparams.source,
                 "hyperparams": hyperparams.to_dict()}
+    if partner_run is not None and partner is not None:
+        copy_run(partner, run_dir / PARTNER_DIR)
+        settings["partner"] = {"run": str(Path(partner).resolve()), "checkpoint": checkpoint_name(partner),
+                               "learner": partner_run.env_kind, "seed": partner_run.settings.get("seed")}
     (run_dir / "train.yaml").write_text(yaml.safe_dump(settings, sort_keys=False))
-    callback = PeriodicEvaluation(run_dir, hyperparams, config, freq, episodes, log) if freq else None
+    callback = (PeriodicEvaluation(run_dir, hyperparams, config, freq, episodes, log, partner_policy)
+                if freq else None)
 
     log(f"training {algo} on {env_kind} for {timesteps:,d} timesteps (seed {seed}) -> {run_dir}")
     start = time.perf_counter()

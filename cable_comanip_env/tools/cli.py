@@ -277,6 +277,9 @@ def _add_train(commands) -> None:
                         help="evaluate on validation seeds every N timesteps (0: never; default: the entry's)")
     parser.add_argument("--eval-episodes", type=_positive_int, default=None, help="episodes per evaluation")
     parser.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default: 1)")
+    parser.add_argument("--partner", metavar="RUN_DIR", default=None,
+                        help="slave-only/master-only: a trained run of the other robot's learner flies that robot "
+                             "instead of the admittance baseline (copied into the run)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(run=_train)
 
@@ -498,7 +501,7 @@ def _train(args: argparse.Namespace) -> int:
     train(args.env, args.algo, out=args.out, timesteps=args.timesteps, seed=args.seed, scenario=args.scenario,
           overrides=overrides, hyperparams=args.hyperparams, progress=not args.no_progress,
           eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, n_envs=args.n_envs, threads=args.threads,
-          log=lambda line: print(line, file=sys.stderr, flush=True), vec_env=args.vec_env)
+          log=lambda line: print(line, file=sys.stderr, flush=True), vec_env=args.vec_env, partner=args.partner)
     return 0
 
 

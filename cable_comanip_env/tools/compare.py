@@ -215,6 +215,8 @@ def run_info(settings: Mapping[str, Any], path: Union[str, Path, None] = None) -
         if folder.name == "best" and (folder.parent / "train.yaml").is_file():
             checkpoint = "best"
     identity = {k: v for k, v in settings.items() if k not in _NOT_THE_LEARNER}
+    if isinstance(identity.get("partner"), dict):  # which partner learner, not which of its seeds or paths
+        identity["partner"] = {k: identity["partner"].get(k) for k in ("learner", "checkpoint")}
     key = json.dumps({"settings": jsonable(identity), "checkpoint": checkpoint}, sort_keys=True)
     return RunInfo(learner, algo, int(seed) if isinstance(seed, int) else None, key, checkpoint)
 
@@ -267,6 +269,11 @@ def learned_contender(run: Any, label: Optional[str] = None) -> Contender:
     hyperparams = run.settings.get("hyperparams") if isinstance(run.settings, dict) else None
     if flags is not None and isinstance(hyperparams, dict) and hyperparams.get("communication_delay") is not None:
         flags = replace(flags, communication_less=False)  # trained with the opt-in channel
+    partner = run.settings.get("partner") if isinstance(run.settings, dict) else None
+    if flags is not None and isinstance(partner, dict):  # a learned partner flies the other robot, not the baseline
+        residual = str(info.learner if info else "").startswith("residual-") or \
+            str(partner.get("learner", "")).startswith("residual-")
+        flags = replace(flags, baseline_role="residual" if residual else "none")
     return Contender(run.label if label is None else label, run.policy_factory, source=str(run.path), flags=flags,
                      run=info)
 
