@@ -186,3 +186,124 @@ def test_shipped_teams_load_and_are_small():
             meta = json.loads((run.path / "metadata.json").read_text())
             assert meta["git_commit"] and not meta["git_commit"].endswith("+dirty")
         assert len(_episode(team.policy_factory, steps=3)) == 3
+
+
+# ---------------------------------------------------------------------------- train --partner
+@pytest.fixture(scope="module")
+def partnered(runs, tmp_path_factory):
+    """Slave-only runs trained next to the tiny master-only run (seeds 3 and 4), on the batched and the loop vec env."""
+    root = tmp_path_factory.mktemp("partnered")
+    made = {}
+    for seed, vec_env in ((3, "batched"), (4, "batched"), (3, "dummy")):
+        out = root / f"slave-s{seed}-{vec_env}"
+        train("slave-only", "ppo", out=out, timesteps=BUDGET, seed=seed, overrides=SHORT,
+              hyperparams=tiny_hyperparams("ppo", "slave-only"), progress=False, eval_freq=64, eval_episodes=1,
+              n_envs=2, log=lambda line: None, vec_env=vec_env, partner=runs[("master-only", seed)] / "best")
+        made[(seed, vec_env)] = out
+    return made
+
+
+def test_a_partnered_run_ships_its_partner_and_flies_with_it(runs, partnered):
+    out = partnered[(3, "batched")]
+    source = runs[("master-only", 3)] / "best"
+    assert (out / "partner" / "policy.pt").read_bytes() == (source / "policy.pt").read_bytes()
+    settings = yaml.safe_load((out / "train.yaml").read_text())
+    assert settings["partner"]["learner"] == "master-only" and settings["partner"]["checkpoint"] == "best"
+    assert settings["partner"]["seed"] == 3
+    run, master = load_run(out), load_run(source)
+    assert run.policy.partner is not None
+    env = CableComanipEnv(SHORT_CONFIG)
+    master_alone = master.policy.robot_actor(env, "master")
+    slave_alone = run.policy.robot_actor(env, "slave")
+    for observations, actions in _episode(run.policy_factory, steps=20):
+        np.testing.assert_array_equal(actions["master"], master_alone(observations["master"]))
+        np.testing.assert_array_equal(actions["slave"], slave_alone(observations["slave"]))
+    # its best/ flies with the same partner
+    best = load_run(out / "best")
+    assert best.policy.partner is not None
+    best_master = best.policy.partner.robot_actor(env, "master")
+    for observations, actions in _episode(best.policy_factory, steps=5):
+        np.testing.assert_array_equal(actions["master"], best_master(observations["master"]))
+        np.testing.assert_array_equal(actions["master"], master_alone(observations["master"]))
+
+
+def test_the_training_view_flies_the_partner(runs):
+    """In training the other robot acts with the partner's policy from its own observation."""
+    from cable_comanip_env.learning.learner_envs import make_learner_env
+
+    partner = load_run(runs[("master-only", 3)]).policy
+    view = make_learner_env("slave-only", SHORT_CONFIG, partner=partner)
+    reference = CableComanipEnv(SHORT_CONFIG)
+    observation, _ = view.reset(seed=7)
+    observations, _ = reference.reset(seed=7)
+    act = partner.robot_actor(reference, "master")
+    rng = np.random.default_rng(1)
+    for _ in range(15):
+        slave_action = rng.uniform(-0.2, 0.2, 3).astype(np.float32)
+        observation, *_ = view.step(slave_action)
+        observations, *_ = reference.step({"master": act(observations["master"]), "slave": slave_action})
+        np.testing.assert_array_equal(observation, observations["slave"])
+
+
+def test_the_batched_partner_acts_as_the_single_one_row_by_row(runs):
+    from cable_comanip_env.envs.batched import BatchedCableEnv
+
+    partner = load_run(runs[("master-only", 3)]).policy
+    batched = BatchedCableEnv(4, SHORT_CONFIG)
+    observations, _ = batched.reset(seed=0)
+    batch_act = partner.robot_actor_batch(batched, "master")
+    single_act = partner.robot_actor(CableComanipEnv(SHORT_CONFIG), "master")
+    actions = batch_act(observations["master"])
+    assert actions.shape == (4, 3)
+    for i in range(4):  # one network call on 4 rows against 4 calls on one: float32 rounding at most
+        np.testing.assert_allclose(actions[i], single_act(observations["master"][i]), rtol=0, atol=1e-6)
+
+
+def test_partnered_runs_are_communication_less_without_the_baseline_and_group(partnered):
+    from cable_comanip_env.tools.compare import learned_contender
+
+    contenders = [learned_contender(load_run(partnered[(seed, "batched")])) for seed in (3, 4)]
+    for contender in contenders:
+        assert contender.flags.communication_less and not contender.flags.uses_baseline
+        assert contender.flags.baseline_role == "none"
+    assert contenders[0].run.group_key == contenders[1].run.group_key
+    # the batched and the loop vec env train the same learner (the vec env is not in train.yaml) ...
+    assert learned_contender(load_run(partnered[(3, "dummy")])).run.group_key == contenders[0].run.group_key
+
+
+def test_a_run_next_to_the_baseline_is_another_learner(runs, partnered):
+    from cable_comanip_env.tools.compare import learned_contender
+
+    plain = learned_contender(load_run(runs[("slave-only", 3)]))
+    assert plain.flags.baseline_role == "partner"
+    assert plain.run.group_key != learned_contender(load_run(partnered[(3, "batched")])).run.group_key
+
+
+@pytest.mark.parametrize("kind, partner_kind, message", [
+    ("slave-only", ("slave-only", 3), "must be a master-only"),
+    ("slave-only", ("shared", 3), "must be a master-only"),
+    ("shared", ("master-only", 3), "no partner"),
+    ("master-only", ("master-only", 4), "must be a slave-only"),
+])
+def test_train_refuses_bad_partners_before_writing(runs, tmp_path, kind, partner_kind, message):
+    with pytest.raises(ConfigError, match=message):
+        train(kind, "ppo", out=tmp_path / "run", timesteps=BUDGET, seed=3, overrides=SHORT,
+              hyperparams=tiny_hyperparams("ppo", kind), progress=False, n_envs=1, log=lambda line: None,
+              partner=runs[partner_kind])
+    assert not (tmp_path / "run").exists()
+
+
+def test_train_refuses_a_partner_with_its_own_partner(partnered, tmp_path):
+    with pytest.raises(ConfigError, match="itself trained with a learned partner"):
+        train("master-only", "ppo", out=tmp_path / "run", timesteps=BUDGET, seed=3, overrides=SHORT,
+              hyperparams=tiny_hyperparams("ppo", "master-only"), progress=False, n_envs=1, log=lambda line: None,
+              partner=partnered[(3, "batched")])
+    assert not (tmp_path / "run").exists()
+
+
+def test_train_refuses_a_missing_partner(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        train("slave-only", "ppo", out=tmp_path / "run", timesteps=BUDGET, seed=3, overrides=SHORT,
+              hyperparams=tiny_hyperparams("ppo", "slave-only"), progress=False, n_envs=1, log=lambda line: None,
+              partner=tmp_path / "nowhere")
+    assert not (tmp_path / "run").exists()
