@@ -307,3 +307,15 @@ def test_train_refuses_a_missing_partner(tmp_path):
               hyperparams=tiny_hyperparams("ppo", "slave-only"), progress=False, n_envs=1, log=lambda line: None,
               partner=tmp_path / "nowhere")
     assert not (tmp_path / "run").exists()
+
+
+def test_a_team_of_a_partnered_slave_is_self_contained(runs, partnered, tmp_path):
+    """The slave member keeps the partner it was trained with (copied along), and the team flies
+    each robot with its own member: here the very master the slave was trained next to."""
+    team = make_team(runs[("master-only", 3)] / "best", partnered[(3, "batched")] / "best", tmp_path / "team")
+    assert (tmp_path / "team" / "slave" / "partner" / "policy.pt").is_file()
+    run = load_run(partnered[(3, "batched")] / "best")
+    for observations, actions in _episode(team.policy_factory, steps=10):
+        expected = run.policy.for_env(CableComanipEnv(SHORT_CONFIG))(observations)
+        for agent in AGENTS:
+            np.testing.assert_array_equal(actions[agent], expected[agent])

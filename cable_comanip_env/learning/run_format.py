@@ -64,7 +64,8 @@ def checkpoint_name(source: Union[str, Path]) -> str:
 
 def copy_run(source: Union[str, Path], target: Union[str, Path]) -> None:
     """Copy the data-only run `source` (a run directory, or its ``best/``) into the new directory
-    `target` as a complete run: the weights of `source`, the description files of its run.
+    `target` as a complete run: the weights of `source`, the description files of its run, and the
+    run's trained partner (``partner/``) if it has one.
 
     Raises:
         FileExistsError: `target` exists. FileNotFoundError: a file the run needs is missing.
@@ -79,6 +80,8 @@ def copy_run(source: Union[str, Path], target: Union[str, Path]) -> None:
             shutil.copy2(source / name, target / name)
     for name in RUN_FILES:
         shutil.copy2(run_dir / name, target / name)
+    if (run_dir / PARTNER_DIR).is_dir():
+        shutil.copytree(run_dir / PARTNER_DIR, target / PARTNER_DIR)
 
 
 def save_policy(directory: Union[str, Path], policy: BasePolicy, normalizer: Any = None) -> None:
