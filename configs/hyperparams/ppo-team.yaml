@@ -22,9 +22,9 @@ slave-only:
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
-  env_kwargs: {task__success_position_tolerance: 0.006, task__success_attitude_tolerance: 0.035}
+  env_kwargs: {task__success_position_tolerance: 0.006, task__success_attitude_tolerance: 0.0175}
   reward:
-    weighted_terms: {position: 5.0, attitude: 1.0, effort: 0.01}
+    weighted_terms: {position: 5.0, attitude: 3.0, effort: 0.01}
     potential_shaping: {scale: 1.0}
     alive_bonus: {bonus: 10.0}
     success_bonus: {bonus: 5.0}
