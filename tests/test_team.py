@@ -319,3 +319,8 @@ def test_a_team_of_a_partnered_slave_is_self_contained(runs, partnered, tmp_path
         expected = run.policy.for_env(CableComanipEnv(SHORT_CONFIG))(observations)
         for agent in AGENTS:
             np.testing.assert_array_equal(actions[agent], expected[agent])
+
+
+def test_the_best_policies_of_two_runs_get_two_labels(runs):
+    labels = {load_run(runs[("master-only", seed)] / "best").label for seed in (3, 4)}
+    assert labels == {"ppo master-only (master-only-s3/best)", "ppo master-only (master-only-s4/best)"}

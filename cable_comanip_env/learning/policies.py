@@ -275,8 +275,10 @@ class TrainedRun:
 
     @property
     def label(self) -> str:
-        """``<algo> <learner>`` plus the directory name, for tables."""
-        return f"{self.algo} {self.env_kind} ({self.path.name})"
+        """``<algo> <learner>`` plus the directory name (``<run>/best`` for a validation-best policy,
+        so that the best policies of two runs get two labels), for tables."""
+        name = f"{self.path.parent.name}/best" if self.path.name == "best" and self.path.parent.name else self.path.name
+        return f"{self.algo} {self.env_kind} ({name})"
 
     def policy_factory(self, env: Any) -> Callable[[Mapping[str, np.ndarray]], Dict[str, np.ndarray]]:
         """:data:`~cable_comanip_env.analysis.rollout.PolicyFactory` of this run."""
