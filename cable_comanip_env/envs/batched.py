@@ -49,6 +49,7 @@ from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import check_choice, require_agent_keys
+from cable_comanip_env.envs.episode_config import check_episode_config
 from cable_comanip_env.envs.parallel import CableComanipEnv, check_seed, parse_initial_state
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, pad_and_tag, shared_observation_space
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
@@ -154,6 +155,8 @@ class BatchedCableEnv:
         self._infos: List[Dict[str, np.ndarray]] = []
         self._previous = np.full((n, len(self.possible_agents), 3), np.nan)
         self._closed = False
+        #: The config the copies' next episodes start with (:meth:`set_episode_config`).
+        self.episode_config: EnvConfig = self.config
 
     # ------------------------------------------------------------------ API
     def observation_space(self, agent: str) -> spaces.Box:
@@ -251,6 +254,26 @@ class BatchedCableEnv:
         return (self._per_agent(self._observations), {a: r for a, r in zip(agents, rewards)},
                 {a: terminated.copy() for a in agents}, {a: truncated.copy() for a in agents},
                 {a: info for a, info in zip(agents, out_infos)})
+
+    def set_episode_config(self, config: EnvConfig) -> None:
+        """Every copy's episodes from its next reset (or autoreset) on run with `config` (a
+        training curriculum's stage); the running episodes are untouched.
+
+        As the parallel env's ``set_episode_config``: `config` may differ from :attr:`config` only
+        in ``task.initial_state`` and ``task.internal_force``. On the ``mujoco.batch`` backend the
+        copies step one task, so there only the start distribution may change.
+
+        Raises:
+            ValueError: another field differs, or ``internal_force`` on the ``mujoco.batch``
+                backend; nothing changes then.
+        """
+        config = check_episode_config(self.config, config)
+        if self._physics is not None and config.task.internal_force != self.config.task.internal_force:
+            raise ValueError("on the mujoco.batch backend every copy steps one task: only task.initial_state may "
+                             "change between episodes, not task.internal_force (the loop backend allows it)")
+        for env in self._envs or [self._template]:  # the template starts every copy's episodes
+            env.set_episode_config(config)
+        self.episode_config = config
 
     def state(self) -> np.ndarray:
         """Every copy's full state, (N, state_dim) float32 (layout ``state_layout``)."""

@@ -16,6 +16,7 @@ from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig, SystemModel
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import check_choice, load_env_config, require_agent_keys
+from cable_comanip_env.envs.episode_config import check_episode_config
 from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
 from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH, EnvRenderer, validate_render_options
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, SharedObservations
@@ -179,6 +180,10 @@ class CableComanipEnv(ParallelEnv):
         self._observations: Dict[str, np.ndarray] = {}
         self._last_infos: Dict[str, dict] = {}
         self._renderer: Any = None
+        #: The scenario the env was built with (``config`` is the current episode's).
+        self.scenario_config: EnvConfig = self.config
+        # (config, task) of the episodes from the next reset on (set_episode_config), or None.
+        self._next_episode: Optional[Tuple[EnvConfig, CableTask]] = None
         self._bind_kernel()
 
     # ------------------------------------------------------------------ API
@@ -208,6 +213,22 @@ class CableComanipEnv(ParallelEnv):
         #: The compiled step kernel (``cable_comanip_env.task.step_kernel``) bound to this physics, or
         #: None: the Python path, for the reason in :attr:`kernel_fallback_reason`.
         self.step_kernel, self.kernel_fallback_reason = make_step_kernel(self.task, self._physics)
+
+    def set_episode_config(self, config: EnvConfig) -> None:
+        """Run the episodes from the next reset on with `config` (a training curriculum's stage).
+
+        The current episode is untouched. `config` may differ from :attr:`scenario_config` only in
+        ``task.initial_state`` and ``task.internal_force``
+        (:data:`~cable_comanip_env.envs.episode_config.EPISODE_FIELDS`); the spaces, the physics and
+        the episode length stay. Passing :attr:`scenario_config` returns to the plain scenario.
+
+        Raises:
+            ValueError: another field differs, or the config's task cannot be built (a singular
+                target equilibrium); nothing changes then.
+        """
+        config = check_episode_config(self.scenario_config, config)
+        # The task is built now, so that a bad stage is refused here and a reset cannot fail on it.
+        self._next_episode = (config, CableTask(config))
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -240,14 +261,20 @@ class CableComanipEnv(ParallelEnv):
         parsed = parse_initial_state(options, self.possible_agents)
         rng = self._rng if seed is None else np.random.default_rng(check_seed(seed))
         saved = rng.bit_generator.state
+        previous = (self.config, self.task)
         try:
+            if self._next_episode is not None:  # set_episode_config: this episode starts with it
+                self._use_task(*self._next_episode)
             initial = parsed if parsed is not None else self.task.draw_initial_state(rng)
             draw = self.task.draw_episode(rng)
             start = self._start_state(initial, draw.plant)
         except Exception:
             rng.bit_generator.state = saved
+            if self.task is not previous[1]:
+                self._use_task(*previous)
             raise
         self._rng = rng
+        self._next_episode = None
         self.task.begin_episode(draw, self.physics)
         if self.step_kernel is not None:  # the episode's plant (randomised load mass, inertia, stiffnesses)
             quantities = self.task.quantities
@@ -360,6 +387,15 @@ class CableComanipEnv(ParallelEnv):
         self._bind_kernel()  # built from the task as it is: this episode's plant included
 
     # ------------------------------------------------------------------ internals
+    def _use_task(self, config: EnvConfig, task: CableTask) -> None:
+        """Make `config` and its `task` the env's (between episodes; the spaces stay)."""
+        self.config, self.task = config, task
+        self.target = task.target
+        self._bind_kernel()
+        if self._renderer is not None:  # it draws the target of the task it was built with
+            self._renderer.close()
+            self._renderer = None
+
     def _client_view(self, observations: Dict[str, np.ndarray], infos: Dict[str, dict]):
         """Observations and infos in the constructor's ``observation_format`` and ``info_format``."""
         if self._shared_observations is not None:

@@ -24,6 +24,7 @@ from cable_comanip_env.envs.communication import check_delay
 from cable_comanip_env.envs.residual import check_residual
 from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS  # the reward section's keys, in the order applied
 from cable_comanip_env.learning.algorithms import algorithm_class
+from cable_comanip_env.learning.curriculum import Curriculum, check_curriculum
 
 #: The learners that act on the robots' commands directly.
 BASE_KINDS = ("slave-only", "master-only", "centralized", "shared")
@@ -34,7 +35,7 @@ RESIDUAL_KINDS = ("residual-shared", "residual-slave-only", "residual-master-onl
 ENV_KINDS = BASE_KINDS + RESIDUAL_KINDS
 #: Keys of an entry that are not algorithm keywords.
 ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval",
-              "residual_scale", "frame_stack", "communication_delay")
+              "residual_scale", "frame_stack", "communication_delay", "curriculum")
 #: The longest observation history a policy may see (``frame_stack``).
 MAX_FRAME_STACK = 32
 #: The correction bound of a residual learner when its entry gives none (30 % of the acceleration limit).
@@ -85,6 +86,9 @@ class Hyperparams:
         communication_delay: None (the default: communication-less), or the latency [control
             steps] of the opt-in channel through which each robot also receives the other's
             observation (:mod:`cable_comanip_env.envs.communication`).
+        curriculum: None, or the schedules of the training task's start distribution and internal
+            force over the budget (:mod:`cable_comanip_env.learning.curriculum`); validation and
+            comparisons always use the scenario itself.
         source: the file it came from.
     """
 
@@ -103,6 +107,7 @@ class Hyperparams:
     residual_scale: float = 0.0
     frame_stack: int = 1
     communication_delay: Optional[int] = None
+    curriculum: Optional[Curriculum] = None
     source: str = ""
 
     @property
@@ -119,7 +124,8 @@ class Hyperparams:
                 "reward": copy.deepcopy(self.reward), "eval": {"freq": self.eval_freq, "episodes": self.eval_episodes},
                 **({"residual_scale": self.residual_scale} if self.env_kind in RESIDUAL_KINDS else {}),
                 **({"frame_stack": self.frame_stack} if self.frame_stack > 1 else {}),
-                **({"communication_delay": self.communication_delay} if self.communication_delay is not None else {})}
+                **({"communication_delay": self.communication_delay} if self.communication_delay is not None else {}),
+                **({"curriculum": self.curriculum.to_dict()} if self.curriculum is not None else {})}
 
     def sb3_policy_kwargs(self) -> Dict[str, Any]:
         """``policy_kwargs`` with ``activation_fn`` resolved to the torch module class."""
@@ -224,6 +230,10 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
             communication_delay = check_delay(communication_delay)
         except ValueError as error:
             raise ConfigError(str(error)) from None
+    curriculum = check_curriculum(entry.get("curriculum"))
+    if curriculum is not None and curriculum.internal_force is not None and base_kind(env_kind) == "centralized":
+        raise ConfigError("curriculum.internal_force: the centralized learner observes t_L in its state, whose "
+                          "bounds are the scenario's; use start_spread only")
     hyperparams = Hyperparams(
         algo=algo, env_kind=env_kind,
         n_envs=whole_number("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS),
@@ -235,7 +245,7 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
         eval_episodes=whole_number("eval.episodes", evaluation.get("episodes", 5), 1),
         residual_scale=residual_scale,
         frame_stack=whole_number("frame_stack", entry.get("frame_stack", 1), 1, MAX_FRAME_STACK),
-        communication_delay=communication_delay, source=source)
+        communication_delay=communication_delay, curriculum=curriculum, source=source)
     gamma = algo_kwargs.get("gamma", 0.99)
     if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
         raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")

@@ -164,6 +164,27 @@ def resolve_vec_env(vec_env: str, copies: int) -> str:
     return vec_env
 
 
+def resolve_learner_vec_env(hyperparams: Hyperparams, vec_env: str, copies: int) -> str:
+    """The vector env a learner's copies run on: :func:`resolve_vec_env`, except that the
+    communication channel and a curriculum over the internal force need single envs (``"dummy"``).
+
+    Raises:
+        ConfigError: an unknown `vec_env`, or ``"batched"`` for an entry that needs single envs.
+    """
+    resolved = resolve_vec_env(vec_env, copies)
+    needs = []
+    if hyperparams.communication_delay is not None:  # the channel wraps single envs only
+        needs.append("the communication channel (communication_delay)")
+    if hyperparams.curriculum is not None and hyperparams.curriculum.internal_force is not None:
+        # the batched env's copies step one task: t_L cannot differ between its copies' episodes
+        needs.append("a curriculum over the internal force (curriculum.internal_force)")
+    if needs:
+        if vec_env == "batched":
+            raise ConfigError(f"{' and '.join(needs)} runs on single envs: use vec_env='dummy' or 'auto'")
+        resolved = "dummy"
+    return resolved
+
+
 def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
                      num_threads: Optional[int] = None,
@@ -212,12 +233,7 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
     kind = base_kind(hyperparams.env_kind)
-    resolved = resolve_vec_env(vec_env, count)
-    if hyperparams.communication_delay is not None:  # the channel wraps single envs only
-        if vec_env == "batched":
-            raise ConfigError("the communication channel (communication_delay) runs on single envs: "
-                              "use vec_env='dummy' or 'auto'")
-        resolved = "dummy"
+    resolved = resolve_learner_vec_env(hyperparams, vec_env, count)
     if resolved == "batched":
         batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads,
                                    _residual(hyperparams.env_kind, hyperparams.residual_scale))

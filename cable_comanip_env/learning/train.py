@@ -40,7 +40,7 @@ import numpy as np
 import torch
 import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
 from cable_comanip_env._version import __version__
 from cable_comanip_env.analysis.jsonable import jsonable
@@ -51,8 +51,14 @@ from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import ConfigError, EnvConfig
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.learning.algorithms import algorithm_class
+from cable_comanip_env.learning.curriculum_callback import CurriculumCallback
 from cable_comanip_env.learning.hyperparams import MAX_ENVS, Hyperparams, base_kind, load_hyperparams, whole_number
-from cable_comanip_env.learning.learner_envs import make_learner_env, make_parallel_env, make_vec_env, resolve_vec_env
+from cable_comanip_env.learning.learner_envs import (
+    make_learner_env,
+    make_parallel_env,
+    make_vec_env,
+    resolve_learner_vec_env,
+)
 from cable_comanip_env.learning.policies import LearnedPolicy
 from cable_comanip_env.learning.provenance import git_commit, package_versions
 from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, RUN_FORMAT, save_policy
@@ -207,8 +213,11 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     overrides = dict(overrides or {})
     env_overrides = {**hyperparams.env_kwargs, **overrides}
     config = load_config(scenario, **env_overrides)  # fails here, before anything is written
+    if hyperparams.curriculum is not None:
+        hyperparams.curriculum.check_scenario(config)  # its last stage must be this config itself
     timesteps = whole_number("timesteps", timesteps if timesteps is not None else hyperparams.n_timesteps, 1)
     copies = whole_number("n_envs", n_envs if n_envs is not None else hyperparams.n_envs, 1, MAX_ENVS)
+    resolved_vec_env = resolve_learner_vec_env(hyperparams, vec_env, copies)
     # the shared learner seeds slot 2 i's copy with seed + 2 i
     slots = copies * (2 if base_kind(env_kind) == "shared" else 1)
     if seed + slots > VALIDATION_SEEDS[0]:
@@ -227,6 +236,10 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     torch.set_num_threads(threads)
     # Every env copy is built from the config resolved once (re-applying env_kwargs to it changes nothing).
     vector_env, _ = make_vec_env(hyperparams, config, None, seed, copies, vec_env=vec_env)
+    curriculum = None
+    if hyperparams.curriculum is not None:
+        curriculum = CurriculumCallback(hyperparams.curriculum, config, timesteps)
+        curriculum.start(vector_env)  # the first episodes (SB3's first reset, in learn) start at stage 0
     tensorboard = str(run_dir / "tb") if _tensorboard_available() else None
     model = algorithm_class(algo)(hyperparams.policy, vector_env, seed=seed, verbose=0, device="cpu",
                                   tensorboard_log=tensorboard, policy_kwargs=hyperparams.sb3_policy_kwargs(),
@@ -237,12 +250,15 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
                 "overrides": overrides, "n_envs": copies, "hyperparams_file": hyperparams.source,
                 "hyperparams": hyperparams.to_dict()}
     (run_dir / "train.yaml").write_text(yaml.safe_dump(settings, sort_keys=False))
+    # The periodic evaluation runs on its own env of `config`: always the final task, never a curriculum stage.
     callback = PeriodicEvaluation(run_dir, hyperparams, config, freq, episodes, log) if freq else None
+    callbacks: List[BaseCallback] = [c for c in (curriculum, callback) if c is not None]
 
     log(f"training {algo} on {env_kind} for {timesteps:,d} timesteps (seed {seed}) -> {run_dir}")
     start = time.perf_counter()
     try:
-        model.learn(total_timesteps=timesteps, callback=callback, progress_bar=progress,
+        model.learn(total_timesteps=timesteps, callback=CallbackList(callbacks) if callbacks else None,
+                    progress_bar=progress,
                     tb_log_name=f"{algo}_{env_kind}")
     finally:
         wall_time = time.perf_counter() - start
@@ -256,13 +272,14 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
             "versions": package_versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
-            "vec_env": resolve_vec_env(vec_env, copies),
+            "vec_env": resolved_vec_env,
             "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine()},
             "timesteps": trained, "env_steps": env_steps, "wall_time_seconds": round(wall_time, 2),
             "env_steps_per_second": round(result.env_steps_per_second, 1),
             "timesteps_per_second": round(trained / wall_time, 1) if wall_time > 0 else None,
             "validation_seeds": list(VALIDATION_SEEDS[:episodes]) if freq else [],
-            "evaluations": result.evaluations}
+            "evaluations": result.evaluations,
+            **({"curriculum": curriculum.record()} if curriculum is not None else {})}
     (run_dir / "metadata.json").write_text(json.dumps(jsonable(meta), indent=2, allow_nan=False) + "\n")
     log(f"done: {trained:,d} timesteps in {wall_time:.0f} s ({result.env_steps_per_second:,.0f} env-steps/s); "
         f"saved {run_dir}")
