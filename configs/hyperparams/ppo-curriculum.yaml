@@ -6,6 +6,9 @@
 #   cable-comanip train --env slave-only --hyperparams configs/hyperparams/ppo-curriculum.yaml ...
 # A schedule may also move the internal force, `internal_force: [3.0, 1.5]` (ending at the scenario's
 # t_L); that one runs on single envs (the batched env's copies step one task).
+# Measured (docs/learning.md#a-training-curriculum, one to three seeds): the slave-only learner does not
+# need it (it stops crashing at 200k steps either way) and ends slightly worse with it; the shared learner
+# on 32 batched copies does not stop crashing earlier but trained steadier (no collapsed seed).
 default: &default
   n_envs: 8
   n_timesteps: 2.0e+6
