@@ -14,11 +14,19 @@ from cable_comanip_env.envs.batched import batched_env
 from cable_comanip_env.envs.batched_views import BatchedSlaveOnlyView
 from cable_comanip_env.learning.batched_vec_env import BatchedSharedVecEnv, BatchedViewVecEnv
 from cable_comanip_env.envs.residual import MAX_SCALE
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, RESIDUAL_KINDS, Hyperparams, base_kind, load_hyperparams
+from cable_comanip_env.learning.hyperparams import (
+    ENV_KINDS,
+    RESIDUAL_KINDS,
+    SLOT_KINDS,
+    Hyperparams,
+    agent_slots,
+    base_kind,
+    load_hyperparams,
+)
 from cable_comanip_env.learning.learner_envs import AUTO_BATCHED_MIN_COPIES, make_vec_env, resolve_vec_env
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv
 
-WIDTH = {"slave-only": 3, "master-only": 3, "centralized": 6, "shared": 3}
+WIDTH = {"slave-only": 3, "master-only": 3, "centralized": 6, "shared": 3, "mappo": 3}
 
 
 def _hyperparams(kind, n_envs=3, normalize=None, reward=None):
@@ -87,7 +95,7 @@ def _replay(kind, n, steps, seed, bias, scale, reward=None, **overrides):
     subset = bool(reward) and base_kind(kind) == "centralized"
     try:
         assert new.num_envs == old.num_envs
-        assert isinstance(_inner(old), SharedPolicyVecEnv) == (base_kind(kind) == "shared")
+        assert isinstance(_inner(old), SharedPolicyVecEnv) == (base_kind(kind) in SLOT_KINDS)
         assert new.observation_space == old.observation_space and new.action_space == old.action_space
         np.testing.assert_array_equal(new.reset(), old.reset())
         for i, (got, want) in enumerate(zip(_inner(new).reset_infos, _inner(old).reset_infos)):
@@ -180,7 +188,7 @@ def test_sb3_wrappers_and_ppo_run_on_the_adapters(kind):
     vec_env, normalizer = make_vec_env(hp, overrides={"time_limit": 0.5}, seed=0, vec_env="batched", num_threads=1)
     assert isinstance(normalizer, VecNormalize) and isinstance(normalizer.venv, VecMonitor)
     inner = normalizer.venv.venv
-    assert isinstance(inner, BatchedSharedVecEnv if base_kind(kind) == "shared" else BatchedViewVecEnv)
+    assert isinstance(inner, BatchedSharedVecEnv if base_kind(kind) in SLOT_KINDS else BatchedViewVecEnv)
     model = PPO("MlpPolicy", vec_env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # torch's threads against MuJoCo's on a shared machine: slow, not wrong
@@ -229,10 +237,10 @@ def test_make_vec_env_batches_from_sixteen_copies_by_default(kind):
         vec_env, normalizer = make_vec_env(hp, seed=0, n_envs=copies)
         inner = normalizer.venv if normalizer is not None else vec_env
         inner = getattr(inner, "venv", inner)  # under VecMonitor
-        expected = (BatchedSharedVecEnv if base_kind(kind) == "shared" else BatchedViewVecEnv) if batched else (
-            SharedPolicyVecEnv if base_kind(kind) == "shared" else DummyVecEnv)
+        expected = (BatchedSharedVecEnv if base_kind(kind) in SLOT_KINDS else BatchedViewVecEnv) if batched else (
+            SharedPolicyVecEnv if base_kind(kind) in SLOT_KINDS else DummyVecEnv)
         assert isinstance(inner, expected), (copies, type(inner))
-        assert inner.num_envs == copies * (2 if base_kind(kind) == "shared" else 1)  # n_envs keeps its meaning: copies
+        assert inner.num_envs == copies * agent_slots(kind)  # n_envs keeps its meaning: copies
         vec_env.close()
     assert resolve_vec_env("auto", AUTO_BATCHED_MIN_COPIES) == "batched" == resolve_vec_env("batched", 1)
     with pytest.raises(ValueError, match="vec_env"):

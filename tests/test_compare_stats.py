@@ -104,7 +104,7 @@ def test_every_learner_kind_has_flags_and_they_follow_the_definitions():
     with pytest.raises(ValueError, match="baseline_role"):
         ContenderFlags(True, "sometimes")
     with pytest.raises(ValueError, match="no row in LEARNER_FLAGS"):
-        learner_flags("mappo")
+        learner_flags("qmix")  # no such learner
 
 
 class FakeRun:

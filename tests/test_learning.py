@@ -28,6 +28,7 @@ from cable_comanip_env.core.params import AGENTS, ConfigError  # noqa: E402
 from cable_comanip_env.envs.parallel import CableComanipEnv  # noqa: E402
 from cable_comanip_env.learning.convert import convert_run  # noqa: E402
 from cable_comanip_env.learning.hyperparams import (  # noqa: E402
+    CRITIC_STATE_KINDS,
     ENV_KINDS,
     REWARD_KEYS,
     base_kind,
@@ -42,6 +43,9 @@ from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observa
 from cable_comanip_env.learning.train import MAX_TRAINING_SEED, VALIDATION_SEEDS, train  # noqa: E402
 
 ALGOS = ("ppo", "sac")
+#: (algo, learner) pairs that exist: the centralized-critic learners (mappo) are PPO only (test_mappo.py).
+PAIRS = [(algo, kind) for algo in ALGOS for kind in ENV_KINDS
+         if algo == "ppo" or base_kind(kind) not in CRITIC_STATE_KINDS]
 BUDGET = 64  # SB3 timesteps: one PPO rollout and update (shared: 128, two slots); SAC learns from step 32 on
 SHORT = {"task__time_limit": 1.0}  # 50-step episodes
 SHORT_CONFIG = load_config("paper_regulation", **SHORT)  # resolved once: envs built from it skip the YAML
@@ -115,8 +119,7 @@ def copy_run(result, destination: Path) -> Path:
 
 
 # ---------------------------------------------------------------------------- hyperparameters
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
-@pytest.mark.parametrize("env_kind", ENV_KINDS)
+@pytest.mark.parametrize("algo, env_kind", PAIRS)
 def test_shipped_hyperparameters_load(algo, env_kind):
     hyperparams = load_hyperparams(algo, env_kind)
     assert hyperparams.n_timesteps > 0 and hyperparams.n_envs > 0
@@ -282,8 +285,7 @@ def test_reward_wrappers_from_a_hyperparameter_entry_keep_the_metrics():
 
 
 # ---------------------------------------------------------------------------- training, in-process
-@pytest.mark.parametrize("algo", ALGOS)
-@pytest.mark.parametrize("env_kind", ENV_KINDS)
+@pytest.mark.parametrize("algo, env_kind", PAIRS)
 def test_train_writes_a_data_only_run_that_reloads_and_acts_as_the_trained_model(trained, algo, env_kind):
     result, lines = trained(algo, env_kind)
     out = result.run_dir
@@ -304,7 +306,7 @@ def test_train_writes_a_data_only_run_that_reloads_and_acts_as_the_trained_model
     assert meta["versions"]["stable-baselines3"] and meta["versions"]["torch"]
     assert meta["versions"]["step_kernel"] in ("compiled", "python")
     assert meta["timesteps"] == result.timesteps >= BUDGET
-    assert meta["env_steps"] == (meta["timesteps"] // 2 if base_kind(env_kind) == "shared" else meta["timesteps"])
+    assert meta["env_steps"] == meta["timesteps"] // (2 if base_kind(env_kind) in ("shared", "mappo") else 1)
     assert meta["evaluations"] == result.evaluations and meta["evaluations"][-1]["timesteps"] == result.timesteps
 
     run = load_run(out)

@@ -13,6 +13,7 @@ from baselines import AdmittancePolicy
 from cable_comanip_env.envs.residual import MAX_SCALE, BatchedResidualActions, ResidualActions
 from cable_comanip_env.learning.hyperparams import (
     RESIDUAL_KINDS,
+    SLOT_KINDS,
     base_kind,
     entry_from_dict,
     load_hyperparams,
@@ -139,7 +140,7 @@ def test_residual_learners_are_entries_flags_and_compositions(kind):
     flags = learner_flags(kind)
     assert flags.communication_less and flags.uses_baseline and flags.baseline_role == "residual"
     agents = residual_agents(kind)
-    assert agents == (("master", "slave") if base_kind(kind) == "shared" else (base_kind(kind).split("-")[0],))
+    assert agents == (("master", "slave") if base_kind(kind) in SLOT_KINDS else (base_kind(kind).split("-")[0],))
 
 
 @pytest.mark.parametrize("entry, message", [
@@ -172,7 +173,8 @@ class _Constant:
 def test_a_residual_policy_executes_the_training_composition(kind):
     """The executed actions (compare, evaluate) are ResidualActions' composition of the model's."""
     env = cable_comanip_env.parallel_env()
-    size = 20 if base_kind(kind) == "shared" else env.observation_space(base_kind(kind).split("-")[0]).shape[0]
+    sizes = {"shared": 20, "mappo": 20 + 39}  # mappo: the training input, the actor's 20 then state()
+    size = sizes.get(base_kind(kind)) or env.observation_space(base_kind(kind).split("-")[0]).shape[0]
     policy = LearnedPolicy(_Constant([0.5, -2.0, 0.1], size), kind, residual_scale=0.4)
     act = policy.for_env(env)
     wrapped = ResidualActions(cable_comanip_env.parallel_env(), 0.4, residual_agents(kind))

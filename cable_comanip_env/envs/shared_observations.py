@@ -82,3 +82,19 @@ class SharedObservations:
     def layout(self, local_layout: Mapping[str, slice]) -> Dict[str, slice]:
         """An agent's local layout plus ``agent_id`` (the last ``len(agents)`` numbers)."""
         return {**local_layout, "agent_id": slice(self.size, self.size + len(self.agents))}
+
+
+# ---------------------------------------------------------------------------- centralized critics
+def with_state_space(space: spaces.Box, state_space: spaces.Box) -> spaces.Box:
+    """`space` followed by `state_space` (the env's ``state()``): the training input of a
+    centralized-critic learner (``mappo``), whose actor reads only the first part."""
+    return spaces.Box(np.concatenate([space.low, state_space.low]).astype(np.float32),
+                      np.concatenate([space.high, state_space.high]).astype(np.float32), dtype=np.float32)
+
+
+def critic_state(state, state_space: spaces.Box) -> np.ndarray:
+    """The env's ``state()`` (state_dim,) or (n, state_dim) as a critic sees it, float32: clipped to
+    `state_space` (a termination's state may lie beyond the bounds, e.g. a cable over its breaking
+    tension, as the centralized views clip it), non-finite entries of a diverged copy as 0 then clipped."""
+    state = np.nan_to_num(np.asarray(state, np.float32), nan=0.0)
+    return np.clip(state, state_space.low, state_space.high).astype(np.float32)

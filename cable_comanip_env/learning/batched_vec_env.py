@@ -15,6 +15,9 @@ episode's last observation) and ``TimeLimit.truncated``; the returned observatio
 the new episode's first. ``seed(s)`` seeds at the next reset: copy ``i`` with ``s + i``
 (:class:`BatchedViewVecEnv`) or ``s + 2 i``, its master slot's seed (:class:`BatchedSharedVecEnv`,
 the convention of ``SharedPolicyVecEnv``, so a run's seed means the same on either path).
+``BatchedSharedVecEnv(env, with_state=True)`` is the ``mappo`` learner's: every slot's observation is
+followed by its copy's clipped ``state()``, a done slot's ``terminal_observation`` by the episode's last
+one (the batched env's ``final_state``), as ``SharedPolicyVecEnv(..., with_state=True)``.
 ``get_attr``/``set_attr``/``env_method`` reach the batched view or env (the same object for every slot).
 """
 
@@ -23,11 +26,13 @@ from __future__ import annotations
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, FINAL_STATE
-from cable_comanip_env.envs.shared_observations import pad_and_tag, shared_observation_space
+from cable_comanip_env.envs.shared_observations import critic_state, pad_and_tag, shared_observation_space
+from cable_comanip_env.envs.shared_observations import with_state_space
 
 
 def _slot_infos(info: Mapping[str, np.ndarray], n: int) -> List[Dict[str, Any]]:
@@ -120,9 +125,10 @@ class BatchedSharedVecEnv(VecEnv):
     Args:
         env: a :class:`~cable_comanip_env.envs.batched.BatchedCableEnv` (``observation_format``
             ``"local"`` or ``"shared"``) or a reward-wrapped one, with two agents in ``AGENTS`` order.
+        with_state: append the copy's clipped ``state()`` to every slot's observation (``mappo``).
     """
 
-    def __init__(self, env: Any):
+    def __init__(self, env: Any, with_state: bool = False):
         self.env = env
         agents = list(env.possible_agents)
         if agents != list(AGENTS):
@@ -137,6 +143,10 @@ class BatchedSharedVecEnv(VecEnv):
         else:
             observation_space = local[AGENTS[0]]
             self.observation_size = observation_space.shape[0] - self.n_agents
+        #: The state space appended to every slot's observation, or None (the plain shared learner).
+        self.state_space: Optional[spaces.Box] = env.state_space if with_state else None
+        if self.state_space is not None:
+            observation_space = with_state_space(observation_space, self.state_space)
         super().__init__(self.copies * self.n_agents, observation_space, env.action_space(AGENTS[0]))
         self._actions: Optional[np.ndarray] = None
 
@@ -146,7 +156,7 @@ class BatchedSharedVecEnv(VecEnv):
         self.reset_infos = self._interleave_infos(infos)
         self._reset_seeds()
         self._reset_options()
-        return self._slots(observations)
+        return self._slots(observations, self._state())
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -158,7 +168,7 @@ class BatchedSharedVecEnv(VecEnv):
         actions = actions.reshape(self.num_envs, -1)
         observations, rewards, terminations, truncations, infos = self.env.step(
             {agent: actions[k::self.n_agents] for k, agent in enumerate(AGENTS)})
-        stacked = self._slots(observations)
+        stacked = self._slots(observations, self._state())  # the new episodes' states where done
         terminated = np.logical_or.reduce([terminations[a] for a in AGENTS])
         truncated = np.logical_or.reduce([truncations[a] for a in AGENTS])
         done = terminated | truncated
@@ -170,9 +180,10 @@ class BatchedSharedVecEnv(VecEnv):
             self.reset_infos = list(self.reset_infos)
             for slot, reset_info in zip(slots, _pick(slot_infos, slots)):
                 self.reset_infos[slot] = reset_info
+            final_state = self._final_state(infos)
             for k, agent in enumerate(AGENTS):
                 _replace_rows(slot_infos, infos[agent][FINAL_INFO], rows, self.n_agents, k)
-                final = self._format(np.asarray(infos[agent][FINAL_OBS]), agent)
+                final = self._with_state(self._format(np.asarray(infos[agent][FINAL_OBS]), agent), final_state)
                 for row in rows:
                     slot_infos[self.n_agents * row + k]["terminal_observation"] = final[row].copy()
         for k, agent in enumerate(AGENTS):
@@ -207,11 +218,27 @@ class BatchedSharedVecEnv(VecEnv):
             return np.asarray(observations, np.float32)
         return pad_and_tag(observations, AGENTS.index(agent), self.observation_size, self.n_agents)
 
-    def _slots(self, observations: Mapping[str, np.ndarray]) -> np.ndarray:
-        out = np.empty((self.num_envs, self.observation_size + self.n_agents), np.float32)
+    def _slots(self, observations: Mapping[str, np.ndarray], state: Optional[np.ndarray]) -> np.ndarray:
+        out = np.empty((self.num_envs, int(np.prod(self.observation_space.shape or (0,)))), np.float32)
         for k, agent in enumerate(AGENTS):
-            out[k::self.n_agents] = self._format(np.asarray(observations[agent]), agent)
+            out[k::self.n_agents] = self._with_state(self._format(np.asarray(observations[agent]), agent), state)
         return out
+
+    def _state(self) -> Optional[np.ndarray]:
+        """Every copy's clipped ``state()`` (N, state_dim), or None without the critic's state."""
+        if self.state_space is None:
+            return None
+        return critic_state(self.env.state(), self.state_space)
+
+    def _final_state(self, infos: Mapping[str, Mapping[str, Any]]) -> Optional[np.ndarray]:
+        """The clipped last ``state()`` rows of the episodes that just ended (valid on done rows), or None."""
+        if self.state_space is None:
+            return None
+        return critic_state(infos[AGENTS[0]][FINAL_STATE], self.state_space)
+
+    def _with_state(self, slots: np.ndarray, state: Optional[np.ndarray]) -> np.ndarray:
+        """(N, d) slot observations of one agent, followed by the copies' (N, state_dim) states when given."""
+        return slots if state is None else np.concatenate([slots, state], axis=1)
 
     def _interleave_infos(self, infos: Mapping[str, Mapping[str, np.ndarray]]) -> List[Dict[str, Any]]:
         per_agent = [_slot_infos(infos[agent], self.copies) for agent in AGENTS]

@@ -38,8 +38,8 @@ import torch
 from cable_comanip_env.core.params import ConfigError
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.algorithms import algorithm_class
-from cable_comanip_env.learning.hyperparams import ENV_KINDS, Hyperparams, load_hyperparams, whole_number
-from cable_comanip_env.learning.learner_envs import VEC_ENV_KINDS, make_vec_env, resolve_vec_env
+from cable_comanip_env.learning.hyperparams import ENV_KINDS, Hyperparams, agent_slots, load_hyperparams, whole_number
+from cable_comanip_env.learning.learner_envs import VEC_ENV_KINDS, learner_policy, make_vec_env, resolve_vec_env
 from cable_comanip_env.sim.batched_physics import default_threads
 
 #: The PPO keywords the benchmark can override, as ``(argument, SB3 keyword, smallest value)``
@@ -106,13 +106,14 @@ def bench_learner(env_kind: str, algo: str, timesteps: int, seed: int = 0, threa
     for _ in range(steps):
         vec_env.step(rng.uniform(-0.05, 0.05, (vec_env.num_envs, 3 * (2 if env_kind == "centralized" else 1))))
     env_only = time.perf_counter() - start
-    model = algorithm_class(algo)(hyperparams.policy, vec_env, seed=seed, device="cpu", verbose=0,
-                                  policy_kwargs=hyperparams.sb3_policy_kwargs(), **hyperparams.algo_kwargs)
+    policy, policy_kwargs = learner_policy(hyperparams)  # mappo: the centralized-critic policy class
+    model = algorithm_class(algo)(policy, vec_env, seed=seed, device="cpu", verbose=0,
+                                  policy_kwargs=policy_kwargs, **hyperparams.algo_kwargs)
     start = time.perf_counter()
     model.learn(total_timesteps=timesteps)
     learn = time.perf_counter() - start
     vec_env.close()
-    per_env_step = 2 if env_kind == "shared" else 1  # SB3 counts agent-steps on the shared learner
+    per_env_step = agent_slots(env_kind)  # SB3 counts agent-steps on the shared learners
     trained = model.num_timesteps
     return {"env_only_timesteps_per_second": steps * vec_env.num_envs / env_only,
             "learn_wall_time_seconds": learn,

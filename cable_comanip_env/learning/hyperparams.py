@@ -1,8 +1,8 @@
 """RL-Zoo style hyperparameter files (``configs/hyperparams/<algo>.yaml``), strictly read.
 
-A file maps a learner name (``slave-only``, ``master-only``, ``centralized``, ``shared``, and
-the residual learners ``residual-shared``, ``residual-slave-only``, ``residual-master-only``) to
-its entry; YAML anchors share a ``default``. An entry's own keys are in :data:`ENTRY_KEYS`;
+A file maps a learner name (``slave-only``, ``master-only``, ``centralized``, ``shared``,
+``mappo``, and the residual learners ``residual-shared``, ``residual-mappo``, ``residual-slave-only``,
+``residual-master-only``) to its entry; YAML anchors share a ``default``. An entry's own keys are in :data:`ENTRY_KEYS`;
 every other key is a keyword of the SB3 algorithm's constructor and is checked against its
 signature (a misspelt key is an error that suggests the closest name).
 """
@@ -26,10 +26,16 @@ from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS  # the reward sec
 from cable_comanip_env.learning.algorithms import algorithm_class
 
 #: The learners that act on the robots' commands directly.
-BASE_KINDS = ("slave-only", "master-only", "centralized", "shared")
+BASE_KINDS = ("slave-only", "master-only", "centralized", "shared", "mappo")
 #: Residual learners: the base learner's robots add a bounded learned correction to their own
 #: admittance command (:mod:`cable_comanip_env.envs.residual`); ``residual_scale`` bounds it.
-RESIDUAL_KINDS = ("residual-shared", "residual-slave-only", "residual-master-only")
+RESIDUAL_KINDS = ("residual-shared", "residual-slave-only", "residual-master-only", "residual-mappo")
+#: Base learners in which every robot is one slot of one shared policy (two SB3 timesteps per env step).
+SLOT_KINDS = ("shared", "mappo")
+#: Base learners whose critic also sees the env's ``state()`` during training (centralized training,
+#: decentralized execution: :mod:`cable_comanip_env.learning.centralized_critic`). PPO only: the critic
+#: is an ``ActorCriticPolicy``'s value head, which SAC's policies do not have.
+CRITIC_STATE_KINDS = ("mappo",)
 #: Learner names, as ``cable-comanip train --env`` takes them.
 ENV_KINDS = BASE_KINDS + RESIDUAL_KINDS
 #: Keys of an entry that are not algorithm keywords.
@@ -51,7 +57,12 @@ def residual_agents(env_kind: str) -> Tuple[str, ...]:
     if env_kind not in RESIDUAL_KINDS:
         return ()
     kind = base_kind(env_kind)
-    return tuple(AGENTS) if kind == "shared" else (kind.split("-")[0],)
+    return tuple(AGENTS) if kind in SLOT_KINDS else (kind.split("-")[0],)
+
+
+def agent_slots(env_kind: str) -> int:
+    """SB3 slots (timesteps) per env copy (per env step): 2 for the slot learners, else 1."""
+    return len(AGENTS) if base_kind(env_kind) in SLOT_KINDS else 1
 EVAL_KEYS = ("freq", "episodes")
 #: Bound of budgets and evaluation periods (SB3 timesteps): beyond any training this package runs.
 MAX_COUNT = 10 ** 12
@@ -67,8 +78,8 @@ class Hyperparams:
     Attributes:
         algo: ``ppo`` or ``sac``.
         env_kind: one of :data:`ENV_KINDS`.
-        n_envs: env copies in the vector env (``shared``: parallel-env copies, two slots each).
-        n_timesteps: default training budget (SB3 timesteps; agent-steps for ``shared``).
+        n_envs: env copies in the vector env (``shared``, ``mappo``: parallel-env copies, two slots each).
+        n_timesteps: default training budget (SB3 timesteps; agent-steps for ``shared``, ``mappo``).
         normalize: ``VecNormalize`` keyword arguments, or None for no normalisation.
         policy: SB3 policy name (``MlpPolicy``).
         policy_kwargs: SB3 ``policy_kwargs`` (``activation_fn`` as a name).
@@ -216,6 +227,8 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
             raise ConfigError(str(error)) from None
     elif "residual_scale" in entry:
         raise ConfigError(f"residual_scale is for the residual learners {list(RESIDUAL_KINDS)}, not {env_kind!r}")
+    if base_kind(env_kind) in CRITIC_STATE_KINDS:
+        _check_critic_state_entry(algo, env_kind, entry)
     communication_delay = entry.get("communication_delay")
     if communication_delay is not None:
         if base_kind(env_kind) == "centralized":
@@ -240,6 +253,26 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
     if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
         raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")
     return hyperparams
+
+
+def _check_critic_state_entry(algo: str, env_kind: str, entry: Dict[str, Any]) -> None:
+    """What a centralized-critic learner (``mappo``) cannot take: another algorithm or policy, an
+    observation history (``VecFrameStack`` would stack the critic's state too), the channel.
+
+    Raises:
+        ConfigError: naming the key.
+    """
+    if algo != "ppo":
+        raise ConfigError(f"{env_kind} trains a centralized critic (an ActorCriticPolicy's value head): PPO only, "
+                          f"not {algo!r}")
+    if entry.get("policy", "MlpPolicy") != "MlpPolicy":
+        raise ConfigError(f"{env_kind}: policy={quote(entry.get('policy'))}; the centralized-critic learner builds "
+                          f"its own MLP policy (policy: MlpPolicy, shaped by policy_kwargs)")
+    if entry.get("frame_stack", 1) != 1:
+        raise ConfigError(f"{env_kind}: frame_stack is not supported (the stack would mix the critic's state into "
+                          f"the actor's history); use the shared learner for an observation history")
+    if entry.get("communication_delay") is not None:
+        raise ConfigError(f"{env_kind} is communication-less by design: communication_delay is not supported")
 
 
 def whole_number(name: str, value: Any, minimum: int = 0, maximum: int = MAX_COUNT) -> int:

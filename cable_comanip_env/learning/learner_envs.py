@@ -7,7 +7,10 @@ Learners (:data:`~cable_comanip_env.learning.hyperparams.ENV_KINDS`):
 * ``centralized``: the :class:`~cable_comanip_env.envs.views.CentralizedView` (the oracle);
 * ``shared``: the parallel env itself, each robot a slot of a
   :class:`~cable_comanip_env.learning.shared.SharedPolicyVecEnv`;
-* ``residual-shared``, ``residual-slave-only``, ``residual-master-only``: those learners on
+* ``mappo``: the same slots, each observation followed by the copy's ``state()`` for the
+  centralized critic (:mod:`cable_comanip_env.learning.centralized_critic`; the actor reads only the
+  local part);
+* ``residual-shared``, ``residual-mappo``, ``residual-slave-only``, ``residual-master-only``: those learners on
   residual actions (:mod:`cable_comanip_env.envs.residual`): the learned action is a bounded
   correction to the robot's own admittance command.
 
@@ -24,7 +27,7 @@ what rebuilding a saved policy from a run's ``config.yaml`` needs.
 
 from __future__ import annotations
 
-from typing import Any, Callable, List, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 from gymnasium import spaces
@@ -47,10 +50,13 @@ from cable_comanip_env.learning.hyperparams import (
     DEFAULT_RESIDUAL_SCALE,
     ENV_KINDS,
     REWARD_KEYS,
+    SLOT_KINDS,
+    CRITIC_STATE_KINDS,
     Hyperparams,
     base_kind,
     residual_agents,
 )
+from cable_comanip_env.envs.shared_observations import with_state_space
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation_space
 
 
@@ -97,7 +103,7 @@ def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides:
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
                      residual_scale: float = 0.0, communication_delay: Optional[int] = None) -> Any:
     """One learner env: a Gymnasium view (``slave-only``, ``master-only``, ``centralized``) or,
-    for ``shared``, the (reward-wrapped) parallel env itself; a residual learner's is its base
+    for ``shared`` and ``mappo``, the (reward-wrapped) parallel env itself; a residual learner's is its base
     learner's on residual actions (``residual_scale``, default 0.3).
 
     Raises:
@@ -108,7 +114,7 @@ def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides:
     parallel = make_parallel_env(scenario, overrides, reward, gamma, _residual(env_kind, residual_scale),
                                  communication_delay)
     kind = base_kind(env_kind)
-    if kind == "shared":
+    if kind in SLOT_KINDS:
         return parallel
     if kind == "centralized":
         return CentralizedView(parallel_env=parallel)
@@ -121,13 +127,16 @@ def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO, frame_stack:
     (with the communication channel's received observations when `communication_delay` is set, and
     `frame_stack` observations stacked along the last axis, as ``VecFrameStack`` stacks them).
 
-    Reward wrappers and residual actions change neither space, so none are applied.
+    Reward wrappers and residual actions change neither space, so none are applied. A ``mappo``
+    learner's observation is its training input, the shared learner's followed by ``state()``.
     """
     env_kind = base_kind(env_kind)
     env = make_learner_env(env_kind, scenario, communication_delay=communication_delay)
     try:
-        if env_kind == "shared":
+        if env_kind in SLOT_KINDS:
             observation_space, action_space = shared_observation_space(env), env.action_space(AGENTS[0])
+            if env_kind in CRITIC_STATE_KINDS:
+                observation_space = with_state_space(observation_space, env.unwrapped.state_space)
         else:
             observation_space, action_space = env.observation_space, env.action_space
     finally:
@@ -137,6 +146,21 @@ def learner_spaces(env_kind: str, scenario: Any = DEFAULT_SCENARIO, frame_stack:
                                        np.repeat(observation_space.high, frame_stack, axis=-1),
                                        dtype=observation_space.dtype)
     return observation_space, action_space
+
+
+def learner_policy(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO) -> Tuple[Any, Dict[str, Any]]:
+    """``(policy, policy_kwargs)`` to build the learner's SB3 policy with: the entry's policy name and
+    ``policy_kwargs`` (activation resolved), or for ``mappo`` the
+    :class:`~cable_comanip_env.learning.centralized_critic.CentralizedCriticPolicy` with its
+    ``actor_dim`` (the shared learner's observation size on `scenario`).
+    """
+    kwargs = hyperparams.sb3_policy_kwargs()
+    if base_kind(hyperparams.env_kind) not in CRITIC_STATE_KINDS:
+        return hyperparams.policy, kwargs
+    from cable_comanip_env.learning.centralized_critic import CentralizedCriticPolicy  # torch: the train extra
+
+    actor_space, _ = learner_spaces("shared", scenario)
+    return CentralizedCriticPolicy, {**kwargs, "actor_dim": int(actor_space.shape[0])}
 
 
 #: The values of ``make_vec_env(vec_env=...)``.
@@ -222,8 +246,8 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads,
                                    _residual(hyperparams.env_kind, hyperparams.residual_scale))
         adapter: VecEnv
-        if kind == "shared":
-            adapter = BatchedSharedVecEnv(batched)
+        if kind in SLOT_KINDS:
+            adapter = BatchedSharedVecEnv(batched, with_state=kind in CRITIC_STATE_KINDS)
         elif kind == "centralized":
             adapter = BatchedViewVecEnv(BatchedCentralizedView(batched_env=batched))
         else:
@@ -235,8 +259,8 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
                                 hyperparams.residual_scale, hyperparams.communication_delay)
 
     dummy: VecEnv
-    if kind == "shared":
-        dummy = VecMonitor(SharedPolicyVecEnv([build] * count))
+    if kind in SLOT_KINDS:
+        dummy = VecMonitor(SharedPolicyVecEnv([build] * count, with_state=kind in CRITIC_STATE_KINDS))
     else:
         monitored: List[Callable[[], Any]] = [lambda: Monitor(build())] * count
         dummy = DummyVecEnv(monitored)

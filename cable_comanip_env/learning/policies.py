@@ -7,6 +7,10 @@ A :class:`LearnedPolicy` turns an SB3 model of any learner into the evaluation c
   observation; the other robot runs the admittance baseline, as in training;
 * ``shared``: the one model acts for both robots, each from its own padded, id-tagged
   observation (:func:`~cable_comanip_env.learning.shared.shared_observation`);
+* ``mappo``: as ``shared``, from each robot's own observation only: the model was trained on
+  ``concat(observation, state())`` with a critic that reads the state
+  (:mod:`~cable_comanip_env.learning.centralized_critic`), and its actor reads only the first part;
+  at execution the state part is NaN, so an actor that read it would act NaN (decentralized execution);
 * ``centralized``: the model acts for both from the env's full ``state()`` (the oracle).
 
 Actions are the model's deterministic ones (the mean of a Gaussian policy). Observations are
@@ -35,13 +39,15 @@ from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.algorithms import ALGORITHMS, algorithm_class
 from cable_comanip_env.learning.hyperparams import (
+    CRITIC_STATE_KINDS,
     DEFAULT_RESIDUAL_SCALE,
     ENV_KINDS,
+    SLOT_KINDS,
     base_kind,
     entry_from_dict,
     residual_agents,
 )
-from cable_comanip_env.learning.learner_envs import learner_spaces
+from cable_comanip_env.learning.learner_envs import learner_policy, learner_spaces
 from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, load_policy, run_format
 from cable_comanip_env.learning.shared import shared_observation
 
@@ -116,10 +122,12 @@ class LearnedPolicy:
         if kind == "centralized":
             self._check(expected, core.state_space.shape)
             return lambda observations: self._centralized(core, history)
-        if kind == "shared":
+        if kind in SLOT_KINDS:
             size = max(sizes[a] for a in AGENTS)
-            self._check(expected, (size + len(AGENTS),))
-            return lambda observations: self._shared(observations, size, history)
+            # mappo: the critic's state entries, which the actor does not read, stay unknown (NaN)
+            blind = core.state_space.shape[0] if kind in CRITIC_STATE_KINDS else 0
+            self._check(expected, (size + len(AGENTS) + blind,))
+            return lambda observations: self._shared(observations, size, history, blind)
         learner = kind.split("-")[0]
         self._check(expected, (sizes[learner],))
         partner = AdmittancePolicy(core)
@@ -136,8 +144,10 @@ class LearnedPolicy:
         return np.asarray(actions, dtype=np.float32)
 
     def _shared(self, observations: Mapping[str, np.ndarray], size: int,
-                history: Optional["ObservationHistory"]) -> Dict[str, np.ndarray]:
+                history: Optional["ObservationHistory"], blind: int = 0) -> Dict[str, np.ndarray]:
         batch = np.stack([shared_observation(observations[a], a, size) for a in AGENTS])
+        if blind:  # decentralized execution: no state; NaN, so that any use of it would show
+            batch = np.concatenate([batch, np.full((len(AGENTS), blind), np.nan, np.float32)], axis=1)
         actions = self._predict(batch, history)
         return {agent: actions[i] for i, agent in enumerate(AGENTS)}
 
@@ -254,7 +264,8 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
     config = load_config(_run_file(path, "config.yaml"))
     observation_space, action_space = learner_spaces(env_kind, config, hyperparams.frame_stack,
                                                      hyperparams.communication_delay)
-    policy, stats = load_policy(path, hyperparams, observation_space, action_space)
+    spec = learner_policy(hyperparams, config) if base_kind(env_kind) in CRITIC_STATE_KINDS else None
+    policy, stats = load_policy(path, hyperparams, observation_space, action_space, spec)
     learned = LearnedPolicy(policy, env_kind, stats, hyperparams.residual_scale, hyperparams.frame_stack,
                             hyperparams.communication_delay)
     return TrainedRun(path, env_kind, algo, settings, learned)

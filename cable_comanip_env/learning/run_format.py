@@ -12,7 +12,8 @@ loading a run someone shared cannot run code:
 
 The architecture is not stored as code either: :func:`build_policy` rebuilds it from the run's
 ``train.yaml`` (policy name and ``policy_kwargs``) and the learner's spaces, which the env kind
-and the run's ``config.yaml`` determine (:func:`~.learner_envs.learner_spaces`); the weights
+and the run's ``config.yaml`` determine (:func:`~.learner_envs.learner_spaces`; a ``mappo`` run's
+policy class and its actor's input size too, :func:`~.learner_envs.learner_policy`); the weights
 must then fit it exactly. Old run directories (``model.zip``, ``vecnormalize.pkl``: SB3's
 cloudpickled model and the pickled ``VecNormalize``) are recognised by :func:`run_format`.
 """
@@ -102,11 +103,19 @@ def _torch_reason(error: BaseException) -> str:
     return (text or type(error).__name__)[:160]
 
 
-def build_policy(hyperparams: Hyperparams, observation_space: spaces.Space, action_space: spaces.Space) -> BasePolicy:
+def build_policy(hyperparams: Hyperparams, observation_space: spaces.Space, action_space: spaces.Space,
+                 policy_spec: Optional[Tuple[Any, Dict[str, Any]]] = None) -> BasePolicy:
     """A freshly initialised SB3 policy of the entry's architecture, as the algorithm builds it.
 
     The initialisation draws from torch's global generator inside a forked generator state, so
     loading a run does not change the caller's random numbers.
+
+    Args:
+        hyperparams: the run's entry.
+        observation_space, action_space: the learner's spaces.
+        policy_spec: ``(policy class, policy_kwargs)`` where the learner builds its own policy class
+            (:func:`~.learner_envs.learner_policy`: ``mappo``'s centralized-critic policy); None: the
+            entry's policy name and ``policy_kwargs``.
 
     Raises:
         ConfigError: the entry names a policy the algorithm does not have.
@@ -116,23 +125,26 @@ def build_policy(hyperparams: Hyperparams, observation_space: spaces.Space, acti
     if hyperparams.policy not in aliases:
         raise ConfigError(f"policy {quote(hyperparams.policy, 60)} is not a {hyperparams.algo} policy "
                           f"(expected one of {sorted(aliases)})")
+    policy_class, policy_kwargs = policy_spec or (aliases[hyperparams.policy], hyperparams.sb3_policy_kwargs())
     # The algorithms pass use_sde to the policy constructor themselves (PPO directly, SAC via policy_kwargs).
     use_sde = bool(hyperparams.algo_kwargs.get("use_sde", False))
-    kwargs = {**hyperparams.sb3_policy_kwargs(), "optimizer_class": ActingOnlyOptimizer}
+    kwargs = {**policy_kwargs, "optimizer_class": ActingOnlyOptimizer}
     with torch.random.fork_rng(devices=[]):
-        policy = aliases[hyperparams.policy](observation_space, action_space, _no_learning, use_sde=use_sde, **kwargs)
+        policy = policy_class(observation_space, action_space, _no_learning, use_sde=use_sde, **kwargs)
     policy.set_training_mode(False)
     return policy
 
 
 def load_policy(directory: Union[str, Path], hyperparams: Hyperparams, observation_space: spaces.Box,
-                action_space: spaces.Box) -> Tuple[BasePolicy, Optional[NormalizationStats]]:
+                action_space: spaces.Box, policy_spec: Optional[Tuple[Any, Dict[str, Any]]] = None,
+                ) -> Tuple[BasePolicy, Optional[NormalizationStats]]:
     """The policy and normalisation statistics of a data-only run directory (or its ``best/``).
 
     Args:
         directory: holds ``policy.pt`` (and ``normalization.json`` if the entry normalises).
         hyperparams: the run's entry (from ``train.yaml``): the architecture.
         observation_space, action_space: the learner's spaces (from the run's config).
+        policy_spec: as :func:`build_policy`'s.
 
     Raises:
         FileNotFoundError: ``normalization.json`` missing although the entry normalises.
@@ -140,7 +152,7 @@ def load_policy(directory: Union[str, Path], hyperparams: Hyperparams, observati
     """
     directory = Path(directory)
     state = load_state_dict(directory / POLICY_FILE)
-    policy = build_policy(hyperparams, observation_space, action_space)
+    policy = build_policy(hyperparams, observation_space, action_space, policy_spec)
     try:
         policy.load_state_dict(state, strict=True)
     except RuntimeError as error:

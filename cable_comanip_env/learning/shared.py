@@ -10,6 +10,12 @@ policy is communication-less; one network is trained on both roles' experience.
 
 SB3 counts the slots' steps: ``total_timesteps`` are agent-steps, two per env step.
 
+With ``with_state=True`` (the ``mappo`` learner, :mod:`cable_comanip_env.learning.centralized_critic`)
+every slot's observation is followed by its copy's ``state()`` (clipped,
+:func:`~cable_comanip_env.envs.shared_observations.critic_state`): the centralized critic's input in
+training; the policy's actor reads only the first, local part. A done slot's
+``terminal_observation`` carries the episode's last state, not the new episode's.
+
 Written here rather than through SuperSuit's ``pettingzoo_env_to_vec_env_v1`` +
 ``concat_vec_envs_v1`` (which also works) to keep the agent id and padding explicit, to accept
 SB3's ``seed=`` (SuperSuit's vector env fails on it) and to save its ~40 µs per step.
@@ -24,7 +30,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from cable_comanip_env.core.params import AGENTS
-from cable_comanip_env.envs.shared_observations import pad_and_tag
+from cable_comanip_env.envs.shared_observations import critic_state, pad_and_tag, with_state_space
 from cable_comanip_env.envs.shared_observations import shared_observation_space as shared_space
 
 
@@ -44,6 +50,7 @@ class SharedPolicyVecEnv(VecEnv):
 
     Args:
         env_fns: callables that each build one parallel env (possibly reward-wrapped).
+        with_state: append the copy's clipped ``state()`` to every slot's observation (``mappo``).
 
     Episodes end for both robots of a copy at once; that copy is then reset (no seed: its own
     generator continues) and the slot infos carry ``terminal_observation`` and
@@ -51,13 +58,17 @@ class SharedPolicyVecEnv(VecEnv):
     copy ``i`` with ``s + 2 i`` at the next reset: the seed of its master's slot.
     """
 
-    def __init__(self, env_fns: Sequence[Callable[[], Any]]):
+    def __init__(self, env_fns: Sequence[Callable[[], Any]], with_state: bool = False):
         if not env_fns:
             raise ValueError("SharedPolicyVecEnv needs at least one env")
         self.envs = [fn() for fn in env_fns]
         first = self.envs[0]
         self.observation_size = max(first.observation_space(a).shape[0] for a in AGENTS)
         observation_space = shared_observation_space(first)
+        #: The state space appended to every slot's observation, or None (the plain shared learner).
+        self.state_space: Optional[spaces.Box] = first.unwrapped.state_space if with_state else None
+        if self.state_space is not None:
+            observation_space = with_state_space(observation_space, self.state_space)
         action_space = first.action_space(AGENTS[0])
         self.n_agents = len(AGENTS)
         super().__init__(len(self.envs) * self.n_agents, observation_space, action_space)
@@ -72,7 +83,7 @@ class SharedPolicyVecEnv(VecEnv):
             obs, infos = env.reset(seed=self._seeds[slot], options=options)
             for k, agent in enumerate(AGENTS):
                 self.reset_infos[slot + k] = infos[agent]
-            observations.append(self._slots(obs))
+            observations.append(self._slots(obs, env))
         self._reset_seeds()
         self._reset_options()
         return np.concatenate(observations)
@@ -89,7 +100,7 @@ class SharedPolicyVecEnv(VecEnv):
             slot = i * self.n_agents
             obs, reward, terminated, truncated, infos = env.step(
                 {agent: actions[slot + k] for k, agent in enumerate(AGENTS)})
-            stacked = self._slots(obs)
+            stacked = self._slots(obs, env)  # before any reset: a terminal observation has the last state
             done = any(terminated.values()) or any(truncated.values())
             for k, agent in enumerate(AGENTS):
                 info = dict(infos[agent])
@@ -101,7 +112,7 @@ class SharedPolicyVecEnv(VecEnv):
                 dones.append(done)
             if done:
                 obs, infos = env.reset()
-                stacked = self._slots(obs)
+                stacked = self._slots(obs, env)
                 for k, agent in enumerate(AGENTS):
                     self.reset_infos[slot + k] = infos[agent]
             observations.append(stacked)
@@ -127,5 +138,9 @@ class SharedPolicyVecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     # ------------------------------------------------------------------ internals
-    def _slots(self, observations) -> np.ndarray:
-        return np.stack([shared_observation(observations[a], a, self.observation_size) for a in AGENTS])
+    def _slots(self, observations, env) -> np.ndarray:
+        slots = np.stack([shared_observation(observations[a], a, self.observation_size) for a in AGENTS])
+        if self.state_space is None:
+            return slots
+        state = critic_state(env.state(), self.state_space)
+        return np.concatenate([slots, np.broadcast_to(state, (len(AGENTS), state.shape[0]))], axis=1)

@@ -51,8 +51,14 @@ from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import ConfigError, EnvConfig
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.learning.algorithms import algorithm_class
-from cable_comanip_env.learning.hyperparams import MAX_ENVS, Hyperparams, base_kind, load_hyperparams, whole_number
-from cable_comanip_env.learning.learner_envs import make_learner_env, make_parallel_env, make_vec_env, resolve_vec_env
+from cable_comanip_env.learning.hyperparams import MAX_ENVS, Hyperparams, agent_slots, load_hyperparams, whole_number
+from cable_comanip_env.learning.learner_envs import (
+    learner_policy,
+    make_learner_env,
+    make_parallel_env,
+    make_vec_env,
+    resolve_vec_env,
+)
 from cable_comanip_env.learning.policies import LearnedPolicy
 from cable_comanip_env.learning.provenance import git_commit, package_versions
 from cable_comanip_env.learning.run_format import PICKLE_FILES, POLICY_FILE, RUN_FORMAT, save_policy
@@ -145,8 +151,8 @@ class TrainResult:
 
     Attributes:
         run_dir: the run directory.
-        timesteps: SB3 timesteps trained (agent-steps for ``shared``).
-        env_steps: env steps (= timesteps, or timesteps / 2 for ``shared``).
+        timesteps: SB3 timesteps trained (agent-steps for ``shared`` and ``mappo``).
+        env_steps: env steps (= timesteps, or timesteps / 2 for ``shared`` and ``mappo``).
         wall_time: seconds inside ``learn``.
         evaluations: the periodic evaluation records.
         model: the trained SB3 model, in memory (its vector env closed); what the run directory's
@@ -174,11 +180,11 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     """Train `algo` on the `env_kind` learner and write the run directory `out`.
 
     Args:
-        env_kind: ``slave-only``, ``master-only``, ``centralized``, ``shared`` or a residual learner
-            (``residual-shared``, ``residual-slave-only``, ``residual-master-only``).
+        env_kind: ``slave-only``, ``master-only``, ``centralized``, ``shared``, ``mappo`` or a residual
+            learner (``residual-shared``, ``residual-mappo``, ``residual-slave-only``, ``residual-master-only``).
         algo: ``ppo`` or ``sac``.
         out: run directory (created; one that already holds a policy is an error).
-        timesteps: SB3 timesteps (default: the entry's ``n_timesteps``); agent-steps for ``shared``.
+        timesteps: SB3 timesteps (default: the entry's ``n_timesteps``); agent-steps for ``shared``, ``mappo``.
         seed: training seed (SB3's and the env copies' first resets), 0..:data:`MAX_TRAINING_SEED`.
         scenario: scenario name or YAML path.
         overrides: config overrides on top of the entry's ``env_kwargs``.
@@ -209,8 +215,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     config = load_config(scenario, **env_overrides)  # fails here, before anything is written
     timesteps = whole_number("timesteps", timesteps if timesteps is not None else hyperparams.n_timesteps, 1)
     copies = whole_number("n_envs", n_envs if n_envs is not None else hyperparams.n_envs, 1, MAX_ENVS)
-    # the shared learner seeds slot 2 i's copy with seed + 2 i
-    slots = copies * (2 if base_kind(env_kind) == "shared" else 1)
+    # the shared learners (shared, mappo) seed slot 2 i's copy with seed + 2 i
+    slots = copies * agent_slots(env_kind)
     if seed + slots > VALIDATION_SEEDS[0]:
         raise ConfigError(f"seed={seed} with {copies} env copies would reset copies with the validation seeds "
                           f"(from {VALIDATION_SEEDS[0]}); use a smaller seed or fewer copies")
@@ -228,8 +234,9 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     # Every env copy is built from the config resolved once (re-applying env_kwargs to it changes nothing).
     vector_env, _ = make_vec_env(hyperparams, config, None, seed, copies, vec_env=vec_env)
     tensorboard = str(run_dir / "tb") if _tensorboard_available() else None
-    model = algorithm_class(algo)(hyperparams.policy, vector_env, seed=seed, verbose=0, device="cpu",
-                                  tensorboard_log=tensorboard, policy_kwargs=hyperparams.sb3_policy_kwargs(),
+    policy, policy_kwargs = learner_policy(hyperparams, config)  # mappo: the centralized-critic policy class
+    model = algorithm_class(algo)(policy, vector_env, seed=seed, verbose=0, device="cpu",
+                                  tensorboard_log=tensorboard, policy_kwargs=policy_kwargs,
                                   **hyperparams.algo_kwargs)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(config_to_yaml(config))
@@ -251,7 +258,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         callback.evaluate()
     save_model(run_dir, model)
     trained = int(model.num_timesteps)
-    env_steps = trained // 2 if base_kind(env_kind) == "shared" else trained
+    env_steps = trained // agent_slots(env_kind)
     result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [], model)
     meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
             "versions": package_versions(),

@@ -258,11 +258,12 @@ def _add_train(commands) -> None:
     parser.add_argument("--env", required=True, choices=ENV_KINDS,
                         help="the learner: slave-only / master-only (the other robot runs the baseline), "
                              "centralized (the oracle with communication), shared (one policy, both robots), "
+                             "mappo (the shared policy trained with a critic that sees state()), "
                              "residual-* (those learners as bounded corrections to the robots' admittance "
                              "commands)")
     parser.add_argument("--algo", default="ppo", choices=sorted(ALGORITHMS), help="SB3 algorithm (default: ppo)")
     parser.add_argument("--timesteps", type=_positive_float_int, default=None,
-                        help="SB3 timesteps (agent-steps for shared; default: the hyperparameter entry's)")
+                        help="SB3 timesteps (agent-steps for shared and mappo; default: the hyperparameter entry's)")
     parser.add_argument("--seed", type=_non_negative_int, default=0, help="training seed (default: 0)")
     _add_common(parser)
     parser.add_argument("--out", required=True, metavar="DIR", help="run directory to create")

@@ -127,12 +127,15 @@ LEARNER_FLAGS: Dict[str, ContenderFlags] = {
     "master-only": ContenderFlags(communication_less=True, baseline_role="partner"),
     # one set of weights, but each robot acts from its own padded, id-tagged observation
     "shared": ContenderFlags(communication_less=True, baseline_role="none"),
+    # the shared actor (own observation only); its critic read state() in training only
+    "mappo": ContenderFlags(communication_less=True, baseline_role="none"),
     # reads the env's full state(): the oracle with communication
     "centralized": ContenderFlags(communication_less=False, baseline_role="none"),
     # each robot's correction to its own admittance command, from its own observation
     "residual-shared": ContenderFlags(communication_less=True, baseline_role="residual"),
     "residual-slave-only": ContenderFlags(communication_less=True, baseline_role="residual"),
     "residual-master-only": ContenderFlags(communication_less=True, baseline_role="residual"),
+    "residual-mappo": ContenderFlags(communication_less=True, baseline_role="residual"),
 }
 
 

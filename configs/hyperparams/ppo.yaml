@@ -75,3 +75,26 @@ residual-master-only:
   <<: *default
   n_timesteps: 1.0e+6
   residual_scale: 0.3
+
+# Centralized training, decentralized execution (cable_comanip_env.learning.centralized_critic): the
+# shared learner's actor (each robot's own padded observation + id) with a critic that also sees
+# state() (39 numbers). Every number but the budget is the shared entry's, so that a comparison with the
+# shipped ppo-shared isolates what the centralized critic does: 4 copies x 256 steps, 10 epochs, lr 1e-4
+# (the faster 32-64-copy layouts trained the shared learner worse, see there). The budget is cut from
+# 6M to 4.5M agent-steps to fit a 25-minute run on the shared 2-core machine (the shared entry's 6M took
+# 29.5 min); the shipped ppo-shared's validation history at 4.5M is the like-for-like reference.
+mappo:
+  <<: *default
+  n_envs: 4
+  n_timesteps: 4.5e+6
+  learning_rate: 1.0e-4
+  eval: {freq: 200000, episodes: 5}
+
+# The residual variant of mappo (residual-shared's settings, the centralized critic). Not trained.
+residual-mappo:
+  <<: *default
+  n_envs: 32
+  n_timesteps: 5.0e+5
+  learning_rate: 1.0e-4
+  residual_scale: 0.3
+  eval: {freq: 100000, episodes: 5}
