@@ -28,7 +28,7 @@ from cable_comanip_env.learning.algorithms import algorithm_class  # noqa: E402
 from cable_comanip_env.learning.hyperparams import entry_from_dict  # noqa: E402
 from cable_comanip_env.learning.learner_envs import make_vec_env  # noqa: E402
 from cable_comanip_env.learning.policies import load_run  # noqa: E402
-from cable_comanip_env.learning.pretrained import pretrained_runs  # noqa: E402
+from cable_comanip_env.learning.pretrained import pretrained_runs, pretrained_teams  # noqa: E402
 from cable_comanip_env.tools import cli  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -96,7 +96,7 @@ def test_compare_runs_the_baseline_a_run_and_the_shipped_runs_on_the_same_starts
     captured = capsys.readouterr()
     payload = json.loads(captured.out)
     labels = [c["label"] for c in payload["contenders"]]
-    assert labels[:2] == ["admittance", "ppo slave-only (run)"] and len(labels) == 2 + len(pretrained_runs())
+    assert labels[:2] == ["admittance", "ppo slave-only (run)"] and len(labels) == 2 + len(pretrained_runs()) + len(pretrained_teams())
     assert payload["seeds"] == [10000, 10001]
     assert "success" in captured.err
     for contender in payload["contenders"]:
