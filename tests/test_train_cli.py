@@ -96,7 +96,8 @@ def test_compare_runs_the_baseline_a_run_and_the_shipped_runs_on_the_same_starts
     captured = capsys.readouterr()
     payload = json.loads(captured.out)
     labels = [c["label"] for c in payload["contenders"]]
-    assert labels[:2] == ["admittance", "ppo slave-only (run)"] and len(labels) == 2 + len(pretrained_runs()) + len(pretrained_teams())
+    assert labels[:2] == ["admittance", "ppo slave-only (run)"]
+    assert len(labels) == 2 + len(pretrained_runs()) + len(pretrained_teams())
     assert payload["seeds"] == [10000, 10001]
     assert "success" in captured.err
     for contender in payload["contenders"]:

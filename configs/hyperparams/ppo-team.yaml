@@ -1,11 +1,12 @@
-# A team of per-robot learners (docs/learning.md#teams-of-per-robot-learners): the slave learns next to a
-# trained master (`cable-comanip train --env slave-only --partner MASTER_RUN/best`), so at execution
-# neither robot runs the admittance baseline. The master comes from the shipped ppo.yaml entry
-# (`cable-comanip train --env master-only --n-envs 32`). This slave entry is ppo.yaml's with 32 batched
-# copies and a tighter success tolerance in training (6 mm and 2 deg instead of 20 mm and 5 deg): the
-# success bonus then pays for precision beyond the task's tolerance, and the validation-best policy is
-# chosen by it. A trial next to the baseline master (seed 0) reached 4.5-5.0 mm and 1.1-1.2 deg on
-# validation by 800-900k steps; ppo.yaml's entry took 1.8M steps to reach 5.7 mm once.
+# Teams of per-robot learners (docs/learning.md#teams-of-per-robot-learners): the shipped ppo-team-s<k>
+# fly the master with a master-only run of ppo.yaml (`train --env master-only --n-envs 32 --seed k`) and
+# the slave with this file's slave-only entry (`train --env slave-only --hyperparams
+# configs/hyperparams/ppo-team.yaml --seed k`), both trained next to the baseline, then
+# `cable-comanip team --master M/best --slave S/best`. The slave entry is ppo.yaml's with 32 batched
+# copies, a tighter success tolerance in training (6 mm and 1 deg instead of 20 mm and 5 deg) and the
+# attitude weighed 3: the success bonus then pays for precision beyond the task's tolerance, and the
+# validation-best policy is chosen by it. Held out, next to the baseline master, its best/ policies end
+# at 3.4 and 3.0 mm (seeds 0 and 1; seed 2 4.4 cm), ppo.yaml's 11 mm; a trial at 2 deg: 2.4 mm, 2.2 deg.
 # Evaluation (`compare`) always uses the scenario's own tolerances.
 slave-only:
   n_envs: 32
@@ -31,8 +32,9 @@ slave-only:
     termination_penalty: {penalty: 100.0}
   eval: {freq: 100000, episodes: 5}
 
-# The master: the same, with the position weighed 10 (ppo.yaml's master-only entry ended 4.5 cm off in
-# one of three seeds, 0.5 and 1.1 cm in the others; next to the baseline slave).
+# A master entry tried for the teams: the slave's, with the position weighed 10 (ppo.yaml's master-only
+# entry ended 4.5 cm off in one of three seeds, 0.5 and 1.1 cm in the others). Not better (validation-best
+# 4.4, 3.6 and 0.6 cm in seeds 0-2, stopped at 1.4M steps), so the shipped teams use ppo.yaml's master.
 master-only:
   n_envs: 32
   n_timesteps: 2.0e+6

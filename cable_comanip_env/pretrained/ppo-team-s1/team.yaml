@@ -1,0 +1,15 @@
+format: 1
+members:
+  master: master
+  slave: slave
+sources:
+  master:
+    run: /work/runs/pair/master-s1/best
+    checkpoint: best
+    learner: master-only
+    seed: 1
+  slave:
+    run: /work/runs/pair/slave-t2-s1/best
+    checkpoint: best
+    learner: slave-only
+    seed: 1
