@@ -324,3 +324,13 @@ def test_a_team_of_a_partnered_slave_is_self_contained(runs, partnered, tmp_path
 def test_the_best_policies_of_two_runs_get_two_labels(runs):
     labels = {load_run(runs[("master-only", seed)] / "best").label for seed in (3, 4)}
     assert labels == {"ppo master-only (master-only-s3/best)", "ppo master-only (master-only-s4/best)"}
+
+
+def test_a_partner_with_an_observation_history_is_refused(runs):
+    from cable_comanip_env.learning.policies import LearnedPolicy, check_partner
+
+    master = load_run(runs[("master-only", 3)]).policy
+    stacked = LearnedPolicy(master.model, "master-only", master.normalizer, frame_stack=2)
+    with pytest.raises(ValueError, match="observation history"):
+        check_partner("slave-only", stacked)
+    check_partner("slave-only", master)  # the same model without a history is a partner

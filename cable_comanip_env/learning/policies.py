@@ -225,7 +225,8 @@ def check_partner(env_kind: str, partner: Any) -> None:
 
     Raises:
         ValueError: the learner has no partner robot (``shared``, ``centralized``), or the partner
-            is not the other robot's per-robot learner, or was trained with the channel.
+            is not the other robot's per-robot learner, was trained with the channel or with an
+            observation history, or has a learned partner itself.
     """
     kind = base_kind(env_kind)
     if kind not in ("slave-only", "master-only"):
@@ -237,6 +238,8 @@ def check_partner(env_kind: str, partner: Any) -> None:
                          f"run, not {quote(partner_kind, 30)}")
     if getattr(partner, "communication_delay", None) is not None:
         raise ValueError("the partner was trained with the communication channel: it needs the other observation")
+    if getattr(partner, "frame_stack", 1) > 1:  # a training env would have to keep its history per episode
+        raise ValueError("the partner sees an observation history (frame_stack > 1); give one without")
     if getattr(partner, "partner", None) is not None:
         raise ValueError("the partner was itself trained with a learned partner; give a run trained next to the "
                          "baseline (one level of partners keeps runs self-contained)")
