@@ -534,8 +534,9 @@ def _compare(args: argparse.Namespace) -> int:
             if is_team(directory):  # one run per robot, each flying its own
                 team = load_team(directory)
                 contenders.append(team_contender(team))
-                for run in team.members.values():
-                    _note_training_scenario(run, args.scenario, overrides, text_out)
+                for agent, run in team.members.items():
+                    _note_training_scenario(run, args.scenario, overrides, text_out,
+                                            label=f"the {agent} of {team.label}, a {run.env_kind} run,")
                 continue
             run = load_run(directory, trust=args.trust)
             contenders.append(learned_contender(run))
@@ -595,12 +596,14 @@ def _check_compare_options(args: argparse.Namespace) -> None:
         check_output_file(args.markdown, "--markdown")
 
 
-def _note_training_scenario(run: Any, scenario: str, overrides: Dict[str, Any], out: Any) -> None:
-    """Say when a run was trained on another scenario or overrides than it is compared on."""
+def _note_training_scenario(run: Any, scenario: str, overrides: Dict[str, Any], out: Any,
+                            label: Optional[str] = None) -> None:
+    """Say when a run (`label`: how to name it, default its own label) was trained on another
+    scenario or overrides than it is compared on."""
     trained_on = (run.settings.get("scenario"), run.settings.get("overrides") or {},
                   run.settings.get("hyperparams", {}).get("env_kwargs") or {})
     if trained_on != (str(scenario), overrides, {}):
-        print(f"note: {run.label} was trained on scenario {trained_on[0]} with overrides "
+        print(f"note: {label or run.label} was trained on scenario {trained_on[0]} with overrides "
               f"{ {**trained_on[2], **trained_on[1]} }; compared on {scenario} with {overrides}", file=out)
 
 
