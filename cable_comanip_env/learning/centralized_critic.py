@@ -109,8 +109,12 @@ class CentralizedCriticPolicy(ActorCriticPolicy):
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
-        self.mlp_extractor = SplitMlpExtractor(self.features_dim, self.actor_dim, self.net_arch,  # type: ignore[assignment]
-                                               self.activation_fn, self.device)
+        # SB3 annotates mlp_extractor as its MlpExtractor; this one has the same interface (forward,
+        # forward_actor, forward_critic, latent_dim_pi/vf). Typed Any so that mypy agrees with and
+        # without SB3's annotations (versions differ), rather than a version-dependent ignore.
+        extractor: Any = SplitMlpExtractor(self.features_dim, self.actor_dim, self.net_arch, self.activation_fn,
+                                           self.device)
+        self.mlp_extractor = extractor
 
     def _get_constructor_parameters(self) -> Dict[str, Any]:
         data = super()._get_constructor_parameters()
