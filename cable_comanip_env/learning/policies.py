@@ -132,14 +132,7 @@ class LearnedPolicy:
             ValueError: not a per-robot learner of `agent` (``slave-only`` flies only the slave), a
                 learner trained with the communication channel, or an env of another layout.
         """
-        kind = base_kind(self.env_kind)
-        if kind != f"{agent}-only":
-            raise ValueError(f"a {self.env_kind} learner does not fly the {quote(agent, 20)} alone")
-        if self.communication_delay is not None:
-            raise ValueError(f"this {self.env_kind} learner was trained with the communication channel: "
-                             f"it needs the other robot's observation")
-        core = getattr(env, "unwrapped", env)  # a batched env has no wrapper stack to unwrap
-        self._check(self.model.observation_space.shape, core.observation_space(agent).shape)
+        core = self._check_robot(env, agent)
         history = ObservationHistory(self.frame_stack) if self.frame_stack > 1 else None
         if not self.residual_agents:
             return lambda observation: self._predict(np.asarray(observation)[None], history)[0]
@@ -157,12 +150,24 @@ class LearnedPolicy:
         """
         if self.frame_stack > 1:
             raise ValueError(f"a {self.env_kind} learner with frame_stack {self.frame_stack} cannot act for a batch")
-        self.robot_actor(env, agent)  # the same checks
+        core = self._check_robot(env, agent)
         if not self.residual_agents:
             return lambda observations: self._predict(np.asarray(observations, dtype=np.float32))
-        controller, scale = AdmittancePolicy(getattr(env, "unwrapped", env)).agents[agent], self.residual_scale
+        controller, scale = AdmittancePolicy(core).agents[agent], self.residual_scale
         return lambda observations: residual_command(
             controller.act_batch(observations), self._predict(np.asarray(observations, dtype=np.float32)), scale)
+
+    def _check_robot(self, env, agent: str):
+        """The checks of :meth:`robot_actor`; returns the env to read spaces from (a batched env has
+        no wrapper stack to unwrap)."""
+        if base_kind(self.env_kind) != f"{agent}-only":
+            raise ValueError(f"a {self.env_kind} learner does not fly the {quote(agent, 20)} alone")
+        if self.communication_delay is not None:
+            raise ValueError(f"this {self.env_kind} learner was trained with the communication channel: "
+                             f"it needs the other robot's observation")
+        core = getattr(env, "unwrapped", env)
+        self._check(self.model.observation_space.shape, core.observation_space(agent).shape)
+        return core
 
     def _base_actor(self, env, history: Optional["ObservationHistory"], sizes: Mapping[str, int]):
         """The base learner's actor on observations of `sizes` (the channel's, when there is one)."""

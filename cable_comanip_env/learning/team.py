@@ -24,7 +24,7 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, Optional, Union
+from typing import Any, Callable, Dict, Mapping, Union
 
 import numpy as np
 import yaml
@@ -35,8 +35,7 @@ from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.policies import TrainedRun, load_run
 from cable_comanip_env.learning.run_format import checkpoint_name, copy_run
 
-__all__ = ["MEMBER_KINDS", "TEAM_FILE", "TEAM_FORMAT", "TrainedTeam", "is_team", "load_team", "make_team",
-           "member_seed"]
+__all__ = ["MEMBER_KINDS", "TEAM_FILE", "TEAM_FORMAT", "TrainedTeam", "is_team", "load_team", "make_team"]
 
 #: The file that makes a directory a team.
 TEAM_FILE = "team.yaml"
@@ -118,25 +117,24 @@ def load_team(path: Union[str, Path]) -> TrainedTeam:
     members = settings.get("members")
     if not isinstance(members, dict) or sorted(members) != sorted(AGENTS):
         raise ConfigError(f"{file}: members must name one run per robot {list(AGENTS)}, got {quote(members, 60)}")
-    runs = {}
-    for agent in AGENTS:
-        run = load_run(_member_path(team, members[agent], agent))
-        if run.env_kind not in MEMBER_KINDS[agent]:
-            raise ConfigError(f"{file}: the {agent} member is a {quote(run.env_kind, 30)} run; a team's {agent} "
-                              f"must be one of {list(MEMBER_KINDS[agent])}")
-        runs[agent] = run
-    algos = {run.algo for run in runs.values()}
-    if len(algos) != 1:
-        raise ConfigError(f"{file}: the members were trained with different algorithms {sorted(algos)}")
+    runs = {agent: load_run(_member_path(team, members[agent], agent)) for agent in AGENTS}
+    _check_members(runs, str(file))
     return TrainedTeam(team, runs, settings)
 
 
-def _check_member(path: Path, agent: str) -> TrainedRun:
-    run = load_run(path)
-    if run.env_kind not in MEMBER_KINDS[agent]:
-        raise ValueError(f"{path} is a {run.env_kind} run; the team's {agent} must be one of "
-                         f"{list(MEMBER_KINDS[agent])}")
-    return run
+def _check_members(runs: Mapping[str, TrainedRun], where: str) -> None:
+    """Each robot's run is a learner of that robot, and both used one algorithm.
+
+    Raises:
+        ConfigError: a member of the wrong learner kind, or two algorithms.
+    """
+    for agent, run in runs.items():
+        if run.env_kind not in MEMBER_KINDS[agent]:
+            raise ConfigError(f"{where}: the {agent} member ({run.path}) is a {quote(run.env_kind, 30)} run; a "
+                              f"team's {agent} must be one of {list(MEMBER_KINDS[agent])}")
+    algos = {run.algo for run in runs.values()}
+    if len(algos) != 1:
+        raise ConfigError(f"{where}: the members were trained with different algorithms {sorted(algos)}")
 
 
 def make_team(master: Union[str, Path], slave: Union[str, Path], out: Union[str, Path]) -> TrainedTeam:
@@ -153,10 +151,8 @@ def make_team(master: Union[str, Path], slave: Union[str, Path], out: Union[str,
     if out.exists():
         raise FileExistsError(f"{out} exists; choose a new team directory")
     sources = {"master": Path(master), "slave": Path(slave)}
-    loaded = {agent: _check_member(path, agent) for agent, path in sources.items()}
-    if len({run.algo for run in loaded.values()}) != 1:
-        algos = sorted(run.algo for run in loaded.values())
-        raise ValueError(f"the members were trained with different algorithms {algos}")
+    loaded = {agent: load_run(path) for agent, path in sources.items()}
+    _check_members(loaded, f"team {out}")
     try:
         out.mkdir(parents=True)
         for agent, source in sources.items():
@@ -173,11 +169,4 @@ def make_team(master: Union[str, Path], slave: Union[str, Path], out: Union[str,
         shutil.rmtree(out, ignore_errors=True)  # a half-written team is worse than none
         raise
     return load_team(out)
-
-
-def member_seed(team: TrainedTeam) -> Optional[int]:
-    """The team's training seed when both members share one (their runs' ``seed``), else None."""
-    seeds = {run.settings.get("seed") for run in team.members.values()}
-    seed = seeds.pop() if len(seeds) == 1 else None
-    return seed if isinstance(seed, int) else None
 

@@ -335,9 +335,16 @@ def _add_team(commands) -> None:
     parser.set_defaults(run=_team)
 
 
+def _train_extra_missing(command: str, why: str = "") -> bool:
+    """True (after saying so on stderr, with how to install it) when Stable-Baselines3 is missing."""
+    if importlib.util.find_spec("stable_baselines3") is not None:
+        return False
+    print(f"{PROG} {command}: {why}{TRAIN_HINT}", file=sys.stderr)
+    return True
+
+
 def _team(args: argparse.Namespace) -> int:
-    if importlib.util.find_spec("stable_baselines3") is None:
-        print(f"{PROG} team: loading trained runs needs Stable-Baselines3: {TRAIN_HINT}", file=sys.stderr)
+    if _train_extra_missing("team", "loading trained runs needs Stable-Baselines3: "):
         return 1
     from cable_comanip_env.learning.team import make_team  # needs stable_baselines3 and torch (the train extra)
 
@@ -492,8 +499,7 @@ def _copies_and_threads(text: str) -> tuple:
 
 
 def _train(args: argparse.Namespace) -> int:
-    if importlib.util.find_spec("stable_baselines3") is None:
-        print(f"{PROG} train: {TRAIN_HINT}", file=sys.stderr)
+    if _train_extra_missing("train"):
         return 1
     overrides = parse_set(args.overrides)
     check_output_dir(args.out, "--out")
@@ -518,8 +524,7 @@ def _compare(args: argparse.Namespace) -> int:
     with torch_threads(args.threads):  # before any model is loaded, as train does
         contenders = [baseline_contender()] if args.baseline else []
         if args.runs or args.pretrained:
-            if importlib.util.find_spec("stable_baselines3") is None:
-                print(f"{PROG} compare: loading trained runs needs Stable-Baselines3: {TRAIN_HINT}", file=sys.stderr)
+            if _train_extra_missing("compare", "loading trained runs needs Stable-Baselines3: "):
                 return 1
             # These need stable_baselines3 and torch, an optional extra.
             from cable_comanip_env.learning.policies import load_run

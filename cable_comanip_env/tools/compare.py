@@ -273,9 +273,8 @@ def learned_contender(run: Any, label: Optional[str] = None) -> Contender:
     if flags is not None and isinstance(hyperparams, dict) and hyperparams.get("communication_delay") is not None:
         flags = replace(flags, communication_less=False)  # trained with the opt-in channel
     partner = run.settings.get("partner") if isinstance(run.settings, dict) else None
-    if flags is not None and isinstance(partner, dict):  # a learned partner flies the other robot, not the baseline
-        residual = str(info.learner if info else "").startswith("residual-") or \
-            str(partner.get("learner", "")).startswith("residual-")
+    if info is not None and flags is not None and isinstance(partner, dict):  # a learned partner, not the baseline
+        residual = any(str(kind).startswith("residual-") for kind in (info.learner, partner.get("learner")))
         flags = replace(flags, baseline_role="residual" if residual else "none")
     return Contender(run.label if label is None else label, run.policy_factory, source=str(run.path), flags=flags,
                      run=info)
