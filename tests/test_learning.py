@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import pickle
 import shutil
 from pathlib import Path
@@ -39,6 +40,9 @@ from cable_comanip_env.learning.learner_envs import make_parallel_env, make_vec_
 from cable_comanip_env.learning.normalization import NormalizationStats  # noqa: E402
 from cable_comanip_env.learning.policies import LearnedPolicy, load_run  # noqa: E402
 from cable_comanip_env.learning.pretrained import pretrained_runs  # noqa: E402
+from cable_comanip_env.learning.run_format import best_validation, load_state_dict, selection_key  # noqa: E402
+from cable_comanip_env.learning.run_format import copy_run as copy_run_files  # noqa: E402
+from cable_comanip_env.tools.compare import run_info  # noqa: E402
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation  # noqa: E402
 from cable_comanip_env.learning.train import MAX_TRAINING_SEED, VALIDATION_SEEDS, train  # noqa: E402
 
@@ -319,6 +323,75 @@ def test_train_writes_a_data_only_run_that_reloads_and_acts_as_the_trained_model
     best = load_run(out / "best")  # its train.yaml and config.yaml are the run's
     assert best.env_kind == env_kind and best.settings == run.settings
     assert assert_same_actions(best.policy, best.policy, steps=5) == 5
+
+
+def _weights_and_history(run_dir: Path):
+    state = load_state_dict(run_dir / "policy.pt")
+    normalization = json.loads((run_dir / "normalization.json").read_text())
+    evaluations = json.loads((run_dir / "metadata.json").read_text())["evaluations"]
+    return state, normalization, evaluations
+
+
+@pytest.mark.parametrize("env_kind, n_envs, vec_env", [("slave-only", 2, "dummy"), ("shared", 2, "batched")])
+def test_a_run_is_repeatable_bit_for_bit_from_its_seed(tmp_path, env_kind, n_envs, vec_env):
+    """What makes a shipped run reproducible from its commit: the same seed, settings and code give the
+    same weights, normalisation statistics and validation history to the last bit; another seed does not."""
+    def run(name: str, seed: int):
+        out = tmp_path / name
+        train(env_kind, "ppo", out=out, timesteps=2 * BUDGET * n_envs, seed=seed, overrides=SHORT,
+              hyperparams=tiny_hyperparams("ppo", env_kind), progress=False, eval_freq=BUDGET * n_envs,
+              eval_episodes=1, n_envs=n_envs, vec_env=vec_env, log=lambda line: None)
+        return _weights_and_history(out)
+
+    first, again, other = run("first", 4), run("again", 4), run("other", 5)
+    assert first[0].keys() == again[0].keys()
+    for name, tensor in first[0].items():
+        assert torch.equal(tensor, again[0][name]), name
+    assert first[1] == again[1] and first[2] == again[2]
+    assert any(not torch.equal(tensor, other[0][name]) for name, tensor in first[0].items())
+
+
+def test_a_copied_best_policy_says_which_validation_chose_it(trained, tmp_path):
+    """Shipping a run's ``best/`` as a run of its own (run_format.copy_run): the copy acts as ``best/``,
+    its metadata names the checkpoint and its validation (the selection training made, replayed), and
+    compare labels and groups it as the ``best`` checkpoint."""
+    result, _ = trained("ppo", "slave-only")
+    copy_run_files(result.run_dir / "best", tmp_path / "shipped-best")
+    copy_run_files(result.run_dir, tmp_path / "shipped-final")
+    best_meta = json.loads((tmp_path / "shipped-best" / "metadata.json").read_text())
+    final_meta = json.loads((tmp_path / "shipped-final" / "metadata.json").read_text())
+    task = SHORT_CONFIG.task
+    chosen = best_validation(result.evaluations, task.success_position_tolerance, task.success_attitude_tolerance)
+    assert best_meta["checkpoint"] == {"name": "best", "copied_from": str(result.run_dir),
+                                       "timesteps": chosen["timesteps"]}
+    assert final_meta["checkpoint"]["name"] == "final" and final_meta["checkpoint"]["timesteps"] == result.timesteps
+    assert {k: v for k, v in best_meta.items() if k != "checkpoint"} == json.loads(
+        (result.run_dir / "metadata.json").read_text())
+    assert assert_same_actions(load_run(result.run_dir / "best").policy, load_run(tmp_path / "shipped-best").policy,
+                               steps=10) == 10
+    settings = load_run(tmp_path / "shipped-best").settings
+    assert run_info(settings, tmp_path / "shipped-best").checkpoint == "best"
+    assert run_info(settings, tmp_path / "shipped-final").checkpoint == "final"
+    assert run_info(settings, tmp_path / "shipped-best").group_key == run_info(settings, result.run_dir / "best").group_key
+    copy_run_files(tmp_path / "shipped-best", tmp_path / "copy-of-copy")  # keeps the first record
+    again = json.loads((tmp_path / "copy-of-copy" / "metadata.json").read_text())
+    assert again["checkpoint"] == best_meta["checkpoint"]
+    with pytest.raises(FileExistsError):
+        copy_run_files(result.run_dir / "best", tmp_path / "shipped-best")
+
+
+def test_the_best_validation_is_the_first_strict_improvement():
+    records = [{"timesteps": 1, "success_rate": 0.0, "median_final_position_error": 0.1,
+                "median_final_attitude_error": float("nan")},
+               {"timesteps": 2, "success_rate": 0.0, "median_final_position_error": 0.1,
+                "median_final_attitude_error": 0.1},
+               {"timesteps": 3, "success_rate": 0.2, "median_final_position_error": 0.5,
+                "median_final_attitude_error": 0.5},
+               {"timesteps": 4, "success_rate": 0.2, "median_final_position_error": 0.5,
+                "median_final_attitude_error": 0.5}]
+    assert best_validation(records, 0.01, 0.02)["timesteps"] == 3
+    assert best_validation([], 0.01, 0.02) is None
+    assert selection_key(records[0], 0.01, 0.02) == (0.0, -math.inf)
 
 
 def test_training_validation_and_held_out_seeds_never_overlap():

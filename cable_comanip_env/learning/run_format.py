@@ -20,12 +20,15 @@ cloudpickled model and the pickled ``VecNormalize``) are recognised by :func:`ru
 
 from __future__ import annotations
 
+import json
+import math
 import pickle
 import shutil
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple, Union
 
 import torch
+import yaml
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 
@@ -63,24 +66,80 @@ def checkpoint_name(source: Union[str, Path]) -> str:
     return "best" if source.name == "best" and not (source / "train.yaml").is_file() else "final"
 
 
+def selection_key(record: Dict[str, Any], position_tolerance: float, attitude_tolerance: float) -> Tuple[float, float]:
+    """How ``best/`` is chosen among a run's validations (larger is better): the success rate,
+    then minus the sum of the median final errors in units of the success tolerances (m, rad);
+    a missing or non-finite error counts as infinitely large."""
+    def error(name: str) -> float:
+        value = record.get(name)
+        return float(value) if isinstance(value, (int, float)) and math.isfinite(value) else math.inf
+
+    errors = (error("median_final_position_error") / position_tolerance
+              + error("median_final_attitude_error") / attitude_tolerance)
+    return float(record["success_rate"]), -errors
+
+
+def best_validation(evaluations: List[Dict[str, Any]], position_tolerance: float,
+                    attitude_tolerance: float) -> Optional[Dict[str, Any]]:
+    """The validation record whose policy ``best/`` holds: the first strict improvement of
+    :func:`selection_key`, as training kept it; None for an empty history."""
+    best, best_key = None, None
+    for record in evaluations:
+        key = selection_key(record, position_tolerance, attitude_tolerance)
+        if best_key is None or key > best_key:
+            best, best_key = record, key
+    return best
+
+
+def _checkpoint_record(run_dir: Path, checkpoint: str, metadata: Dict[str, Any]) -> Dict[str, Any]:
+    """``metadata.json``'s ``checkpoint`` block of a copied run: which policy of `run_dir` it holds."""
+    record: Dict[str, Any] = {"name": checkpoint, "copied_from": str(run_dir)}
+    evaluations = metadata.get("evaluations")
+    if checkpoint == "best" and isinstance(evaluations, list) and evaluations:
+        task = (yaml.safe_load((run_dir / "config.yaml").read_text()) or {}).get("task", {})
+        chosen = best_validation(evaluations, float(task["success_position_tolerance"]),
+                                 float(task["success_attitude_tolerance"]))
+        if chosen is not None:
+            record["timesteps"] = int(chosen["timesteps"])
+    elif checkpoint == "final" and isinstance(metadata.get("timesteps"), int):
+        record["timesteps"] = metadata["timesteps"]
+    return record
+
+
 def copy_run(source: Union[str, Path], target: Union[str, Path]) -> None:
     """Copy the data-only run `source` (a run directory, or its ``best/``) into the new directory
     `target` as a complete run: the weights of `source`, the description files of its run, and the
     run's trained partner (``partner/``) if it has one.
 
+    The copy's ``metadata.json`` gains a ``checkpoint`` block saying which policy it holds:
+    ``name`` (``final`` or ``best``), ``copied_from`` (the run directory) and ``timesteps`` (when the
+    policy was saved; for ``best/``, the validation :func:`best_validation` picks). A copy of a
+    copy keeps the first block.
+
     Raises:
         FileExistsError: `target` exists. FileNotFoundError: a file the run needs is missing.
     """
     source, target = Path(source), Path(target)
-    run_dir = source.parent if checkpoint_name(source) == "best" else source
+    checkpoint = checkpoint_name(source)
+    run_dir = source.parent if checkpoint == "best" else source
     if not (source / POLICY_FILE).is_file():
         raise FileNotFoundError(f"{source} is not a data-only run directory: {POLICY_FILE} is missing")
+    missing = [name for name in RUN_FILES if not (run_dir / name).is_file()]
+    if missing:
+        raise FileNotFoundError(f"{run_dir} is not a complete run directory: {', '.join(missing)} missing")
+    metadata = json.loads((run_dir / "metadata.json").read_text())
+    if not isinstance(metadata, dict):
+        raise ValueError(f"{run_dir / 'metadata.json'}: expected a JSON object")
+    if "checkpoint" not in metadata:
+        metadata["checkpoint"] = _checkpoint_record(run_dir, checkpoint, metadata)
     target.mkdir(parents=True)
     for name in (POLICY_FILE, NORMALIZATION_FILE):
         if (source / name).is_file():
             shutil.copy2(source / name, target / name)
     for name in RUN_FILES:
-        shutil.copy2(run_dir / name, target / name)
+        if name != "metadata.json":
+            shutil.copy2(run_dir / name, target / name)
+    (target / "metadata.json").write_text(json.dumps(metadata, indent=2) + "\n")
     if (run_dir / PARTNER_DIR).is_dir():
         shutil.copytree(run_dir / PARTNER_DIR, target / PARTNER_DIR)
 

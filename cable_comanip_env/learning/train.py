@@ -63,7 +63,7 @@ from cable_comanip_env.learning.learner_envs import (
 from cable_comanip_env.learning.policies import LearnedPolicy, check_partner, load_run
 from cable_comanip_env.learning.provenance import git_commit, package_versions
 from cable_comanip_env.learning.run_format import (PARTNER_DIR, PICKLE_FILES, POLICY_FILE, RUN_FORMAT, checkpoint_name,
-                                                   copy_run, save_policy)
+                                                   copy_run, save_policy, selection_key)
 
 __all__ = ["MAX_TRAINING_SEED", "VALIDATION_SEEDS", "TrainResult", "git_commit", "make_learner_env",
            "make_parallel_env", "make_vec_env", "package_versions", "save_model", "train"]
@@ -122,9 +122,7 @@ class PeriodicEvaluation(BaseCallback):
             self.logger.record(f"eval/{name}", record[name])
         # Best: the highest success rate, then the smallest median errors in units of the tolerances.
         task = self.env.config.task
-        errors = (_finite_or(record["median_final_position_error"], math.inf) / task.success_position_tolerance
-                  + _finite_or(record["median_final_attitude_error"], math.inf) / task.success_attitude_tolerance)
-        key = (float(record["success_rate"]), -errors)
+        key = selection_key(record, task.success_position_tolerance, task.success_attitude_tolerance)
         improved = self.best_key is None or key > self.best_key
         if improved:
             self.best_key = key
@@ -134,10 +132,6 @@ class PeriodicEvaluation(BaseCallback):
                  f"{math.degrees(record['median_final_attitude_error']):.2f} deg, "
                  f"{record['terminated']} terminated{' (best so far)' if improved else ''}")
         return record
-
-
-def _finite_or(value: float, default: float) -> float:
-    return value if math.isfinite(value) else default
 
 
 # ---------------------------------------------------------------------------- saving

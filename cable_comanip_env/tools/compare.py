@@ -205,8 +205,9 @@ def run_info(settings: Mapping[str, Any], path: Union[str, Path, None] = None) -
     Args:
         settings: the run's ``train.yaml`` (``env``, ``algo``, ``seed``, budget, scenario,
             overrides, hyperparameters).
-        path: the run directory; a ``best/`` directory (one whose parent holds ``train.yaml``)
-            is the ``best`` checkpoint.
+        path: the run directory; a ``best/`` directory (one whose parent holds ``train.yaml``),
+            or a copy of one (its ``metadata.json`` says ``checkpoint: {name: best}``, as
+            :func:`~cable_comanip_env.learning.run_format.copy_run` writes), is the ``best`` checkpoint.
     """
     learner, algo = settings.get("env"), settings.get("algo")
     if not isinstance(learner, str) or not isinstance(algo, str):
@@ -217,11 +218,23 @@ def run_info(settings: Mapping[str, Any], path: Union[str, Path, None] = None) -
         folder = Path(path)
         if folder.name == "best" and (folder.parent / "train.yaml").is_file():
             checkpoint = "best"
+        elif _copied_checkpoint(folder) == "best":
+            checkpoint = "best"
     identity = {k: v for k, v in settings.items() if k not in _NOT_THE_LEARNER}
     if isinstance(identity.get("partner"), dict):  # which partner learner, not which of its seeds or paths
         identity["partner"] = {k: identity["partner"].get(k) for k in ("learner", "checkpoint")}
     key = json.dumps({"settings": jsonable(identity), "checkpoint": checkpoint}, sort_keys=True)
     return RunInfo(learner, algo, int(seed) if isinstance(seed, int) else None, key, checkpoint)
+
+
+def _copied_checkpoint(folder: Path) -> Optional[str]:
+    """The ``checkpoint.name`` a copied run's ``metadata.json`` records, if any (None when unreadable)."""
+    try:
+        block = json.loads((folder / "metadata.json").read_text()).get("checkpoint")
+    except (OSError, ValueError, AttributeError):
+        return None
+    name = block.get("name") if isinstance(block, dict) else None
+    return name if name in ("best", "final") else None
 
 
 # ---------------------------------------------------------------------------- data
