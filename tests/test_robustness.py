@@ -243,11 +243,11 @@ def test_cli_robustness_with_a_shipped_run(tmp_path, capsys):
     assert cli.main(argv) == 0
     out = capsys.readouterr().out
     assert "robustness on paper_regulation -- 2 seeds 10000-10001" in out and "8 episodes in" in out
-    assert "quadrotor" in out and "ppo slave-only (ppo-slave-only)" in out
+    assert "quadrotor" in out and "ppo slave-only (ppo-slave-only-s2)" in out
     data = json.loads(out_json.read_text())
     assert [v["name"] for v in data["variants"]] == ["nominal", "quadrotor"] and data["torch_threads"] == 1
     learned = data["contenders"][1]
     assert learned["partner_baseline"] is True and learned["run"]["learner"] == "slave-only"
-    assert set(data["variants"][1]["results"]) == {"admittance", "ppo slave-only (ppo-slave-only)"}
+    assert set(data["variants"][1]["results"]) == {"admittance", "ppo slave-only (ppo-slave-only-s2)"}
     text = markdown.read_text()
     assert "| `quadrotor` |" in text and text.count("| `") == 2

@@ -1,11 +1,11 @@
 env: slave-only
 algo: ppo
-seed: 0
+seed: 2
 timesteps: 2000000
 scenario: paper_regulation
 overrides: {}
 n_envs: 8
-hyperparams_file: /work/main/configs/hyperparams/ppo.yaml
+hyperparams_file: /tmp/wt-s3/configs/hyperparams/ppo.yaml
 hyperparams:
   n_envs: 8
   n_timesteps: 2000000

@@ -7,6 +7,7 @@ load:
   anchor_offset: 0.433
   angular_damping: 0.01
   radius: 0.02
+  anchors: null
 cables:
   master:
     stiffness: 20.0
@@ -136,8 +137,59 @@ task:
     position: 0.0
     velocity: 0.0
     force: 0.0
+  start_position: null
+  start_rpy: null
+  transport_duration: 0.0
+  reference_feedforward: none
 reward:
   position: 1.0
   attitude: 1.0
   effort: 0.01
+  action_rate: 0.0
+  tension_band: 0.0
+  storage: 0.0
   mode: team
+  tension_band_limits:
+  - 0.5
+  - null
+robot_model: double_integrator
+controller:
+  load:
+    mass: null
+    anchors: null
+  cables:
+    master:
+      stiffness: null
+      rest_length: null
+    slave:
+      stiffness: null
+      rest_length: null
+  robots:
+    master:
+      mass: null
+    slave:
+      mass: null
+disturbances:
+  load_force:
+  - 0.0
+  - 0.0
+  - 0.0
+  load_torque:
+  - 0.0
+  - 0.0
+  - 0.0
+  gust_rate: 0.0
+  gust_force: 0.0
+  gust_duration: 0.5
+  force_bias:
+  - 0.0
+  - 0.0
+  - 0.0
+  force_bias_std: 0.0
+  force_delay: 0.0
+  observation_delay: 0.0
+  actuation_lag: 0.0
+randomization:
+  load_mass: 0.0
+  anchors: 0.0
+  stiffness: 0.0
