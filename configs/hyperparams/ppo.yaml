@@ -79,10 +79,11 @@ residual-master-only:
 # Centralized training, decentralized execution (cable_comanip_env.learning.centralized_critic): the
 # shared learner's actor (each robot's own padded observation + id) with a critic that also sees
 # state() (39 numbers). Every number but the budget is the shared entry's, so that a comparison with the
-# shipped ppo-shared isolates what the centralized critic does: 4 copies x 256 steps, 10 epochs, lr 1e-4
+# shared learner's runs isolates what the centralized critic does: 4 copies x 256 steps, 10 epochs, lr 1e-4
 # (the faster 32-64-copy layouts trained the shared learner worse, see there). The budget is cut from
-# 6M to 4.5M agent-steps to fit a 25-minute run on the shared 2-core machine (the shared entry's 6M took
-# 29.5 min); the shipped ppo-shared's validation history at 4.5M is the like-for-like reference.
+# 6M to 4.5M agent-steps to fit a 25-minute run on the shared 2-core machine (the shared entry's 6M then
+# took 29.5 min; 19 min with the step kernel); the shared runs' validation histories at 4.5M are the
+# like-for-like reference.
 mappo:
   <<: *default
   n_envs: 4
