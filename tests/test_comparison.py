@@ -251,6 +251,33 @@ def test_plot_writes_a_png(comparison, tmp_path, monkeypatch):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
 
 
+def test_plot_draws_one_curve_per_table_row(comparison, tmp_path, monkeypatch):
+    """A learner's runs across training seeds are one curve over all their episodes; the rest one each."""
+    from types import SimpleNamespace
+
+    from cable_comanip_env.tools.plots import comparison_series
+
+    first = comparison.contenders[0]
+    runs = [SimpleNamespace(label=f"run {i}", episodes=list(first.episodes)) for i in range(3)]
+    other = SimpleNamespace(label="other", episodes=list(first.episodes[:1]))
+    empty = SimpleNamespace(label="no episodes", episodes=[])
+    grouped = SimpleNamespace(scenario="paper_regulation", internal_force=1.5, seeds=comparison.seeds,
+                              position_tolerance=0.02, attitude_tolerance=0.087,
+                              contenders=[other, runs[0], empty, runs[1], runs[2]],
+                              groups=[SimpleNamespace(label="ppo shared", members=runs)])
+    series = comparison_series(grouped)
+    assert [label for label, _ in series] == ["other", "ppo shared (3 runs)"]
+    assert len(series[1][1]) == 3 * len(first.episodes)
+    assert [label for label, _ in comparison_series(comparison)] == comparison.labels  # no groups: one each
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    pytest.importorskip("matplotlib")
+    many = SimpleNamespace(**{**vars(grouped), "contenders": [SimpleNamespace(label=f"c{i}", episodes=first.episodes)
+                                                              for i in range(12)], "groups": []})
+    for name, target in (("grouped.png", grouped), ("many.png", many)):
+        path = plot_comparison(target, tmp_path / name)
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_plot_without_matplotlib_says_how_to_install_it(monkeypatch, tmp_path):
     for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
         monkeypatch.delitem(sys.modules, name)

@@ -33,6 +33,11 @@ class _Contender(Protocol):
     episodes: List[EpisodeResult]
 
 
+class _Group(Protocol):
+    label: str
+    members: List[Any]  # _Contender
+
+
 class _Comparison(Protocol):
     scenario: str
     internal_force: float
@@ -87,8 +92,9 @@ def _log_values(values: np.ndarray) -> np.ndarray:
 
 
 def _finish(figure: Any, axes: Any, tolerances: Sequence[Tuple[float, float]], title: str,
-            path: Union[str, Path]) -> Path:
-    """Tolerance lines ((position [m], attitude [rad]) per column), labels, grid, title; save to
+            path: Union[str, Path], legend_outside: bool = False) -> Path:
+    """Tolerance lines ((position [m], attitude [rad]) per column), labels, grid, title, the legend
+    (right of the axes with `legend_outside`, where many curves would hide the data); save to
     `path` and close the figure."""
     plt = pyplot()
     for top, bottom, (position_tolerance, attitude_tolerance) in zip(axes[0], axes[1], tolerances):
@@ -99,7 +105,10 @@ def _finish(figure: Any, axes: Any, tolerances: Sequence[Tuple[float, float]], t
         bottom.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("load position error [m]")
     axes[1][0].set_ylabel("load attitude error [deg]")
-    axes[0][-1].legend(fontsize="small", loc="best")
+    if legend_outside:
+        axes[0][-1].legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    else:
+        axes[0][-1].legend(fontsize="small", loc="best")
     figure.suptitle(title)
     figure.tight_layout()
     out = Path(path)
@@ -150,12 +159,32 @@ def _stacked(episodes: Sequence[EpisodeResult], name: str) -> np.ndarray:
     return np.vstack(rows)
 
 
+def comparison_series(comparison: _Comparison) -> List[Tuple[str, List[EpisodeResult]]]:
+    """The curves of :func:`plot_comparison`: (legend label, episodes) per contender in no group,
+    in contender order, and one per group of runs (a learner trained with several seeds: all its
+    runs' episodes pooled, labelled with the number of runs) where its first run stands."""
+    groups = list(getattr(comparison, "groups", None) or [])
+    first_member = {id(g.members[0]): g for g in groups if g.members}
+    grouped = {id(m) for g in groups for m in g.members}
+    series: List[Tuple[str, List[EpisodeResult]]] = []
+    for contender in comparison.contenders:
+        if id(contender) in first_member:
+            group = first_member[id(contender)]
+            episodes = [e for member in group.members for e in member.episodes]
+            series.append((f"{group.label} ({len(group.members)} runs)", episodes))
+        elif id(contender) not in grouped:
+            series.append((contender.label, list(contender.episodes)))
+    return [(label, episodes) for label, episodes in series if episodes]
+
+
 def plot_comparison(comparison: _Comparison, path: Union[str, Path], title: Optional[str] = None) -> Path:
     """Position and attitude error over time, per contender, saved as an image.
 
-    Two panels (log y): load position error [m] and attitude error [deg]. Per contender the
-    median over its episodes, with the 10-90 % band shaded; an episode that was terminated
-    early holds its last value (so it still counts); the success tolerances are dashed.
+    Two panels (log y): load position error [m] and attitude error [deg]. Per curve the median
+    over its episodes, with the 10-90 % band shaded; an episode that was terminated early holds
+    its last value (so it still counts); the success tolerances are dashed. The runs of one
+    learner trained with several seeds (the comparison's groups) are one curve over all their
+    episodes (:func:`comparison_series`), so the figure has as many curves as the tables have rows.
 
     Args:
         comparison: from :func:`cable_comanip_env.tools.compare.compare`.
@@ -167,21 +196,23 @@ def plot_comparison(comparison: _Comparison, path: Union[str, Path], title: Opti
         ValueError: the comparison holds no episodes.
     """
     plt = pyplot()
-    results = [r for r in comparison.contenders if r.episodes]
-    if not results:
+    series = comparison_series(comparison)
+    if not series:
         raise ValueError("plot_comparison needs at least one contender with episodes")
-    figure, axes = plt.subplots(2, 1, figsize=(8.0, 6.5), sharex=True, squeeze=False)
+    figure, axes = plt.subplots(2, 1, figsize=(8.0 if len(series) <= 4 else 11.0, 6.5), sharex=True,
+                                squeeze=False)
     top, bottom = axes[0, 0], axes[1, 0]
-    for index, result in enumerate(results):
-        color = f"C{index % 10}"
-        time = max(result.episodes, key=lambda e: len(e.trace.time)).trace.time
+    palette = "tab10" if len(series) <= 10 else "tab20"
+    colors = plt.get_cmap(palette).colors
+    for index, (label, episodes) in enumerate(series):
+        color = colors[index % len(colors)]
+        time = max(episodes, key=lambda e: len(e.trace.time)).trace.time
         for axis, name, scale in ((top, "position_error", 1.0), (bottom, "attitude_error", 180.0 / math.pi)):
-            median, low, high = (_log_values(v * scale)
-                                 for v in nan_percentile_bands(_stacked(result.episodes, name)))
-            axis.semilogy(time, median, color=color, lw=1.4, label=f"{result.label} (median)")
-            axis.fill_between(time, low, high, color=color, alpha=0.2, lw=0)
+            median, low, high = (_log_values(v * scale) for v in nan_percentile_bands(_stacked(episodes, name)))
+            axis.semilogy(time, median, color=color, lw=1.4, label=f"{label} (median)")
+            axis.fill_between(time, low, high, color=color, alpha=0.15 if len(series) > 4 else 0.2, lw=0)
     top.plot([], [], color="k", ls="--", lw=0.8, label="success tolerance")  # legend entry of the dashed lines
     default = (f"{comparison.scenario}, t_L = {force_text(comparison.internal_force)} N, "
                f"{len(comparison.seeds)} seeds: median and 10-90 % band")
     return _finish(figure, axes, [(comparison.position_tolerance, comparison.attitude_tolerance)], title or default,
-                   path)
+                   path, legend_outside=len(series) > 4)
