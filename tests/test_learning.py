@@ -372,7 +372,8 @@ def test_a_copied_best_policy_says_which_validation_chose_it(trained, tmp_path):
     settings = load_run(tmp_path / "shipped-best").settings
     assert run_info(settings, tmp_path / "shipped-best").checkpoint == "best"
     assert run_info(settings, tmp_path / "shipped-final").checkpoint == "final"
-    assert run_info(settings, tmp_path / "shipped-best").group_key == run_info(settings, result.run_dir / "best").group_key
+    same_key = run_info(settings, result.run_dir / "best").group_key
+    assert run_info(settings, tmp_path / "shipped-best").group_key == same_key
     copy_run_files(tmp_path / "shipped-best", tmp_path / "copy-of-copy")  # keeps the first record
     again = json.loads((tmp_path / "copy-of-copy" / "metadata.json").read_text())
     assert again["checkpoint"] == best_meta["checkpoint"]
