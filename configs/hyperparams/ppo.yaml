@@ -42,9 +42,10 @@ centralized:
 # SB3 counts agent-steps here: two per env step (both robots act). Trials on this learner
 # oscillated and, at the default learning rate, collapsed late (see docs/learning.md), hence the lower
 # learning rate. Faster layouts on the batched env (issue 9: 32-64 copies, fewer epochs; 2.96x and 3.21x
-# this entry's env-steps/s in `learn` measured side by side, 2.91x and 2.97x with the step kernel) trained
-# worse at this budget (held-out attitude 9-53 deg against 6.7 deg), so the 4 copies x 256 steps stay:
-# docs/benchmarks.md.
+# this entry's env-steps/s in `learn` measured side by side, 2.91x and 2.97x with the step kernel; 3.31x
+# the entry before issue 9) trained worse at this budget (three seeds each, validation-best on the held-out
+# starts: success 0.32 and 10.8 deg against this entry's 0.57 and 4.9 deg), so the 4 copies x 256 steps
+# stay: docs/benchmarks.md.
 shared:
   <<: *default
   n_envs: 4
