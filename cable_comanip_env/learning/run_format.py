@@ -28,10 +28,10 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple, Union
 
 import torch
-import yaml
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 
+from cable_comanip_env.core.config import load_config
 from cable_comanip_env.core.params import ConfigError
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.algorithms import algorithm_class
@@ -96,9 +96,8 @@ def _checkpoint_record(run_dir: Path, checkpoint: str, metadata: Dict[str, Any])
     record: Dict[str, Any] = {"name": checkpoint, "copied_from": str(run_dir)}
     evaluations = metadata.get("evaluations")
     if checkpoint == "best" and isinstance(evaluations, list) and evaluations:
-        task = (yaml.safe_load((run_dir / "config.yaml").read_text()) or {}).get("task", {})
-        chosen = best_validation(evaluations, float(task["success_position_tolerance"]),
-                                 float(task["success_attitude_tolerance"]))
+        task = load_config(run_dir / "config.yaml").task  # the tolerances the run was validated with
+        chosen = best_validation(evaluations, task.success_position_tolerance, task.success_attitude_tolerance)
         if chosen is not None:
             record["timesteps"] = int(chosen["timesteps"])
     elif checkpoint == "final" and isinstance(metadata.get("timesteps"), int):
