@@ -35,7 +35,7 @@ class _Contender(Protocol):
 
 class _Group(Protocol):
     label: str
-    members: List[Any]  # _Contender
+    members: List[_Contender]
 
 
 class _Comparison(Protocol):
@@ -47,6 +47,9 @@ class _Comparison(Protocol):
 
     @property
     def contenders(self) -> Sequence[_Contender]: ...
+
+    @property
+    def groups(self) -> Sequence[_Group]: ...
 
 MATPLOTLIB_HINT = 'plotting needs matplotlib: pip install "cable-comanip-env[eval]"'
 _LOG_FLOOR = 1e-6  # errors are plotted on a log axis; an exact zero would vanish from it
@@ -163,9 +166,8 @@ def comparison_series(comparison: _Comparison) -> List[Tuple[str, List[EpisodeRe
     """The curves of :func:`plot_comparison`: (legend label, episodes) per contender in no group,
     in contender order, and one per group of runs (a learner trained with several seeds: all its
     runs' episodes pooled, labelled with the number of runs) where its first run stands."""
-    groups = list(getattr(comparison, "groups", None) or [])
-    first_member = {id(g.members[0]): g for g in groups if g.members}
-    grouped = {id(m) for g in groups for m in g.members}
+    first_member = {id(g.members[0]): g for g in comparison.groups if g.members}
+    grouped = {id(m) for g in comparison.groups for m in g.members}
     series: List[Tuple[str, List[EpisodeResult]]] = []
     for contender in comparison.contenders:
         if id(contender) in first_member:
