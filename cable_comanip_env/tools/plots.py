@@ -35,7 +35,9 @@ class _Contender(Protocol):
 
 class _Group(Protocol):
     label: str
-    members: List[_Contender]
+
+    @property
+    def members(self) -> Sequence[_Contender]: ...
 
 
 class _Comparison(Protocol):
