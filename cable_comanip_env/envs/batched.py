@@ -74,7 +74,7 @@ def batched_env(num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Op
     Args:
         num_envs: copies (1 to 65,536).
         scenario: a shipped scenario name, a YAML path or an ``EnvConfig``.
-        num_threads: MuJoCo's threads for the batch (default: one per 32 copies, at most the CPUs
+        num_threads: MuJoCo's threads for the batch (default: one per 4 copies, at most the CPUs
             this process may use).
         **overrides: config overrides as for ``parallel_env`` (``internal_force=0``), plus
             ``observation_format`` (``"local"`` or ``"shared"``) and ``max_cycles``.

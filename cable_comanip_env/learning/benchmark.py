@@ -87,7 +87,7 @@ def bench_learner(env_kind: str, algo: str, timesteps: int, seed: int = 0, threa
         n_steps, batch_size, n_epochs: override the entry's (PPO) rollout length, minibatch size
             (SB3 timesteps) and epochs per update.
         hyperparams_file: the hyperparameter file (default: the shipped one).
-        mujoco_threads: MuJoCo's threads of a batched env (default: the batched env's, one per 32
+        mujoco_threads: MuJoCo's threads of a batched env (default: the batched env's, one per 4
             copies, at most the CPUs: what ``cable-comanip train`` uses).
 
     Returns:
@@ -218,7 +218,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         help="PPO minibatch size in SB3 timesteps (default: the entry's)")
     parser.add_argument("--n-epochs", type=_positive, default=None, help="PPO epochs per update (default: the entry's)")
     parser.add_argument("--mujoco-threads", type=_positive, default=None,
-                        help="MuJoCo threads of the candidate's batched env (default: one per 32 copies, at most the "
+                        help="MuJoCo threads of the candidate's batched env (default: one per 4 copies, at most the "
                              "CPUs, as `cable-comanip train`)")
     parser.add_argument("--against-shipped", action="store_true",
                         help="also time the shipped entry as `cable-comanip train` runs it, alternating with the "

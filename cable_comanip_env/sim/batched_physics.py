@@ -50,13 +50,14 @@ class BatchReadouts(NamedTuple):
 
 
 def default_threads(num_envs: int) -> int:
-    """The batch's threads when the caller gives none: one per 32 copies (fewer copies per thread
-    cost more in synchronisation than they save), at most the CPUs this process may use."""
+    """The batch's threads when the caller gives none: one per 4 copies, at most the CPUs this process
+    may use. Measured on a 2-core machine (random actions, physics only): two threads step 4 copies
+    in 18 µs per copy against 30 µs on one, 32 copies in 16 µs against 30 µs."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # not on Linux
         cpus = os.cpu_count() or 1
-    return max(1, min(cpus, num_envs // 32))
+    return max(1, min(cpus, num_envs // 4))
 
 
 class BatchedPhysics:
