@@ -12,6 +12,7 @@ that and far below any physical difference).
 from __future__ import annotations
 
 import math
+import os
 
 import mujoco
 import numpy as np
@@ -20,6 +21,7 @@ import pytest
 import cable_comanip_env
 from cable_comanip_env.envs.batched import BatchedCableEnv
 from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.sim.batched_physics import default_threads
 from cable_comanip_env.task.step_kernel import PURE_PYTHON_VARIABLE, kernel_support
 
 AGENTS = ("master", "slave")
@@ -135,6 +137,14 @@ def test_threads_do_not_change_results():
         np.testing.assert_array_equal(outputs[0][0][agent], outputs[1][0][agent])
         np.testing.assert_array_equal(outputs[0][1][agent], outputs[1][1][agent])
     np.testing.assert_array_equal(outputs[0][2], outputs[1][2])
+
+
+def test_default_threads_are_one_per_4_copies_at_most_the_cpus(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert [default_threads(n) for n in (1, 3, 4, 7, 8, 32, 1024)] == [1, 1, 1, 1, 2, 2, 2]
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(16)), raising=False)
+    assert [default_threads(n) for n in (8, 32, 64, 1024)] == [2, 8, 16, 16]
+    assert cable_comanip_env.batched_env(32).num_threads == 8
 
 
 def test_state_is_each_copys_single_env_state():

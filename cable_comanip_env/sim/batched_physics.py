@@ -51,8 +51,8 @@ class BatchReadouts(NamedTuple):
 
 def default_threads(num_envs: int) -> int:
     """The batch's threads when the caller gives none: one per 4 copies, at most the CPUs this process
-    may use. Measured on a 2-core machine (random actions, physics only): two threads step 4 copies
-    in 18 µs per copy against 30 µs on one, 32 copies in 16 µs against 30 µs."""
+    may use. Measured on a 2-core machine (random actions, physics only): two threads step 8 copies
+    in 20 µs per copy against 30 µs on one, 32 copies in 16 µs against 30 µs."""
     try:
         cpus = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # not on Linux
