@@ -1,0 +1,28 @@
+# Issue 9 goal 5 candidate X4 for the `shared` PPO entry (not shipped; trained from a committed tree to
+# compare its quality with the shipped ppo-shared runs). The shipped entry's update frequency (2,048
+# agent-steps per update) from 32 batched copies x n_steps 32, each update 10 full-batch gradient steps
+# (minibatch 2,048, 10 epochs; compute-bound: 2.6 us per sample against 4.6 us at 512), learning rate
+# 4.0e-4 (the shipped entry: 40 steps of 512 at 1e-4 per update).
+shared:
+  n_envs: 32
+  n_timesteps: 6.0e+6
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
+  policy: MlpPolicy
+  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -3.0}
+  n_steps: 32
+  batch_size: 2048
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.98
+  learning_rate: 4.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  env_kwargs: {}
+  reward:
+    weighted_terms: {position: 5.0, attitude: 1.0, effort: 0.01}
+    potential_shaping: {scale: 1.0}
+    alive_bonus: {bonus: 10.0}
+    success_bonus: {bonus: 5.0}
+    termination_penalty: {penalty: 100.0}
+  eval: {freq: 200000, episodes: 5}
