@@ -41,11 +41,11 @@ centralized:
 
 # SB3 counts agent-steps here: two per env step (both robots act). Trials on this learner
 # oscillated and, at the default learning rate, collapsed late (see docs/learning.md), hence the lower
-# learning rate. Faster layouts on the batched env (issue 9: 32-64 copies, fewer epochs; 2.96x and 3.21x
-# this entry's env-steps/s in `learn` measured side by side, 2.91x and 2.97x with the step kernel; 3.31x
-# the entry before issue 9) trained worse at this budget (three seeds each, validation-best on the held-out
-# starts: success 0.32 and 10.8 deg against this entry's 0.57 and 4.9 deg), so the 4 copies x 256 steps
-# stay: docs/benchmarks.md.
+# learning rate. Faster layouts on the batched env (issue 9: 32-64 copies, fewer epochs or larger
+# minibatches; 3.1-4.0x the env-steps/s in `learn` of this entry before issue 9, measured side by side)
+# trained worse at this budget: 11 seeds of three 32-copy layouts, validation-best on the held-out
+# starts, succeeded on 0.32-0.40 on average against this entry's three seeds' 0.57, seven of them
+# settling into a steady offset. So the 4 copies x 256 steps stay: docs/benchmarks.md.
 shared:
   <<: *default
   n_envs: 4
