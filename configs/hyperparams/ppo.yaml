@@ -44,8 +44,8 @@ centralized:
 # learning rate. Faster layouts on the batched env (issue 9: 32-64 copies, fewer epochs or larger
 # minibatches; 3.1-4.0x the env-steps/s in `learn` of this entry before issue 9, measured side by side)
 # trained worse at this budget: 11 seeds of three 32-copy layouts, validation-best on the held-out
-# starts, succeeded on 0.32-0.40 on average against this entry's three seeds' 0.57, seven of them
-# settling into a steady offset. So the 4 copies x 256 steps stay: docs/benchmarks.md.
+# starts, succeeded on 0.32-0.40 on average (this entry's five seeds: 0.46), seven of them settling into
+# a steady offset (this entry's: all five within 2 cm). So the 4 copies x 256 steps stay: docs/benchmarks.md.
 shared:
   <<: *default
   n_envs: 4
