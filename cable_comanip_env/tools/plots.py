@@ -203,8 +203,8 @@ def plot_comparison(comparison: _Comparison, path: Union[str, Path], title: Opti
     series = comparison_series(comparison)
     if not series:
         raise ValueError("plot_comparison needs at least one contender with episodes")
-    figure, axes = plt.subplots(2, 1, figsize=(8.0 if len(series) <= 4 else 11.0, 6.5), sharex=True,
-                                squeeze=False)
+    crowded = len(series) > 4  # a wider figure, lighter bands and the legend beside the axes
+    figure, axes = plt.subplots(2, 1, figsize=(11.0 if crowded else 8.0, 6.5), sharex=True, squeeze=False)
     top, bottom = axes[0, 0], axes[1, 0]
     palette = "tab10" if len(series) <= 10 else "tab20"
     colors = plt.get_cmap(palette).colors
@@ -214,9 +214,9 @@ def plot_comparison(comparison: _Comparison, path: Union[str, Path], title: Opti
         for axis, name, scale in ((top, "position_error", 1.0), (bottom, "attitude_error", 180.0 / math.pi)):
             median, low, high = (_log_values(v * scale) for v in nan_percentile_bands(_stacked(episodes, name)))
             axis.semilogy(time, median, color=color, lw=1.4, label=f"{label} (median)")
-            axis.fill_between(time, low, high, color=color, alpha=0.15 if len(series) > 4 else 0.2, lw=0)
+            axis.fill_between(time, low, high, color=color, alpha=0.15 if crowded else 0.2, lw=0)
     top.plot([], [], color="k", ls="--", lw=0.8, label="success tolerance")  # legend entry of the dashed lines
     default = (f"{comparison.scenario}, t_L = {force_text(comparison.internal_force)} N, "
                f"{len(comparison.seeds)} seeds: median and 10-90 % band")
     return _finish(figure, axes, [(comparison.position_tolerance, comparison.attitude_tolerance)], title or default,
-                   path, legend_outside=len(series) > 4)
+                   path, legend_outside=crowded)
