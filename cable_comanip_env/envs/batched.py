@@ -68,7 +68,7 @@ FINAL_STATE = "final_state"
 
 
 def batched_env(num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Optional[int] = None,
-                **overrides: Any) -> "BatchedCableEnv":
+                stagger_starts: bool = False, **overrides: Any) -> "BatchedCableEnv":
     """``num_envs`` copies of ``parallel_env(scenario, **overrides)`` stepped together.
 
     Args:
@@ -76,13 +76,25 @@ def batched_env(num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Op
         scenario: a shipped scenario name, a YAML path or an ``EnvConfig``.
         num_threads: MuJoCo's threads for the batch (default: one per 4 copies, at most the CPUs
             this process may use).
+        stagger_starts: after every ``reset()``, truncate copy ``i``'s first episode after
+            :func:`staggered_lengths` steps, so that the copies' episodes are spread evenly over
+            the episode's phases instead of all starting together (for learners whose rollouts
+            are short windows of many copies; see :class:`BatchedCableEnv`).
         **overrides: config overrides as for ``parallel_env`` (``internal_force=0``), plus
             ``observation_format`` (``"local"`` or ``"shared"``) and ``max_cycles``.
 
     Raises:
         ValueError: bad counts, an unknown keyword or a bad override (``ConfigError``).
     """
-    return BatchedCableEnv(num_envs, scenario, num_threads=num_threads, **overrides)
+    return BatchedCableEnv(num_envs, scenario, num_threads=num_threads, stagger_starts=stagger_starts, **overrides)
+
+
+def staggered_lengths(num_envs: int, max_episode_steps: int) -> np.ndarray:
+    """The first episodes' lengths under ``stagger_starts``: copy ``i`` (of ``N``) is truncated
+    after ``ceil((i + 1) L / N)`` steps (``L = max_episode_steps``), so that from then on the copies'
+    episodes are ``L / N`` steps apart; the last copy runs the full length. (N,) int64."""
+    copies = np.arange(1, num_envs + 1, dtype=np.int64)
+    return -(-copies * int(max_episode_steps) // num_envs)
 
 
 class BatchedCableEnv:
@@ -105,8 +117,12 @@ class BatchedCableEnv:
     render_mode = None
 
     def __init__(self, num_envs: int, scenario: Any = DEFAULT_SCENARIO, num_threads: Optional[int] = None,
-                 observation_format: str = "local", max_cycles: Optional[int] = None, **overrides: Any):
+                 observation_format: str = "local", max_cycles: Optional[int] = None,
+                 stagger_starts: bool = False, **overrides: Any):
         self.num_envs = _count("num_envs", num_envs, MAX_NUM_ENVS)
+        if not isinstance(stagger_starts, (bool, np.bool_)):
+            raise ValueError(f"stagger_starts={quote(stagger_starts)} must be True or False")
+        self.stagger_starts = bool(stagger_starts)
         if num_threads is not None:
             num_threads = _count("num_threads", num_threads, MAX_THREADS)
         self.observation_format = check_choice("observation_format", observation_format, OBSERVATION_FORMATS)
@@ -151,6 +167,9 @@ class BatchedCableEnv:
         n = self.num_envs
         self._rngs: List[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         self._steps = np.zeros(n, np.int64)
+        #: Each copy's step count at which its running episode is truncated (``max_episode_steps``,
+        #: or the first episode's :func:`staggered_lengths` under ``stagger_starts``).
+        self._limits = np.full(n, self.max_episode_steps, np.int64)
         self._observations: List[np.ndarray] = []
         self._infos: List[Dict[str, np.ndarray]] = []
         self._previous = np.full((n, len(self.possible_agents), 3), np.nan)
@@ -205,6 +224,8 @@ class BatchedCableEnv:
             raise
         self._rngs = rngs
         self._steps[:] = 0
+        self._limits[:] = (staggered_lengths(self.num_envs, self.max_episode_steps) if self.stagger_starts
+                           else self.max_episode_steps)
         self._previous[:] = np.nan
         self._observations = [np.stack([start[0][a] for start in starts]) for a in self.possible_agents]
         self._infos = [{key: np.array([start[1][a][key] for start in starts]) for key in starts[0][1][a]}
@@ -234,7 +255,7 @@ class BatchedCableEnv:
             observations, rewards, codes, infos = self._step_loop(commands)
         self._steps += 1
         terminated = codes != 0
-        truncated = ~terminated & (self._steps >= self.max_episode_steps)
+        truncated = ~terminated & (self._steps >= self._limits)
         done = terminated | truncated
         self._observations, self._infos = observations, infos
         final: Optional[Tuple[List[np.ndarray], List[Dict[str, np.ndarray]], np.ndarray]] = None
@@ -396,6 +417,7 @@ class BatchedCableEnv:
         self._observations, self._infos = observations, infos
         self._commit_starts([int(i) for i in rows], starts)
         self._steps[rows] = 0
+        self._limits[rows] = self.max_episode_steps
         self._previous[rows] = np.nan
         return final_obs, final_info, final_state
 

@@ -41,7 +41,7 @@ CRITIC_STATE_KINDS = ("mappo",)
 ENV_KINDS = BASE_KINDS + RESIDUAL_KINDS
 #: Keys of an entry that are not algorithm keywords.
 ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval",
-              "residual_scale", "frame_stack", "communication_delay", "curriculum")
+              "residual_scale", "frame_stack", "communication_delay", "curriculum", "stagger_starts")
 #: The longest observation history a policy may see (``frame_stack``).
 MAX_FRAME_STACK = 32
 #: The correction bound of a residual learner when its entry gives none (30 % of the acceleration limit).
@@ -100,6 +100,10 @@ class Hyperparams:
         curriculum: None, or the schedules of the training task's start distribution and internal
             force over the budget (:mod:`cable_comanip_env.learning.curriculum`); validation and
             comparisons always use the scenario itself.
+        stagger_starts: spread the training copies' episodes over the episode's phases (the
+            batched env's ``stagger_starts``: copy ``i``'s first episode is truncated early), so
+            that a rollout of a few steps of many copies is not one phase of every episode at
+            once. Training on the batched env only; validation is unaffected.
         source: the file it came from.
     """
 
@@ -119,6 +123,7 @@ class Hyperparams:
     frame_stack: int = 1
     communication_delay: Optional[int] = None
     curriculum: Optional[Curriculum] = None
+    stagger_starts: bool = False
     source: str = ""
 
     @property
@@ -136,7 +141,8 @@ class Hyperparams:
                 **({"residual_scale": self.residual_scale} if self.env_kind in RESIDUAL_KINDS else {}),
                 **({"frame_stack": self.frame_stack} if self.frame_stack > 1 else {}),
                 **({"communication_delay": self.communication_delay} if self.communication_delay is not None else {}),
-                **({"curriculum": self.curriculum.to_dict()} if self.curriculum is not None else {})}
+                **({"curriculum": self.curriculum.to_dict()} if self.curriculum is not None else {}),
+                **({"stagger_starts": True} if self.stagger_starts else {})}
 
     def sb3_policy_kwargs(self) -> Dict[str, Any]:
         """``policy_kwargs`` with ``activation_fn`` resolved to the torch module class."""
@@ -247,6 +253,9 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
     if curriculum is not None and curriculum.internal_force is not None and base_kind(env_kind) == "centralized":
         raise ConfigError("curriculum.internal_force: the centralized learner observes t_L in its state, whose "
                           "bounds are the scenario's; use start_spread only")
+    stagger_starts = entry.get("stagger_starts", False)
+    if not isinstance(stagger_starts, bool):
+        raise ConfigError(f"stagger_starts={quote(stagger_starts)} must be true or false")
     hyperparams = Hyperparams(
         algo=algo, env_kind=env_kind,
         n_envs=whole_number("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS),
@@ -258,7 +267,8 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
         eval_episodes=whole_number("eval.episodes", evaluation.get("episodes", 5), 1),
         residual_scale=residual_scale,
         frame_stack=whole_number("frame_stack", entry.get("frame_stack", 1), 1, MAX_FRAME_STACK),
-        communication_delay=communication_delay, curriculum=curriculum, source=source)
+        communication_delay=communication_delay, curriculum=curriculum, stagger_starts=stagger_starts,
+        source=source)
     gamma = algo_kwargs.get("gamma", 0.99)
     if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
         raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")

@@ -197,12 +197,18 @@ def resolve_vec_env(vec_env: str, copies: int) -> str:
 
 def resolve_learner_vec_env(hyperparams: Hyperparams, vec_env: str, copies: int) -> str:
     """The vector env a learner's copies run on: :func:`resolve_vec_env`, except that the
-    communication channel and a curriculum over the internal force need single envs (``"dummy"``).
+    communication channel and a curriculum over the internal force need single envs (``"dummy"``)
+    and ``stagger_starts`` needs the batched env (``"batched"``).
 
     Raises:
-        ConfigError: an unknown `vec_env`, or ``"batched"`` for an entry that needs single envs.
+        ConfigError: an unknown `vec_env`, ``"batched"`` for an entry that needs single envs, or
+            ``"dummy"`` for one that needs the batched env (or an entry that needs both).
     """
     resolved = resolve_vec_env(vec_env, copies)
+    if hyperparams.stagger_starts:
+        if vec_env == "dummy":
+            raise ConfigError("stagger_starts runs on the batched env: use vec_env='batched' or 'auto'")
+        resolved = "batched"
     needs = []
     if hyperparams.communication_delay is not None:  # the channel wraps single envs only
         needs.append("the communication channel (communication_delay)")
@@ -210,6 +216,8 @@ def resolve_learner_vec_env(hyperparams: Hyperparams, vec_env: str, copies: int)
         # the batched env's copies step one task: t_L cannot differ between its copies' episodes
         needs.append("a curriculum over the internal force (curriculum.internal_force)")
     if needs:
+        if hyperparams.stagger_starts:
+            raise ConfigError(f"stagger_starts needs the batched env, but {' and '.join(needs)} runs on single envs")
         if vec_env == "batched":
             raise ConfigError(f"{' and '.join(needs)} runs on single envs: use vec_env='dummy' or 'auto'")
         resolved = "dummy"
@@ -219,17 +227,18 @@ def resolve_learner_vec_env(hyperparams: Hyperparams, vec_env: str, copies: int)
 def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
                      num_threads: Optional[int] = None,
-                     residual: Optional[Tuple[float, Tuple[str, ...]]] = None) -> Any:
+                     residual: Optional[Tuple[float, Tuple[str, ...]]] = None, stagger_starts: bool = False) -> Any:
     """The batched env of `n_envs` copies paying the reward of a hyperparameter entry's spec.
 
     Copy ``i`` pays what :func:`make_parallel_env` (same scenario, overrides, reward, gamma,
     residual) pays reset with seed ``s + i`` (:func:`~cable_comanip_env.envs.batched_rewards.wrap_rewards`,
     :class:`~cable_comanip_env.envs.residual.BatchedResidualActions`).
 
-    Args: as :func:`make_parallel_env`, plus the copies and MuJoCo's threads (default: the
-    batched env's).
+    Args: as :func:`make_parallel_env`, plus the copies, MuJoCo's threads (default: the
+    batched env's) and the batched env's ``stagger_starts``.
     """
-    env: Any = BatchedCableEnv(n_envs, scenario, num_threads=num_threads, **dict(overrides or {}))
+    env: Any = BatchedCableEnv(n_envs, scenario, num_threads=num_threads, stagger_starts=stagger_starts,
+                               **dict(overrides or {}))
     if reward:
         env = wrap_rewards(env, dict(reward), gamma)
     if residual is not None:
@@ -268,7 +277,8 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     resolved = resolve_learner_vec_env(hyperparams, vec_env, count)
     if resolved == "batched":
         batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads,
-                                   _residual(hyperparams.env_kind, hyperparams.residual_scale))
+                                   _residual(hyperparams.env_kind, hyperparams.residual_scale),
+                                   hyperparams.stagger_starts)
         adapter: VecEnv
         if kind in SLOT_KINDS:
             adapter = BatchedSharedVecEnv(batched, with_state=kind in CRITIC_STATE_KINDS)
