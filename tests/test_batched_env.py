@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import cable_comanip_env
-from cable_comanip_env.envs.batched import BatchedCableEnv
+from cable_comanip_env.envs.batched import BatchedCableEnv, staggered_lengths
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.sim.batched_physics import default_threads
 from cable_comanip_env.task.step_kernel import PURE_PYTHON_VARIABLE, kernel_support
@@ -270,10 +270,75 @@ def test_max_cycles_truncates_every_copy():
     assert infos["master"]["_final_obs"].all() and (infos["master"]["time"] == 0.0).all()
 
 
+@pytest.mark.parametrize("num_envs, length, expected", [
+    (4, 20, [5, 10, 15, 20]), (3, 10, [4, 7, 10]), (1, 7, [7]), (5, 3, [1, 2, 2, 3, 3]),
+])
+def test_staggered_lengths_spread_the_first_episodes_evenly(num_envs, length, expected):
+    np.testing.assert_array_equal(staggered_lengths(num_envs, length), expected)
+
+
+def test_staggered_lengths_of_the_training_layout():
+    lengths = staggered_lengths(32, 2000)  # 32 copies of the paper's 40-s episode at 50 Hz
+    assert lengths[0] == 63 and lengths[-1] == 2000 and (lengths >= 1).all()
+    assert set(np.diff(lengths)) == {62, 63}  # L / N = 62.5 steps apart
+    assert np.allclose(lengths, np.arange(1, 33) * 62.5, atol=0.5)
+
+
+def test_stagger_starts_truncates_each_first_episode_early_and_then_runs_the_single_env():
+    """Copy i's first episode is the single env's with seed s + i, truncated after ceil((i + 1) L / N)
+    steps; its later episodes are the single env's next ones (reset without a seed), full length."""
+    num_envs, length, seed = 4, 12, 3
+    batched = cable_comanip_env.batched_env(num_envs, stagger_starts=True, max_cycles=length)
+    singles = [CableComanipEnv(info_format="numeric", max_cycles=length) for _ in range(num_envs)]
+    assert batched.stagger_starts
+    observations, _ = batched.reset(seed=seed)
+    for i, env in enumerate(singles):
+        obs, _ = env.reset(seed=seed + i)
+        np.testing.assert_array_equal(observations["master"][i], obs["master"])
+    first = staggered_lengths(num_envs, length)  # 3, 6, 9, 12
+    elapsed = np.zeros(num_envs, int)
+    ends = [[] for _ in range(num_envs)]
+    rng = np.random.default_rng(1)
+    for t in range(1, 3 * length + 1):
+        actions = {a: rng.uniform(-0.3, 0.3, (num_envs, 3)) for a in AGENTS}
+        observations, rewards, terminations, truncations, infos = batched.step(actions)
+        assert not terminations["master"].any()
+        for i, env in enumerate(singles):
+            obs, reward, _, truncated, info = env.step({a: actions[a][i] for a in AGENTS})
+            elapsed[i] += 1
+            cut = truncations["master"][i]
+            # the single env truncates at its own limit only; the batched copy also at its staggered first one
+            assert cut == (truncated["master"] or (not ends[i] and elapsed[i] == first[i]))
+            assert abs(rewards["master"][i] - reward["master"]) <= TOLERANCE
+            if cut:
+                ends[i].append(t)
+                np.testing.assert_array_equal(infos["master"]["final_obs"][i], obs["master"])
+                np.testing.assert_allclose(infos["master"]["final_info"]["time"][i], info["master"]["time"])
+                obs, _ = env.reset()
+                elapsed[i] = 0
+            np.testing.assert_array_equal(observations["master"][i], obs["master"])
+    # every copy's first episode ends at its staggered length, the later ones L steps apart
+    assert ends == [[first[i] + k * length for k in range(3) if first[i] + k * length <= 3 * length]
+                    for i in range(num_envs)]
+    batched.reset(seed=seed)  # a new reset staggers again
+    for _ in range(first[0]):
+        *_, truncations, _ = batched.step({a: np.zeros((num_envs, 3)) for a in AGENTS})
+    assert truncations["master"].tolist() == [True, False, False, False]
+
+
+def test_without_stagger_every_copy_runs_the_full_length():
+    env = cable_comanip_env.batched_env(3, max_cycles=4)
+    assert not env.stagger_starts
+    env.reset(seed=0)
+    for _ in range(3):
+        *_, truncations, _ = env.step({a: np.zeros((3, 3)) for a in AGENTS})
+        assert not truncations["master"].any()
+
+
 # ------------------------------------------------------------------------------- bad input
 def _snapshot(env: BatchedCableEnv):
     return (env._physics.batch.state.copy(), [o.copy() for o in env._observations], env._steps.copy(),
-            [rng.bit_generator.state for rng in env._rngs])
+            [rng.bit_generator.state for rng in env._rngs], env._limits.copy())
 
 
 def _assert_unchanged(env, before):
@@ -283,6 +348,7 @@ def _assert_unchanged(env, before):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(before[2], after[2])
     assert before[3] == after[3]
+    np.testing.assert_array_equal(before[4], after[4])
 
 
 @pytest.mark.parametrize("actions, match", [
@@ -332,6 +398,8 @@ def test_bad_options_are_refused_and_change_nothing():
     ({"num_envs": 2, "observation_format": "global"}, "observation_format"),
     ({"num_envs": 2, "no_such_field": 1.0}, "no_such_field"),
     ({"num_envs": 2, "max_cycles": 0}, "max_cycles"),
+    ({"num_envs": 2, "stagger_starts": "yes"}, "stagger_starts"),
+    ({"num_envs": 2, "stagger_starts": 1}, "stagger_starts"),
 ])
 def test_bad_constructor_arguments_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):

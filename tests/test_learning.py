@@ -151,10 +151,33 @@ def test_shipped_hyperparameters_load(algo, env_kind):
     ({"n_envs": 5_000}, r"n_envs=5000 must be a whole number in 1\.\.1,024"),
     ({"normalize": "x" * 5_000}, r"normalize must be .*got 'x+\.\.\.x+'$"),
     ({"eval": {"every": 10}}, "unknown eval key"),
+    ({"stagger_starts": "yes"}, "stagger_starts='yes' must be true or false"),
+    ({"stagger_starts": 1}, "stagger_starts=1 must be true or false"),
 ])
 def test_bad_hyperparameters_are_refused_with_the_key_named(entry, message):
     with pytest.raises(ConfigError, match=message):
         entry_from_dict("ppo", "slave-only", entry)
+
+
+def test_stagger_starts_trains_on_the_batched_env():
+    entry = entry_from_dict("ppo", "shared", {"n_envs": 4, "stagger_starts": True, "n_steps": 8, "batch_size": 16})
+    assert entry.to_dict()["stagger_starts"] is True
+    assert entry_from_dict("ppo", "shared", entry.to_dict()).stagger_starts
+    assert "stagger_starts" not in entry_from_dict("ppo", "shared", {}).to_dict()  # earlier runs' train.yaml
+    vec_env, _ = make_vec_env(entry, SHORT_CONFIG)  # auto batches it, below 16 copies too
+    assert vec_env.get_attr("stagger_starts") == [True] * 8 and vec_env.get_attr("backend")[0] == "mujoco.batch"
+    vec_env.reset()
+    # SB3's view of it: copy 0's first episode (50 steps) is truncated after 13 steps, as a time limit
+    for step in range(1, 14):
+        _, _, dones, infos = vec_env.step(np.zeros((8, 3), np.float32))
+        assert dones.tolist() == [step == 13] * 2 + [False] * 6
+    assert infos[0]["TimeLimit.truncated"] and infos[1]["TimeLimit.truncated"]
+    vec_env.close()
+    with pytest.raises(ConfigError, match="stagger_starts runs on the batched env"):
+        make_vec_env(entry, SHORT_CONFIG, vec_env="dummy")
+    with pytest.raises(ConfigError, match="stagger_starts needs the batched env, but the communication channel"):
+        make_vec_env(entry_from_dict("ppo", "shared", {"stagger_starts": True, "communication_delay": 2}),
+                     SHORT_CONFIG)
 
 
 def test_unknown_learner_and_algo():

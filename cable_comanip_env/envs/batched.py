@@ -425,23 +425,28 @@ class BatchedCableEnv:
     def _parse_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
         """(N, R, 3) float64 clipped commands, or ValueError naming the agent."""
         agents = self.possible_agents
-        require_agent_keys(actions, agents, f"({self.num_envs}, 3)")
+        if type(actions) is not dict or len(actions) != len(agents) or any(a not in actions for a in agents):
+            require_agent_keys(actions, agents, f"({self.num_envs}, 3)")  # raises, naming the keys
         commands = np.empty((self.num_envs, len(agents), 3))
         for j, agent in enumerate(agents):
-            try:
-                value = np.asarray(actions[agent])
-            except (TypeError, ValueError, OverflowError):
-                raise ValueError(f"actions of {agent!r} are not numeric: {quote(actions[agent])}") from None
+            value = actions[agent]
+            if type(value) is not np.ndarray:
+                try:
+                    value = np.asarray(value)
+                except (TypeError, ValueError, OverflowError):
+                    raise ValueError(f"actions of {agent!r} are not numeric: {quote(actions[agent])}") from None
             if value.dtype.kind not in "fiu":
                 raise ValueError(f"actions of {agent!r} must be real numbers, got dtype {value.dtype}")
             if value.shape != (self.num_envs, 3):
                 raise ValueError(f"actions of {agent!r} have shape {value.shape}; expected ({self.num_envs}, 3)")
-            if not np.isfinite(value).all():
-                bad = np.flatnonzero(~np.isfinite(value).all(axis=1))
-                raise ValueError(f"actions of {agent!r} are not finite in copies {bad[:5].tolist()}")
             commands[:, j] = value
+        if not np.isfinite(commands).all():  # one pass over every agent's; the message names the first bad one
+            for j, agent in enumerate(agents):
+                bad = np.flatnonzero(~np.isfinite(commands[:, j]).all(axis=1))
+                if bad.size:
+                    raise ValueError(f"actions of {agent!r} are not finite in copies {bad[:5].tolist()}")
         # The single env clips a float32 action after widening it to float64, as here.
-        return np.clip(commands, -1.0, 1.0)
+        return np.clip(commands, -1.0, 1.0, out=commands)
 
     def _format(self, observations: np.ndarray, agent: str) -> np.ndarray:
         """An agent's (N, d) observations in the env's ``observation_format``."""
