@@ -152,11 +152,34 @@ def test_shipped_hyperparameters_load(algo, env_kind):
     ({"normalize": "x" * 5_000}, r"normalize must be .*got 'x+\.\.\.x+'$"),
     ({"eval": {"every": 10}}, "unknown eval key"),
     ({"stagger_starts": "yes"}, "stagger_starts='yes' must be true or false"),
+    ({"learning_rate": "lin_x"}, r"learning_rate='lin_x': expected a number or a linear schedule 'lin_<initial>'"),
+    ({"learning_rate": "lin_-3e-4"}, "positive initial value"),
+    ({"learning_rate": "lin_inf"}, "positive initial value"),
+    ({"learning_rate": "lin_0"}, "positive initial value"),
+    ({"learning_rate": "cos_3e-4"}, "linear schedule"),
+    ({"clip_range": "lin_"}, r"clip_range='lin_'"),
     ({"stagger_starts": 1}, "stagger_starts=1 must be true or false"),
 ])
 def test_bad_hyperparameters_are_refused_with_the_key_named(entry, message):
     with pytest.raises(ConfigError, match=message):
         entry_from_dict("ppo", "slave-only", entry)
+
+
+def test_a_linear_schedule_decays_to_zero_over_the_budget(tmp_path):
+    entry = entry_from_dict("ppo", "slave-only", {"learning_rate": "lin_3.0e-4", "clip_range": "lin_0.2",
+                                                  "n_envs": 1, "n_steps": 32, "batch_size": 32, "n_epochs": 1})
+    assert entry.to_dict()["learning_rate"] == "lin_3.0e-4"  # train.yaml keeps what the file says
+    schedule = entry.sb3_algo_kwargs()["learning_rate"]
+    assert [schedule(p) for p in (1.0, 0.5, 0.0)] == pytest.approx([3e-4, 1.5e-4, 0.0])
+    assert entry.sb3_algo_kwargs()["clip_range"](0.25) == pytest.approx(0.05)
+    assert entry_from_dict("ppo", "slave-only", {"learning_rate": 1e-4}).sb3_algo_kwargs()["learning_rate"] == 1e-4
+    # a training applies it: SB3 sets the rate before each update from the timesteps done, so the
+    # two updates of a 64-step budget run at 1.5e-4 (32 done) and 0 (64 done)
+    result = train("slave-only", out=tmp_path / "run", timesteps=64, hyperparams=entry, overrides=SHORT,
+                   progress=False, eval_freq=0, log=lambda line: None)
+    assert result.model.lr_schedule(0.5) == pytest.approx(1.5e-4)
+    assert result.model.policy.optimizer.param_groups[0]["lr"] == 0.0
+    assert yaml.safe_load((tmp_path / "run" / "train.yaml").read_text())["hyperparams"]["learning_rate"] == "lin_3.0e-4"
 
 
 def test_stagger_starts_trains_on_the_batched_env():

@@ -108,7 +108,7 @@ def bench_learner(env_kind: str, algo: str, timesteps: int, seed: int = 0, threa
     env_only = time.perf_counter() - start
     policy, policy_kwargs = learner_policy(hyperparams)  # mappo: the centralized-critic policy class
     model = algorithm_class(algo)(policy, vec_env, seed=seed, device="cpu", verbose=0,
-                                  policy_kwargs=policy_kwargs, **hyperparams.algo_kwargs)
+                                  policy_kwargs=policy_kwargs, **hyperparams.sb3_algo_kwargs())
     start = time.perf_counter()
     model.learn(total_timesteps=timesteps)
     learn = time.perf_counter() - start

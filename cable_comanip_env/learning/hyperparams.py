@@ -13,6 +13,7 @@ import copy
 import difflib
 import inspect
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple, Union
@@ -42,6 +43,11 @@ ENV_KINDS = BASE_KINDS + RESIDUAL_KINDS
 #: Keys of an entry that are not algorithm keywords.
 ENTRY_KEYS = ("n_envs", "n_timesteps", "normalize", "policy", "policy_kwargs", "env_kwargs", "reward", "eval",
               "residual_scale", "frame_stack", "communication_delay", "curriculum", "stagger_starts")
+#: Algorithm keywords that may be a schedule over the budget, written as RL Zoo writes it:
+#: ``lin_<initial>`` decays linearly from ``<initial>`` at the start to 0 at the end (SB3's
+#: ``progress_remaining``; ``learning_rate: lin_3.0e-4``).
+SCHEDULE_KEYS = ("learning_rate", "clip_range")
+_LINEAR = re.compile(r"lin_([0-9.eE+-]+)")
 #: The longest observation history a policy may see (``frame_stack``).
 MAX_FRAME_STACK = 32
 #: The correction bound of a residual learner when its entry gives none (30 % of the acceleration limit).
@@ -144,6 +150,18 @@ class Hyperparams:
                 **({"curriculum": self.curriculum.to_dict()} if self.curriculum is not None else {}),
                 **({"stagger_starts": True} if self.stagger_starts else {})}
 
+    def sb3_algo_kwargs(self) -> Dict[str, Any]:
+        """``algo_kwargs`` for the SB3 constructor: a ``lin_<initial>`` schedule (:data:`SCHEDULE_KEYS`)
+        as SB3's ``LinearSchedule(initial, 0, 1)``, every other value as written."""
+        kwargs = dict(self.algo_kwargs)
+        for key in SCHEDULE_KEYS:
+            initial = linear_schedule_start(key, kwargs.get(key))
+            if initial is not None:
+                from stable_baselines3.common.utils import LinearSchedule  # SB3: the train extra
+
+                kwargs[key] = LinearSchedule(initial, 0.0, 1.0)
+        return kwargs
+
     def sb3_policy_kwargs(self) -> Dict[str, Any]:
         """``policy_kwargs`` with ``activation_fn`` resolved to the torch module class."""
         kwargs = dict(self.policy_kwargs)
@@ -154,6 +172,25 @@ class Hyperparams:
             classes = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
             kwargs["activation_fn"] = classes[kwargs["activation_fn"]]
         return kwargs
+
+
+def linear_schedule_start(key: str, value: Any) -> Optional[float]:
+    """The initial value of a ``lin_<initial>`` schedule of `key`, or None for a plain value.
+
+    Raises:
+        ConfigError: a string that is not ``lin_`` and a positive finite number.
+    """
+    if not isinstance(value, str):
+        return None
+    match = _LINEAR.fullmatch(value)
+    try:
+        initial = float(match.group(1)) if match else math.nan
+    except ValueError:
+        initial = math.nan
+    if not (math.isfinite(initial) and 0.0 < initial < 1e3):
+        raise ConfigError(f"{key}={quote(value)}: expected a number or a linear schedule 'lin_<initial>' with a "
+                          f"positive initial value (e.g. 'lin_3.0e-4')")
+    return initial
 
 
 def hyperparams_path(algo: str) -> Path:
@@ -269,6 +306,8 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
         frame_stack=whole_number("frame_stack", entry.get("frame_stack", 1), 1, MAX_FRAME_STACK),
         communication_delay=communication_delay, curriculum=curriculum, stagger_starts=stagger_starts,
         source=source)
+    for key in SCHEDULE_KEYS:
+        linear_schedule_start(key, algo_kwargs.get(key))  # a bad schedule is refused here, not in SB3
     gamma = algo_kwargs.get("gamma", 0.99)
     if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
         raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")

@@ -255,7 +255,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     policy, policy_kwargs = learner_policy(hyperparams, config)  # mappo: the centralized-critic policy class
     model = algorithm_class(algo)(policy, vector_env, seed=seed, verbose=0, device="cpu",
                                   tensorboard_log=tensorboard, policy_kwargs=policy_kwargs,
-                                  **hyperparams.algo_kwargs)
+                                  **hyperparams.sb3_algo_kwargs())
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(config_to_yaml(config))
     settings = {"env": env_kind, "algo": algo, "seed": seed, "timesteps": timesteps, "scenario": str(scenario),

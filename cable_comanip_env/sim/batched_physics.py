@@ -19,7 +19,7 @@ the load's angular velocity in the load frame [rad/s], cable forces f_i on the l
 from __future__ import annotations
 
 import os
-from typing import Dict, List, NamedTuple, Sequence
+from typing import Any, Dict, List, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
@@ -92,7 +92,9 @@ class BatchedPhysics:
         self._ctrl_columns = _ctrl_columns(template.robot_model, self.model, 3 * self.robots)
         bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                 mujoco.mjtWarning.mjWARN_BADQACC)]
-        self._bad_warnings = np.asarray(bad)
+        # A slice where the indices are consecutive (they are: 3, 4, 5): a view, not a fancy-index copy.
+        self._bad_warnings: Any = (slice(min(bad), max(bad) + 1) if sorted(bad) == list(range(min(bad), max(bad) + 1))
+                                   else np.asarray(bad))
         self._half_timestep = 0.5 * float(self.model.opt.timestep)
         self._layout()
 
@@ -134,8 +136,11 @@ class BatchedPhysics:
     def diverged(self, expected_time: np.ndarray) -> np.ndarray:
         """(N,) bool: copies MuJoCo reset during the last call (a non-finite or huge state), read
         from their bad-state warning counters and their clocks (see ``CablePhysics.was_reset``)."""
-        warnings = self.batch.warning[:, self._bad_warnings, 0].sum(axis=1)
-        return (warnings > 0) | (np.abs(self.time - expected_time) > self._half_timestep)
+        diverged = np.abs(self.time - expected_time) > self._half_timestep
+        warnings = self.batch.warning[:, self._bad_warnings, 0]
+        if warnings.any():  # rare: the per-copy reduction only then
+            diverged |= warnings.any(axis=1)
+        return diverged
 
     # ----------------------------------------------------------------- read-outs
     def readouts(self) -> BatchReadouts:

@@ -42,18 +42,19 @@ centralized:
 # SB3 counts agent-steps here: two per env step (both robots act). Trials on this learner
 # oscillated and, at the default learning rate, collapsed late (see docs/learning.md).
 # CANDIDATE (issue 9 goal 5, being trained from this commit): layout X (32 batched copies x 32 steps,
-# the earlier entry's 2,048 agent-steps per update, 10 full-batch gradient steps at lr 2e-4) with the
-# copies' episodes staggered over the episode's phases. The earlier entry: 4 copies x 256 steps,
-# minibatch 512, 10 epochs, lr 1e-4.
+# the earlier entry's 2,048 agent-steps per update, 10 full-batch gradient steps) with the copies'
+# episodes staggered over the episode's phases, the learning rate decaying linearly from 3e-4 to 0
+# over the budget, and validation on 10 starts. The earlier entry: 4 copies x 256 steps, minibatch 512,
+# 10 epochs, lr 1e-4, validation on 5 starts.
 shared:
   <<: *default
   n_envs: 32
   n_timesteps: 6.0e+6
   n_steps: 32
   batch_size: 2048
-  learning_rate: 2.0e-4
+  learning_rate: lin_3.0e-4
   stagger_starts: true
-  eval: {freq: 200000, episodes: 5}
+  eval: {freq: 200000, episodes: 10}
 
 # Residual learners (cable_comanip_env.envs.residual): each robot adds residual_scale x the policy's
 # action (a fraction of its acceleration limit) to its own admittance command. With a zero action they
@@ -93,9 +94,9 @@ mappo:
   n_timesteps: 4.5e+6
   n_steps: 32
   batch_size: 2048
-  learning_rate: 2.0e-4
+  learning_rate: lin_3.0e-4
   stagger_starts: true
-  eval: {freq: 200000, episodes: 5}
+  eval: {freq: 200000, episodes: 10}
 
 # The residual variant of mappo (residual-shared's settings, the centralized critic). Not trained.
 residual-mappo:
