@@ -189,7 +189,7 @@ def linear_schedule_start(key: str, value: Any) -> Optional[float]:
         initial = math.nan
     if not (math.isfinite(initial) and 0.0 < initial < 1e3):
         raise ConfigError(f"{key}={quote(value)}: expected a number or a linear schedule 'lin_<initial>' with a "
-                          f"positive initial value (e.g. 'lin_3.0e-4')")
+                          f"positive initial value below 1000 (e.g. 'lin_3.0e-4')")
     return initial
 
 

@@ -40,21 +40,19 @@ centralized:
   <<: *default
 
 # SB3 counts agent-steps here: two per env step (both robots act). Trials on this learner
-# oscillated and, at the default learning rate, collapsed late (see docs/learning.md).
-# CANDIDATE (issue 9 goal 5, being trained from this commit): layout X (32 batched copies x 32 steps,
-# the earlier entry's 2,048 agent-steps per update, 10 full-batch gradient steps) with the copies'
-# episodes staggered over the episode's phases, the learning rate decaying linearly from 3e-4 to 0
-# over the budget, and validation on 10 starts. The earlier entry: 4 copies x 256 steps, minibatch 512,
-# 10 epochs, lr 1e-4, validation on 5 starts.
+# oscillated and, at the default learning rate, collapsed late (see docs/learning.md), hence the lower
+# learning rate. Faster layouts on the batched env (issue 9: 32-64 copies, fewer epochs or larger
+# minibatches; 3.1-4.0x the env-steps/s in `learn` of this entry before issue 9, measured side by side)
+# trained worse at this budget: 11 seeds of three 32-copy layouts, validation-best on the held-out
+# starts, succeeded on 0.32-0.40 on average (this entry's five seeds: 0.46), seven of them settling into
+# a steady offset (this entry's: all five within 2 cm). X with staggered starts (stagger_starts) and with a
+# decaying learning rate (lin_3.0e-4) did no better. So the 4 copies x 256 steps stay: docs/benchmarks.md.
 shared:
   <<: *default
-  n_envs: 32
+  n_envs: 4
   n_timesteps: 6.0e+6
-  n_steps: 32
-  batch_size: 2048
-  learning_rate: lin_3.0e-4
-  stagger_starts: true
-  eval: {freq: 200000, episodes: 10}
+  learning_rate: 1.0e-4
+  eval: {freq: 200000, episodes: 5}
 
 # Residual learners (cable_comanip_env.envs.residual): each robot adds residual_scale x the policy's
 # action (a fraction of its acceleration limit) to its own admittance command. With a zero action they
@@ -90,13 +88,10 @@ residual-master-only:
 # like-for-like reference.
 mappo:
   <<: *default
-  n_envs: 32
+  n_envs: 4
   n_timesteps: 4.5e+6
-  n_steps: 32
-  batch_size: 2048
-  learning_rate: lin_3.0e-4
-  stagger_starts: true
-  eval: {freq: 200000, episodes: 10}
+  learning_rate: 1.0e-4
+  eval: {freq: 200000, episodes: 5}
 
 # The residual variant of mappo (residual-shared's settings, the centralized critic). Not trained.
 residual-mappo:
