@@ -109,7 +109,9 @@ class BatchedCableEnv:
         model: the ``MjModel`` every copy simulates. frame_skip: physics substeps per step.
         dt: the control period [s]. max_episode_steps: steps until truncation.
         config: the scenario. backend: ``"mujoco.batch"`` or ``"loop"``; fallback_reason: why a
-            loop (None on the batch backend).
+            loop (None on the batch backend). stagger_starts: whether each ``reset()`` truncates the
+            copies' first episodes early (:func:`staggered_lengths`), spreading them over the
+            episode's phases.
     """
 
     metadata: Dict[str, Any] = {"name": "cable_comanip_batched_v0", "autoreset_mode": AUTORESET_MODE}
