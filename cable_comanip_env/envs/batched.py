@@ -133,6 +133,7 @@ class BatchedCableEnv:
         template = self._template
         self.config: EnvConfig = template.config
         self.possible_agents: List[str] = list(template.possible_agents)
+        self._agent_set = frozenset(self.possible_agents)
         self.agents: List[str] = []
         self.frame_skip, self.dt = template.frame_skip, template.dt
         self.max_episode_steps = template.max_episode_steps
@@ -427,8 +428,9 @@ class BatchedCableEnv:
     def _parse_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
         """(N, R, 3) float64 clipped commands, or ValueError naming the agent."""
         agents = self.possible_agents
-        if type(actions) is not dict or len(actions) != len(agents) or any(a not in actions for a in agents):
-            require_agent_keys(actions, agents, f"({self.num_envs}, 3)")  # raises, naming the keys
+        if type(actions) is not dict or actions.keys() != self._agent_set:
+            # Slow path, as the parallel env's: any mapping with exactly the agents is fine; else say what is wrong.
+            require_agent_keys(actions, agents, f"({self.num_envs}, 3)")
         commands = np.empty((self.num_envs, len(agents), 3))
         for j, agent in enumerate(agents):
             value = actions[agent]

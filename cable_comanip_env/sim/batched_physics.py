@@ -19,7 +19,7 @@ the load's angular velocity in the load frame [rad/s], cable forces f_i on the l
 from __future__ import annotations
 
 import os
-from typing import Any, Dict, List, NamedTuple, Sequence
+from typing import Dict, List, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
@@ -92,9 +92,7 @@ class BatchedPhysics:
         self._ctrl_columns = _ctrl_columns(template.robot_model, self.model, 3 * self.robots)
         bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                 mujoco.mjtWarning.mjWARN_BADQACC)]
-        # A slice where the indices are consecutive (they are: 3, 4, 5): a view, not a fancy-index copy.
-        self._bad_warnings: Any = (slice(min(bad), max(bad) + 1) if sorted(bad) == list(range(min(bad), max(bad) + 1))
-                                   else np.asarray(bad))
+        self._bad_warnings = np.asarray(bad)
         self._half_timestep = 0.5 * float(self.model.opt.timestep)
         self._layout()
 
