@@ -397,6 +397,28 @@ def test_a_run_is_repeatable_bit_for_bit_from_its_seed(tmp_path, env_kind, n_env
     assert any(not torch.equal(tensor, other[0][name]) for name, tensor in first[0].items())
 
 
+@pytest.mark.parametrize("env_kind", ["shared", "slave-only"])
+def test_training_on_the_batched_env_equals_training_on_single_envs_bit_for_bit(tmp_path, env_kind):
+    """The batched env's SB3 adapter is exact under learning, not only step by step: PPO trained on
+    it gives the weights, normalisation statistics and validation history of the same training on
+    the loop of single envs, to the last bit, over updates that span the copies' episode ends
+    (50-step episodes, time-limit truncations bootstrapped from ``terminal_observation``)."""
+    def run(vec_env: str):
+        out = tmp_path / vec_env
+        train(env_kind, "ppo", out=out, timesteps=8 * BUDGET * 2, seed=6, overrides=SHORT,
+              hyperparams=tiny_hyperparams("ppo", env_kind), progress=False, eval_freq=4 * BUDGET * 2,
+              eval_episodes=1, n_envs=2, vec_env=vec_env, log=lambda line: None)
+        assert json.loads((out / "metadata.json").read_text())["vec_env"] == vec_env
+        return _weights_and_history(out)
+
+    dummy, batched = run("dummy"), run("batched")
+    assert dummy[0].keys() == batched[0].keys()
+    for name, tensor in dummy[0].items():
+        assert torch.equal(tensor, batched[0][name]), name
+    assert dummy[1] == batched[1]
+    assert len(dummy[2]) >= 2 and dummy[2] == batched[2]
+
+
 def test_a_copied_best_policy_says_which_validation_chose_it(trained, tmp_path):
     """Shipping a run's ``best/`` as a run of its own (run_format.copy_run): the copy acts as ``best/``,
     its metadata names the checkpoint and its validation (the selection training made, replayed), and
