@@ -45,8 +45,9 @@ centralized:
 # minibatches; 3.1-4.0x the env-steps/s in `learn` of this entry before issue 9, measured side by side)
 # trained worse at this budget: 11 seeds of three 32-copy layouts, validation-best on the held-out
 # starts, succeeded on 0.32-0.40 on average (this entry's five seeds: 0.46), seven of them settling into
-# a steady offset (this entry's: all five within 2 cm). X with staggered starts (stagger_starts) and with a
-# decaying learning rate (lin_3.0e-4) did no better. So the 4 copies x 256 steps stay: docs/benchmarks.md.
+# a steady offset (this entry's: all five within 2 cm). X with staggered starts (stagger_starts), with a
+# decaying learning rate (lin_3.0e-4), 256-step windows on 32 copies and a shorter horizon (gamma 0.99,
+# gae_lambda 0.95) did no better. So the 4 copies x 256 steps stay: docs/benchmarks.md.
 shared:
   <<: *default
   n_envs: 4
