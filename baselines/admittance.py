@@ -70,6 +70,17 @@ class AdmittanceAgent:
             self.saturated += 1
         return action.astype(np.float32)
 
+    def diagonal_law(self) -> Optional[Tuple[List[float], List[float], List[float], float, Tuple[int, ...]]]:
+        """``(inverse_inertia, damping, stiffness, scale, starts)`` of the one-observation form for
+        diagonal gains (``damping`` is ``-B_A``; ``starts``: where position, velocity, cable force
+        and forcing input begin in the observation), which a compiled step kernel can run in its
+        place (:meth:`CableComanipEnv.bind_scripted_partner
+        <cable_comanip_env.envs.parallel.CableComanipEnv.bind_scripted_partner>`); None for other gains."""
+        if self._diagonals is None:
+            return None
+        inverse_inertia, damping, stiffness = self._diagonals
+        return list(inverse_inertia), list(damping), list(stiffness), self.scale, self._starts
+
     def _diagonal_action(self, x: List[float]) -> np.ndarray:
         """``__call__`` for diagonal gains, on the observation's floats: the same operations in the
         same order as the matrix form, u_j = m_j ((-b_j v_j - k_j p_j) - f_j + pi_j), times the scale."""

@@ -304,3 +304,125 @@ def test_finish_batch_refuses_bad_arrays():
     observations, rewards, codes, infos = kernel.finish_batch(states, q0, v0, commands, time)
     assert [o.shape for o in observations] == [(3, 18), (3, 15)] and codes.dtype == np.int64
     assert infos[0]["storage"] is infos[1]["storage"] and infos[0]["time"] is time
+
+
+# ------------------------------------------------------------ a view's scripted partner in the kernel
+
+def _view_pair(view_id, **overrides):
+    """The same single-learner view twice: the first with its admittance partner in the kernel,
+    the second with the partner acting in Python (the parallel env's kernel still runs the task)."""
+    import gymnasium as gym
+
+    fast, slow = gym.make(view_id, **overrides).unwrapped, gym.make(view_id, **overrides).unwrapped
+    assert fast._scripted_token is not None
+    slow._scripted_token = None
+    return fast, slow
+
+
+def _learner_actions(rng, step):
+    """The kernel's fast inputs (float32, float64, strided), in and beyond [-1, 1]."""
+    if step % 3 == 0:
+        return rng.uniform(-1.5, 1.5, 6)[::2]
+    return rng.uniform(-1.5, 1.5, 3).astype(np.float32 if step % 3 == 1 else np.float64)
+
+
+@needs_kernel
+@pytest.mark.parametrize("view_id", ["CableComanip/SlaveOnly-v0", "CableComanip/MasterOnly-v0"])
+@pytest.mark.parametrize("overrides", [{}, {"info_format": "numeric"},
+                                       {"robots__master__max_acceleration": 0.3,
+                                        "robots__slave__max_acceleration": 0.3}])
+def test_a_views_scripted_partner_in_the_kernel_matches_the_python_partner(view_id, overrides):
+    """Every step of three episodes, bit for bit, the parallel env's step never called on the fast
+    view, and the partner's saturation count the same (low acceleration limits saturate it)."""
+    fast, slow = _view_pair(view_id, **overrides)
+
+    def refuse(actions):
+        raise AssertionError("the fast view stepped the parallel env the usual way")
+
+    fast.parallel_env.step = refuse
+    rng = np.random.default_rng(11)
+    for episode in range(3):
+        assert_identical(fast.reset(seed=episode), slow.reset(seed=episode), "reset")
+        for step in range(3000):
+            action = _learner_actions(rng, step)
+            out = fast.step(action)
+            assert_identical(out, slow.step(action), f"episode {episode}, step {step}")
+            np.testing.assert_array_equal(fast.parallel_env.physics.data.ctrl, slow.parallel_env.physics.data.ctrl)
+            if out[2] or out[3]:
+                break
+        assert fast.partner_policy.saturated == slow.partner_policy.saturated
+    if overrides.get("robots__master__max_acceleration"):
+        assert fast.partner_policy.saturated > 0
+
+
+@needs_kernel
+def test_other_learner_inputs_and_bad_ones_take_the_python_path():
+    fast, slow = _view_pair("CableComanip/SlaveOnly-v0")
+    assert_identical(fast.reset(seed=2), slow.reset(seed=2), "reset")
+    for step, action in enumerate(([0.1, -0.2, 0.3], (0.0, 0.4, -0.9), np.array([1, 0, -1]),
+                                   np.array([0.2, 0.1, 0.0], np.float16))):
+        assert_identical(fast.step(action), slow.step(action), f"step {step}")
+    core = fast.parallel_env
+    before = (core.physics.data.qpos.copy(), core.physics.data.ctrl.copy(), core._steps, fast.partner_policy.saturated)
+    for bad in (np.array([np.nan, 0.0, 0.0], np.float32), np.array([0.0, np.inf, 0.0]), np.zeros(4)):
+        with pytest.raises(ValueError):
+            fast.step(bad)
+    after = (core.physics.data.qpos.copy(), core.physics.data.ctrl.copy(), core._steps, fast.partner_policy.saturated)
+    for a, b in zip(before, after):
+        np.testing.assert_array_equal(a, b)
+
+
+@needs_kernel
+def test_write_scripted_is_the_partners_own_call_on_any_observation():
+    """The law itself, on observations far beyond any episode's (saturating), float32 and float64:
+    the same ctrl as the partner's call through write_actions, and its saturation flag."""
+    from baselines import AdmittancePolicy
+
+    env = cable_comanip_env.parallel_env()
+    env.reset(seed=0)
+    kernel, ctrl = env.step_kernel, env.physics.data.ctrl
+    for partner, learner in (("master", "slave"), ("slave", "master")):
+        agent = AdmittancePolicy(env).agents[partner]
+        token = env.bind_scripted_partner(partner, *agent.diagonal_law())
+        size = env.observation_space(partner).shape[0]
+        rng = np.random.default_rng(3)
+        flags = 0
+        for trial in range(300):
+            observation = (rng.normal(0.0, 10.0 ** rng.uniform(-2, 2), size)).astype(
+                np.float32 if trial % 2 else np.float64)
+            action = rng.uniform(-1.2, 1.2, 3).astype(np.float32)
+            before = agent.saturated
+            assert kernel.write_actions({learner: action, partner: agent(observation)})
+            expected = ctrl.copy()
+            ctrl[:] = 0.0
+            flag = kernel.write_scripted(env._kernel_partner_token, action, observation)
+            np.testing.assert_array_equal(ctrl, expected, err_msg=f"{partner}, trial {trial}")
+            assert flag == agent.saturated - before
+            flags += flag
+        assert 0 < flags < 300
+        assert env.step_scripted(token - 1, action, observation) is None  # a replaced partner's token
+    assert kernel.write_scripted(env._kernel_partner_token, np.zeros(3), np.zeros(size + 1)) == -1
+    assert kernel.write_scripted(env._kernel_partner_token + 1, np.zeros(3), np.zeros(size)) == -1
+    master_size = env.observation_space("master").shape[0]
+    for starts in ([0, 3, 6, master_size - 2], [0, 3, 6, -1], [0, 1.5, 6, 9]):
+        with pytest.raises(ValueError, match="starts"):
+            kernel.set_partner(0, [1.0] * 3, [1.0] * 3, [1.0] * 3, 1.0, starts)
+    with pytest.raises(ValueError, match="index"):
+        kernel.set_partner(2, [1.0] * 3, [1.0] * 3, [1.0] * 3, 1.0, [0, 3, 6, 9])
+
+
+@needs_kernel
+@pytest.mark.parametrize("duplicate", [copy.deepcopy, lambda env: pickle.loads(pickle.dumps(env))])
+def test_a_copied_view_keeps_its_partner_in_its_own_kernel(duplicate):
+    import gymnasium as gym
+
+    view = gym.make("CableComanip/SlaveOnly-v0").unwrapped
+    view.reset(seed=5)
+    twin = duplicate(view)
+    core, twin_core = view.parallel_env, twin.parallel_env
+    assert twin_core.step_kernel is not core.step_kernel and twin_core._kernel_partner_token is not None
+    reference = duplicate(view)
+    reference._scripted_token = None
+    for step in range(50):
+        action = np.full(3, 0.05 * (step % 7) - 0.15, np.float32)
+        assert_identical(twin.step(action), reference.step(action), f"step {step}")

@@ -213,6 +213,54 @@ class CableComanipEnv(ParallelEnv):
         #: The compiled step kernel (``cable_comanip_env.task.step_kernel``) bound to this physics, or
         #: None: the Python path, for the reason in :attr:`kernel_fallback_reason`.
         self.step_kernel, self.kernel_fallback_reason = make_step_kernel(self.task, self._physics)
+        self._kernel_partner_token = None
+        if self._scripted_partner is not None and self.step_kernel is not None:
+            self._kernel_partner_token = self.step_kernel.set_partner(*self._scripted_partner)
+
+    # A view's scripted partner in the compiled kernel (bind_scripted_partner); none by default.
+    _scripted_partner: Optional[tuple] = None
+    _scripted_token = 0
+    _kernel_partner_token: Optional[int] = None
+
+    def bind_scripted_partner(self, agent: str, inverse_inertia: Sequence[float], damping: Sequence[float],
+                              stiffness: Sequence[float], scale: float, starts: Sequence[int]) -> int:
+        """Let the compiled kernel compute `agent`'s action from its own observation by the
+        admittance law with diagonal gains, ``u_j = m_j ((damping_j v_j - k_j p_j) - f_j + pi_j) scale``
+        (``damping`` is ``-B_A``; ``starts``: where position, velocity, cable force and forcing
+        input begin in the observation), rounded to float32, as
+        :class:`~baselines.admittance.AdmittanceAgent` computes it. A single-learner view binds its
+        admittance partner so, and steps with :meth:`step_scripted`.
+
+        Returns:
+            the token :meth:`step_scripted` takes; a later call replaces the partner (and the token).
+        """
+        self._scripted_partner = (self.possible_agents.index(agent), [float(x) for x in inverse_inertia],
+                                  [float(x) for x in damping], [float(x) for x in stiffness], float(scale),
+                                  [int(x) for x in starts])
+        self._scripted_token += 1
+        if self.step_kernel is not None:
+            self._kernel_partner_token = self.step_kernel.set_partner(*self._scripted_partner)
+        return self._scripted_token
+
+    def step_scripted(self, token: int, action: Any, partner_observation: np.ndarray) -> Optional[tuple]:
+        """``step({learner: action, partner: law(partner_observation)})`` with the partner's law
+        of :meth:`bind_scripted_partner` computed in the compiled kernel: the same numbers as the
+        partner's own call and :meth:`step`, bit for bit.
+
+        Returns:
+            ``(step tuple, saturated)``, where ``saturated`` (0 or 1) says whether the partner's
+            action exceeded [-1, 1] (what :class:`~baselines.admittance.AdmittanceAgent` counts); or
+            None, with nothing done, where the fast path does not apply (the Python path, another
+            token, a finished episode, an action that is not a finite float (3,) array): the
+            caller then steps the usual way.
+        """
+        kernel = self.step_kernel
+        if kernel is None or token != self._scripted_token or not self.agents:
+            return None
+        saturated = kernel.write_scripted(self._kernel_partner_token, action, partner_observation)
+        if saturated < 0:
+            return None
+        return self._kernel_step(kernel), saturated
 
     def set_episode_config(self, config: EnvConfig) -> None:
         """Run the episodes from the next reset on with `config` (a training curriculum's stage).

@@ -76,6 +76,11 @@ typedef struct {
     PyObject *batch_shared_keys[NSHARED], *batch_term_keys[MAXTERMS];
     /* the step's clipped commands (written by write_actions) */
     double commands[6];
+    /* a scripted partner (set_partner): the admittance law with diagonal gains, for one agent */
+    int partner;               /* agent index; -1 (as zeroed by tp_new: partner_token 0) before set_partner */
+    long partner_token;        /* set_partner's count: write_scripted runs only for the current partner */
+    double partner_inverse_inertia[3], partner_damping[3], partner_stiffness[3], partner_scale;
+    Py_ssize_t partner_start[4];  /* position, velocity, cable force, forcing input in its observation */
 } StepKernel;
 
 /* ------------------------------------------------------------------------- helpers */
@@ -405,6 +410,91 @@ static PyObject *kernel_write_actions(StepKernel *self, PyObject *actions) {
     }
     write_ctrl(self);
     Py_RETURN_TRUE;
+}
+
+/* set_partner(agent_index, inverse_inertia, damping, stiffness, scale, starts) -> token */
+static PyObject *kernel_set_partner(StepKernel *self, PyObject *args) {
+    int index;
+    PyObject *inverse_inertia, *damping, *stiffness, *starts;
+    double scale, m[3], d[3], k[3], start[4];
+    if (!PyArg_ParseTuple(args, "iOOOdO:set_partner", &index, &inverse_inertia, &damping, &stiffness, &scale, &starts))
+        return NULL;
+    if (index < 0 || index >= NAGENTS) {
+        PyErr_Format(PyExc_ValueError, "set_partner: agent index %d out of range", index);
+        return NULL;
+    }
+    if (fill_doubles(inverse_inertia, m, 3, "inverse_inertia") || fill_doubles(damping, d, 3, "damping")
+            || fill_doubles(stiffness, k, 3, "stiffness") || fill_doubles(starts, start, 4, "starts"))
+        return NULL;
+    for (int i = 0; i < 4; i++) {
+        if (start[i] != floor(start[i]) || start[i] < 0 || start[i] + 3 > self->obs_size[index]) {
+            PyErr_SetString(PyExc_ValueError, "set_partner: starts must index three entries of the observation");
+            return NULL;
+        }
+    }
+    self->partner = index;
+    memcpy(self->partner_inverse_inertia, m, sizeof m);
+    memcpy(self->partner_damping, d, sizeof d);
+    memcpy(self->partner_stiffness, k, sizeof k);
+    self->partner_scale = scale;
+    for (int i = 0; i < 4; i++) self->partner_start[i] = (Py_ssize_t)start[i];
+    self->partner_token += 1;
+    return PyLong_FromLong(self->partner_token);
+}
+
+/* Entry i of a float32 or float64 array's data, as a double. */
+static inline double entry(const char *data, npy_intp stride, int type, Py_ssize_t i) {
+    return type == NPY_FLOAT32 ? (double)*(const float *)(data + i * stride) : *(const double *)(data + i * stride);
+}
+
+/* write_scripted(token, action, partner_observation) -> int: the learner's action and the scripted
+ * partner's, which the kernel computes from the partner's observation as AdmittanceAgent's
+ * diagonal form does (u_j = m_j ((-b_j v_j - k_j p_j) - f_j + pi_j) scale, rounded to float32),
+ * clipped into ctrl as write_actions does; 1 if the partner's action exceeded [-1, 1] (the agent's
+ * saturation count), 0 if not, -1 (nothing written) for any input the fast path does not cover. */
+static PyObject *kernel_write_scripted(StepKernel *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "write_scripted(token, action, partner_observation)");
+        return NULL;
+    }
+    long token = PyLong_AsLong(args[0]);
+    if (token == -1 && PyErr_Occurred()) return NULL;
+    int partner = self->partner;
+    if (self->partner_token == 0 || token != self->partner_token) return PyLong_FromLong(-1);
+    double commands[6];
+    if (!read_action(args[1], commands + 3 * (1 - partner))) return PyLong_FromLong(-1);
+    PyObject *value = args[2];
+    if (!PyArray_CheckExact(value)) return PyLong_FromLong(-1);
+    PyArrayObject *array = (PyArrayObject *)value;
+    int type = PyArray_TYPE(array);
+    if (PyArray_NDIM(array) != 1 || PyArray_DIM(array, 0) != self->obs_size[partner]
+            || (type != NPY_FLOAT32 && type != NPY_FLOAT64))
+        return PyLong_FromLong(-1);
+    const char *data = PyArray_BYTES(array);
+    npy_intp stride = PyArray_STRIDE(array, 0);
+    const Py_ssize_t *start = self->partner_start;
+    double action[3];
+    for (int j = 0; j < 3; j++) {  /* Python's order: ((d v - k p) - f) + pi, then (m * that) * scale */
+        double inner = self->partner_damping[j] * entry(data, stride, type, start[1] + j)
+                       - self->partner_stiffness[j] * entry(data, stride, type, start[0] + j);
+        inner = inner - entry(data, stride, type, start[2] + j);
+        inner = inner + entry(data, stride, type, start[3] + j);
+        action[j] = self->partner_inverse_inertia[j] * inner * self->partner_scale;
+    }
+    double largest = fabs(action[0]);
+    if (fabs(action[1]) > largest) largest = fabs(action[1]);
+    if (fabs(action[2]) > largest) largest = fabs(action[2]);
+    for (int j = 0; j < 3; j++) {
+        double rounded = (double)(float)action[j];  /* the agent hands out float32 */
+        if (!isfinite(rounded)) return PyLong_FromLong(-1);  /* the Python path refuses it */
+        commands[3 * partner + j] = rounded;
+    }
+    for (int j = 0; j < 6; j++) {
+        double c = commands[j];
+        self->commands[j] = c > 1.0 ? 1.0 : c < -1.0 ? -1.0 : c;
+    }
+    write_ctrl(self);
+    return PyLong_FromLong(largest > 1.0);
 }
 
 static PyObject *kernel_set_plant(StepKernel *self, PyObject *args) {
@@ -860,6 +950,12 @@ static PyMethodDef kernel_methods[] = {
     {"write_actions", (PyCFunction)kernel_write_actions, METH_O,
      "write_actions(actions) -> bool: clip a dict of the two agents' finite float (3,) arrays into ctrl and keep "
      "them as the step's commands; False (nothing written) for any other input."},
+    {"set_partner", (PyCFunction)kernel_set_partner, METH_VARARGS,
+     "set_partner(agent_index, inverse_inertia, damping, stiffness, scale, starts) -> token: the scripted "
+     "partner's diagonal admittance law (damping is -B_A), for write_scripted."},
+    {"write_scripted", (PyCFunction)(void (*)(void))kernel_write_scripted, METH_FASTCALL,
+     "write_scripted(token, action, partner_observation) -> int: the learner's action and the scripted partner's "
+     "into ctrl; 1 if the partner's action saturated, 0 if not, -1 (nothing written) for other inputs."},
     {"set_plant", (PyCFunction)kernel_set_plant, METH_VARARGS,
      "set_plant(load_mass, load_inertia, inverse_stiffness): the episode's plant for the storage function V."},
     {"finish", (PyCFunction)(void (*)(void))kernel_finish, METH_FASTCALL,
