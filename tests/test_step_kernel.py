@@ -373,6 +373,19 @@ def test_other_learner_inputs_and_bad_ones_take_the_python_path():
 
 
 @needs_kernel
+def test_a_partner_assigned_after_construction_acts_itself():
+    import gymnasium as gym
+
+    view = gym.make("CableComanip/SlaveOnly-v0").unwrapped
+    calls = []
+    view.partner_policy = lambda observation: calls.append(observation) or np.zeros(3, np.float32)
+    view.reset(seed=1)
+    for _ in range(3):
+        view.step(np.zeros(3, np.float32))
+    assert len(calls) == 3
+
+
+@needs_kernel
 def test_write_scripted_is_the_partners_own_call_on_any_observation():
     """The law itself, on observations far beyond any episode's (saturating), float32 and float64:
     the same ctrl as the partner's call through write_actions, and its saturation flag."""

@@ -135,6 +135,7 @@ class SingleAgentView(_ParallelView):
         #: The token of the partner's law in the parallel env's compiled kernel, or None (the
         #: partner acts in Python). The same numbers either way; the kernel saves its call.
         self._scripted_token = self._bind_scripted_partner()
+        self._bound_partner = partner_policy  # a partner assigned later acts in Python
 
     def _bind_scripted_partner(self) -> Optional[int]:
         """Bind the partner's admittance law into the parallel env's compiled step kernel where it
@@ -160,7 +161,7 @@ class SingleAgentView(_ParallelView):
         if self._partner_observation is None:
             raise RuntimeError("step() before reset()")
         fast = None
-        if self._scripted_token is not None:
+        if self._scripted_token is not None and self.partner_policy is self._bound_partner:
             fast = self.parallel_env.step_scripted(self._scripted_token, action, self._partner_observation)
         if fast is not None:
             (observations, rewards, terminations, truncations, infos), saturated = fast
