@@ -77,7 +77,7 @@ typedef struct {
     /* the step's clipped commands (written by write_actions) */
     double commands[6];
     /* a scripted partner (set_partner): the admittance law with diagonal gains, for one agent */
-    int partner;               /* agent index; -1 (as zeroed by tp_new: partner_token 0) before set_partner */
+    int partner;               /* agent index; meaningful once partner_token > 0 (tp_new zeroes both) */
     long partner_token;        /* set_partner's count: write_scripted runs only for the current partner */
     double partner_inverse_inertia[3], partner_damping[3], partner_stiffness[3], partner_scale;
     Py_ssize_t partner_start[4];  /* position, velocity, cable force, forcing input in its observation */
