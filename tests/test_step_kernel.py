@@ -408,14 +408,15 @@ def test_write_scripted_is_the_partners_own_call_on_any_observation():
             assert kernel.write_actions({learner: action, partner: agent(observation)})
             expected = ctrl.copy()
             ctrl[:] = 0.0
-            flag = kernel.write_scripted(env._kernel_partner_token, action, observation)
+            flag = kernel.write_scripted(action, observation)
             np.testing.assert_array_equal(ctrl, expected, err_msg=f"{partner}, trial {trial}")
             assert flag == agent.saturated - before
             flags += flag
         assert 0 < flags < 300
         assert env.step_scripted(token - 1, action, observation) is None  # a replaced partner's token
-    assert kernel.write_scripted(env._kernel_partner_token, np.zeros(3), np.zeros(size + 1)) == -1
-    assert kernel.write_scripted(env._kernel_partner_token + 1, np.zeros(3), np.zeros(size)) == -1
+    assert kernel.write_scripted(np.zeros(3), np.zeros(size + 1)) == -1
+    unbound = cable_comanip_env.parallel_env().step_kernel  # no partner set: nothing to compute
+    assert unbound.write_scripted(np.zeros(3), np.zeros(size)) == -1
     master_size = env.observation_space("master").shape[0]
     for starts in ([0, 3, 6, master_size - 2], [0, 3, 6, -1], [0, 1.5, 6, 9]):
         with pytest.raises(ValueError, match="starts"):
@@ -433,7 +434,12 @@ def test_a_copied_view_keeps_its_partner_in_its_own_kernel(duplicate):
     view.reset(seed=5)
     twin = duplicate(view)
     core, twin_core = view.parallel_env, twin.parallel_env
-    assert twin_core.step_kernel is not core.step_kernel and twin_core._kernel_partner_token is not None
+    assert twin_core.step_kernel is not core.step_kernel and twin_core._scripted_partner is not None
+
+    def refuse(actions):
+        raise AssertionError("the copy stepped its parallel env the usual way: its kernel lost the partner")
+
+    twin_core.step = refuse
     reference = duplicate(view)
     reference._scripted_token = None
     for step in range(50):

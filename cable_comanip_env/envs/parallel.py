@@ -213,14 +213,15 @@ class CableComanipEnv(ParallelEnv):
         #: The compiled step kernel (``cable_comanip_env.task.step_kernel``) bound to this physics, or
         #: None: the Python path, for the reason in :attr:`kernel_fallback_reason`.
         self.step_kernel, self.kernel_fallback_reason = make_step_kernel(self.task, self._physics)
-        self._kernel_partner_token = None
-        if self._scripted_partner is not None and self.step_kernel is not None:
-            self._kernel_partner_token = self.step_kernel.set_partner(*self._scripted_partner)
+        self._set_kernel_partner()
 
     # A view's scripted partner in the compiled kernel (bind_scripted_partner); none by default.
     _scripted_partner: Optional[tuple] = None
     _scripted_token = 0
-    _kernel_partner_token: Optional[int] = None
+
+    def _set_kernel_partner(self) -> None:
+        if self._scripted_partner is not None and self.step_kernel is not None:
+            self.step_kernel.set_partner(*self._scripted_partner)
 
     def bind_scripted_partner(self, agent: str, inverse_inertia: Sequence[float], damping: Sequence[float],
                               stiffness: Sequence[float], scale: float, starts: Sequence[int]) -> int:
@@ -238,8 +239,7 @@ class CableComanipEnv(ParallelEnv):
                                   [float(x) for x in damping], [float(x) for x in stiffness], float(scale),
                                   [int(x) for x in starts])
         self._scripted_token += 1
-        if self.step_kernel is not None:
-            self._kernel_partner_token = self.step_kernel.set_partner(*self._scripted_partner)
+        self._set_kernel_partner()
         return self._scripted_token
 
     def step_scripted(self, token: int, action: Any, partner_observation: np.ndarray) -> Optional[tuple]:
@@ -257,7 +257,7 @@ class CableComanipEnv(ParallelEnv):
         kernel = self.step_kernel
         if kernel is None or token != self._scripted_token or not self.agents:
             return None
-        saturated = kernel.write_scripted(self._kernel_partner_token, action, partner_observation)
+        saturated = kernel.write_scripted(action, partner_observation)
         if saturated < 0:
             return None
         return self._kernel_step(kernel), saturated

@@ -143,7 +143,7 @@ class SingleAgentView(_ParallelView):
         (``diagonal_law``, as :class:`~baselines.admittance.AdmittanceAgent` has) that reads the
         whole observation and counts its saturated actions (``saturated``)."""
         core, law = self.parallel_env, getattr(self.partner_policy, "diagonal_law", None)
-        if type(core) is not CableComanipEnv or core.step_kernel is None or law is None:
+        if type(core) is not CableComanipEnv or law is None:  # without a kernel, step_scripted declines
             return None
         size = core.observation_space(self.partner).shape[0]
         form = law()

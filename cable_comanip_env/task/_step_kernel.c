@@ -77,8 +77,8 @@ typedef struct {
     /* the step's clipped commands (written by write_actions) */
     double commands[6];
     /* a scripted partner (set_partner): the admittance law with diagonal gains, for one agent */
-    int partner;               /* agent index; meaningful once partner_token > 0 (tp_new zeroes both) */
-    long partner_token;        /* set_partner's count: write_scripted runs only for the current partner */
+    int has_partner;           /* 0 until set_partner (tp_new zeroes it) */
+    int partner;               /* the partner's agent index */
     double partner_inverse_inertia[3], partner_damping[3], partner_stiffness[3], partner_scale;
     Py_ssize_t partner_start[4];  /* position, velocity, cable force, forcing input in its observation */
 } StepKernel;
@@ -392,6 +392,15 @@ static void write_ctrl(StepKernel *self) {
     memcpy(self->ctrl + self->ctrl_start, self->commands, 6 * sizeof(double));
 }
 
+/* Keep the six commands clipped to [-1, 1] (as the Python path, and MuJoCo, do) and write them to ctrl. */
+static void store_commands(StepKernel *self, const double *commands) {
+    for (int j = 0; j < 6; j++) {
+        double c = commands[j];
+        self->commands[j] = c > 1.0 ? 1.0 : c < -1.0 ? -1.0 : c;
+    }
+    write_ctrl(self);
+}
+
 static PyObject *kernel_write_actions(StepKernel *self, PyObject *actions) {
     /* Fast inputs only: a dict of exactly the two agents, each a finite float (3,) array. */
     if (!PyDict_CheckExact(actions) || PyDict_GET_SIZE(actions) != NAGENTS) Py_RETURN_FALSE;
@@ -404,15 +413,11 @@ static PyObject *kernel_write_actions(StepKernel *self, PyObject *actions) {
         }
         if (!read_action(value, commands + 3 * i)) Py_RETURN_FALSE;
     }
-    for (int j = 0; j < 6; j++) {  /* clipped to [-1, 1] as the Python path (and MuJoCo) does */
-        double c = commands[j];
-        self->commands[j] = c > 1.0 ? 1.0 : c < -1.0 ? -1.0 : c;
-    }
-    write_ctrl(self);
+    store_commands(self, commands);
     Py_RETURN_TRUE;
 }
 
-/* set_partner(agent_index, inverse_inertia, damping, stiffness, scale, starts) -> token */
+/* set_partner(agent_index, inverse_inertia, damping, stiffness, scale, starts) */
 static PyObject *kernel_set_partner(StepKernel *self, PyObject *args) {
     int index;
     PyObject *inverse_inertia, *damping, *stiffness, *starts;
@@ -438,8 +443,8 @@ static PyObject *kernel_set_partner(StepKernel *self, PyObject *args) {
     memcpy(self->partner_stiffness, k, sizeof k);
     self->partner_scale = scale;
     for (int i = 0; i < 4; i++) self->partner_start[i] = (Py_ssize_t)start[i];
-    self->partner_token += 1;
-    return PyLong_FromLong(self->partner_token);
+    self->has_partner = 1;
+    Py_RETURN_NONE;
 }
 
 /* Entry i of a float32 or float64 array's data, as a double. */
@@ -447,23 +452,21 @@ static inline double entry(const char *data, npy_intp stride, int type, Py_ssize
     return type == NPY_FLOAT32 ? (double)*(const float *)(data + i * stride) : *(const double *)(data + i * stride);
 }
 
-/* write_scripted(token, action, partner_observation) -> int: the learner's action and the scripted
+/* write_scripted(action, partner_observation) -> int: the learner's action and the scripted
  * partner's, which the kernel computes from the partner's observation as AdmittanceAgent's
  * diagonal form does (u_j = m_j ((-b_j v_j - k_j p_j) - f_j + pi_j) scale, rounded to float32),
  * clipped into ctrl as write_actions does; 1 if the partner's action exceeded [-1, 1] (the agent's
  * saturation count), 0 if not, -1 (nothing written) for any input the fast path does not cover. */
 static PyObject *kernel_write_scripted(StepKernel *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "write_scripted(token, action, partner_observation)");
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "write_scripted(action, partner_observation)");
         return NULL;
     }
-    long token = PyLong_AsLong(args[0]);
-    if (token == -1 && PyErr_Occurred()) return NULL;
+    if (!self->has_partner) return PyLong_FromLong(-1);
     int partner = self->partner;
-    if (self->partner_token == 0 || token != self->partner_token) return PyLong_FromLong(-1);
     double commands[6];
-    if (!read_action(args[1], commands + 3 * (1 - partner))) return PyLong_FromLong(-1);
-    PyObject *value = args[2];
+    if (!read_action(args[0], commands + 3 * (1 - partner))) return PyLong_FromLong(-1);
+    PyObject *value = args[1];
     if (!PyArray_CheckExact(value)) return PyLong_FromLong(-1);
     PyArrayObject *array = (PyArrayObject *)value;
     int type = PyArray_TYPE(array);
@@ -489,11 +492,7 @@ static PyObject *kernel_write_scripted(StepKernel *self, PyObject *const *args, 
         if (!isfinite(rounded)) return PyLong_FromLong(-1);  /* the Python path refuses it */
         commands[3 * partner + j] = rounded;
     }
-    for (int j = 0; j < 6; j++) {
-        double c = commands[j];
-        self->commands[j] = c > 1.0 ? 1.0 : c < -1.0 ? -1.0 : c;
-    }
-    write_ctrl(self);
+    store_commands(self, commands);
     return PyLong_FromLong(largest > 1.0);
 }
 
@@ -951,11 +950,12 @@ static PyMethodDef kernel_methods[] = {
      "write_actions(actions) -> bool: clip a dict of the two agents' finite float (3,) arrays into ctrl and keep "
      "them as the step's commands; False (nothing written) for any other input."},
     {"set_partner", (PyCFunction)kernel_set_partner, METH_VARARGS,
-     "set_partner(agent_index, inverse_inertia, damping, stiffness, scale, starts) -> token: the scripted "
+     "set_partner(agent_index, inverse_inertia, damping, stiffness, scale, starts): the scripted "
      "partner's diagonal admittance law (damping is -B_A), for write_scripted."},
     {"write_scripted", (PyCFunction)(void (*)(void))kernel_write_scripted, METH_FASTCALL,
-     "write_scripted(token, action, partner_observation) -> int: the learner's action and the scripted partner's "
-     "into ctrl; 1 if the partner's action saturated, 0 if not, -1 (nothing written) for other inputs."},
+     "write_scripted(action, partner_observation) -> int: the learner's action and the scripted partner's into "
+     "ctrl; 1 if the partner's action saturated, 0 if not, -1 (nothing written) without a partner or for other "
+     "inputs."},
     {"set_plant", (PyCFunction)kernel_set_plant, METH_VARARGS,
      "set_plant(load_mass, load_inertia, inverse_stiffness): the episode's plant for the storage function V."},
     {"finish", (PyCFunction)(void (*)(void))kernel_finish, METH_FASTCALL,
