@@ -1,5 +1,4 @@
-"""Build hook: compile the package's C extensions, the env's step kernel
-(``cable_comanip_env/task/_step_kernel.c``) and the quadrotor's inner loop
+"""Build hook: compile the package's C extension, the quadrotor's inner loop
 (``cable_comanip_env/sim/robots/_lee_loop.c``).
 
 Hatchling runs it for wheels and editable installs (``[tool.hatch.build.targets.wheel.hooks.custom]``
@@ -24,7 +23,6 @@ from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
 #: The C extensions: module name -> source (each the compiled twin of Python code that stays the specification).
 EXTENSIONS = {
-    "cable_comanip_env.task._step_kernel": os.path.join("cable_comanip_env", "task", "_step_kernel.c"),
     "cable_comanip_env.sim.robots._lee_loop": os.path.join("cable_comanip_env", "sim", "robots", "_lee_loop.c"),
 }
 

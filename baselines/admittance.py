@@ -10,24 +10,56 @@ taken from the env's config (``gains.<agent>``). The action is u_Ri divided by t
 acceleration limit (the env clips it to [-1, 1]; :attr:`AdmittancePolicy.saturated` counts
 how often that was needed).
 
-``act_batch`` runs the same controller on a batch of observations (one row per env of a batched
-env), returning row for row exactly what the one-observation call returns.
+One compiled function, :func:`admittance_law`, computes it for one observation or a batch of them
+(one row per copy of a batched env): row for row the same numbers.
 """
 
 from __future__ import annotations
 
-from typing import Dict, List, Mapping, Optional, Tuple
+from typing import Dict, Mapping
 
 import numpy as np
+from numba import njit
 
 from cable_comanip_env.core.params import EnvConfig
 
-#: The observation dtypes the diagonal fast path takes (float32, the env's; float64).
-_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def admittance_law(observations, starts, inverse_inertia, damping, stiffness, scale):
+    """Eq. (3) on each row of an (n, obs_dim) array of one robot's observations.
+
+    ``u = M_A^-1 ((-B_A v - K_A p) - f + pi) * scale`` with the robot's position p, velocity v,
+    cable force f and forcing input pi read from the row at ``starts`` (4,); the gains are
+    (3, 3) matrices [kg, N s/m, N/m] and ``scale`` 1 / u_max [s²/m] (1.0 for the acceleration itself).
+
+    Returns:
+        ``(actions, saturated)``: the (n, 3) float64 results, and how many rows have a component
+        beyond [-1, 1].
+    """
+    rows = observations.shape[0]
+    out = np.empty((rows, 3))
+    inner = np.empty(3)
+    p, v, f, pi = starts[0], starts[1], starts[2], starts[3]
+    saturated = 0
+    for n in range(rows):
+        x = observations[n]
+        for i in range(3):
+            damped = (-damping[i, 0] * x[v] - damping[i, 1] * x[v + 1]) - damping[i, 2] * x[v + 2]
+            sprung = (stiffness[i, 0] * x[p] + stiffness[i, 1] * x[p + 1]) + stiffness[i, 2] * x[p + 2]
+            inner[i] = ((damped - sprung) - x[f + i]) + x[pi + i]
+        beyond = False
+        for i in range(3):
+            u = ((inverse_inertia[i, 0] * inner[0] + inverse_inertia[i, 1] * inner[1])
+                 + inverse_inertia[i, 2] * inner[2]) * scale
+            out[n, i] = u
+            beyond = beyond or abs(u) > 1.0
+        if beyond:
+            saturated += 1
+    return out, saturated
 
 
 class AdmittanceAgent:
-    """Eq. (3) for one robot, from that robot's observation vector."""
+    """Eq. (3) for one robot, from that robot's observation vector (:func:`admittance_law`)."""
 
     def __init__(self, config: EnvConfig, agent: str, layout: Mapping[str, slice]):
         agents = list(config.agents)
@@ -36,90 +68,75 @@ class AdmittanceAgent:
         index = agents.index(agent)
         gains = config.gains[index]
         self.agent = agent
-        self.inverse_inertia = np.linalg.inv(np.asarray(gains.inertia))
-        self.damping = np.asarray(gains.damping)
-        self.stiffness = np.asarray(gains.stiffness)
+        self.inverse_inertia = np.linalg.inv(np.asarray(gains.inertia, dtype=float))
+        self.damping = np.asarray(gains.damping, dtype=float)
+        self.stiffness = np.asarray(gains.stiffness, dtype=float)
         self.scale = 1.0 / config.robots[index].max_acceleration
-        self.slices = tuple(layout[name] for name in ("position", "velocity", "cable_force", "forcing_input"))
+        slices = tuple(layout[name] for name in ("position", "velocity", "cable_force", "forcing_input"))
+        if any(s.step not in (None, 1) or s.stop - s.start != 3 for s in slices):
+            raise ValueError(f"the layout of {agent!r} must give 3 contiguous numbers per block, got {slices}")
+        self.slices = slices
+        self._starts = np.array([s.start for s in slices], dtype=np.int64)
         #: The observation size the layout describes (``act_batch`` checks its rows against it).
         self.observation_size = max(s.stop for s in layout.values())
         self.saturated = 0
-        # Diagonal M_A^-1, B_A and K_A (the paper's gains): the one-observation call runs on Python
-        # floats, which gives what the matrix products give (a diagonal matrix times a vector is
-        # one rounded product per component, the zeros add nothing) at a fraction of the cost.
-        matrices = (self.inverse_inertia, -self.damping, self.stiffness)
-        self._diagonals: Optional[Tuple[List[float], ...]] = None
-        if all(np.array_equal(m, np.diag(np.diag(m))) for m in matrices) and all(
-                s.step in (None, 1) and s.stop - s.start == 3 for s in self.slices):
-            self._diagonals = tuple(np.diag(m).tolist() for m in matrices)
-        self._starts = tuple(s.start for s in self.slices)
 
-    def acceleration(self, observation: np.ndarray) -> np.ndarray:
-        """u_Ri [m/s^2], world frame."""
-        obs = np.asarray(observation, dtype=np.float64)
-        position, velocity, force, forcing = (obs[s] for s in self.slices)
-        return self.inverse_inertia @ (-self.damping @ velocity - self.stiffness @ position - force + forcing)
-
-    def __call__(self, observation: np.ndarray) -> np.ndarray:
-        """The normalised action, float32 (3,)."""
-        if (self._diagonals is not None and type(observation) is np.ndarray
-                and observation.shape == (self.observation_size,) and observation.dtype in _FLOATS):
-            return self._diagonal_action(observation.tolist())
-        action = self.acceleration(observation) * self.scale
-        if np.abs(action).max() > 1.0:
-            self.saturated += 1
-        return action.astype(np.float32)
-
-    def diagonal_law(self) -> Optional[Tuple[List[float], List[float], List[float], float, Tuple[int, ...]]]:
-        """``(inverse_inertia, damping, stiffness, scale, starts)`` of the one-observation form for
-        diagonal gains (``damping`` is ``-B_A``; ``starts``: where position, velocity, cable force
-        and forcing input begin in the observation), which a compiled step kernel can run in its
-        place (:meth:`CableComanipEnv.bind_scripted_partner
-        <cable_comanip_env.envs.parallel.CableComanipEnv.bind_scripted_partner>`); None for other gains."""
-        if self._diagonals is None:
-            return None
-        inverse_inertia, damping, stiffness = self._diagonals
-        return list(inverse_inertia), list(damping), list(stiffness), self.scale, self._starts
-
-    def _diagonal_action(self, x: List[float]) -> np.ndarray:
-        """``__call__`` for diagonal gains, on the observation's floats: the same operations in the
-        same order as the matrix form, u_j = m_j ((-b_j v_j - k_j p_j) - f_j + pi_j), times the scale."""
-        inverse_inertia, damping, stiffness = self._diagonals  # type: ignore[misc]  # damping is -B_A
-        p, v, f, pi = self._starts
-        scale = self.scale
-        action = [inverse_inertia[j] * (damping[j] * x[v + j] - stiffness[j] * x[p + j] - x[f + j] + x[pi + j])
-                  * scale for j in range(3)]
-        if max(abs(action[0]), abs(action[1]), abs(action[2])) > 1.0:
-            self.saturated += 1
-        return np.fromiter(action, np.float32, 3)
-
-    def acceleration_batch(self, observations: np.ndarray) -> np.ndarray:
-        """u_Ri [m/s^2], world frame, for each row of an (n, obs_dim) array: (n, 3) float64.
-
-        Row i equals ``acceleration(observations[i])`` bit for bit: every product is the same
-        matrix-vector product (a stack of (3, 3) @ (3, 1) products, not one (n, 3) @ (3, 3)
-        product, whose BLAS kernel sums in another order), and the sums are taken in the same order.
-        """
-        obs = np.asarray(observations, dtype=np.float64)
+    def _rows(self, observations) -> np.ndarray:
+        """An (n, observation_size) float32 or float64 array, or ValueError (nothing counted)."""
+        obs = np.asarray(observations)
         if obs.ndim != 2 or obs.shape[1] != self.observation_size:
             raise ValueError(f"{self.agent} observations must be an (n, {self.observation_size}) array, "
                              f"got shape {obs.shape}")
-        position, velocity, force, forcing = (np.ascontiguousarray(obs[:, s])[:, :, None] for s in self.slices)
-        inner = np.matmul(-self.damping, velocity) - np.matmul(self.stiffness, position) - force + forcing
-        return np.matmul(self.inverse_inertia, inner)[:, :, 0]
+        return self._floats(obs)
+
+    @staticmethod
+    def _floats(obs: np.ndarray) -> np.ndarray:
+        if obs.dtype.kind not in "fiu":
+            raise ValueError(f"observations must be real numbers, got dtype {obs.dtype}")
+        return obs if obs.dtype in _FLOATS else obs.astype(np.float64)
+
+    def _row(self, observation) -> np.ndarray:
+        """One observation as a (1, d) array; d may exceed the layout's size (a wrapper that appends
+        to the observation, e.g. the communication channel): the law reads only its blocks."""
+        obs = np.asarray(observation)
+        if obs.ndim != 1 or obs.shape[0] < self.observation_size:
+            raise ValueError(f"{self.agent} observation must be a vector of at least {self.observation_size} "
+                             f"numbers, got shape {obs.shape}")
+        return self._floats(obs)[None]
+
+    def acceleration(self, observation: np.ndarray) -> np.ndarray:
+        """u_Ri [m/s^2], world frame, (3,)."""
+        actions, _ = admittance_law(self._row(observation), self._starts, self.inverse_inertia, self.damping,
+                                    self.stiffness, 1.0)
+        return actions[0]
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        """The normalised action, float32 (3,)."""
+        return self._act(self._row(observation))[0]
+
+    def acceleration_batch(self, observations: np.ndarray) -> np.ndarray:
+        """u_Ri [m/s^2], world frame, for each row of an (n, obs_dim) array: (n, 3) float64."""
+        actions, _ = admittance_law(self._rows(observations), self._starts, self.inverse_inertia, self.damping,
+                                    self.stiffness, 1.0)
+        return actions
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
         """The normalised actions of an (n, obs_dim) batch of observations: (n, 3) float32.
 
-        Row i equals ``self(observations[i])``. :attr:`saturated` counts the rows that exceeded
-        [-1, 1], as n one-observation calls would.
+        Row i is ``self(observations[i])``; :attr:`saturated` counts the rows that exceeded
+        [-1, 1] (the env clips them).
         """
-        return self._finish_batch(self.acceleration_batch(observations) * self.scale)
+        return self._act(self._rows(observations))
 
-    def _finish_batch(self, actions: np.ndarray) -> np.ndarray:
-        """Count the saturated rows of float64 normalised actions and hand them out as float32."""
-        self.saturated += int(np.count_nonzero(np.abs(actions).max(axis=1, initial=0.0) > 1.0))
+    def _act(self, rows: np.ndarray) -> np.ndarray:
+        actions, saturated = admittance_law(rows, self._starts, self.inverse_inertia, self.damping, self.stiffness,
+                                            self.scale)
+        self.saturated += saturated
         return actions.astype(np.float32)
+
+
+#: The observation dtypes the law is compiled for without a conversion (float32, the env's; float64).
+_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 class AdmittancePolicy:
@@ -158,9 +175,8 @@ class AdmittancePolicy:
         unknown = [a for a in observations if a not in self.agents]
         if unknown:
             raise ValueError(f"unknown agent {str(unknown[0])[:60]!r}; expected one of {list(self.agents)}")
-        # Every batch is checked (acceleration_batch raises) before any saturation is counted.
-        raw = {a: self.agents[a].acceleration_batch(obs) * self.agents[a].scale for a, obs in observations.items()}
-        return {agent: self.agents[agent]._finish_batch(actions) for agent, actions in raw.items()}
+        rows = {a: self.agents[a]._rows(obs) for a, obs in observations.items()}  # every batch checked first
+        return {agent: self.agents[agent]._act(obs) for agent, obs in rows.items()}
 
     @property
     def saturated(self) -> Dict[str, int]:

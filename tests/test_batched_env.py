@@ -22,7 +22,6 @@ import cable_comanip_env
 from cable_comanip_env.envs.batched import BatchedCableEnv, staggered_lengths
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.sim.batched_physics import default_threads
-from cable_comanip_env.task.step_kernel import PURE_PYTHON_VARIABLE, kernel_support
 
 AGENTS = ("master", "slave")
 TOLERANCE = 1e-10
@@ -88,16 +87,11 @@ def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, step
     ("paper_regulation", {"time_limit": 0.7, "internal_force": 0.0}),
     ("paper_regulation", {"gains": {"slave": {"inertia": [[1.0, 0.2, 0.0], [0.2, 1.0, 0.0], [0.0, 0.0, 1.0]]}}}),
 ])
-@pytest.mark.parametrize("task_path", ["kernel", "numpy"])
-def test_each_copy_equals_a_single_env(scenario, overrides, task_path, monkeypatch):
-    """Both batched task paths: the compiled kernel's finish_batch (where it covers the scenario)
-    and the NumPy BatchedTask (the single envs then run their Python path)."""
-    if task_path == "numpy":
-        monkeypatch.setenv(PURE_PYTHON_VARIABLE, "1")
+def test_each_copy_equals_a_single_env(scenario, overrides):
+    """The batched env's copies (one MuJoCo batch, the task's kernels on the batch) against single
+    envs (one copy each) with the same seeds and actions."""
     batched = cable_comanip_env.batched_env(1, scenario, **overrides)
     assert batched.backend == "mujoco.batch" and batched.fallback_reason is None
-    covered = kernel_support(batched._template.task, batched._template.physics) is None
-    assert (batched.step_kernel is not None) == (task_path == "kernel" and covered)
     assert _run_against_singles(scenario, overrides) >= 3  # episodes ended and copies were reset
 
 

@@ -152,7 +152,7 @@ def test_termination_reasons_table():
 def test_numeric_infos_match_the_readable_ones_with_fixed_keys(overrides):
     readable_env = cable_comanip_env.parallel_env(**overrides)
     numeric_env = cable_comanip_env.parallel_env(info_format="numeric", **overrides)
-    terms = readable_env.task.reward.terms
+    terms = readable_env.task.reported_terms
     _, readable = readable_env.reset(seed=3)
     _, numeric = numeric_env.reset(seed=3)
     keys = list(numeric["master"])

@@ -238,7 +238,7 @@ def test_random_force_bias_is_drawn_per_episode():
     for seed in (7, 7, 8):
         a, _ = env.reset(seed=seed)
         b, _ = clean.reset(seed=seed)
-        bias = env.task.sensors.bias.copy()
+        bias = env.task.sensors.bias[0].copy()  # (copies, robots, 3): the single env is one copy
         draws.append(bias)
         for actions in [None] + random_actions(seed, 5):
             if actions is not None:

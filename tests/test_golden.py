@@ -1,10 +1,22 @@
-"""The refactored core reproduces the golden trajectories of the pre-refactor core to 1e-9.
+"""The env reproduces golden trajectories recorded before its refactors.
 
-``tests/golden/trajectories.npz`` was recorded by ``tests/golden/record.py`` at the commit it
-names (the last commit before the layered core); this test drives today's env through the same
-cases with the same recorder and compares every stored quantity: observations, rewards, the
-numeric infos, ``state()`` and the float64 physics read-outs, every 5th step; once on the compiled
-step kernel (where the configuration allows it) and once on the Python path.
+``tests/golden/trajectories.npz`` was recorded by ``tests/golden/record.py`` at the commit it names
+(the last commit before the layered core): the paper's scenario under the baseline and random
+actions, every 5th step. ``tests/golden/features.npz`` was recorded by
+``tests/golden/record_features.py`` at the last commit before the task was written once (06020a0,
+whose four implementations agreed bit for bit): quadrotors, a transport, disturbances with sensor
+delays and bias, a randomised plant, every reward term, a collision, the ``SlaveOnly-v0`` view
+and the batched env on both of its backends. Every stored number (observations, rewards, numeric
+infos, ``state()``, physics read-outs) must replay within :data:`TOLERANCE`.
+
+Why 1e-9 holds everywhere, including the episodes through the unstable equilibrium (t_L = -1 N,
+the beam flips) and the random-action ones: the physics, the observations (MuJoCo's read-outs
+rounded to float32) and therefore the policies' actions are the same operations as before, so
+every trajectory is the same bit for bit; only the task's derived numbers (V, errors, rewards)
+are now computed by other code (the compiled kernels), which may differ in the last bits
+(rounding, ~1e-15 relative), far inside the tolerance, and never feed back into the dynamics.
+A difference that did feed back (an observation off by one float32 ulp) would grow along the
+unstable episodes and fail this test: it is the check that nothing but rounding changed.
 """
 
 from __future__ import annotations
@@ -15,38 +27,55 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cable_comanip_env.task.step_kernel import PURE_PYTHON_VARIABLE
-
 GOLDEN = Path(__file__).parent / "golden"
 TOLERANCE = 1e-9  # absolute, on every stored number (m, m/s, N, J, rad, reward units)
 
 
-def _recorder():
-    spec = importlib.util.spec_from_file_location("golden_record", GOLDEN / "record.py")
+def _module(name):
+    spec = importlib.util.spec_from_file_location(f"golden_{name}", GOLDEN / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-RECORDER = _recorder()
+RECORDER = _module("record")
+FEATURES = _module("record_features")
 STORED = np.load(GOLDEN / "trajectories.npz")
+STORED_FEATURES = np.load(GOLDEN / "features.npz")
 
 
-@pytest.mark.parametrize("path", ["kernel", "python"])
-@pytest.mark.parametrize("case", RECORDER.CASES, ids=[c[0] for c in RECORDER.CASES])
-def test_reproduces_golden_trajectory(case, path, monkeypatch):
-    if path == "python":
-        monkeypatch.setenv(PURE_PYTHON_VARIABLE, "1")
-    name, scenario, overrides, policy, seed, steps = case
-    replayed = RECORDER.record_case(scenario, overrides, policy, seed, steps)
-    stored_keys = sorted(k.split("/", 1)[1] for k in STORED.files if k.startswith(f"{name}/"))
+def _compare(name, replayed, stored):
+    stored_keys = sorted(k.split("/", 1)[1] for k in stored.files if k.startswith(f"{name}/"))
     assert sorted(replayed) == stored_keys
     for key in stored_keys:
-        expected = STORED[f"{name}/{key}"]
+        expected = stored[f"{name}/{key}"]
         actual = replayed[key]
         assert actual.shape == expected.shape, f"{name}/{key}: {actual.shape} != {expected.shape} (episode length?)"
         np.testing.assert_allclose(actual, expected, rtol=0.0, atol=TOLERANCE, err_msg=f"{name}/{key}")
 
 
-def test_golden_file_names_its_commit():
+@pytest.mark.parametrize("case", RECORDER.CASES, ids=[c[0] for c in RECORDER.CASES])
+def test_reproduces_golden_trajectory(case):
+    name, scenario, overrides, policy, seed, steps = case
+    _compare(name, RECORDER.record_case(scenario, overrides, policy, seed, steps), STORED)
+
+
+@pytest.mark.parametrize("case", FEATURES.CASES, ids=[c[0] for c in FEATURES.CASES])
+def test_reproduces_golden_feature_trajectory(case):
+    name, scenario, overrides, policy, seed, steps = case
+    _compare(name, FEATURES.record_case(scenario, overrides, policy, seed, steps), STORED_FEATURES)
+
+
+def test_reproduces_golden_view_trajectory():
+    _compare("view_slave_only", FEATURES.record_view(), STORED_FEATURES)
+
+
+@pytest.mark.parametrize("case", FEATURES.BATCHED_CASES, ids=[c[0] for c in FEATURES.BATCHED_CASES])
+def test_reproduces_golden_batched_trajectory(case):
+    name, scenario, overrides, num_envs, seed, steps = case
+    _compare(name, FEATURES.record_batched(scenario, overrides, num_envs, seed, steps), STORED_FEATURES)
+
+
+def test_golden_files_name_their_commits():
     assert len(str(STORED["recorded_at_commit"])) == 40
+    assert str(STORED_FEATURES["recorded_at_commit"]).startswith("06020a0")

@@ -15,13 +15,13 @@ import cable_comanip_env
 from cable_comanip_env.core.params import GRAVITY
 from cable_comanip_env.sim.compiled import PURE_PYTHON_VARIABLE
 from cable_comanip_env.sim.robots import quadrotor
-from test_step_kernel import _have_compiler, assert_identical
+from identical import assert_identical, have_c_compiler
 
 needs_loop = pytest.mark.skipif(quadrotor.LeeLoop is None, reason="the compiled inner loop is not built")
 
 
 def test_the_loop_is_built_where_a_compiler_is():
-    if not _have_compiler():
+    if not have_c_compiler():
         pytest.skip("no C compiler: the quadrotor runs its Python inner loop")
     assert quadrotor.LeeLoop is not None, "reinstall with `pip install -e .` and read the build hook's warning"
     env = cable_comanip_env.parallel_env(robot_model="quadrotor")

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 import cable_comanip_env
-from cable_comanip_env.core import energy, frames, geometry, statics
-from cable_comanip_env.task.quantities import TaskQuantities
+from cable_comanip_env.core import frames
 from cable_comanip_env.task.rewards import REWARD_TERMS
 
 TARGET = {"load_position": [0.3, 0.3, 0.2], "load_rpy": [0.0, math.pi / 8, math.pi / 7]}
@@ -60,7 +59,9 @@ def test_observations_are_strictly_local():
                 "robot_velocities": {env.possible_agents[agent_index]: [0.1, 0.0, -0.1],
                                      env.possible_agents[other]: rng.uniform(-1, 1, 3)},
                 "load_velocity": rng.uniform(-1, 1, 3), "load_angular_velocity": rng.uniform(-1, 1, 3)}})
-            observations.append(env.task.observe(env.physics.snapshot(), env._rng, clip=False)[agent])
+            task = env.task  # unclipped: the kernels' observation of the state as it is
+            numbers = task.measure(env.physics.readouts(), None, None, task.commands(0.0), (env._rng,))
+            observations.append(task.observations_of(numbers)[agent])
             states.append(env.state())
         for previous, state in zip(states, states[1:]):
             assert not np.array_equal(state, previous)  # the rest of the world did change
@@ -88,46 +89,6 @@ def test_infos_hold_the_task_metrics(env):
     assert infos["slave"]["time"] == pytest.approx(0.02)
 
 
-FULL_GAINS = {"master": {"inertia": [[3.0, 0.5, 0.0], [0.5, 3.0, 0.2], [0.0, 0.2, 2.0]]},
-              "slave": {"stiffness": [1.0, 2.0, 3.0]}}
-
-
-@pytest.mark.parametrize("overrides", [{}, {"gains": FULL_GAINS}], ids=["diagonal-gains", "full-gains"])
-def test_fast_quantities_agree_with_the_numpy_reference(overrides):
-    """The env's float hot path (quantities.py) and the NumPy reference (core) compute the same numbers."""
-    env = cable_comanip_env.parallel_env(**overrides)
-    rng = np.random.default_rng(3)
-    quantities = TaskQuantities(env.config, env.target)
-    for _ in range(20):
-        rotation = frames.rotation_from_rpy(rng.uniform(-1, 1, 3))
-        load = rng.uniform(-1, 1, 3)
-        robots = load + rng.uniform(-1.5, 1.5, (2, 3)) + [0, 0, 1]
-        v_r, v_l, w = rng.uniform(-1, 1, (2, 3)), rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
-        forces = statics.cable_forces(env.config, robots, load, rotation)
-        anchors = load + env.config.load.anchors_body @ rotation.T
-        tensions = quantities.tensions(forces.ravel().tolist())
-        reference = energy.storage_function(env.config, env.target, robots, v_r, load, rotation, v_l, w)
-        fast = quantities.storage(robots.ravel().tolist(), v_r.ravel().tolist(), tensions, v_l.tolist(),
-                                  w.tolist(), rotation[:, 0].tolist(), anchors.ravel().tolist())
-        assert fast == pytest.approx(reference, abs=1e-12)
-        assert quantities.attitude_error(rotation[:, 0]) == pytest.approx(
-            frames.attitude_error(rotation, env.target.load_rotation), abs=1e-12)
-        assert quantities.pitch_yaw_error(rotation[:, 0]) == pytest.approx(
-            frames.pitch_yaw_error(rotation, env.target.load_rotation), abs=1e-12)
-        assert quantities.internal_force_of(forces.ravel()) == pytest.approx(
-            statics.internal_force(forces, env.target.load_rotation), abs=1e-12)
-
-
-def test_fast_segment_distance_agrees_with_the_reference():
-    from cable_comanip_env.task.termination import _segment_distance
-
-    rng = np.random.default_rng(5)
-    for _ in range(200):
-        point, start, end = rng.uniform(-1, 1, (3, 3))
-        assert _segment_distance(point.tolist(), start.tolist(), end.tolist()) == pytest.approx(
-            geometry.point_segment_distance(point, start, end), abs=1e-12)
-    assert _segment_distance([0, 0, 1], [0, 0, 0], [0, 0, 0]) == pytest.approx(1.0)  # degenerate segment
-    assert _segment_distance([2, 1, 0], [-1, 0, 0], [1, 0, 0]) == pytest.approx(math.sqrt(2))  # past the end
 
 
 @pytest.mark.parametrize("mode", ["team", "individual"])

@@ -21,7 +21,7 @@ from cable_comanip_env.learning.hyperparams import (
 )
 from cable_comanip_env.learning.policies import LearnedPolicy
 from cable_comanip_env.tools.compare import learner_flags
-from test_step_kernel import assert_identical
+from identical import assert_identical
 
 
 def _zeros(agents):

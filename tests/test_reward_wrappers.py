@@ -1,5 +1,5 @@
-"""The one reward system: the task's terms, the env's RewardFunction and the reward wrappers on
-the parallel env and the real Gymnasium views (values by hand, the sum rule, shaping, errors)."""
+"""The one reward system: the task's terms, the env's reward and the reward wrappers on the
+parallel env and the real Gymnasium views (values by hand, the sum rule, shaping, errors)."""
 
 import math
 
@@ -33,13 +33,11 @@ from cable_comanip_env.task.rewards import (
     REWARD_TERMS,
     TERM_NAMES,
     TERMS,
-    RewardFunction,
     action_rate,
     attitude_error,
     effort,
     position_error,
     reward_table,
-    reward_terms,
     tension_band,
     weighted_components,
     weighted_reward,
@@ -115,12 +113,12 @@ def test_position_and_attitude_error_are_the_env_metrics():
     env = cable_comanip_env.parallel_env()
     env.reset(options=exact_start(env))
     _, _, _, _, infos = env.step(ACTIONS[0])
-    snapshot = env.unwrapped.physics.snapshot()
+    physics = env.unwrapped.physics
     target = env.unwrapped.target
     assert infos["master"]["load_position_error"] > 0.05 and infos["master"]["load_attitude_error"] > 0.05
-    assert position_error(snapshot.load_position, target.load_position.tolist()) == pytest.approx(
+    assert position_error(physics.load_position(), target.load_position.tolist()) == pytest.approx(
         infos["master"]["load_position_error"], abs=TOL)
-    assert attitude_error(snapshot.load_axis, target.load_rotation[:, 0].tolist()) == pytest.approx(
+    assert attitude_error(physics.load_rotation()[:, 0], target.load_rotation[:, 0].tolist()) == pytest.approx(
         infos["master"]["load_attitude_error"], abs=TOL)
 
 
@@ -137,85 +135,64 @@ def test_the_table_names_every_term_once_with_its_weight():
     assert custom[7].endswith("| J | -0.25 |") and "[1 N, 7.5 N]" in custom[6]
 
 
-# ----------------------------------------------------------------------------- RewardFunction
-def legacy_rewards(config, position, attitude, actions):
-    """The env's reward before RewardFunction: efforts per agent, reward_terms, weighted_reward."""
-    efforts = [a[0] * a[0] + a[1] * a[1] + a[2] * a[2] for a in actions]
-    terms = reward_terms(position, attitude, efforts, config.reward.mode)
-    return [weighted_reward(t, config.reward) for t in terms], terms
-
-
+# ----------------------------------------------------------------------------- the env's reward
 @pytest.mark.parametrize("mode", ["team", "individual"])
-def test_reward_function_is_bit_for_bit_the_legacy_reward(mode):
-    config = load_config(reward={"mode": mode, "position": 1.7, "attitude": 0.3, "effort": 0.02})
-    function = RewardFunction(config)
-    assert function.terms == REWARD_TERMS
-    rng = np.random.default_rng(0)
-    for _ in range(200):
-        actions = np.clip(rng.normal(0.0, 0.8, (2, 3)), -1, 1).tolist()
-        position, attitude, storage = rng.uniform(0, 0.5), rng.uniform(0, 1.0), rng.uniform(0, 2.0)
-        rewards, terms = function(position, attitude, actions, [5.0, 6.0], storage)
-        expected_rewards, expected_terms = legacy_rewards(config, position, attitude, actions)
-        assert rewards == expected_rewards  # exactly: the env's reward does not change
-        assert terms == expected_terms
-    if mode == "team":
-        assert rewards[0] == rewards[1] and terms[0] is not terms[1]
-    else:
-        assert rewards[0] != rewards[1]
-
-
-@pytest.mark.parametrize("mode", ["team", "individual"])
-def test_reward_function_with_every_term_by_hand(mode):
-    low, high = 5.5, 6.5
-    config = load_config(reward={**ALL_WEIGHTS, "mode": mode, "tension_band_limits": [low, high]})
-    function = RewardFunction(config)
-    assert function.terms == TERM_NAMES and function.zero_terms() == dict.fromkeys(TERM_NAMES, 0.0)
-    steps = [([[1.0, -0.2, 0.3], [0.1, 0.2, -0.3]], [5.0, 7.0]), ([[0.0, 0.5, -1.0], [-0.4, 0.0, 0.2]], [6.9, 4.5])]
+def test_the_env_reward_with_every_term_by_hand(mode):
+    low, high = 3.9, 4.0
+    env = cable_comanip_env.parallel_env(reward={**ALL_WEIGHTS, "mode": mode, "tension_band_limits": [low, high]})
+    assert env.task.reported_terms == TERM_NAMES and env.task.zero_terms() == dict.fromkeys(TERM_NAMES, 0.0)
+    _, infos = env.reset(options=exact_start(env))
+    assert infos["master"]["reward_terms"]["effort"] == 0.0 == infos["master"]["reward_terms"]["action_rate"]
     previous = None
-    for actions, tensions in steps:
-        rewards, terms = function(0.12, 0.34, actions, tensions, 0.56)
-        own = [{"position_error": 0.12, "attitude_error": 0.34, "effort": sq(a),
-                "action_rate": 0.0 if previous is None else sq(np.subtract(a, p)),
-                "tension_band": band(t, low, high), "storage": 0.56}
-               for a, p, t in zip(actions, previous or actions, tensions)]
+    for actions in ACTIONS:
+        _, rewards, _, _, infos = env.step(actions)
+        now = dict(zip(("master", "slave"), clipped(actions)))
+        own = [{"position_error": infos[a]["load_position_error"], "attitude_error": infos[a]["load_attitude_error"],
+                "effort": sq(now[a]), "action_rate": 0.0 if previous is None else sq(np.subtract(now[a], previous[a])),
+                "tension_band": band(infos[a]["cable_tension"], low, high), "storage": infos[a]["storage"]}
+               for a in ("master", "slave")]
         expected = own if mode == "individual" else [{k: (own[0][k] + own[1][k]) / 2 for k in TERM_NAMES}] * 2
-        for agent_terms, agent_expected, reward in zip(terms, expected, rewards):
-            assert agent_terms.keys() == agent_expected.keys()
+        for agent, agent_expected in zip(("master", "slave"), expected):
+            terms = infos[agent]["reward_terms"]
+            assert terms.keys() == agent_expected.keys()
             for name in TERM_NAMES:
-                assert agent_terms[name] == pytest.approx(agent_expected[name], abs=TOL), name
-            assert reward == pytest.approx(weighted_sum(agent_expected), abs=TOL)
-            assert reward == weighted_reward(agent_terms, config.reward)  # the same sum, exactly
-            assert reward == sum(weighted_components(agent_terms, config.reward).values())
-        previous = actions
-    assert min(t["action_rate"] for t in terms) > 0 and min(t["tension_band"] for t in terms) > 0
+                assert terms[name] == pytest.approx(agent_expected[name], abs=TOL), name
+            assert rewards[agent] == pytest.approx(weighted_sum(agent_expected), abs=TOL)
+            assert rewards[agent] == weighted_reward(terms, env.config.reward)  # the same sum, exactly
+            assert rewards[agent] == sum(weighted_components(terms, env.config.reward).values())
+        previous = now
+    assert min(infos[a]["reward_terms"]["action_rate"] for a in infos) > 0
+    assert max(infos[a]["reward_terms"]["tension_band"] for a in infos) > 0
+    assert (rewards["master"] == rewards["slave"]) == (mode == "team")
 
 
-def test_reward_function_restarts_the_action_rate_and_copies_the_actions():
-    function = RewardFunction(load_config(reward={"action_rate": 1.0, "mode": "individual"}))
-    actions = [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-    assert function(0.0, 0.0, actions, [5.0, 5.0], 0.0)[1][0]["action_rate"] == 0.0
-    actions[0][0] = 0.0  # the caller reuses its buffer: the function kept a copy of the step before
-    assert function(0.0, 0.0, actions, [5.0, 5.0], 0.0)[1][0]["action_rate"] == 1.0
-    function.reset()
-    assert function(0.0, 0.0, [[1.0, 0.0, 0.0]] * 2, [5.0, 5.0], 0.0)[1][0]["action_rate"] == 0.0
+def test_the_action_rate_restarts_at_every_reset():
+    env = cable_comanip_env.parallel_env(reward={"action_rate": 1.0, "mode": "individual"})
+    for _ in range(2):
+        env.reset(seed=0)
+        actions = {"master": np.array([1.0, 0.0, 0.0], np.float32), "slave": np.zeros(3, np.float32)}
+        assert env.step(actions)[4]["master"]["reward_terms"]["action_rate"] == 0.0
+        actions["master"][0] = 0.0  # the caller reuses its buffer: the env kept a copy of the step before
+        assert env.step(actions)[4]["master"]["reward_terms"]["action_rate"] == 1.0
 
 
 def test_only_weighted_further_terms_are_reported():
-    config = load_config(reward={"storage": 0.5})
-    function = RewardFunction(config)
-    assert function.terms == REWARD_TERMS + ("storage",)
-    rewards, terms = function(0.1, 0.2, [[0.0, 0.0, 0.0]] * 2, [5.0, 5.0], 3.0)
-    assert terms[0] == {"position_error": 0.1, "attitude_error": 0.2, "effort": 0.0, "storage": 3.0}
-    assert rewards[0] == -(0.1 + 0.2 + 0.5 * 3.0)
+    env = cable_comanip_env.parallel_env(reward={"storage": 0.5})
+    assert env.task.reported_terms == REWARD_TERMS + ("storage",)
+    _, infos = env.reset(options=exact_start(env))
+    _, rewards, _, _, infos = env.step({a: np.zeros(3, np.float32) for a in env.agents})
+    terms = infos["master"]["reward_terms"]
+    assert list(terms) == ["position_error", "attitude_error", "effort", "storage"] and terms["storage"] > 0
+    assert rewards["master"] == -(terms["position_error"] + terms["attitude_error"] + 0.5 * terms["storage"])
     with pytest.raises(ValueError, match="reward term 'storage' .* is missing"):
-        weighted_reward({"position_error": 0.1, "attitude_error": 0.2, "effort": 0.0}, config.reward)
+        weighted_reward({"position_error": 0.1, "attitude_error": 0.2, "effort": 0.0}, env.config.reward)
 
 
-def test_reward_function_refuses_a_band_that_does_not_fit_a_cable():
+def test_the_bands_are_checked_against_each_cable():
     config = load_config(cables__slave__breaking_tension=6.0, reward={"tension_band_limits": [3.0, None]})
     with pytest.raises(ConfigError, match=r"low=3\.0 N is not below the default high 3\.0 N .* slave cable"):
-        RewardFunction(config)
-    assert RewardFunction(config, RewardWeights(tension_band_limits=(2.0, None))).bands == [(2.0, 20.0), (2.0, 3.0)]
+        cable_comanip_env.parallel_env(config)
+    assert rewards.cable_bands(config, RewardWeights(tension_band_limits=(2.0, None))) == [(2.0, 20.0), (2.0, 3.0)]
 
 
 # ----------------------------------------------------------------------------- weights in the config
@@ -282,21 +259,20 @@ def test_weighted_terms_by_hand_individual():
     assert rewards["master"] != rewards["slave"]  # individual: different efforts, tensions
 
 
-def test_weighted_terms_are_the_reward_functions_terms():
-    """The wrapper re-weighs the task's terms: the same values as RewardFunction on the same step."""
+def test_weighted_terms_are_the_env_rewards_terms():
+    """The wrapper re-weighs the task's terms: the same values as an env built with those weights."""
     weights = RewardWeights(**ALL_WEIGHTS, mode="individual", tension_band_limits=(3.9, 4.0))
     env = weighted_terms(cable_comanip_env.parallel_env(), weights)
-    function = RewardFunction(env.unwrapped.config, weights)
+    weighted_env = cable_comanip_env.parallel_env(reward=config_to_dict(EnvConfig(reward=weights))["reward"])
     env.reset(options=exact_start(env))
+    weighted_env.reset(options=exact_start(env))
     for actions in ACTIONS:
         _, rewards, _, _, infos = env.step(actions)
-        tensions = [infos[a]["cable_tension"] for a in ("master", "slave")]
-        expected_rewards, expected_terms = function(infos["master"]["load_position_error"],
-                                                    infos["master"]["load_attitude_error"], clipped(actions),
-                                                    tensions, infos["master"]["storage"])
-        for i, agent in enumerate(("master", "slave")):
-            assert infos[agent]["reward_term_values"] == expected_terms[i]
-            assert rewards[agent] == expected_rewards[i]
+        _, expected_rewards, _, _, expected_infos = weighted_env.step(actions)
+        for agent in ("master", "slave"):
+            for name, value in expected_infos[agent]["reward_terms"].items():
+                assert infos[agent]["reward_term_values"][name] == pytest.approx(value, rel=1e-14, abs=1e-15)
+            assert rewards[agent] == pytest.approx(expected_rewards[agent], rel=1e-14, abs=1e-15)
 
 
 def test_team_mode_is_the_mean_of_individual_terms():

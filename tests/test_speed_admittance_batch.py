@@ -53,7 +53,6 @@ def test_act_batch_equals_act_for_general_gains_and_saturated_rows():
     layout = env.observation_layout("master")
     agent = AdmittanceAgent(env.config, "master", layout)
     reference = AdmittanceAgent(env.config, "master", layout)
-    assert reference._diagonals is None  # the matrix form
     observations = _large_observations(agent.observation_size)
     actions = agent.act_batch(observations)
     single = np.stack([reference(row) for row in observations])
@@ -63,26 +62,26 @@ def test_act_batch_equals_act_for_general_gains_and_saturated_rows():
 
 
 @pytest.mark.parametrize("agent_name", AGENTS)
-def test_the_diagonal_fast_path_is_the_matrix_form(agent_name):
-    """The paper's diagonal gains take the Python-float path; it gives the matrix form's float32
-    actions and saturation count exactly (float32 and float64 observations alike)."""
-    env = cable_comanip_env.parallel_env(gains__slave__damping=[[0.5, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 3.0]])
+@pytest.mark.parametrize("gains", [{}, FULL_GAINS], ids=["diagonal", "full"])
+def test_the_law_is_eq_3_in_matrix_form(agent_name, gains):
+    """admittance_law gives NumPy's M_A^-1 ((-B_A v - K_A p) - f + pi) / u_max to 1e-15 relative, for
+    diagonal and full gains, float32 and float64 observations alike, and counts the saturated rows."""
+    env = cable_comanip_env.parallel_env(**gains)
     agent = AdmittanceAgent(env.config, agent_name, env.observation_layout(agent_name))
-    assert agent._diagonals is not None
     observations = _large_observations(agent.observation_size, seed=8)
-    matrix_saturated = 0
-    for row in observations:
-        expected64 = agent.acceleration(row) * agent.scale
-        matrix_saturated += bool(np.abs(expected64).max() > 1.0)
-        expected = expected64.astype(np.float32)
-        np.testing.assert_array_equal(agent(row), expected)
-        np.testing.assert_array_equal(agent(row.astype(np.float64)), expected)
-        assert agent(row).dtype == np.float32 and agent(row).shape == (3,)
-    assert 0 < matrix_saturated < len(observations)
-    assert agent.saturated == 4 * matrix_saturated  # four calls per row above
+    p, v, f, pi = (observations[:, s].astype(np.float64) for s in agent.slices)
+    inner = -v @ agent.damping.T - p @ agent.stiffness.T - f + pi
+    expected = inner @ agent.inverse_inertia.T * agent.scale
+    for rows in (observations, observations.astype(np.float64)):
+        np.testing.assert_allclose(agent.acceleration_batch(rows) * agent.scale, expected, rtol=1e-14, atol=1e-14)
+    saturated = int(np.count_nonzero(np.abs(expected).max(axis=1) > 1.0))
+    assert 0 < saturated < len(observations)
+    agent.act_batch(observations)
+    assert agent.saturated == saturated
+    assert agent(observations[0]).dtype == np.float32 and agent(observations[0]).shape == (3,)
 
 
-def test_other_inputs_take_the_matrix_form():
+def test_other_inputs_give_the_same_actions():
     env = cable_comanip_env.parallel_env()
     agent = AdmittanceAgent(env.config, "slave", env.observation_layout("slave"))
     row = _large_observations(agent.observation_size, rows=1)[0]

@@ -162,11 +162,7 @@ class BatchedCableEnv:
             self.backend = "mujoco.batch"
             self.num_threads = num_threads or default_threads(self.num_envs)
             self._physics = BatchedPhysics(template.physics, self.num_envs, self.num_threads)
-            self._task = BatchedTask(template.task, self._physics.columns)
-        #: The compiled step kernel's batched task (``StepKernel.finish_batch``) where it covers the
-        #: scenario (see ``task.step_kernel``), else None: the NumPy ``BatchedTask``.
-        self.step_kernel = template.step_kernel if self._physics is not None else None
-        self._rate = template.task.reward.weights.action_rate != 0.0
+            self._task = BatchedTask(template.task, self.num_envs)
         n = self.num_envs
         self._rngs: List[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         self._steps = np.zeros(n, np.int64)
@@ -175,6 +171,7 @@ class BatchedCableEnv:
         self._limits = np.full(n, self.max_episode_steps, np.int64)
         self._observations: List[np.ndarray] = []
         self._infos: List[Dict[str, np.ndarray]] = []
+        #: The last step's clipped actions (N, R, 3), NaN rows after a reset (``action_rate``).
         self._previous = np.full((n, len(self.possible_agents), 3), np.nan)
         self._closed = False
         #: The config the copies' next episodes start with (:meth:`set_episode_config`).
@@ -333,24 +330,14 @@ class BatchedCableEnv:
         physics.write_commands(commands.reshape(self.num_envs, -1))
         failed = physics.step(self.frame_skip)
         time = (self._steps + 1) * self.dt
-        if self.step_kernel is not None:  # the same task in C, one pass over the copies
-            observations, rewards, codes, infos = self.step_kernel.finish_batch(
-                physics.batch.state, physics.state_qpos_column, physics.state_qvel_column,
-                commands.reshape(self.num_envs, -1), time)
-            storage = infos[0]["storage"]
-            diverged = failed | ~np.isfinite(storage) | physics.diverged(time)
-        else:
-            s = physics.readouts()
-            with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
-                tensions = task.tensions(s.cable_forces)
-                storage = task.storage(s, tensions)
-                diverged = failed | ~np.isfinite(storage) | physics.diverged(time)
-                codes = task.termination_codes(s, tensions)
-                observations = task.observe(s, self._rngs, clip=codes != 0)
-                rewards, infos = task.evaluate(s, tensions, storage, commands,
-                                               self._previous if self._rate else None, codes, time)
-        if self._rate:
-            self._previous = commands.copy()
+        s = physics.readouts()
+        with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
+            numbers = task.step(s.flat, commands, self._previous, self._rngs)
+            thrusts = physics.template.robot_model.batch_thrusts(commands, s.cable_forces)
+        observations, rewards, infos = task.outputs(numbers, thrusts, time)
+        codes = numbers.codes
+        diverged = failed | ~np.isfinite(numbers.storage) | physics.diverged(time)
+        self._previous = commands.copy()
         if diverged.any():
             codes = np.where(diverged, NON_FINITE_CODE, codes)
             for k in range(len(self.possible_agents)):

@@ -30,7 +30,7 @@ class NumericInfos:
     """Turns the env's readable infos into numeric ones; one per env.
 
     Args:
-        reward_terms: the names of the reward terms the env reports (``RewardFunction.terms``).
+        reward_terms: the names of the reward terms the env reports (``CableTask.reported_terms``).
     """
 
     def __init__(self, reward_terms: Sequence[str]):

@@ -21,9 +21,9 @@ from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
 from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH, EnvRenderer, validate_render_options
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, SharedObservations
 from cable_comanip_env.sim.physics import CablePhysics
+from cable_comanip_env.sim.readouts import readout_columns
 from cable_comanip_env.sim.robots import make_robot_model
 from cable_comanip_env.task.cable_task import CableTask
-from cable_comanip_env.task.step_kernel import make_step_kernel
 
 
 class CableComanipEnv(ParallelEnv):
@@ -157,7 +157,9 @@ class CableComanipEnv(ParallelEnv):
         self._agent_set = frozenset(self.possible_agents)
         self.agents: List[str] = []
         self.task = CableTask(self.config)
-        self._physics = CablePhysics(self.config, make_robot_model(self.config.robot_model.value))
+        #: The simulation (:class:`~cable_comanip_env.sim.physics.CablePhysics`).
+        self.physics = CablePhysics(self.config, make_robot_model(self.config.robot_model.value))
+        self._forces_columns = readout_columns(len(self.possible_agents))["cable_forces"]
         self.frame_skip = task.frame_skip
         self.dt = task.control_period
         self.max_episode_steps = task.max_episode_steps
@@ -166,7 +168,7 @@ class CableComanipEnv(ParallelEnv):
         self.target = self.task.target
         self.observation_spaces = self.task.observation_spaces
         # The clients' formats convert what reset/step hand out; None (the defaults) costs one `if` a step.
-        self._numeric_infos = NumericInfos(self.task.reward.terms) if info_format == "numeric" else None
+        self._numeric_infos = NumericInfos(self.task.reported_terms) if info_format == "numeric" else None
         self._shared_observations: Optional[SharedObservations] = None
         if observation_format == "shared":
             self._shared_observations = SharedObservations(self.observation_spaces, self.possible_agents)
@@ -184,7 +186,7 @@ class CableComanipEnv(ParallelEnv):
         self.scenario_config: EnvConfig = self.config
         # (config, task) of the episodes from the next reset on (set_episode_config), or None.
         self._next_episode: Optional[Tuple[EnvConfig, CableTask]] = None
-        self._bind_kernel()
+        self._previous: Optional[np.ndarray] = None  # the last step's clipped actions (action_rate)
 
     # ------------------------------------------------------------------ API
     def observation_space(self, agent: str) -> spaces.Box:
@@ -197,70 +199,6 @@ class CableComanipEnv(ParallelEnv):
         """Name -> slice of the agent's observation vector (plus ``agent_id`` in the shared format)."""
         layout = dict(self.task.layouts[self._known(agent)])
         return layout if self._shared_observations is None else self._shared_observations.layout(layout)
-
-    @property
-    def physics(self) -> CablePhysics:
-        """The simulation (:class:`~cable_comanip_env.sim.physics.CablePhysics`). Assigning another
-        one rebinds the compiled step kernel to it."""
-        return self._physics
-
-    @physics.setter
-    def physics(self, physics: CablePhysics) -> None:
-        self._physics = physics
-        self._bind_kernel()
-
-    def _bind_kernel(self) -> None:
-        #: The compiled step kernel (``cable_comanip_env.task.step_kernel``) bound to this physics, or
-        #: None: the Python path, for the reason in :attr:`kernel_fallback_reason`.
-        self.step_kernel, self.kernel_fallback_reason = make_step_kernel(self.task, self._physics)
-        self._set_kernel_partner()
-
-    # A view's scripted partner in the compiled kernel (bind_scripted_partner); none by default.
-    _scripted_partner: Optional[tuple] = None
-    _scripted_token = 0
-
-    def _set_kernel_partner(self) -> None:
-        if self._scripted_partner is not None and self.step_kernel is not None:
-            self.step_kernel.set_partner(*self._scripted_partner)
-
-    def bind_scripted_partner(self, agent: str, inverse_inertia: Sequence[float], damping: Sequence[float],
-                              stiffness: Sequence[float], scale: float, starts: Sequence[int]) -> int:
-        """Let the compiled kernel compute `agent`'s action from its own observation by the
-        admittance law with diagonal gains, ``u_j = m_j ((damping_j v_j - k_j p_j) - f_j + pi_j) scale``
-        (``damping`` is ``-B_A``; ``starts``: where position, velocity, cable force and forcing
-        input begin in the observation), rounded to float32, as
-        :class:`~baselines.admittance.AdmittanceAgent` computes it. A single-learner view binds its
-        admittance partner so, and steps with :meth:`step_scripted`.
-
-        Returns:
-            the token :meth:`step_scripted` takes; a later call replaces the partner (and the token).
-        """
-        self._scripted_partner = (self.possible_agents.index(agent), [float(x) for x in inverse_inertia],
-                                  [float(x) for x in damping], [float(x) for x in stiffness], float(scale),
-                                  [int(x) for x in starts])
-        self._scripted_token += 1
-        self._set_kernel_partner()
-        return self._scripted_token
-
-    def step_scripted(self, token: int, action: Any, partner_observation: np.ndarray) -> Optional[tuple]:
-        """``step({learner: action, partner: law(partner_observation)})`` with the partner's law
-        of :meth:`bind_scripted_partner` computed in the compiled kernel: the same numbers as the
-        partner's own call and :meth:`step`, bit for bit.
-
-        Returns:
-            ``(step tuple, saturated)``, where ``saturated`` (0 or 1) says whether the partner's
-            action exceeded [-1, 1] (what :class:`~baselines.admittance.AdmittanceAgent` counts); or
-            None, with nothing done, where the fast path does not apply (the Python path, another
-            token, a finished episode, an action that is not a finite float (3,) array): the
-            caller then steps the usual way.
-        """
-        kernel = self.step_kernel
-        if kernel is None or token != self._scripted_token or not self.agents:
-            return None
-        saturated = kernel.write_scripted(action, partner_observation)
-        if saturated < 0:
-            return None
-        return self._kernel_step(kernel), saturated
 
     def set_episode_config(self, config: EnvConfig) -> None:
         """Run the episodes from the next reset on with `config` (a training curriculum's stage).
@@ -324,18 +262,16 @@ class CableComanipEnv(ParallelEnv):
         self._rng = rng
         self._next_episode = None
         self.task.begin_episode(draw, self.physics)
-        if self.step_kernel is not None:  # the episode's plant (randomised load mass, inertia, stiffnesses)
-            quantities = self.task.quantities
-            self.step_kernel.set_plant(quantities.load_mass, quantities.load_inertia, quantities.inverse_stiffness)
         self.physics.set_state(**start)
         self.agents = list(self.possible_agents)
         self._steps = 0
-        snapshot = self.physics.snapshot()
-        tensions, storage = self.task.read(snapshot)
+        self._previous = None
+        readouts = self.physics.readouts()
         # Clipped: an exact start given in options may lie beyond the termination limits.
-        self._observations = self.task.observe(snapshot, self._rng, clip=True)
-        thrusts = self.physics.thrusts([0.0] * (3 * len(self.agents)), snapshot.cable_forces)
-        infos, _ = self.task.evaluate(snapshot, tensions, storage, None, None, 0.0, thrusts)
+        numbers = self.task.measure(readouts, None, None, self.task.commands(0.0), (self._rng,), reset=True)
+        self._observations = self.task.observations_of(numbers)
+        thrusts = self.physics.thrusts(np.zeros((len(self.agents), 3)), self._cable_forces(readouts))
+        infos, _ = self.task.infos_of(numbers, 0.0, thrusts, readouts)
         self._last_infos = infos
         if self._client_formats:
             return self._client_view(self._observations, infos)
@@ -350,59 +286,39 @@ class CableComanipEnv(ParallelEnv):
         """
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        kernel = self.step_kernel
-        if kernel is not None and kernel.write_actions(actions):
-            return self._kernel_step(kernel)
-        commands, clipped = self._parse_actions(actions)
+        commands = self._parse_actions(actions)
         physics, task = self.physics, self.task
-        task.before_step(commands, physics, self._rng, self._steps * self.dt)
+        task.before_step(commands.ravel().tolist(), physics, self._rng, self._steps * self.dt)
         physics.step(None, self.frame_skip)
         self._steps = steps = self._steps + 1
-        # One pass, in locals: read the state, check it, observe it, evaluate it.
-        snapshot = physics.snapshot()
-        tensions, storage = task.read(snapshot)
         time = steps * self.dt
+        readouts = physics.readouts()
+        batch = commands[None]
+        numbers = task.measure(readouts, batch, self._previous, task.commands(time), (self._rng,))
+        self._previous = batch
         # V depends on every state variable, so a non-finite V is a non-finite state.
-        if not math.isfinite(storage) or physics.was_reset(time):
+        if not math.isfinite(numbers.metrics[0, 4]) or physics.was_reset(time):
             result = self._end_diverged(time)
         else:
-            reason = task.check_termination(snapshot, tensions)
-            terminated = reason is not None
-            self._observations = observations = task.observe(snapshot, self._rng, terminated, time)
-            thrusts = physics.thrusts(commands, snapshot.cable_forces)
-            infos, rewards = task.evaluate(snapshot, tensions, storage, clipped, reason, time, thrusts)
+            terminated = numbers.codes[0] != 0
+            self._observations = observations = task.observations_of(numbers)
+            thrusts = physics.thrusts(commands, self._cable_forces(readouts))
+            infos, rewards = task.infos_of(numbers, time, thrusts, readouts)
             self._last_infos = infos
             truncated = not terminated and steps >= self.max_episode_steps
             if terminated or truncated:
                 self.agents = []
             agents = self.possible_agents
-            result = (observations, rewards, dict.fromkeys(agents, terminated), dict.fromkeys(agents, truncated),
+            result = (observations, rewards, dict.fromkeys(agents, bool(terminated)), dict.fromkeys(agents, truncated),
                       infos)
         if self._client_formats:
             observations, infos = self._client_view(result[0], result[4])
             return observations, result[1], result[2], result[3], infos
         return result
 
-    def _kernel_step(self, kernel) -> tuple:
-        """:meth:`step` by the compiled kernel, which has written the clipped actions into ``ctrl``:
-        the same numbers as the Python path, bit for bit (``cable_comanip_env.task.step_kernel``)."""
-        physics = self._physics
-        physics.step(None, self.frame_skip)
-        self._steps = steps = self._steps + 1
-        time = steps * self.dt
-        outcome = kernel.finish(steps, time, physics.data.time, self.max_episode_steps)
-        if outcome is None:  # MuJoCo diverged
-            result = self._end_diverged(time)
-        else:
-            observations, rewards, terminations, truncations, infos, done = outcome
-            self._observations, self._last_infos = observations, infos
-            if done:
-                self.agents = []
-            result = (observations, rewards, terminations, truncations, infos)
-        if self._client_formats:
-            observations, infos = self._client_view(result[0], result[4])
-            return observations, result[1], result[2], result[3], infos
-        return result
+    def _cable_forces(self, readouts: np.ndarray) -> np.ndarray:
+        """The cable forces (R, 3) [N] of a read-outs row."""
+        return readouts[0, self._forces_columns].reshape(-1, 3)
 
     def state(self) -> np.ndarray:
         """The full state (layout ``state_layout``), float32, for centralized critics."""
@@ -427,19 +343,13 @@ class CableComanipEnv(ParallelEnv):
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_renderer"] = None
-        state["step_kernel"] = None  # it holds views of this MjData; rebuilt on the copy's
         return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._bind_kernel()  # built from the task as it is: this episode's plant included
 
     # ------------------------------------------------------------------ internals
     def _use_task(self, config: EnvConfig, task: CableTask) -> None:
         """Make `config` and its `task` the env's (between episodes; the spaces stay)."""
         self.config, self.task = config, task
         self.target = task.target
-        self._bind_kernel()
         if self._renderer is not None:  # it draws the target of the task it was built with
             self._renderer.close()
             self._renderer = None
@@ -457,8 +367,9 @@ class CableComanipEnv(ParallelEnv):
             raise ValueError(f"unknown agent {quote(agent)}; expected one of {self.possible_agents}")
         return agent
 
-    def _parse_actions(self, actions: Mapping[str, Any]) -> Tuple[List[float], List[Tuple[float, float, float]]]:
-        """The clipped commands: 3N floats, robot-major, and the same as one 3-tuple per agent.
+    def _parse_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
+        """The clipped commands, (R, 3) float64 robot-major, from any dtype, byte order or stride
+        the env accepts (a new array: later changes to the caller's arrays change nothing).
 
         Raises ValueError (naming the agent) before anything changes.
         """
@@ -466,24 +377,19 @@ class CableComanipEnv(ParallelEnv):
         if type(actions) is not dict or actions.keys() != self._agent_set:
             # Slow path: any mapping with exactly the agents is fine; say what is wrong otherwise.
             require_agent_keys(actions, agents, "(3,)")
-        commands: List[float] = []
-        clipped: List[Tuple[float, float, float]] = []
-        for agent in agents:
+        commands = np.empty((len(agents), 3))
+        for i, agent in enumerate(agents):
             value = actions[agent]
-            if type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f":
-                x, y, z = value.tolist()
-            else:
-                x, y, z = _action_components(agent, value)
+            if not (type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f"):
+                value = _real_vector(f"action of {agent!r}", value)
+            commands[i] = value  # converts to native float64 whatever the byte order and stride
             # x - x is 0.0 exactly for a finite x, NaN for NaN and +-inf (checked per component:
             # a sum of huge finite values must not read as non-finite).
+            x, y, z = commands[i].tolist()
             if not (x - x == 0.0 and y - y == 0.0 and z - z == 0.0):
                 raise ValueError(f"action of {agent!r} is not finite: {quote(value)}")
-            # MuJoCo would clamp ctrl to [-1, 1] too; the reward sees the clamped command.
-            if x > 1.0 or x < -1.0 or y > 1.0 or y < -1.0 or z > 1.0 or z < -1.0:
-                x, y, z = (1.0 if c > 1.0 else -1.0 if c < -1.0 else c for c in (x, y, z))
-            commands += (x, y, z)
-            clipped.append((x, y, z))
-        return commands, clipped
+        # MuJoCo would clamp ctrl to [-1, 1] too; the reward sees the clamped command.
+        return np.clip(commands, -1.0, 1.0, out=commands)
 
     def _end_diverged(self, time: float):
         """MuJoCo diverged: end the episode with the last finite observations and metrics (reward 0)."""
@@ -533,11 +439,6 @@ def _real_vector(what: str, value: Any) -> np.ndarray:
     if array.shape != (3,):
         raise ValueError(f"{what} has shape {array.shape}; expected (3,)")
     return array.astype(np.float64)
-
-
-def _action_components(agent: str, value: Any) -> Tuple[float, float, float]:
-    x, y, z = _real_vector(f"action of {agent!r}", value).tolist()
-    return x, y, z
 
 
 def parse_initial_state(options: Optional[Mapping[str, Any]], agents: Sequence[str]) -> Optional[Dict[str, Any]]:

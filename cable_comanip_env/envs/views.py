@@ -132,25 +132,6 @@ class SingleAgentView(_ParallelView):
         self.observation_space = self.parallel_env.observation_space(learner)
         self.action_space = self.parallel_env.action_space(learner)
         self._partner_observation: Optional[np.ndarray] = None
-        #: The token of the partner's law in the parallel env's compiled kernel, or None (the
-        #: partner acts in Python). The same numbers either way; the kernel saves its call.
-        self._scripted_token = self._bind_scripted_partner()
-        self._bound_partner = partner_policy  # a partner assigned later acts in Python
-
-    def _bind_scripted_partner(self) -> Optional[int]:
-        """Bind the partner's admittance law into the parallel env's compiled step kernel where it
-        can run there: the bare parallel env (no wrapper between), a partner with a diagonal law
-        (``diagonal_law``, as :class:`~baselines.admittance.AdmittanceAgent` has) that reads the
-        whole observation and counts its saturated actions (``saturated``)."""
-        core, law = self.parallel_env, getattr(self.partner_policy, "diagonal_law", None)
-        if type(core) is not CableComanipEnv or law is None:  # without a kernel, step_scripted declines
-            return None
-        size = core.observation_space(self.partner).shape[0]
-        form = law()
-        if (form is None or getattr(self.partner_policy, "observation_size", None) != size
-                or not isinstance(getattr(self.partner_policy, "saturated", None), int)):
-            return None
-        return core.bind_scripted_partner(self.partner, *form)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         observations, infos = self._reset_parallel(seed, options)
@@ -160,15 +141,8 @@ class SingleAgentView(_ParallelView):
     def step(self, action):
         if self._partner_observation is None:
             raise RuntimeError("step() before reset()")
-        fast = None
-        if self._scripted_token is not None and self.partner_policy is self._bound_partner:
-            fast = self.parallel_env.step_scripted(self._scripted_token, action, self._partner_observation)
-        if fast is not None:
-            (observations, rewards, terminations, truncations, infos), saturated = fast
-            self.partner_policy.saturated += saturated  # type: ignore[attr-defined]  # checked when bound
-        else:
-            actions = {self.learner: action, self.partner: self.partner_policy(self._partner_observation)}
-            observations, rewards, terminations, truncations, infos = self.parallel_env.step(actions)
+        actions = {self.learner: action, self.partner: self.partner_policy(self._partner_observation)}
+        observations, rewards, terminations, truncations, infos = self.parallel_env.step(actions)
         self._partner_observation = observations[self.partner]
         return (observations[self.learner], float(rewards[self.learner]), bool(terminations[self.learner]),
                 bool(truncations[self.learner]), self._info(infos))

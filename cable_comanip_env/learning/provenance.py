@@ -8,26 +8,22 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Dict, Optional
 
-from cable_comanip_env.task.step_kernel import StepKernel
-
 #: The packages a run's numbers depend on, recorded in its ``metadata.json``.
-PACKAGES = ("cable-comanip-env", "stable-baselines3", "torch", "gymnasium", "pettingzoo", "mujoco", "numpy", "scipy")
+PACKAGES = ("cable-comanip-env", "stable-baselines3", "torch", "gymnasium", "pettingzoo", "mujoco", "numpy", "scipy",
+            "numba")
 
 
 def package_versions() -> Dict[str, Optional[str]]:
     """Installed versions of the packages a run depends on (None: not installed), and Python's.
 
-    ``step_kernel`` says whether the compiled step kernel is built (``"compiled"``) or not
-    (``"python"``): the single env gives the same numbers either way, but the batched env's task
-    (NumPy or the kernel's) agrees only to rounding, so a batched training run reproduces bit for
-    bit only on an installation of the same kind."""
+    numba compiles the task's numbers (``task.kernels``) for this machine's CPU: a run reproduces
+    bit for bit on the same versions and CPU kind."""
     versions: Dict[str, Optional[str]] = {"python": platform.python_version()}
     for name in PACKAGES:
         try:
             versions[name] = importlib_metadata.version(name)
         except importlib_metadata.PackageNotFoundError:
             versions[name] = None
-    versions["step_kernel"] = "python" if StepKernel is None else "compiled"
     return versions
 
 

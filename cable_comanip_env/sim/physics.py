@@ -13,27 +13,15 @@ no extra physics and reproduces ``mj_step`` bit for bit (a test).
 
 from __future__ import annotations
 
-from typing import List, NamedTuple, Optional, Sequence, Union
+from typing import List, Optional, Sequence, Union
 
 import mujoco
 import numpy as np
 
 from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.sim.readouts import READOUT_FIELDS, readout_columns
 from cable_comanip_env.sim.robots import RobotModel, make_robot_model
 from cable_comanip_env.sim.scene import build_model
-
-
-class Snapshot(NamedTuple):
-    """The state's read-outs as flat lists of floats (robots in agent order, world frame)."""
-
-    robot_positions: List[float]        # 3N, m
-    robot_velocities: List[float]       # 3N, m/s
-    cable_forces: List[float]           # 3N, N, force of each cable on the load
-    load_position: List[float]          # 3, m
-    load_velocity: List[float]          # 3, m/s
-    load_angular_velocity: List[float]  # 3, rad/s, load frame
-    load_axis: List[float]              # 3, R_L e1
-    anchors: List[float]                # 3N, m, b_1, b_2, ...
 
 
 def _contiguous(addresses: Sequence[int], what: str) -> slice:
@@ -125,6 +113,17 @@ class CablePhysics:
             + indices(self.load_position_qpos, 0) + indices(self.load_quaternion_qpos, 0)
             + indices(self.load_velocity_dofs, nq) + indices(self.load_angular_velocity_dofs, nq))
         self._state_forces = slice(6 * n, 6 * n + len(spring))
+        # readouts(): indices into (qpos, qvel, qfrc_spring, sensordata) concatenated, in the
+        # layout of sim.readouts; the spring forces are negated into cable forces.
+        sensors = nq + 2 * nv
+        parts = {"robot_positions": indices(self.robot_qpos, 0), "robot_velocities": indices(self.robot_dofs, nq),
+                 "load_position": indices(self.load_position_qpos, 0),
+                 "load_quaternion": indices(self.load_quaternion_qpos, 0),
+                 "load_velocity": indices(self.load_velocity_dofs, nq),
+                 "load_angular_velocity": indices(self.load_angular_velocity_dofs, nq), "cable_forces": spring,
+                 "load_axis": indices(self.axis_sensor, sensors), "anchors": indices(self.anchor_sensors, sensors)}
+        self._readout_index = np.array([i for field in READOUT_FIELDS for i in parts[field]])
+        self._readout_forces = readout_columns(n)["cable_forces"]
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -194,29 +193,13 @@ class CablePhysics:
         """
         return abs(self.data.time - expected_time) > self._half_timestep or self.bad_state_warnings() > 0
 
-    def snapshot(self) -> Snapshot:
-        """All per-step read-outs in one pass, as Python floats (the env's hot path)."""
-        if not self._robot_slices:
-            return self._snapshot_indexed()
-        q = self._qpos.tolist()
-        v = self._qvel.tolist()
-        sensors = self._sensordata.tolist()
-        return Snapshot(
-            q[self.robot_qpos], v[self.robot_dofs], [-x for x in self._spring.tolist()[self.robot_dofs]],
-            q[self.load_position_qpos], v[self.load_velocity_dofs], v[self.load_angular_velocity_dofs],
-            sensors[self.axis_sensor], sensors[self.anchor_sensors])
-
-    def _snapshot_indexed(self) -> Snapshot:
-        """:meth:`snapshot` for robots whose states are not contiguous across robots."""
-        q = self._qpos.tolist()
-        v = self._qvel.tolist()
-        spring = self._spring.tolist()
-        sensors = self._sensordata.tolist()
-        return Snapshot(
-            [q[i] for i in self._robot_q_list], [v[i] for i in self._robot_v_list],
-            [-spring[i] for i in self._robot_v_list],
-            q[self.load_position_qpos], v[self.load_velocity_dofs], v[self.load_angular_velocity_dofs],
-            sensors[self.axis_sensor], sensors[self.anchor_sensors])
+    def readouts(self) -> np.ndarray:
+        """The state's read-outs as one new (1, K) float64 row (:mod:`cable_comanip_env.sim.readouts`):
+        the positions, velocities and attitude from qpos/qvel, the cable forces from MuJoCo's spring
+        forces, the beam axis and the anchors from its sensors."""
+        row = np.concatenate((self._qpos, self._qvel, self._spring, self._sensordata))[self._readout_index]
+        np.negative(row[self._readout_forces], out=row[self._readout_forces])
+        return row[None]
 
     def __getstate__(self):
         state = self.__dict__.copy()

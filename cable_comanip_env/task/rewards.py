@@ -1,9 +1,11 @@
 """The reward: small unweighted terms, one table of them, and their weighted sum.
 
-This module is the only reward code of the package: the env's reward (:class:`RewardFunction`)
-and :func:`cable_comanip_env.reward_wrappers.weighted_terms` both compute these terms with
-these functions and weigh them with one :class:`~cable_comanip_env.core.reward_weights.RewardWeights`
-(the scenario's ``reward:`` section). Per agent
+The env's reward is computed by :func:`cable_comanip_env.task.kernels.reward_terms` and
+:func:`~cable_comanip_env.task.kernels.weighted_rewards` (for every env, one copy or many); this
+module names the terms (:data:`TERMS`, in the kernels' order), weighs a learner's terms
+(:func:`weighted_reward`, the kernels' sum) and holds the per-learner forms the reward wrappers
+use. The weights are one :class:`~cable_comanip_env.core.reward_weights.RewardWeights` (the
+scenario's ``reward:`` section). Per agent
 
     r = -(w_position e_p + w_attitude e_R + w_effort effort + w_action_rate action_rate
           + w_tension_band tension_band + w_storage V)
@@ -19,7 +21,7 @@ with the terms of :data:`TERMS` (all >= 0):
   [N²], T_i the cable tension; the band ``reward.tension_band_limits`` defaults to
   ``[0.5 N, half the cable's breaking tension]`` (taut and far from breaking);
 * ``storage`` = V, the storage function of eq. (18) [J], zero at the target (computed with the
-  physics read-outs by :meth:`cable_comanip_env.task.quantities.TaskQuantities.storage`).
+  physics read-outs by :func:`cable_comanip_env.task.kernels.storage_function`).
 
 In the env each agent is a learner with one robot and one cable. ``reward.mode=team`` gives
 every agent the mean over agents of each term, hence the same reward; ``individual`` charges
@@ -38,7 +40,8 @@ from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from cable_comanip_env.core.params import EnvConfig
-from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
+from cable_comanip_env.core.reward_weights import RewardWeights
+from cable_comanip_env.task.kernels import TERM_ORDER
 
 #: Actions of robots: one 3-sequence (normalised acceleration, world frame) per robot.
 Actions = Sequence[Sequence[float]]
@@ -74,8 +77,10 @@ TERMS: Tuple[RewardTerm, ...] = (
 )
 #: The names of all the terms, in the order of :data:`TERMS`.
 TERM_NAMES: Tuple[str, ...] = tuple(term.name for term in TERMS)
+if TERM_NAMES != TERM_ORDER:  # the kernels compute the terms in this order
+    raise ImportError(f"rewards.TERMS {TERM_NAMES} must follow kernels.TERM_ORDER {TERM_ORDER}")
 #: The terms the env reports at every step (``infos[agent]["reward_terms"]``), whatever the weights;
-#: the others are computed and reported only when weighted (see :class:`RewardFunction`).
+#: the others are reported only when weighted (``CableTask.reported_terms``).
 REWARD_TERMS: Tuple[str, ...] = ("position_error", "attitude_error", "effort")
 
 
@@ -209,19 +214,6 @@ def weighted_components(terms: Dict[str, float], weights: RewardWeights) -> Dict
     return {term.weight: -getattr(weights, term.weight) * terms[term.name] for term in TERMS}
 
 
-def reward_terms(position_error: float, attitude_error: float, efforts: Sequence[float],
-                 mode: RewardMode) -> List[Dict[str, float]]:
-    """The load errors and efforts of each agent, in agent order; ``efforts[i]`` is |a_i|² of agent i.
-
-    The terms of :data:`REWARD_TERMS` from the efforts alone, for callers that have only those;
-    :class:`RewardFunction` is the env's reward with every term.
-    """
-    if mode is RewardMode.TEAM:
-        team = sum(efforts) / len(efforts)
-        efforts = [team] * len(efforts)
-    return [{"position_error": position_error, "attitude_error": attitude_error, "effort": e} for e in efforts]
-
-
 def reward_table(weights: RewardWeights) -> str:
     """Markdown table of the reward terms and their weights (the generated tables of the README and
     docs; tests/test_docs.py keeps them equal)."""
@@ -233,102 +225,3 @@ def reward_table(weights: RewardWeights) -> str:
         shown = f"-{weight:g}" if weight != 0.0 else "0"
         rows.append(f"| `{term.name}` | {term.definition.format(band=band)} | {term.unit} | {shown} |")
     return "\n".join(rows)
-
-
-# ----------------------------------------------------------------------------------------- hot path
-class RewardFunction:
-    """The env's reward, one object per env (it keeps the previous actions for ``action_rate``).
-
-    Plain Python floats throughout: it runs at every env step. The terms of :data:`REWARD_TERMS`
-    are always computed and reported; ``action_rate``, ``tension_band`` and ``storage`` only when
-    their weight is nonzero (then :attr:`terms` lists them), so the default reward costs no more
-    than the three terms it weighs. Each reward is :func:`weighted_reward` of the agent's terms, bit
-for bit (the same sum in the same order).
-
-    Args:
-        config: the env's config: its agents, its ``reward`` weights, its cables' breaking tensions.
-        weights: other weights than ``config.reward`` (e.g. those of a reward wrapper).
-
-    Raises:
-        ConfigError: the tension band does not fit a cable (see :func:`cable_bands`).
-    """
-
-    def __init__(self, config: EnvConfig, weights: Optional[RewardWeights] = None):
-        self.weights: RewardWeights = config.reward if weights is None else weights
-        self.agents: Tuple[str, ...] = tuple(config.agents)
-        self.bands: List[Band] = cable_bands(config, self.weights)
-        self.team = self.weights.mode is RewardMode.TEAM
-        w = self.weights
-        #: The names of the terms reported by each call, in the order of :data:`TERMS`.
-        self.terms: Tuple[str, ...] = tuple(term.name for term in TERMS if term.name in REWARD_TERMS
-                                            or getattr(w, term.weight) != 0.0)
-        self._base = (w.position, w.attitude, w.effort)
-        self._weights = (w.position, w.attitude, w.effort, w.action_rate, w.tension_band, w.storage)
-        self._rate = w.action_rate != 0.0
-        self._extra = self._rate or w.tension_band != 0.0 or w.storage != 0.0
-        self._previous: Optional[List[Tuple[float, ...]]] = None
-
-    def reset(self) -> None:
-        """Start an episode: the next step's ``action_rate`` is 0."""
-        self._previous = None
-
-    def zero_terms(self) -> Dict[str, float]:
-        """Every reported term at 0.0 (the terms of a step that pays no reward, e.g. a diverged one)."""
-        return dict.fromkeys(self.terms, 0.0)
-
-    def __call__(self, position_error: float, attitude_error: float, actions: Actions, tensions: Sequence[float],
-                 storage: float) -> Tuple[List[float], List[Dict[str, float]]]:
-        """The rewards and unweighted terms of the agents at one step.
-
-        Args:
-            position_error: e_p [m]. attitude_error: e_R [rad]. storage: V [J].
-            actions: the clipped normalised actions (N, 3) of the N agents, in agent order.
-            tensions: the N cable tensions [N], in agent order.
-
-        Returns:
-            ``(rewards, terms)``: per agent, in agent order, its reward and a new dict of its
-            terms (the names of :attr:`terms`).
-        """
-        w_position, w_attitude, w_effort = self._base
-        n = len(actions)
-        previous = self._previous
-        if self._rate:
-            self._previous = [tuple(action) for action in actions]  # a copy: callers may reuse their buffers
-        if self.team:  # every per-robot term is the mean over agents
-            team_effort = effort(actions)
-            terms = {"position_error": position_error, "attitude_error": attitude_error, "effort": team_effort}
-            # Summed left to right in the order of TERMS, as weighted_reward does.
-            total = w_position * position_error + w_attitude * attitude_error + w_effort * team_effort
-            if self._extra:
-                total = self._add_extras(terms, total, actions, previous, tensions, self.bands, storage)
-            if n == 2:  # the env's team: no list comprehension for one copy
-                return [-total, -total], [terms, terms.copy()]
-            return [-total] * n, [terms] + [terms.copy() for _ in range(n - 1)]
-        shared = w_position * position_error + w_attitude * attitude_error
-        rewards, all_terms = [], []
-        for i in range(n):  # each agent is a learner with one robot and one cable
-            terms = {"position_error": position_error, "attitude_error": attitude_error,
-                     "effort": squared_norm(actions[i])}  # effort() of its one robot
-            total = shared + w_effort * terms["effort"]
-            if self._extra:
-                before = None if previous is None else previous[i:i + 1]
-                total = self._add_extras(terms, total, actions[i:i + 1], before, tensions[i:i + 1],
-                                         self.bands[i:i + 1], storage)
-            rewards.append(-total)
-            all_terms.append(terms)
-        return rewards, all_terms
-
-    def _add_extras(self, terms: Dict[str, float], total: float, actions: Actions, previous: Optional[Actions],
-                    tensions: Sequence[float], bands: Sequence[Band], storage: float) -> float:
-        """Add the weighted further terms of one learner to its terms; return its weighted sum so far plus theirs."""
-        _, _, _, w_rate, w_band, w_storage = self._weights
-        if w_rate:
-            terms["action_rate"] = action_rate(actions, previous)
-            total += w_rate * terms["action_rate"]
-        if w_band:
-            terms["tension_band"] = tension_band(tensions, bands)
-            total += w_band * terms["tension_band"]
-        if w_storage:
-            terms["storage"] = storage
-            total += w_storage * storage
-        return total

@@ -21,7 +21,7 @@ of them configured :attr:`MeasurementModel.active` is False and the env skips th
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
@@ -36,21 +36,25 @@ FORCE = slice(6, 9)
 class MeasurementModel:
     """What the robots' sensors make of their true measured blocks (position, velocity, cable force).
 
-    Delays, then the force bias, then Gaussian noise (see the module docstring).
+    Delays, then the force bias, then Gaussian noise (see the module docstring), on the measured
+    blocks of C copies at once: ``(C, R, 9)`` float32, the first nine numbers of each robot's
+    observation. The single env is one copy; the batched env's copies each keep their own delay
+    buffers and bias.
 
     Args:
         config: the scenario.
         agents: the agents, in robot order.
+        copies: how many copies the model measures (1 for the single env).
     """
 
-    def __init__(self, config: EnvConfig, agents: Sequence[str]):
+    def __init__(self, config: EnvConfig, agents: Sequence[str], copies: int = 1):
         noise = config.task.observation_noise
         disturbances = config.disturbances
         period = config.task.control_period
         self.enabled = noise.enabled
         self.agents = tuple(agents)
         n = len(self.agents)
-        # (N, 9): the standard deviation of each measured number of each robot
+        #: (R, 9): the standard deviation of each measured number of each robot (None: no noise).
         self.std: Optional[np.ndarray] = (
             np.repeat([[noise.position, noise.velocity, noise.force]], n, axis=0).repeat(3, axis=1)
             if noise.enabled else None)
@@ -61,47 +65,49 @@ class MeasurementModel:
         self.biased = disturbances.force_bias_std > 0.0 or any(disturbances.force_bias)
         #: Whether :meth:`apply` changes anything (else the env skips it).
         self.active = self.enabled or self.delayed or self.biased
-        #: (N, 3) bias of each robot's measured cable force in this episode [N] (None: none).
+        #: (C, R, 3) bias of each robot's measured cable force in this episode [N] (None: none).
         self.bias: Optional[np.ndarray] = None
-        # (L, N, 9) past true blocks, L = k_o + k_f + 1; slot `_latest` holds the newest.
-        self._history = np.zeros((self.force_delay + 1, n, MEASURED_SIZE), dtype=np.float32)
-        self._latest = 0
-        self._empty = True
+        # (L, C, R, 9) past true blocks, L = k_o + k_f + 1; slot `_latest[c]` holds copy c's newest.
+        self._history = np.zeros((self.force_delay + 1, copies, n, MEASURED_SIZE), dtype=np.float32)
+        self._latest = np.zeros(copies, np.int64)
+        self._empty = np.ones(copies, bool)
 
-    def reset(self, draw: Any) -> None:
-        """Start an episode with its draws (see :class:`~cable_comanip_env.task.disturbances.EpisodeDraw`):
-        take its force bias and empty the delay buffers (the next measurement fills them)."""
+    def reset(self, draw: Any, rows: Optional[Sequence[int]] = None) -> None:
+        """Start an episode of copies `rows` (default: all) with its draws (see
+        :class:`~cable_comanip_env.task.disturbances.EpisodeDraw`): take its force bias and empty
+        those copies' delay buffers (their next measurement fills them)."""
+        rows = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
         bias = getattr(draw, "force_bias", None)
-        self.bias = None if bias is None else np.array(bias, dtype=float)
-        self._empty = True
+        if bias is not None:
+            if self.bias is None:
+                self.bias = np.zeros(self._history.shape[1:3] + (3,))
+            self.bias[rows] = np.asarray(bias, dtype=float)
+        self._empty[rows] = True
 
-    def apply(self, observations: Dict[str, np.ndarray], rng: np.random.Generator) -> None:
-        """Turn the true measured blocks of each agent's observation into the measured ones, in
-        place: delay, then bias, then noise (one draw per agent)."""
+    def apply(self, measured: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """Turn the true measured blocks (C, R, 9) float32 into the measured ones, in place: delay,
+        then bias, then noise (one draw of R x 9 standard normals per copy, from its generator)."""
         if self.delayed:
-            self._delay(observations)
+            self._delay(measured)
         if self.bias is not None:
-            for i, agent in enumerate(self.agents):
-                observations[agent][FORCE] += self.bias[i]
+            measured[:, :, FORCE] += self.bias
         if self.std is None:
             return
-        for i, agent in enumerate(self.agents):
-            observations[agent][:MEASURED_SIZE] += self.std[i] * rng.standard_normal(MEASURED_SIZE)
+        shape = self.std.shape
+        normals = np.stack([rng.standard_normal(shape) for rng in rngs])
+        measured += self.std * normals
 
-    def _delay(self, observations: Dict[str, np.ndarray]) -> None:
+    def _delay(self, measured: np.ndarray) -> None:
         history = self._history
         length = len(history)
-        if self._empty:
-            for i, agent in enumerate(self.agents):
-                history[:, i] = observations[agent][:MEASURED_SIZE]
-            self._latest, self._empty = 0, False
-        else:
-            self._latest = latest = (self._latest + 1) % length
-            for i, agent in enumerate(self.agents):
-                history[latest, i] = observations[agent][:MEASURED_SIZE]
-        old = history[(self._latest - self.observation_delay) % length]
-        older = history[(self._latest - self.force_delay) % length]
-        for i, agent in enumerate(self.agents):
-            obs = observations[agent]
-            obs[:6] = old[i, :6]
-            obs[FORCE] = older[i, FORCE]
+        copies = np.arange(measured.shape[0])
+        fresh = self._empty
+        self._latest = np.where(fresh, 0, (self._latest + 1) % length)
+        history[self._latest, copies] = measured
+        if fresh.any():
+            history[:, fresh] = measured[fresh]
+            self._empty = np.zeros_like(fresh)
+        old = history[(self._latest - self.observation_delay) % length, copies]
+        older = history[(self._latest - self.force_delay) % length, copies]
+        measured[:, :, :6] = old[:, :, :6]
+        measured[:, :, FORCE] = older[:, :, FORCE]

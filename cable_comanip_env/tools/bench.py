@@ -355,9 +355,7 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
     settings = {"scenario": str(scenario), "overrides": overrides, "steps": steps, "repeats": repeats,
                 "warmup": warmup, "seed": seed, "frame_skip": nstep, "physics_step": parallel.config.task.physics_step,
                 "control_period": parallel.dt, "max_episode_steps": episode_steps,
-                "baseline_episode_seconds": BASELINE_EPISODE_SECONDS, "view_id": VIEW_ID,
-                "step_path": "compiled step kernel" if parallel.step_kernel is not None
-                else f"Python ({parallel.kernel_fallback_reason})"}
+                "baseline_episode_seconds": BASELINE_EPISODE_SECONDS, "view_id": VIEW_ID}
     return BenchReport(machine_info(), settings, timings)
 
 

@@ -18,6 +18,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from cable_comanip_env.core.params import GRAVITY, RobotParams
 from cable_comanip_env.sim.robots.base import RobotModel
@@ -34,8 +35,9 @@ class PointMassRobot(RobotModel):
 
     def __init__(self) -> None:
         self._ctrl_slice: Optional[slice] = None
-        # (dof address, mass [kg], max_acceleration [m/s^2]) per robot, for thrusts().
-        self._thrust_terms: List[Tuple[int, float, float]] = []
+        # Each robot's dof address, m_Ri u_max,i [N] and weight m_Ri g [N], for thrusts().
+        self._dofs: List[int] = []
+        self._scale = self._weight = np.zeros(0)
 
     def body_xml(self, agent: str, robot: RobotParams, rgba: str) -> str:
         # Looks only: a sphere of the robot's radius (its clearance) in the agent's colour and a
@@ -71,33 +73,46 @@ class PointMassRobot(RobotModel):
         if ids != list(range(ids[0], ids[0] + len(ids))):
             raise ValueError("the robots' actuators must be contiguous, robot-major, x y z")
         self._ctrl_slice = slice(ids[0], ids[0] + len(ids))
-        self._thrust_terms = [(self.state_addresses(model, agent)[1], robot.mass, robot.max_acceleration)
-                              for agent, robot in zip(agents, robots)]
+        self._dofs = [self.state_addresses(model, agent)[1] for agent in agents]
+        self._scale = np.array([robot.mass * robot.max_acceleration for robot in robots])
+        self._weight = np.array([robot.mass * GRAVITY for robot in robots])
 
     def write_commands(self, ctrl: np.ndarray, commands: Sequence[float]) -> None:
         # ctrl is the normalised acceleration itself (gear = virtual mass x limit).
         ctrl[self._ctrl_slice] = commands
 
-    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[Sequence[float]] = None,
-                cable_forces: Optional[Sequence[float]] = None) -> List[float]:
-        """The thrust [N] a robot of the configured mass needs: |m_Ri (u_i + g e3) + f_i|.
+    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[np.ndarray] = None,
+                cable_forces: Optional[np.ndarray] = None) -> List[float]:
+        """The thrust [N] a robot of the configured mass needs: |m_Ri (u_i + g e3) + f_i| (:func:`ideal_thrusts`).
 
-        u_i is the commanded acceleration (the commands, or ``ctrl``, times the limit, clamped as
-        MuJoCo does) and f_i the cable force on the load (the robot feels -f_i, so its thrust must
-        also supply f_i); both are read from ``data`` unless given.
+        u_i is the commanded acceleration (the commands (R, 3), or ``ctrl``, times the limit, clamped
+        as MuJoCo does) and f_i the cable force on the load (R, 3) (the robot feels -f_i, so its
+        thrust must also supply f_i); both are read from ``data`` unless given.
         """
         if commands is None:
-            commands = np.clip(data.ctrl[self._ctrl_slice], -1.0, 1.0).tolist()
-        if cable_forces is None:
-            spring = data.qfrc_spring.tolist()  # the cable's pull on each robot, -f_i, at its dofs
-            cable_forces = [-spring[dof + k] for dof, _, _ in self._thrust_terms for k in range(3)]
-        result = []
-        j = 0
-        for _, mass, limit in self._thrust_terms:  # commands are clipped to [-1, 1] already
-            scale = mass * limit
-            fx = scale * commands[j] + cable_forces[j]
-            fy = scale * commands[j + 1] + cable_forces[j + 1]
-            fz = scale * commands[j + 2] + mass * GRAVITY + cable_forces[j + 2]
-            result.append(math.sqrt(fx * fx + fy * fy + fz * fz))
-            j += 3
-        return result
+            commands = np.clip(data.ctrl[self._ctrl_slice], -1.0, 1.0)
+        if cable_forces is None:  # the cable's pull on each robot, -f_i, at its dofs
+            cable_forces = -np.array([data.qfrc_spring[dof:dof + 3] for dof in self._dofs])
+        actions = np.asarray(commands, dtype=np.float64).reshape(1, -1, 3)
+        forces = np.asarray(cable_forces, dtype=np.float64).reshape(1, -1, 3)
+        return ideal_thrusts(actions, forces, self._scale, self._weight)[0].tolist()
+
+    def batch_thrusts(self, actions: np.ndarray, cable_forces: np.ndarray) -> np.ndarray:
+        """:meth:`thrusts` of C copies: actions and cable forces (C, R, 3), the thrusts (C, R) [N]."""
+        return ideal_thrusts(actions, cable_forces, self._scale, self._weight)
+
+
+@njit(cache=True, nogil=True)
+def ideal_thrusts(actions, cable_forces, scale, weight):
+    """|m_Ri a_i u_max,i + f_i + m_Ri g e3| [N] of every robot of every copy, (C, R): the thrust an
+    ideal robot of mass m_Ri needs for its clipped normalised command a_i (C, R, 3) against its cable
+    force f_i (C, R, 3) [N]; ``scale`` (R,) is m_Ri u_max,i [N], ``weight`` (R,) m_Ri g [N]."""
+    copies, robots = actions.shape[0], actions.shape[1]
+    out = np.empty((copies, robots))
+    for c in range(copies):
+        for i in range(robots):
+            fx = scale[i] * actions[c, i, 0] + cable_forces[c, i, 0]
+            fy = scale[i] * actions[c, i, 1] + cable_forces[c, i, 1]
+            fz = scale[i] * actions[c, i, 2] + weight[i] + cable_forces[c, i, 2]
+            out[c, i] = math.sqrt(fx * fx + fy * fy + fz * fz)
+    return out

@@ -1,0 +1,48 @@
+"""The layout of a row of physics read-outs, the one form every env hands the task.
+
+:meth:`CablePhysics.readouts <cable_comanip_env.sim.physics.CablePhysics.readouts>` (one copy, from
+its ``MjData``) and :meth:`BatchedPhysics.readouts
+<cable_comanip_env.sim.batched_physics.BatchedPhysics.readouts>` (every copy of a batch) both write
+(C, K) float64 arrays in this layout, and :mod:`cable_comanip_env.task.kernels` reads them.
+World frame unless noted; robots in the config's agent order (robot 0 the master).
+
+| field | numbers | unit |
+|---|---|---|
+| ``robot_positions`` | 3R | m |
+| ``robot_velocities`` | 3R | m/s |
+| ``load_position`` | 3 | m |
+| ``load_quaternion`` | 4 | (w, x, y, z), world from load |
+| ``load_velocity`` | 3 | m/s |
+| ``load_angular_velocity`` | 3 | rad/s, load frame |
+| ``cable_forces`` | 3R | N, force of each cable on the load |
+| ``load_axis`` | 3 | R_L e1 |
+| ``anchors`` | 3R | m |
+"""
+
+from __future__ import annotations
+
+from typing import Dict
+
+from numba import njit
+
+#: The fields of a row, in order.
+READOUT_FIELDS = ("robot_positions", "robot_velocities", "load_position", "load_quaternion", "load_velocity",
+                  "load_angular_velocity", "cable_forces", "load_axis", "anchors")
+
+
+@njit(cache=True, nogil=True)
+def readout_offsets(robots):
+    """Where each field of :data:`READOUT_FIELDS` starts in a row of `robots` robots, then the
+    row's width K = 12 R + 16 (a tuple of 10 ints; callable from Python and from compiled code)."""
+    r3 = 3 * robots
+    load = 2 * r3
+    forces = load + 13
+    axis = forces + r3
+    anchors = axis + 3
+    return 0, r3, load, load + 3, load + 7, load + 10, forces, axis, anchors, anchors + r3
+
+
+def readout_columns(robots: int) -> Dict[str, slice]:
+    """Name -> columns of each field in a row of `robots` robots."""
+    offsets = readout_offsets(robots)
+    return {name: slice(start, stop) for name, start, stop in zip(READOUT_FIELDS, offsets[:-1], offsets[1:])}

@@ -1,0 +1,406 @@
+"""The task's numbers, written once: compiled array functions over (copies, robots, 3).
+
+Every per-step quantity of the task lives here and nowhere else: the cable tensions, the storage
+function V of eq. (18), the load's errors and the internal force of eq. (5), the termination
+check, the reward terms and their weighted sum, and the observations' measured and command
+blocks. The single env calls these functions with one copy (its own ``MjData``'s read-outs), the
+batched env with its whole batch; both get the same numbers because they run the same code.
+:mod:`cable_comanip_env.core` (``statics``, ``energy``, ``frames``) stays the readable NumPy
+statement of the maths; the tests compare these functions with it to 1e-12.
+
+The functions are compiled with numba (``@njit(cache=True)``: the first import compiles them
+into numba's on-disk cache, later imports load them in a fraction of a second) because a plain
+NumPy version costs about 0.35 ms per step at one copy, ten times the physics.
+
+**Inputs** (float64, C-contiguous; C copies, R robots, world frame unless noted):
+
+* ``readouts`` (C, K): one row of physics read-outs per copy, in the column layout of
+  :mod:`cable_comanip_env.sim.readouts` (what ``CablePhysics.readouts`` and
+  ``BatchedPhysics.readouts`` write);
+* ``actions`` (C, R, 3): the clipped normalised actions of the step; ``previous`` (C, R, 3)
+  those of the step before, NaN rows where the step is an episode's first;
+* ``scalars`` (Cs, :data:`NUM_SCALARS`) and ``robots`` (Cs, R, :data:`NUM_ROBOT_PARAMS`): the
+  task's constants (:class:`~cable_comanip_env.task.task_arrays.TaskArrays` builds them), indexed
+  by the ``S_*`` and ``P_*`` constants below; Cs is 1 (one task for every copy) or C (a plant
+  drawn per copy). ``clearances`` (R, R): the robots' pairwise collision clearances [m];
+* ``commands`` (Cc, R, 9): each robot's pre-mission command blocks (forcing input, expected cable
+  force, target position) [N, N, m]; Cc is 1 (a constant reference) or C.
+
+Units: m, m/s, N, rad, J; rewards and terms as in :mod:`cable_comanip_env.task.rewards`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from cable_comanip_env.sim.readouts import readout_offsets
+
+#: Compile options of every function here: cached on disk, no GIL, and NumPy's floating-point
+#: semantics (a division by zero gives inf or NaN, as in NumPy, instead of raising).
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+# ----------------------------------------------------------------------------- constants' layout
+# task scalars (one row per task, or per copy), [unit]
+S_TARGET_POSITION = 0        # 3: p̄_L [m]
+S_TARGET_AXIS = 3            # 3: R̄_L e1 [-]
+S_TARGET_PITCH = 6           # pitch of R̄_L e1 [rad]
+S_TARGET_YAW = 7             # yaw of R̄_L e1 [rad]
+S_ALIGNMENT = 8              # the alignment coefficient of V times t_L [J]
+S_STORAGE_OFFSET = 9         # the constant that makes V zero at the target [J]
+S_LOAD_MASS = 10             # m_L [kg]
+S_LOAD_INERTIA = 11          # 3: the load's principal inertia [kg m²]
+S_SUCCESS_POSITION = 14      # success tolerance [m]
+S_SUCCESS_ATTITUDE = 15      # success tolerance [rad]
+S_LOAD_LOW = 16              # 3: the load's workspace, low corner [m]
+S_LOAD_HIGH = 19             # 3: high corner [m]
+S_ROBOT_LOW = 22             # 3: the robots' box, low corner [m]
+S_ROBOT_HIGH = 25            # 3: high corner [m]
+S_MAX_SPEED_SQ = 28          # squared speed limit of robots and load [m²/s²]
+S_MAX_ANGULAR_SPEED_SQ = 29  # squared angular speed limit of the load [rad²/s²]
+S_BEAM_REACH = 30            # farther than this from the load's centre no robot touches the beam [m]
+S_WEIGHTS = 31               # NUM_TERMS: the reward weights, in the order of TERM_ORDER
+S_TEAM = 37                  # 1.0: team reward (per-robot terms averaged over robots), 0.0: individual
+NUM_SCALARS = 38
+# per-robot parameters (one (R, NUM_ROBOT_PARAMS) block per task, or per copy)
+P_TARGET_FORCE = 0           # 3: f̄_i [N]
+P_TARGET_POSITION = 3        # 3: p̄_Ri [m]
+P_GAIN_INERTIA = 6           # 9: M_Ai, row-major [kg]
+P_GAIN_STIFFNESS = 15        # 9: K_Ai, row-major [N/m]
+P_INVERSE_STIFFNESS = 24     # 1 / k_i of the cable [m/N]
+P_BREAKING_TENSION = 25      # [N]
+P_BEAM_CLEARANCE = 26        # the robot's clearance from the beam's axis [m]
+P_BAND_LOW = 27              # tension band of the tension_band term [N]
+P_BAND_HIGH = 28             # [N]
+NUM_ROBOT_PARAMS = 29
+#: The reward terms the kernel computes, in the order they are summed (``rewards.TERMS`` follows it).
+TERM_ORDER = ("position_error", "attitude_error", "effort", "action_rate", "tension_band", "storage")
+NUM_TERMS = 6
+#: The termination checks in the order they are tested; :func:`termination_checks` returns the
+#: 1-based index of the first violated one (0: none). ``termination.TerminationReason`` names them.
+CHECK_ORDER = ("cable_broken", "robot_collision", "robot_hit_beam", "load_left_workspace",
+               "robot_left_workspace", "overspeed")
+#: Columns of :func:`evaluate`'s per-copy metrics.
+METRICS = ("load_position_error", "load_attitude_error", "load_pitch_yaw_error", "internal_force", "storage",
+           "is_success")
+#: The observation's measured numbers per robot (position, velocity, cable force) and the command
+#: numbers at most (forcing input, expected cable force, target position).
+MEASURED_SIZE = 9
+COMMAND_SIZE = 9
+#: :func:`evaluate`'s clipping of the observations into their bounds.
+CLIP_VIOLATED, CLIP_ALL, CLIP_NONE = 0, 1, 2
+
+
+# ----------------------------------------------------------------------------- small pieces
+@njit(**_JIT)
+def _dot3(a, i, b, j):
+    """a[i:i+3] . b[j:j+3]."""
+    return a[i] * b[j] + a[i + 1] * b[j + 1] + a[i + 2] * b[j + 2]
+
+
+@njit(**_JIT)
+def _norm3(a, i):
+    """|a[i:i+3]|."""
+    return math.sqrt(a[i] * a[i] + a[i + 1] * a[i + 1] + a[i + 2] * a[i + 2])
+
+
+@njit(**_JIT)
+def _quadratic(matrix, m0, x, i, y, j):
+    """(x[i:i+3] - y[j:j+3])' A (x[i:i+3] - y[j:j+3]) with A = matrix[m0:m0+9] row-major; y may be x
+    with j = -1 for no offset."""
+    d0 = x[i] - (y[j] if j >= 0 else 0.0)
+    d1 = x[i + 1] - (y[j + 1] if j >= 0 else 0.0)
+    d2 = x[i + 2] - (y[j + 2] if j >= 0 else 0.0)
+    return (d0 * (matrix[m0] * d0 + matrix[m0 + 1] * d1 + matrix[m0 + 2] * d2)
+            + d1 * (matrix[m0 + 3] * d0 + matrix[m0 + 4] * d1 + matrix[m0 + 5] * d2)
+            + d2 * (matrix[m0 + 6] * d0 + matrix[m0 + 7] * d1 + matrix[m0 + 8] * d2))
+
+
+@njit(**_JIT)
+def _wrap(angle):
+    """An angle in [-pi, pi) [rad] (``core.frames.wrap_angle``)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(**_JIT)
+def _segment_distance(x, p, a, b):
+    """Distance from point x[p:p+3] to the segment [x[a:a+3], x[b:b+3]] [m] (``core.geometry``)."""
+    dx, dy, dz = x[b] - x[a], x[b + 1] - x[a + 1], x[b + 2] - x[a + 2]
+    px, py, pz = x[p] - x[a], x[p + 1] - x[a + 1], x[p + 2] - x[a + 2]
+    den = dx * dx + dy * dy + dz * dz
+    s = 0.0
+    if den > 0.0:
+        s = min(1.0, max(0.0, (px * dx + py * dy + pz * dz) / den))
+    ex, ey, ez = px - s * dx, py - s * dy, pz - s * dz
+    return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+@njit(**_JIT)
+def _band_violation(tension, low, high):
+    """``max(0, low - T)² + max(0, T - high)²`` [N²] of one cable's tension T [N]."""
+    if tension < low:
+        return (low - tension) * (low - tension)
+    if tension > high:
+        return (tension - high) * (tension - high)
+    return 0.0
+
+
+# ----------------------------------------------------------------------------- the quantities
+@njit(**_JIT)
+def cable_tensions(readouts, robots):
+    """|f_i| of every cable, (C, R) [N]."""
+    o = readout_offsets(robots)
+    copies = readouts.shape[0]
+    out = np.empty((copies, robots))
+    for c in range(copies):
+        for i in range(robots):
+            out[c, i] = _norm3(readouts[c], o[6] + 3 * i)
+    return out
+
+
+@njit(**_JIT)
+def storage_function(readouts, tensions, scalars, params):
+    """The storage function V of eq. (18), (C,) [J], zero at the target:
+
+    V = ½ Σ_i (v_Ri' M_Ai v_Ri + e_i' K_Ai e_i + T_i² / k_i) + ½ (m_L |v_L|² + w_L' J_L w_L)
+        - Σ_i (p_Ri - b_i) · f̄_i + α t_L (1 - R_L e1 · R̄_L e1) + V_0,
+
+    e_i = p_Ri - p̄_Ri, T_i the cable tension (k δ² = T² / k), α t_L the alignment coefficient
+    (:func:`cable_comanip_env.core.energy.alignment_gain`), V_0 the offset that zeroes it at the target
+    (``core.energy.storage_function`` is the readable form).
+    """
+    copies, robots = tensions.shape
+    o = readout_offsets(robots)
+    out = np.empty(copies)
+    for c in range(copies):
+        x = readouts[c]
+        s = scalars[min(c, scalars.shape[0] - 1)]
+        p = params[min(c, params.shape[0] - 1)]
+        twice = 0.0
+        work = 0.0
+        spring = 0.0
+        for i in range(robots):
+            row = p[i]
+            twice += _quadratic(row, P_GAIN_INERTIA, x, o[1] + 3 * i, x, -1)
+            twice += _quadratic(row, P_GAIN_STIFFNESS, x, o[0] + 3 * i, row, P_TARGET_POSITION)
+            spring += tensions[c, i] * tensions[c, i] * row[P_INVERSE_STIFFNESS]
+            for k in range(3):
+                work += (x[o[0] + 3 * i + k] - x[o[8] + 3 * i + k]) * row[P_TARGET_FORCE + k]
+        vl, w = o[4], o[5]
+        twice += s[S_LOAD_MASS] * (x[vl] * x[vl] + x[vl + 1] * x[vl + 1] + x[vl + 2] * x[vl + 2])
+        twice += (s[S_LOAD_INERTIA] * x[w] * x[w] + s[S_LOAD_INERTIA + 1] * x[w + 1] * x[w + 1]
+                  + s[S_LOAD_INERTIA + 2] * x[w + 2] * x[w + 2])
+        alignment = s[S_ALIGNMENT] * (1.0 - _dot3(x, o[7], s, S_TARGET_AXIS))
+        out[c] = 0.5 * (twice + spring) - work + alignment + s[S_STORAGE_OFFSET]
+    return out
+
+
+@njit(**_JIT)
+def load_metrics(readouts, robots, scalars):
+    """Per copy (C, 4): the load's position error |p_L - p̄_L| [m], attitude error angle(R_L e1,
+    R̄_L e1) [rad], pitch-yaw error |Δpitch| + |Δyaw| of the beam axis [rad], and the internal force
+    of eq. (5), t_L = ½ (f_1 - f_2) · R̄_L e1 [N], of the master's and the first slave's cables."""
+    o = readout_offsets(robots)
+    copies = readouts.shape[0]
+    out = np.empty((copies, 4))
+    for c in range(copies):
+        x = readouts[c]
+        s = scalars[min(c, scalars.shape[0] - 1)]
+        d0 = x[o[2]] - s[S_TARGET_POSITION]
+        d1 = x[o[2] + 1] - s[S_TARGET_POSITION + 1]
+        d2 = x[o[2] + 2] - s[S_TARGET_POSITION + 2]
+        out[c, 0] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        out[c, 1] = math.acos(min(1.0, max(-1.0, _dot3(x, o[7], s, S_TARGET_AXIS))))
+        ax, ay, az = x[o[7]], x[o[7] + 1], x[o[7] + 2]
+        pitch = math.atan2(-az, math.hypot(ax, ay))
+        yaw = math.atan2(ay, ax)
+        out[c, 2] = abs(_wrap(pitch - s[S_TARGET_PITCH])) + abs(_wrap(yaw - s[S_TARGET_YAW]))
+        f = o[6]
+        out[c, 3] = 0.5 * ((x[f] - x[f + 3]) * s[S_TARGET_AXIS] + (x[f + 1] - x[f + 4]) * s[S_TARGET_AXIS + 1]
+                           + (x[f + 2] - x[f + 5]) * s[S_TARGET_AXIS + 2])
+    return out
+
+
+@njit(**_JIT)
+def termination_checks(readouts, tensions, scalars, params, clearances):
+    """The first violated limit of each copy, (C,) int64: the 1-based index into
+    :data:`CHECK_ORDER` (0: none). Tested in that order: a cable above its breaking tension, two
+    robots closer than their clearance, a robot within its clearance of the beam (the segment
+    between the first two anchors), the load or a robot outside its box (a NaN is outside), a robot
+    or the load faster than the speed limit, or the load spinning faster than its limit."""
+    copies, robots = tensions.shape
+    o = readout_offsets(robots)
+    out = np.zeros(copies, np.int64)
+    for c in range(copies):
+        x = readouts[c]
+        s = scalars[min(c, scalars.shape[0] - 1)]
+        p = params[min(c, params.shape[0] - 1)]
+        code = 0
+        for i in range(robots):
+            if tensions[c, i] > p[i, P_BREAKING_TENSION]:
+                code = 1
+                break
+        if code == 0:
+            for i in range(robots):
+                for j in range(i + 1, robots):
+                    a, b = o[0] + 3 * i, o[0] + 3 * j
+                    d0, d1, d2 = x[a] - x[b], x[a + 1] - x[b + 1], x[a + 2] - x[b + 2]
+                    if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < clearances[i, j]:
+                        code = 2
+        if code == 0 and robots >= 2:
+            for i in range(robots):
+                r = o[0] + 3 * i
+                d0, d1, d2 = x[r] - x[o[2]], x[r + 1] - x[o[2] + 1], x[r + 2] - x[o[2] + 2]
+                if (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < s[S_BEAM_REACH]
+                        and _segment_distance(x, r, o[8], o[8] + 3) < p[i, P_BEAM_CLEARANCE]):
+                    code = 3
+                    break
+        if code == 0:
+            for k in range(3):
+                if not (s[S_LOAD_LOW + k] < x[o[2] + k] < s[S_LOAD_HIGH + k]):
+                    code = 4
+        if code == 0:
+            for i in range(robots):
+                for k in range(3):
+                    if not (s[S_ROBOT_LOW + k] < x[o[0] + 3 * i + k] < s[S_ROBOT_HIGH + k]):
+                        code = 5
+        if code == 0:
+            limit = s[S_MAX_SPEED_SQ]
+            for i in range(robots):
+                if _dot3(x, o[1] + 3 * i, x, o[1] + 3 * i) > limit:
+                    code = 6
+            if (_dot3(x, o[4], x, o[4]) > limit
+                    or _dot3(x, o[5], x, o[5]) > s[S_MAX_ANGULAR_SPEED_SQ]):
+                code = 6
+        out[c] = code
+    return out
+
+
+@njit(**_JIT)
+def reward_terms(position_error, attitude_error, storage, actions, previous, tensions, scalars, params):
+    """Every agent's unweighted reward terms, (C, R, NUM_TERMS) in the order of :data:`TERM_ORDER`.
+
+    The load's terms (position and attitude error, V) are every agent's. Per robot: ``effort``
+    |a_i|², ``action_rate`` |a_i - a_i,prev|² (0 on an episode's first step, where ``previous`` is
+    NaN), ``tension_band`` (:func:`_band_violation` of its cable's tension). With a team reward
+    every agent gets the mean over robots of each per-robot term.
+    """
+    copies, robots = tensions.shape
+    out = np.empty((copies, robots, NUM_TERMS))
+    own = np.empty((robots, 3))
+    for c in range(copies):
+        s = scalars[min(c, scalars.shape[0] - 1)]
+        p = params[min(c, params.shape[0] - 1)]
+        for i in range(robots):
+            a0, a1, a2 = actions[c, i, 0], actions[c, i, 1], actions[c, i, 2]
+            own[i, 0] = a0 * a0 + a1 * a1 + a2 * a2
+            e0, e1, e2 = a0 - previous[c, i, 0], a1 - previous[c, i, 1], a2 - previous[c, i, 2]
+            rate = e0 * e0 + e1 * e1 + e2 * e2
+            own[i, 1] = 0.0 if math.isnan(rate) else rate
+            own[i, 2] = _band_violation(tensions[c, i], p[i, P_BAND_LOW], p[i, P_BAND_HIGH])
+        if s[S_TEAM] != 0.0:
+            for k in range(3):
+                mean = 0.0
+                for i in range(robots):
+                    mean += own[i, k]
+                mean /= robots
+                for i in range(robots):
+                    own[i, k] = mean
+        for i in range(robots):
+            out[c, i, 0] = position_error[c]
+            out[c, i, 1] = attitude_error[c]
+            out[c, i, 2] = own[i, 0]
+            out[c, i, 3] = own[i, 1]
+            out[c, i, 4] = own[i, 2]
+            out[c, i, 5] = storage[c]
+    return out
+
+
+@njit(**_JIT)
+def weighted_rewards(terms, scalars):
+    """Each agent's reward, (C, R): minus the weighted sum of its terms, summed in the order of
+    :data:`TERM_ORDER` and skipping terms of zero weight (``rewards.weighted_reward``'s sum)."""
+    copies, robots, count = terms.shape
+    out = np.empty((copies, robots))
+    for c in range(copies):
+        s = scalars[min(c, scalars.shape[0] - 1)]
+        for i in range(robots):
+            total = 0.0
+            for k in range(count):
+                weight = s[S_WEIGHTS + k]
+                if weight != 0.0:
+                    total += weight * terms[c, i, k]
+            out[c, i] = -total
+    return out
+
+
+@njit(**_JIT)
+def observe(readouts, robots, commands, sizes, low, high, clip):
+    """Each agent's local observation, (C, R, D) float32 (agent i's first ``sizes[i]`` numbers):
+    its own position, velocity and cable force read from its row, then its first ``sizes[i] - 9``
+    command numbers, each rounded to float32; copies where ``clip`` is set are clipped into
+    [low[i], high[i]] (D,). Nothing of another robot or of the load enters robot i's row."""
+    o = readout_offsets(robots)
+    copies = readouts.shape[0]
+    width = low.shape[1]
+    out = np.zeros((copies, robots, width), np.float32)
+    for c in range(copies):
+        x = readouts[c]
+        command = commands[min(c, commands.shape[0] - 1)]
+        for i in range(robots):
+            for k in range(3):
+                out[c, i, k] = x[o[0] + 3 * i + k]
+                out[c, i, 3 + k] = x[o[1] + 3 * i + k]
+                out[c, i, 6 + k] = x[o[6] + 3 * i + k]
+            for k in range(sizes[i] - MEASURED_SIZE):
+                out[c, i, MEASURED_SIZE + k] = command[i, k]
+            if clip[c]:
+                for k in range(sizes[i]):
+                    out[c, i, k] = min(max(out[c, i, k], low[i, k]), high[i, k])
+    return out
+
+
+# ----------------------------------------------------------------------------- one step
+@njit(**_JIT)
+def evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode):
+    """Everything the task computes of a step, for every copy.
+
+    ``clip_mode`` says which observations are clipped into their bounds: :data:`CLIP_VIOLATED`
+    (the copies whose state violates a limit: a terminated episode's last observation),
+    :data:`CLIP_ALL` (a reset's, which may start beyond the limits) or :data:`CLIP_NONE` (the
+    sensor models clip after adding their noise).
+
+    Returns:
+        ``(observations, rewards, terms, metrics, tensions, checks)``: (C, R, D) float32 observations
+        (clipped where a limit is violated, :func:`observe`), (C, R) rewards, (C, R, NUM_TERMS)
+        unweighted terms, (C, 6) metrics in the order of :data:`METRICS` (``is_success`` as 1.0 or
+        0.0), (C, R) tensions [N], (C,) first violated check (:func:`termination_checks`).
+    """
+    robots = actions.shape[1]
+    tensions = cable_tensions(readouts, robots)
+    storage = storage_function(readouts, tensions, scalars, params)
+    load = load_metrics(readouts, robots, scalars)
+    checks = termination_checks(readouts, tensions, scalars, params, clearances)
+    if clip_mode == CLIP_VIOLATED:
+        clip = checks != 0
+    else:
+        clip = np.full(readouts.shape[0], clip_mode == CLIP_ALL)
+    observations = observe(readouts, robots, commands, sizes, low, high, clip)
+    copies = readouts.shape[0]
+    position_error = np.ascontiguousarray(load[:, 0])
+    attitude_error = np.ascontiguousarray(load[:, 1])
+    terms = reward_terms(position_error, attitude_error, storage, actions, previous, tensions, scalars, params)
+    rewards = weighted_rewards(terms, scalars)
+    metrics = np.empty((copies, len(METRICS)))
+    for c in range(copies):
+        s = scalars[min(c, scalars.shape[0] - 1)]
+        metrics[c, 0] = load[c, 0]
+        metrics[c, 1] = load[c, 1]
+        metrics[c, 2] = load[c, 2]
+        metrics[c, 3] = load[c, 3]
+        metrics[c, 4] = storage[c]
+        success = load[c, 0] < s[S_SUCCESS_POSITION] and load[c, 1] < s[S_SUCCESS_ATTITUDE]
+        metrics[c, 5] = 1.0 if success else 0.0
+    return observations, rewards, terms, metrics, tensions, checks
