@@ -87,12 +87,20 @@ def test_a_batch_is_its_copies_one_at_a_time():
     previous[3] = np.nan  # an episode's first step
     a = env.task.arrays
     args = (a.scalars, a.params, a.clearances, env.task.commands(0.0), a.sizes, a.low, a.high, kernels.CLIP_VIOLATED)
-    batch = kernels.evaluate(readouts, actions, previous, *args)
+    def run(rows, now, before):
+        observations = np.empty((len(rows), 2, a.low.shape[1]), np.float32)
+        values = np.empty((len(rows), kernels.output_width(2)))
+        kernels.evaluate(rows, now, before, *args, observations, values)
+        return observations, values
+
+    batch = run(readouts, actions, previous)
     for c in range(12):
-        one = kernels.evaluate(readouts[c:c + 1], actions[c:c + 1], previous[c:c + 1], *args)
+        one = run(readouts[c:c + 1], actions[c:c + 1], previous[c:c + 1])
         for whole, single in zip(batch, one):
             np.testing.assert_array_equal(whole[c:c + 1], single)
-    assert batch[2][3, :, TERM_NAMES.index("action_rate")].tolist() == [0.0, 0.0]
+    numbers = env.task.measure(readouts, actions, previous, env.task.commands(0.0), [None] * 12)
+    np.testing.assert_array_equal(numbers.values, batch[1])
+    assert numbers.terms[3, :, TERM_NAMES.index("action_rate")].tolist() == [0.0, 0.0]
 
 
 @pytest.mark.parametrize("mode", ["team", "individual"])
@@ -202,10 +210,41 @@ def test_observations_are_the_float32_rounding_of_the_readouts():
         assert observations[agent].dtype == np.float32 and observations[agent].flags.writeable
 
 
-def test_the_constants_are_read_only():
-    """A change of the task's parameters after construction is refused, never silently ignored."""
+def test_a_change_of_the_constants_is_seen_by_the_next_step():
+    """The kernels read the task's arrays at every step: a change takes effect, never silently ignored."""
     env = cable_comanip_env.parallel_env()
-    for array in (env.task.arrays.scalars, env.task.arrays.params, env.task.arrays.clearances,
-                  env.task.arrays.low):
-        with pytest.raises(ValueError, match="read-only"):
-            array[0] = 1.0
+    env.reset(seed=0)
+    zero = {a: np.zeros(3, np.float32) for a in env.agents}
+    assert env.step(zero)[4]["master"]["is_success"] is False
+    env.task.arrays.scalars[0, kernels.S_SUCCESS_POSITION] = 10.0  # any position error is a success
+    env.task.arrays.scalars[0, kernels.S_SUCCESS_ATTITUDE] = 10.0
+    assert env.step(zero)[4]["master"]["is_success"] is True
+
+
+@pytest.mark.parametrize("form", ["big-endian", "strided", "float16", "int", "list", "float32"])
+def test_actions_of_any_accepted_form_give_the_same_ctrl(form):
+    """The same numbers in any byte order, stride or dtype the env accepts reach ctrl alike (the
+    former C kernel read a big-endian [0.1, -0.2, 0.3] as [-1.5e-180, ...]); the batched env too."""
+    values = {"master": [0.1, -0.2, 0.3], "slave": [-1.0, 0.0, 1.0]}
+
+    def make(v):
+        if form == "big-endian":
+            return np.array(v, dtype=">f8")
+        if form == "strided":
+            return np.repeat(np.array(v), 2)[::2]
+        if form == "float16":
+            return np.array(v, np.float16)
+        if form == "int":
+            return np.rint(v).astype(np.int64)
+        return list(v) if form == "list" else np.array(v, np.float32)
+
+    actions = {a: make(v) for a, v in values.items()}
+    expected = np.concatenate([np.asarray(actions[a], dtype=np.float64) for a in ("master", "slave")])
+    env = cable_comanip_env.parallel_env()
+    env.reset(seed=0)
+    env.step(actions)
+    np.testing.assert_array_equal(env.physics.ctrl, expected)
+    batch = cable_comanip_env.batched_env(2)
+    batch.reset(seed=0)
+    batch.step({a: np.stack([make(v), make(v)]) if form != "list" else [list(v)] * 2 for a, v in values.items()})
+    np.testing.assert_array_equal(batch._physics.ctrl, np.stack([expected, expected]))

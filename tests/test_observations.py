@@ -60,7 +60,7 @@ def test_observations_are_strictly_local():
                                      env.possible_agents[other]: rng.uniform(-1, 1, 3)},
                 "load_velocity": rng.uniform(-1, 1, 3), "load_angular_velocity": rng.uniform(-1, 1, 3)}})
             task = env.task  # unclipped: the kernels' observation of the state as it is
-            numbers = task.measure(env.physics.readouts(), None, None, task.commands(0.0), (env._rng,))
+            numbers = task.measure_physics(env.physics, None, None, task.commands(0.0), env._rng)
             observations.append(task.observations_of(numbers)[agent])
             states.append(env.state())
         for previous, state in zip(states, states[1:]):

@@ -157,7 +157,8 @@ class BatchedCableEnv:
             self.backend = "loop"
             self.fallback_reason = f"the scenario uses {', '.join(missing)}"
             self.num_threads = 1
-            self._envs = [CableComanipEnv(self.config, info_format="numeric") for _ in range(self.num_envs)]
+            self._envs = [CableComanipEnv(self.config, info_format="numeric", task_class=template.task_class)
+                          for _ in range(self.num_envs)]
         else:
             self.backend = "mujoco.batch"
             self.num_threads = num_threads or default_threads(self.num_envs)
@@ -333,8 +334,7 @@ class BatchedCableEnv:
         s = physics.readouts()
         with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
             numbers = task.step(s.flat, commands, self._previous, self._rngs)
-            thrusts = physics.template.robot_model.batch_thrusts(commands, s.cable_forces)
-        observations, rewards, infos = task.outputs(numbers, thrusts, time)
+        observations, rewards, infos = task.outputs(numbers, time)
         codes = numbers.codes
         diverged = failed | ~np.isfinite(numbers.storage) | physics.diverged(time)
         self._previous = commands.copy()

@@ -31,13 +31,16 @@ class NumericInfos:
 
     Args:
         reward_terms: the names of the reward terms the env reports (``CableTask.reported_terms``).
+        termination_reasons: the reasons by code (``CableTask.termination_reasons``; default the
+            built-in ``TERMINATION_REASONS``).
     """
 
-    def __init__(self, reward_terms: Sequence[str]):
+    def __init__(self, reward_terms: Sequence[str], termination_reasons: Sequence[str] = TERMINATION_REASONS):
         self.reward_terms: Tuple[str, ...] = tuple(reward_terms)
         #: The flattened reward-term keys, in the order of :attr:`reward_terms`.
         self.reward_keys: Tuple[str, ...] = tuple(f"reward_term_{name}" for name in self.reward_terms)
-        self._codes: Dict[Any, int] = {name: code for code, name in enumerate(TERMINATION_REASONS)}
+        self.termination_reasons: Tuple[str, ...] = tuple(termination_reasons)
+        self._codes: Dict[Any, int] = {name: code for code, name in enumerate(self.termination_reasons)}
         self._codes[None] = 0
 
     def __call__(self, infos: Mapping[str, Mapping[str, Any]]) -> Dict[str, Dict[str, Any]]:
@@ -59,7 +62,7 @@ class NumericInfos:
                 code = self._codes.get(value)
                 if code is None:
                     raise ValueError(f"unknown termination_reason {str(value)[:60]!r}; expected None or one of "
-                                     f"{list(TERMINATION_REASONS[1:])}")
+                                     f"{list(self.termination_reasons[1:])}")
                 out["termination_code"] = code
             elif key == "reward_terms":
                 missing = [name for name in self.reward_terms if name not in value]

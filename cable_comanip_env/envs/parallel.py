@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Type
 
 import mujoco
 import numpy as np
@@ -23,6 +23,7 @@ from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, Shar
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.readouts import readout_columns
 from cable_comanip_env.sim.robots import make_robot_model
+from cable_comanip_env.sim.robots.point_mass import PointMassRobot
 from cable_comanip_env.task.cable_task import CableTask
 
 
@@ -127,11 +128,19 @@ class CableComanipEnv(ParallelEnv):
     then a one-hot agent id (:mod:`cable_comanip_env.envs.shared_observations`); ``max_cycles=N``
     (PettingZoo's name) sets ``time_limit = N * control_period``, refused together with ``time_limit``.
 
+    A new task: ``task_class=MyTask``, a subclass of :class:`~cable_comanip_env.task.cable_task.CableTask`
+    with its own reward terms (``extra_terms``) and termination reasons (``extra_terminations``),
+    or its own start distribution (``draw_initial_state``); see that class.
+
     ## Version History
     * v0: initial release (ideal double-integrator robots).
     * v0, package 0.2.0: the same default dynamics, spaces and reward (golden trajectories replayed
       to 1e-9); added quadrotor robots, the controller's model, transports, disturbances, the
       ``thrust`` and ``reference_*`` infos, rendering and the clients' formats (all opt-in).
+    * v0, package 0.3.0: the same dynamics, spaces, rewards and infos (every golden trajectory
+      replayed to 1e-9); the task's numbers are one compiled implementation for the single and the
+      batched env, a task is a class the env takes (``task_class``); the C step kernel and its
+      scripted-partner binding are gone.
     """
 
     metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": ["rgb_array", "human"],
@@ -140,7 +149,7 @@ class CableComanipEnv(ParallelEnv):
     def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None,
                  info_format: str = "readable", observation_format: str = "local", max_cycles: Optional[int] = None,
                  render_width: int = DEFAULT_WIDTH, render_height: int = DEFAULT_HEIGHT, camera: Optional[str] = None,
-                 **overrides: Any):
+                 task_class: Type[CableTask] = CableTask, **overrides: Any):
         render_modes = self.metadata["render_modes"]
         if render_mode is not None and render_mode not in render_modes:
             raise ValueError(f"render_mode={quote(render_mode)}; expected None or one of {render_modes}")
@@ -156,10 +165,15 @@ class CableComanipEnv(ParallelEnv):
         self.possible_agents = list(self.config.agents)
         self._agent_set = frozenset(self.possible_agents)
         self.agents: List[str] = []
-        self.task = CableTask(self.config)
+        if not (isinstance(task_class, type) and issubclass(task_class, CableTask)):
+            raise ValueError(f"task_class={quote(task_class)} must be CableTask or a subclass of it")
+        #: The task's class (``task_class``): CableTask, or a subclass with its own terms and reasons.
+        self.task_class = task_class
+        self.task = task_class(self.config)
         #: The simulation (:class:`~cable_comanip_env.sim.physics.CablePhysics`).
         self.physics = CablePhysics(self.config, make_robot_model(self.config.robot_model.value))
         self._forces_columns = readout_columns(len(self.possible_agents))["cable_forces"]
+        self._ideal_thrust = isinstance(self.physics.robot_model, PointMassRobot)
         self.frame_skip = task.frame_skip
         self.dt = task.control_period
         self.max_episode_steps = task.max_episode_steps
@@ -168,7 +182,8 @@ class CableComanipEnv(ParallelEnv):
         self.target = self.task.target
         self.observation_spaces = self.task.observation_spaces
         # The clients' formats convert what reset/step hand out; None (the defaults) costs one `if` a step.
-        self._numeric_infos = NumericInfos(self.task.reported_terms) if info_format == "numeric" else None
+        self._numeric_infos = (NumericInfos(self.task.reported_terms, self.task.termination_reasons)
+                               if info_format == "numeric" else None)
         self._shared_observations: Optional[SharedObservations] = None
         if observation_format == "shared":
             self._shared_observations = SharedObservations(self.observation_spaces, self.possible_agents)
@@ -214,7 +229,7 @@ class CableComanipEnv(ParallelEnv):
         """
         config = check_episode_config(self.scenario_config, config)
         # The task is built now, so that a bad stage is refused here and a reset cannot fail on it.
-        self._next_episode = (config, CableTask(config))
+        self._next_episode = (config, self.task_class(config))
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -266,12 +281,10 @@ class CableComanipEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._steps = 0
         self._previous = None
-        readouts = self.physics.readouts()
         # Clipped: an exact start given in options may lie beyond the termination limits.
-        numbers = self.task.measure(readouts, None, None, self.task.commands(0.0), (self._rng,), reset=True)
+        numbers = self.task.measure_physics(self.physics, None, None, self.task.commands(0.0), self._rng, reset=True)
         self._observations = self.task.observations_of(numbers)
-        thrusts = self.physics.thrusts(np.zeros((len(self.agents), 3)), self._cable_forces(readouts))
-        infos, _ = self.task.infos_of(numbers, 0.0, thrusts, readouts)
+        infos, _ = self.task.infos_of(numbers, 0.0, self._thrusts(numbers, None))
         self._last_infos = infos
         if self._client_formats:
             return self._client_view(self._observations, infos)
@@ -292,33 +305,35 @@ class CableComanipEnv(ParallelEnv):
         physics.step(None, self.frame_skip)
         self._steps = steps = self._steps + 1
         time = steps * self.dt
-        readouts = physics.readouts()
         batch = commands[None]
-        numbers = task.measure(readouts, batch, self._previous, task.commands(time), (self._rng,))
+        numbers = task.measure_physics(physics, batch, self._previous, task.commands(time), self._rng)
         self._previous = batch
         # V depends on every state variable, so a non-finite V is a non-finite state.
-        if not math.isfinite(numbers.metrics[0, 4]) or physics.was_reset(time):
+        if not math.isfinite(numbers.values[0, 4]) or physics.was_reset(time):
             result = self._end_diverged(time)
         else:
-            terminated = numbers.codes[0] != 0
             self._observations = observations = task.observations_of(numbers)
-            thrusts = physics.thrusts(commands, self._cable_forces(readouts))
-            infos, rewards = task.infos_of(numbers, time, thrusts, readouts)
+            infos, rewards = task.infos_of(numbers, time, self._thrusts(numbers, commands))
+            terminated = infos[self.possible_agents[0]]["termination_reason"] is not None
             self._last_infos = infos
             truncated = not terminated and steps >= self.max_episode_steps
             if terminated or truncated:
                 self.agents = []
             agents = self.possible_agents
-            result = (observations, rewards, dict.fromkeys(agents, bool(terminated)), dict.fromkeys(agents, truncated),
+            result = (observations, rewards, dict.fromkeys(agents, terminated), dict.fromkeys(agents, truncated),
                       infos)
         if self._client_formats:
             observations, infos = self._client_view(result[0], result[4])
             return observations, result[1], result[2], result[3], infos
         return result
 
-    def _cable_forces(self, readouts: np.ndarray) -> np.ndarray:
-        """The cable forces (R, 3) [N] of a read-outs row."""
-        return readouts[0, self._forces_columns].reshape(-1, 3)
+    def _thrusts(self, numbers, commands: Optional[np.ndarray]) -> Optional[List[float]]:
+        """Each robot's thrust [N]: the robot model's own (the quadrotor's commanded thrust), or None
+        for the ideal robots' (the task computed it). At a reset the commands are zero."""
+        if self._ideal_thrust:
+            return None
+        forces = numbers.readouts[0, self._forces_columns].reshape(-1, 3)
+        return self.physics.thrusts(np.zeros_like(forces) if commands is None else commands, forces)
 
     def state(self) -> np.ndarray:
         """The full state (layout ``state_layout``), float32, for centralized critics."""
@@ -377,19 +392,22 @@ class CableComanipEnv(ParallelEnv):
         if type(actions) is not dict or actions.keys() != self._agent_set:
             # Slow path: any mapping with exactly the agents is fine; say what is wrong otherwise.
             require_agent_keys(actions, agents, "(3,)")
-        commands = np.empty((len(agents), 3))
-        for i, agent in enumerate(agents):
+        commands: List[float] = []
+        for agent in agents:
             value = actions[agent]
-            if not (type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f"):
-                value = _real_vector(f"action of {agent!r}", value)
-            commands[i] = value  # converts to native float64 whatever the byte order and stride
+            if type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f":
+                x, y, z = value.tolist()  # Python floats whatever the byte order and stride
+            else:
+                x, y, z = _real_vector(f"action of {agent!r}", value).tolist()
             # x - x is 0.0 exactly for a finite x, NaN for NaN and +-inf (checked per component:
             # a sum of huge finite values must not read as non-finite).
-            x, y, z = commands[i].tolist()
             if not (x - x == 0.0 and y - y == 0.0 and z - z == 0.0):
                 raise ValueError(f"action of {agent!r} is not finite: {quote(value)}")
-        # MuJoCo would clamp ctrl to [-1, 1] too; the reward sees the clamped command.
-        return np.clip(commands, -1.0, 1.0, out=commands)
+            # MuJoCo would clamp ctrl to [-1, 1] too; the reward sees the clamped command.
+            if x > 1.0 or x < -1.0 or y > 1.0 or y < -1.0 or z > 1.0 or z < -1.0:
+                x, y, z = (1.0 if c > 1.0 else -1.0 if c < -1.0 else c for c in (x, y, z))
+            commands += (x, y, z)
+        return np.array(commands, dtype=np.float64).reshape(len(agents), 3)
 
     def _end_diverged(self, time: float):
         """MuJoCo diverged: end the episode with the last finite observations and metrics (reward 0)."""

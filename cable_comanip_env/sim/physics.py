@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from cable_comanip_env.core.params import EnvConfig
-from cable_comanip_env.sim.readouts import READOUT_FIELDS, readout_columns
+from cable_comanip_env.sim.readouts import READOUT_FIELDS, gather_readouts, readout_columns
 from cable_comanip_env.sim.robots import RobotModel, make_robot_model
 from cable_comanip_env.sim.scene import build_model
 
@@ -134,14 +134,18 @@ class CablePhysics:
         self._warning_counts = data.warning.number  # MjData's warning counters
         self._qpos, self._qvel = data.qpos, data.qvel
         self._spring, self._sensordata = data.qfrc_spring, data.sensordata
+        forces = self._readout_forces
+        #: What ``sim.readouts.gather_readouts`` reads a read-outs row from (views of this MjData).
+        self.readout_sources = (self._qpos, self._qvel, self._spring, self._sensordata, self._readout_index,
+                                forces.start, forces.stop)
 
     # ----------------------------------------------------------------- stepping
     def forward(self) -> None:
         """Recompute every derived quantity from qpos/qvel (call after setting state)."""
         mujoco.mj_forward(self.model, self.data)
 
-    def thrusts(self, commands: Optional[Sequence[float]] = None,
-                cable_forces: Optional[Sequence[float]] = None) -> List[float]:
+    def thrusts(self, commands: Optional[np.ndarray] = None,
+                cable_forces: Optional[np.ndarray] = None) -> List[float]:
         """Each robot's thrust magnitude [N], agent order (see :meth:`RobotModel.thrusts`); the
         last commands and the cable forces, when the caller has them, save reading them again."""
         return self.robot_model.thrusts(self.model, self.data, commands, cable_forces)
@@ -197,13 +201,13 @@ class CablePhysics:
         """The state's read-outs as one new (1, K) float64 row (:mod:`cable_comanip_env.sim.readouts`):
         the positions, velocities and attitude from qpos/qvel, the cable forces from MuJoCo's spring
         forces, the beam axis and the anchors from its sensors."""
-        row = np.concatenate((self._qpos, self._qvel, self._spring, self._sensordata))[self._readout_index]
-        np.negative(row[self._readout_forces], out=row[self._readout_forces])
-        return row[None]
+        out = np.empty((1, self._readout_index.size))
+        gather_readouts(*self.readout_sources, out)
+        return out
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        for view in ("ctrl", "_warning_counts", "_qpos", "_qvel", "_spring", "_sensordata"):
+        for view in ("ctrl", "_warning_counts", "_qpos", "_qvel", "_spring", "_sensordata", "readout_sources"):
             del state[view]
         return state
 

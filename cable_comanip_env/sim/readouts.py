@@ -42,6 +42,25 @@ def readout_offsets(robots):
     return 0, r3, load, load + 3, load + 7, load + 10, forces, axis, anchors, anchors + r3
 
 
+@njit(cache=True, nogil=True)
+def gather_readouts(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, out):
+    """One read-outs row into out (1, K) from an ``MjData``'s arrays: ``index`` (K,) addresses
+    (qpos, qvel, qfrc_spring, sensordata) laid end to end; the spring forces in columns
+    [forces_start, forces_stop) are negated into cable forces on the load."""
+    nq, nv = qpos.shape[0], qvel.shape[0]
+    for j in range(index.shape[0]):
+        i = index[j]
+        if i < nq:
+            value = qpos[i]
+        elif i < nq + nv:
+            value = qvel[i - nq]
+        elif i < nq + 2 * nv:
+            value = spring[i - nq - nv]
+        else:
+            value = sensordata[i - nq - 2 * nv]
+        out[0, j] = -value if forces_start <= j < forces_stop else value
+
+
 def readout_columns(robots: int) -> Dict[str, slice]:
     """Name -> columns of each field in a row of `robots` robots."""
     offsets = readout_offsets(robots)

@@ -20,7 +20,6 @@ import numpy as np
 
 from cable_comanip_env.task.cable_task import CableTask, StepNumbers
 from cable_comanip_env.task.references import ConstantReference
-from cable_comanip_env.task.rewards import TERM_NAMES
 from cable_comanip_env.task.sensors import MeasurementModel
 from cable_comanip_env.task.termination import NON_FINITE_CODE
 
@@ -63,7 +62,9 @@ class BatchedTask:
         self.task = task
         self.agents: Tuple[str, ...] = task.agents
         self.sensors = MeasurementModel(task.config, task.agents, num_envs)
-        self._reported = [(f"reward_term_{name}", TERM_NAMES.index(name)) for name in task.reported_terms]
+        # (info key, the term's column of each robot) of every reported term
+        self._reported = [(f"reward_term_{name}", [task.term_column(name, i) for i in range(len(task.agents))])
+                          for name in task.reported_terms]
 
     def step(self, readouts: np.ndarray, actions: np.ndarray, previous: Optional[np.ndarray],
              rngs: Sequence[np.random.Generator]) -> StepNumbers:
@@ -77,13 +78,13 @@ class BatchedTask:
         task = self.task
         return task.measure(readouts, actions, previous, task.commands(0.0), rngs, sensors=self.sensors)
 
-    def outputs(self, numbers: StepNumbers, thrusts: np.ndarray, time: np.ndarray
+    def outputs(self, numbers: StepNumbers, time: np.ndarray
                 ) -> Tuple[List[np.ndarray], List[np.ndarray], List[Dict[str, np.ndarray]]]:
         """Per agent, in agent order: (N, obs_dim) float32 observations, (N,) rewards, and numeric
         infos of (N,) arrays with the single env's keys in its order. Arrays shared by the agents
         (the load's errors, V, the time, ...) are one array in every agent's dict; each call
         returns new arrays."""
-        metrics = numbers.metrics
+        metrics, tensions, thrusts, values = numbers.metrics, numbers.tensions, numbers.thrusts, numbers.values
         position_error, attitude_error = metrics[:, 0].copy(), metrics[:, 1].copy()
         common = {"load_position_error": position_error, "load_attitude_error": attitude_error,
                   "reference_position_error": position_error, "reference_attitude_error": attitude_error,
@@ -94,8 +95,8 @@ class BatchedTask:
         for i, size in enumerate(self.task.sizes):
             observations.append(numbers.observations[:, i, :size].copy())
             rewards.append(numbers.rewards[:, i].copy())
-            info = {**common, "cable_tension": numbers.tensions[:, i].copy(), "thrust": thrusts[:, i].copy()}
-            for key, column in self._reported:
-                info[key] = numbers.terms[:, i, column].copy()
+            info = {**common, "cable_tension": tensions[:, i].copy(), "thrust": thrusts[:, i].copy()}
+            for key, columns in self._reported:
+                info[key] = values[:, columns[i]].copy()
             infos.append(info)
         return observations, rewards, infos

@@ -13,14 +13,17 @@ maths that the tests compare them with.
 
 from __future__ import annotations
 
-from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
+import math
+from typing import Callable, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
 from cable_comanip_env.core.frames import quaternion_from_rpy
 from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.core.reward_weights import RewardMode
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.sim.physics import CablePhysics
-from cable_comanip_env.sim.readouts import readout_offsets
+from cable_comanip_env.sim.readouts import readout_columns, readout_offsets
 from cable_comanip_env.task import kernels
 from cable_comanip_env.task.disturbances import Disturbances, EpisodeDraw
 from cable_comanip_env.task.observations import (
@@ -42,22 +45,90 @@ class StepNumbers(NamedTuple):
 
     Attributes:
         observations: (C, R, D) float32; agent i's observation is ``observations[:, i, :size_i]``.
-        rewards: (C, R) float64. terms: (C, R, 6) unweighted reward terms (``rewards.TERM_NAMES``).
-        metrics: (C, 6) in the order of ``kernels.METRICS``. tensions: (C, R) [N].
-        codes: (C,) int64 termination codes (indices of ``TERMINATION_REASONS``; 0: none).
-        storage: (C,) V [J] (a view of ``metrics``).
+        values: (C, W) float64 rows of ``kernels.evaluate``'s output (the properties below are views).
+        readouts: (C, K) the physics read-outs they were computed from.
+        check_codes: the termination code of each check index (``CableTask.termination_reasons``).
     """
 
     observations: np.ndarray
-    rewards: np.ndarray
-    terms: np.ndarray
-    metrics: np.ndarray
-    tensions: np.ndarray
-    codes: np.ndarray
+    values: np.ndarray
+    readouts: np.ndarray
+    check_codes: np.ndarray = CHECK_CODES
+
+    @property
+    def codes(self) -> np.ndarray:
+        """(C,) int64 termination codes (indices of the task's ``termination_reasons``; 0: none)."""
+        return self.check_codes[self.values[:, kernels.OUT_CHECK].astype(np.int64)]
+
+    @property
+    def metrics(self) -> np.ndarray:
+        """(C, 6) in the order of ``kernels.METRICS`` (``is_success`` as 1.0 or 0.0)."""
+        return self.values[:, :kernels.NUM_METRICS]
 
     @property
     def storage(self) -> np.ndarray:
-        return self.metrics[:, 4]
+        """(C,) V [J]."""
+        return self.values[:, 4]
+
+    def _robots(self) -> np.ndarray:
+        copies = self.values.shape[0]
+        robots = self.readouts.shape[1] // 12 - 1  # K = 12 R + 16
+        end = kernels.OUT_ROBOTS + kernels.ROBOT_BLOCK * robots
+        return self.values[:, kernels.OUT_ROBOTS:end].reshape(copies, robots, kernels.ROBOT_BLOCK)
+
+    @property
+    def rewards(self) -> np.ndarray:
+        """(C, R) each agent's reward."""
+        return self._robots()[:, :, kernels.ROBOT_REWARD]
+
+    @property
+    def tensions(self) -> np.ndarray:
+        """(C, R) cable tensions [N]."""
+        return self._robots()[:, :, kernels.ROBOT_TENSION]
+
+    @property
+    def thrusts(self) -> np.ndarray:
+        """(C, R) the thrust ideal robots need [N] (a robot model with its own thrust, the
+        quadrotor's, reports that instead)."""
+        return self._robots()[:, :, kernels.ROBOT_THRUST]
+
+    @property
+    def terms(self) -> np.ndarray:
+        """(C, R, NUM_TERMS) unweighted reward terms (``rewards.TERM_NAMES``)."""
+        return self._robots()[:, :, kernels.ROBOT_TERMS:]
+
+
+class StepInputs(NamedTuple):
+    """What a task's extra reward term or termination check sees of a step of C copies.
+
+    Attributes:
+        readouts: (C, K) the physics read-outs (``field`` names their columns).
+        actions: (C, R, 3) clipped normalised actions (zeros at a reset).
+        previous: (C, R, 3) those of the step before (NaN rows: an episode's first step).
+        tensions: (C, R) cable tensions [N].
+        task: the task (its config, target, arrays).
+    """
+
+    readouts: np.ndarray
+    actions: np.ndarray
+    previous: np.ndarray
+    tensions: np.ndarray
+    task: "CableTask"
+
+    def field(self, name: str) -> np.ndarray:
+        """A read-out field of every copy: (C, R, 3) for the robots' fields, (C, 3) or (C, 4) for
+        the load's (``sim.readouts.READOUT_FIELDS``)."""
+        columns = readout_columns(len(self.task.agents))[name]
+        values = self.readouts[:, columns]
+        return values.reshape(len(values), -1, 3) if name in _ROBOT_FIELDS else values
+
+
+#: The read-out fields with one 3-vector per robot.
+_ROBOT_FIELDS = ("robot_positions", "robot_velocities", "cable_forces", "anchors")
+#: An extra reward term: ``StepInputs -> (C, R)`` unweighted values, one per agent (its robot's).
+TermFunction = Callable[[StepInputs], np.ndarray]
+#: An extra termination check: ``StepInputs -> (C,)`` bool, True where the episode fails.
+TerminationCheck = Callable[[StepInputs], np.ndarray]
 
 
 class CableTask:
@@ -66,9 +137,25 @@ class CableTask:
     Args:
         config: the scenario.
 
+    **Extending a task.** A subclass declares its own reward terms and termination reasons, and
+    the env takes it as ``parallel_env(..., task_class=MyTask)`` (the batched env too):
+
+    * :attr:`extra_terms`: name -> ``(function, weight)``; ``function(StepInputs)`` gives each
+      agent's unweighted term (C, R) (with a team reward every agent gets their mean), the reward
+      adds ``-weight * term``, and the term is in ``infos[agent]["reward_terms"]``;
+    * :attr:`extra_terminations`: name -> ``check(StepInputs)``, (C,) bool, tested in order after
+      the built-in checks; ``infos[agent]["termination_reason"]`` is the name, its numeric code
+      its index in :attr:`termination_reasons`.
+
     Raises:
         SingularEquilibriumError: the target's internal force makes a desired cable force zero.
+        ValueError: an extra term or reason with a bad name or weight.
     """
+
+    #: Extra reward terms of this task: name -> (function, weight) (see the class docstring).
+    extra_terms: Mapping[str, Tuple[TermFunction, float]] = {}
+    #: Extra termination reasons of this task: name -> check (see the class docstring).
+    extra_terminations: Mapping[str, TerminationCheck] = {}
 
     def __init__(self, config: EnvConfig):
         self.config = config
@@ -96,8 +183,38 @@ class CableTask:
         self.reported_terms: Tuple[str, ...] = tuple(
             name for name, weight in zip(TERM_NAMES, self.arrays.scalars[0, kernels.S_WEIGHTS:].tolist())
             if name in REWARD_TERMS or weight != 0.0)
-        self._reported_columns = [TERM_NAMES.index(name) for name in self.reported_terms]
+        self._extras = self._check_extras()
+        robots = len(self.agents)
+        base = kernels.output_width(robots)
+        # after the kernels' columns: each extra term's column of each robot
+        self._extra_columns = [np.array([base + robots * k + i for i in range(robots)])
+                               for k in range(len(self.extra_terms))]
+        self._width = base + robots * len(self.extra_terms)
+        #: The termination reasons of this task by numeric code: ``TERMINATION_REASONS``, then the
+        #: names of :attr:`extra_terminations`.
+        self.termination_reasons: Tuple[str, ...] = TERMINATION_REASONS + tuple(self.extra_terminations)
+        self.reported_terms += tuple(self.extra_terms)
+        extra_codes = [len(TERMINATION_REASONS) + k for k in range(len(self.extra_terminations))]
+        # kernels.evaluate's check index (0, then CHECK_ORDER, then the extra checks) -> code
+        self._check_codes: List[int] = CHECK_CODES.tolist() + extra_codes
+        self._check_code_array = np.array(self._check_codes, dtype=np.int64)
+        self._observation_slots = [(agent, i, size)
+                                   for i, (agent, size) in enumerate(zip(self.agents, self.arrays.sizes.tolist()))]
+        # Per agent, where its numbers sit in a row of kernels.evaluate's output: (agent, reward,
+        # tension, ideal thrust, ((term name, column), ...), robot index).
+        self._info_slots = []
+        for i, agent in enumerate(self.agents):
+            b = kernels.OUT_ROBOTS + kernels.ROBOT_BLOCK * i
+            slots = tuple((name, self.term_column(name, i)) for name in self.reported_terms)
+            self._info_slots.append((agent, b + kernels.ROBOT_REWARD, b + kernels.ROBOT_TENSION,
+                                     b + kernels.ROBOT_THRUST, slots, i))
         self.sizes: List[int] = self.arrays.sizes.tolist()
+        self._observations_shape = (1, len(self.agents), self.arrays.low.shape[1])
+        self._values = np.empty((1, self._width))
+        self._readouts = np.empty((1, readout_offsets(len(self.agents))[-1]))
+        a = self.arrays  # the kernels' arguments that are the same at every step
+        self._constants = (a.scalars, a.params, a.clearances)
+        self._bounds = (a.sizes, a.low, a.high)
         self._target_state = np.concatenate([
             self.target.load_position, quaternion_from_rpy(task.target_rpy), [self.target.internal_force]])
         self._commands = self._command_array(self.reference.commands_at(0.0))
@@ -187,34 +304,116 @@ class CableTask:
         clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
         scalars, params = (self.arrays.scalars, self.arrays.params) if arrays is None else arrays
         a = self.arrays
-        observations, rewards, terms, metrics, tensions, checks = kernels.evaluate(
-            readouts, actions, previous, scalars, params, a.clearances, commands, a.sizes, a.low, a.high, clip_mode)
+        observations = np.empty((copies, a.robots, a.low.shape[1]), np.float32)
+        values = np.empty((copies, self._width))
+        kernels.evaluate(readouts, actions, previous, scalars, params, a.clearances, commands, a.sizes, a.low, a.high,
+                         clip_mode, observations, values)
+        numbers = StepNumbers(observations, values, readouts, self._check_code_array)
+        if self._extras:
+            self._apply_extras(numbers, actions, previous, clip_mode)
         if sensors.active:
             sensors.apply(observations[:, :, :kernels.MEASURED_SIZE], rngs)
             np.clip(observations, a.low, a.high, out=observations)
-        return StepNumbers(observations, rewards, terms, metrics, tensions, CHECK_CODES[checks])
+        return numbers
+
+    def measure_physics(self, physics: CablePhysics, actions: Optional[np.ndarray], previous: Optional[np.ndarray],
+                        commands: np.ndarray, rng: np.random.Generator, reset: bool = False) -> StepNumbers:
+        """:meth:`measure` of the single env: its one copy, read from its ``MjData`` in the same call.
+
+        The result's ``values`` and ``readouts`` are this task's buffers, valid until the next call
+        (the env turns them into Python floats at once); the observations are new arrays."""
+        sensors = self.sensors
+        clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
+        observations = np.empty(self._observations_shape, np.float32)
+        values, readouts = self._values, self._readouts
+        actions = self._no_actions if actions is None else actions
+        previous = self._no_previous if previous is None else previous
+        kernels.evaluate_data(*physics.readout_sources, actions, previous, *self._constants, commands, *self._bounds,
+                              clip_mode, readouts, observations, values)
+        numbers = StepNumbers(observations, values, readouts, self._check_code_array)
+        if self._extras:
+            self._apply_extras(numbers, actions, previous, clip_mode)
+        if sensors.active:
+            sensors.apply(observations[:, :, :kernels.MEASURED_SIZE], (rng,))
+            np.clip(observations, self.arrays.low, self.arrays.high, out=observations)
+        return numbers
+
+    # ------------------------------------------------------------------ extensions
+    def _check_extras(self) -> bool:
+        """Validate :attr:`extra_terms` and :attr:`extra_terminations`; whether there are any."""
+        for name, entry in self.extra_terms.items():
+            if not isinstance(name, str) or not name.isidentifier() or name in TERM_NAMES:
+                raise ValueError(f"extra reward term {quote(name)}: a new identifier is needed (the built-in terms "
+                                 f"are {list(TERM_NAMES)})")
+            if not (isinstance(entry, tuple) and len(entry) == 2 and callable(entry[0])):
+                raise ValueError(f"extra reward term {name!r} must be (function, weight), got {quote(entry)}")
+            weight = entry[1]
+            if isinstance(weight, bool) or not isinstance(weight, (int, float)) or not math.isfinite(weight):
+                raise ValueError(f"extra reward term {name!r}: weight {quote(weight)} must be a finite number")
+        for name, check in self.extra_terminations.items():
+            if not isinstance(name, str) or not name.isidentifier() or name in TERMINATION_REASONS:
+                raise ValueError(f"extra termination reason {quote(name)}: a new identifier is needed (the "
+                                 f"built-in reasons are {list(TERMINATION_REASONS)})")
+            if not callable(check):
+                raise ValueError(f"extra termination reason {name!r}: the check must be callable, got {quote(check)}")
+        return bool(self.extra_terms or self.extra_terminations)
+
+    def _apply_extras(self, numbers: StepNumbers, actions: np.ndarray, previous: np.ndarray, clip_mode: int) -> None:
+        """Add the extra terms to the rewards and the infos' columns, and the extra termination
+        checks where no built-in limit is violated (their last observation clipped as the kernels
+        clip theirs)."""
+        values = numbers.values
+        inputs = StepInputs(numbers.readouts, actions, previous, numbers.tensions.copy(), self)
+        rewards = numbers._robots()[:, :, kernels.ROBOT_REWARD]
+        copies, robots = rewards.shape
+        team = self.weights.mode is RewardMode.TEAM
+        for k, (name, (function, weight)) in enumerate(self.extra_terms.items()):
+            term = np.asarray(function(inputs), dtype=np.float64)
+            if term.shape != (copies, robots):
+                raise ValueError(f"extra reward term {name!r} returned shape {term.shape}; expected {(copies, robots)}")
+            if team:
+                term = np.repeat(term.mean(axis=1, keepdims=True), robots, axis=1)
+            values[:, self._extra_columns[k]] = term
+            rewards -= float(weight) * term
+        first = len(kernels.CHECK_ORDER) + 1
+        for k, (name, check) in enumerate(self.extra_terminations.items()):
+            failed = np.asarray(check(inputs), dtype=bool).reshape(copies) & (values[:, kernels.OUT_CHECK] == 0)
+            values[failed, kernels.OUT_CHECK] = first + k
+            if clip_mode == kernels.CLIP_VIOLATED and failed.any():
+                a = self.arrays
+                numbers.observations[failed] = np.clip(numbers.observations[failed], a.low, a.high)
+
+    def term_column(self, name: str, robot: int) -> int:
+        """Where agent `robot`'s unweighted term `name` sits in a row of :class:`StepNumbers`'s values."""
+        if name in TERM_NAMES:
+            return kernels.OUT_ROBOTS + kernels.ROBOT_BLOCK * robot + kernels.ROBOT_TERMS + TERM_NAMES.index(name)
+        return int(self._extra_columns[list(self.extra_terms).index(name)][robot])
 
     def observations_of(self, numbers: StepNumbers, copy: int = 0) -> Dict[str, np.ndarray]:
-        """One copy's observations by agent: new float32 arrays."""
+        """One copy's observations by agent: float32 arrays of their own (disjoint parts of this
+        step's new observation buffer; nothing the env keeps or writes again)."""
         rows = numbers.observations[copy]
-        return {agent: rows[i, :size].copy() for i, (agent, size) in enumerate(zip(self.agents, self.sizes))}
+        return {agent: rows[i, :size] for agent, i, size in self._observation_slots}
 
-    def infos_of(self, numbers: StepNumbers, time: float, thrusts: Sequence[float],
-                 readouts: Optional[np.ndarray] = None) -> Tuple[Dict[str, dict], Dict[str, float]]:
+    def infos_of(self, numbers: StepNumbers, time: float, thrusts: Optional[Sequence[float]] = None
+                 ) -> Tuple[Dict[str, dict], Dict[str, float]]:
         """The single env's readable infos and rewards of copy 0 (see the env card's Info).
 
         Args:
             numbers: :meth:`measure`'s result. time: the time of the state [s].
-            thrusts: each robot's thrust [N]. readouts: the read-outs (a moving reference's errors).
+            thrusts: each robot's thrust [N] (default: the ideal robots', ``numbers.thrusts``).
         """
-        position_error, attitude_error, pitch_yaw, internal, storage, success = numbers.metrics[0].tolist()
-        code = int(numbers.codes[0])
+        row = numbers.values[0].tolist()
+        position_error, attitude_error, pitch_yaw, internal, storage, success = row[:kernels.NUM_METRICS]
+        code = self._check_codes[int(row[kernels.OUT_CHECK])]
         reference_position_error, reference_attitude_error = position_error, attitude_error
-        if self.reference.moving and readouts is not None:
+        if self.reference.moving:
             o = readout_offsets(len(self.agents))
-            row = readouts[0]
-            reference_position_error, reference_attitude_error = self.reference.reference_errors(
-                row[o[2]:o[2] + 3].tolist(), row[o[7]:o[7] + 3].tolist(), time)
+            state = numbers.readouts[0]
+            errors = self.reference.reference_errors(state[o[2]:o[2] + 3].tolist(), state[o[7]:o[7] + 3].tolist(),
+                                                     time)
+            if errors is not None:
+                reference_position_error, reference_attitude_error = errors
         shared = {
             "load_position_error": position_error,
             "load_attitude_error": attitude_error,
@@ -225,15 +424,15 @@ class CableTask:
             "storage": storage,
             "is_success": success != 0.0,
             "time": time,
-            "termination_reason": None if code == 0 else TERMINATION_REASONS[code],
+            "termination_reason": None if code == 0 else self.termination_reasons[code],
         }
-        names, columns = self.reported_terms, self._reported_columns
-        terms = numbers.terms[0][:, columns].tolist()
-        infos = {agent: {**shared, "cable_tension": tension, "thrust": thrust,
-                         "reward_terms": dict(zip(names, agent_terms))}
-                 for agent, tension, thrust, agent_terms in zip(self.agents, numbers.tensions[0].tolist(), thrusts,
-                                                                 terms)}
-        return infos, dict(zip(self.agents, numbers.rewards[0].tolist()))
+        infos, rewards = {}, {}
+        for agent, reward, tension, ideal_thrust, slots, i in self._info_slots:
+            infos[agent] = {**shared, "cable_tension": row[tension],
+                            "thrust": row[ideal_thrust] if thrusts is None else thrusts[i],
+                            "reward_terms": {name: row[j] for name, j in slots}}
+            rewards[agent] = row[reward]
+        return infos, rewards
 
     def zero_terms(self) -> Dict[str, float]:
         """Every reported term at 0.0 (the terms of a step that pays no reward, e.g. a diverged one)."""

@@ -36,11 +36,12 @@ import math
 import numpy as np
 from numba import njit
 
-from cable_comanip_env.sim.readouts import readout_offsets
+from cable_comanip_env.sim.readouts import gather_readouts, readout_offsets
+from cable_comanip_env.sim.robots.point_mass import ideal_thrusts
 
-#: Compile options of every function here: cached on disk, no GIL, and NumPy's floating-point
+#: The compiler of every function here: cached on disk, no GIL, and NumPy's floating-point
 #: semantics (a division by zero gives inf or NaN, as in NumPy, instead of raising).
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+_jit = njit(cache=True, nogil=True, error_model="numpy")
 
 # ----------------------------------------------------------------------------- constants' layout
 # task scalars (one row per task, or per copy), [unit]
@@ -74,7 +75,9 @@ P_BREAKING_TENSION = 25      # [N]
 P_BEAM_CLEARANCE = 26        # the robot's clearance from the beam's axis [m]
 P_BAND_LOW = 27              # tension band of the tension_band term [N]
 P_BAND_HIGH = 28             # [N]
-NUM_ROBOT_PARAMS = 29
+P_THRUST_SCALE = 29          # m_Ri u_max,i: the force of a full normalised command [N]
+P_WEIGHT = 30                # m_Ri g [N]
+NUM_ROBOT_PARAMS = 31
 #: The reward terms the kernel computes, in the order they are summed (``rewards.TERMS`` follows it).
 TERM_ORDER = ("position_error", "attitude_error", "effort", "action_rate", "tension_band", "storage")
 NUM_TERMS = 6
@@ -85,6 +88,7 @@ CHECK_ORDER = ("cable_broken", "robot_collision", "robot_hit_beam", "load_left_w
 #: Columns of :func:`evaluate`'s per-copy metrics.
 METRICS = ("load_position_error", "load_attitude_error", "load_pitch_yaw_error", "internal_force", "storage",
            "is_success")
+NUM_METRICS = 6
 #: The observation's measured numbers per robot (position, velocity, cable force) and the command
 #: numbers at most (forcing input, expected cable force, target position).
 MEASURED_SIZE = 9
@@ -94,19 +98,19 @@ CLIP_VIOLATED, CLIP_ALL, CLIP_NONE = 0, 1, 2
 
 
 # ----------------------------------------------------------------------------- small pieces
-@njit(**_JIT)
+@_jit
 def _dot3(a, i, b, j):
     """a[i:i+3] . b[j:j+3]."""
     return a[i] * b[j] + a[i + 1] * b[j + 1] + a[i + 2] * b[j + 2]
 
 
-@njit(**_JIT)
+@_jit
 def _norm3(a, i):
     """|a[i:i+3]|."""
     return math.sqrt(a[i] * a[i] + a[i + 1] * a[i + 1] + a[i + 2] * a[i + 2])
 
 
-@njit(**_JIT)
+@_jit
 def _quadratic(matrix, m0, x, i, y, j):
     """(x[i:i+3] - y[j:j+3])' A (x[i:i+3] - y[j:j+3]) with A = matrix[m0:m0+9] row-major; y may be x
     with j = -1 for no offset."""
@@ -118,13 +122,13 @@ def _quadratic(matrix, m0, x, i, y, j):
             + d2 * (matrix[m0 + 6] * d0 + matrix[m0 + 7] * d1 + matrix[m0 + 8] * d2))
 
 
-@njit(**_JIT)
+@_jit
 def _wrap(angle):
     """An angle in [-pi, pi) [rad] (``core.frames.wrap_angle``)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(**_JIT)
+@_jit
 def _segment_distance(x, p, a, b):
     """Distance from point x[p:p+3] to the segment [x[a:a+3], x[b:b+3]] [m] (``core.geometry``)."""
     dx, dy, dz = x[b] - x[a], x[b + 1] - x[a + 1], x[b + 2] - x[a + 2]
@@ -137,7 +141,7 @@ def _segment_distance(x, p, a, b):
     return math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
-@njit(**_JIT)
+@_jit
 def _band_violation(tension, low, high):
     """``max(0, low - T)² + max(0, T - high)²`` [N²] of one cable's tension T [N]."""
     if tension < low:
@@ -147,20 +151,162 @@ def _band_violation(tension, low, high):
     return 0.0
 
 
+# ----------------------------------------------------------------------------- one copy
+# Each quantity of one copy, from its read-outs row x (o: readout_offsets), its task row s and its
+# robots' rows p. The array functions below loop these over the copies; evaluate() calls them per
+# copy straight into its output row, with no temporary arrays (at one copy, allocating and handing
+# back arrays would cost more than the arithmetic).
+@_jit
+def _tensions_of(x, o, robots, out):
+    """|f_i| of every cable [N] into out[:robots]."""
+    for i in range(robots):
+        out[i] = _norm3(x, o[6] + 3 * i)
+
+
+@_jit
+def _storage_of(x, o, robots, tensions, s, p):
+    """V of eq. (18) [J] (see :func:`storage_function`)."""
+    twice = 0.0
+    work = 0.0
+    spring = 0.0
+    for i in range(robots):
+        row = p[i]
+        twice += _quadratic(row, P_GAIN_INERTIA, x, o[1] + 3 * i, x, -1)
+        twice += _quadratic(row, P_GAIN_STIFFNESS, x, o[0] + 3 * i, row, P_TARGET_POSITION)
+        spring += tensions[i] * tensions[i] * row[P_INVERSE_STIFFNESS]
+        for k in range(3):
+            work += (x[o[0] + 3 * i + k] - x[o[8] + 3 * i + k]) * row[P_TARGET_FORCE + k]
+    vl, w = o[4], o[5]
+    twice += s[S_LOAD_MASS] * (x[vl] * x[vl] + x[vl + 1] * x[vl + 1] + x[vl + 2] * x[vl + 2])
+    twice += (s[S_LOAD_INERTIA] * x[w] * x[w] + s[S_LOAD_INERTIA + 1] * x[w + 1] * x[w + 1]
+              + s[S_LOAD_INERTIA + 2] * x[w + 2] * x[w + 2])
+    alignment = s[S_ALIGNMENT] * (1.0 - _dot3(x, o[7], s, S_TARGET_AXIS))
+    return 0.5 * (twice + spring) - work + alignment + s[S_STORAGE_OFFSET]
+
+
+@_jit
+def _load_metrics_of(x, o, s, out):
+    """The load's position error, attitude error, pitch-yaw error and internal force into out[:4]
+    (see :func:`load_metrics`)."""
+    d0 = x[o[2]] - s[S_TARGET_POSITION]
+    d1 = x[o[2] + 1] - s[S_TARGET_POSITION + 1]
+    d2 = x[o[2] + 2] - s[S_TARGET_POSITION + 2]
+    out[0] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    out[1] = math.acos(min(1.0, max(-1.0, _dot3(x, o[7], s, S_TARGET_AXIS))))
+    ax, ay, az = x[o[7]], x[o[7] + 1], x[o[7] + 2]
+    pitch = math.atan2(-az, math.hypot(ax, ay))
+    yaw = math.atan2(ay, ax)
+    out[2] = abs(_wrap(pitch - s[S_TARGET_PITCH])) + abs(_wrap(yaw - s[S_TARGET_YAW]))
+    f = o[6]
+    out[3] = 0.5 * ((x[f] - x[f + 3]) * s[S_TARGET_AXIS] + (x[f + 1] - x[f + 4]) * s[S_TARGET_AXIS + 1]
+                    + (x[f + 2] - x[f + 5]) * s[S_TARGET_AXIS + 2])
+
+
+@_jit
+def _check_of(x, o, robots, tensions, s, p, clearances):
+    """The first violated limit, 1-based in :data:`CHECK_ORDER` (0: none; see :func:`termination_checks`)."""
+    for i in range(robots):
+        if tensions[i] > p[i, P_BREAKING_TENSION]:
+            return 1
+    for i in range(robots):
+        for j in range(i + 1, robots):
+            a, b = o[0] + 3 * i, o[0] + 3 * j
+            d0, d1, d2 = x[a] - x[b], x[a + 1] - x[b + 1], x[a + 2] - x[b + 2]
+            if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < clearances[i, j]:
+                return 2
+    if robots >= 2:
+        for i in range(robots):
+            r = o[0] + 3 * i
+            d0, d1, d2 = x[r] - x[o[2]], x[r + 1] - x[o[2] + 1], x[r + 2] - x[o[2] + 2]
+            if (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < s[S_BEAM_REACH]
+                    and _segment_distance(x, r, o[8], o[8] + 3) < p[i, P_BEAM_CLEARANCE]):
+                return 3
+    for k in range(3):
+        if not (s[S_LOAD_LOW + k] < x[o[2] + k] < s[S_LOAD_HIGH + k]):
+            return 4
+    for i in range(robots):
+        for k in range(3):
+            if not (s[S_ROBOT_LOW + k] < x[o[0] + 3 * i + k] < s[S_ROBOT_HIGH + k]):
+                return 5
+    limit = s[S_MAX_SPEED_SQ]
+    for i in range(robots):
+        if _dot3(x, o[1] + 3 * i, x, o[1] + 3 * i) > limit:
+            return 6
+    if _dot3(x, o[4], x, o[4]) > limit or _dot3(x, o[5], x, o[5]) > s[S_MAX_ANGULAR_SPEED_SQ]:
+        return 6
+    return 0
+
+
+@_jit
+def _terms_of(position_error, attitude_error, storage, actions, previous, tensions, s, p, own, out):
+    """Every agent's unweighted terms into out (R, NUM_TERMS) (see :func:`reward_terms`); ``own`` is
+    (R, 3) scratch for the per-robot terms."""
+    robots = tensions.shape[0]
+    for i in range(robots):
+        a0, a1, a2 = actions[i, 0], actions[i, 1], actions[i, 2]
+        own[i, 0] = a0 * a0 + a1 * a1 + a2 * a2
+        e0, e1, e2 = a0 - previous[i, 0], a1 - previous[i, 1], a2 - previous[i, 2]
+        rate = e0 * e0 + e1 * e1 + e2 * e2
+        own[i, 1] = 0.0 if math.isnan(rate) else rate
+        own[i, 2] = _band_violation(tensions[i], p[i, P_BAND_LOW], p[i, P_BAND_HIGH])
+    if s[S_TEAM] != 0.0:
+        for k in range(3):
+            mean = 0.0
+            for i in range(robots):
+                mean += own[i, k]
+            mean /= robots
+            for i in range(robots):
+                own[i, k] = mean
+    for i in range(robots):
+        out[i, 0] = position_error
+        out[i, 1] = attitude_error
+        out[i, 2] = own[i, 0]
+        out[i, 3] = own[i, 1]
+        out[i, 4] = own[i, 2]
+        out[i, 5] = storage
+
+
+@_jit
+def _weighted_of(terms, s):
+    """Minus the weighted sum of one agent's terms (NUM_TERMS,), in the order of :data:`TERM_ORDER`,
+    skipping terms of zero weight (``rewards.weighted_reward``'s sum)."""
+    total = 0.0
+    for k in range(terms.shape[0]):
+        weight = s[S_WEIGHTS + k]
+        if weight != 0.0:
+            total += weight * terms[k]
+    return -total
+
+
+@_jit
+def _observe_of(x, o, robots, command, sizes, low, high, clip, out):
+    """Each agent's observation into out (R, D) float32 (see :func:`observe`)."""
+    for i in range(robots):
+        for k in range(3):
+            out[i, k] = x[o[0] + 3 * i + k]
+            out[i, 3 + k] = x[o[1] + 3 * i + k]
+            out[i, 6 + k] = x[o[6] + 3 * i + k]
+        for k in range(sizes[i] - MEASURED_SIZE):
+            out[i, MEASURED_SIZE + k] = command[i, k]
+        for k in range(sizes[i], out.shape[1]):
+            out[i, k] = 0.0
+        if clip:
+            for k in range(sizes[i]):
+                out[i, k] = min(max(out[i, k], low[i, k]), high[i, k])
+
+
 # ----------------------------------------------------------------------------- the quantities
-@njit(**_JIT)
+@_jit
 def cable_tensions(readouts, robots):
     """|f_i| of every cable, (C, R) [N]."""
     o = readout_offsets(robots)
-    copies = readouts.shape[0]
-    out = np.empty((copies, robots))
-    for c in range(copies):
-        for i in range(robots):
-            out[c, i] = _norm3(readouts[c], o[6] + 3 * i)
+    out = np.empty((readouts.shape[0], robots))
+    for c in range(readouts.shape[0]):
+        _tensions_of(readouts[c], o, robots, out[c])
     return out
 
 
-@njit(**_JIT)
+@_jit
 def storage_function(readouts, tensions, scalars, params):
     """The storage function V of eq. (18), (C,) [J], zero at the target:
 
@@ -175,55 +321,24 @@ def storage_function(readouts, tensions, scalars, params):
     o = readout_offsets(robots)
     out = np.empty(copies)
     for c in range(copies):
-        x = readouts[c]
-        s = scalars[min(c, scalars.shape[0] - 1)]
-        p = params[min(c, params.shape[0] - 1)]
-        twice = 0.0
-        work = 0.0
-        spring = 0.0
-        for i in range(robots):
-            row = p[i]
-            twice += _quadratic(row, P_GAIN_INERTIA, x, o[1] + 3 * i, x, -1)
-            twice += _quadratic(row, P_GAIN_STIFFNESS, x, o[0] + 3 * i, row, P_TARGET_POSITION)
-            spring += tensions[c, i] * tensions[c, i] * row[P_INVERSE_STIFFNESS]
-            for k in range(3):
-                work += (x[o[0] + 3 * i + k] - x[o[8] + 3 * i + k]) * row[P_TARGET_FORCE + k]
-        vl, w = o[4], o[5]
-        twice += s[S_LOAD_MASS] * (x[vl] * x[vl] + x[vl + 1] * x[vl + 1] + x[vl + 2] * x[vl + 2])
-        twice += (s[S_LOAD_INERTIA] * x[w] * x[w] + s[S_LOAD_INERTIA + 1] * x[w + 1] * x[w + 1]
-                  + s[S_LOAD_INERTIA + 2] * x[w + 2] * x[w + 2])
-        alignment = s[S_ALIGNMENT] * (1.0 - _dot3(x, o[7], s, S_TARGET_AXIS))
-        out[c] = 0.5 * (twice + spring) - work + alignment + s[S_STORAGE_OFFSET]
+        out[c] = _storage_of(readouts[c], o, robots, tensions[c], scalars[min(c, scalars.shape[0] - 1)],
+                             params[min(c, params.shape[0] - 1)])
     return out
 
 
-@njit(**_JIT)
+@_jit
 def load_metrics(readouts, robots, scalars):
     """Per copy (C, 4): the load's position error |p_L - p̄_L| [m], attitude error angle(R_L e1,
     R̄_L e1) [rad], pitch-yaw error |Δpitch| + |Δyaw| of the beam axis [rad], and the internal force
     of eq. (5), t_L = ½ (f_1 - f_2) · R̄_L e1 [N], of the master's and the first slave's cables."""
     o = readout_offsets(robots)
-    copies = readouts.shape[0]
-    out = np.empty((copies, 4))
-    for c in range(copies):
-        x = readouts[c]
-        s = scalars[min(c, scalars.shape[0] - 1)]
-        d0 = x[o[2]] - s[S_TARGET_POSITION]
-        d1 = x[o[2] + 1] - s[S_TARGET_POSITION + 1]
-        d2 = x[o[2] + 2] - s[S_TARGET_POSITION + 2]
-        out[c, 0] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        out[c, 1] = math.acos(min(1.0, max(-1.0, _dot3(x, o[7], s, S_TARGET_AXIS))))
-        ax, ay, az = x[o[7]], x[o[7] + 1], x[o[7] + 2]
-        pitch = math.atan2(-az, math.hypot(ax, ay))
-        yaw = math.atan2(ay, ax)
-        out[c, 2] = abs(_wrap(pitch - s[S_TARGET_PITCH])) + abs(_wrap(yaw - s[S_TARGET_YAW]))
-        f = o[6]
-        out[c, 3] = 0.5 * ((x[f] - x[f + 3]) * s[S_TARGET_AXIS] + (x[f + 1] - x[f + 4]) * s[S_TARGET_AXIS + 1]
-                           + (x[f + 2] - x[f + 5]) * s[S_TARGET_AXIS + 2])
+    out = np.empty((readouts.shape[0], 4))
+    for c in range(readouts.shape[0]):
+        _load_metrics_of(readouts[c], o, scalars[min(c, scalars.shape[0] - 1)], out[c])
     return out
 
 
-@njit(**_JIT)
+@_jit
 def termination_checks(readouts, tensions, scalars, params, clearances):
     """The first violated limit of each copy, (C,) int64: the 1-based index into
     :data:`CHECK_ORDER` (0: none). Tested in that order: a cable above its breaking tension, two
@@ -234,51 +349,12 @@ def termination_checks(readouts, tensions, scalars, params, clearances):
     o = readout_offsets(robots)
     out = np.zeros(copies, np.int64)
     for c in range(copies):
-        x = readouts[c]
-        s = scalars[min(c, scalars.shape[0] - 1)]
-        p = params[min(c, params.shape[0] - 1)]
-        code = 0
-        for i in range(robots):
-            if tensions[c, i] > p[i, P_BREAKING_TENSION]:
-                code = 1
-                break
-        if code == 0:
-            for i in range(robots):
-                for j in range(i + 1, robots):
-                    a, b = o[0] + 3 * i, o[0] + 3 * j
-                    d0, d1, d2 = x[a] - x[b], x[a + 1] - x[b + 1], x[a + 2] - x[b + 2]
-                    if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < clearances[i, j]:
-                        code = 2
-        if code == 0 and robots >= 2:
-            for i in range(robots):
-                r = o[0] + 3 * i
-                d0, d1, d2 = x[r] - x[o[2]], x[r + 1] - x[o[2] + 1], x[r + 2] - x[o[2] + 2]
-                if (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < s[S_BEAM_REACH]
-                        and _segment_distance(x, r, o[8], o[8] + 3) < p[i, P_BEAM_CLEARANCE]):
-                    code = 3
-                    break
-        if code == 0:
-            for k in range(3):
-                if not (s[S_LOAD_LOW + k] < x[o[2] + k] < s[S_LOAD_HIGH + k]):
-                    code = 4
-        if code == 0:
-            for i in range(robots):
-                for k in range(3):
-                    if not (s[S_ROBOT_LOW + k] < x[o[0] + 3 * i + k] < s[S_ROBOT_HIGH + k]):
-                        code = 5
-        if code == 0:
-            limit = s[S_MAX_SPEED_SQ]
-            for i in range(robots):
-                if _dot3(x, o[1] + 3 * i, x, o[1] + 3 * i) > limit:
-                    code = 6
-            if (_dot3(x, o[4], x, o[4]) > limit
-                    or _dot3(x, o[5], x, o[5]) > s[S_MAX_ANGULAR_SPEED_SQ]):
-                code = 6
-        out[c] = code
+        out[c] = _check_of(readouts[c], o, robots, tensions[c], scalars[min(c, scalars.shape[0] - 1)],
+                           params[min(c, params.shape[0] - 1)], clearances)
     return out
 
 
-@njit(**_JIT)
+@_jit
 def reward_terms(position_error, attitude_error, storage, actions, previous, tensions, scalars, params):
     """Every agent's unweighted reward terms, (C, R, NUM_TERMS) in the order of :data:`TERM_ORDER`.
 
@@ -291,116 +367,114 @@ def reward_terms(position_error, attitude_error, storage, actions, previous, ten
     out = np.empty((copies, robots, NUM_TERMS))
     own = np.empty((robots, 3))
     for c in range(copies):
-        s = scalars[min(c, scalars.shape[0] - 1)]
-        p = params[min(c, params.shape[0] - 1)]
-        for i in range(robots):
-            a0, a1, a2 = actions[c, i, 0], actions[c, i, 1], actions[c, i, 2]
-            own[i, 0] = a0 * a0 + a1 * a1 + a2 * a2
-            e0, e1, e2 = a0 - previous[c, i, 0], a1 - previous[c, i, 1], a2 - previous[c, i, 2]
-            rate = e0 * e0 + e1 * e1 + e2 * e2
-            own[i, 1] = 0.0 if math.isnan(rate) else rate
-            own[i, 2] = _band_violation(tensions[c, i], p[i, P_BAND_LOW], p[i, P_BAND_HIGH])
-        if s[S_TEAM] != 0.0:
-            for k in range(3):
-                mean = 0.0
-                for i in range(robots):
-                    mean += own[i, k]
-                mean /= robots
-                for i in range(robots):
-                    own[i, k] = mean
-        for i in range(robots):
-            out[c, i, 0] = position_error[c]
-            out[c, i, 1] = attitude_error[c]
-            out[c, i, 2] = own[i, 0]
-            out[c, i, 3] = own[i, 1]
-            out[c, i, 4] = own[i, 2]
-            out[c, i, 5] = storage[c]
+        _terms_of(position_error[c], attitude_error[c], storage[c], actions[c], previous[c], tensions[c],
+                  scalars[min(c, scalars.shape[0] - 1)], params[min(c, params.shape[0] - 1)], own, out[c])
     return out
 
 
-@njit(**_JIT)
+@_jit
 def weighted_rewards(terms, scalars):
     """Each agent's reward, (C, R): minus the weighted sum of its terms, summed in the order of
     :data:`TERM_ORDER` and skipping terms of zero weight (``rewards.weighted_reward``'s sum)."""
-    copies, robots, count = terms.shape
+    copies, robots = terms.shape[0], terms.shape[1]
     out = np.empty((copies, robots))
     for c in range(copies):
-        s = scalars[min(c, scalars.shape[0] - 1)]
         for i in range(robots):
-            total = 0.0
-            for k in range(count):
-                weight = s[S_WEIGHTS + k]
-                if weight != 0.0:
-                    total += weight * terms[c, i, k]
-            out[c, i] = -total
+            out[c, i] = _weighted_of(terms[c, i], scalars[min(c, scalars.shape[0] - 1)])
     return out
 
 
-@njit(**_JIT)
+@_jit
 def observe(readouts, robots, commands, sizes, low, high, clip):
-    """Each agent's local observation, (C, R, D) float32 (agent i's first ``sizes[i]`` numbers):
-    its own position, velocity and cable force read from its row, then its first ``sizes[i] - 9``
-    command numbers, each rounded to float32; copies where ``clip`` is set are clipped into
-    [low[i], high[i]] (D,). Nothing of another robot or of the load enters robot i's row."""
+    """Each agent's local observation, (C, R, D) float32 (agent i's first ``sizes[i]`` numbers, then
+    zeros): its own position, velocity and cable force read from its row, then its first
+    ``sizes[i] - 9`` command numbers, each rounded to float32; copies where ``clip`` is set are
+    clipped into [low[i], high[i]] (D,). Nothing of another robot or of the load enters robot i's row."""
     o = readout_offsets(robots)
-    copies = readouts.shape[0]
-    width = low.shape[1]
-    out = np.zeros((copies, robots, width), np.float32)
-    for c in range(copies):
-        x = readouts[c]
-        command = commands[min(c, commands.shape[0] - 1)]
-        for i in range(robots):
-            for k in range(3):
-                out[c, i, k] = x[o[0] + 3 * i + k]
-                out[c, i, 3 + k] = x[o[1] + 3 * i + k]
-                out[c, i, 6 + k] = x[o[6] + 3 * i + k]
-            for k in range(sizes[i] - MEASURED_SIZE):
-                out[c, i, MEASURED_SIZE + k] = command[i, k]
-            if clip[c]:
-                for k in range(sizes[i]):
-                    out[c, i, k] = min(max(out[c, i, k], low[i, k]), high[i, k])
+    out = np.empty((readouts.shape[0], robots, low.shape[1]), np.float32)
+    for c in range(readouts.shape[0]):
+        _observe_of(readouts[c], o, robots, commands[min(c, commands.shape[0] - 1)], sizes, low, high, clip[c],
+                    out[c])
     return out
 
 
 # ----------------------------------------------------------------------------- one step
-@njit(**_JIT)
-def evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode):
-    """Everything the task computes of a step, for every copy.
+#: The columns of :func:`evaluate`'s per-copy output row: the metrics of :data:`METRICS`, the
+#: termination check (as a float), then per robot :data:`ROBOT_BLOCK` numbers: its reward, its
+#: cable tension [N], the thrust an ideal robot needs [N], and its NUM_TERMS unweighted terms.
+OUT_CHECK = NUM_METRICS
+OUT_ROBOTS = NUM_METRICS + 1
+ROBOT_REWARD, ROBOT_TENSION, ROBOT_THRUST, ROBOT_TERMS = 0, 1, 2, 3
+ROBOT_BLOCK = 3 + NUM_TERMS
+
+
+def output_width(robots: int) -> int:
+    """The width of :func:`evaluate`'s output rows for `robots` robots."""
+    return OUT_ROBOTS + ROBOT_BLOCK * robots
+
+
+@_jit
+def evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode,
+             observations, out):
+    """Everything the task computes of a step, for every copy, written into two buffers.
 
     ``clip_mode`` says which observations are clipped into their bounds: :data:`CLIP_VIOLATED`
     (the copies whose state violates a limit: a terminated episode's last observation),
     :data:`CLIP_ALL` (a reset's, which may start beyond the limits) or :data:`CLIP_NONE` (the
     sensor models clip after adding their noise).
 
-    Returns:
-        ``(observations, rewards, terms, metrics, tensions, checks)``: (C, R, D) float32 observations
-        (clipped where a limit is violated, :func:`observe`), (C, R) rewards, (C, R, NUM_TERMS)
-        unweighted terms, (C, 6) metrics in the order of :data:`METRICS` (``is_success`` as 1.0 or
-        0.0), (C, R) tensions [N], (C,) first violated check (:func:`termination_checks`).
+    Writes ``observations`` (C, R, D) float32 (:func:`observe`) and ``out`` (C, output_width(R))
+    float64: per copy the metrics of :data:`METRICS` (``is_success`` as 1.0 or 0.0), the first
+    violated check (:func:`termination_checks`), then per robot its reward, tension [N], ideal
+    thrust (:func:`~cable_comanip_env.sim.robots.point_mass.ideal_thrusts`) [N] and unweighted
+    terms (:func:`reward_terms`). Two caller-owned buffers, not new arrays: handing new arrays back
+    to Python costs a microsecond each, as much as computing them.
     """
     robots = actions.shape[1]
-    tensions = cable_tensions(readouts, robots)
-    storage = storage_function(readouts, tensions, scalars, params)
-    load = load_metrics(readouts, robots, scalars)
-    checks = termination_checks(readouts, tensions, scalars, params, clearances)
-    if clip_mode == CLIP_VIOLATED:
-        clip = checks != 0
-    else:
-        clip = np.full(readouts.shape[0], clip_mode == CLIP_ALL)
-    observations = observe(readouts, robots, commands, sizes, low, high, clip)
-    copies = readouts.shape[0]
-    position_error = np.ascontiguousarray(load[:, 0])
-    attitude_error = np.ascontiguousarray(load[:, 1])
-    terms = reward_terms(position_error, attitude_error, storage, actions, previous, tensions, scalars, params)
-    rewards = weighted_rewards(terms, scalars)
-    metrics = np.empty((copies, len(METRICS)))
-    for c in range(copies):
+    o = readout_offsets(robots)
+    tensions = np.empty(robots)
+    load = np.empty(4)
+    own = np.empty((robots, 3))
+    terms = np.empty((robots, NUM_TERMS))
+    forces = np.empty((1, robots, 3))
+    thrust = np.empty((1, robots))
+    p0 = params[0]
+    for c in range(readouts.shape[0]):
+        x = readouts[c]
         s = scalars[min(c, scalars.shape[0] - 1)]
-        metrics[c, 0] = load[c, 0]
-        metrics[c, 1] = load[c, 1]
-        metrics[c, 2] = load[c, 2]
-        metrics[c, 3] = load[c, 3]
-        metrics[c, 4] = storage[c]
-        success = load[c, 0] < s[S_SUCCESS_POSITION] and load[c, 1] < s[S_SUCCESS_ATTITUDE]
-        metrics[c, 5] = 1.0 if success else 0.0
-    return observations, rewards, terms, metrics, tensions, checks
+        p = params[min(c, params.shape[0] - 1)]
+        _tensions_of(x, o, robots, tensions)
+        storage = _storage_of(x, o, robots, tensions, s, p)
+        _load_metrics_of(x, o, s, load)
+        check = _check_of(x, o, robots, tensions, s, p, clearances)
+        clip = clip_mode == CLIP_ALL or (clip_mode == CLIP_VIOLATED and check != 0)
+        _observe_of(x, o, robots, commands[min(c, commands.shape[0] - 1)], sizes, low, high, clip, observations[c])
+        _terms_of(load[0], load[1], storage, actions[c], previous[c], tensions, s, p, own, terms)
+        for i in range(robots):
+            for k in range(3):
+                forces[0, i, k] = x[o[6] + 3 * i + k]
+        ideal_thrusts(actions[c:c + 1], forces, p0[:, P_THRUST_SCALE], p0[:, P_WEIGHT], thrust)
+        row = out[c]
+        for k in range(4):
+            row[k] = load[k]
+        row[4] = storage
+        row[5] = 1.0 if load[0] < s[S_SUCCESS_POSITION] and load[1] < s[S_SUCCESS_ATTITUDE] else 0.0
+        row[OUT_CHECK] = check
+        for i in range(robots):
+            b = OUT_ROBOTS + ROBOT_BLOCK * i
+            row[b + ROBOT_REWARD] = _weighted_of(terms[i], s)
+            row[b + ROBOT_TENSION] = tensions[i]
+            row[b + ROBOT_THRUST] = thrust[0, i]
+            for k in range(NUM_TERMS):
+                row[b + ROBOT_TERMS + k] = terms[i, k]
+
+
+@_jit
+def evaluate_data(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, actions, previous, scalars,
+                  params, clearances, commands, sizes, low, high, clip_mode, readouts, observations, out):
+    """:func:`evaluate` of one copy straight from an ``MjData``'s arrays: gathers its read-outs row
+    into ``readouts`` (1, K) (:func:`~cable_comanip_env.sim.readouts.gather_readouts`), then
+    evaluates it. One call from Python for the single env's whole task step."""
+    gather_readouts(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, readouts)
+    evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode,
+             observations, out)

@@ -76,13 +76,13 @@ class MeasurementModel:
         """Start an episode of copies `rows` (default: all) with its draws (see
         :class:`~cable_comanip_env.task.disturbances.EpisodeDraw`): take its force bias and empty
         those copies' delay buffers (their next measurement fills them)."""
-        rows = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
+        where = slice(None) if rows is None else np.asarray(rows, dtype=np.int64)
         bias = getattr(draw, "force_bias", None)
         if bias is not None:
             if self.bias is None:
                 self.bias = np.zeros(self._history.shape[1:3] + (3,))
-            self.bias[rows] = np.asarray(bias, dtype=float)
-        self._empty[rows] = True
+            self.bias[where] = np.asarray(bias, dtype=float)
+        self._empty[where] = True
 
     def apply(self, measured: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """Turn the true measured blocks (C, R, 9) float32 into the measured ones, in place: delay,

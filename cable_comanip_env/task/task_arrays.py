@@ -5,7 +5,9 @@ scalars (targets, tolerances, limits, reward weights), the per-robot parameters 
 forces and positions, the controller's gains, cable constants, tension bands), the pairwise
 collision clearances, and the observations' sizes and bounds. Its arrays are read-only: a change
 of the task's parameters goes through a new task (``set_episode_config``) or :meth:`TaskArrays.use_plant`
-(an episode's randomised plant), never by writing into a copy the kernels would not see.
+(an episode's randomised plant). The kernels read these arrays at every step, so a value written
+into them takes effect at the next step (they are never copied); the arrays stay writable because
+numba's dispatcher types a read-only array on a slow path, several microseconds a step.
 """
 
 from __future__ import annotations
@@ -18,16 +20,11 @@ from gymnasium import spaces
 
 from cable_comanip_env.core.energy import alignment_gain, storage_offset
 from cable_comanip_env.core.frames import pitch_yaw_of_axis
-from cable_comanip_env.core.params import EnvConfig, SystemModel
+from cable_comanip_env.core.params import GRAVITY, EnvConfig, SystemModel
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 from cable_comanip_env.core.statics import Equilibrium
 from cable_comanip_env.task import kernels as k
 from cable_comanip_env.task.rewards import TERMS
-
-
-def _read_only(array: np.ndarray) -> np.ndarray:
-    array.setflags(write=False)
-    return array
 
 
 class TaskArrays:
@@ -42,7 +39,8 @@ class TaskArrays:
         bands: each cable's tension band ``(low, high)`` [N] (see ``rewards.cable_bands``).
 
     Attributes:
-        scalars: (1, NUM_SCALARS) float64. params: (1, R, NUM_ROBOT_PARAMS) float64.
+        scalars: (1, NUM_SCALARS) float64. params: (1, R, NUM_ROBOT_PARAMS) float64 (this
+            episode's plant; :meth:`use_plant`).
         clearances: (R, R) robot-robot clearances [m]. sizes: (R,) int64 observation sizes.
         low, high: (R, D) float32 observation bounds (D the largest size; padding 0).
     """
@@ -80,7 +78,7 @@ class TaskArrays:
         params = np.zeros((robots, k.NUM_ROBOT_PARAMS))
         bands = [weights.band(c.breaking_tension, a) for c, a in zip(config.cables, config.agents)] \
             if bands is None else bands
-        for i, (cable, gains) in enumerate(zip(config.cables, config.gains)):
+        for i, (cable, gains, robot) in enumerate(zip(config.cables, config.gains, config.robots)):
             row = params[i]
             row[k.P_TARGET_FORCE:k.P_TARGET_FORCE + 3] = target.cable_forces[i]
             row[k.P_TARGET_POSITION:k.P_TARGET_POSITION + 3] = target.robot_positions[i]
@@ -90,6 +88,8 @@ class TaskArrays:
             row[k.P_BREAKING_TENSION] = cable.breaking_tension
             row[k.P_BEAM_CLEARANCE] = beam_clearance[i]
             row[k.P_BAND_LOW], row[k.P_BAND_HIGH] = bands[i]
+            row[k.P_THRUST_SCALE] = robot.mass * robot.max_acceleration
+            row[k.P_WEIGHT] = robot.mass * GRAVITY
         radii = [r.radius for r in config.robots]
         clearances = np.array([[task.robot_clearance + radii[i] + radii[j] for j in range(robots)]
                                for i in range(robots)])
@@ -100,33 +100,26 @@ class TaskArrays:
         for i, box in enumerate(boxes):
             low[i, :box.shape[0]], high[i, :box.shape[0]] = box.low, box.high
         self.robots = robots
-        self.scalars = _read_only(scalars[None])
-        self.params = _read_only(params[None])
-        self.clearances = _read_only(clearances)
-        self.sizes = _read_only(np.array([box.shape[0] for box in boxes], dtype=np.int64))
-        self.low, self.high = _read_only(low), _read_only(high)
-        self._configured = (self.scalars, self.params)
+        self.scalars = scalars[None]
+        self.params = params[None]
+        self.clearances = clearances
+        self.sizes = np.array([box.shape[0] for box in boxes], dtype=np.int64)
+        self.low, self.high = low, high
+        self._configured = (self.scalars.copy(), self.params.copy())
 
     def use_plant(self, plant: Optional[SystemModel], load_inertia: Optional[Sequence[float]] = None) -> None:
         """Evaluate V on an episode's plant (a randomised load mass, inertia and cable stiffnesses);
-        the equilibrium it is measured from (the commands') stays. None: the configured plant."""
+        the equilibrium it is measured from (the commands') stays. None: the configured plant.
+        Written in place, so the kernels see it at the next step."""
+        self.scalars[:], self.params[:] = self._configured
         if plant is None:
-            self.scalars, self.params = self._configured
             return
-        scalars, params = self._configured[0].copy(), self._configured[1].copy()
-        scalars[0, k.S_LOAD_MASS] = plant.load_mass
+        self.scalars[0, k.S_LOAD_MASS] = plant.load_mass
         if load_inertia is not None:
-            scalars[0, k.S_LOAD_INERTIA:k.S_LOAD_INERTIA + 3] = load_inertia
-        params[0, :, k.P_INVERSE_STIFFNESS] = [1.0 / stiffness for stiffness in plant.stiffness]
-        self.scalars, self.params = _read_only(scalars), _read_only(params)
+            self.scalars[0, k.S_LOAD_INERTIA:k.S_LOAD_INERTIA + 3] = load_inertia
+        self.params[0, :, k.P_INVERSE_STIFFNESS] = [1.0 / stiffness for stiffness in plant.stiffness]
 
     def scalar(self, index: int, size: int = 1):
         """A scalar (``size`` 1, a float) or a block (a tuple of floats) of the first task row."""
         values = self.scalars[0, index:index + size].tolist()
         return values[0] if size == 1 else tuple(values)
-
-
-def stacked(rows: Sequence[TaskArrays]) -> tuple:
-    """``(scalars (C, S), params (C, R, P))`` of one task per copy (the batched env's randomised plants)."""
-    return (np.ascontiguousarray(np.concatenate([r.scalars for r in rows])),
-            np.ascontiguousarray(np.concatenate([r.params for r in rows])))

@@ -40,6 +40,7 @@ from typing import Any, Callable, Dict, List, Optional
 
 import gymnasium as gym
 import mujoco
+import numba
 import numpy as np
 import pettingzoo
 from pettingzoo.utils.conversions import parallel_to_aec
@@ -158,6 +159,7 @@ def machine_info() -> Dict[str, Any]:
         "mujoco": mujoco.__version__,
         "numpy": np.__version__,
         "pettingzoo": pettingzoo.__version__,
+        "numba": numba.__version__,
         "cable_comanip_env": __version__,
     }
 
@@ -365,11 +367,10 @@ def format_bench(report: BenchReport) -> str:
     lines = [
         f"machine: {m['platform']}; CPU: {m['cpu']} ({m['cpu_count']} logical cores)",
         f"versions: python {m['python']}, mujoco {m['mujoco']}, numpy {m['numpy']}, "
-        f"pettingzoo {m['pettingzoo']}, cable_comanip_env {m['cable_comanip_env']}",
+        f"pettingzoo {m['pettingzoo']}, numba {m.get('numba')}, cable_comanip_env {m['cable_comanip_env']}",
         f"settings: {s['scenario']}, {s['steps']} steps per repeat, best of {s['repeats']} repeats "
         f"after {s['warmup']} warm-up steps; frame_skip {s['frame_skip']} x {s['physics_step']:g} s "
         f"= {s['control_period']:g} s per step; resets not timed",
-        f"env step: {s.get('step_path', 'Python')}",
         "",
     ]
     header = ("loop", "one step", "steps/s", "us/step", "x real time", "x raw", "episodes")

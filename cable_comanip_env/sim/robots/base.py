@@ -80,8 +80,8 @@ class RobotModel:
         ``set_state``; it may adjust the robots' own state variables beyond position and velocity
         (an attitude, say), and then recomputes the derived quantities itself. Default: nothing."""
 
-    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[Sequence[float]] = None,
-                cable_forces: Optional[Sequence[float]] = None) -> List[float]:
+    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[np.ndarray] = None,
+                cable_forces: Optional[np.ndarray] = None) -> List[float]:
         """Each robot's thrust magnitude [N], in agent order, for the current state and the last
         commands: what the robot's propulsion supplies (or, for an ideal robot, must supply) to
         realise its commanded acceleration against gravity and its cable's pull.

@@ -95,24 +95,20 @@ class PointMassRobot(RobotModel):
             cable_forces = -np.array([data.qfrc_spring[dof:dof + 3] for dof in self._dofs])
         actions = np.asarray(commands, dtype=np.float64).reshape(1, -1, 3)
         forces = np.asarray(cable_forces, dtype=np.float64).reshape(1, -1, 3)
-        return ideal_thrusts(actions, forces, self._scale, self._weight)[0].tolist()
-
-    def batch_thrusts(self, actions: np.ndarray, cable_forces: np.ndarray) -> np.ndarray:
-        """:meth:`thrusts` of C copies: actions and cable forces (C, R, 3), the thrusts (C, R) [N]."""
-        return ideal_thrusts(actions, cable_forces, self._scale, self._weight)
+        out = np.empty((1, actions.shape[1]))
+        ideal_thrusts(actions, forces, self._scale, self._weight, out)
+        return out[0].tolist()
 
 
 @njit(cache=True, nogil=True)
-def ideal_thrusts(actions, cable_forces, scale, weight):
-    """|m_Ri a_i u_max,i + f_i + m_Ri g e3| [N] of every robot of every copy, (C, R): the thrust an
-    ideal robot of mass m_Ri needs for its clipped normalised command a_i (C, R, 3) against its cable
-    force f_i (C, R, 3) [N]; ``scale`` (R,) is m_Ri u_max,i [N], ``weight`` (R,) m_Ri g [N]."""
+def ideal_thrusts(actions, cable_forces, scale, weight, out):
+    """|m_Ri a_i u_max,i + f_i + m_Ri g e3| [N] of every robot of every copy into out (C, R): the
+    thrust an ideal robot of mass m_Ri needs for its clipped normalised command a_i (C, R, 3) against
+    its cable force f_i (C, R, 3) [N]; ``scale`` (R,) is m_Ri u_max,i [N], ``weight`` (R,) m_Ri g [N]."""
     copies, robots = actions.shape[0], actions.shape[1]
-    out = np.empty((copies, robots))
     for c in range(copies):
         for i in range(robots):
             fx = scale[i] * actions[c, i, 0] + cable_forces[c, i, 0]
             fy = scale[i] * actions[c, i, 1] + cable_forces[c, i, 1]
             fz = scale[i] * actions[c, i, 2] + weight[i] + cable_forces[c, i, 2]
             out[c, i] = math.sqrt(fx * fx + fy * fy + fz * fz)
-    return out

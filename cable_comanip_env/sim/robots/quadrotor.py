@@ -361,8 +361,8 @@ class QuadrotorRobot(RobotModel):
         self._next_time = time + h
 
     # ------------------------------------------------------------------ read-outs
-    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[Sequence[float]] = None,
-                cable_forces: Optional[Sequence[float]] = None) -> List[float]:
+    def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[np.ndarray] = None,
+                cable_forces: Optional[np.ndarray] = None) -> List[float]:
         """The collective thrust [N] each robot commanded in the last substep (as applied, within
         [0, T_max]); the trim thrust after a state was set (see :meth:`reset`)."""
         ctrl = data.ctrl.tolist()
