@@ -1,8 +1,9 @@
 """Grouping: which contenders are runs of one learner (trained with different seeds), and their groups.
 
-Two learned contenders are runs of one learner when their :class:`~cable_comanip_env.tools.contenders.RunInfo`
-keys agree (training settings equal but for the seed, same checkpoint): :func:`group_contenders`
-finds them before any episode runs, :func:`make_groups` turns the evaluated runs into
+Two learned contenders are runs of one learner when the group keys of their
+:class:`~cable_comanip_env.tools.contenders.RunInfo` agree (training settings equal but for the
+seed, same checkpoint): :func:`group_contenders` finds them before any episode runs,
+:func:`make_groups` turns the evaluated runs into
 :class:`~cable_comanip_env.tools.comparison_results.ContenderGroup` rows with their labels.
 """
 
@@ -21,9 +22,10 @@ __all__ = ["group_contenders", "make_groups"]
 def group_contenders(contenders: Sequence[Union[Contender, ContenderResult]]) -> List[List[int]]:
     """Indices of the contenders that are runs of one learner, one list per learner with >= 2 runs.
 
-    Two contenders are runs of one learner when both have a :class:`RunInfo` with equal
-    ``group_key`` (training settings equal but for the seed, same checkpoint). Groups come in
-    the order of their first member; a run alone is no group.
+    Two contenders are runs of one learner when both have a
+    :class:`~cable_comanip_env.tools.contenders.RunInfo` with equal ``group_key`` (training
+    settings equal but for the seed, same checkpoint). Groups come in the order of their first
+    member; a run alone is no group.
 
     Raises:
         ValueError: two runs of one learner with the same training seed (the same directory
