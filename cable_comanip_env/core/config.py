@@ -7,10 +7,16 @@ A scenario YAML holds any subset of the config tree; what it leaves out keeps th
 Files are read with PyYAML's safe loader only, and bounded while they are composed, before any
 Python object is built: at most :data:`MAX_YAML_BYTES` bytes, :data:`MAX_YAML_DEPTH` levels of
 nesting, :data:`MAX_YAML_NODES` nodes (counting what aliases expand to) and
-:data:`MAX_YAML_SCALAR_CHARS` characters per scalar. Scenario files may not use anchors or
+:data:`MAX_YAML_SCALAR_CHARS` characters per scalar. A key written twice in one mapping is an
+error naming the key and its line (PyYAML alone keeps the last silently); a merge key
+(``<<: *default``) may still be overridden. Scenario files may not use anchors or
 aliases (``&``, ``*``) at all: they need none, and refusing them stops "billion laughs" bombs at
-the first anchor. Numbers written like ``1e-3`` (a string to PyYAML) are accepted as numbers
-(see :mod:`cable_comanip_env.core.validation`).
+the first anchor. :func:`read_yaml` is the one reader of every YAML file the package reads
+(scenarios, hyperparameter files, a run's ``train.yaml`` and ``config.yaml``, ``team.yaml``;
+:func:`parse_yaml` the ``--set`` values), and :func:`read_json` of every JSON file (a run's
+``metadata.json`` and ``normalization.json``): at most :data:`MAX_JSON_BYTES` bytes,
+:data:`MAX_JSON_DEPTH` levels, no duplicate keys. Numbers written like ``1e-3`` (a string to
+PyYAML) are accepted as numbers (see :mod:`cable_comanip_env.core.validation`).
 
 Overrides (keyword arguments of :func:`cable_comanip_env.parallel_env`) use one of three forms:
 
@@ -25,6 +31,7 @@ import copy
 import dataclasses
 import functools
 import difflib
+import json
 import os
 import re
 from enum import Enum
@@ -32,6 +39,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
+import numpy as np
 import yaml
 
 from cable_comanip_env.core.scenario_sections import (
@@ -67,6 +75,10 @@ MAX_YAML_DEPTH = 32
 MAX_YAML_NODES = 10_000
 #: Longest YAML scalar [characters].
 MAX_YAML_SCALAR_CHARS = 1_000
+#: Largest JSON file read [bytes] (a run's metadata.json is about 6 kB).
+MAX_JSON_BYTES = 16 << 20
+#: Deepest nesting of JSON arrays and objects, the top level included (the package's files need 4).
+MAX_JSON_DEPTH = 64
 #: A scenario name: letters, digits, ``_`` and ``-``, at most 64 characters.
 SCENARIO_NAME = re.compile(r"[A-Za-z0-9_-]{1,64}")
 #: Longest path to a scenario file [characters].
@@ -271,7 +283,7 @@ def scenario_path(scenario: Union[str, os.PathLike]) -> Path:
     suffix or a directory part is a path (at most :data:`MAX_PATH_CHARS` characters).
 
     Raises:
-        ConfigError: not a str or path, a bad name, an unknown scenario, a missing file.
+        ConfigError: not a str or path, a bad name, an unknown scenario, a missing file, a directory.
     """
     if not isinstance(scenario, (str, os.PathLike)):
         raise ConfigError(f"scenario must be a name, a path, an EnvConfig or None, got {type(scenario).__name__}: "
@@ -282,9 +294,11 @@ def scenario_path(scenario: Union[str, os.PathLike]) -> Path:
     if len(text) > MAX_PATH_CHARS:
         raise ConfigError(f"scenario {quote(text)} is too long ({len(text)} characters, at most {MAX_PATH_CHARS})")
     candidate = Path(text)
-    if candidate.suffix in (".yaml", ".yml") or candidate.parent != Path("."):
+    if candidate.suffix in (".yaml", ".yml") or candidate.parent != Path(".") or text.endswith(("/", os.sep)):
         if _is_file(candidate):
             return candidate
+        if candidate.is_dir():
+            raise ConfigError(f"scenario file {quote(text)} is a directory, not a YAML file")
         raise ConfigError(f"scenario file {quote(text)} does not exist")
     if not SCENARIO_NAME.fullmatch(text):
         raise ConfigError(f"scenario name {quote(text)} must be 1 to 64 letters, digits, '_' or '-' "
@@ -349,6 +363,25 @@ class _BoundedLoader(yaml.SafeLoader):
         self.extent[node] = self._extent(node, event)
         return node
 
+    def compose_mapping_node(self, anchor: Any) -> yaml.MappingNode:
+        """A mapping node; a key written twice in it is refused (a merge key ``<<`` may be
+        overridden: only the keys written in this mapping itself are compared)."""
+        node = super().compose_mapping_node(anchor)
+        seen = set()
+        for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node)  # a scalar: what the mapping's dict would be keyed by
+            try:
+                duplicate = key in seen
+                seen.add(key)
+            except TypeError:  # unhashable: the constructor refuses it with its own error
+                continue
+            if duplicate:
+                mark = key_node.start_mark
+                raise _Refused(f"duplicate key {quote(key)} (line {mark.line + 1}, column {mark.column + 1})")
+        return node
+
     def _extent(self, node: yaml.Node, event: yaml.Event) -> Tuple[int, int]:
         if isinstance(node, yaml.ScalarNode):
             return 1, 0
@@ -394,19 +427,96 @@ def read_yaml(path: Union[str, os.PathLike], *, allow_aliases: bool = True) -> D
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
         raise ConfigError(f"{label} is not UTF-8 text (byte {error.start})") from None
+    tree = parse_yaml(text, label, allow_aliases=allow_aliases)
+    if tree is None:
+        return {}
+    if not isinstance(tree, dict):
+        raise ConfigError(f"{label} must hold a YAML mapping at the top level, got {type(tree).__name__}")
+    return tree
+
+
+def parse_yaml(text: str, label: str, *, allow_aliases: bool = True) -> Any:
+    """The YAML document `text` (any node, not only a mapping) read as :func:`read_yaml` reads a
+    file: safe loader, bounded, duplicate keys refused.
+
+    Args:
+        text: the YAML text.
+        label: what to name it by in errors (a file, ``--set KEY``).
+        allow_aliases: as for :func:`read_yaml`.
+
+    Raises:
+        ConfigError: invalid YAML, a bound broken, a duplicate key; the message starts with `label`.
+    """
     try:
         tree = _parse(text, allow_aliases) if len(text) <= _CACHED_TEXT else _parse.__wrapped__(text, allow_aliases)
     except _Refused as error:
         raise ConfigError(f"{label}: {error}") from None
     except yaml.YAMLError as error:
-        raise ConfigError(f"{label} is not valid YAML: {shorten(str(error))}") from None
+        raise ConfigError(f"{label} is not valid YAML: {shorten(' '.join(str(error).split()))}") from None
     except RecursionError:  # not reached within the depth bound; kept so no RecursionError escapes
         raise ConfigError(f"{label}: YAML nested too deeply") from None
-    if tree is None:
-        return {}
-    if not isinstance(tree, dict):
-        raise ConfigError(f"{label} must hold a YAML mapping at the top level, got {type(tree).__name__}")
     return copy.deepcopy(tree)  # the cache's copy stays as parsed
+
+
+def _json_depth(text: str) -> int:
+    """The deepest nesting of arrays and objects in the JSON text `text` (brackets inside strings
+    not counted), found without parsing: linear, no recursion."""
+    outside = _JSON_STRING.sub("", text)
+    steps = np.zeros(len(outside), dtype=np.int8)
+    codes = np.frombuffer(outside.encode("utf-32-le"), dtype=np.uint32) if outside else np.zeros(0, np.uint32)
+    steps[(codes == ord("[")) | (codes == ord("{"))] = 1
+    steps[(codes == ord("]")) | (codes == ord("}"))] = -1
+    return int(np.cumsum(steps, dtype=np.int64).max(initial=0))
+
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def _unique_keys(pairs: List[Tuple[str, Any]]) -> Dict[str, Any]:
+    keys = [key for key, _ in pairs]
+    if len(set(keys)) != len(keys):
+        duplicate = next(key for i, key in enumerate(keys) if key in keys[:i])
+        raise _Refused(f"duplicate key {quote(duplicate)}")
+    return dict(pairs)
+
+
+def read_json(path: Union[str, os.PathLike], *, max_bytes: int = MAX_JSON_BYTES,
+              max_depth: int = MAX_JSON_DEPTH) -> Any:
+    """Read a JSON file strictly and bounded: the one reader of the package's JSON files.
+
+    The size and the nesting depth are checked on the text before it is parsed, so a file nested
+    100,000 deep is refused without recursing (Python's parser would raise RecursionError).
+
+    ``NaN`` and ``Infinity`` are read as floats, for the field checks to refuse by name.
+
+    Raises:
+        ConfigError: the file cannot be read, is larger than `max_bytes`, is not UTF-8, is nested
+            more than `max_depth` levels, is not valid JSON or holds a duplicate key; the message
+            names the file.
+    """
+    label = quote(os.fspath(path), 200)
+    try:
+        with open(path, "rb") as file:
+            data = file.read(max_bytes + 1)
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"cannot read {label}: {_reason(error)}") from None
+    if len(data) > max_bytes:
+        raise ConfigError(f"{label} is larger than {max_bytes} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{label} is not UTF-8 text (byte {error.start})") from None
+    if _json_depth(text) > max_depth:
+        raise ConfigError(f"{label}: JSON nested more than {max_depth} levels deep")
+    try:
+        return json.loads(text, object_pairs_hook=_unique_keys)
+    except _Refused as error:
+        raise ConfigError(f"{label}: {error}") from None
+    except json.JSONDecodeError as error:
+        raise ConfigError(f"{label} is not valid JSON: {error.msg} (line {error.lineno}, column {error.colno})") \
+            from None
+    except (RecursionError, ValueError) as error:  # a 5000-digit integer; RecursionError: not within the bound
+        raise ConfigError(f"{label} is not valid JSON: {shorten(str(error), 120)}") from None
 
 
 #: Texts up to this many characters are parsed once (every env built from a scenario re-reads

@@ -93,6 +93,34 @@ def _number(name: str, value: Any) -> float:
         raise ConfigError(f"{name}={quote(value)} is not a number") from None
 
 
+def strict_number(name: str, value: Any) -> float:
+    """`value` as a finite float, for numbers read from a data file (JSON): only what the file
+    wrote as a number is one.
+
+    Refused, with ``{name} must be a finite number, got ...`` (a :class:`ConfigError`): a bool
+    (``true`` is an ``int`` to Python, but not a count), a string (even ``"10"``), ``None``, a
+    container, an integer too large for a float (``10**400``: Python's ``float()`` would raise
+    OverflowError), inf and NaN.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"{name} must be a finite number, got {value!r} (a bool)")
+    if isinstance(value, str):
+        raise ConfigError(f"{name} must be a finite number, got {quote(value)} (a string)")
+    if not isinstance(value, numbers.Real):
+        raise ConfigError(f"{name} must be a finite number, got {quote(value)}")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise ConfigError(f"{name} must be a finite number, got {quote(value)} (too large)") from None
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a finite number, got {quote(value)}") from None
+    if not math.isfinite(number):
+        raise ConfigError(f"{name} must be a finite number, got {quote(value)}")
+    return number
+
+
 def _finite(name: str, value: Any, *, limit: Optional[float] = MAX_QUANTITY) -> float:
     """A finite number with ``|value| <= limit`` (no bound if `limit` is None)."""
     number = _number(name, value)
