@@ -20,7 +20,7 @@ from typing import Any, Dict, Optional, Tuple, Union
 
 from cable_comanip_env.core.config import read_yaml, scenario_directories
 from cable_comanip_env.core.params import AGENTS, ConfigError
-from cable_comanip_env.core.validation import quote
+from cable_comanip_env.core.validation import _finite, quote
 from cable_comanip_env.envs.communication import check_delay
 from cable_comanip_env.envs.residual import check_residual
 from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS  # the reward section's keys, in the order applied
@@ -76,6 +76,27 @@ MAX_COUNT = 10 ** 12
 #: Bound of ``n_envs`` (each copy is a MuJoCo model in memory).
 MAX_ENVS = 1024
 _ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
+#: The SB3 policies an entry may name: the learners observe flat vectors (no images, no dicts).
+POLICIES = ("MlpPolicy",)
+#: Widest hidden layer of ``net_arch`` [units]; with :data:`MAX_LAYERS` it bounds the network
+#: before anything is allocated (``net_arch: [100000, 100000]`` would be 40 GB of float32).
+MAX_LAYER_WIDTH = 4096
+#: Most hidden layers of one ``net_arch`` branch.
+MAX_LAYERS = 16
+#: The ``policy_kwargs`` an entry may set, per algorithm, and what each takes (the others, such as
+#: ``features_extractor_class`` or ``optimizer_class``, name code and are refused):
+#: ``net_arch`` (a list of layer widths, or ``{pi: [...], vf: [...]}`` / ``{pi: [...], qf: [...]}``),
+#: ``activation_fn`` (one of :data:`_ACTIVATIONS`), ``log_std_init`` (a number in [-20, 2]),
+#: ``clip_mean`` (a number in (0, 100]), ``n_critics`` (1..10) and the true/false flags.
+POLICY_KWARGS = {
+    "ppo": ("net_arch", "activation_fn", "log_std_init", "ortho_init", "full_std", "use_expln", "squash_output",
+            "share_features_extractor"),
+    "sac": ("net_arch", "activation_fn", "log_std_init", "use_expln", "clip_mean", "n_critics",
+            "share_features_extractor"),
+}
+#: The keys of a dict ``net_arch``: the actor's branch and the critic's (value function or Q-function).
+NET_ARCH_KEYS = {"ppo": ("pi", "vf"), "sac": ("pi", "qf")}
+_POLICY_FLAGS = ("ortho_init", "full_std", "use_expln", "squash_output", "share_features_extractor")
 
 
 @dataclass
@@ -242,12 +263,11 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
     if normalize is not False and not isinstance(normalize, dict):
         raise ConfigError("normalize must be true, false or a mapping of VecNormalize arguments, "
                           f"got {quote(normalize)}")
-    policy_kwargs = entry.get("policy_kwargs") or {}
-    if not isinstance(policy_kwargs, dict):
-        raise ConfigError("policy_kwargs must be a mapping")
-    activation = policy_kwargs.get("activation_fn")
-    if activation is not None and activation not in _ACTIVATIONS:
-        raise ConfigError(f"policy_kwargs.activation_fn={quote(activation)}; expected one of {list(_ACTIVATIONS)}")
+    policy = entry.get("policy", "MlpPolicy")
+    if policy not in POLICIES:
+        raise ConfigError(f"policy={quote(policy)}: expected {' or '.join(repr(p) for p in POLICIES)} (the learners "
+                          "observe flat vectors)")
+    policy_kwargs = check_policy_kwargs(algo, entry.get("policy_kwargs") or {})
     reward = entry.get("reward") or {}
     if not isinstance(reward, dict):
         raise ConfigError("reward must be a mapping of wrapper name -> arguments")
@@ -298,7 +318,7 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
         n_envs=whole_number("n_envs", entry.get("n_envs", 1), 1, MAX_ENVS),
         n_timesteps=whole_number("n_timesteps", entry.get("n_timesteps", 1_000_000), 1),
         normalize=None if normalize is False else normalize,
-        policy=str(entry.get("policy", "MlpPolicy")), policy_kwargs=policy_kwargs, algo_kwargs=algo_kwargs,
+        policy=policy, policy_kwargs=policy_kwargs, algo_kwargs=algo_kwargs,
         env_kwargs=env_kwargs, reward=reward,
         eval_freq=whole_number("eval.freq", evaluation.get("freq", 0)),
         eval_episodes=whole_number("eval.episodes", evaluation.get("episodes", 5), 1),
@@ -312,6 +332,71 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
     if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
         raise ConfigError(f"gamma={quote(gamma)} must be a number in (0, 1]")
     return hyperparams
+
+
+def check_policy_kwargs(algo: str, policy_kwargs: Any) -> Dict[str, Any]:
+    """An entry's ``policy_kwargs``, checked: only the keys of :data:`POLICY_KWARGS` for `algo`,
+    each of the kind it takes; ``net_arch`` at most :data:`MAX_LAYERS` layers of 1 to
+    :data:`MAX_LAYER_WIDTH` units per branch. Nothing is built (the parameter count, which needs the
+    learner's spaces, is checked by :func:`~cable_comanip_env.learning.run_format.check_policy_size`).
+
+    Returns:
+        A copy with numbers as numbers (``log_std_init: "-3"`` as -3.0).
+
+    Raises:
+        ConfigError: not a mapping, an unknown key, a bad value; naming ``policy_kwargs.<key>``.
+    """
+    if not isinstance(policy_kwargs, dict):
+        raise ConfigError(f"policy_kwargs must be a mapping, got {quote(policy_kwargs)}")
+    allowed = POLICY_KWARGS[algo]
+    checked: Dict[str, Any] = {}
+    for key, value in policy_kwargs.items():
+        name = f"policy_kwargs.{key}"
+        if key not in allowed:
+            hint = difflib.get_close_matches(str(key), allowed, n=1)
+            raise ConfigError(f"unknown policy_kwargs key {quote(key)}" + (f"; did you mean {hint[0]!r}?" if hint else
+                              f" (an {algo} entry takes {', '.join(allowed)})"))
+        if key == "net_arch":
+            checked[key] = _net_arch(algo, value)
+        elif key == "activation_fn":
+            if value not in _ACTIVATIONS:
+                raise ConfigError(f"{name}={quote(value)}; expected one of {list(_ACTIVATIONS)}")
+            checked[key] = value
+        elif key in _POLICY_FLAGS:
+            if not isinstance(value, bool):
+                raise ConfigError(f"{name}={quote(value)} must be true or false")
+            checked[key] = value
+        elif key == "log_std_init":
+            checked[key] = _finite(name, value, limit=20.0)
+            if checked[key] > 2.0:
+                raise ConfigError(f"{name}={checked[key]:g} must be at most 2 (a standard deviation of e^2)")
+        elif key == "clip_mean":
+            checked[key] = _finite(name, value, limit=100.0)
+            if checked[key] <= 0:
+                raise ConfigError(f"{name}={checked[key]:g} must be > 0")
+        elif key == "n_critics":
+            checked[key] = whole_number(name, value, 1, 10)
+    return checked
+
+
+def _net_arch(algo: str, value: Any) -> Any:
+    """``net_arch`` checked (see :func:`check_policy_kwargs`): a list, or a dict of the branches."""
+    if isinstance(value, dict):
+        keys = NET_ARCH_KEYS[algo]
+        for key in value:
+            if key not in keys:
+                raise ConfigError(f"policy_kwargs.net_arch: unknown key {quote(key)}; an {algo} net_arch takes "
+                                  f"{' and '.join(keys)}")
+        return {key: _layers(f"policy_kwargs.net_arch.{key}", layers) for key, layers in value.items()}
+    return _layers("policy_kwargs.net_arch", value)
+
+
+def _layers(name: str, value: Any) -> list:
+    if not isinstance(value, list):
+        raise ConfigError(f"{name} must be a list of layer widths (e.g. [64, 64]), got {quote(value)}")
+    if len(value) > MAX_LAYERS:
+        raise ConfigError(f"{name} has {len(value)} layers (at most {MAX_LAYERS})")
+    return [whole_number(f"{name}[{i}]", width, 1, MAX_LAYER_WIDTH) for i, width in enumerate(value)]
 
 
 def _check_critic_state_entry(algo: str, env_kind: str, entry: Dict[str, Any]) -> None:

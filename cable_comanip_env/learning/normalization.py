@@ -21,14 +21,14 @@ kept so the file holds everything ``VecNormalize`` had.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Union
 
 import numpy as np
 
-from cable_comanip_env.core.validation import quote
+from cable_comanip_env.core.config import read_json
+from cable_comanip_env.core.validation import quote, strict_number
 
 #: Version of the ``normalization.json`` layout.
 FORMAT = 1
@@ -85,13 +85,16 @@ class NormalizationStats:
     def from_dict(cls, data: Any, source: str = "normalization") -> "NormalizationStats":
         """Validate the JSON form (see the module docstring).
 
+        Every number must be written as one: a string (``"10"``), a bool (``true``), an integer too
+        large for a float, inf or NaN is refused, in the lists too.
+
         Raises:
             ValueError: a key is missing, of the wrong type, not finite or out of range (named,
-                with `source`).
+                with `source`; a :class:`~cable_comanip_env.core.validation.ConfigError`).
         """
         if not isinstance(data, Mapping):
             raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
-        if data.get("format") != FORMAT:
+        if isinstance(data.get("format"), bool) or data.get("format") != FORMAT:
             raise ValueError(f"{source}: format={quote(data.get('format'))}; this version reads format {FORMAT}")
         flags = {}
         for key in _FLAGS:
@@ -132,17 +135,14 @@ class NormalizationStats:
 
     @classmethod
     def load(cls, path: Union[str, Path]) -> "NormalizationStats":
-        """Read a JSON file written by :meth:`save` (plain JSON: nothing in it can run).
+        """Read a JSON file written by :meth:`save` (plain JSON: nothing in it can run), with
+        :func:`~cable_comanip_env.core.config.read_json` (bounded in size and nesting).
 
         Raises:
-            ValueError: not JSON, or invalid contents (see :meth:`from_dict`).
+            ValueError: not JSON, too big or too deeply nested, or invalid contents (see
+                :meth:`from_dict`); a ``ConfigError`` naming the file.
         """
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except (UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise ValueError(f"{path}: not a JSON file ({error})") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_json(path), source=str(path))
 
     def normalize_obs(self, observations: np.ndarray) -> np.ndarray:
         """Normalise a batch of observations, ``(n, size)``, as ``VecNormalize.normalize_obs`` does.
@@ -158,28 +158,29 @@ class NormalizationStats:
 
 
 def _number(data: Mapping[str, Any], key: str, source: str) -> float:
-    value = data.get(key)
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not math.isfinite(value):
-        raise ValueError(f"{source}: {key} must be a finite number, got {quote(value)}")
-    return float(value)
+    """``data[key]`` as a finite float (:func:`~cable_comanip_env.core.validation.strict_number`)."""
+    return strict_number(f"{source}: {key}", data.get(key))
+
+
+def _numbers(value: Any, name: str, source: str) -> np.ndarray:
+    """A number or a flat list of numbers as a float64 array (a copy: the source may be live),
+    every element checked as :func:`_number` checks one (no strings, no bools)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return np.array([strict_number(f"{source}: {name}[{i}]", item) for i, item in enumerate(value)],
+                        dtype=np.float64)
+    return np.array(strict_number(f"{source}: {name}", value), dtype=np.float64)
 
 
 def _statistics(data: Mapping[str, Any], key: str, source: str) -> Dict[str, Any]:
     block = data.get(key)
     if not isinstance(block, Mapping):
         raise ValueError(f"{source}: {key} must be an object with mean, var and count, got {quote(block)}")
-    out: Dict[str, Any] = {}
-    for name in ("mean", "var"):
-        try:
-            values = np.array(block.get(name), dtype=np.float64)  # a copy: the source may be live
-        except (TypeError, ValueError):
-            raise ValueError(f"{source}: {key}.{name} must be numbers, got {quote(block.get(name))}") from None
-        if values.dtype != np.float64 or not np.isfinite(values).all():
-            raise ValueError(f"{source}: {key}.{name} must be finite numbers")
-        out[name] = values
+    out: Dict[str, Any] = {name: _numbers(block.get(name), f"{key}.{name}", source) for name in ("mean", "var")}
     if (out["var"] < 0).any():
         raise ValueError(f"{source}: {key}.var must be >= 0")
-    out["count"] = _number(block, "count", f"{source}: {key}")
+    out["count"] = strict_number(f"{source}: {key}.count", block.get("count"))
     if out["count"] <= 0:
         raise ValueError(f"{source}: {key}.count must be > 0")
     return out

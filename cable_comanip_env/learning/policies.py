@@ -48,7 +48,8 @@ from cable_comanip_env.learning.hyperparams import (
     residual_agents,
 )
 from cable_comanip_env.learning.learner_envs import learner_policy, learner_spaces
-from cable_comanip_env.learning.run_format import PARTNER_DIR, PICKLE_FILES, POLICY_FILE, load_policy, run_format
+from cable_comanip_env.learning.run_format import (PARTNER_DIR, PICKLE_FILES, POLICY_FILE, load_policy, read_metadata,
+                                                   run_file, run_format)
 from cable_comanip_env.learning.shared import shared_observation
 
 
@@ -311,13 +312,19 @@ def old_format_message(path: Path) -> str:
             f"python -m cable_comanip_env.learning.convert {path}")
 
 
-def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
+def load_run(path: Union[str, Path], trust: bool = False, *, _as_partner: bool = False) -> TrainedRun:
     """Load a run directory, or its ``best/``, without unpickling anything.
 
     A data-only run (``policy.pt``, optional ``normalization.json``; see
     :mod:`~cable_comanip_env.learning.run_format`) is rebuilt from its ``train.yaml`` and
     ``config.yaml`` (``best/`` uses those of the run above it). An old-format run (``model.zip``,
     ``vecnormalize.pkl``) is loaded the old way, by unpickling, only with ``trust=True``.
+
+    Every file is read through :func:`~cable_comanip_env.learning.run_format.run_file` (no
+    symlink out of the run, regular files only) and the bounded readers of
+    :mod:`cable_comanip_env.core.config`; ``metadata.json``, when there, is read and checked too
+    (``load_run`` itself uses none of it, but ``compare`` does). A refused run changes nothing
+    and runs nothing.
 
     Args:
         path: the run directory.
@@ -328,7 +335,9 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
         FileNotFoundError: not a run directory (no ``policy.pt``, no ``train.yaml``), or a file
             the run needs is missing.
         ValueError: an old-format run without ``trust=True`` (nothing was unpickled); invalid
-            ``train.yaml``, weights or statistics (``ConfigError`` is a ``ValueError``).
+            ``train.yaml``, ``metadata.json``, weights or statistics; a file that leaves the run
+            directory or is not a regular file; a ``partner/`` that is a loop or has a partner
+            itself (``ConfigError`` is a ``ValueError``).
     """
     path = Path(path)
     found = run_format(path)
@@ -338,6 +347,9 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
         raise ValueError(old_format_message(path))
     settings_file = _run_file(path, "train.yaml")
     settings = read_yaml(settings_file)
+    metadata_file = _find_run_file(path, "metadata.json")
+    if metadata_file is not None:
+        read_metadata(metadata_file)
     env_kind, algo = settings.get("env"), settings.get("algo")
     if env_kind not in ENV_KINDS:
         raise ConfigError(f"{settings_file}: unknown learner {quote(env_kind, 40)}; expected one of {list(ENV_KINDS)}")
@@ -356,19 +368,40 @@ def load_run(path: Union[str, Path], trust: bool = False) -> TrainedRun:
     policy, stats = load_policy(path, hyperparams, observation_space, action_space, spec)
     partner = None
     if settings.get("partner") is not None:  # trained next to a learned partner, shipped inside the run
-        partner_dir = _run_file(path, PARTNER_DIR + "/" + POLICY_FILE).parent
-        partner = load_run(partner_dir).policy
+        if _as_partner:  # one level of partners (check_partner); refused before recursing into it
+            raise ConfigError(f"{settings_file}: this run is a partner and has a partner itself (one level of "
+                              "partners keeps runs self-contained)")
+        partner_dir = _run_file(path, PARTNER_DIR, directory=True)
+        partner = load_run(partner_dir, _as_partner=True).policy
     learned = LearnedPolicy(policy, env_kind, stats, hyperparams.residual_scale, hyperparams.frame_stack,
                             hyperparams.communication_delay, partner)
     return TrainedRun(path, env_kind, algo, settings, learned)
 
 
-def _run_file(path: Path, name: str) -> Path:
-    """`name` in the run directory, or in the run above it for ``best/`` (which holds only weights)."""
-    for candidate in (path / name, path.parent / name):
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f"{path} is not a training run directory: {name} is missing")
+def _find_run_file(path: Path, name: str, *, directory: bool = False) -> Optional[Path]:
+    """`name` in the run directory, or in the run above it for ``best/`` (which holds only weights),
+    checked by :func:`~cable_comanip_env.learning.run_format.run_file`; None if in neither.
+
+    Raises:
+        ConfigError: refused by ``run_file`` (a symlink out of its directory, not a regular file).
+    """
+    for root in (path, path.parent):
+        found = run_file(root, name, directory=directory)
+        if found is not None:
+            return found
+    return None
+
+
+def _run_file(path: Path, name: str, *, directory: bool = False) -> Path:
+    """:func:`_find_run_file`, required.
+
+    Raises:
+        FileNotFoundError: in neither. ConfigError: refused by ``run_file``.
+    """
+    found = _find_run_file(path, name, directory=directory)
+    if found is None:
+        raise FileNotFoundError(f"{path} is not a training run directory: {name} is missing")
+    return found
 
 
 def _load_pickled_run(path: Path, env_kind: str, algo: str, settings: Dict[str, Any]) -> TrainedRun:

@@ -33,7 +33,7 @@ from cable_comanip_env.core.config import read_yaml
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.learning.policies import TrainedRun, load_run
-from cable_comanip_env.learning.run_format import checkpoint_name, copy_run
+from cable_comanip_env.learning.run_format import checkpoint_name, copy_run, run_file
 
 __all__ = ["MEMBER_KINDS", "TEAM_FILE", "TEAM_FORMAT", "TrainedTeam", "is_team", "load_team", "make_team"]
 
@@ -87,13 +87,18 @@ class TrainedTeam:
 
 
 def _member_path(team: Path, name: Any, agent: str) -> Path:
-    """The member directory `name` of `team`, which must be a plain relative path inside it."""
+    """The member directory `name` of `team`, which must be a plain relative path inside it (also
+    after symlinks: :func:`~cable_comanip_env.learning.run_format.run_file`)."""
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{team / TEAM_FILE}: members.{agent} must be a directory name, got {quote(name, 40)}")
     relative = Path(name)
     if relative.is_absolute() or ".." in relative.parts:
         raise ConfigError(f"{team / TEAM_FILE}: members.{agent} {quote(name, 40)} leaves the team directory")
-    return team / relative
+    try:
+        member = run_file(team, name, directory=True)
+    except ConfigError as error:
+        raise ConfigError(f"{team / TEAM_FILE}: members.{agent}: {error}") from None
+    return member if member is not None else team / relative
 
 
 def load_team(path: Union[str, Path]) -> TrainedTeam:
@@ -102,11 +107,12 @@ def load_team(path: Union[str, Path]) -> TrainedTeam:
     Raises:
         FileNotFoundError: no ``team.yaml``, or a member that is not a run directory.
         ValueError: an invalid ``team.yaml`` (unknown keys or format, a robot missing, a member path
-            outside the team) or a member of the wrong learner kind (``ConfigError`` is one).
+            outside the team, a symlink out of it) or a member of the wrong learner kind
+            (``ConfigError`` is one).
     """
     team = Path(path)
-    file = team / TEAM_FILE
-    if not file.is_file():
+    file = run_file(team, TEAM_FILE)
+    if file is None:
         raise FileNotFoundError(f"{team} is not a team directory: {TEAM_FILE} is missing")
     settings = read_yaml(file)
     unknown = sorted(set(settings) - {"format", "members", "sources"})

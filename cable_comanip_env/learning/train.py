@@ -62,8 +62,9 @@ from cable_comanip_env.learning.learner_envs import (
 )
 from cable_comanip_env.learning.policies import LearnedPolicy, check_partner, load_run
 from cable_comanip_env.learning.provenance import git_commit, package_versions
-from cable_comanip_env.learning.run_format import (PARTNER_DIR, PICKLE_FILES, POLICY_FILE, RUN_FORMAT, checkpoint_name,
-                                                   copy_run, save_policy, selection_key)
+from cable_comanip_env.learning.run_format import (PARTNER_DIR, PICKLE_FILES, POLICY_FILE, RUN_FORMAT,
+                                                   check_policy_size, checkpoint_name, copy_run, save_policy,
+                                                   selection_key)
 
 __all__ = ["MAX_TRAINING_SEED", "VALIDATION_SEEDS", "TrainResult", "git_commit", "make_learner_env",
            "make_parallel_env", "make_vec_env", "package_versions", "save_model", "train"]
@@ -253,6 +254,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         curriculum.start(vector_env)  # the first episodes (SB3's first reset, in learn) start at stage 0
     tensorboard = str(run_dir / "tb") if _tensorboard_available() else None
     policy, policy_kwargs = learner_policy(hyperparams, config)  # mappo: the centralized-critic policy class
+    check_policy_size(hyperparams, vector_env.observation_space, vector_env.action_space)  # before SB3 allocates
     model = algorithm_class(algo)(policy, vector_env, seed=seed, verbose=0, device="cpu",
                                   tensorboard_log=tensorboard, policy_kwargs=policy_kwargs,
                                   **hyperparams.sb3_algo_kwargs())
