@@ -49,16 +49,15 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, NoReturn, Optional, Sequence
 
-import yaml
-
 from cable_comanip_env._version import __version__
 from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS
-from cable_comanip_env.core.config import DEFAULT_SCENARIO
+from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config, parse_yaml
 from cable_comanip_env.core.params import ConfigError
-from cable_comanip_env.envs.rendering import CAMERAS
+from cable_comanip_env.envs.rendering import CAMERAS, DEFAULT_HEIGHT, DEFAULT_WIDTH
 from cable_comanip_env.learning import TRAIN_HINT
 from cable_comanip_env.learning.algorithms import ALGORITHMS
 from cable_comanip_env.learning.hyperparams import ENV_KINDS
+from cable_comanip_env.sim.scene import MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH
 from cable_comanip_env.tools.bench import format_bench, run_bench
 from cable_comanip_env.tools.bench_batched import DEFAULT_CONFIGURATIONS as DEFAULT_BATCHED
 from cable_comanip_env.tools.bench_batched import format_batched, run_batched_bench
@@ -67,12 +66,13 @@ from cable_comanip_env.tools.compare import (baseline_contender, compare, compar
                                              team_contender, torch_threads)
 from cable_comanip_env.tools.evaluate import evaluate_cases, format_report, plot_cases, results_to_dict
 from cable_comanip_env.tools.formatting import short
-from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, write_json
+from cable_comanip_env.tools.outputs import check_output_dir, check_output_file, prepare_video_dir, write_json
 from cable_comanip_env.tools.plots import MATPLOTLIB_HINT, check_plot_path
 from cable_comanip_env.tools.robustness import (VARIANTS, format_robustness, format_robustness_markdown,
                                                 robustness_to_dict, run_robustness, select_variants)
 from cable_comanip_env.tools.reproduce import EXPERIMENTS, ROBOT_MODELS, format_list, run_experiment
-from cable_comanip_env.tools.video import require_video
+from cable_comanip_env.tools.video import (DEFAULT_VIDEO_FPS, MIN_VIDEO_SIDE, check_video_settings, describe_rate,
+                                           require_video)
 
 PROG = "cable-comanip"
 DEFAULT_INTERNAL_FORCES = (1.5, 0.0, -1.0)  # N, the paper's three regulation cases
@@ -156,11 +156,13 @@ def parse_set(items: Sequence[str]) -> Dict[str, Any]:
 
     KEY is a dotted config path (``task.time_limit``, ``cables.slave.stiffness``) or a field
     name unique in the config tree (``time_limit``); dots become the env's ``__`` separator.
-    VALUE is parsed with ``yaml.safe_load`` (``2.0``, ``[0.1, 0.1, 0.1]``, ``true``,
-    ``{mass: 1.2}``). A later item for the same key wins.
+    VALUE is parsed as YAML by :func:`~cable_comanip_env.core.config.parse_yaml`, the reader of
+    every YAML file (``2.0``, ``[0.1, 0.1, 0.1]``, ``true``, ``{mass: 1.2}``; bounded, a key twice
+    in one mapping refused). A later item for the same key wins.
 
     Raises:
-        ConfigError: an item without ``=`` or an empty key, or VALUE is not valid YAML.
+        ConfigError: an item without ``=`` or an empty key, or VALUE is not valid YAML (or
+            repeats a key, or breaks a bound).
     """
     overrides: Dict[str, Any] = {}
     for item in items:
@@ -168,11 +170,7 @@ def parse_set(items: Sequence[str]) -> Dict[str, Any]:
         key = key.strip()
         if not separator or not key:
             raise ConfigError(f"--set {short(item)}: expected KEY=VALUE, e.g. task.time_limit=10.0")
-        try:
-            value = yaml.safe_load(text)
-        except yaml.YAMLError as error:
-            detail = str(error).splitlines()[0]
-            raise ConfigError(f"--set {short(key)}: value {short(text)} is not valid YAML ({detail})") from None
+        value = parse_yaml(text, f"--set {short(key)}")
         overrides[key.replace(".", "__")] = value
     return overrides
 
@@ -219,11 +217,7 @@ def _add_evaluate(commands) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-near-start", dest="near_start", action="store_false",
                         help="skip the extra episode per case that starts 1 cm / 0.02 rad from the target")
-    parser.add_argument("--video", metavar="DIR",
-                        help="write one mp4 per episode into DIR (steps + 1 frames at the control rate; needs "
-                             "the video extra; headless: MUJOCO_GL=egl)")
-    parser.add_argument("--video-camera", choices=list(CAMERAS), default=None,
-                        help="the videos' camera (default: track, which follows the system)")
+    _add_video(parser, "write one mp4 per episode into DIR")
     parser.set_defaults(run=_evaluate)
 
 
@@ -346,9 +340,10 @@ def _train_extra_missing(command: str, why: str = "") -> bool:
 def _team(args: argparse.Namespace) -> int:
     if _train_extra_missing("team", "loading trained runs needs Stable-Baselines3: "):
         return 1
-    from cable_comanip_env.learning.team import make_team  # needs stable_baselines3 and torch (the train extra)
+    check_output_dir(args.out, "--out")
+    from cable_comanip_env.learning import team as teams  # needs stable_baselines3 and torch (the train extra)
 
-    team = make_team(args.master, args.slave, args.out)
+    team = teams.make_team(args.master, args.slave, args.out)
     for agent, run in team.members.items():
         print(f"{agent}: {run.algo} {run.env_kind} (seed {run.settings.get('seed')}) from "
               f"{team.settings['sources'][agent]['run']}")
@@ -370,13 +365,36 @@ def _add_reproduce(commands) -> None:
     parser.add_argument("--quick", action="store_true", help="a reduced sweep (smoke test), not the paper's")
     parser.add_argument("--plot", metavar="FILE.png", help="save the experiment's figure (needs matplotlib)")
     parser.add_argument("--json", metavar="FILE", help="write the table and verdicts as JSON; '-' for stdout")
-    parser.add_argument("--video", metavar="DIR",
-                        help="write one mp4 per episode into DIR, named after the case and seed (needs the video "
-                             "extra; headless: MUJOCO_GL=egl)")
-    parser.add_argument("--video-camera", choices=list(CAMERAS), default=None,
-                        help="the videos' camera (default: track, which follows the system)")
+    _add_video(parser, "write one mp4 per episode into DIR, named after the case and seed")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(run=_reproduce)
+
+
+def _add_video(parser: argparse.ArgumentParser, what: str) -> None:
+    """The options of a command that records videos (one set, for every such command)."""
+    parser.add_argument("--video", metavar="DIR",
+                        help=f"{what} (DIR is created if its parent exists; needs the video extra; headless: "
+                             "MUJOCO_GL=egl)")
+    parser.add_argument("--video-camera", choices=list(CAMERAS), default=None,
+                        help="the videos' camera (default: track, which follows the system)")
+    parser.add_argument("--video-fps", type=_finite_float, default=None, metavar="FPS",
+                        help=f"frames per second of simulated time: every k-th step is drawn, k = control rate / FPS "
+                             f"rounded (default: {DEFAULT_VIDEO_FPS:g}, every 2nd step at 50 Hz)")
+    parser.add_argument("--video-width", type=_non_negative_int, default=None, metavar="PIXELS",
+                        help=f"frame width, even, {MIN_VIDEO_SIDE}..{MAX_FRAME_WIDTH} (default: {DEFAULT_WIDTH})")
+    parser.add_argument("--video-height", type=_non_negative_int, default=None, metavar="PIXELS",
+                        help=f"frame height, even, {MIN_VIDEO_SIDE}..{MAX_FRAME_HEIGHT} (default: {DEFAULT_HEIGHT})")
+
+
+#: The video options besides --video, with their defaults.
+_VIDEO_OPTIONS = {"video_camera": None, "video_fps": DEFAULT_VIDEO_FPS, "video_width": DEFAULT_WIDTH,
+                  "video_height": DEFAULT_HEIGHT}
+
+
+def _video_settings(args: argparse.Namespace) -> Dict[str, Any]:
+    """The video keywords of evaluate_cases / run_experiment from `args`, defaults filled in."""
+    return {key: default if getattr(args, key, None) is None else getattr(args, key)
+            for key, default in _VIDEO_OPTIONS.items()}
 
 
 def _finite_float(text: str) -> float:
@@ -446,8 +464,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     text_out = sys.stderr if args.json == "-" else sys.stdout  # keep stdout pure JSON
     start = time.perf_counter()
     cases = evaluate_cases(args.scenario, args.internal_forces, seeds, progress=not args.no_progress,
-                           near_start=args.near_start, video_dir=args.video, video_camera=args.video_camera,
-                           **overrides)
+                           near_start=args.near_start, video_dir=args.video, **_video_settings(args), **overrides)
     elapsed = time.perf_counter() - start
     episodes = sum(len(c.episodes) for c in cases)
     print(format_report(cases), file=text_out)
@@ -455,7 +472,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.plot:
         print(f"plot: {plot_cases(cases, args.plot, title=f'{args.scenario}, admittance baseline')}", file=text_out)
     if args.video:
-        print(f"videos: {episodes} mp4 files (steps + 1 frames each) in {args.video}", file=text_out)
+        settings = _video_settings(args)
+        rate = 1.0 / load_config(args.scenario, **overrides).task.control_period
+        print(f"videos: {episodes} mp4 files in {args.video}, "
+              f"{describe_rate(rate, settings['video_fps'], settings['video_width'], settings['video_height'])}",
+              file=text_out)
     if args.json:
         payload = {"version": __version__, "scenario": str(args.scenario), "seeds": seeds,
                    "internal_forces": [float(f) for f in args.internal_forces], "overrides": overrides,
@@ -613,15 +634,28 @@ def _note_training_scenario(run: Any, scenario: str, overrides: Dict[str, Any], 
 
 
 def _check_video(args: argparse.Namespace) -> Optional[int]:
-    """Check --video before the runs, like --plot: the directory, and the video extra (exit 1 without it)."""
-    if getattr(args, "video", None) is None:
+    """Check the video options before the runs, like --plot: the settings, the video extra (exit 1
+    without it), then the folder (:func:`~cable_comanip_env.tools.outputs.prepare_video_dir`: created
+    if its parent exists, refused otherwise).
+
+    Raises:
+        ValueError: a video option without --video, a bad setting, a refused folder.
+    """
+    if not hasattr(args, "video"):
         return None
-    check_output_dir(args.video, "--video")
+    if args.video is None:
+        given = [key for key in _VIDEO_OPTIONS if getattr(args, key, None) is not None]
+        if given:
+            raise ValueError(f"--{given[0].replace('_', '-')} needs --video DIR")
+        return None
+    settings = _video_settings(args)
+    check_video_settings(settings["video_fps"], settings["video_width"], settings["video_height"], prefix="--video-")
     try:
         require_video()
     except ImportError as error:
         print(f"{PROG} {args.command}: {error}", file=sys.stderr)
         return 1
+    prepare_video_dir(args.video, "--video")
     return None
 
 
@@ -637,7 +671,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     text_out = sys.stderr if args.json == "-" else sys.stdout
     start = time.perf_counter()
     result = run_experiment(args.name, robot_model=args.robot_model, quick=args.quick, progress=not args.no_progress,
-                            video_dir=args.video, video_camera=args.video_camera)
+                            video_dir=args.video, **_video_settings(args))
     elapsed = time.perf_counter() - start
     print(result.table(), file=text_out)
     print(f"\n{args.name} in {elapsed:.1f} s", file=text_out)

@@ -36,7 +36,9 @@ from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.tools.formatting import align, fmt, fmt_deg, force_text
 from cable_comanip_env.tools.plots import MATPLOTLIB_HINT, plot_cases
 from cable_comanip_env.tools.progress import EpisodeProgress
-from cable_comanip_env.tools.video import EpisodeVideos
+from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH
+from cable_comanip_env.tools.outputs import prepare_video_dir
+from cable_comanip_env.tools.video import DEFAULT_VIDEO_FPS, EpisodeVideos, check_video_settings
 
 #: A case's aggregate (the one :class:`~cable_comanip_env.analysis.metrics.Summary`).
 CaseSummary = Summary
@@ -120,7 +122,8 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
                    progress: bool = True, *, policy_factory: Optional[PolicyFactory] = None,
                    options: Optional[dict] = None, near_start: bool = False,
                    video_dir: Optional[Union[str, Path]] = None, video_camera: Optional[str] = None,
-                   **overrides: Any) -> List[CaseResult]:
+                   video_fps: float = DEFAULT_VIDEO_FPS, video_width: int = DEFAULT_WIDTH,
+                   video_height: int = DEFAULT_HEIGHT, **overrides: Any) -> List[CaseResult]:
     """Run `scenario` at every internal force for every seed.
 
     Every case's env is built before the first episode runs, so a bad scenario or override
@@ -137,11 +140,14 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
         near_start: add one episode per case from :func:`near_start_options` (labelled
             "near"), after the seeded ones.
         video_dir: write one mp4 per episode there, ``tL<force>_seed<seed>.mp4`` (and
-            ``tL<force>_near.mp4``), steps + 1 frames at the control rate (see
-            :mod:`cable_comanip_env.tools.video`; needs the ``video`` extra). The directory is
-            created if missing.
+            ``tL<force>_near.mp4``; see :mod:`cable_comanip_env.tools.video`; needs the ``video``
+            extra). The folder is created if its parent exists, and refused otherwise
+            (:func:`~cable_comanip_env.tools.outputs.prepare_video_dir`), before any episode.
         video_camera: the videos' camera (default the tracking camera), see
             :data:`cable_comanip_env.envs.rendering.CAMERAS`.
+        video_fps: the videos' frames per second of simulated time (every ``k``-th state drawn,
+            :func:`~cable_comanip_env.tools.video.frame_step`).
+        video_width, video_height: the videos' frame size [pixels] (even).
         **overrides: config overrides in the env's keyword form (``task__time_limit=5.0``);
             ``internal_force`` is not allowed here.
 
@@ -149,8 +155,8 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
         One :class:`CaseResult` per internal force, in the given order.
 
     Raises:
-        ValueError: no internal force, no seed, a non-finite internal force, or a video
-            directory that is a file.
+        ValueError: no internal force, no seed, a non-finite internal force, bad video settings or
+            a video folder that is refused (nothing is run).
         ConfigError: unknown scenario or bad override (a ValueError).
         ImportError: `video_dir` without imageio / imageio-ffmpeg installed.
     """
@@ -171,13 +177,12 @@ def evaluate_cases(scenario: Union[str, Path], internal_forces: Iterable[float],
         for force in forces:
             envs.append(CableComanipEnv(scenario, internal_force=force, **overrides))
         if video_dir is not None:
-            directory = Path(video_dir)
-            if directory.exists() and not directory.is_dir():
-                raise ValueError(f"video directory {str(directory)[-60:]!r} is a file")
+            check_video_settings(video_fps, video_width, video_height)
+            directory = prepare_video_dir(video_dir, "video_dir")
             names = [f"seed{s}" for s in seed_list] + (["near"] if near_start else [])
             for force, env in zip(forces, envs):  # checks imageio and the camera before any rollout
-                videos.append(EpisodeVideos(env, directory, f"tL{force_text(force)}", names, camera=video_camera))
-            directory.mkdir(parents=True, exist_ok=True)
+                videos.append(EpisodeVideos(env, directory, f"tL{force_text(force)}", names, camera=video_camera,
+                                            fps=video_fps, width=video_width, height=video_height))
         bar = EpisodeProgress(len(forces) * (len(seed_list) + int(near_start)), progress, "evaluate")
         try:
             return [_run_case(scenario, force, overrides, env, factory, seed_list, options, near_start, bar,

@@ -24,9 +24,11 @@ from typing import Callable, Dict, Optional, Union
 
 from cable_comanip_env.core.params import RobotModelName
 from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH
 from cable_comanip_env.tools.experiments import regulation, sensitivity, thrust, transport
 from cable_comanip_env.tools.experiments.base import ExperimentResult, recording_videos
 from cable_comanip_env.tools.formatting import short
+from cable_comanip_env.tools.video import DEFAULT_VIDEO_FPS
 
 __all__ = ["EXPERIMENTS", "ROBOT_MODELS", "Experiment", "ExperimentResult", "format_list", "robot_model_problem",
            "run_experiment"]
@@ -98,7 +100,8 @@ def robot_model_problem(robot_model: str) -> Optional[str]:
 
 def run_experiment(name: str, robot_model: str = "double_integrator", quick: bool = False,
                    progress: bool = False, video_dir: Optional[Union[str, Path]] = None,
-                   video_camera: Optional[str] = None) -> ExperimentResult:
+                   video_camera: Optional[str] = None, video_fps: float = DEFAULT_VIDEO_FPS,
+                   video_width: int = DEFAULT_WIDTH, video_height: int = DEFAULT_HEIGHT) -> ExperimentResult:
     """Run one of the paper's experiments with the admittance baseline.
 
     Args:
@@ -107,16 +110,19 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
         quick: a reduced sweep (fewer cases, seeds and seconds) for smoke tests; the verdicts
             that need the whole sweep are then INCONCLUSIVE.
         progress: show a progress bar on stderr (none if tqdm is missing or stderr is no terminal).
-        video_dir: an existing directory: write one mp4 per episode there (needs the ``video``
-            extra), named after the experiment's case and seed.
+        video_dir: write one mp4 per episode there (needs the ``video`` extra), named after the
+            experiment's case and seed; the folder is created if its parent exists, and refused
+            otherwise (:func:`~cable_comanip_env.tools.outputs.prepare_video_dir`), before any episode.
         video_camera: the videos' camera (default the tracking camera).
+        video_fps: the videos' frames per second of simulated time (every ``k``-th state drawn).
+        video_width, video_height: the videos' frame size [pixels] (even).
 
     Returns:
         The result; ``skipped`` holds the reason when the robot model does not run yet.
 
     Raises:
-        ValueError: an unknown experiment or robot model, or `quick`/`progress` not a bool
-            (nothing is run).
+        ValueError: an unknown experiment or robot model, `quick`/`progress` not a bool, bad
+            video settings or a refused video folder (nothing is run).
     """
     if not isinstance(name, str) or name not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {short(name)}; expected one of {', '.join(EXPERIMENTS)}")
@@ -126,8 +132,8 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
         if not isinstance(value, bool):
             raise ValueError(f"{flag}={short(value)}: expected True or False")
     experiment = EXPERIMENTS[name]
-    problem = robot_model_problem(robot_model)
-    if problem is not None:
-        return ExperimentResult(name, experiment.source, robot_model, quick, skipped=problem)
-    with recording_videos(video_dir, video_camera):
+    with recording_videos(video_dir, video_camera, video_fps, video_width, video_height):  # checked first
+        problem = robot_model_problem(robot_model)
+        if problem is not None:
+            return ExperimentResult(name, experiment.source, robot_model, quick, skipped=problem)
         return experiment.run(robot_model, quick, progress)

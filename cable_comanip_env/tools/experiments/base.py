@@ -28,10 +28,12 @@ from cable_comanip_env.core.frames import attitude_error, pitch_yaw_error, rotat
 from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.core.statics import plant_equilibrium_under
 from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH
 from cable_comanip_env.tools.formatting import align
+from cable_comanip_env.tools.outputs import prepare_video_dir
 from cable_comanip_env.tools.plots import pyplot
 from cable_comanip_env.tools.progress import EpisodeProgress
-from cable_comanip_env.tools.video import EpisodeVideos
+from cable_comanip_env.tools.video import DEFAULT_VIDEO_FPS, EpisodeVideos, check_video_settings
 
 #: The paper's success tolerances (VII-A): 0.02 m on the position, 5 deg on the attitude.
 POSITION_TOLERANCE = 0.02
@@ -394,25 +396,48 @@ class Run:
                 "t_c_min": min(both) if both else None}
 
 
-#: (directory, camera) while :func:`recording_videos` is active: every episode the experiments
-#: run is then written as an mp4 (``reproduce NAME --video DIR``).
-_VIDEOS: contextvars.ContextVar[Optional[Tuple[Path, Optional[str]]]] = contextvars.ContextVar(
-    "reproduce_videos", default=None)
+@dataclass(frozen=True)
+class VideoRequest:
+    """Where and how :func:`recording_videos` records: the folder, camera, frame rate and size."""
+
+    directory: Path
+    camera: Optional[str] = None
+    fps: float = DEFAULT_VIDEO_FPS
+    width: int = DEFAULT_WIDTH
+    height: int = DEFAULT_HEIGHT
+
+
+#: The request while :func:`recording_videos` is active: every episode the experiments run is then
+#: written as an mp4 (``reproduce NAME --video DIR``).
+_VIDEOS: contextvars.ContextVar[Optional[VideoRequest]] = contextvars.ContextVar("reproduce_videos", default=None)
 
 
 @contextlib.contextmanager
-def recording_videos(directory: Union[str, Path, None], camera: Optional[str] = None):
-    """Within the block, every episode of an experiment is written into `directory` (an existing
-    directory; None: no videos), one mp4 per episode named after its case and seed."""
-    token = _VIDEOS.set(None if directory is None else (Path(directory), camera))
+def recording_videos(directory: Union[str, Path, None], camera: Optional[str] = None,
+                     fps: float = DEFAULT_VIDEO_FPS, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT):
+    """Within the block, every episode of an experiment is written into `directory` (None: no
+    videos), one mp4 per episode named after its case and seed, at `fps` frames per second of
+    simulated time and `width` x `height` pixels.
+
+    The settings are checked and the folder prepared (created if its parent exists:
+    :func:`~cable_comanip_env.tools.outputs.prepare_video_dir`) on entry, before any episode.
+
+    Raises:
+        ValueError: bad settings or a refused folder.
+    """
+    request = None
+    if directory is not None:
+        check_video_settings(fps, width, height)
+        request = VideoRequest(prepare_video_dir(directory, "video_dir"), camera, float(fps), width, height)
+    token = _VIDEOS.set(request)
     try:
         yield
     finally:
         _VIDEOS.reset(token)
 
 
-def video_request() -> Optional[Tuple[Path, Optional[str]]]:
-    """The active :func:`recording_videos` (directory, camera), or None."""
+def video_request() -> Optional[VideoRequest]:
+    """The active :func:`recording_videos` request, or None."""
     return _VIDEOS.get()
 
 
@@ -451,22 +476,25 @@ class Runner:
             request = video_request()
             for params, env in self.cases:
                 videos = (None if request is None else
-                          EpisodeVideos(env, request[0], _case_name(self.name, params),
-                                        [f"seed{seed}" for seed in self.seeds], camera=request[1]))
-                for seed in self.seeds:
-                    tap = InfoTap(env)
-                    factory = admittance_policy_factory if videos is None else videos.policy_factory(
-                        admittance_policy_factory)
-                    episode = rollout(tap, factory(env), seed, label=str(seed))
+                          EpisodeVideos(env, request.directory, _case_name(self.name, params),
+                                        [f"seed{seed}" for seed in self.seeds], camera=request.camera,
+                                        fps=request.fps, width=request.width, height=request.height))
+                try:
+                    for seed in self.seeds:
+                        tap = InfoTap(env)
+                        factory = admittance_policy_factory if videos is None else videos.policy_factory(
+                            admittance_policy_factory)
+                        episode = rollout(tap, factory(env), seed, label=str(seed))
+                        if videos is not None:
+                            videos.end_episode()
+                        runs.append(Run({**params, "seed": seed}, episode,
+                                        np.array(tap.reference_position_error), np.array(tap.reference_attitude_error),
+                                        np.array(tap.thrust, dtype=float).reshape(-1, len(AGENTS))))
+                        self.bar.done(" ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                               for k, v in params.items()))
+                finally:  # an interrupted episode leaves no file under its name
                     if videos is not None:
-                        videos.end_episode()
-                    runs.append(Run({**params, "seed": seed}, episode,
-                                    np.array(tap.reference_position_error), np.array(tap.reference_attitude_error),
-                                    np.array(tap.thrust, dtype=float).reshape(-1, len(AGENTS))))
-                    self.bar.done(" ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                                           for k, v in params.items()))
-                if videos is not None:
-                    videos.close()
+                        videos.close()
         finally:
             self.bar.close()
             for _, env in self.cases:

@@ -10,6 +10,7 @@ t_L < 0 never reaches it (settles in the mirrored configuration Q-). The runs an
 from __future__ import annotations
 
 import math
+from typing import Any, Dict
 
 import numpy as np
 
@@ -26,9 +27,11 @@ def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
     """Run ``regulation`` (see the module docstring)."""
     seeds = range(QUICK_SEEDS if quick else SEEDS)
     videos = video_request()
+    recording: Dict[str, Any] = {} if videos is None else {
+        "video_dir": videos.directory, "video_camera": videos.camera, "video_fps": videos.fps,
+        "video_width": videos.width, "video_height": videos.height}
     cases = evaluate_cases("paper_regulation", FORCES, seeds, progress=progress, robot_model=robot_model,
-                           video_dir=None if videos is None else videos[0],
-                           video_camera=None if videos is None else videos[1])
+                           **recording)
     result = ExperimentResult(
         "regulation", "regulation from several starts (RA-L 2018, Figs 5-6)", robot_model, quick,
         columns=[
