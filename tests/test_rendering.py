@@ -481,7 +481,7 @@ def test_evaluate_video_writes_one_readable_mp4_per_episode_with_steps_plus_one_
 
     out = tmp_path / "videos"
     code = main(["evaluate", "--internal-forces", "1.5", "-1", "--seeds", "2", "--set", "task.time_limit=0.2",
-                 "--no-progress", "--video", str(out), "--json", str(tmp_path / "r.json")])
+                 "--no-progress", "--video", str(out), "--video-fps", "50", "--json", str(tmp_path / "r.json")])
     assert code == 0
     assert "videos: 6 mp4 files" in capsys.readouterr().out
     import json

@@ -209,7 +209,8 @@ def test_quadrotor_thrust_cost_smoke():
 
 def test_videos_of_an_experiments_episodes(tmp_path):
     """Inside recording_videos every episode an experiment's runner plays is an mp4 named after
-    its case and seed, with steps + 1 frames (the reset state and the state after every step)."""
+    its case and seed; at the control rate (fps=50) with steps + 1 frames (the reset state and the
+    state after every step)."""
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -218,7 +219,7 @@ def test_videos_of_an_experiments_episodes(tmp_path):
     from cable_comanip_env.tools.video import read_video_frames
 
     try:
-        with recording_videos(tmp_path):
+        with recording_videos(tmp_path, fps=50):
             runs = Runner("paper_regulation", "double_integrator", [({"internal_force": 1.5}, {"time_limit": 0.1})],
                           False, "probe", seeds=(0, 1)).run()
     except Exception as error:  # no offscreen GL on this machine
@@ -232,6 +233,8 @@ def test_videos_of_an_experiments_episodes(tmp_path):
 
 
 def test_reproduce_video_into_a_missing_directory_fails_before_running(tmp_path, capsys):
-    assert main(["reproduce", "thrust_cost", "--quick", "--video", str(tmp_path / "missing")]) == 2
+    """The folder is created only when its parent exists (the one policy of every command)."""
+    assert main(["reproduce", "thrust_cost", "--quick", "--video", str(tmp_path / "missing" / "videos")]) == 2
     error = capsys.readouterr().err
-    assert "video directory" in error and "does not exist" in error
+    assert "--video" in error and "does not exist" in error
+    assert not (tmp_path / "missing").exists()
