@@ -451,6 +451,9 @@ def test_a_video_is_written_under_a_temporary_name_and_renamed_when_complete(tmp
     assert writer.close() == 4
     assert [p.name for p in tmp_path.iterdir()] == ["clip.mp4"]
     assert len(read_video_frames(final)) == 4
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert final.stat().st_mode & 0o777 == 0o666 & ~mask  # as an ordinary file, not the temporary file's 0600
 
 
 def test_a_video_that_fails_midway_leaves_nothing(tmp_path):

@@ -140,6 +140,7 @@ class VideoWriter:
         self.frames = 0
         handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".partial.mp4", dir=path.parent)
         os.close(handle)
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's file is private (0600); a video is not
         #: Where the frames are written until :meth:`close` renames it to :attr:`path`.
         self.temporary_path = Path(temporary)
         try:
@@ -207,6 +208,13 @@ def read_video_frames(path: Union[str, Path]) -> List[np.ndarray]:
         return [np.asarray(frame) for frame in reader]
     finally:
         reader.close()
+
+
+def _umask() -> int:
+    """The process's file mode creation mask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def _safe(name: str) -> str:
