@@ -32,7 +32,7 @@ from cable_comanip_env.learning.normalization import NormalizationStats
 from cable_comanip_env.learning.policies import TrainedRun, load_run
 from cable_comanip_env.learning.provenance import git_commit, package_versions
 from cable_comanip_env.learning.run_format import (NORMALIZATION_FILE, PICKLE_FILES, POLICY_FILE, RUN_FORMAT,
-                                                   run_format, save_policy)
+                                                   read_metadata, run_format, save_policy)
 
 #: The episode the converted policy must reproduce the old one's actions on (a validation seed).
 CHECK_SEED = 5_000
@@ -80,7 +80,7 @@ def convert_run(path: Union[str, Path], remove_old: bool = False, check_steps: i
     record.update({"created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "by": f"cable_comanip_env {__version__}",
                    "git_commit": git_commit(), "versions": package_versions(), "removed_old_files": remove_old})
     meta_file = path / "metadata.json"
-    meta = json.loads(meta_file.read_text()) if meta_file.is_file() else {}
+    meta = read_metadata(meta_file) if meta_file.is_file() else {}  # bounded, strict (core.config.read_json)
     meta["run_format"] = RUN_FORMAT
     meta["converted"] = record
     meta_file.write_text(json.dumps(jsonable(meta), indent=2, allow_nan=False) + "\n")
