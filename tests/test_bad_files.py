@@ -427,7 +427,7 @@ def test_reproduce_creates_a_new_video_folder_whose_parent_exists(tmp_path, caps
 def test_bad_video_options_are_one_line(tmp_path, capsys, options, message):
     for command in (["evaluate", "--seeds", "1"], ["reproduce", "thrust_cost", "--quick"]):
         line = _one_line_exit_2(command + ["--no-progress", "--video", str(tmp_path / "v")] + options, capsys)
-        assert message in line
+        assert message in line and "unrecognized" not in line
     assert not (tmp_path / "v").exists()
 
 
