@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, Mapping, Optional, Union
 
 from cable_comanip_env.analysis.jsonable import jsonable
+from cable_comanip_env.core.config import read_json
 from cable_comanip_env.analysis.rollout import Policy, admittance_policy_factory
 from cable_comanip_env.tools.formatting import short
 
@@ -174,8 +175,8 @@ def run_info(settings: Mapping[str, Any], path: Union[str, Path, None] = None) -
 def _copied_checkpoint(folder: Path) -> Optional[str]:
     """The ``checkpoint.name`` a copied run's ``metadata.json`` records, if any (None when unreadable)."""
     try:
-        block = json.loads((folder / "metadata.json").read_text()).get("checkpoint")
-    except (OSError, ValueError, AttributeError):
+        block = read_json(folder / "metadata.json").get("checkpoint")
+    except (OSError, ValueError, AttributeError):  # a ConfigError is a ValueError
         return None
     name = block.get("name") if isinstance(block, dict) else None
     return name if name in ("best", "final") else None
