@@ -25,19 +25,18 @@ from cable_comanip_env.core.params import EnvConfig
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def admittance_law(observations, starts, inverse_inertia, damping, stiffness, scale):
-    """Eq. (3) on each row of an (n, obs_dim) array of one robot's observations.
+def admittance_law(observations, starts, inverse_inertia, damping, stiffness, scale, out):
+    """Eq. (3) on each row of an (n, obs_dim) array of one robot's observations, into out (n, 3).
 
     ``u = M_A^-1 ((-B_A v - K_A p) - f + pi) * scale`` with the robot's position p, velocity v,
     cable force f and forcing input pi read from the row at ``starts`` (4,); the gains are
     (3, 3) matrices [kg, N s/m, N/m] and ``scale`` 1 / u_max [s²/m] (1.0 for the acceleration itself).
+    Computed in float64; ``out`` may be float32 (each result rounded once, as ``astype`` rounds).
 
     Returns:
-        ``(actions, saturated)``: the (n, 3) float64 results, and how many rows have a component
-        beyond [-1, 1].
+        How many rows have a component beyond [-1, 1].
     """
     rows = observations.shape[0]
-    out = np.empty((rows, 3))
     inner = np.empty(3)
     p, v, f, pi = starts[0], starts[1], starts[2], starts[3]
     saturated = 0
@@ -55,7 +54,7 @@ def admittance_law(observations, starts, inverse_inertia, damping, stiffness, sc
             beyond = beyond or abs(u) > 1.0
         if beyond:
             saturated += 1
-    return out, saturated
+    return saturated
 
 
 class AdmittanceAgent:
@@ -106,9 +105,7 @@ class AdmittanceAgent:
 
     def acceleration(self, observation: np.ndarray) -> np.ndarray:
         """u_Ri [m/s^2], world frame, (3,)."""
-        actions, _ = admittance_law(self._row(observation), self._starts, self.inverse_inertia, self.damping,
-                                    self.stiffness, 1.0)
-        return actions[0]
+        return self._law(self._row(observation), 1.0, np.float64)[0]
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """The normalised action, float32 (3,)."""
@@ -116,9 +113,7 @@ class AdmittanceAgent:
 
     def acceleration_batch(self, observations: np.ndarray) -> np.ndarray:
         """u_Ri [m/s^2], world frame, for each row of an (n, obs_dim) array: (n, 3) float64."""
-        actions, _ = admittance_law(self._rows(observations), self._starts, self.inverse_inertia, self.damping,
-                                    self.stiffness, 1.0)
-        return actions
+        return self._law(self._rows(observations), 1.0, np.float64)
 
     def act_batch(self, observations: np.ndarray) -> np.ndarray:
         """The normalised actions of an (n, obs_dim) batch of observations: (n, 3) float32.
@@ -129,10 +124,15 @@ class AdmittanceAgent:
         return self._act(self._rows(observations))
 
     def _act(self, rows: np.ndarray) -> np.ndarray:
-        actions, saturated = admittance_law(rows, self._starts, self.inverse_inertia, self.damping, self.stiffness,
-                                            self.scale)
-        self.saturated += saturated
-        return actions.astype(np.float32)
+        """The normalised float32 actions of checked rows; counts the saturated ones."""
+        return self._law(rows, self.scale, np.float32, count=True)
+
+    def _law(self, rows: np.ndarray, scale: float, dtype: type, count: bool = False) -> np.ndarray:
+        out: np.ndarray = np.empty((rows.shape[0], 3), dtype)
+        saturated = admittance_law(rows, self._starts, self.inverse_inertia, self.damping, self.stiffness, scale, out)
+        if count:
+            self.saturated += saturated
+        return out
 
 
 #: The observation dtypes the law is compiled for without a conversion (float32, the env's; float64).

@@ -299,21 +299,22 @@ class CableComanipEnv(ParallelEnv):
         """
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        commands = self._parse_actions(actions)
+        flat, batch = self._parse_actions(actions)
         physics, task = self.physics, self.task
-        task.before_step(commands.ravel().tolist(), physics, self._rng, self._steps * self.dt)
+        task.before_step(flat, physics, self._rng, self._steps * self.dt)
         physics.step(None, self.frame_skip)
         self._steps = steps = self._steps + 1
         time = steps * self.dt
-        batch = commands[None]
         numbers = task.measure_physics(physics, batch, self._previous, task.commands(time), self._rng)
         self._previous = batch
+        row = numbers.values[0].tolist()
         # V depends on every state variable, so a non-finite V is a non-finite state.
-        if not math.isfinite(numbers.values[0, 4]) or physics.was_reset(time):
+        if not math.isfinite(row[4]) or physics.was_reset(time):
             result = self._end_diverged(time)
         else:
             self._observations = observations = task.observations_of(numbers)
-            infos, rewards = task.infos_of(numbers, time, self._thrusts(numbers, commands))
+            thrusts = None if self._ideal_thrust else self._thrusts(numbers, batch[0])
+            infos, rewards = task.infos_of(numbers, time, thrusts, row)
             terminated = infos[self.possible_agents[0]]["termination_reason"] is not None
             self._last_infos = infos
             truncated = not terminated and steps >= self.max_episode_steps
@@ -382,9 +383,10 @@ class CableComanipEnv(ParallelEnv):
             raise ValueError(f"unknown agent {quote(agent)}; expected one of {self.possible_agents}")
         return agent
 
-    def _parse_actions(self, actions: Mapping[str, Any]) -> np.ndarray:
-        """The clipped commands, (R, 3) float64 robot-major, from any dtype, byte order or stride
-        the env accepts (a new array: later changes to the caller's arrays change nothing).
+    def _parse_actions(self, actions: Mapping[str, Any]) -> Tuple[List[float], np.ndarray]:
+        """The clipped commands: 3R floats robot-major, and the same as a new (1, R, 3) float64
+        array; from any dtype, byte order or stride the env accepts (later changes to the caller's
+        arrays change nothing).
 
         Raises ValueError (naming the agent) before anything changes.
         """
@@ -407,7 +409,7 @@ class CableComanipEnv(ParallelEnv):
             if x > 1.0 or x < -1.0 or y > 1.0 or y < -1.0 or z > 1.0 or z < -1.0:
                 x, y, z = (1.0 if c > 1.0 else -1.0 if c < -1.0 else c for c in (x, y, z))
             commands += (x, y, z)
-        return np.array(commands, dtype=np.float64).reshape(len(agents), 3)
+        return commands, np.array(commands, dtype=np.float64).reshape(1, len(agents), 3)
 
     def _end_diverged(self, time: float):
         """MuJoCo diverged: end the episode with the last finite observations and metrics (reward 0)."""

@@ -395,15 +395,17 @@ class CableTask:
         rows = numbers.observations[copy]
         return {agent: rows[i, :size] for agent, i, size in self._observation_slots}
 
-    def infos_of(self, numbers: StepNumbers, time: float, thrusts: Optional[Sequence[float]] = None
-                 ) -> Tuple[Dict[str, dict], Dict[str, float]]:
+    def infos_of(self, numbers: StepNumbers, time: float, thrusts: Optional[Sequence[float]] = None,
+                 row: Optional[List[float]] = None) -> Tuple[Dict[str, dict], Dict[str, float]]:
         """The single env's readable infos and rewards of copy 0 (see the env card's Info).
 
         Args:
             numbers: :meth:`measure`'s result. time: the time of the state [s].
             thrusts: each robot's thrust [N] (default: the ideal robots', ``numbers.thrusts``).
+            row: ``numbers.values[0].tolist()``, if the caller has it.
         """
-        row = numbers.values[0].tolist()
+        if row is None:
+            row = numbers.values[0].tolist()
         position_error, attitude_error, pitch_yaw, internal, storage, success = row[:kernels.NUM_METRICS]
         code = self._check_codes[int(row[kernels.OUT_CHECK])]
         reference_position_error, reference_attitude_error = position_error, attitude_error
