@@ -18,14 +18,17 @@ the load's angular velocity in the load frame [rad/s], cable forces f_i on the l
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Dict, List, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
+from numba import njit
 
 from cable_comanip_env.sim.physics import CablePhysics
+from cable_comanip_env.sim.readouts import readout_columns, readout_offsets
 
 #: MuJoCo's full integration state: what one row of the batch holds.
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -145,45 +148,24 @@ class BatchedPhysics:
         """Every copy's read-outs: views into one new (N, K) float64 array (:attr:`BatchReadouts.flat`).
 
         Positions, velocities and the load's attitude are the state rows' numbers. The beam axis, the
-        anchors and the cable forces are computed from them here, with MuJoCo's own formulas on the
-        model's own constants (``mju_normalize4``, ``mju_quat2Mat``, the site transform, the dead-band
-        tendon spring of eq. (1): f_i = k_i max(|l_i| - l0_i, 0) l_i / |l_i|, l_i from the anchor to the
-        robot), so that a step needs no MuJoCo stage beyond the substeps themselves; they agree with
-        MuJoCo's ``sensordata`` and ``qfrc_spring`` to rounding (a test: 1e-12).
+        anchors and the cable forces are computed from them (:func:`derived_readouts`), with MuJoCo's
+        own formulas on the model's own constants (``mju_normalize4``, ``mju_quat2Mat``, the site
+        transform, the dead-band tendon spring of eq. (1): f_i = k_i max(|l_i| - l0_i, 0) l_i / |l_i|,
+        l_i from the anchor to the robot), so that a step needs no MuJoCo stage beyond the substeps
+        themselves; they agree with MuJoCo's ``sensordata`` and ``qfrc_spring`` to rounding (a test: 1e-12).
         """
         flat = np.empty((self.num_envs, self._width))
+        derived_readouts(self.batch.state, self._state_columns, self._anchors_body, self._stiffness,
+                         self._rest_length, flat)
         c = self.columns
-        flat[:, :self._state_columns.size] = self.batch.state[:, self._state_columns]
         n, r = flat.shape[0], self.robots
-        q = flat[:, c["load_quaternion"]]
-        # Component rows (contiguous) rather than columns: several times cheaper per copy.
-        w, x, y, z = q.T * (1.0 / np.sqrt(np.einsum("nk,nk->n", q, q)))  # mju_normalize4 scales by 1/|q|
-        ww, xx, yy, zz = w * w, x * x, y * y, z * z
-        xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
-        rotation = ((ww + xx - yy - zz, 2.0 * (xy - wz), 2.0 * (xz + wy)),   # mju_quat2Mat, row by row
-                    (2.0 * (xy + wz), ww - xx + yy - zz, 2.0 * (yz - wx)),
-                    (2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz))
-        axis = flat[:, c["load_axis"]]
-        anchors = flat[:, c["anchors"]].reshape(n, r, 3)
-        load = flat[:, c["load_position"]].T
-        for k in range(3):
-            axis[:, k] = rotation[k][0]
-            row = rotation[k]
-            for i, (b0, b1, b2) in enumerate(self._anchors_body.tolist()):  # the site transform, per anchor
-                anchors[:, i, k] = (row[0] * b0 + row[1] * b1 + row[2] * b2) + load[k]
-        robots = flat[:, c["robot_positions"]].reshape(n, r, 3)
-        cable = robots - anchors                                           # l_i, anchor -> robot
-        length = np.sqrt(np.einsum("nrk,nrk->nr", cable, cable))
-        tension = self._stiffness * np.maximum(length - self._rest_length, 0.0)
-        forces = flat[:, c["cable_forces"]].reshape(n, r, 3)
-        np.multiply(cable, (tension / length)[:, :, None], out=forces)
         return BatchReadouts(
-            robot_positions=robots,
+            robot_positions=flat[:, c["robot_positions"]].reshape(n, r, 3),
             robot_velocities=flat[:, c["robot_velocities"]].reshape(n, r, 3),
-            cable_forces=forces,
-            load_position=flat[:, c["load_position"]], load_quaternion=q,
+            cable_forces=flat[:, c["cable_forces"]].reshape(n, r, 3),
+            load_position=flat[:, c["load_position"]], load_quaternion=flat[:, c["load_quaternion"]],
             load_velocity=flat[:, c["load_velocity"]], load_angular_velocity=flat[:, c["load_angular_velocity"]],
-            load_axis=flat[:, c["load_axis"]], anchors=anchors, flat=flat)
+            load_axis=flat[:, c["load_axis"]], anchors=flat[:, c["anchors"]].reshape(n, r, 3), flat=flat)
 
     def _layout(self) -> None:
         """The columns of :attr:`BatchReadouts.flat`, where the state's are read from, and the
@@ -214,6 +196,8 @@ class BatchedPhysics:
             self.columns[name] = slice(start, start + size)
             start += size
         self._width = start
+        if self.columns != readout_columns(self.robots):  # the one layout the task reads
+            raise ValueError(f"the batched read-outs' columns {self.columns} are not sim.readouts'")
         load = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "load")
         if np.any(m.body_pos[load] != 0.0) or np.any(m.body_quat[load] != [1.0, 0.0, 0.0, 0.0]):
             raise ValueError("the load body must sit at the world origin (its joints carry its pose)")
@@ -221,6 +205,49 @@ class BatchedPhysics:
         tendons = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"cable_{a}") for a in t.agents]
         self._stiffness = m.tendon_stiffness[tendons].copy()              # (R,) N/m
         self._rest_length = m.tendon_lengthspring[tendons, 1].copy()      # (R,) m: the dead band's top
+
+
+@njit(cache=True, nogil=True)
+def derived_readouts(state, state_columns, anchors_body, stiffness, rest_length, out):
+    """Every copy's read-outs row (``sim.readouts``) into out (N, K) from its integration state row:
+    the state's columns copied, then the beam axis R_L e1 and the anchors p_L + R_L b_i (R_L from the
+    normalised quaternion, MuJoCo's mju_normalize4 and mju_quat2Mat) and the cable forces
+    f_i = k_i max(|l_i| - l0_i, 0) l_i / |l_i|, l_i = p_Ri - b_i (the dead-band tendon spring).
+
+    Args:
+        state: (N, nstate) MuJoCo integration states. state_columns: (S,) where the row's first S
+            numbers are read from. anchors_body: (R, 3) anchors in the load frame [m].
+        stiffness, rest_length: (R,) each cable's k_i [N/m] and l0_i [m].
+    """
+    robots = anchors_body.shape[0]
+    o = readout_offsets(robots)
+    for c in range(state.shape[0]):
+        row = out[c]
+        for j in range(state_columns.shape[0]):
+            row[j] = state[c, state_columns[j]]
+        q = o[3]
+        scale = 1.0 / math.sqrt(row[q] * row[q] + row[q + 1] * row[q + 1] + row[q + 2] * row[q + 2]
+                                + row[q + 3] * row[q + 3])
+        w, x, y, z = row[q] * scale, row[q + 1] * scale, row[q + 2] * scale, row[q + 3] * scale
+        ww, xx, yy, zz = w * w, x * x, y * y, z * z
+        xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+        r00, r01, r02 = ww + xx - yy - zz, 2.0 * (xy - wz), 2.0 * (xz + wy)
+        r10, r11, r12 = 2.0 * (xy + wz), ww - xx + yy - zz, 2.0 * (yz - wx)
+        r20, r21, r22 = 2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz
+        row[o[7]], row[o[7] + 1], row[o[7] + 2] = r00, r10, r20
+        px, py, pz = row[o[2]], row[o[2] + 1], row[o[2] + 2]
+        for i in range(robots):
+            b0, b1, b2 = anchors_body[i, 0], anchors_body[i, 1], anchors_body[i, 2]
+            a = o[8] + 3 * i
+            row[a] = (r00 * b0 + r01 * b1 + r02 * b2) + px
+            row[a + 1] = (r10 * b0 + r11 * b1 + r12 * b2) + py
+            row[a + 2] = (r20 * b0 + r21 * b1 + r22 * b2) + pz
+            p = o[0] + 3 * i
+            l0, l1, l2 = row[p] - row[a], row[p + 1] - row[a + 1], row[p + 2] - row[a + 2]
+            length = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+            pull = stiffness[i] * max(length - rest_length[i], 0.0) / length
+            f = o[6] + 3 * i
+            row[f], row[f + 1], row[f + 2] = l0 * pull, l1 * pull, l2 * pull
 
 
 def _ctrl_columns(robot_model, model: mujoco.MjModel, size: int) -> slice:
