@@ -445,12 +445,3 @@ def test_final_state_is_the_single_envs_last_state():
         np.testing.assert_array_equal(infos["master"]["final_state"][i], env.state())
     assert infos["slave"]["final_state"] is infos["master"]["final_state"]
     assert not np.array_equal(batched.state()[0], singles[0].state())  # the copies run their next episodes
-
-
-def test_the_vectorised_tension_band_is_the_scalar_one():
-    from cable_comanip_env.task.rewards import band_violation, band_violations
-
-    tensions = np.concatenate([np.random.default_rng(0).uniform(-2.0, 30.0, 200), [0.5, 20.0, 0.49999, 20.00001]])
-    vectorised = band_violations(tensions, 0.5, 20.0)
-    assert vectorised.tolist() == [band_violation(t, (0.5, 20.0)) for t in tensions.tolist()]
-    assert (vectorised > 0).any() and (vectorised == 0).any()

@@ -79,8 +79,8 @@ from cable_comanip_env.envs.batched import FINAL_INFO, BatchedCableEnv
 from cable_comanip_env.envs.reward_wrappers import (
     REWARD_KEYS, AliveBonusRule, Contribution, PotentialShapingRule, RewardRule, SuccessBonusRule,
     TerminationPenaltyRule, WeightedTermsRule, resolve_weights)
-from cable_comanip_env.task.rewards import (TERM_NAMES, TERMS, Band, band_violations, squared_change, squared_norm,
-                                           weighted_components)
+from cable_comanip_env.task.kernels import learner_terms as learner_terms_kernel
+from cable_comanip_env.task.rewards import TERM_NAMES, TERMS, Band, weighted_components
 
 #: Prefixes of the info keys written by the wrapper.
 COMPONENT_PREFIX, TERM_VALUE_PREFIX = "reward_component_", "reward_term_value_"
@@ -172,8 +172,8 @@ def batch_learner_terms(position_error: np.ndarray, attitude_error: np.ndarray, 
                         storage: np.ndarray) -> Arrays:
     """:func:`~cable_comanip_env.task.rewards.learner_terms` of N one-robot learners (one agent of N copies).
 
-    The same operations in the same order as the single env's, so the terms are bit-equal to
-    its on equal inputs.
+    The same compiled function (``task.kernels.learner_terms``) as the single env's wrappers, so
+    the terms are bit-equal to theirs on equal inputs.
 
     Args:
         position_error: e_p (N,) [m]. attitude_error: e_R (N,) [rad]. storage: V (N,) [J].
@@ -184,14 +184,16 @@ def batch_learner_terms(position_error: np.ndarray, attitude_error: np.ndarray, 
     Returns:
         The terms of :data:`~cable_comanip_env.task.rewards.TERM_NAMES`, (N,) arrays each.
     """
-    current: Any = actions.T  # (3, N): the per-component functions of task.rewards work on rows
-    before: Any = previous.T
     low, high = band
-    t = tensions
-    outside = band_violations(t, low, high)  # band_violation, elementwise
-    values = (position_error, attitude_error, np.asarray(squared_norm(current), np.float64),
-              np.where(has_previous, squared_change(current, before), 0.0), outside, storage)
-    return dict(zip(TERM_NAMES, values))
+    before = np.where(np.asarray(has_previous, dtype=bool)[:, None], previous, np.nan)
+    values = learner_terms_kernel(np.ascontiguousarray(position_error, dtype=np.float64),
+                                  np.ascontiguousarray(attitude_error, dtype=np.float64),
+                                  np.ascontiguousarray(storage, dtype=np.float64),
+                                  np.ascontiguousarray(actions, dtype=np.float64)[:, None],
+                                  np.ascontiguousarray(before, dtype=np.float64)[:, None],
+                                  np.ascontiguousarray(tensions, dtype=np.float64)[:, None],
+                                  np.array([low], dtype=np.float64), np.array([high], dtype=np.float64))
+    return {name: values[:, k].copy() for k, name in enumerate(TERM_NAMES)}
 
 
 # ---------------------------------------------------------------------------------------- batched rules

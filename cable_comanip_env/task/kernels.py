@@ -238,32 +238,61 @@ def _check_of(x, o, robots, tensions, s, p, clearances):
 
 
 @_jit
-def _terms_of(position_error, attitude_error, storage, actions, previous, tensions, s, p, own, out):
-    """Every agent's unweighted terms into out (R, NUM_TERMS) (see :func:`reward_terms`); ``own`` is
-    (R, 3) scratch for the per-robot terms."""
+def _learner_terms_of(position_error, attitude_error, storage, actions, previous, tensions, low, high, out):
+    """The unweighted terms of one learner owning k robots and their cables into out (NUM_TERMS,),
+    in the order of :data:`TERM_ORDER`: the load's position and attitude error and V (given), then
+    the mean over its robots of ``effort`` |a_i|², ``action_rate`` |a_i - a_i,prev|² (0 where
+    ``previous`` is NaN: an episode's first step) and ``tension_band`` (:func:`_band_violation`
+    of each cable's tension T_i against [low_i, high_i]). actions, previous (k, 3); tensions,
+    low, high (k,). The one implementation of the terms: the env's reward (a learner per robot,
+    or the whole team) and the reward wrappers' learners all use it."""
     robots = tensions.shape[0]
+    effort = 0.0
+    rate = 0.0
+    band = 0.0
     for i in range(robots):
         a0, a1, a2 = actions[i, 0], actions[i, 1], actions[i, 2]
-        own[i, 0] = a0 * a0 + a1 * a1 + a2 * a2
+        effort += a0 * a0 + a1 * a1 + a2 * a2
         e0, e1, e2 = a0 - previous[i, 0], a1 - previous[i, 1], a2 - previous[i, 2]
-        rate = e0 * e0 + e1 * e1 + e2 * e2
-        own[i, 1] = 0.0 if math.isnan(rate) else rate
-        own[i, 2] = _band_violation(tensions[i], p[i, P_BAND_LOW], p[i, P_BAND_HIGH])
+        change = e0 * e0 + e1 * e1 + e2 * e2
+        rate += 0.0 if math.isnan(change) else change
+        band += _band_violation(tensions[i], low[i], high[i])
+    out[0] = position_error
+    out[1] = attitude_error
+    out[2] = effort / robots
+    out[3] = rate / robots
+    out[4] = band / robots
+    out[5] = storage
+
+
+@_jit
+def learner_terms(position_error, attitude_error, storage, actions, previous, tensions, low, high):
+    """:func:`_learner_terms_of` of C copies of one learner, (C, NUM_TERMS): position_error,
+    attitude_error, storage (C,); actions, previous (C, k, 3); tensions (C, k); low, high (k,)."""
+    out = np.empty((actions.shape[0], NUM_TERMS))
+    for c in range(actions.shape[0]):
+        _learner_terms_of(position_error[c], attitude_error[c], storage[c], actions[c], previous[c], tensions[c],
+                          low, high, out[c])
+    return out
+
+
+@_jit
+def _terms_of(position_error, attitude_error, storage, actions, previous, tensions, s, p, own, out):
+    """Every agent's unweighted terms into out (R, NUM_TERMS) (see :func:`reward_terms`): each agent
+    a learner of its own robot (:func:`_learner_terms_of`), or with a team reward every agent the
+    learner of the whole team. ``own`` is unused scratch kept for the callers' signature."""
+    robots = tensions.shape[0]
+    low = p[:, P_BAND_LOW]
+    high = p[:, P_BAND_HIGH]
     if s[S_TEAM] != 0.0:
-        for k in range(3):
-            mean = 0.0
-            for i in range(robots):
-                mean += own[i, k]
-            mean /= robots
-            for i in range(robots):
-                own[i, k] = mean
+        _learner_terms_of(position_error, attitude_error, storage, actions, previous, tensions, low, high, out[0])
+        for i in range(1, robots):
+            for k in range(NUM_TERMS):
+                out[i, k] = out[0, k]
+        return
     for i in range(robots):
-        out[i, 0] = position_error
-        out[i, 1] = attitude_error
-        out[i, 2] = own[i, 0]
-        out[i, 3] = own[i, 1]
-        out[i, 4] = own[i, 2]
-        out[i, 5] = storage
+        _learner_terms_of(position_error, attitude_error, storage, actions[i:i + 1], previous[i:i + 1],
+                          tensions[i:i + 1], low[i:i + 1], high[i:i + 1], out[i])
 
 
 @_jit

@@ -42,6 +42,7 @@ import numpy as np
 from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.reward_weights import RewardWeights
 from cable_comanip_env.task.kernels import TERM_ORDER
+from cable_comanip_env.task.kernels import learner_terms as learner_terms_kernel
 
 #: Actions of robots: one 3-sequence (normalised acceleration, world frame) per robot.
 Actions = Sequence[Sequence[float]]
@@ -96,83 +97,51 @@ def attitude_error(load_axis: Sequence[float], target_axis: Sequence[float]) -> 
     return math.acos(min(1.0, max(-1.0, load_axis[0] * t[0] + load_axis[1] * t[1] + load_axis[2] * t[2])))
 
 
-def squared_norm(action: Sequence[float]) -> float:
-    """|a|² of one robot's clipped normalised action (3,) [-]."""
-    return action[0] * action[0] + action[1] * action[1] + action[2] * action[2]
+def learner_terms(position_error: float, attitude_error: float, actions: Actions, previous: Optional[Actions],
+                  tensions: Sequence[float], bands: Sequence[Band], storage: float) -> Dict[str, float]:
+    """The unweighted terms of one learner owning k robots and their cables
+    (:func:`cable_comanip_env.task.kernels.learner_terms`, the one implementation, on one copy).
 
-
-def squared_change(action: Sequence[float], previous: Sequence[float]) -> float:
-    """|a(t) - a(t-1)|² of one robot's clipped normalised actions (3,) [-]."""
-    d0, d1, d2 = action[0] - previous[0], action[1] - previous[1], action[2] - previous[2]
-    return d0 * d0 + d1 * d1 + d2 * d2
-
-
-def band_violation(tension: float, band: Band) -> float:
-    """``max(0, t_low - T)² + max(0, T - t_high)²`` [N²] of one cable's tension T [N]."""
-    low, high = band
-    if tension < low:
-        return (low - tension) * (low - tension)
-    if tension > high:
-        return (tension - high) * (tension - high)
-    return 0.0
-
-
-def band_violations(tensions, low, high):
-    """:func:`band_violation` elementwise on NumPy arrays of tensions [N] (the batched env's and the
-    batched reward rules'); ``low``/``high`` broadcast against them. The same operations as
-    :func:`band_violation`: ``(low - T)²`` below the band, ``(T - high)²`` above, 0 inside."""
-    return np.where(tensions < low, (low - tensions) * (low - tensions),
-                    np.where(tensions > high, (tensions - high) * (tensions - high), 0.0))
+    Args:
+        position_error: e_p [m]. attitude_error: e_R [rad]. storage: V [J] (all of the state).
+        actions: the learner's clipped actions (k, 3); previous: those of the step before (None
+            after a reset: ``action_rate`` 0).
+        tensions: the tensions of the learner's k cables [N]; bands: their ``(t_low, t_high)`` [N].
+    """
+    now = np.asarray(actions, dtype=np.float64).reshape(1, -1, 3)
+    before = np.full(now.shape, np.nan) if previous is None else np.asarray(previous, dtype=np.float64).reshape(
+        now.shape)
+    edges = np.asarray(bands, dtype=np.float64).reshape(-1, 2)
+    values = learner_terms_kernel(np.array([position_error], dtype=np.float64),
+                                  np.array([attitude_error], dtype=np.float64), np.array([storage], dtype=np.float64),
+                                  now, before, np.asarray(tensions, dtype=np.float64).reshape(1, -1),
+                                  np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1]))
+    return dict(zip(TERM_NAMES, values[0].tolist()))
 
 
 def effort(actions) -> float:
-    """Effort of a learner's clipped, normalised actions (k, 3): the mean over its k robots of |a_i|².
-
-    The one definition of ``effort`` in the package: the env's reward term (k = 1 per agent),
-    the reward wrappers and the evaluation tables all use it.
-    """
-    total = 0.0
-    for action in actions:
-        total += action[0] * action[0] + action[1] * action[1] + action[2] * action[2]  # squared_norm, inlined
-    return float(total) / len(actions)
+    """Effort of a learner's clipped, normalised actions (k, 3): the mean over its k robots of |a_i|²
+    (:func:`learner_terms`'s term; the evaluation tables' effort)."""
+    k = len(actions)
+    return learner_terms(0.0, 0.0, actions, None, [0.0] * k, [(0.0, math.inf)] * k, 0.0)["effort"]
 
 
 def action_rate(actions: Actions, previous: Optional[Actions]) -> float:
-    """Mean over robots of |a_i(t) - a_i(t-1)|² of clipped actions (k, 3) [-]; 0 without a previous action."""
-    if previous is None:
-        return 0.0
-    total = 0.0
-    for action, before in zip(actions, previous):
-        total += squared_change(action, before)
-    return float(total) / len(actions)
+    """Mean over robots of |a_i(t) - a_i(t-1)|² of clipped actions (k, 3) [-]; 0 without a previous
+    action (:func:`learner_terms`'s term)."""
+    k = len(actions)
+    return learner_terms(0.0, 0.0, actions, previous, [0.0] * k, [(0.0, math.inf)] * k, 0.0)["action_rate"]
 
 
 def tension_band(tensions: Sequence[float], bands: Sequence[Band]) -> float:
-    """Mean over cables of ``max(0, t_low - T_i)² + max(0, T_i - t_high)²`` [N²].
+    """Mean over cables of ``max(0, t_low - T_i)² + max(0, T_i - t_high)²`` [N²] (:func:`learner_terms`'s term).
 
     Args:
         tensions: the tensions T_i of the learner's cables [N].
         bands: ``(t_low, t_high)`` [N] of each of those cables.
     """
-    total = 0.0
-    for tension, band in zip(tensions, bands):
-        total += band_violation(tension, band)
-    return float(total) / len(tensions)
-
-
-def learner_terms(position_error: float, attitude_error: float, actions: Actions, previous: Optional[Actions],
-                  tensions: Sequence[float], bands: Sequence[Band], storage: float) -> Dict[str, float]:
-    """The unweighted terms of one learner owning k robots and their cables.
-
-    Args:
-        position_error: e_p [m]. attitude_error: e_R [rad]. storage: V [J] (all of the state).
-        actions: the learner's clipped actions (k, 3); previous: those of the step before (None
-            after a reset).
-        tensions: the tensions of the learner's k cables [N]; bands: their ``(t_low, t_high)`` [N].
-    """
-    return {"position_error": position_error, "attitude_error": attitude_error, "effort": effort(actions),
-            "action_rate": action_rate(actions, previous), "tension_band": tension_band(tensions, bands),
-            "storage": storage}
+    k = len(tensions)
+    return learner_terms(0.0, 0.0, [[0.0, 0.0, 0.0]] * k, None, tensions, bands, 0.0)["tension_band"]
 
 
 def cable_bands(config: EnvConfig, weights: Optional[RewardWeights] = None) -> List[Band]:
