@@ -2,17 +2,7 @@
 
 from __future__ import annotations
 
-import shlex
-import shutil
-import sysconfig
-
 import numpy as np
-
-
-def have_c_compiler() -> bool:
-    """Whether the C compiler Python was built with is on the PATH (the build hook needs it)."""
-    compiler = shlex.split(sysconfig.get_config_var("CC") or "cc")[:1]
-    return bool(compiler) and shutil.which(compiler[0]) is not None
 
 
 def assert_identical(a, b, path="step"):

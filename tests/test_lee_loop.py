@@ -1,6 +1,6 @@
-"""The quadrotor's compiled inner loop (cable_comanip_env/sim/robots/_lee_loop.c) gives the Python
-inner loop's controls and references bit for bit, and leaves the general attitude path (a desired
-force that vanishes or points along e1) to the Python code, changing nothing."""
+"""The quadrotor's compiled inner loop (``quadrotor.lee_substep``): hand values, the general
+attitude path, and copies that fly on. Its closed-loop numbers are the golden quadrotor
+trajectories' (recorded with the former C loop and its Python specification; tests/test_golden.py)."""
 
 from __future__ import annotations
 
@@ -13,112 +13,63 @@ import pytest
 
 import cable_comanip_env
 from cable_comanip_env.core.params import GRAVITY
-from cable_comanip_env.sim.compiled import PURE_PYTHON_VARIABLE
 from cable_comanip_env.sim.robots import quadrotor
-from identical import assert_identical, have_c_compiler
+from identical import assert_identical
 
-needs_loop = pytest.mark.skipif(quadrotor.LeeLoop is None, reason="the compiled inner loop is not built")
-
-
-def test_the_loop_is_built_where_a_compiler_is():
-    if not have_c_compiler():
-        pytest.skip("no C compiler: the quadrotor runs its Python inner loop")
-    assert quadrotor.LeeLoop is not None, "reinstall with `pip install -e .` and read the build hook's warning"
-    env = cable_comanip_env.parallel_env(robot_model="quadrotor")
-    env.reset(seed=0)
-    assert env.physics.robot_model._compiled is not None
+H = 0.002
 
 
-def _episodes(monkeypatch, python: bool, seed: int, scale: float, steps: int = 600):
-    """Everything an episode hands out, and the controls and references after every step."""
-    if python:
-        monkeypatch.setenv(PURE_PYTHON_VARIABLE, "1")
-    else:
-        monkeypatch.delenv(PURE_PYTHON_VARIABLE, raising=False)
-    env = cable_comanip_env.parallel_env(robot_model="quadrotor")
-    rng = np.random.default_rng(seed)
-    out = [env.reset(seed=seed)]
-    assert (env.physics.robot_model._compiled is None) == python
-    for _ in range(steps):
-        out.append(env.step({a: rng.uniform(-scale, scale, 3) for a in env.agents}))
-        out.append((env.physics.data.ctrl.copy(), env.physics.robot_model.references()))
-        if not env.agents:
-            out.append(env.reset())
-    return out
-
-
-@needs_loop
-@pytest.mark.parametrize("scale", [0.3, 1.0, 3.0])
-def test_episodes_match_the_python_inner_loop(monkeypatch, scale):
-    assert_identical(_episodes(monkeypatch, False, 2, scale), _episodes(monkeypatch, True, 2, scale), "quadrotor")
-
-
-def _loop(mass=1.0):
-    """A LeeLoop of one robot on arrays of its own (state at the origin, level, at rest)."""
+def _substep(command, mass=1.0, rotation=None, references=None):
+    """One substep of one robot at the origin, at rest, with the given rotation (row-major 3x3):
+    its ctrl (thrust, torques) and references afterwards."""
     qpos, qvel, spring, ctrl = np.zeros(7), np.zeros(6), np.zeros(6), np.full(4, 7.0)
-    xmat = np.eye(3).ravel().copy()
-    plan = [(0, 1, 2, 0, 1, 2, 3, 4, 5, 0, 9, mass, 36.0, 12.0, 0.5, 0.5, 0.5, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0,
-             40.0)]
-    loop = quadrotor.LeeLoop(plan, qpos, qvel, xmat, spring, ctrl, 0, 0.002, GRAVITY, 1e-9)
-    return loop, ctrl
+    xmat = (np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)).ravel().copy()
+    addresses = np.array([[0, 1, 2, 0, 1, 2, 3, 4, 5, 0, 9]], dtype=np.int64)
+    gains = np.array([[mass, 36.0, 12.0, 0.5, 0.5, 0.5, -1.0, -1.0, -1.0, 0.0, 0.0, 0.0, 40.0]])
+    refs = np.zeros((1, 6)) if references is None else np.array(references, dtype=float)
+    quadrotor.lee_substep(qpos, qvel, xmat, spring, ctrl, 0, addresses, gains, np.array([command], dtype=float),
+                          refs, H, GRAVITY)
+    return ctrl, refs
 
 
-@needs_loop
-@pytest.mark.parametrize("command", [(0.0, 0.0, -GRAVITY), (5.0, 0.0, -GRAVITY)])
-def test_the_general_attitude_path_is_left_to_python(command):
-    """F = 0 (hovering cancelled) or F along e1: the loop declines and writes nothing."""
-    loop, ctrl = _loop()
-    references = [[0.0] * 6]
-    assert loop.run([command], references) is False
-    assert references == [[0.0] * 6] and np.all(ctrl == 7.0)
-
-
-@needs_loop
-def test_a_hover_command_gives_the_weight_as_thrust():
-    loop, ctrl = _loop(mass=1.3)
-    references = [[0.0] * 6]
-    assert loop.run([(0.0, 0.0, 0.0)], references) is True
+def test_a_hover_command_gives_the_weight_as_thrust_and_advances_the_reference():
+    ctrl, refs = _substep((0.0, 0.0, 0.0), mass=1.3)
     assert ctrl[0] == 1.3 * GRAVITY and np.all(ctrl[1:] == 0.0)
-    assert references == [[0.0] * 6]
-    loop.run([(1.0, 0.0, 0.0)], references)
-    assert references[0][3] == 0.002 and math.isclose(references[0][0], 0.002 * 0.002)
+    assert refs.tolist() == [[0.0] * 6]
+    _, refs = _substep((1.0, 0.0, 0.0))
+    assert refs[0, 3] == H and math.isclose(refs[0, 0], H * H)
 
 
-@needs_loop
-@pytest.mark.parametrize("call", [
-    lambda q: quadrotor.LeeLoop([], *q),
-    lambda q: quadrotor.LeeLoop([(0,) * 23], *q),
-    lambda q: quadrotor.LeeLoop([(0, 1, 2, 0, 1, 2, 3, 4, 5, 50, 59) + (1.0,) * 13], *q),  # xmat address
-    lambda q: quadrotor.LeeLoop([(0, 1, 2, 0, 1, 2, 3, 4, 5, 0, 9) + (1.0,) * 13], *q[:5], 10, *q[6:]),  # ctrl
-])
-def test_the_loop_refuses_bad_arguments(call):
-    arrays = (np.zeros(7), np.zeros(6), np.eye(3).ravel().copy(), np.zeros(6), np.zeros(4), 0, 0.002, GRAVITY, 1e-9)
-    with pytest.raises(ValueError):
-        call(arrays)
-    with pytest.raises(ValueError):
-        quadrotor.LeeLoop([(0, 1, 2, 0, 1, 2, 3, 4, 5, 0, 9) + (1.0,) * 13], np.zeros(7, np.float32), *arrays[1:])
-    loop, _ = _loop()
-    with pytest.raises(TypeError):
-        loop.run([(0.0, 0.0, 0.0)], [[0.0] * 6, [0.0] * 6])  # one entry per robot
-    with pytest.raises(ValueError):
-        loop.run([(0.0, 0.0)], [[0.0] * 6])
+def test_the_thrust_is_clipped_to_its_range():
+    assert _substep((0.0, 0.0, 100.0))[0][0] == 40.0  # T_max
+    assert _substep((0.0, 0.0, -3.0 * GRAVITY))[0][0] == 0.0  # never pulls
 
 
-@needs_loop
+@pytest.mark.parametrize("command", [(0.0, 0.0, -GRAVITY), (5.0, 0.0, -GRAVITY)])
+def test_the_general_attitude_path(command):
+    """F = 0 (gravity cancelled: keep the current body z) or F along e1 (heading from e2): R_d is a
+    rotation, and a level robot's torques are what it says."""
+    ctrl, _ = _substep(command)
+    assert np.all(np.isfinite(ctrl))
+    force = (command[0], command[1], command[2] + GRAVITY)  # m (u + g e3), m = 1
+    rotation = quadrotor.desired_attitude(*force, (0.0, 0.0, 1.0))
+    np.testing.assert_allclose(np.array(rotation).reshape(3, 3) @ np.array(rotation).reshape(3, 3).T, np.eye(3),
+                               atol=1e-12)
+    if command[0] == 0.0:  # F vanishes: R_d keeps the level body z, no attitude error, no torque
+        assert np.all(ctrl[1:] == 0.0)
+    else:  # F along e1: R_d = [e2, e3, e1] (heading from e2), far from level: every axis torques
+        assert np.array(rotation).reshape(3, 3)[:, 2].tolist() == [1.0, 0.0, 0.0]
+        assert np.all(ctrl[1:] == 0.5)  # -K_R e_R with e_R = vee of the 120-degree turn, halved gains 0.5
+
+
 @pytest.mark.parametrize("duplicate", [copy.deepcopy, lambda env: pickle.loads(pickle.dumps(env))])
-def test_a_copy_flies_its_own_robots(monkeypatch, duplicate):
-    """A copy's loop is rebuilt on the copy's MjData (the variable is read when a loop attaches)."""
-    monkeypatch.delenv(PURE_PYTHON_VARIABLE, raising=False)
+def test_a_copy_flies_on_as_the_original(duplicate):
+    """A copy's inner loop attaches to the copy's MjData and continues the references."""
     env = cable_comanip_env.parallel_env(robot_model="quadrotor")
     env.reset(seed=5)
     actions = {a: np.full(3, 0.2) for a in env.agents}
     env.step(actions)
     twin = duplicate(env)
-    twin.physics.robot_model._attach(twin.physics.data)  # compiled, on the twin's arrays
-    monkeypatch.setenv(PURE_PYTHON_VARIABLE, "1")
-    reference = duplicate(env)  # attaches at its first substep: the Python inner loop
-    before = env.physics.data.qpos.copy()
     for _ in range(5):
-        assert_identical(twin.step(actions), reference.step(actions), "copy")
-    assert twin.physics.robot_model._compiled is not None and reference.physics.robot_model._compiled is None
-    np.testing.assert_array_equal(env.physics.data.qpos, before)
+        assert_identical(twin.step(actions), env.step(actions), "copy")
+    assert twin.physics.robot_model.references() == env.physics.robot_model.references()

@@ -139,8 +139,9 @@ class CableComanipEnv(ParallelEnv):
       ``thrust`` and ``reference_*`` infos, rendering and the clients' formats (all opt-in).
     * v0, package 0.3.0: the same dynamics, spaces, rewards and infos (every golden trajectory
       replayed to 1e-9); the task's numbers are one compiled implementation for the single and the
-      batched env, a task is a class the env takes (``task_class``); the C step kernel and its
-      scripted-partner binding are gone.
+      batched env, the quadrotor's inner loop one compiled function, a task is a class the env
+      takes (``task_class``); the package has no C extensions (the C step kernel, its
+      scripted-partner binding and the C inner loop are gone).
     """
 
     metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": ["rgb_array", "human"],

@@ -45,32 +45,24 @@ K_Ω = 2 J ω_R per axis with ω_R = :data:`ATTITUDE_BANDWIDTH` (40 rad/s, well 
 loop (6.7x) and well inside the 500 Hz physics rate: ω_R h = 0.08 at h = 2 ms, while explicit
 stepping needs ω_R h << 1).
 
-**Cost.** The substep runs in C (``_lee_loop.c``, built when the package is installed): the same
-double operations in the same order as :meth:`QuadrotorRobot.inner_loop`'s Python code, which
-stays the specification and runs where the extension is not built, with
-``CABLE_COMANIP_PURE_PYTHON=1``, and for the general attitude path (a desired force that vanishes
-or points along e1). The Python code is plain floats: ids, addresses and gains are resolved once
-in :meth:`bind`, MuJoCo's arrays are read through views fetched once per ``MjData`` (one
-``tolist`` each per substep), and ``ctrl`` is written with one ``struct.pack_into`` on its buffer.
+**Cost.** The substep is one compiled function, :func:`lee_substep` (numba, cached on disk), general
+attitude path included (a desired force that vanishes or points along e1): ids, addresses and
+gains are resolved once in :meth:`bind` into two arrays, and MuJoCo's arrays are passed as views
+fetched once per ``MjData``.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import mujoco
 import numpy as np
 
-from cable_comanip_env.core.params import GRAVITY, RobotParams
-from cable_comanip_env.sim.compiled import compiled_paths_allowed
-from cable_comanip_env.sim.robots.base import RobotModel
+from numba import njit
 
-try:  # built at install time; optional (inner_loop's Python code is the specification)
-    from cable_comanip_env.sim.robots._lee_loop import LeeLoop
-except ImportError:  # pragma: no cover - depends on the installation
-    LeeLoop = None
+from cable_comanip_env.core.params import GRAVITY, RobotParams
+from cable_comanip_env.sim.robots.base import RobotModel
 
 #: Thrust limit as a multiple of the robot's weight: T_max = 4 m g (about 40 N for Table I). A
 #: hover at the paper's equilibrium needs 1.4-1.5 m g; 4 m g leaves room for the commanded
@@ -110,26 +102,103 @@ class QuadrotorGains:
         self.max_torque = tuple(TORQUE_LIMIT_ANGULAR_ACCELERATION * j for j in inertia)
 
 
-def desired_attitude(fx: float, fy: float, fz: float, current_b3: Sequence[float]) -> Tuple[float, ...]:
-    """R_d of Lee et al. for the desired force F and heading b1_c = e1, row-major (9 floats).
+@njit(cache=True, nogil=True, error_model="numpy")
+def desired_attitude(fx, fy, fz, current_b3):
+    """R_d of Lee et al. for the desired force F [N] and heading b1_c = e1, row-major (9 floats).
 
-    b3_d = F / |F| (the current body z if |F| vanishes), b2_d = b3_d x e1 / |b3_d x e1|,
+    b3_d = F / |F| (the current body z, a 3-tuple, if |F| vanishes), b2_d = b3_d x e1 / |b3_d x e1|,
     b1_d = b2_d x b3_d; if b3_d is along e1 (the heading is undefined), b1_c = e2 instead.
     """
     norm = math.sqrt(fx * fx + fy * fy + fz * fz)
     if norm > _TINY:
         x, y, z = fx / norm, fy / norm, fz / norm
     else:
-        x, y, z = current_b3
+        x, y, z = current_b3[0], current_b3[1], current_b3[2]
     n = math.sqrt(y * y + z * z)
     if n > _TINY:  # b2 = b3 x e1 / n = (0, z, -y) / n; b1 = b2 x b3
-        b1 = (n, -x * y / n, -x * z / n)
-        b2 = (0.0, z / n, -y / n)
+        b10, b11, b12 = n, -x * y / n, -x * z / n
+        b20, b21, b22 = 0.0, z / n, -y / n
     else:  # b3 = +-e1: b1_c = e2, b2 = b3 x e2 / |.| = (-z, 0, x) / m, b1 = b2 x b3
         m = math.sqrt(x * x + z * z)
-        b2 = (-z / m, 0.0, x / m)
-        b1 = (b2[1] * z - b2[2] * y, b2[2] * x - b2[0] * z, b2[0] * y - b2[1] * x)
-    return (b1[0], b2[0], x, b1[1], b2[1], y, b1[2], b2[2], z)
+        b20, b21, b22 = -z / m, 0.0, x / m
+        b10, b11, b12 = b21 * z - b22 * y, b22 * x - b20 * z, b20 * y - b21 * x
+    return (b10, b20, x, b11, b21, y, b12, b22, z)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _attitude_error(d, r):
+    """e_R = ½ vee(R_dᵀR - RᵀR_d) for row-major 3x3 matrices given as 9-tuples (the general path)."""
+    e21 = d[2] * r[1] + d[5] * r[4] + d[8] * r[7]  # (R_dᵀ R)_ij = column i of R_d . column j of R
+    e12 = d[1] * r[2] + d[4] * r[5] + d[7] * r[8]
+    e02 = d[0] * r[2] + d[3] * r[5] + d[6] * r[8]
+    e20 = d[2] * r[0] + d[5] * r[3] + d[8] * r[6]
+    e10 = d[1] * r[0] + d[4] * r[3] + d[7] * r[6]
+    e01 = d[0] * r[1] + d[3] * r[4] + d[6] * r[7]
+    return 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def lee_substep(qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, commands, references, h, g):
+    """Lee's controller for every robot of one ``MjData`` before a physics substep (the module
+    docstring): writes each robot's thrust and three torques into ``ctrl`` from ``ctrl_start`` and
+    advances its reference (p_ref, v_ref) by one step of MuJoCo's semi-implicit Euler.
+
+    Args:
+        qpos, qvel, spring: the MjData's qpos, qvel and qfrc_spring. xmat: the robots' rows of
+            ``xmat``, flat. addresses: (R, 11) int64 per robot: qpos x y z, dofs x y z and the three
+            rotational ones, its first and last+1 entry of ``xmat``. gains: (R, 13) per robot:
+            mass [kg], k_x, k_v, half the attitude gains, minus the rate gains, the gyroscopic
+            coefficients J3 - J2, J1 - J3, J2 - J1, the thrust limit [N]. commands: (R, 3)
+            accelerations u [m/s²]. references: (R, 6), updated in place. h: the physics step [s].
+            g: gravity [m/s²].
+    """
+    for i in range(addresses.shape[0]):
+        a, k, ref = addresses[i], gains[i], references[i]
+        q0, q1, q2, d0, d1, d2, d3, d4, d5, x0 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9]
+        m, k_x, k_v = k[0], k[1], k[2]
+        ux, uy, uz = commands[i, 0], commands[i, 1], commands[i, 2]
+        rpx, rpy, rpz, rvx, rvy, rvz = ref[0], ref[1], ref[2], ref[3], ref[4], ref[5]
+        # Desired force: feedforward, reference tracking, and the cable's pull (s) cancelled.
+        fx = m * ux + k_x * (rpx - qpos[q0]) + k_v * (rvx - qvel[d0]) - spring[d0]
+        fy = m * uy + k_x * (rpy - qpos[q1]) + k_v * (rvy - qvel[d1]) - spring[d1]
+        fz = m * (uz + g) + k_x * (rpz - qpos[q2]) + k_v * (rvz - qvel[d2]) - spring[d2]
+        r00, r01, r02 = xmat[x0], xmat[x0 + 1], xmat[x0 + 2]
+        r10, r11, r12 = xmat[x0 + 3], xmat[x0 + 4], xmat[x0 + 5]
+        r20, r21, r22 = xmat[x0 + 6], xmat[x0 + 7], xmat[x0 + 8]
+        thrust = fx * r02 + fy * r12 + fz * r22  # F . (R e3)
+        thrust = 0.0 if thrust < 0.0 else k[12] if thrust > k[12] else thrust
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        n = 0.0
+        x = y = z = 0.0
+        if norm > _TINY:
+            inv = 1.0 / norm
+            x, y, z = fx * inv, fy * inv, fz * inv
+            n = math.sqrt(y * y + z * z)
+        if n > _TINY:
+            # R_d = [b1, b2, b3] with b3 = (x, y, z), b2 = (0, z, -y) / n, b1 = (n, -x y, -x z) / n
+            # (yaw 0); 2 e_R = vee(R_d'R - R'R_d) = (b3.r2 - b2.r3, b1.r3 - b3.r1, b2.r1 - b1.r2).
+            inv = 1.0 / n
+            yz2, yz1 = (y * r12 + z * r22) * inv, (y * r11 + z * r21) * inv
+            e1 = x * r01 + y * r11 + z * r21 - (z * r12 - y * r22) * inv
+            e2 = n * r02 - x * yz2 - x * r00 - y * r10 - z * r20
+            e3 = (z * r10 - y * r20) * inv - n * r01 + x * yz1
+        else:  # F vanishes or points along e1: the general path
+            half = _attitude_error(desired_attitude(fx, fy, fz, (r02, r12, r22)),
+                                   (r00, r01, r02, r10, r11, r12, r20, r21, r22))
+            e1, e2, e3 = 2.0 * half[0], 2.0 * half[1], 2.0 * half[2]
+        w1, w2, w3 = qvel[d3], qvel[d4], qvel[d5]
+        # tau = -K_R e_R - K_W W + W x J W; MuJoCo clamps the torques to their ctrlrange.
+        c = ctrl_start + 4 * i
+        ctrl[c] = thrust
+        ctrl[c + 1] = k[6] * w1 - k[3] * e1 + k[9] * w2 * w3
+        ctrl[c + 2] = k[7] * w2 - k[4] * e2 + k[10] * w3 * w1
+        ctrl[c + 3] = k[8] * w3 - k[5] * e3 + k[11] * w1 * w2
+        # Advance the reference as MuJoCo advances the ideal robot (semi-implicit Euler).
+        rvx += h * ux
+        rvy += h * uy
+        rvz += h * uz
+        ref[0], ref[1], ref[2] = rpx + h * rvx, rpy + h * rvy, rpz + h * rvz
+        ref[3], ref[4], ref[5] = rvx, rvy, rvz
 
 
 class QuadrotorRobot(RobotModel):
@@ -150,12 +219,11 @@ class QuadrotorRobot(RobotModel):
         self._addresses: List[Tuple[int, int, int, int]] = []
         self._ctrl_slice: Optional[slice] = None
         self._bodies = slice(0, 0)
-        self._pack: Any = None
-        self._ctrl_offset = 0
-        self._commands: List[Tuple[float, float, float]] = []  # u per robot [m/s^2], world
-        self._references: List[List[float]] = []  # per robot [p_ref (3), v_ref (3)]
-        self._plan: List[Tuple[Any, ...]] = []  # see bind
-        self._compiled: Any = None  # the inner loop in C on the attached MjData, or None (see _attach)
+        self._commands = np.zeros((0, 3))    # u per robot [m/s^2], world
+        self._references = np.zeros((0, 6))  # per robot [p_ref (3), v_ref (3)]
+        # lee_substep's per-robot addresses (R, 11) and gains (R, 13), see bind
+        self._plan_addresses = np.zeros((0, 11), np.int64)
+        self._plan_gains = np.zeros((0, 13))
         self._views: Optional[Tuple[Any, ...]] = None
         self._data: Optional[mujoco.MjData] = None
         self._next_time: Optional[float] = None  # data.time expected at the next substep [s]
@@ -217,30 +285,28 @@ class QuadrotorRobot(RobotModel):
         for i, (agent, body) in enumerate(zip(agents, bodies)):
             qpos, dof = self.state_addresses(model, agent)
             self._addresses.append((qpos, dof, 9 * (body - min(bodies)), ids[4 * i]))
-        # ctrl is written as raw doubles into its buffer (a third of numpy's list assignment).
-        self._pack = struct.Struct(f"={len(ids)}d").pack_into
-        self._ctrl_offset = 8 * ids[0]
-        self._commands = [(0.0, 0.0, 0.0) for _ in agents]
-        self._references = [[0.0] * 6 for _ in agents]
-        # The inner loop's constants per robot, unpacked in one go (see inner_loop): addresses,
-        # mass, position gains, half the attitude gains (e_R's 1/2 folded in), minus the rate
-        # gains, the gyroscopic coefficients J3 - J2, J1 - J3, J2 - J1, the thrust limit.
-        self._plan = []
+        self._commands = np.zeros((len(agents), 3))
+        self._references = np.zeros((len(agents), 6))
+        # The inner loop's constants per robot (lee_substep): addresses, then mass, position gains,
+        # half the attitude gains (e_R's 1/2 folded in), minus the rate gains, the gyroscopic
+        # coefficients J3 - J2, J1 - J3, J2 - J1, the thrust limit.
+        addresses, constants = [], []
         for (qpos, dof, xmat, _), gains, robot in zip(self._addresses, self._gains, robots):
             jx, jy, jz = robot.inertia
-            self._plan.append((qpos, qpos + 1, qpos + 2, dof, dof + 1, dof + 2, dof + 3, dof + 4, dof + 5,
-                               xmat, xmat + 9, robot.mass, gains.k_x, gains.k_v,
-                               *(0.5 * k for k in gains.k_r), *(-k for k in gains.k_w),
-                               jz - jy, jx - jz, jy - jx, gains.max_thrust))
+            addresses.append((qpos, qpos + 1, qpos + 2, dof, dof + 1, dof + 2, dof + 3, dof + 4, dof + 5,
+                              xmat, xmat + 9))
+            constants.append((robot.mass, gains.k_x, gains.k_v, *(0.5 * k for k in gains.k_r),
+                              *(-k for k in gains.k_w), jz - jy, jx - jz, jy - jx, gains.max_thrust))
+        self._plan_addresses = np.array(addresses, dtype=np.int64).reshape(-1, 11)
+        self._plan_gains = np.array(constants, dtype=np.float64).reshape(-1, 13)
         self._data, self._views, self._next_time, self._unpickled = None, None, None, False
-        self._compiled = None
 
     # ------------------------------------------------------------------ commands and state
     def write_commands(self, ctrl: np.ndarray, commands: Sequence[float]) -> None:
         # Kept for the inner loop, which writes ctrl (thrust and torques) every substep.
         values = [float(c) for c in commands]
-        self._commands = [(values[3 * i] * limit, values[3 * i + 1] * limit, values[3 * i + 2] * limit)
-                          for i, limit in enumerate(self._limits)]
+        self._commands = np.array([(values[3 * i] * limit, values[3 * i + 1] * limit, values[3 * i + 2] * limit)
+                                   for i, limit in enumerate(self._limits)], dtype=np.float64).reshape(-1, 3)
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """The state was set: start every robot in trim and restart the references from its state.
@@ -253,8 +319,7 @@ class QuadrotorRobot(RobotModel):
         """
         spring = data.qfrc_spring.tolist()
         quaternion = np.empty(4)
-        for (qpos, dof, _, thrust), plan in zip(self._addresses, self._plan):
-            mass = plan[11]
+        for (qpos, dof, _, thrust), mass in zip(self._addresses, self._plan_gains[:, 0].tolist()):
             fx, fy, fz = -spring[dof], -spring[dof + 1], mass * GRAVITY - spring[dof + 2]
             rotation = np.array(desired_attitude(fx, fy, fz, (0.0, 0.0, 1.0)))
             mujoco.mju_mat2Quat(quaternion, rotation)
@@ -263,7 +328,7 @@ class QuadrotorRobot(RobotModel):
             low, high = model.actuator_ctrlrange[thrust]
             data.ctrl[thrust] = min(max(math.sqrt(fx * fx + fy * fy + fz * fz), low), high)
         mujoco.mj_forward(model, data)
-        self._commands = [(0.0, 0.0, 0.0) for _ in self._commands]
+        self._commands = np.zeros_like(self._commands)
         self._attach(data)
         self._anchor(data)
 
@@ -275,90 +340,42 @@ class QuadrotorRobot(RobotModel):
         self._unpickled = False
         self._data = data
         views = self._views = (data.qpos, data.qvel, data.xmat[self._bodies].reshape(-1), data.qfrc_spring,
-                               memoryview(data.ctrl).cast("B"))
-        self._compiled = None
-        if LeeLoop is not None and compiled_paths_allowed():
-            assert self._ctrl_slice is not None
-            self._compiled = LeeLoop(self._plan, data.qpos, data.qvel, views[2], data.qfrc_spring, data.ctrl,
-                                     self._ctrl_slice.start, self._timestep, GRAVITY, _TINY)
+                               data.ctrl)
         return views
 
     def _anchor(self, data: mujoco.MjData) -> None:
         """Restart the references from the robots' state in ``data``."""
-        q, v = data.qpos.tolist(), data.qvel.tolist()
-        for (qpos, dof, _, _), reference in zip(self._addresses, self._references):
-            reference[:] = q[qpos:qpos + 3] + v[dof:dof + 3]
+        for i, (qpos, dof, _, _) in enumerate(self._addresses):
+            self._references[i, :3] = data.qpos[qpos:qpos + 3]
+            self._references[i, 3:] = data.qvel[dof:dof + 3]
         self._next_time = float(data.time)
 
     def __getstate__(self) -> Dict[str, Any]:
         state = self.__dict__.copy()
-        # Views of an MjData do not survive pickling (nor does a struct method): the next inner
-        # loop fetches them again from the unpickled MjData, and the references carry on.
-        state["_views"] = state["_data"] = state["_pack"] = state["_compiled"] = None
+        # Views of an MjData do not survive pickling: the next inner loop fetches them again from
+        # the unpickled MjData, and the references carry on.
+        state["_views"] = state["_data"] = None
         state["_unpickled"] = True
+        state["_references"] = self._references.copy()
         return state
 
     def __setstate__(self, state: Dict[str, Any]) -> None:
         self.__dict__.update(state)
-        if self._ctrl_slice is not None:
-            self._pack = struct.Struct(f"={self._ctrl_slice.stop - self._ctrl_slice.start}d").pack_into
 
     # ------------------------------------------------------------------ the inner loop
     def inner_loop(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        """Lee's controller for every robot (see the module docstring); writes ``ctrl``."""
+        """Lee's controller for every robot (see the module docstring, :func:`lee_substep`); writes ``ctrl``."""
         time = data.time
         views = self._views
         if views is None or data is not self._data:
             views = self._attach(data)
         if time != self._next_time:  # the state was set since the last substep
             self._anchor(data)
-        compiled = self._compiled
-        if compiled is not None and compiled.run(self._commands, self._references):
-            self._next_time = time + self._timestep  # the same substep in C (_lee_loop.c), bit for bit
-            return
         qpos, qvel, xmat, spring, ctrl = views
-        q, v, xm, s = qpos.tolist(), qvel.tolist(), xmat.tolist(), spring.tolist()
-        h, g = self._timestep, GRAVITY
-        out: List[float] = []
-        for plan, (ux, uy, uz), ref in zip(self._plan, self._commands, self._references):
-            (q0, q1, q2, d0, d1, d2, d3, d4, d5, x0, x9, m, k_x, k_v,
-             kr1, kr2, kr3, kw1, kw2, kw3, c1, c2, c3, t_max) = plan
-            rpx, rpy, rpz, rvx, rvy, rvz = ref
-            # Desired force: feedforward, reference tracking, and the cable's pull (s) cancelled.
-            fx = m * ux + k_x * (rpx - q[q0]) + k_v * (rvx - v[d0]) - s[d0]
-            fy = m * uy + k_x * (rpy - q[q1]) + k_v * (rvy - v[d1]) - s[d1]
-            fz = m * (uz + g) + k_x * (rpz - q[q2]) + k_v * (rvz - v[d2]) - s[d2]
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = xm[x0:x9]
-            thrust = fx * r02 + fy * r12 + fz * r22  # F . (R e3)
-            thrust = 0.0 if thrust < 0.0 else t_max if thrust > t_max else thrust
-            norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-            n = 0.0
-            if norm > _TINY:
-                inv = 1.0 / norm
-                x, y, z = fx * inv, fy * inv, fz * inv
-                n = math.sqrt(y * y + z * z)
-            if n > _TINY:
-                # R_d = [b1, b2, b3] with b3 = (x, y, z), b2 = (0, z, -y) / n, b1 = (n, -x y, -x z) / n
-                # (yaw 0); 2 e_R = vee(R_d'R - R'R_d) = (b3.r2 - b2.r3, b1.r3 - b3.r1, b2.r1 - b1.r2).
-                inv = 1.0 / n
-                yz2, yz1 = (y * r12 + z * r22) * inv, (y * r11 + z * r21) * inv
-                e1 = x * r01 + y * r11 + z * r21 - (z * r12 - y * r22) * inv
-                e2 = n * r02 - x * yz2 - x * r00 - y * r10 - z * r20
-                e3 = (z * r10 - y * r20) * inv - n * r01 + x * yz1
-            else:
-                e1, e2, e3 = (2.0 * e for e in _attitude_error(
-                    desired_attitude(fx, fy, fz, (r02, r12, r22)), (r00, r01, r02, r10, r11, r12, r20, r21, r22)))
-            w1, w2, w3 = v[d3], v[d4], v[d5]
-            # tau = -K_R e_R - K_W W + W x J W; MuJoCo clamps the torques to their ctrlrange.
-            out += (thrust, kw1 * w1 - kr1 * e1 + c1 * w2 * w3, kw2 * w2 - kr2 * e2 + c2 * w3 * w1,
-                    kw3 * w3 - kr3 * e3 + c3 * w1 * w2)
-            # Advance the reference as MuJoCo advances the ideal robot (semi-implicit Euler).
-            rvx += h * ux
-            rvy += h * uy
-            rvz += h * uz
-            ref[:] = (rpx + h * rvx, rpy + h * rvy, rpz + h * rvz, rvx, rvy, rvz)
-        self._pack(ctrl, self._ctrl_offset, *out)
-        self._next_time = time + h
+        assert self._ctrl_slice is not None
+        lee_substep(qpos, qvel, xmat, spring, ctrl, self._ctrl_slice.start, self._plan_addresses, self._plan_gains,
+                    self._commands, self._references, self._timestep, GRAVITY)
+        self._next_time = time + self._timestep
 
     # ------------------------------------------------------------------ read-outs
     def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[np.ndarray] = None,
@@ -370,14 +387,4 @@ class QuadrotorRobot(RobotModel):
 
     def references(self) -> List[List[float]]:
         """(p_ref [m], v_ref [m/s]) of every robot, world frame: the ideal robot the loop tracks."""
-        return [list(reference) for reference in self._references]
-
-
-def _attitude_error(desired: Sequence[float], rotation: Sequence[float]) -> Tuple[float, float, float]:
-    """e_R = ½ vee(R_dᵀR - RᵀR_d) for row-major 3x3 matrices (the slow, general path)."""
-    d, r = desired, rotation
-
-    def dot(i: int, j: int) -> float:  # (R_dᵀ R)_ij = column i of R_d . column j of R
-        return d[i] * r[j] + d[3 + i] * r[3 + j] + d[6 + i] * r[6 + j]
-
-    return 0.5 * (dot(2, 1) - dot(1, 2)), 0.5 * (dot(0, 2) - dot(2, 0)), 0.5 * (dot(1, 0) - dot(0, 1))
+        return self._references.tolist()
