@@ -15,18 +15,23 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parallel_seed_test, seed_test
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parallel_seed_test, render_test, seed_test
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
 from cable_comanip_env.envs.numeric_infos import NumericInfos
+from cable_comanip_env.envs.registration import GYM_IDS
+from cable_comanip_env.envs.rendering import available_render_modes
 from cable_comanip_env.envs.shared_observations import SharedObservations
 from cable_comanip_env.task.termination import TerminationReason
+from gl import needs_gl  # tests/gl.py: the frame tests' skip condition
 
 TARGET = {"load_position": [0.3, 0.3, 0.2], "load_rpy": [0.0, math.pi / 8, math.pi / 7]}
 FORMATS = [{"info_format": "numeric"}, {"observation_format": "shared"},
@@ -486,3 +491,139 @@ def test_views_on_numeric_infos_give_numbers_only(env_id):
     _, reward, terminated, _, info = view.step(np.zeros(view.action_space.shape, np.float32))
     assert terminated and reward == 0.0
     assert cable_comanip_env.TERMINATION_REASONS[info["termination_code"]] == "non_finite_state"
+
+
+# ----------------------------------------------------------------------------- threads
+def _hold_inside(owner, name: str):
+    """Patch ``owner.<name>`` so that its first call waits inside (until released); later calls pass."""
+    original = getattr(owner, name)
+    inside, release = threading.Event(), threading.Event()
+    calls = []
+
+    def waiting(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            inside.set()
+            release.wait(timeout=30)
+        return original(*args, **kwargs)
+
+    setattr(owner, name, waiting)
+    return inside, release
+
+
+def _call_while_another_thread_steps(env, physics, actions, calls):
+    """Start a step in a thread, held inside the physics; meanwhile make `calls` from this thread."""
+    inside, release = _hold_inside(physics, "step")
+    results = []
+    worker = threading.Thread(target=lambda: results.append(env.step(actions)), daemon=True)
+    worker.start()
+    try:
+        assert inside.wait(timeout=30), "the stepping thread never reached the physics"
+        for call in calls:
+            with pytest.raises(RuntimeError, match="not thread-safe.*one env per thread"):
+                call()
+    finally:
+        release.set()
+        worker.join(timeout=30)
+    assert not worker.is_alive() and len(results) == 1  # the first thread's step ran undisturbed
+    env.step(actions)  # and, once it is out, any thread may call again
+
+
+def test_a_second_thread_in_the_parallel_env_gets_a_clear_error():
+    env = cable_comanip_env.parallel_env(render_mode="rgb_array")
+    env.reset(seed=0)
+    actions = {a: np.zeros(3, np.float32) for a in env.possible_agents}
+    _call_while_another_thread_steps(env, env.physics, actions,
+                                     [lambda: env.step(actions), lambda: env.reset(seed=1), env.render])
+
+
+def test_a_second_thread_in_the_batched_env_gets_a_clear_error():
+    batch = cable_comanip_env.batched_env(2)
+    batch.reset(seed=0)
+    actions = {a: np.zeros((2, 3), np.float32) for a in batch.possible_agents}
+    _call_while_another_thread_steps(batch, batch._physics, actions,
+                                     [lambda: batch.step(actions), lambda: batch.reset(seed=1)])
+
+
+_THREADS_SCRIPT = textwrap.dedent("""
+    import sys, threading
+    import numpy as np
+    import cable_comanip_env
+
+    batched = sys.argv[1] == "batched"
+    env = (cable_comanip_env.batched_env(4, time_limit=0.5) if batched
+           else cable_comanip_env.parallel_env(time_limit=0.5))
+    env.reset(seed=0)
+    shape = (4, 3) if batched else (3,)
+    counts = {"ok": 0, "refused": 0}
+    lock = threading.Lock()
+
+    def work(k):
+        rng = np.random.default_rng(k)
+        for _ in range(300):
+            try:
+                if batched or env.agents:
+                    env.step({a: rng.uniform(-1, 1, shape).astype(np.float32) for a in env.possible_agents})
+                else:
+                    env.reset()
+                outcome = "ok"
+            except RuntimeError as error:
+                if "not thread-safe" not in str(error) and "finished episode" not in str(error):
+                    raise
+                outcome = "refused" if "not thread-safe" in str(error) else "ok"
+            with lock:
+                counts[outcome] += 1
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    print("counts:", counts["ok"] + counts["refused"], counts["refused"] > 0, flush=True)
+""")
+
+
+@pytest.mark.parametrize("kind", ["parallel", "batched"])
+def test_threads_stepping_one_env_are_refused_without_a_crash(kind):
+    result = subprocess.run([sys.executable, "-c", _THREADS_SCRIPT, kind], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, f"exit code {result.returncode}: {result.stderr[-2000:]}"
+    assert "counts: 1200 " in result.stdout, result.stdout  # every call returned or was refused
+
+
+# ----------------------------------------------------------------------------- headless conformance
+@pytest.fixture
+def headless(monkeypatch):
+    """A machine without a display: MUJOCO_GL=egl, neither DISPLAY nor WAYLAND_DISPLAY (Linux)."""
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if not sys.platform.startswith("linux"):
+        pytest.skip("a headless machine is modelled by Linux's display variables")
+
+
+@needs_gl
+def test_pettingzoo_render_test_passes_headless_with_default_arguments(headless):
+    render_test(cable_comanip_env.env)
+
+
+@needs_gl
+@pytest.mark.parametrize("env_id", sorted(GYM_IDS))
+def test_gymnasium_check_env_passes_headless_with_default_arguments(headless, env_id):
+    check_env(gym.make(env_id, time_limit=1.0).unwrapped)
+
+
+def test_human_is_listed_only_where_a_display_can_open_it(headless):
+    assert available_render_modes({"DISPLAY": ":0"}, "linux") == ["rgb_array", "human"]
+    assert available_render_modes({"WAYLAND_DISPLAY": "wayland-0"}, "linux") == ["rgb_array", "human"]
+    assert available_render_modes({}, "darwin") == available_render_modes({}, "win32") == ["rgb_array", "human"]
+    assert available_render_modes({}, "linux") == ["rgb_array"]
+    assert available_render_modes({"DISPLAY": ":0", "MUJOCO_GL": "egl"}, "linux") == ["rgb_array"]
+    # Here (headless): not listed, still accepted, and render() says why it cannot open.
+    env = cable_comanip_env.parallel_env(render_mode="human")
+    view = gym.make("CableComanip/SlaveOnly-v0", render_mode="human")
+    assert env.metadata["render_modes"] == view.metadata["render_modes"] == ["rgb_array"]
+    assert cable_comanip_env.env().metadata["render_modes"] == ["rgb_array"]
+    env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="MUJOCO_GL=egl.*rgb_array"):
+        env.render()

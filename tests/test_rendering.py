@@ -24,23 +24,9 @@ from cable_comanip_env.envs.rendering import (BREAKING_RGBA, CAMERAS, SLACK_RGBA
                                               EnvRenderer, display_problem, frame_colours, tension_rgba,
                                               tracking_view, validate_render_options)
 from cable_comanip_env.sim.scene import MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH  # noqa: E402
+from gl import needs_gl  # noqa: E402  (tests/gl.py: the frame tests' skip condition)
 
 BEAM_RGBA = (0.8, 0.7, 0.3)
-
-
-def _gl_available() -> str:
-    """'' if an offscreen GL context can be made here, else why not."""
-    try:
-        env = cable_comanip_env.parallel_env()
-        renderer = mujoco.Renderer(env.physics.model, 32, 32)
-        renderer.close()
-        return ""
-    except Exception as error:  # no EGL/OSMesa library, no device
-        return f"no offscreen GL ({type(error).__name__}: {str(error)[:120]})"
-
-
-_NO_GL = _gl_available()
-needs_gl = pytest.mark.skipif(bool(_NO_GL), reason=_NO_GL or "GL available")
 
 
 def _env(**overrides):
@@ -74,19 +60,6 @@ def _geom_pixels(renderer: EnvRenderer, geom: str) -> int:
         gl.close()
     geom_id = mujoco.mj_name2id(renderer.model, mujoco.mjtObj.mjOBJ_GEOM, geom)
     return int(np.sum((ids[..., 0] == geom_id) & (ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))))
-
-
-# ---------------------------------------------------------------------------- PettingZoo
-@needs_gl
-def test_pettingzoo_render_test_rgb_array():
-    from pettingzoo.test import render_test
-
-    def env_fn(render_mode=None):
-        env = cable_comanip_env.env(render_mode="rgb_array")  # render_test drives the AEC env
-        env.metadata = {**env.metadata, "render_modes": ["rgb_array"]}  # no display here for "human"
-        return env
-
-    render_test(env_fn)
 
 
 # ---------------------------------------------------------------------------- what a frame shows

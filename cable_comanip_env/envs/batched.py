@@ -52,6 +52,7 @@ from cable_comanip_env.envs.client_options import check_choice, require_agent_ke
 from cable_comanip_env.envs.episode_config import check_episode_config
 from cable_comanip_env.envs.parallel import CableComanipEnv, check_seed, parse_initial_state
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, pad_and_tag, shared_observation_space
+from cable_comanip_env.envs.thread_safety import ThreadGuard
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
 
@@ -175,6 +176,7 @@ class BatchedCableEnv:
         #: The last step's clipped actions (N, R, 3), NaN rows after a reset (``action_rate``).
         self._previous = np.full((n, len(self.possible_agents), 3), np.nan)
         self._closed = False
+        self._guard = ThreadGuard(type(self).__name__)  # one thread at a time in step/reset
         #: The config the copies' next episodes start with (:meth:`set_episode_config`).
         self.episode_config: EnvConfig = self.config
 
@@ -210,7 +212,13 @@ class BatchedCableEnv:
 
         Raises:
             ValueError: a bad seed or options; nothing changes then.
+            RuntimeError: a closed env, or another thread is inside this env's step or reset (one
+                thread at a time: :mod:`~cable_comanip_env.envs.thread_safety`).
         """
+        with self._guard:
+            return self._reset(seed, options)
+
+    def _reset(self, seed: Any, options: Optional[dict]):
         if self._closed:
             raise RuntimeError("reset() on a closed BatchedCableEnv; build a new one")
         seeds = self._seeds(seed)
@@ -245,8 +253,13 @@ class BatchedCableEnv:
         Raises:
             ValueError: a missing or unknown agent, a wrong shape, non-real or non-finite values;
                 nothing changes then.
-            RuntimeError: before the first :meth:`reset`.
+            RuntimeError: before the first :meth:`reset`, or another thread is inside this env's
+                step or reset.
         """
+        with self._guard:
+            return self._step(actions)
+
+    def _step(self, actions: Mapping[str, Any]):
         if not self.agents:
             raise RuntimeError("step() before reset(); call reset() first")
         commands = self._parse_actions(actions)

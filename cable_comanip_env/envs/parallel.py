@@ -18,8 +18,10 @@ from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import check_choice, load_env_config, require_agent_keys
 from cable_comanip_env.envs.episode_config import check_episode_config
 from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
-from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH, EnvRenderer, validate_render_options
+from cable_comanip_env.envs.rendering import (DEFAULT_HEIGHT, DEFAULT_WIDTH, RENDER_MODES, EnvRenderer,
+                                              available_render_modes, validate_render_options)
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, SharedObservations
+from cable_comanip_env.envs.thread_safety import ThreadGuard
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.readouts import readout_columns
 from cable_comanip_env.sim.robots import make_robot_model
@@ -115,7 +117,9 @@ class CableComanipEnv(ParallelEnv):
     ``disturbances={...}`` (wrench on the load, gusts, sensor bias and delays, actuation lag) and
     ``randomization={...}`` (the plant drawn per episode); see docs/references.md and
     docs/disturbances.md. Rendering: ``render_mode="rgb_array"`` (frames; headless with
-    ``MUJOCO_GL=egl``) or ``"human"`` (MuJoCo's viewer), ``render_width``/``render_height``
+    ``MUJOCO_GL=egl``) or ``"human"`` (MuJoCo's viewer; listed in ``metadata["render_modes"]`` only where a display can
+    open it, accepted anywhere, its ``render()`` raising a ``RuntimeError`` without one),
+    ``render_width``/``render_height``
     [pixels], ``camera`` (``track``, the default, follows the system; ``side``, ``top``,
     ``overview``); see docs/rendering.md.
 
@@ -132,6 +136,12 @@ class CableComanipEnv(ParallelEnv):
     with its own reward terms (``extra_terms``) and termination reasons (``extra_terminations``),
     or its own start distribution (``draw_initial_state``); see that class.
 
+    Threads: an env is not thread-safe (MuJoCo writes its one ``MjData`` from C). A thread calling
+    ``step``, ``reset`` or ``render`` while another thread is inside one of them gets a
+    ``RuntimeError`` at once (never a wait, never a crash); use one env per thread, or one batched
+    env (``cable_comanip_env.batched_env(n)``, guarded alike) stepped from one thread
+    (:mod:`cable_comanip_env.envs.thread_safety`).
+
     ## Version History
     * v0: initial release (ideal double-integrator robots).
     * v0, package 0.2.0: the same default dynamics, spaces and reward (golden trajectories replayed
@@ -143,16 +153,18 @@ class CableComanipEnv(ParallelEnv):
       scripted-partner binding are gone.
     """
 
-    metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": ["rgb_array", "human"],
+    #: ``render_modes``: the class's every mode it accepts; an instance's only those that can work
+    #: where it is built (``"human"`` only with a display;
+    #: :func:`~cable_comanip_env.envs.rendering.available_render_modes`).
+    metadata: Dict[str, Any] = {"name": "cable_comanip_v0", "render_modes": list(RENDER_MODES),
                                 "render_fps": 50, "is_parallelizable": True}
 
     def __init__(self, scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None,
                  info_format: str = "readable", observation_format: str = "local", max_cycles: Optional[int] = None,
                  render_width: int = DEFAULT_WIDTH, render_height: int = DEFAULT_HEIGHT, camera: Optional[str] = None,
                  task_class: Type[CableTask] = CableTask, **overrides: Any):
-        render_modes = self.metadata["render_modes"]
-        if render_mode is not None and render_mode not in render_modes:
-            raise ValueError(f"render_mode={quote(render_mode)}; expected None or one of {render_modes}")
+        if render_mode is not None and render_mode not in RENDER_MODES:  # "human" too, even without a display
+            raise ValueError(f"render_mode={quote(render_mode)}; expected None or one of {list(RENDER_MODES)}")
         #: Frame size [pixels] and camera (``track``, ``side``, ``top`` or ``overview``) of render().
         self.render_width, self.render_height = render_width, render_height
         self.camera = camera if render_mode is None else validate_render_options(
@@ -177,7 +189,8 @@ class CableComanipEnv(ParallelEnv):
         self.frame_skip = task.frame_skip
         self.dt = task.control_period
         self.max_episode_steps = task.max_episode_steps
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt)),
+                         "render_modes": available_render_modes()}
         #: The Theorem-1 equilibrium of the target (p̄_L, R̄_L, t_L, f̄_i, p̄_Ri, pi_Ai).
         self.target = self.task.target
         self.observation_spaces = self.task.observation_spaces
@@ -202,6 +215,7 @@ class CableComanipEnv(ParallelEnv):
         # (config, task) of the episodes from the next reset on (set_episode_config), or None.
         self._next_episode: Optional[Tuple[EnvConfig, CableTask]] = None
         self._previous: Optional[np.ndarray] = None  # the last step's clipped actions (action_rate)
+        self._guard = ThreadGuard(type(self).__name__)  # one thread at a time in step/reset/render
 
     # ------------------------------------------------------------------ API
     def observation_space(self, agent: str) -> spaces.Box:
@@ -258,7 +272,12 @@ class CableComanipEnv(ParallelEnv):
             ValueError: unknown option keys, wrong shapes, non-finite or out-of-range values, a
                 seed that is not a non-negative integer, a singular start pose. A refused reset
                 changes nothing (the state, the episode and the generator stay as they were).
+            RuntimeError: another thread is inside this env's step, reset or render (see the card).
         """
+        with self._guard:
+            return self._reset(seed, options)
+
+    def _reset(self, seed: Optional[int], options: Optional[dict]):
         parsed = parse_initial_state(options, self.possible_agents)
         rng = self._rng if seed is None else np.random.default_rng(check_seed(seed))
         saved = rng.bit_generator.state
@@ -295,8 +314,13 @@ class CableComanipEnv(ParallelEnv):
 
         Raises:
             ValueError: bad actions (see the card's Action Space); nothing changes.
-            RuntimeError: the episode has ended (call :meth:`reset`).
+            RuntimeError: the episode has ended (call :meth:`reset`), or another thread is inside this
+                env's step, reset or render (see the card).
         """
+        with self._guard:
+            return self._step(actions)
+
+    def _step(self, actions: Mapping[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         commands = self._parse_actions(actions)
@@ -345,10 +369,11 @@ class CableComanipEnv(ParallelEnv):
         clients, e.g. RLlib, pass a mode) are accepted and ignored: the mode is the env's."""
         if self.render_mode is None:
             return None
-        if self._renderer is None:
-            self._renderer = EnvRenderer(self.physics, self.render_mode, width=self.render_width,
-                                         height=self.render_height, camera=self.camera, task=self.task)
-        return self._renderer.render()
+        with self._guard:
+            if self._renderer is None:
+                self._renderer = EnvRenderer(self.physics, self.render_mode, width=self.render_width,
+                                             height=self.render_height, camera=self.camera, task=self.task)
+            return self._renderer.render()
 
     def close(self):
         if self._renderer is not None:

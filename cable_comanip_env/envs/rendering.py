@@ -105,6 +105,25 @@ def display_problem(environ: Optional[Mapping[str, str]] = None, platform: Optio
     return None
 
 
+def available_render_modes(environ: Optional[Mapping[str, str]] = None, platform: Optional[str] = None) -> List[str]:
+    """The render modes an env instance lists in ``metadata["render_modes"]``: the ones that can work here
+    (the classes list every mode they accept, :data:`RENDER_MODES`, which ``gym.make`` reads: it
+    passes ``"human"`` on to the env rather than wrapping it in ``HumanRendering``).
+
+    ``"rgb_array"`` always (offscreen; headless with ``MUJOCO_GL=egl`` or ``osmesa``); ``"human"``
+    only where MuJoCo's viewer may open (:func:`display_problem` is None: a display on Linux,
+    macOS, Windows; ``MUJOCO_GL`` not headless). Conformance checkers (PettingZoo's
+    ``render_test``, Gymnasium's ``check_env``) open every listed mode, so on a headless machine
+    they test ``rgb_array`` only. ``render_mode="human"`` is still accepted everywhere
+    (:data:`RENDER_MODES`); without a display its ``render()`` raises the ``RuntimeError`` of
+    :func:`display_problem`.
+
+    Args:
+        environ, platform: as :func:`display_problem`.
+    """
+    return [mode for mode in RENDER_MODES if mode != "human" or display_problem(environ, platform) is None]
+
+
 def validate_render_options(mode: Any, width: Any = DEFAULT_WIDTH, height: Any = DEFAULT_HEIGHT,
                             camera: Any = None) -> str:
     """Check the env's render options (for its constructor: bad ones fail before any episode).

@@ -48,6 +48,7 @@ from gymnasium import spaces
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.parallel import CableComanipEnv
+from cable_comanip_env.envs.rendering import RENDER_MODES
 from cable_comanip_env.task.termination import TERMINATION_REASONS, TerminationReason
 
 #: ``observation (one agent's vector) -> action (3,)``: the scripted robot of a single-agent view.
@@ -57,7 +58,9 @@ PartnerPolicy = Callable[[np.ndarray], np.ndarray]
 class _ParallelView(gym.Env):
     """What every view shares: owning the parallel env, seeding, rendering, closing."""
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+    # Every accepted mode (gym.make reads the class's: "human" reaches the env, no HumanRendering
+    # wrapper); an instance lists the parallel env's, the modes that can work here.
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 50}
 
     def __init__(self, scenario: Any, render_mode: Optional[str], parallel_env, overrides: Dict[str, Any]):
         if parallel_env is None:
@@ -71,7 +74,8 @@ class _ParallelView(gym.Env):
         #: The parallel env's :class:`~cable_comanip_env.core.params.EnvConfig`.
         self.config = core.config
         self.render_mode = core.render_mode
-        self.metadata = {**self.metadata, "render_fps": core.metadata["render_fps"]}
+        self.metadata = {**self.metadata, "render_fps": core.metadata["render_fps"],
+                         "render_modes": list(core.metadata["render_modes"])}
 
     @property
     def max_episode_steps(self) -> int:

@@ -1,0 +1,48 @@
+"""One thread at a time in an env: a clear error instead of a crash.
+
+An env owns one MuJoCo ``MjData`` (the batched env one ``mujoco.batch.Batch``), its generator
+and its episode's bookkeeping; MuJoCo releases Python's GIL while it steps, so two threads
+stepping one env at once write the same memory from C and can kill the process (SIGSEGV). An env
+is therefore not thread-safe, and says so: its ``step``, ``reset`` and ``render`` run inside a
+:class:`ThreadGuard`, a lock taken without blocking. A second thread entering while the first is
+inside gets a ``RuntimeError`` at once (it never waits, never deadlocks, and the first call is
+untouched); calls one after the other, from any threads, run as usual. The cost on the normal
+path is one uncontended lock acquire and release per call.
+"""
+
+from __future__ import annotations
+
+import threading
+from types import TracebackType
+from typing import Any, Optional, Tuple, Type
+
+
+class ThreadGuard:
+    """A non-blocking lock around an env's ``step``/``reset``/``render`` (see the module docstring).
+
+    Args:
+        owner: the env's name for the error message (e.g. ``"CableComanipEnv"``).
+
+    A guard pickles and deep-copies as a new, free guard (a lock cannot be pickled; a copied env
+    is a new env).
+    """
+
+    __slots__ = ("_lock", "owner")
+
+    def __init__(self, owner: str):
+        self.owner = owner
+        self._lock = threading.Lock()
+
+    def __enter__(self) -> None:
+        if not self._lock.acquire(blocking=False):
+            raise RuntimeError(
+                f"{self.owner} is not thread-safe: another thread is inside its step(), reset() or render(). "
+                "Use one env per thread, or one batched env (cable_comanip_env.batched_env(n)) stepping all "
+                "copies from a single thread")
+
+    def __exit__(self, kind: Optional[Type[BaseException]], value: Optional[BaseException],
+                 traceback: Optional[TracebackType]) -> None:
+        self._lock.release()
+
+    def __reduce__(self) -> Tuple[Any, Tuple[str]]:
+        return ThreadGuard, (self.owner,)
