@@ -454,3 +454,28 @@ def test_the_vectorised_tension_band_is_the_scalar_one():
     vectorised = band_violations(tensions, 0.5, 20.0)
     assert vectorised.tolist() == [band_violation(t, (0.5, 20.0)) for t in tensions.tolist()]
     assert (vectorised > 0).any() and (vectorised == 0).any()
+
+
+def test_held_copies_stay_and_a_bad_hold_is_refused():
+    env = cable_comanip_env.batched_env(3, time_limit=0.2)
+    reference = cable_comanip_env.batched_env(3, time_limit=0.2)
+    try:
+        first, _ = env.reset(seed=4)
+        start = env.state()
+        reference.reset(seed=4)
+        actions = {a: np.full((3, 3), 0.2, np.float32) for a in env.possible_agents}
+        for bad in (np.zeros(2, bool), np.zeros(3, int), np.ones((3, 1), bool)):
+            with pytest.raises(ValueError, match="hold"):
+                env.step(actions, hold=bad)
+        observations, rewards, terminated, truncated, infos = env.step(actions, hold=np.array([False, True, False]))
+        want = reference.step(actions)
+        for agent in env.possible_agents:
+            np.testing.assert_array_equal(observations[agent][1], first[agent][1])  # copy 1 did not move
+            np.testing.assert_array_equal(observations[agent][[0, 2]], want[0][agent][[0, 2]])
+            assert rewards[agent][1] == 0.0 and not terminated[agent][1] and not truncated[agent][1]
+            assert infos[agent]["time"][1] == 0.0 and infos[agent]["time"][0] > 0.0
+        np.testing.assert_array_equal(env.state()[1], start[1])
+        np.testing.assert_array_equal(env.state()[[0, 2]], reference.state()[[0, 2]])
+    finally:
+        env.close()
+        reference.close()

@@ -201,8 +201,13 @@ def test_sb3_wrappers_and_ppo_run_on_the_adapters(kind):
     vec_env.close()
 
 
+def test_a_next_step_view_is_refused():
+    with pytest.raises(ValueError, match="same_step"):
+        BatchedViewVecEnv(BatchedSlaveOnlyView(2, time_limit=0.2))
+
+
 def test_get_set_attr_env_method_env_is_wrapped():
-    view = BatchedSlaveOnlyView(2, time_limit=0.2)
+    view = BatchedSlaveOnlyView(2, time_limit=0.2, autoreset_mode="same_step")
     vec = BatchedViewVecEnv(view)
     assert vec.get_attr("max_episode_steps") == [view.max_episode_steps] * 2
     assert vec.get_attr("learner", indices=[1]) == ["slave"]

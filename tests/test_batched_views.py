@@ -18,10 +18,11 @@ IDS = sorted(GYM_IDS)
 WIDTH = {"CableComanip/SlaveOnly-v0": 3, "CableComanip/MasterOnly-v0": 3, "CableComanip/Centralized-v0": 6}
 
 
-def _pair(env_id, n, **overrides):
-    batched = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **overrides)
+def _pair(env_id, n, mode=AutoresetMode.SAME_STEP, **overrides):
+    batched = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode,
+                           **overrides)
     sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync",
-                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, info_format="numeric", **overrides)
+                        vector_kwargs={"autoreset_mode": mode}, info_format="numeric", **overrides)
     return batched, sync
 
 
@@ -45,14 +46,14 @@ def _same_infos(got, want, where):
                 np.testing.assert_allclose(got[key], value, rtol=0, atol=1e-9, err_msg=f"{where} {key}")
 
 
-def _replay(env_id, n, steps, scale, seed, bias=0.0, **overrides):
-    batched, sync = _pair(env_id, n, **overrides)
+def _replay(env_id, n, steps, scale, seed, bias=0.0, mode=AutoresetMode.SAME_STEP, **overrides):
+    batched, sync = _pair(env_id, n, mode, **overrides)
     try:
         assert batched.num_envs == sync.num_envs == n
         assert batched.single_observation_space == sync.single_observation_space
         assert batched.single_action_space == sync.single_action_space
         assert batched.observation_space == sync.observation_space
-        assert batched.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        assert batched.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"] == mode
         got, want = batched.reset(seed=seed), sync.reset(seed=seed)
         np.testing.assert_array_equal(got[0], want[0])
         assert got[0].dtype == want[0].dtype
@@ -90,6 +91,86 @@ def test_each_copy_is_the_single_view_through_terminations(env_id):
 def test_loop_backend_view_equals_the_sync_views():
     counts = _replay("CableComanip/SlaveOnly-v0", 2, 30, 0.3, 5, time_limit=0.2, robot_model="quadrotor")
     assert counts["truncated"] >= 2
+
+
+# NEXT_STEP (the views' default): equal to SyncVectorEnv's NEXT_STEP step by step, through the
+# steps after the episode ends (the reset observation, reward 0, the action ignored).
+@pytest.mark.parametrize("env_id", IDS)
+def test_next_step_each_copy_is_the_single_view_through_truncations(env_id):
+    counts = _replay(env_id, 3, 45, 0.3, 11, mode=AutoresetMode.NEXT_STEP, time_limit=0.3)
+    assert counts["truncated"] >= 6 and counts["terminated"] == 0
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_next_step_each_copy_is_the_single_view_through_terminations(env_id):
+    counts = _replay(env_id, 3, 150, 0.3, 3, bias=0.8, mode=AutoresetMode.NEXT_STEP, time_limit=20.0)
+    assert counts["terminated"] >= 1, counts
+
+
+def test_next_step_staggered_ends_and_measurement_noise_equal_the_sync_views():
+    # Copies ending on different steps (terminations at random moments), noise drawn from each
+    # copy's generator: a held copy must not draw.
+    counts = _replay("CableComanip/MasterOnly-v0", 4, 120, 0.6, 2, bias=0.5, mode=AutoresetMode.NEXT_STEP,
+                     scenario="paper_noise", time_limit=0.5)
+    assert counts["truncated"] + counts["terminated"] >= 4, counts
+
+
+def test_next_step_loop_backend_equals_the_sync_views():
+    counts = _replay("CableComanip/SlaveOnly-v0", 2, 30, 0.3, 5, mode=AutoresetMode.NEXT_STEP, time_limit=0.2,
+                     robot_model="quadrotor")
+    assert counts["truncated"] >= 2
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_the_default_autoreset_is_next_step_and_the_modes_are_named(env_id):
+    envs = gym.make_vec(env_id, num_envs=2)
+    assert envs.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    envs.close()
+    for name, mode in (("same_step", AutoresetMode.SAME_STEP), ("next_step", AutoresetMode.NEXT_STEP),
+                       (AutoresetMode.SAME_STEP, AutoresetMode.SAME_STEP), ("NextStep", AutoresetMode.NEXT_STEP)):
+        envs = gym.make_vec(env_id, num_envs=2, autoreset_mode=name)
+        assert envs.metadata["autoreset_mode"] is mode and envs.autoreset_mode is mode
+        envs.close()
+    for bad in ("disabled", AutoresetMode.DISABLED, 1, None):
+        with pytest.raises(ValueError, match="autoreset_mode"):
+            gym.make_vec(env_id, num_envs=2, autoreset_mode=bad)
+
+
+def test_next_step_needs_a_plain_batched_env():
+    from cable_comanip_env.envs.batched_rewards import wrap_rewards
+
+    env = wrap_rewards(batched_env(2, time_limit=0.2), None, 0.99)
+    with pytest.raises(ValueError, match="same_step"):
+        BatchedSlaveOnlyView(batched_env=env)
+    view = BatchedSlaveOnlyView(batched_env=env, autoreset_mode="same_step")
+    assert view.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+    view.close()
+
+
+def test_cleanrl_ppo_continuous_wrapper_stack_runs_on_make_vec_defaults():
+    """CleanRL's ppo_continuous_action.py: its vector wrappers on gym.make_vec(id, n) as is."""
+    envs = gym.make_vec("CableComanip/SlaveOnly-v0", 4, time_limit=0.5)
+    envs = gym.wrappers.vector.RecordEpisodeStatistics(envs)
+    envs = gym.wrappers.vector.ClipAction(envs)
+    envs = gym.wrappers.vector.NormalizeObservation(envs)
+    envs = gym.wrappers.vector.TransformObservation(envs, lambda obs: np.clip(obs, -10, 10))
+    envs = gym.wrappers.vector.NormalizeReward(envs, gamma=0.99)
+    envs = gym.wrappers.vector.TransformReward(envs, lambda reward: np.clip(reward, -10, 10))
+    try:
+        observations, _ = envs.reset(seed=1)
+        rng = np.random.default_rng(0)
+        episodes = 0
+        for _ in range(300):
+            observations, rewards, terminations, truncations, infos = envs.step(
+                rng.normal(0.0, 0.5, (4, 3)).astype(np.float32))
+            assert np.isfinite(observations).all() and np.abs(observations).max() <= 10
+            assert np.isfinite(rewards).all() and np.abs(rewards).max() <= 10
+            if "episode" in infos:
+                episodes += int(infos["_episode"].sum())
+                assert (infos["episode"]["l"][infos["_episode"]] == 25).all()  # 0.5 s of 0.02 s steps
+        assert episodes >= 4 * 10  # 300 steps = 11 episodes (25 steps + the reset step) per copy
+    finally:
+        envs.close()
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -244,30 +244,40 @@ class BatchedCableEnv:
         infos = {a: {k: v.copy() for k, v in info.items()} for a, info in zip(self.possible_agents, self._infos)}
         return self._per_agent(self._observations), infos
 
-    def step(self, actions: Mapping[str, Any]):
+    def step(self, actions: Mapping[str, Any], hold: Optional[np.ndarray] = None):
         """Advance every copy one control period; finished copies reset (``SAME_STEP``).
 
         Args:
             actions: ``{agent: (N, 3)}`` normalised accelerations (clipped to [-1, 1]).
+            hold: optional (N,) bool: copies that do not advance this step (their actions are
+                ignored; state, generator and episode stay as they were; they report their current
+                observations and infos, reward 0, neither terminated nor truncated). The vector
+                views' ``NEXT_STEP`` autoreset holds the copies that have just been reset.
 
         Raises:
-            ValueError: a missing or unknown agent, a wrong shape, non-real or non-finite values;
-                nothing changes then.
+            ValueError: a missing or unknown agent, a wrong shape, non-real or non-finite values,
+                a `hold` that is not (N,) bool; nothing changes then.
             RuntimeError: before the first :meth:`reset`, or another thread is inside this env's
                 step or reset.
         """
         with self._guard:
-            return self._step(actions)
+            return self._step(actions, hold)
 
-    def _step(self, actions: Mapping[str, Any]):
+    def _step(self, actions: Mapping[str, Any], hold: Optional[np.ndarray]):
         if not self.agents:
             raise RuntimeError("step() before reset(); call reset() first")
         commands = self._parse_actions(actions)
-        if self._physics is not None:
-            observations, rewards, codes, infos = self._step_batch(commands)
+        held = self._held(hold)
+        if held is None:
+            if self._physics is not None:
+                observations, rewards, codes, infos = self._step_batch(commands)
+            else:
+                observations, rewards, codes, infos = self._step_loop(commands)
         else:
-            observations, rewards, codes, infos = self._step_loop(commands)
+            observations, rewards, codes, infos = self._step_holding(commands, held)
         self._steps += 1
+        if held is not None:
+            self._steps[held] -= 1
         terminated = codes != 0
         truncated = ~terminated & (self._steps >= self._limits)
         done = terminated | truncated
@@ -366,7 +376,47 @@ class BatchedCableEnv:
                 info["termination_code"] = codes
         return observations, rewards, codes, infos
 
-    def _step_loop(self, commands: np.ndarray):
+    def _held(self, hold: Any) -> Optional[np.ndarray]:
+        """The copies `hold` keeps where they are, (N,) bool, or None for none."""
+        if hold is None:
+            return None
+        array = np.asarray(hold)
+        if array.dtype != np.bool_ or array.shape != (self.num_envs,):
+            raise ValueError(f"hold must be a ({self.num_envs},) bool array, got {quote(hold)}")
+        return array.copy() if array.any() else None
+
+    def _step_holding(self, commands: np.ndarray, held: np.ndarray):
+        """A step in which the copies `held` do not advance (see :meth:`step`'s ``hold``).
+
+        On the loop backend their single envs are not stepped. On the ``mujoco.batch`` backend
+        the one batch call steps every row, so the held rows' integration states, generators and
+        last actions are restored afterwards.
+        """
+        rows = np.flatnonzero(held)
+        before_obs = [obs[rows].copy() for obs in self._observations]
+        before_infos = [{key: value[rows].copy() for key, value in info.items()} for info in self._infos]
+        if self._physics is not None:
+            physics = self._physics
+            states = np.array(physics.batch.state[rows], copy=True)
+            generators = [self._rngs[int(i)].bit_generator.state for i in rows]
+            previous = self._previous[rows].copy()
+            observations, rewards, codes, infos = self._step_batch(commands)
+            physics.load_states([int(i) for i in rows], states)
+            for i, state in zip(rows, generators):
+                self._rngs[int(i)].bit_generator.state = state
+            self._previous[rows] = previous
+        else:
+            observations, rewards, codes, infos = self._step_loop(commands, held)
+        codes = codes.copy()
+        codes[rows] = 0
+        for k in range(len(self.possible_agents)):
+            observations[k][rows] = before_obs[k]
+            rewards[k][rows] = 0.0
+            for key, value in before_infos[k].items():
+                infos[k][key][rows] = value
+        return observations, rewards, codes, infos
+
+    def _step_loop(self, commands: np.ndarray, held: Optional[np.ndarray] = None):
         agents = self.possible_agents
         n, k = self.num_envs, len(agents)
         observations = [np.empty_like(obs) for obs in self._observations]
@@ -374,6 +424,8 @@ class BatchedCableEnv:
         codes = np.zeros(n, np.int64)
         infos = [{key: np.empty_like(value) for key, value in info.items()} for info in self._infos]
         for i, env in enumerate(self._envs):
+            if held is not None and held[i]:
+                continue  # _step_holding fills the row
             obs, reward, _, _, info = env.step({a: commands[i, j] for j, a in enumerate(agents)})
             for j in range(k):
                 a = agents[j]

@@ -13,16 +13,27 @@ the single view of :mod:`cable_comanip_env.envs.views` of the same id with numer
 * :class:`BatchedCentralizedView`: the learner sees the clipped ``state()`` (N, 39) and commands
   both robots, (N, 6) (master's 3 then slave's 3); the reward is the mean of both agents' rewards.
 
-Autoreset is Gymnasium's ``SAME_STEP`` (``metadata["autoreset_mode"]``): on the step where copy
-``i`` ends, row ``i`` of the observation and of the infos are the new episode's reset ones, and
-``infos["final_obs"]`` (an object array, as ``SyncVectorEnv`` gives it) and ``infos["final_info"]``
-(a dict of (N,) arrays) hold the old episode's last ones where ``infos["_final_obs"]`` is True.
+Autoreset (``autoreset_mode=``, Gymnasium's modes, in ``metadata["autoreset_mode"]``):
+
+* ``"next_step"`` (the default, as Gymnasium's own vector envs; its vector wrappers such as
+  ``NormalizeObservation`` need it): the step where copy ``i`` ends returns its last observation,
+  reward, flags and infos; the next step returns the new episode's reset observation and infos,
+  reward 0, terminated and truncated False, and ignores that copy's action (the batched env holds
+  the copy: ``BatchedCableEnv.step(..., hold=...)``). Exactly ``SyncVectorEnv``'s ``NEXT_STEP``.
+  Needs a plain :class:`BatchedCableEnv` (a reward-wrapped one runs ``"same_step"``).
+* ``"same_step"`` (the batched env's own; the SB3 adapters of
+  :mod:`cable_comanip_env.learning.batched_vec_env` use it): on the step where copy ``i`` ends,
+  row ``i`` of the observation and of the infos are the new episode's reset ones, and
+  ``infos["final_obs"]`` (an object array, as ``SyncVectorEnv`` gives it) and ``infos["final_info"]``
+  (a dict of (N,) arrays) hold the old episode's last ones where ``infos["_final_obs"]`` is True.
+
 Infos are Gymnasium vector infos: one array per key with a ``_key`` mask (every copy reports every
 key). ``cable_tensions`` is (N, 1) for a single robot, (N, 2) for the centralized learner.
 
     >>> import gymnasium as gym
-    >>> envs = gym.make_vec("CableComanip/SlaveOnly-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    >>> envs = gym.make_vec("CableComanip/SlaveOnly-v0", num_envs=8)   # NEXT_STEP autoreset
     >>> observations, infos = envs.reset(seed=0)   # copy i seeded 0 + i
+    >>> sb3_style = gym.make_vec("CableComanip/SlaveOnly-v0", num_envs=8, autoreset_mode="same_step")
 """
 
 from __future__ import annotations
@@ -73,10 +84,12 @@ class _BatchedView(VectorEnv):
         num_threads: MuJoCo's threads for the batch (default: the batched env's).
         batched_env: use this (possibly reward-wrapped) batched env; then leave scenario and
             overrides out.
-        **overrides: config overrides, as for ``parallel_env`` (``internal_force=1.5``).
+        **overrides: config overrides, as for ``parallel_env`` (``internal_force=1.5``), and
+            ``autoreset_mode``: ``"next_step"`` (default) or ``"same_step"`` (or Gymnasium's
+            ``AutoresetMode``), see the module docstring.
     """
 
-    metadata: Dict[str, Any] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    metadata: Dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: Optional[int], scenario: Any, num_threads: Optional[int], batched_env: Any,
                  overrides: Dict[str, Any]):
@@ -88,6 +101,7 @@ class _BatchedView(VectorEnv):
         if info_format != "numeric":
             raise ValueError(f"info_format={quote(info_format)}: the batched views' infos are numeric arrays "
                              "(info_format='numeric')")
+        autoreset_mode = autoreset_mode_of(overrides.pop("autoreset_mode", AutoresetMode.NEXT_STEP))
         if "observation_format" in overrides:
             raise ValueError("observation_format is not an option of the views (they observe local observations "
                              "or the state)")
@@ -101,6 +115,15 @@ class _BatchedView(VectorEnv):
         base = base_env(batched_env)
         if base.observation_format != "local":
             raise ValueError("the views need a batched env with observation_format='local'")
+        if autoreset_mode is AutoresetMode.NEXT_STEP and batched_env is not base:
+            raise ValueError("autoreset_mode='next_step' holds copies for a step, which a reward-wrapped batched env "
+                             "cannot: pass autoreset_mode='same_step' with it")
+        #: ``AutoresetMode.NEXT_STEP`` or ``AutoresetMode.SAME_STEP`` (also ``metadata["autoreset_mode"]``).
+        self.autoreset_mode = autoreset_mode
+        self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
+        # NEXT_STEP: the copies whose episode ended on the last step (the batched env has reset
+        # them; this step they report that reset and do not advance).
+        self._pending = np.zeros(batched_env.num_envs, bool)
         self.batched_env = batched_env
         self.num_envs = batched_env.num_envs
         #: The scenario (:class:`~cable_comanip_env.core.params.EnvConfig`).
@@ -126,7 +149,36 @@ class _BatchedView(VectorEnv):
             super().reset(seed=int(seed))  # Gymnasium's own generator; the draws happen in the copies
         observations, infos = self.batched_env.reset(seed=seed, options=options)
         self._started = True
+        self._pending[:] = False
         return observations, infos
+
+    def _step_batched(self, actions: Dict[str, np.ndarray]):
+        """The batched env's step; under ``NEXT_STEP`` the copies reset on the last step hold still."""
+        if self._pending.any():
+            return self.batched_env.step(actions, hold=self._pending)
+        return self.batched_env.step(actions)
+
+    def _held(self) -> Optional[np.ndarray]:
+        """The copies this step holds (``NEXT_STEP``, just reset), or None."""
+        return self._pending if self._pending.any() else None
+
+    def _outputs(self, observation: np.ndarray, info: Dict[str, np.ndarray], done: np.ndarray,
+                 final_obs: Optional[np.ndarray], final_info: Optional[Dict[str, np.ndarray]]):
+        """``(observation, vector infos)`` of a step in the view's autoreset mode, from the batched
+        env's ``SAME_STEP`` outputs (`final_obs`, `final_info`: the ended copies' last ones)."""
+        if self.autoreset_mode is AutoresetMode.SAME_STEP:
+            return observation, self._vector_infos(info, done, final_obs, final_info)
+        self._pending = done.copy()
+        if done.any():
+            assert final_obs is not None and final_info is not None
+            observation = observation.copy()
+            observation[done] = final_obs[done]  # NEXT_STEP: the episode's last observation and infos now
+            info = dict(info)
+            for key, value in info.items():
+                value = np.array(value, copy=True)
+                value[done] = np.asarray(final_info[key])[done]
+                info[key] = value
+        return observation, self._vector_infos(info, done, None, None)
 
     def _actions(self, actions: Any, width: int) -> np.ndarray:
         if not self._started:
@@ -200,8 +252,15 @@ class BatchedSingleAgentView(_BatchedView):
     def step(self, actions: Any):
         learner_actions = self._actions(actions, self._action_width)
         assert self._partner_observations is not None
-        partner_actions = self.partner_policy(self._partner_observations)
-        observations, rewards, terminations, truncations, infos = self.batched_env.step(
+        held = self._held()
+        if held is None:
+            partner_actions = self.partner_policy(self._partner_observations)
+        else:  # a held copy's partner does not act (as a single view's reset)
+            partner_actions = np.zeros((self.num_envs, 3), np.float32)
+            moving = ~held
+            if moving.any():
+                partner_actions[moving] = self.partner_policy(self._partner_observations[moving])
+        observations, rewards, terminations, truncations, infos = self._step_batched(
             {self.learner: learner_actions, self.partner: partner_actions})
         self._partner_observations = observations[self.partner]
         info = infos[self.learner]
@@ -209,8 +268,9 @@ class BatchedSingleAgentView(_BatchedView):
         done = terminated | truncated
         final_obs = info.get(FINAL_OBS)
         final_info = self._info(info[FINAL_INFO]) if FINAL_INFO in info else None
-        return (observations[self.learner], rewards[self.learner], terminated, truncated,
-                self._vector_infos(self._info(info), done, final_obs, final_info))
+        observation, vector_infos = self._outputs(observations[self.learner], self._info(info), done, final_obs,
+                                                  final_info)
+        return observation, rewards[self.learner], terminated, truncated, vector_infos
 
     def _info(self, info: Dict[str, np.ndarray]) -> Dict[str, np.ndarray]:
         out = {key: value for key, value in info.items() if not _is_final(key)}
@@ -261,7 +321,7 @@ class BatchedCentralizedView(_BatchedView):
     def step(self, actions: Any):
         array = self._actions(actions, self._action_width)
         agents = self.controlled_agents
-        _, rewards, terminations, truncations, infos = self.batched_env.step(
+        _, rewards, terminations, truncations, infos = self._step_batched(
             {agent: array[:, 3 * k:3 * k + 3] for k, agent in enumerate(agents)})
         reward = sum(rewards[a] for a in agents) / len(agents)
         terminated = np.logical_or.reduce([terminations[a] for a in agents])
@@ -278,8 +338,9 @@ class BatchedCentralizedView(_BatchedView):
             diverged = done & (np.asarray(first[FINAL_INFO]["termination_code"]) == NON_FINITE_CODE)
             final_obs[diverged] = previous[diverged]  # MuJoCo diverged: the last finite observation
         self._last_observation = observation
-        return (observation.copy(), reward, terminated, truncated,
-                self._vector_infos(self._info(infos, False), done, final_obs, final_info))
+        observation, vector_infos = self._outputs(observation.copy(), self._info(infos, False), done, final_obs,
+                                                  final_info)
+        return observation, reward, terminated, truncated, vector_infos
 
     def _observation(self, state: np.ndarray) -> np.ndarray:
         # The state at a termination may lie beyond the bounds (e.g. a cable over its breaking
@@ -295,6 +356,21 @@ class BatchedCentralizedView(_BatchedView):
                 out[key] = np.sum([infos[a][key] for a in agents], axis=0) / len(agents)
         out["cable_tensions"] = np.stack([np.asarray(infos[a]["cable_tension"], np.float64) for a in agents], axis=1)
         return out
+
+
+#: ``autoreset_mode=`` names -> Gymnasium's modes (the enums and their values are accepted too).
+AUTORESET_MODES: Dict[str, AutoresetMode] = {"next_step": AutoresetMode.NEXT_STEP,
+                                             "same_step": AutoresetMode.SAME_STEP}
+
+
+def autoreset_mode_of(value: Any) -> AutoresetMode:
+    """``"next_step"``/``"same_step"`` (or ``AutoresetMode.NEXT_STEP``/``SAME_STEP``, or their values
+    ``"NextStep"``/``"SameStep"``) as the enum, or ValueError."""
+    for name, mode in AUTORESET_MODES.items():
+        if isinstance(value, str) and value in (name, mode.value) or value is mode:
+            return mode
+    raise ValueError(f"autoreset_mode={quote(value)}; expected one of {list(AUTORESET_MODES)} (Gymnasium's "
+                     "AutoresetMode.NEXT_STEP or SAME_STEP)")
 
 
 def _is_final(key: str) -> bool:
@@ -313,4 +389,4 @@ BATCHED_VIEWS: Dict[str, type] = {
 }
 
 __all__: List[str] = ["BatchedSingleAgentView", "BatchedSlaveOnlyView", "BatchedMasterOnlyView",
-                      "BatchedCentralizedView", "BATCHED_VIEWS", "base_env"]
+                      "BatchedCentralizedView", "BATCHED_VIEWS", "AUTORESET_MODES", "autoreset_mode_of", "base_env"]

@@ -7,9 +7,9 @@ without a ``TimeLimit`` wrapper (``max_episode_steps=None``) and ``gym.make(id, 
 runs 60 s. The number of control steps of an episode is ``env.unwrapped.max_episode_steps``.
 
 Each id also has a ``vector_entry_point``, the batched view of :mod:`cable_comanip_env.envs.batched_views`:
-``gym.make_vec(id, num_envs=8, vectorization_mode="vector_entry_point", **overrides)`` steps the
-8 copies together on the batched env (Gymnasium's ``SAME_STEP`` autoreset, numeric infos), copy ``i``
-as ``gym.make(id, info_format="numeric", **overrides)`` reset with seed ``s + i``.
+``gym.make_vec(id, num_envs=8, **overrides)`` steps the 8 copies together on the batched env
+(numeric infos; Gymnasium's ``NEXT_STEP`` autoreset by default, ``autoreset_mode="same_step"`` for
+``SAME_STEP``), copy ``i`` as ``gym.make(id, info_format="numeric", **overrides)`` reset with seed ``s + i``.
 """
 
 from __future__ import annotations

@@ -27,6 +27,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from cable_comanip_env.core.params import AGENTS
@@ -59,11 +60,17 @@ class BatchedViewVecEnv(VecEnv):
 
     Args:
         view: a :class:`~cable_comanip_env.envs.batched_views.BatchedSingleAgentView` or
-            :class:`~cable_comanip_env.envs.batched_views.BatchedCentralizedView` (``SAME_STEP``
-            autoreset, Gymnasium vector infos).
+            :class:`~cable_comanip_env.envs.batched_views.BatchedCentralizedView` built with
+            ``autoreset_mode="same_step"`` (SB3's own convention; Gymnasium vector infos).
+
+    Raises:
+        ValueError: the view autoresets otherwise (the views' default is ``NEXT_STEP``).
     """
 
     def __init__(self, view: Any):
+        if view.metadata.get("autoreset_mode") is not AutoresetMode.SAME_STEP:
+            raise ValueError("BatchedViewVecEnv needs a view built with autoreset_mode='same_step' (SB3 resets on "
+                             f"the step an episode ends), got {view.metadata.get('autoreset_mode')}")
         self.view = view
         super().__init__(view.num_envs, view.single_observation_space, view.single_action_space)
         self._actions: Optional[np.ndarray] = None

@@ -283,13 +283,14 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         if kind in SLOT_KINDS:
             adapter = BatchedSharedVecEnv(batched, with_state=kind in CRITIC_STATE_KINDS)
         elif kind == "centralized":
-            adapter = BatchedViewVecEnv(BatchedCentralizedView(batched_env=batched))
+            adapter = BatchedViewVecEnv(BatchedCentralizedView(batched_env=batched, autoreset_mode="same_step"))
         else:
             learner = kind.split("-")[0]
             other = next(a for a in AGENTS if a != learner)
             partner_policy = None if partner is None else partner.robot_actor_batch(batched, other)
             adapter = BatchedViewVecEnv(BatchedSingleAgentView(learner, batched_env=batched,
-                                                               partner_policy=partner_policy))
+                                                               partner_policy=partner_policy,
+                                                               autoreset_mode="same_step"))
         return _seeded_and_normalized(VecMonitor(adapter), hyperparams, seed)
 
     def build() -> Any:
