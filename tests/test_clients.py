@@ -462,6 +462,9 @@ def test_the_readme_client_examples_run():
     for block in blocks:
         exec(compile(block, "README.md", "exec"), namespace)
     assert namespace["rollout"].batch_size[0] == 10
+    mappo = namespace["mappo"]  # the multi-agent PPO tutorial's env: one group of both agents
+    assert mappo.group_map == {"agents": ["master", "slave"]}
+    assert mappo.rollout(3)["agents", "observation"].shape == (3, 2, 20)
     assert namespace["vec"].observation_space.shape == (20,)
 
 
