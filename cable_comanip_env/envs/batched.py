@@ -215,8 +215,13 @@ class BatchedCableEnv:
             RuntimeError: a closed env, or another thread is inside this env's step or reset (one
                 thread at a time: :mod:`~cable_comanip_env.envs.thread_safety`).
         """
-        with self._guard:
+        guard = self._guard
+        if not guard.acquire(False):
+            raise guard.busy()
+        try:
             return self._reset(seed, options)
+        finally:
+            guard.release()
 
     def _reset(self, seed: Any, options: Optional[dict]):
         if self._closed:
@@ -260,8 +265,13 @@ class BatchedCableEnv:
             RuntimeError: before the first :meth:`reset`, or another thread is inside this env's
                 step or reset.
         """
-        with self._guard:
+        guard = self._guard
+        if not guard.acquire(False):
+            raise guard.busy()
+        try:
             return self._step(actions, hold)
+        finally:
+            guard.release()
 
     def _step(self, actions: Mapping[str, Any], hold: Optional[np.ndarray]):
         if not self.agents:

@@ -117,11 +117,11 @@ class CableComanipEnv(ParallelEnv):
     ``disturbances={...}`` (wrench on the load, gusts, sensor bias and delays, actuation lag) and
     ``randomization={...}`` (the plant drawn per episode); see docs/references.md and
     docs/disturbances.md. Rendering: ``render_mode="rgb_array"`` (frames; headless with
-    ``MUJOCO_GL=egl``) or ``"human"`` (MuJoCo's viewer; listed in ``metadata["render_modes"]`` only where a display can
-    open it, accepted anywhere, its ``render()`` raising a ``RuntimeError`` without one),
-    ``render_width``/``render_height``
-    [pixels], ``camera`` (``track``, the default, follows the system; ``side``, ``top``,
-    ``overview``); see docs/rendering.md.
+    ``MUJOCO_GL=egl``) or ``"human"`` (MuJoCo's viewer; accepted anywhere, but listed in the
+    instance's ``metadata["render_modes"]`` only where a display can open it, and without one its
+    ``render()`` raises a ``RuntimeError`` saying so), ``render_width``/``render_height`` [pixels],
+    ``camera`` (``track``, the default, follows the system; ``side``, ``top``, ``overview``); see
+    docs/rendering.md.
 
     For MARL clients, ``parallel_env(scenario, render_mode=None, info_format="readable",
     observation_format="local", max_cycles=None, **overrides)``: ``info_format="numeric"`` gives
@@ -274,8 +274,13 @@ class CableComanipEnv(ParallelEnv):
                 changes nothing (the state, the episode and the generator stay as they were).
             RuntimeError: another thread is inside this env's step, reset or render (see the card).
         """
-        with self._guard:
+        guard = self._guard
+        if not guard.acquire(False):
+            raise guard.busy()
+        try:
             return self._reset(seed, options)
+        finally:
+            guard.release()
 
     def _reset(self, seed: Optional[int], options: Optional[dict]):
         parsed = parse_initial_state(options, self.possible_agents)
@@ -317,8 +322,13 @@ class CableComanipEnv(ParallelEnv):
             RuntimeError: the episode has ended (call :meth:`reset`), or another thread is inside this
                 env's step, reset or render (see the card).
         """
-        with self._guard:
+        guard = self._guard
+        if not guard.acquire(False):
+            raise guard.busy()
+        try:
             return self._step(actions)
+        finally:
+            guard.release()
 
     def _step(self, actions: Mapping[str, Any]):
         if not self.agents:
@@ -369,11 +379,16 @@ class CableComanipEnv(ParallelEnv):
         clients, e.g. RLlib, pass a mode) are accepted and ignored: the mode is the env's."""
         if self.render_mode is None:
             return None
-        with self._guard:
+        guard = self._guard
+        if not guard.acquire(False):
+            raise guard.busy()
+        try:
             if self._renderer is None:
                 self._renderer = EnvRenderer(self.physics, self.render_mode, width=self.render_width,
                                              height=self.render_height, camera=self.camera, task=self.task)
             return self._renderer.render()
+        finally:
+            guard.release()
 
     def close(self):
         if self._renderer is not None:

@@ -3,22 +3,21 @@
 An env owns one MuJoCo ``MjData`` (the batched env one ``mujoco.batch.Batch``), its generator
 and its episode's bookkeeping; MuJoCo releases Python's GIL while it steps, so two threads
 stepping one env at once write the same memory from C and can kill the process (SIGSEGV). An env
-is therefore not thread-safe, and says so: its ``step``, ``reset`` and ``render`` run inside a
-:class:`ThreadGuard`, a lock taken without blocking. A second thread entering while the first is
-inside gets a ``RuntimeError`` at once (it never waits, never deadlocks, and the first call is
-untouched); calls one after the other, from any threads, run as usual. The cost on the normal
-path is one uncontended lock acquire and release per call.
+is therefore not thread-safe, and says so: its ``step``, ``reset`` and ``render`` run under the
+env's :class:`ThreadGuard`, a lock taken without blocking (``acquire(False)``, else ``busy()``). A
+second thread entering while the first is inside gets a ``RuntimeError`` at once (it never waits,
+never deadlocks, and the first call is untouched); calls one after the other, from any threads,
+run as usual. The cost on the normal path is one uncontended lock acquire and release per call.
 """
 
 from __future__ import annotations
 
 import threading
-from types import TracebackType
-from typing import Any, Optional, Tuple, Type
+from typing import Any, Tuple
 
 
 class ThreadGuard:
-    """A non-blocking lock around an env's ``step``/``reset``/``render`` (see the module docstring).
+    """A non-blocking lock around an env's ``step``/``reset``/``render`` (``env._guard``).
 
     Args:
         owner: the env's name for the error message (e.g. ``"CableComanipEnv"``).
@@ -27,22 +26,20 @@ class ThreadGuard:
     is a new env).
     """
 
-    __slots__ = ("_lock", "owner")
+    __slots__ = ("owner", "acquire", "release")
 
     def __init__(self, owner: str):
         self.owner = owner
-        self._lock = threading.Lock()
+        lock = threading.Lock()
+        #: ``acquire(False)`` -> whether this call got the env; ``release()`` gives it back.
+        self.acquire, self.release = lock.acquire, lock.release
 
-    def __enter__(self) -> None:
-        if not self._lock.acquire(blocking=False):
-            raise RuntimeError(
-                f"{self.owner} is not thread-safe: another thread is inside its step(), reset() or render(). "
-                "Use one env per thread, or one batched env (cable_comanip_env.batched_env(n)) stepping all "
-                "copies from a single thread")
-
-    def __exit__(self, kind: Optional[Type[BaseException]], value: Optional[BaseException],
-                 traceback: Optional[TracebackType]) -> None:
-        self._lock.release()
+    def busy(self) -> RuntimeError:
+        """The error for a thread that found another one inside the env."""
+        return RuntimeError(
+            f"{self.owner} is not thread-safe: another thread is inside its step(), reset() or render(). "
+            "Use one env per thread, or one batched env (cable_comanip_env.batched_env(n)) stepping all "
+            "copies from a single thread")
 
     def __reduce__(self) -> Tuple[Any, Tuple[str]]:
         return ThreadGuard, (self.owner,)
