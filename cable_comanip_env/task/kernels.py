@@ -277,10 +277,10 @@ def learner_terms(position_error, attitude_error, storage, actions, previous, te
 
 
 @_jit
-def _terms_of(position_error, attitude_error, storage, actions, previous, tensions, s, p, own, out):
+def _terms_of(position_error, attitude_error, storage, actions, previous, tensions, s, p, out):
     """Every agent's unweighted terms into out (R, NUM_TERMS) (see :func:`reward_terms`): each agent
     a learner of its own robot (:func:`_learner_terms_of`), or with a team reward every agent the
-    learner of the whole team. ``own`` is unused scratch kept for the callers' signature."""
+    learner of the whole team."""
     robots = tensions.shape[0]
     low = p[:, P_BAND_LOW]
     high = p[:, P_BAND_HIGH]
@@ -394,10 +394,9 @@ def reward_terms(position_error, attitude_error, storage, actions, previous, ten
     """
     copies, robots = tensions.shape
     out = np.empty((copies, robots, NUM_TERMS))
-    own = np.empty((robots, 3))
     for c in range(copies):
         _terms_of(position_error[c], attitude_error[c], storage[c], actions[c], previous[c], tensions[c],
-                  scalars[min(c, scalars.shape[0] - 1)], params[min(c, params.shape[0] - 1)], own, out[c])
+                  scalars[min(c, scalars.shape[0] - 1)], params[min(c, params.shape[0] - 1)], out[c])
     return out
 
 
@@ -463,7 +462,6 @@ def evaluate(readouts, actions, previous, scalars, params, clearances, commands,
     o = readout_offsets(robots)
     tensions = np.empty(robots)
     load = np.empty(4)
-    own = np.empty((robots, 3))
     terms = np.empty((robots, NUM_TERMS))
     forces = np.empty((1, robots, 3))
     thrust = np.empty((1, robots))
@@ -478,7 +476,7 @@ def evaluate(readouts, actions, previous, scalars, params, clearances, commands,
         check = _check_of(x, o, robots, tensions, s, p, clearances)
         clip = clip_mode == CLIP_ALL or (clip_mode == CLIP_VIOLATED and check != 0)
         _observe_of(x, o, robots, commands[min(c, commands.shape[0] - 1)], sizes, low, high, clip, observations[c])
-        _terms_of(load[0], load[1], storage, actions[c], previous[c], tensions, s, p, own, terms)
+        _terms_of(load[0], load[1], storage, actions[c], previous[c], tensions, s, p, terms)
         for i in range(robots):
             for k in range(3):
                 forces[0, i, k] = x[o[6] + 3 * i + k]
