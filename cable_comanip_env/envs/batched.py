@@ -52,7 +52,7 @@ from cable_comanip_env.envs.client_options import check_choice, require_agent_ke
 from cable_comanip_env.envs.episode_config import check_episode_config
 from cable_comanip_env.envs.parallel import CableComanipEnv, check_seed, parse_initial_state
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, pad_and_tag, shared_observation_space
-from cable_comanip_env.envs.thread_safety import ThreadGuard
+from cable_comanip_env.envs.thread_safety import ThreadGuard, guarded
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
 
@@ -202,6 +202,7 @@ class BatchedCableEnv:
         the copies' states: writing them changes the episodes (at your own risk)."""
         return None if self._physics is None else self._physics.batch
 
+    @guarded
     def reset(self, seed: Any = None, options: Optional[dict] = None):
         """Start an episode in every copy.
 
@@ -215,15 +216,6 @@ class BatchedCableEnv:
             RuntimeError: a closed env, or another thread is inside this env's step or reset (one
                 thread at a time: :mod:`~cable_comanip_env.envs.thread_safety`).
         """
-        guard = self._guard
-        if not guard.acquire(False):
-            raise guard.busy()
-        try:
-            return self._reset(seed, options)
-        finally:
-            guard.release()
-
-    def _reset(self, seed: Any, options: Optional[dict]):
         if self._closed:
             raise RuntimeError("reset() on a closed BatchedCableEnv; build a new one")
         seeds = self._seeds(seed)
@@ -249,6 +241,7 @@ class BatchedCableEnv:
         infos = {a: {k: v.copy() for k, v in info.items()} for a, info in zip(self.possible_agents, self._infos)}
         return self._per_agent(self._observations), infos
 
+    @guarded
     def step(self, actions: Mapping[str, Any], hold: Optional[np.ndarray] = None):
         """Advance every copy one control period; finished copies reset (``SAME_STEP``).
 
@@ -265,15 +258,6 @@ class BatchedCableEnv:
             RuntimeError: before the first :meth:`reset`, or another thread is inside this env's
                 step or reset.
         """
-        guard = self._guard
-        if not guard.acquire(False):
-            raise guard.busy()
-        try:
-            return self._step(actions, hold)
-        finally:
-            guard.release()
-
-    def _step(self, actions: Mapping[str, Any], hold: Optional[np.ndarray]):
         if not self.agents:
             raise RuntimeError("step() before reset(); call reset() first")
         commands = self._parse_actions(actions)

@@ -21,7 +21,7 @@ from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
 from cable_comanip_env.envs.rendering import (DEFAULT_HEIGHT, DEFAULT_WIDTH, RENDER_MODES, EnvRenderer,
                                               available_render_modes, validate_render_options)
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, SharedObservations
-from cable_comanip_env.envs.thread_safety import ThreadGuard
+from cable_comanip_env.envs.thread_safety import ThreadGuard, guarded
 from cable_comanip_env.sim.physics import CablePhysics
 from cable_comanip_env.sim.readouts import readout_columns
 from cable_comanip_env.sim.robots import make_robot_model
@@ -256,6 +256,7 @@ class CableComanipEnv(ParallelEnv):
         """The MuJoCo ``MjData``."""
         return self.physics.data
 
+    @guarded
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         """Start an episode.
 
@@ -275,15 +276,6 @@ class CableComanipEnv(ParallelEnv):
                 changes nothing (the state, the episode and the generator stay as they were).
             RuntimeError: another thread is inside this env's step, reset or render (see the card).
         """
-        guard = self._guard
-        if not guard.acquire(False):
-            raise guard.busy()
-        try:
-            return self._reset(seed, options)
-        finally:
-            guard.release()
-
-    def _reset(self, seed: Optional[int], options: Optional[dict]):
         parsed = parse_initial_state(options, self.possible_agents)
         rng = self._rng if seed is None else np.random.default_rng(check_seed(seed))
         saved = rng.bit_generator.state
@@ -315,6 +307,7 @@ class CableComanipEnv(ParallelEnv):
             return self._client_view(self._observations, infos)
         return self._observations, infos
 
+    @guarded
     def step(self, actions: Mapping[str, Any]):
         """Advance one control period with every agent's normalised acceleration command.
 
@@ -323,15 +316,6 @@ class CableComanipEnv(ParallelEnv):
             RuntimeError: the episode has ended (call :meth:`reset`), or another thread is inside this
                 env's step, reset or render (see the card).
         """
-        guard = self._guard
-        if not guard.acquire(False):
-            raise guard.busy()
-        try:
-            return self._step(actions)
-        finally:
-            guard.release()
-
-    def _step(self, actions: Mapping[str, Any]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         flat, batch = self._parse_actions(actions)
@@ -381,16 +365,14 @@ class CableComanipEnv(ParallelEnv):
         clients, e.g. RLlib, pass a mode) are accepted and ignored: the mode is the env's."""
         if self.render_mode is None:
             return None
-        guard = self._guard
-        if not guard.acquire(False):
-            raise guard.busy()
-        try:
-            if self._renderer is None:
-                self._renderer = EnvRenderer(self.physics, self.render_mode, width=self.render_width,
-                                             height=self.render_height, camera=self.camera, task=self.task)
-            return self._renderer.render()
-        finally:
-            guard.release()
+        return self._render_frame(self.render_mode)
+
+    @guarded
+    def _render_frame(self, mode: str):
+        if self._renderer is None:
+            self._renderer = EnvRenderer(self.physics, mode, width=self.render_width,
+                                         height=self.render_height, camera=self.camera, task=self.task)
+        return self._renderer.render()
 
     def close(self):
         if self._renderer is not None:

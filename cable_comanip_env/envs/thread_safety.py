@@ -4,7 +4,7 @@ An env owns one MuJoCo ``MjData`` (the batched env one ``mujoco.batch.Batch``), 
 and its episode's bookkeeping; MuJoCo releases Python's GIL while it steps, so two threads
 stepping one env at once write the same memory from C and can kill the process (SIGSEGV). An env
 is therefore not thread-safe, and says so: its ``step``, ``reset`` and ``render`` run under the
-env's :class:`ThreadGuard`, a lock taken without blocking (``acquire(False)``, else ``busy()``). A
+env's :class:`ThreadGuard` (the :func:`guarded` decorator), a lock taken without blocking. A
 second thread entering while the first is inside gets a ``RuntimeError`` at once (it never waits,
 never deadlocks, and the first call is untouched); calls one after the other, from any threads,
 run as usual. The cost on the normal path is one uncontended lock acquire and release per call.
@@ -12,8 +12,9 @@ run as usual. The cost on the normal path is one uncontended lock acquire and re
 
 from __future__ import annotations
 
+import functools
 import threading
-from typing import Any, Tuple
+from typing import Any, Callable, Tuple, TypeVar
 
 
 class ThreadGuard:
@@ -43,3 +44,23 @@ class ThreadGuard:
 
     def __reduce__(self) -> Tuple[Any, Tuple[str]]:
         return ThreadGuard, (self.owner,)
+
+
+Method = TypeVar("Method", bound=Callable[..., Any])
+
+
+def guarded(method: Method) -> Method:
+    """Run an env method under the env's :class:`ThreadGuard` (``self._guard``): a second thread
+    entering while another is inside gets :meth:`ThreadGuard.busy`'s error at once."""
+
+    @functools.wraps(method)
+    def call(self: Any, *args: Any, **kwargs: Any) -> Any:
+        guard = self._guard
+        if not guard.acquire(False):
+            raise guard.busy()
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            guard.release()
+
+    return call  # type: ignore[return-value]
