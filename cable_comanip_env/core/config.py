@@ -401,6 +401,27 @@ class _BoundedLoader(yaml.SafeLoader):
         return size, depth
 
 
+def _read_text(path: Union[str, os.PathLike], max_bytes: int, encoding: str) -> Tuple[str, str]:
+    """``(label, text)`` of a file read as text, at most `max_bytes`: the one bounded reader of the
+    package's data files (``label``: the path, quoted short, for messages).
+
+    Raises:
+        ConfigError: the file cannot be read, is larger than `max_bytes` or is not UTF-8.
+    """
+    label = quote(os.fspath(path), 200)
+    try:
+        with open(path, "rb") as file:
+            data = file.read(max_bytes + 1)
+    except (OSError, ValueError) as error:
+        raise ConfigError(f"cannot read {label}: {_reason(error)}") from None
+    if len(data) > max_bytes:
+        raise ConfigError(f"{label} is larger than {max_bytes} bytes")
+    try:
+        return label, data.decode(encoding)
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{label} is not UTF-8 text (byte {error.start})") from None
+
+
 def read_yaml(path: Union[str, os.PathLike], *, allow_aliases: bool = True) -> Dict[str, Any]:
     """Read a YAML mapping with PyYAML's safe loader, bounded; an empty file is an empty mapping.
 
@@ -415,18 +436,7 @@ def read_yaml(path: Union[str, os.PathLike], *, allow_aliases: bool = True) -> D
             UTF-8 or valid YAML, breaks a bound (see the module docstring), or does not hold a
             mapping.
     """
-    label = quote(os.fspath(path), 200)
-    try:
-        with open(path, "rb") as file:
-            data = file.read(MAX_YAML_BYTES + 1)
-    except (OSError, ValueError) as error:
-        raise ConfigError(f"cannot read {label}: {_reason(error)}") from None
-    if len(data) > MAX_YAML_BYTES:
-        raise ConfigError(f"{label} is larger than {MAX_YAML_BYTES} bytes")
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as error:
-        raise ConfigError(f"{label} is not UTF-8 text (byte {error.start})") from None
+    label, text = _read_text(path, MAX_YAML_BYTES, "utf-8-sig")
     tree = parse_yaml(text, label, allow_aliases=allow_aliases)
     if tree is None:
         return {}
@@ -494,18 +504,7 @@ def read_json(path: Union[str, os.PathLike], *, max_bytes: int = MAX_JSON_BYTES,
             more than `max_depth` levels, is not valid JSON or holds a duplicate key; the message
             names the file.
     """
-    label = quote(os.fspath(path), 200)
-    try:
-        with open(path, "rb") as file:
-            data = file.read(max_bytes + 1)
-    except (OSError, ValueError) as error:
-        raise ConfigError(f"cannot read {label}: {_reason(error)}") from None
-    if len(data) > max_bytes:
-        raise ConfigError(f"{label} is larger than {max_bytes} bytes")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as error:
-        raise ConfigError(f"{label} is not UTF-8 text (byte {error.start})") from None
+    label, text = _read_text(path, max_bytes, "utf-8")
     if _json_depth(text) > max_depth:
         raise ConfigError(f"{label}: JSON nested more than {max_depth} levels deep")
     try:
