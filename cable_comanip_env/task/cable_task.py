@@ -72,7 +72,7 @@ class StepNumbers(NamedTuple):
 
     def _robots(self) -> np.ndarray:
         copies = self.values.shape[0]
-        robots = self.readouts.shape[1] // 12 - 1  # K = 12 R + 16
+        robots = self.observations.shape[1]
         end = kernels.OUT_ROBOTS + kernels.ROBOT_BLOCK * robots
         return self.values[:, kernels.OUT_ROBOTS:end].reshape(copies, robots, kernels.ROBOT_BLOCK)
 
@@ -279,7 +279,7 @@ class CableTask:
 
     def measure(self, readouts: np.ndarray, actions: Optional[np.ndarray], previous: Optional[np.ndarray],
                 commands: np.ndarray, rngs: Sequence[np.random.Generator], reset: bool = False,
-                sensors: Optional[MeasurementModel] = None, arrays: Optional[tuple] = None) -> StepNumbers:
+                sensors: Optional[MeasurementModel] = None) -> StepNumbers:
         """Observations, rewards, reward terms, metrics and termination codes of C copies.
 
         Args:
@@ -292,8 +292,6 @@ class CableTask:
             reset: the observations start an episode (clipped into their spaces, since an exact
                 start may lie beyond the limits).
             sensors: the measurement model of the copies (default: the single env's).
-            arrays: ``(scalars, params)`` of one task per copy (randomised plants), or None for
-                :attr:`arrays`.
         """
         copies = readouts.shape[0]
         sensors = self.sensors if sensors is None else sensors
@@ -302,19 +300,12 @@ class CableTask:
         if previous is None:
             previous = np.full(actions.shape, np.nan) if copies > 1 else self._no_previous
         clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
-        scalars, params = (self.arrays.scalars, self.arrays.params) if arrays is None else arrays
-        a = self.arrays
-        observations = np.empty((copies, a.robots, a.low.shape[1]), np.float32)
+        observations = np.empty((copies,) + self._observations_shape[1:], np.float32)
         values = np.empty((copies, self._width))
-        kernels.evaluate(readouts, actions, previous, scalars, params, a.clearances, commands, a.sizes, a.low, a.high,
-                         clip_mode, observations, values)
-        numbers = StepNumbers(observations, values, readouts, self._check_code_array)
-        if self._extras:
-            self._apply_extras(numbers, actions, previous, clip_mode)
-        if sensors.active:
-            sensors.apply(observations[:, :, :kernels.MEASURED_SIZE], rngs)
-            np.clip(observations, a.low, a.high, out=observations)
-        return numbers
+        kernels.evaluate(readouts, actions, previous, *self._constants, commands, *self._bounds, clip_mode,
+                         observations, values)
+        return self._finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
+                            clip_mode, sensors, rngs)
 
     def measure_physics(self, physics: CablePhysics, actions: Optional[np.ndarray], previous: Optional[np.ndarray],
                         commands: np.ndarray, rng: np.random.Generator, reset: bool = False) -> StepNumbers:
@@ -330,11 +321,18 @@ class CableTask:
         previous = self._no_previous if previous is None else previous
         kernels.evaluate_data(*physics.readout_sources, actions, previous, *self._constants, commands, *self._bounds,
                               clip_mode, readouts, observations, values)
-        numbers = StepNumbers(observations, values, readouts, self._check_code_array)
+        return self._finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
+                            clip_mode, sensors, (rng,))
+
+    def _finish(self, numbers: StepNumbers, actions: np.ndarray, previous: np.ndarray, clip_mode: int,
+                sensors: MeasurementModel, rngs: Sequence[np.random.Generator]) -> StepNumbers:
+        """What follows the kernels in both :meth:`measure` and :meth:`measure_physics`: the task's
+        extra terms and reasons, then the sensor models (and the clipping after their noise)."""
         if self._extras:
             self._apply_extras(numbers, actions, previous, clip_mode)
         if sensors.active:
-            sensors.apply(observations[:, :, :kernels.MEASURED_SIZE], (rng,))
+            observations = numbers.observations
+            sensors.apply(observations[:, :, :kernels.MEASURED_SIZE], rngs)
             np.clip(observations, self.arrays.low, self.arrays.high, out=observations)
         return numbers
 

@@ -99,7 +99,6 @@ class TaskArrays:
         high = np.zeros((robots, width), np.float32)
         for i, box in enumerate(boxes):
             low[i, :box.shape[0]], high[i, :box.shape[0]] = box.low, box.high
-        self.robots = robots
         self.scalars = scalars[None]
         self.params = params[None]
         self.clearances = clearances
@@ -118,8 +117,3 @@ class TaskArrays:
         if load_inertia is not None:
             self.scalars[0, k.S_LOAD_INERTIA:k.S_LOAD_INERTIA + 3] = load_inertia
         self.params[0, :, k.P_INVERSE_STIFFNESS] = [1.0 / stiffness for stiffness in plant.stiffness]
-
-    def scalar(self, index: int, size: int = 1):
-        """A scalar (``size`` 1, a float) or a block (a tuple of floats) of the first task row."""
-        values = self.scalars[0, index:index + size].tolist()
-        return values[0] if size == 1 else tuple(values)
