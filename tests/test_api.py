@@ -172,6 +172,30 @@ def test_physics_step_matches_plain_mj_step_bit_for_bit(env):
         np.testing.assert_array_equal(env.data.qvel, reference.qvel)
 
 
+def test_the_env_step_is_physics_step_then_the_task_bit_for_bit():
+    """The env's one compiled call per step (substeps, read-outs, task) gives exactly what
+    ``CablePhysics.step`` followed by ``CableTask.measure_physics`` gives on a twin env."""
+    fused, parts = cable_comanip_env.parallel_env(), cable_comanip_env.parallel_env()
+    fused.reset(seed=4)
+    parts.reset(seed=4)
+    rng = np.random.default_rng(1)
+    previous = None
+    for step in range(1, 31):
+        actions = rng.uniform(-1.0, 1.0, (1, 2, 3))
+        for env in (fused, parts):
+            env.physics.write_commands(actions.ravel().tolist())
+        time = step * fused.dt
+        commands = fused.task.commands(time)
+        got = fused.task.advance(fused.physics, fused.frame_skip, actions, previous, commands, fused._rng)
+        parts.physics.step(None, parts.frame_skip)
+        want = parts.task.measure_physics(parts.physics, actions, previous, commands, parts._rng)
+        previous = actions
+        np.testing.assert_array_equal(fused.data.qpos, parts.data.qpos)
+        np.testing.assert_array_equal(fused.data.qvel, parts.data.qvel)
+        for name in ("observations", "values", "readouts"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+
+
 def test_rgb_render_or_skip():
     os.environ.setdefault("MUJOCO_GL", "egl")
     env = cable_comanip_env.parallel_env(render_mode="rgb_array")

@@ -321,10 +321,9 @@ class CableComanipEnv(ParallelEnv):
         flat, batch = self._parse_actions(actions)
         physics, task = self.physics, self.task
         task.before_step(flat, physics, self._rng, self._steps * self.dt)
-        physics.step(None, self.frame_skip)
         self._steps = steps = self._steps + 1
         time = steps * self.dt
-        numbers = task.measure_physics(physics, batch, self._previous, task.commands(time), self._rng)
+        numbers = task.advance(physics, self.frame_skip, batch, self._previous, task.commands(time), self._rng)
         self._previous = batch
         row = numbers.values[0].tolist()
         # V depends on every state variable, so a non-finite V is a non-finite state.

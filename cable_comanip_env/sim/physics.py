@@ -6,7 +6,8 @@ never views of ``MjData``; the one view is :attr:`CablePhysics.ctrl`, the contro
 Stepping keeps every derived quantity (site positions, tendon lengths, spring forces)
 consistent with the *current* state: :meth:`CablePhysics.step` runs ``mj_step2`` (using the
 position/velocity stage already computed for this state and the new ``ctrl``), then
-``mj_step(nstep - 1)``, then ``mj_step1`` on the final state. That is the same sequence of
+``mj_step(nstep - 1)``, then ``mj_step1`` on the final state (one compiled call,
+:func:`cable_comanip_env.sim.native.substeps`). That is the same sequence of
 physics computations as ``mj_step(nstep)`` followed by the next step's ``mj_step1``, so it costs
 no extra physics and reproduces ``mj_step`` bit for bit (a test).
 """
@@ -19,6 +20,7 @@ import mujoco
 import numpy as np
 
 from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.sim import native
 from cable_comanip_env.sim.readouts import READOUT_FIELDS, gather_readouts, readout_columns
 from cable_comanip_env.sim.robots import RobotModel, make_robot_model
 from cable_comanip_env.sim.scene import build_model
@@ -131,6 +133,8 @@ class CablePhysics:
         binding call each time; the arrays live as long as the MjData)."""
         data = self.data
         self.ctrl = data.ctrl  # a view; written by the robot model
+        #: The model's and the data's C addresses, for compiled code (:mod:`cable_comanip_env.sim.native`).
+        self.addresses = (self.model._address, data._address)
         self._warning_counts = data.warning.number  # MjData's warning counters
         self._qpos, self._qvel = data.qpos, data.qvel
         self._spring, self._sensordata = data.qfrc_spring, data.sensordata
@@ -176,10 +180,7 @@ class CablePhysics:
                 mujoco.mj_step2(model, data)
                 mujoco.mj_step1(model, data)
             return
-        mujoco.mj_step2(model, data)
-        if nstep > 1:
-            mujoco.mj_step(model, data, nstep=nstep - 1)
-        mujoco.mj_step1(model, data)
+        native.substeps(*self.addresses, nstep)
 
     def bad_state_warnings(self) -> int:
         """How many times MuJoCo has flagged a non-finite or huge (> 1e10) position, velocity

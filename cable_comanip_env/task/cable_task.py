@@ -324,6 +324,24 @@ class CableTask:
         return self._finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
                             clip_mode, sensors, (rng,))
 
+    def advance(self, physics: CablePhysics, nstep: int, actions: np.ndarray, previous: Optional[np.ndarray],
+                commands: np.ndarray, rng: np.random.Generator) -> StepNumbers:
+        """Run the physics `nstep` substeps (the robots' commands written), then
+        :meth:`measure_physics`: one compiled call (:func:`kernels.step_data`) unless the robot model
+        runs an inner loop at every substep (:meth:`CablePhysics.step` runs it, then the task)."""
+        if physics.robot_model.has_inner_loop:
+            physics.step(None, nstep)
+            return self.measure_physics(physics, actions, previous, commands, rng)
+        sensors = self.sensors
+        clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_VIOLATED
+        observations = np.empty(self._observations_shape, np.float32)
+        values, readouts = self._values, self._readouts
+        previous = self._no_previous if previous is None else previous
+        kernels.step_data(*physics.addresses, nstep, *physics.readout_sources, actions, previous, *self._constants,
+                          commands, *self._bounds, clip_mode, readouts, observations, values)
+        return self._finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
+                            clip_mode, sensors, (rng,))
+
     def _finish(self, numbers: StepNumbers, actions: np.ndarray, previous: np.ndarray, clip_mode: int,
                 sensors: MeasurementModel, rngs: Sequence[np.random.Generator]) -> StepNumbers:
         """What follows the kernels in both :meth:`measure` and :meth:`measure_physics`: the task's

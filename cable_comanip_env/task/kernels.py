@@ -36,6 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
+from cable_comanip_env.sim.native import substeps
 from cable_comanip_env.sim.readouts import gather_readouts, readout_offsets
 from cable_comanip_env.sim.robots.point_mass import ideal_thrusts
 
@@ -505,3 +506,16 @@ def evaluate_data(qpos, qvel, spring, sensordata, index, forces_start, forces_st
     gather_readouts(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, readouts)
     evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode,
              observations, out)
+
+
+@_jit
+def step_data(model, data, nstep, qpos, qvel, spring, sensordata, index, forces_start, forces_stop, actions,
+              previous, scalars, params, clearances, commands, sizes, low, high, clip_mode, readouts, observations,
+              out):
+    """The single env's control step in one call: `nstep` physics substeps of the ``MjData`` at
+    address `data` (:func:`~cable_comanip_env.sim.native.substeps`; its controls already written),
+    then :func:`evaluate_data` of the new state. Crossing into MuJoCo and back into the task from
+    Python costs more than the task's arithmetic; one crossing per step is the least."""
+    substeps(model, data, nstep)
+    evaluate_data(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, actions, previous, scalars,
+                  params, clearances, commands, sizes, low, high, clip_mode, readouts, observations, out)
