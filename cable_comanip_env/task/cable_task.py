@@ -210,6 +210,7 @@ class CableTask:
                                      b + kernels.ROBOT_THRUST, slots, i))
         self.sizes: List[int] = self.arrays.sizes.tolist()
         self._observations_shape = (1, len(self.agents), self.arrays.low.shape[1])
+        self._unpadded = all(size == self._observations_shape[2] for _, _, size in self._observation_slots)
         self._values = np.empty((1, self._width))
         self._readouts = np.empty((1, readout_offsets(len(self.agents))[-1]))
         a = self.arrays  # the kernels' arguments that are the same at every step
@@ -408,7 +409,10 @@ class CableTask:
     def observations_of(self, numbers: StepNumbers, copy: int = 0) -> Dict[str, np.ndarray]:
         """One copy's observations by agent: float32 arrays of their own (disjoint parts of this
         step's new observation buffer; nothing the env keeps or writes again)."""
-        rows = numbers.observations[copy]
+        observations = numbers.observations
+        if self._unpadded:  # every agent's observation fills its row: a plain index is the cheapest view
+            return {agent: observations[copy, i] for agent, i, _ in self._observation_slots}
+        rows = observations[copy]
         return {agent: rows[i, :size] for agent, i, size in self._observation_slots}
 
     def infos_of(self, numbers: StepNumbers, time: float, thrusts: Optional[Sequence[float]] = None,
