@@ -514,9 +514,10 @@ def _hold_inside(owner, name: str):
     return inside, release
 
 
-def _call_while_another_thread_steps(env, physics, actions, calls):
-    """Start a step in a thread, held inside the physics; meanwhile make `calls` from this thread."""
-    inside, release = _hold_inside(physics, "step")
+def _call_while_another_thread_steps(env, physics, actions, calls, inside_call="step"):
+    """Start a step in a thread, held inside the physics' method `inside_call`; meanwhile make
+    `calls` from this thread."""
+    inside, release = _hold_inside(physics, inside_call)
     results = []
     worker = threading.Thread(target=lambda: results.append(env.step(actions)), daemon=True)
     worker.start()
@@ -536,8 +537,11 @@ def test_a_second_thread_in_the_parallel_env_gets_a_clear_error():
     env = cable_comanip_env.parallel_env(render_mode="rgb_array")
     env.reset(seed=0)
     actions = {a: np.zeros(3, np.float32) for a in env.possible_agents}
+    # The single env's step runs the physics and the task in one compiled call; it is held where
+    # it writes the robots' commands, just before.
     _call_while_another_thread_steps(env, env.physics, actions,
-                                     [lambda: env.step(actions), lambda: env.reset(seed=1), env.render])
+                                     [lambda: env.step(actions), lambda: env.reset(seed=1), env.render],
+                                     inside_call="write_commands")
 
 
 def test_a_second_thread_in_the_batched_env_gets_a_clear_error():
