@@ -454,7 +454,8 @@ def test_evaluate_video_writes_one_readable_mp4_per_episode_with_steps_plus_one_
 
     out = tmp_path / "videos"
     code = main(["evaluate", "--internal-forces", "1.5", "-1", "--seeds", "2", "--set", "task.time_limit=0.2",
-                 "--no-progress", "--video", str(out), "--video-fps", "50", "--json", str(tmp_path / "r.json")])
+                 "--no-progress", "--video", str(out), "--video-fps", "50", "--video-width", "320",
+                 "--video-height", "240", "--json", str(tmp_path / "r.json")])  # small frames: software GL is slow
     assert code == 0
     assert "videos: 6 mp4 files" in capsys.readouterr().out
     import json
@@ -466,7 +467,7 @@ def test_evaluate_video_writes_one_readable_mp4_per_episode_with_steps_plus_one_
         for episode, name in zip(case["episodes"], ("seed0", "seed1", "near")):
             frames = read_video_frames(out / f"tL{force}_{name}.mp4")
             assert len(frames) == episode["steps"] + 1 == 11
-            assert frames[0].shape == (480, 640, 3)
+            assert frames[0].shape == (240, 320, 3)
             assert _dominant_fraction(frames[-1]) < 0.6
 
 
