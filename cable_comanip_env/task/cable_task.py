@@ -314,16 +314,7 @@ class CableTask:
 
         The result's ``values`` and ``readouts`` are this task's buffers, valid until the next call
         (the env turns them into Python floats at once); the observations are new arrays."""
-        sensors = self.sensors
-        clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
-        observations = np.empty(self._observations_shape, np.float32)
-        values, readouts = self._values, self._readouts
-        actions = self._no_actions if actions is None else actions
-        previous = self._no_previous if previous is None else previous
-        kernels.evaluate_data(*physics.readout_sources, actions, previous, *self._constants, commands, *self._bounds,
-                              clip_mode, readouts, observations, values)
-        return self._finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
-                            clip_mode, sensors, (rng,))
+        return self._measure_data(physics, 0, actions, previous, commands, rng, reset)
 
     def advance(self, physics: CablePhysics, nstep: int, actions: np.ndarray, previous: Optional[np.ndarray],
                 commands: np.ndarray, rng: np.random.Generator) -> StepNumbers:
@@ -332,11 +323,17 @@ class CableTask:
         runs an inner loop at every substep (:meth:`CablePhysics.step` runs it, then the task)."""
         if physics.robot_model.has_inner_loop:
             physics.step(None, nstep)
-            return self.measure_physics(physics, actions, previous, commands, rng)
+            nstep = 0
+        return self._measure_data(physics, nstep, actions, previous, commands, rng, False)
+
+    def _measure_data(self, physics: CablePhysics, nstep: int, actions: Optional[np.ndarray],
+                      previous: Optional[np.ndarray], commands: np.ndarray, rng: np.random.Generator,
+                      reset: bool) -> StepNumbers:
         sensors = self.sensors
-        clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_VIOLATED
+        clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
         observations = np.empty(self._observations_shape, np.float32)
         values, readouts = self._values, self._readouts
+        actions = self._no_actions if actions is None else actions
         previous = self._no_previous if previous is None else previous
         kernels.step_data(*physics.addresses, nstep, *physics.readout_sources, actions, previous, *self._constants,
                           commands, *self._bounds, clip_mode, readouts, observations, values)

@@ -498,24 +498,19 @@ def evaluate(readouts, actions, previous, scalars, params, clearances, commands,
 
 
 @_jit
-def evaluate_data(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, actions, previous, scalars,
-                  params, clearances, commands, sizes, low, high, clip_mode, readouts, observations, out):
-    """:func:`evaluate` of one copy straight from an ``MjData``'s arrays: gathers its read-outs row
-    into ``readouts`` (1, K) (:func:`~cable_comanip_env.sim.readouts.gather_readouts`), then
-    evaluates it. One call from Python for the single env's whole task step."""
-    gather_readouts(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, readouts)
-    evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode,
-             observations, out)
-
-
-@_jit
 def step_data(model, data, nstep, qpos, qvel, spring, sensordata, index, forces_start, forces_stop, actions,
               previous, scalars, params, clearances, commands, sizes, low, high, clip_mode, readouts, observations,
               out):
     """The single env's control step in one call: `nstep` physics substeps of the ``MjData`` at
-    address `data` (:func:`~cable_comanip_env.sim.native.substeps`; its controls already written),
-    then :func:`evaluate_data` of the new state. Crossing into MuJoCo and back into the task from
-    Python costs more than the task's arithmetic; one crossing per step is the least."""
-    substeps(model, data, nstep)
-    evaluate_data(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, actions, previous, scalars,
-                  params, clearances, commands, sizes, low, high, clip_mode, readouts, observations, out)
+    address `data` (:func:`~cable_comanip_env.sim.native.substeps`; its controls already written;
+    none for ``nstep == 0``), then the task's numbers of the new state: its read-outs row gathered
+    from the ``MjData``'s arrays into ``readouts`` (1, K)
+    (:func:`~cable_comanip_env.sim.readouts.gather_readouts`) and :func:`evaluate`d. Crossing into
+    MuJoCo and back into the task from Python costs more than the task's arithmetic; one crossing
+    per step is the least. One entry point for every single-env call (a step, a reset with
+    ``nstep == 0``), so a fresh install compiles it once."""
+    if nstep > 0:
+        substeps(model, data, nstep)
+    gather_readouts(qpos, qvel, spring, sensordata, index, forces_start, forces_stop, readouts)
+    evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode,
+             observations, out)
