@@ -15,6 +15,7 @@ import numpy as np
 from cable_comanip_env.core.frames import E3, rotation_from_rpy
 
 from cable_comanip_env.core.params import GRAVITY, EnvConfig, SystemModel
+from cable_comanip_env.core.team_statics import robot_positions
 
 
 class SingularEquilibriumError(ValueError):
@@ -68,7 +69,12 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
         model: the system whose equilibrium it is: default the plant (``config.plant_model()``);
             ``config.controller_model()`` gives the pre-mission commands the controller computes
             from its beliefs. The force split f̄_i = m_L g e3 / 2 +- t_L R̄_L e1 is Theorem 1's
-            (Assumption 1: the CoM midway between the anchors); p̄_Ri uses the model's anchors.
+            (Assumption 1: the CoM midway between the anchors); p̄_Ri uses the model's anchors
+            (:func:`cable_comanip_env.core.team_statics.robot_positions`, the N-robot formula).
+            For the paper's anchors +-d e1 the forces are also
+            :func:`cable_comanip_env.core.team_statics.desired_cable_forces` of the N = 2 beam,
+            bit for bit; for other anchors that function balances their torque and this split does
+            not (it is what the paper's controller computes).
 
     Raises:
         SingularEquilibriumError: if some f̄_i is zero (only possible when m_L g / 2 = 0
@@ -87,10 +93,7 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
         if norms[i] < 1e-9:
             raise SingularEquilibriumError(
                 f"internal_force={t_l} makes the cable force of the {agent} zero at this attitude; choose another")
-    stiffness, rest = np.array(model.stiffness), np.array(model.rest_length)
-    lengths = norms / stiffness + rest
-    anchors = p_load + model.anchors_body @ rotation.T
-    robots = anchors + (lengths / norms)[:, None] * forces
+    robots, lengths = robot_positions(p_load, rotation, model.anchors_body, forces, model.stiffness, model.rest_length)
     gains_k = [np.asarray(g.stiffness) for g in config.gains]
     inputs = np.stack([gains_k[i] @ robots[i] + forces[i] for i in range(2)])
     return Equilibrium(p_load, rotation, t_l, forces, robots, inputs, lengths)
