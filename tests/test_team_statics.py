@@ -14,7 +14,10 @@ What is checked, and against what:
 * the geometric stiffness against the paper's Theorem 3 (t_L > 0 stable, t_L < 0 not), a
   finite difference of the torque of constant forces at the rotated anchors, hand-derived closed
   forms, and Wahba's problem (``core.statics.balancing_rotation``: the global minimum of the
-  forces' potential).
+  forces' potential);
+* the stability criterion against the closed loop, eqs. (1)-(3) for N robots integrated here
+  with SciPy: predicted-stable plates settle, predicted-unstable ones turn away, a point load in
+  compression returns.
 """
 
 from __future__ import annotations
@@ -254,6 +257,12 @@ def test_bad_rotation_internal_arguments_and_parameters_are_refused():
         ts.desired_cable_forces(anchors, None, 1.0, "plate", internal_coordinates=[0.0, np.nan, 0.0])
     with pytest.raises(ts.TeamGeometryError, match="finite"):
         ts.desired_cable_forces(anchors, None, 1.0, "plate", internal_force=np.inf)
+    for mass, gravity, match in ((-1.0, GRAVITY, "load_mass"), (np.nan, GRAVITY, "load_mass"),
+                                 (1.0, np.nan, "gravity"), (1.0, -9.81, "gravity")):
+        with pytest.raises(ts.TeamGeometryError, match=match):
+            ts.desired_cable_forces(anchors, None, mass, "plate", internal_force=1.0, gravity=gravity)
+    with pytest.raises(ts.TeamGeometryError, match="must be zero"):  # the default spread checks too
+        ts.edge_tension_forces(anchors, None, 1.0, "point")
     good = dict(load_position=np.zeros(3), rotation=None, anchors=anchors, load_mass=1.0, stiffness=[20.0] * 3,
                 rest_length=[1.0] * 3, shape="plate", internal_force=1.0)
     for change, match in (({"load_mass": 0.0}, "load_mass"), ({"stiffness": [20.0, 0.0, 20.0]}, "stiffness"),
@@ -485,3 +494,95 @@ def test_stability_needs_an_equilibrium():
     forces[0] += [0.0, 0.3, 0.0]
     with pytest.raises(ts.TeamGeometryError, match="not an equilibrium"):
         ts.predicts_stable(anchors, None, forces, "plate")
+
+
+# ------------------------------------------------------------------------------ the closed loop
+def _quaternion_matrix(q):
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def closed_loop(anchors, shape, tension, start_rotation, start_offset, duration, mass=1.5, inertia=(0.1, 0.1, 0.2)):
+    """Eqs. (1)-(3) for N robots, integrated here with SciPy (DOP853), sharing no code with
+    team_statics but the commands: the master (Table I: M = 3, B = 18, K = 15) and N - 1 slaves
+    (M = 0.5, B = 1.3, K = 0) with pi_Ai = K_Ai p̄_Ri + f̄_i from ``team_equilibrium`` of the level
+    load at [0, 0, 1] m; cables k = 20 N/m, l0 = 1 m; load damping B_L = 0.01 N m s/rad. Starts
+    at rest: robots at p̄_Ri, the load turned by the rotation vector ``start_rotation`` [rad] and
+    moved by ``start_offset`` [m]. Stops when the attitude error reaches 0.5 rad.
+
+    Returns (times [s], attitude error |rotvec(R R̄ᵀ)| [rad], position error |p_L - p̄_L| [m])."""
+    from scipy.integrate import solve_ivp
+
+    n = len(anchors)
+    stiffness, rest = np.full(n, 20.0), np.full(n, 1.0)
+    target = np.array([0.0, 0.0, 1.0])
+    eq = ts.team_equilibrium(target, np.eye(3), anchors, mass, stiffness, rest, shape, internal_force=tension)
+    virtual_mass = np.array([3.0] + [0.5] * (n - 1))[:, None]
+    damping = np.array([18.0] + [1.3] * (n - 1))[:, None]
+    spring = np.array([15.0] + [0.0] * (n - 1))[:, None]
+    inputs = spring * eq.robot_positions + eq.cable_forces
+    inertia = np.asarray(inertia)
+
+    def rhs(_, y):
+        p, v = y[:3 * n].reshape(n, 3), y[3 * n:6 * n].reshape(n, 3)
+        load, load_velocity, q, w = y[6 * n:6 * n + 3], y[6 * n + 3:6 * n + 6], y[6 * n + 6:6 * n + 10], y[6 * n + 10:]
+        rotation = _quaternion_matrix(q)
+        cables = p - (load + anchors @ rotation.T)
+        lengths = np.linalg.norm(cables, axis=1)
+        forces = (stiffness * np.maximum(lengths - rest, 0.0) / lengths)[:, None] * cables
+        robot_acceleration = (-damping * v - spring * p - forces + inputs) / virtual_mass
+        load_acceleration = forces.sum(axis=0) / mass - GRAVITY * E3
+        torque = np.cross(anchors, forces @ rotation).sum(axis=0)
+        angular_acceleration = (-np.cross(w, inertia * w) + torque - 0.01 * w) / inertia
+        qw, qv = q[0], q[1:]
+        dq = 0.5 * np.concatenate([[-qv @ w], qw * w + np.cross(qv, w)])
+        return np.concatenate([v.ravel(), robot_acceleration.ravel(), load_velocity, load_acceleration, dq,
+                               angular_acceleration])
+
+    def turned_away(_, y):
+        return Rotation.from_quat(y[6 * n + 6:6 * n + 10], scalar_first=True).magnitude() - 0.5
+
+    turned_away.terminal = True
+    start = np.concatenate([eq.robot_positions.ravel(), np.zeros(3 * n), target + start_offset, np.zeros(3),
+                            Rotation.from_rotvec(start_rotation).as_quat(scalar_first=True), np.zeros(3)])
+    solution = solve_ivp(rhs, (0.0, duration), start, method="DOP853", rtol=1e-8, atol=1e-10,
+                         t_eval=np.arange(0.0, duration, 0.1), events=turned_away)
+    times, states = solution.t, solution.y.T
+    if solution.t_events[0].size:  # the last state is the one that turned 0.5 rad away
+        times, states = np.append(times, solution.t_events[0][0]), np.vstack([states, solution.y_events[0]])
+    angles = Rotation.from_quat(states[:, 6 * n + 6:6 * n + 10], scalar_first=True).magnitude()
+    return times, angles, np.linalg.norm(states[:, 6 * n:6 * n + 3] - target, axis=1)
+
+
+@pytest.mark.parametrize("height, tension", [(0.05, 2.0), (0.05, -1.0), (-0.05, 0.3), (-0.05, 1.5)])
+def test_closed_loop_plate_follows_the_criterion(height, tension):
+    """The criterion against the closed loop: a triangle plate (m 1.5 kg, rho 0.5 m) starts 0.03 rad
+    off. Predicted stable (hung from above in tension; from below with t = 1.5 N above the
+    threshold 0.57 N), it settles (measured: 0.03 -> at most 3.4e-3 and 2.4e-3 rad over the last
+    5 s of 20 s); predicted unstable (compression: the yaw; from below with t = 0.3 N: the tilts),
+    it turns away to 0.5 rad (measured after 2.4 s and 10.4 s)."""
+    anchors = ts.regular_polygon_anchors(3, 0.5, height)
+    forces = ts.desired_cable_forces(anchors, np.eye(3), 1.5, "plate", internal_force=tension)
+    stable = ts.predicts_stable(anchors, np.eye(3), forces, "plate")
+    assert stable == (tension > 0 and 1.5 * GRAVITY * height + 3 * tension * 0.5 * math.sin(math.pi / 3) > 0)
+    start = np.array([0.02, -0.01, 0.02])
+    times, angles, offsets = closed_loop(anchors, "plate", tension, start, np.zeros(3), 20.0)
+    print(f"h={height} t={tension}: stable={stable}, error {angles[0]:.3g} -> max {angles.max():.3g}, "
+          f"last 5 s {angles[times >= times[-1] - 5].max():.3g} rad, at {times[-1]:.3g} s")
+    if stable:
+        assert times[-1] > 19.0 and angles.max() <= 1.01 * np.linalg.norm(start)
+        assert angles[times >= 15.0].max() < 0.2 * np.linalg.norm(start)
+        assert offsets[-1] < 1e-3
+    else:
+        assert angles[-1] == pytest.approx(0.5, abs=1e-6) and times[-1] < 20.0
+
+
+def test_closed_loop_point_load_in_compression_is_stable():
+    """A point load on 3 cables with a negative (compressing) internal force, 5 cm off: it returns
+    (no attitude, nothing to destabilise)."""
+    times, angles, offsets = closed_loop(np.zeros((3, 3)), "point", -0.5, np.zeros(3), np.array([0.05, -0.03, 0.02]),
+                                         20.0)
+    print(f"point: offset {offsets[0]:.3g} -> {offsets[-1]:.3g} m")
+    assert offsets[-1] < 1e-3 and np.all(angles < 1e-12)

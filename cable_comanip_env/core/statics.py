@@ -73,8 +73,8 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
             (:func:`cable_comanip_env.core.team_statics.robot_positions`, the N-robot formula).
             For the paper's anchors +-d e1 the forces are also
             :func:`cable_comanip_env.core.team_statics.desired_cable_forces` of the N = 2 beam,
-            bit for bit; for other anchors that function balances their torque and this split does
-            not (it is what the paper's controller computes).
+            bit for bit; for other anchors that function balances their torque, while this split
+            stays eqs. (6)-(7) as printed (which assume Assumption 1).
 
     Raises:
         SingularEquilibriumError: if some f̄_i is zero (only possible when m_L g / 2 = 0

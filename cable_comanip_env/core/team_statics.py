@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Optional, Tuple
+from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 
@@ -90,6 +90,13 @@ def _anchors(anchors) -> np.ndarray:
     if array.ndim != 2 or array.shape[1] != 3:
         raise TeamGeometryError(f"anchors must have shape (N, 3), got {array.shape}")
     return _finite_array("anchors", array, array.shape)
+
+
+def _check_scalar(name: str, value, requirement: str, test: Callable[[float], bool]) -> float:
+    number = float(value)
+    if not (math.isfinite(number) and test(number)):
+        raise TeamGeometryError(f"{name}={value!r} must be finite and {requirement}")
+    return number
 
 
 def reach(anchors) -> float:
@@ -279,6 +286,8 @@ def weight_forces(anchors, rotation, load_mass: float, shape: str, gravity: floa
     """
     shape = _check_shape(shape)
     body, matrix = _anchors(anchors), _rotation(rotation)
+    _check_scalar("load_mass", load_mass, "> 0 [kg]", lambda x: x > 0)
+    _check_scalar("gravity", gravity, ">= 0 [m/s^2]", lambda x: x >= 0)
     decomposition = _decompose(body, matrix, shape)
     count = body.shape[0]
     share = (load_mass * gravity / count) * E3
@@ -308,12 +317,12 @@ def edge_tension_forces(anchors, rotation, internal_force: float, shape: str) ->
     """
     shape = _check_shape(shape)
     body = _anchors(anchors)
+    _check_geometry(body, shape)
     count = body.shape[0]
     if shape == "point":
         body, matrix = regular_polygon_anchors(count, 1.0), np.eye(3)
     else:
         matrix = _rotation(rotation)
-        _check_geometry(body, shape)
     forces = np.zeros((count, 3))
     for i, j in polygon_edges(count):
         edge = body[i] - body[j]
@@ -353,9 +362,8 @@ def desired_cable_forces(anchors, rotation, load_mass: float, shape: str, intern
     particular = weight_forces(anchors, rotation, load_mass, shape, gravity)
     count = particular.shape[0]
     if internal_force is not None:
-        if not math.isfinite(float(internal_force)):
-            raise TeamGeometryError(f"internal_force={internal_force} must be finite")
-        return particular + edge_tension_forces(anchors, rotation, float(internal_force), shape)
+        tension = _check_scalar("internal_force", internal_force, "[N]", lambda x: True)
+        return particular + edge_tension_forces(anchors, rotation, tension, shape)
     basis = internal_force_basis(anchors, rotation, shape)
     coordinates = _finite_array("internal_coordinates", internal_coordinates, (basis.shape[1],))
     return particular + (basis @ coordinates).reshape(count, 3)
@@ -471,8 +479,6 @@ def team_equilibrium(load_position, rotation, anchors, load_mass: float, stiffne
     position = _finite_array("load_position", load_position, (3,))
     springs = _finite_array("stiffness", stiffness, (count,))
     rest = _finite_array("rest_length", rest_length, (count,))
-    if not (math.isfinite(load_mass) and load_mass > 0):
-        raise TeamGeometryError(f"load_mass={load_mass} must be > 0 [kg]")
     if not np.all(springs > 0) or not np.all(rest >= 0):
         raise TeamGeometryError("cable stiffnesses must be > 0 [N/m] and rest lengths >= 0 [m]")
     forces = desired_cable_forces(body, matrix, load_mass, shape, internal_force, internal_coordinates, gravity)
@@ -538,6 +544,13 @@ def constrained_rotations(anchors, rotation, shape: str) -> np.ndarray:
     return np.linalg.svd(axis[None, :])[2][1:].T
 
 
+def _moment_scale(anchors, rotation, forces) -> float:
+    """sum_i |f_i| |r_i| [N m], the scale of the torques and stiffnesses of the forces f_i."""
+    arms = lever_arms(anchors, rotation)
+    forces = _finite_array("forces", forces, arms.shape)
+    return float(np.sum(np.linalg.norm(forces, axis=1) * np.linalg.norm(arms, axis=1)))
+
+
 def rotational_stiffness(anchors, rotation, forces, shape: str) -> np.ndarray:
     """The eigenvalues [N m/rad], ascending, of the geometric stiffness K on the constrained
     rotations B (:func:`constrained_rotations`): eig(Bᵀ K B); empty for a point load.
@@ -550,9 +563,7 @@ def rotational_stiffness(anchors, rotation, forces, shape: str) -> np.ndarray:
     basis = constrained_rotations(anchors, rotation, shape)
     if basis.shape[1] == 0:
         return np.zeros(0)
-    arms = lever_arms(anchors, rotation)
-    forces = _finite_array("forces", forces, arms.shape)
-    scale = float(np.sum(np.linalg.norm(forces, axis=1) * np.linalg.norm(arms, axis=1)))
+    scale = _moment_scale(anchors, rotation, forces)
     torque = net_torque(anchors, rotation, forces)
     if float(np.linalg.norm(torque)) > STIFFNESS_TOLERANCE * scale:
         raise TeamGeometryError(f"the cable forces exert a torque {torque.tolist()} N m about the centre of mass: "
@@ -573,6 +584,4 @@ def predicts_stable(anchors, rotation, forces, shape: str) -> bool:
     values = rotational_stiffness(anchors, rotation, forces, shape)
     if values.size == 0:
         return True
-    arms = lever_arms(anchors, rotation)
-    scale = float(np.sum(np.linalg.norm(np.asarray(forces, dtype=float), axis=1) * np.linalg.norm(arms, axis=1)))
-    return bool(values.min() > STIFFNESS_TOLERANCE * scale)
+    return bool(values.min() > STIFFNESS_TOLERANCE * _moment_scale(anchors, rotation, forces))
