@@ -147,17 +147,22 @@ def test_weight_forces_are_the_least_norm_solution():
         assert np.abs(basis.T @ forces.ravel()).max() < 1e-12
 
 
-def test_symmetric_anchors_share_the_weight_exactly():
-    """Anchors symmetric about the centre of mass: each cable carries m g e3 / N without rounding."""
-    for count in (2, 3, 4, 6):
+def test_symmetric_anchors_share_the_weight_equally():
+    """Anchors symmetric about the centre of mass: each cable carries m g e3 / N, without rounding
+    for the paper's +-d e1 (their sum is exactly zero), to 1e-15 for regular polygons (whose
+    cosines cancel only to rounding)."""
+    rotation = frames.rotation_from_rpy([0.3, -0.7, 2.0])
+    exact = ts.weight_forces(EnvConfig().load.anchors_body, rotation, 0.9, "beam")
+    np.testing.assert_array_equal(exact, np.tile(0.5 * 0.9 * GRAVITY * E3, (2, 1)))
+    for count in (3, 4, 6):
         anchors = ts.regular_polygon_anchors(count, 0.7)
-        forces = ts.weight_forces(anchors, np.eye(3), 1.3, "plate" if count > 2 else "beam")
+        forces = ts.weight_forces(anchors, np.eye(3), 1.3, "plate")
         np.testing.assert_allclose(forces, np.tile(1.3 * GRAVITY / count * E3, (count, 1)), rtol=0, atol=1e-15)
 
 
 # ------------------------------------------------------------------------------ default internal forces
 @pytest.mark.parametrize("shape, count", CASES)
-def test_edge_tension_is_internal_and_stretches_every_edge(shape, count):
+def test_edge_tension_is_internal_and_stretches_the_polygon(shape, count):
     rng = np.random.default_rng(300 + count)
     anchors, rotation = random_anchors(rng, shape, count), random_rotation(rng)
     tension = 2.5
@@ -165,11 +170,11 @@ def test_edge_tension_is_internal_and_stretches_every_edge(shape, count):
     assert np.abs(wrench_by_hand(forces, anchors, rotation)).max() < TOL
     basis = ts.internal_force_basis(anchors, rotation, shape)
     np.testing.assert_allclose(basis @ (basis.T @ forces.ravel()), forces.ravel(), rtol=0, atol=1e-12)
-    # Each edge pulls its two ends apart with t along the edge: summed over the edges, the work
-    # of the forces on a uniform stretch of the anchor polygon about any point is positive.
+    # It stretches: the work of the forces on a uniform stretch x_i -> x_i + eps (x_i - c) of the
+    # anchor polygon is eps sum_i f_i · x_i (sum_i f_i = 0), which is eps t times the perimeter.
     layout = ts.regular_polygon_anchors(count, 1.0) if shape == "point" else anchors @ rotation.T
-    edges = ts.polygon_edges(count)
-    assert sum(float((forces[i] - forces[j]) @ (layout[i] - layout[j])) for i, j in edges) > 0
+    perimeter = sum(float(np.linalg.norm(layout[i] - layout[j])) for i, j in ts.polygon_edges(count))
+    assert float(np.sum(forces * layout)) == pytest.approx(tension * perimeter, rel=1e-12)
     np.testing.assert_allclose(ts.edge_tension_forces(anchors, rotation, -tension, shape), -forces, rtol=0, atol=0)
 
 
@@ -209,12 +214,11 @@ def test_edge_tension_for_two_robots_is_the_papers_internal_force():
     """N = 2: one edge, f̄_1 - f̄_2 = 2 t R̄ e1 and eq. (5) gives back t_L, for the beam and the point."""
     rotation = frames.rotation_from_rpy([0.3, math.pi / 8, math.pi / 7])
     anchors = EnvConfig().load.anchors_body
-    for shape, axis, anchor_rows in (("beam", rotation[:, 0], anchors), ("point", E3 * 0 + [1.0, 0, 0],
-                                                                         np.zeros((2, 3)))):
+    cases = (("beam", anchors, rotation), ("point", np.zeros((2, 3)), np.eye(3)))  # a point spreads along +x
+    for shape, anchor_rows, frame in cases:
         forces = ts.desired_cable_forces(anchor_rows, rotation, 0.9, shape, internal_force=1.5)
-        np.testing.assert_allclose(forces[0] - forces[1], 3.0 * axis, rtol=0, atol=1e-15)
-        assert statics.internal_force(forces, rotation if shape == "beam" else np.eye(3)) == pytest.approx(1.5,
-                                                                                                         abs=1e-15)
+        np.testing.assert_allclose(forces[0] - forces[1], 3.0 * frame[:, 0], rtol=0, atol=1e-15)
+        assert statics.internal_force(forces, frame) == pytest.approx(1.5, abs=1e-15)
 
 
 # ------------------------------------------------------------------------------ bad geometry
@@ -488,12 +492,20 @@ def test_point_load_is_trivially_stable():
     np.testing.assert_array_equal(ts.geometric_stiffness(anchors, None, forces), np.zeros((3, 3)))
 
 
-def test_stability_needs_an_equilibrium():
+def test_stability_needs_an_equilibrium_with_taut_cables():
     anchors = ts.regular_polygon_anchors(3, 0.5)
     forces = ts.desired_cable_forces(anchors, None, 1.0, "plate", internal_force=1.0)
-    forces[0] += [0.0, 0.3, 0.0]
+    off = forces + [[0.0, 0.3, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
     with pytest.raises(ts.TeamGeometryError, match="not an equilibrium"):
-        ts.predicts_stable(anchors, None, forces, "plate")
+        ts.predicts_stable(anchors, None, off, "plate")
+    # The N = 2 vertical beam with t_L = m g / 2: the master's force is zero (a slack cable).
+    rotation = frames.rotation_from_rpy([0.0, -math.pi / 2, 0.0])
+    beam = EnvConfig().load.anchors_body
+    slack = ts.desired_cable_forces(beam, rotation, 0.9, "beam", internal_force=-0.45 * GRAVITY)
+    with pytest.raises(ts.SlackCableError, match="cable 0 is zero"):
+        ts.predicts_stable(beam, rotation, slack, "beam")
+    with pytest.raises(ts.SlackCableError, match="is zero"):
+        ts.predicts_stable(np.zeros((2, 3)), None, [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]], "point")
 
 
 # ------------------------------------------------------------------------------ the closed loop

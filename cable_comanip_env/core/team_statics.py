@@ -276,10 +276,10 @@ def weight_forces(anchors, rotation, load_mass: float, shape: str, gravity: floa
 
     Computed as f0 + G⁺ (w - G f0) with f0 = m_L g e3 / N on every cable. That is G⁺ w exactly
     (f0, equal forces on every anchor, lies in the row space of G, so G⁺ G f0 = f0), and the
-    residual w - G f0 = [0; -(sum_i r_i) x m_L g e3 / N] is computed from the anchors' sum: for
-    anchors symmetric about the centre of mass (the paper's beam, a regular polygon at the
-    height of the centre of mass) it is exactly zero and the result is exactly m_L g e3 / N,
-    Theorem 1's ``m_L g e3 / 2`` for N = 2 without rounding.
+    residual w - G f0 = [0; -(sum_i r_i) x m_L g e3 / N] is computed from the anchors' sum: when
+    that sum is exactly zero in floating point (the paper's +-d e1) the residual is exactly zero
+    and the result is exactly m_L g e3 / N, Theorem 1's ``m_L g e3 / 2`` for N = 2 without
+    rounding (for a regular polygon, whose cosines sum to zero only to rounding, within 1e-15).
 
     Raises:
         TeamGeometryError: as :func:`internal_force_basis`.
@@ -559,8 +559,14 @@ def rotational_stiffness(anchors, rotation, forces, shape: str) -> np.ndarray:
         TeamGeometryError: bad geometry, or the forces do not balance the load's torque at R̄
             (|sum_i r_i x f_i| > :data:`STIFFNESS_TOLERANCE` sum_i |f_i| |r_i|): R̄ is then no
             equilibrium and K is not the stiffness about one.
+        SlackCableError: a force is zero (at most :data:`FORCE_TOLERANCE`): the criterion
+            assumes taut cables (a slack one leaves its robot free to drift).
     """
     basis = constrained_rotations(anchors, rotation, shape)
+    norms = np.linalg.norm(_finite_array("forces", forces, (len(_anchors(anchors)), 3)), axis=1)
+    if not np.all(norms > FORCE_TOLERANCE):
+        raise SlackCableError(f"the force of cable {int(norms.argmin())} is zero: the stability criterion assumes "
+                              "taut cables")
     if basis.shape[1] == 0:
         return np.zeros(0)
     scale = _moment_scale(anchors, rotation, forces)
