@@ -14,17 +14,16 @@ from cable_comanip_env import ConfigError
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import batched_env
 from cable_comanip_env.envs.batched_rewards import (
-    COMPONENT_PREFIX, REWARD_KEYS, TERM_VALUE_PREFIX, BatchedRewardEnv, batch_learner_terms, wrap_rewards)
+    COMPONENT_PREFIX, REWARD_KEYS, TERM_VALUE_PREFIX, BatchedRewardEnv, wrap_rewards)
 from cable_comanip_env.learning import hyperparams
 from cable_comanip_env.learning.learner_envs import make_parallel_env
-from cable_comanip_env.task.rewards import TERM_NAMES, learner_terms
 
 SCENARIO = "paper_regulation"
 N = 4
 SEED = 11
 GAMMA = 0.99
 STEPS = 160
-TOL = 1e-9
+TOL = 1e-12
 # 50 steps per episode; success tolerances near the start's errors, so is_success comes and goes.
 OVERRIDES = {"time_limit": 1.0, "success_position_tolerance": 0.35, "success_attitude_tolerance": 0.45}
 # Saturated pushes (master +x, slave -x, both up): an overspeed failure within an episode.
@@ -75,7 +74,7 @@ class Twins:
         self.singles = [make_parallel_env(scenario, overrides, spec, gamma) for _ in range(copies)]
         self.agents = self.env.possible_agents
         self.counts = dict(terminated=0, truncated=0, failures_and_ends_together=0, success=0, success_unpaid=0,
-                           band=0, rate=0, diverged=0)
+                           band=0, rate=0, diverged=0, held=0)
 
     def reset(self, seed=SEED):
         env = self.env
@@ -90,14 +89,25 @@ class Twins:
             for key in keys:
                 np.testing.assert_array_equal(infos[a][key], np.zeros(self.n))
 
-    def step(self, actions, label=""):
+    def step(self, actions, label="", hold=None):
+        """One step of both; `hold` (N,) bool: the batched env holds those copies, whose single envs
+        are not stepped (their rows must pay 0 and their memory must carry over)."""
         env, agents, counts = self.env, self.agents, self.counts
-        _, rewards, terminations, truncations, infos = env.step(actions)
+        _, rewards, terminations, truncations, infos = env.step(actions, hold=hold)
         ended = terminations[agents[0]] | truncations[agents[0]]
         counts["terminated"] += int(terminations[agents[0]].sum())
         counts["truncated"] += int(truncations[agents[0]].sum())
         counts["failures_and_ends_together"] += int(terminations[agents[0]].any() and truncations[agents[0]].any())
         for i, single in enumerate(self.singles):
+            if hold is not None and hold[i]:
+                counts["held"] += 1
+                for a in agents:
+                    assert rewards[a][i] == 0.0 and not terminations[a][i] and not truncations[a][i]
+                    for key in env.component_names:
+                        assert infos[a][COMPONENT_PREFIX + key][i] == 0.0, (label, i, a, key)
+                    for key in env.term_names:
+                        assert infos[a][TERM_VALUE_PREFIX + key][i] == 0.0, (label, i, a, key)
+                continue
             _, r, te, tr, info = single.step({a: actions[a][i] for a in agents})
             for a in agents:
                 where = f"{label}, copy {i}, {a}"
@@ -164,6 +174,47 @@ def test_every_copy_matches_the_single_env_wrapper_stack(name):
         assert counts["band"] > 0 and counts["rate"] > 0, counts
 
 
+@pytest.mark.parametrize("name", ["everything_individual", "weighted_terms_team", "ppo_default"])
+def test_held_copies_keep_their_memory(name):
+    """``step(hold=)`` as the vector views' NEXT_STEP autoreset uses it: a copy that ended is held on
+    the next step (plus random copies at random steps). A held copy pays 0 and its single env is not
+    stepped; every later step still equals the single env's, so no rule stepped on it (the previous
+    action, the potential, the paid bonus) and its memory was reset when its episode ended."""
+    twins = Twins(SPECS[name])
+    try:
+        twins.reset()
+        rng = np.random.default_rng(4)
+        just_ended = np.zeros(N, bool)
+        for step in range(STEPS):
+            hold = just_ended | (rng.random(N) < 0.15)
+            _, infos = twins.step(actions_at(rng, step), f"step {step}", hold=hold if hold.any() else None)
+            just_ended = np.asarray(infos["master"].get("_final_info", np.zeros(N, bool)), bool)
+    finally:
+        twins.close()
+    counts = twins.counts
+    assert counts["held"] > 20 and counts["terminated"] > 0 and counts["truncated"] > 0, counts
+
+
+def test_a_bad_hold_is_refused_and_changes_nothing():
+    spec = SPECS["everything_individual"]
+    env, twin = (wrap_rewards(batched_env(2, SCENARIO, **OVERRIDES), spec, GAMMA) for _ in range(2))
+    zero = {a: np.zeros((2, 3)) for a in env.possible_agents}
+    for e in (env, twin):
+        e.reset(seed=3)
+        e.step(zero)
+    for bad in (np.array([1, 0]), np.zeros(3, bool), [[True, False]]):
+        with pytest.raises(ValueError, match="hold must be a"):
+            env.step(zero, hold=bad)
+    pushed = {a: np.full((2, 3), 0.5) for a in env.possible_agents}
+    got, want = env.step(pushed), twin.step(pushed)
+    for agent in env.possible_agents:
+        np.testing.assert_array_equal(got[1][agent], want[1][agent])
+        for key, value in want[4][agent].items():
+            np.testing.assert_array_equal(got[4][agent][key], value, err_msg=key)
+    env.close()
+    twin.close()
+
+
 def test_no_rule_is_the_env_itself():
     counts = run_both({}, steps=60)
     assert counts["terminated"] > 0 and counts["truncated"] > 0
@@ -199,24 +250,6 @@ def test_a_diverging_copy(monkeypatch, tmp_path):
 def test_gamma_reaches_the_shaping():
     for gamma in (0.9, 1.0):
         run_both({"potential_shaping": {"scale": 1.0}}, steps=60, gamma=gamma)
-
-
-def test_the_batched_terms_are_the_single_learners():
-    rng = np.random.default_rng(3)
-    n = 7
-    actions, previous = rng.uniform(-1, 1, (n, 3)), rng.uniform(-1, 1, (n, 3))
-    has_previous = rng.random(n) < 0.5
-    tensions = rng.uniform(0.0, 10.0, n)
-    position, attitude, storage = rng.random(n), rng.random(n), rng.random(n)
-    band = (3.0, 6.0)
-    terms = batch_learner_terms(position, attitude, actions, previous, has_previous, tensions, band, storage)
-    assert tuple(terms) == TERM_NAMES
-    for i in range(n):
-        single = learner_terms(position[i], attitude[i], [actions[i].tolist()],
-                               [previous[i].tolist()] if has_previous[i] else None, [tensions[i]], [band], storage[i])
-        for name in TERM_NAMES:
-            assert terms[name][i] == single[name], (i, name)  # bit-equal: the same operations
-    assert (terms["tension_band"] > 0).any() and (terms["tension_band"] == 0).any()
 
 
 def test_the_interface_is_the_batched_envs():

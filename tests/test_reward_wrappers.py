@@ -19,7 +19,6 @@ from cable_comanip_env.envs.reward_wrappers import (
     AliveBonusRule,
     RewardGymWrapper,
     RewardParallelWrapper,
-    StepData,
     TerminationPenaltyRule,
     alive_bonus,
     potential_shaping,
@@ -27,6 +26,7 @@ from cable_comanip_env.envs.reward_wrappers import (
     termination_penalty,
     weighted_terms,
 )
+from cable_comanip_env.envs.reward_wrappers import one_copy_step
 from cable_comanip_env.envs.views import CentralizedView, MasterOnlyView, SlaveOnlyView
 from cable_comanip_env.task import rewards
 from cable_comanip_env.task.rewards import (
@@ -647,9 +647,11 @@ def test_no_termination_penalty_on_truncation():
     (True, False, "cable_broken", -7.0), (False, True, None, 0.0), (False, True, "cable_broken", 0.0),
     (True, False, None, 0.0), (False, False, None, 0.0)])
 def test_termination_penalty_rule(terminated, truncated, reason, expected):
-    learner = TerminationPenaltyRule(7.0).learner((0,))
-    step = StepData({"termination_reason": reason}, [[0.0, 0.0, 0.0]], [1.0], terminated, truncated)
-    assert learner.step(step).components == {"termination_penalty": expected}
+    rule = TerminationPenaltyRule(7.0)
+    data = one_copy_step([{"load_position_error": 0.1, "load_attitude_error": 0.2, "storage": 0.3, "is_success": False,
+                           "termination_reason": reason}], [terminated], rule)
+    contribution = rule.step(rule.memory(1, [(0,)]), data, np.ones(1, bool))
+    assert contribution.of(0, copy=0) == ({"termination_penalty": expected}, None)
 
 
 # ----------------------------------------------------------------------------- weights and bad input
@@ -743,11 +745,19 @@ def test_wrapped_parallel_env_forwards_the_env_api():
 
 
 def test_the_reward_module_is_the_only_reward_code():
-    """The wrappers import the task's term functions and weights instead of declaring their own."""
+    """The wrappers hold no rule of their own: they are the array rules of envs/reward_rules.py, which
+    import the task's kernel and weights instead of declaring their own."""
+    import cable_comanip_env.envs.reward_rules as rules
     import cable_comanip_env.envs.reward_wrappers as wrappers
+    from cable_comanip_env.task import kernels
 
-    assert wrappers.learner_terms is rewards.learner_terms
-    assert wrappers.weighted_components is rewards.weighted_components
-    assert wrappers.RewardWeights is RewardWeights
-    for name in ("TERMS", "RewardTermWeights", "effort", "action_rate", "tension_band"):
-        assert not hasattr(wrappers, name), name
+    assert rules.learner_terms_kernel is kernels.learner_terms
+    assert rules.weighted_components is rewards.weighted_components
+    assert rules.RewardWeights is RewardWeights
+    for name in ("AliveBonusRule", "PotentialShapingRule", "SuccessBonusRule", "TerminationPenaltyRule",
+                 "WeightedTermsRule", "RewardRule", "resolve_weights"):
+        assert getattr(wrappers, name) is getattr(rules, name), name
+    for module in (rules, wrappers):
+        for name in ("RewardTermWeights", "effort", "action_rate", "tension_band", "learner_terms", "Learner",
+                     "StepData"):
+            assert not hasattr(module, name), (module.__name__, name)

@@ -13,12 +13,12 @@ spec, the same spec ``cable-comanip train`` reads (``configs/hyperparams/ppo.yam
 Copy ``i`` of the result pays the reward of
 ``learning.learner_envs.make_parallel_env(scenario, overrides, reward, gamma)`` (the parallel env
 under the wrapper stack) reset with seed ``s + i`` and then reset without a seed after each
-episode: the rules are the wrappers' own (:class:`~.reward_wrappers.WeightedTermsRule`,
-:class:`~.reward_wrappers.PotentialShapingRule`, ...; their validation, defaults and constants),
-applied in the order of :data:`REWARD_KEYS`, each agent a learner, on (N,) arrays instead of
-floats, with the same operations in the same order (so the rewards differ from the single env's
-only as far as the batched env's infos do; a test checks every copy's reward, components and
-term values against the single env to 1e-9).
+episode: the rule objects are the wrappers' own (:mod:`~cable_comanip_env.envs.reward_rules`, the
+one implementation: their validation, defaults and arithmetic), applied in the order of
+:data:`REWARD_KEYS`, each agent a payee, on the batch's (N, agents) arrays where the wrappers
+give them one copy (so the rewards differ from the single env's only as far as the batched env's
+infos do; a test checks every copy's reward, components and term values against the single env
+to 1e-12).
 
 Spec
 ----
@@ -30,15 +30,21 @@ learner's discount; ``alive_bonus``: ``bonus``; ``success_bonus``: ``bonus``, ``
 or a bad value, raises :class:`~cable_comanip_env.core.validation.ConfigError` (a ``ValueError``)
 naming it; nothing is built then and the env is untouched.
 
-Per-copy state and autoreset
-----------------------------
-Each rule keeps its state per copy and agent: the previous clipped action (``action_rate``),
+Per-copy memory, autoreset and held copies
+------------------------------------------
+Each rule keeps its memory per copy and agent: the previous clipped action (``action_rate``),
 the potential Phi(s) (``potential_shaping``), whether the success bonus was paid (``once``).
-On the step where copy ``i`` ends (Gymnasium ``SAME_STEP`` autoreset: ``infos[agent]["_final_info"]``
-is True in row ``i``) the rules read row ``i`` of ``infos[agent]["final_info"]`` (the old
-episode's last infos, e.g. its ``storage`` for the shaping term and its ``termination_code``
-for a failure), then start the new episode of row ``i`` from the step's own infos (the reset
-infos): Phi from the new episode's first ``storage``, no previous action, bonus not paid.
+On the step where copy ``i`` ends (the batched env's ``SAME_STEP`` autoreset:
+``infos[agent]["_final_info"]`` is True in row ``i``) the rules read row ``i`` of
+``infos[agent]["final_info"]`` (the old episode's last infos, e.g. its ``storage`` for the shaping
+term and its ``termination_code`` for a failure), then start the new episode of row ``i`` from the
+step's own infos (the reset infos): Phi from the new episode's first ``storage``, no previous
+action, bonus not paid.
+
+``step(actions, hold=)`` holds copies as the batched env does (the vector views' ``NEXT_STEP``
+autoreset holds the copies reset on the step before): a held copy does not advance, so the rules
+do not step on it (its memory, already that of its new episode, is kept) and its reward and every
+``reward_component_<name>`` and ``reward_term_value_<name>`` are 0 (as at a reset).
 
 Infos written (numeric, one (N,) float64 array per key, new dicts: the inner env's are untouched)
 ------------------------------------------------------------------------------------------------
@@ -68,7 +74,7 @@ from __future__ import annotations
 
 import difflib
 import inspect
-from typing import Any, Callable, Dict, List, Mapping, NamedTuple, Optional, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -76,23 +82,16 @@ from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.validation import ConfigError, quote
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import FINAL_INFO, BatchedCableEnv
-from cable_comanip_env.envs.reward_wrappers import (
-    REWARD_KEYS, AliveBonusRule, Contribution, PotentialShapingRule, RewardRule, SuccessBonusRule,
-    TerminationPenaltyRule, WeightedTermsRule, resolve_weights)
-from cable_comanip_env.task.kernels import learner_terms as learner_terms_kernel
-from cable_comanip_env.task.rewards import TERM_NAMES, TERMS, Band, weighted_components
+from cable_comanip_env.envs.reward_rules import (
+    ENV_COMPONENT, AliveBonusRule, Arrays, PotentialShapingRule, RewardRule, StepArrays, SuccessBonusRule,
+    TerminationPenaltyRule, WeightedTermsRule, add_contribution, cable_indices, component_names, resolve_weights)
+from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS
 
 #: Prefixes of the info keys written by the wrapper.
 COMPONENT_PREFIX, TERM_VALUE_PREFIX = "reward_component_", "reward_term_value_"
-#: The component of the inner env's reward when no rule replaces it (the wrappers' name).
-ENV_COMPONENT = "env"
 #: The info keys the rules read.
 _READ_KEYS = ("load_position_error", "load_attitude_error", "storage", "cable_tension", "is_success",
               "termination_code")
-
-#: Name -> (N,) array. Typed Any: the wrappers' Contribution and task.rewards' functions are
-#: typed for floats and compute the same on arrays.
-Arrays = Dict[str, Any]
 
 
 # ---------------------------------------------------------------------------------------- spec
@@ -166,182 +165,6 @@ def _bind(name: str, arguments: Mapping[str, Any]) -> Dict[str, Any]:
     return dict(bound.arguments)
 
 
-# ---------------------------------------------------------------------------------------- vectorised terms
-def batch_learner_terms(position_error: np.ndarray, attitude_error: np.ndarray, actions: np.ndarray,
-                        previous: np.ndarray, has_previous: np.ndarray, tensions: np.ndarray, band: Band,
-                        storage: np.ndarray) -> Arrays:
-    """:func:`~cable_comanip_env.task.rewards.learner_terms` of N one-robot learners (one agent of N copies).
-
-    The same compiled function (``task.kernels.learner_terms``) as the single env's wrappers, so
-    the terms are bit-equal to theirs on equal inputs.
-
-    Args:
-        position_error: e_p (N,) [m]. attitude_error: e_R (N,) [rad]. storage: V (N,) [J].
-        actions: the clipped normalised actions (N, 3) [-]; previous: those of the step before
-            (N, 3), used where `has_previous` (N,) is True (elsewhere ``action_rate`` is 0).
-        tensions: the learner's cable tensions (N,) [N]; band: its ``(t_low, t_high)`` [N].
-
-    Returns:
-        The terms of :data:`~cable_comanip_env.task.rewards.TERM_NAMES`, (N,) arrays each.
-    """
-    low, high = band
-    before = np.where(np.asarray(has_previous, dtype=bool)[:, None], previous, np.nan)
-    values = learner_terms_kernel(np.ascontiguousarray(position_error, dtype=np.float64),
-                                  np.ascontiguousarray(attitude_error, dtype=np.float64),
-                                  np.ascontiguousarray(storage, dtype=np.float64),
-                                  np.ascontiguousarray(actions, dtype=np.float64)[:, None],
-                                  np.ascontiguousarray(before, dtype=np.float64)[:, None],
-                                  np.ascontiguousarray(tensions, dtype=np.float64)[:, None],
-                                  np.array([low], dtype=np.float64), np.array([high], dtype=np.float64))
-    return {name: values[:, k].copy() for k, name in enumerate(TERM_NAMES)}
-
-
-# ---------------------------------------------------------------------------------------- batched rules
-class _StepArrays(NamedTuple):
-    """What the rules see at one step, per agent (agent order): the infos of the state after the
-    step (the old episode's final infos in the rows that ended), the clipped actions (N, 3) and
-    the flags (N,)."""
-
-    infos: List[Arrays]
-    actions: List[np.ndarray]
-    terminated: List[np.ndarray]
-    truncated: List[np.ndarray]
-
-
-class _BatchedRule:
-    """A wrappers' rule on N copies: per-copy state for every agent, contributions as (N,) arrays."""
-
-    #: The component names the rule writes, in its order.
-    names: Tuple[str, ...] = ()
-    #: The term value names (``weighted_terms`` only).
-    term_names: Tuple[str, ...] = ()
-
-    def __init__(self, rule: RewardRule, agents: int, copies: int):
-        self.rule = rule
-        self.replaces = rule.replaces
-
-    def start(self, rows: np.ndarray, infos: List[Arrays]) -> None:
-        """Start the episodes of the copies where `rows` (N,) is True from their reset infos."""
-
-    def step(self, data: _StepArrays) -> List[Contribution]:
-        """Every agent's contribution (components and term values as (N,) arrays)."""
-        raise NotImplementedError
-
-
-class _BatchedTerms(_BatchedRule):
-    """:class:`~.reward_wrappers.WeightedTermsRule`: ``-w * term``, team mode by its ``team_contribution``."""
-
-    names = tuple(term.weight for term in TERMS)
-    term_names = TERM_NAMES
-
-    def __init__(self, rule: RewardRule, agents: int, copies: int):
-        super().__init__(rule, agents, copies)
-        assert isinstance(rule, WeightedTermsRule)
-        self.terms_rule = rule
-        self.previous = np.zeros((agents, copies, 3))
-        self.has_previous = np.zeros((agents, copies), bool)
-
-    def start(self, rows, infos):
-        self.has_previous[:, rows] = False
-
-    def step(self, data):
-        rule = self.terms_rule
-        contributions = []
-        for k, info in enumerate(data.infos):
-            terms = batch_learner_terms(info["load_position_error"], info["load_attitude_error"], data.actions[k],
-                                        self.previous[k], self.has_previous[k], info["cable_tension"],
-                                        rule.bands[k], info["storage"])
-            contributions.append(Contribution(weighted_components(terms, rule.weights), terms))
-        if rule.team:
-            contributions = [rule.team_contribution(contributions)] * len(contributions)
-        self.previous = np.stack(data.actions)
-        self.has_previous[:] = True
-        return contributions
-
-
-class _BatchedShaping(_BatchedRule):
-    """:class:`~.reward_wrappers.PotentialShapingRule`: ``gamma Phi(s') - Phi(s)``, ``Phi = -scale V``,
-    ``Phi(s') = 0`` on termination."""
-
-    names = ("shaping",)
-
-    def __init__(self, rule: RewardRule, agents: int, copies: int):
-        super().__init__(rule, agents, copies)
-        assert isinstance(rule, PotentialShapingRule)
-        self.shaping_rule = rule
-        self.phi = np.zeros((agents, copies))
-
-    def potential(self, storage: np.ndarray) -> np.ndarray:
-        """:meth:`PotentialShapingRule.potential` of (N,) storages V [J]."""
-        return -self.shaping_rule.scale * storage
-
-    def start(self, rows, infos):
-        for k, info in enumerate(infos):
-            self.phi[k, rows] = self.potential(info["storage"][rows])
-
-    def step(self, data):
-        contributions = []
-        for k, info in enumerate(data.infos):
-            phi_next = np.where(data.terminated[k], 0.0, self.potential(info["storage"]))
-            shaping: Any = self.shaping_rule.gamma * phi_next - self.phi[k]
-            contributions.append(Contribution({"shaping": shaping}))
-            self.phi[k] = phi_next
-        return contributions
-
-
-class _BatchedSuccess(_BatchedRule):
-    """:class:`~.reward_wrappers.SuccessBonusRule`: ``bonus`` where ``is_success`` (``once``: the first time)."""
-
-    names = ("success_bonus",)
-
-    def __init__(self, rule: RewardRule, agents: int, copies: int):
-        super().__init__(rule, agents, copies)
-        assert isinstance(rule, SuccessBonusRule)
-        self.bonus_rule = rule
-        self.paid = np.zeros((agents, copies), bool)
-
-    def start(self, rows, infos):
-        self.paid[:, rows] = False
-
-    def step(self, data):
-        rule = self.bonus_rule
-        contributions = []
-        for k, info in enumerate(data.infos):
-            earned = info["is_success"].astype(bool)
-            if rule.once:
-                earned &= ~self.paid[k]
-            self.paid[k] |= earned
-            bonus: Any = np.where(earned, rule.bonus, 0.0)
-            contributions.append(Contribution({"success_bonus": bonus}))
-        return contributions
-
-
-class _BatchedFailure(_BatchedRule):
-    """The wrappers' failure rules (:class:`~.reward_wrappers.AliveBonusRule`,
-    :class:`~.reward_wrappers.TerminationPenaltyRule`): ``on_failure`` on a terminated step with a
-    termination reason (``termination_code != 0``), ``otherwise`` elsewhere."""
-
-    def __init__(self, rule: RewardRule, agents: int, copies: int):
-        super().__init__(rule, agents, copies)
-        assert isinstance(rule, (AliveBonusRule, TerminationPenaltyRule))
-        self.failure_rule = rule
-        self.names = (rule.component,)
-
-    def step(self, data):
-        rule = self.failure_rule
-        contributions = []
-        for info, terminated in zip(data.infos, data.terminated):
-            value: Any = np.where(terminated & (info["termination_code"] != 0), rule.on_failure, rule.otherwise)
-            contributions.append(Contribution({rule.component: value}))
-        return contributions
-
-
-_BATCHED: Dict[str, Callable[[RewardRule, int, int], _BatchedRule]] = {
-    "weighted_terms": _BatchedTerms, "potential_shaping": _BatchedShaping, "alive_bonus": _BatchedFailure,
-    "success_bonus": _BatchedSuccess, "termination_penalty": _BatchedFailure,
-}
-
-
 # ---------------------------------------------------------------------------------------- the wrapper
 def wrap_rewards(env: BatchedCableEnv, reward: Optional[Mapping[str, Mapping[str, Any]]],
                  gamma: float) -> "BatchedRewardEnv":
@@ -380,66 +203,61 @@ class BatchedRewardEnv:
                             f"{type(env).__name__}; give every rule in one reward spec")
         parsed = parse_spec(env.config, reward, gamma)
         self.env = env
-        agents, copies = len(env.possible_agents), env.num_envs
-        self._rules = [_BATCHED[name](rule, agents, copies) for name, rule in parsed]
+        self._rules: List[RewardRule] = [rule for _, rule in parsed]
+        # Each agent a payee of its own robot and cable.
+        cables = [cable_indices(env.config, (agent,)) for agent in env.possible_agents]
+        self._memories: List[Arrays] = [rule.memory(env.num_envs, cables) for rule in self._rules]
         self.rules: Tuple[str, ...] = tuple(name for name, _ in parsed)
-        names: List[str] = []
-        for batched in self._rules:
-            if batched.replaces:
-                names = []
-            elif not names:
-                names = [ENV_COMPONENT]
-            names += [name for name in batched.names if name not in names]
-        self.component_names: Tuple[str, ...] = tuple(names) if self._rules else ()
+        self.component_names: Tuple[str, ...] = component_names(self._rules)
         self.term_names: Tuple[str, ...] = next((r.term_names for r in self._rules if r.term_names), ())
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: Any = None, options: Optional[dict] = None):
         """The wrapped env's :meth:`~BatchedCableEnv.reset`; every rule starts every copy's episode."""
         observations, infos = self.env.reset(seed=seed, options=options)
-        rows = np.ones(self.env.num_envs, bool)
-        per_agent = [infos[agent] for agent in self.env.possible_agents]
-        for rule in self._rules:
-            rule.start(rows, per_agent)
+        self._start(np.ones(self.env.num_envs, bool), infos)
         zero = np.zeros(self.env.num_envs)
         keys = self._keys()
         return observations, {agent: {**info, **{key: zero.copy() for key in keys}} for agent, info in infos.items()}
 
-    def step(self, actions: Mapping[str, Any]):
+    def step(self, actions: Mapping[str, Any], hold: Optional[np.ndarray] = None):
         """The wrapped env's :meth:`~BatchedCableEnv.step` with the shaped rewards and their components.
 
+        Args:
+            actions: ``{agent: (N, 3)}``, as the wrapped env's.
+            hold: optional (N,) bool, the copies that do not advance (as the wrapped env's; the
+                rules do not step on them, and their rewards and reward infos are 0).
+
         Raises:
-            ValueError, RuntimeError: as the wrapped env's (bad actions, no reset); nothing changes.
+            ValueError, RuntimeError: as the wrapped env's (bad actions or `hold`, no reset);
+                nothing changes.
         """
-        observations, rewards, terminations, truncations, infos = self.env.step(actions)
+        observations, rewards, terminations, truncations, infos = self.env.step(actions, hold=hold)
         if not self._rules:
             return observations, rewards, terminations, truncations, infos
-        agents = self.env.possible_agents
+        agents, n = self.env.possible_agents, self.env.num_envs
+        active = np.ones(n, bool) if hold is None else ~np.asarray(hold, bool)  # the wrapped env checked it
         ended = infos[agents[0]].get("_" + FINAL_INFO)
-        ended = np.zeros(self.env.num_envs, bool) if ended is None else np.asarray(ended, bool)
-        data = _StepArrays([self._step_infos(infos[a], ended) for a in agents],
-                           [np.clip(np.asarray(actions[a], np.float64), -1.0, 1.0) for a in agents],
-                           [np.asarray(terminations[a], bool) for a in agents],
-                           [np.asarray(truncations[a], bool) for a in agents])
-        components: List[Arrays] = [{} if self._rules[0].replaces else {ENV_COMPONENT: np.array(rewards[a], np.float64)}
-                                    for a in agents]
-        term_values: List[Arrays] = [{} for _ in agents]
-        for rule in self._rules:
-            for k, contribution in enumerate(rule.step(data)):
-                if rule.replaces:
-                    components[k] = {}
-                for name, value in contribution.components.items():  # as reward_wrappers.apply_contribution
-                    components[k][name] = components[k].get(name, 0.0) + value
-                if contribution.term_values is not None:
-                    term_values[k] = dict(contribution.term_values)
+        ended = np.zeros(n, bool) if ended is None else np.asarray(ended, bool)
+        data = self._step_arrays(actions, terminations, infos, ended)
+        components: List[Dict[str, Any]] = [{ENV_COMPONENT: np.array(rewards[a], np.float64)} for a in agents]
+        term_values: List[Dict[str, Any]] = [{} for _ in agents]
+        for rule, memory in zip(self._rules, self._memories):
+            contribution = rule.step(memory, data, active)
+            for k in range(len(agents)):
+                contributed, terms = contribution.of(k)
+                components[k] = add_contribution(components[k], contributed, rule.replaces)
+                if terms is not None:
+                    term_values[k] = terms
         if ended.any():
-            for rule in self._rules:
-                rule.start(ended, [infos[a] for a in agents])
+            self._start(ended, infos)
         out_rewards, out_infos = {}, {}
         for k, agent in enumerate(agents):
-            out_rewards[agent] = sum(components[k].values())  # the wrappers' sum, in the same order
-            written = {COMPONENT_PREFIX + name: value for name, value in components[k].items()}
-            written.update({TERM_VALUE_PREFIX + name: np.array(value) for name, value in term_values[k].items()})
+            written = {COMPONENT_PREFIX + name: np.where(active, value, 0.0) for name, value in components[k].items()}
+            written.update({TERM_VALUE_PREFIX + name: np.where(active, value, 0.0)
+                            for name, value in term_values[k].items()})
+            # The sum of the components, in their order (the wrappers' sum).
+            out_rewards[agent] = sum(written[COMPONENT_PREFIX + name] for name in components[k])
             info = {**infos[agent], **written}
             final = infos[agent].get(FINAL_INFO)
             if final is not None:
@@ -483,8 +301,32 @@ class BatchedRewardEnv:
         return ([COMPONENT_PREFIX + name for name in self.component_names]
                 + [TERM_VALUE_PREFIX + name for name in self.term_names])
 
+    def _start(self, rows: np.ndarray, infos: Mapping[str, Mapping[str, Any]]) -> None:
+        """Every rule starts the episodes of the copies `rows` from the (reset) `infos`."""
+        storage = np.stack([np.asarray(infos[a]["storage"], np.float64) for a in self.env.possible_agents], axis=1)
+        for rule, memory in zip(self._rules, self._memories):
+            rule.start(memory, rows, storage)
+
+    def _step_arrays(self, actions: Mapping[str, Any], terminations: Mapping[str, np.ndarray],
+                     infos: Mapping[str, Mapping[str, Any]], ended: np.ndarray) -> StepArrays:
+        """The rules' (N, agents) arrays of a step: the step's infos, with the old episode's final
+        infos in the rows that ended, the clipped actions and the flags."""
+        agents = self.env.possible_agents
+        read = [self._read(infos[a], ended) for a in agents]
+
+        def column(key: str, dtype: Any = np.float64) -> np.ndarray:
+            return np.stack([np.asarray(values[key], dtype) for values in read], axis=1)
+
+        terminated = np.stack([np.asarray(terminations[a], bool) for a in agents], axis=1)
+        uses = any(rule.uses_actions for rule in self._rules)
+        clipped = np.stack([np.clip(np.asarray(actions[a], np.float64), -1.0, 1.0) for a in agents],
+                           axis=1)[:, :, None] if uses else None
+        return StepArrays(column("load_position_error"), column("load_attitude_error"), column("storage"),
+                          column("is_success", bool), terminated, terminated & (column("termination_code") != 0),
+                          clipped, column("cable_tension")[:, :, None] if uses else None)
+
     @staticmethod
-    def _step_infos(info: Mapping[str, Any], ended: np.ndarray) -> Arrays:
+    def _read(info: Mapping[str, Any], ended: np.ndarray) -> Arrays:
         """The infos the rules read: the step's, with the old episode's final infos in the rows that ended."""
         final = info.get(FINAL_INFO)
         if final is None or not ended.any():
@@ -492,5 +334,4 @@ class BatchedRewardEnv:
         return {key: np.where(ended, final[key], info[key]) for key in _READ_KEYS}
 
 
-__all__ = ["BatchedRewardEnv", "COMPONENT_PREFIX", "REWARD_KEYS", "TERM_VALUE_PREFIX", "batch_learner_terms",
-           "parse_spec", "wrap_rewards"]
+__all__ = ["BatchedRewardEnv", "COMPONENT_PREFIX", "REWARD_KEYS", "TERM_VALUE_PREFIX", "parse_spec", "wrap_rewards"]

@@ -31,8 +31,8 @@ storage function of eq. (18) [J].
   to ``t_low = 0.5`` (taut) and ``t_high = 0.5 * cables.<agent>.breaking_tension`` per cable,
 * ``storage`` = V [J] (>= 0 up to rounding near the target).
 
-These are the terms of the task's reward, computed by the functions of
-:mod:`cable_comanip_env.task.rewards`, and the weights are the scenario's
+These are the terms of the task's reward, computed by its kernel
+(:func:`cable_comanip_env.task.kernels.learner_terms`, as the env's own reward), and the weights are the scenario's
 :class:`~cable_comanip_env.core.reward_weights.RewardWeights`: they default to
 the env's ``reward:`` section (``position``, ``attitude``, ``effort``, ``action_rate``,
 ``tension_band``, ``storage``, ``mode``, ``tension_band_limits``), so ``weighted_terms(env)``
@@ -90,252 +90,60 @@ The two env kinds
   ``mode`` is ignored. ``gymnasium.Wrapper`` does not forward attributes: use
   ``env.unwrapped.config`` or ``env.get_wrapper_attr(...)``.
 
-All of the per-step logic lives in the :class:`RewardRule` classes, which see only a
-:class:`StepData` (info, clipped actions (k, 3), tensions (k,), terminated, truncated); the two
-wrapper classes only translate each API into :class:`StepData`.
+The rules themselves (parameters, validation, per-step arithmetic) are those of
+:mod:`cable_comanip_env.envs.reward_rules`, the one implementation, which the batched env's
+:mod:`~cable_comanip_env.envs.batched_rewards` calls on its copies too; the two wrapper classes
+here only translate each API's infos into the rules' one-copy :class:`StepArrays` and write the
+contributions back into the infos.
 """
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Union
 
 import gymnasium
 import numpy as np
 import pettingzoo
 from pettingzoo.utils import BaseParallelWrapper
 
-from cable_comanip_env.envs.client_options import require_readable_infos
 from cable_comanip_env.core.params import EnvConfig
-from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
-from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, quote
-from cable_comanip_env.task.rewards import Actions, Band, cable_bands, learner_terms, weighted_components
+from cable_comanip_env.core.reward_weights import RewardWeights
+from cable_comanip_env.envs.client_options import require_readable_infos
+from cable_comanip_env.envs.reward_rules import (
+    ENV_COMPONENT, AliveBonusRule, Arrays, Contribution, PotentialShapingRule, RewardRule, StepArrays,
+    SuccessBonusRule, TerminationPenaltyRule, WeightedTermsRule, add_contribution, cable_indices, resolve_weights)
+
+#: The one copy of a wrapper's step: it always advances.
+_ONE_COPY = np.ones(1, bool)
 
 
-# ---------------------------------------------------------------------------------------- weights
-def resolve_weights(config: EnvConfig, weights: Union[None, Mapping[str, Any], RewardWeights] = None,
-                    **keyword_weights: Any) -> RewardWeights:
-    """The weights of :func:`weighted_terms`: ``config.reward``, then `weights`, then keywords.
+# ---------------------------------------------------------------------------------------- one copy
+def one_copy_step(infos: Sequence[Mapping[str, Any]], terminated: Sequence[Any], rule: RewardRule,
+                  actions: Optional[Sequence[Any]] = None, tensions: Optional[Sequence[Any]] = None) -> StepArrays:
+    """The rules' :class:`StepArrays` of one copy from each payee's readable info and flag.
 
     Args:
-        config: the env's config; its ``reward`` section gives the defaults.
-        weights: a mapping (e.g. a YAML ``reward:`` section) of :class:`RewardWeights` fields,
-            or a :class:`RewardWeights` (which then replaces the config's).
-        **keyword_weights: field values; they win over `weights`.
-
-    Raises:
-        ConfigError: an unknown key (with a close-match hint) or an invalid value.
+        infos, terminated: per payee, its info (the state after the step) and ``terminated``.
+        rule: the rule that reads them (actions and tensions are packed only if it uses them).
+        actions: per payee, its action (k robots, 3 each, any shape of 3k numbers), clipped here
+            to [-1, 1] as the env clips it. tensions: per payee, its k cable tensions [N].
     """
-    base = config.reward
-    if isinstance(weights, RewardWeights):
-        base, weights = weights, {}
-    elif weights is None:
-        weights = {}
-    elif not isinstance(weights, Mapping):
-        raise ConfigError(f"weights must be a mapping or RewardWeights, got {type(weights).__name__}")
-    return base.replace(**{**weights, **keyword_weights})
+    def row(key: str, dtype: Any = np.float64) -> np.ndarray:
+        return np.array([[info[key] for info in infos]], dtype=dtype)
+
+    done = np.array([[bool(flag) for flag in terminated]])
+    packed_actions = packed_tensions = None
+    if rule.uses_actions:
+        assert actions is not None and tensions is not None
+        packed_tensions = np.array([np.asarray(t, dtype=np.float64).reshape(-1) for t in tensions])[None]
+        robots = packed_tensions.shape[2]
+        packed_actions = np.clip(np.array([np.asarray(a, dtype=np.float64).reshape(robots, 3) for a in actions]),
+                                 -1.0, 1.0)[None]
+    failed = done & np.array([[info.get("termination_reason") is not None for info in infos]])
+    return StepArrays(row("load_position_error"), row("load_attitude_error"), row("storage"), row("is_success", bool),
+                      done, failed, packed_actions, packed_tensions)
 
 
-def clip_actions(action: Any, robots: int) -> List[List[float]]:
-    """An action as ``robots`` lists of 3 floats, clipped to [-1, 1] as the env does."""
-    return np.clip(np.asarray(action, dtype=np.float64).reshape(robots, 3), -1.0, 1.0).tolist()
-
-
-# ---------------------------------------------------------------------------------------- rules
-class StepData(NamedTuple):
-    """What a learner's reward depends on at one step.
-
-    Attributes:
-        info: the learner's info (metrics of the state after the step).
-        actions: the learner's clipped actions, shape (k, 3) (None for rules that do not use them).
-        tensions: the tensions of the learner's cables, shape (k,) [N] (as ``actions``).
-        terminated, truncated: the learner's end-of-episode flags.
-    """
-
-    info: Mapping[str, Any]
-    actions: Optional[Actions]
-    tensions: Optional[Sequence[float]]
-    terminated: bool
-    truncated: bool
-
-
-class Contribution(NamedTuple):
-    """A rule's output for one learner and step: signed components, optional unweighted terms."""
-
-    components: Dict[str, float]
-    term_values: Optional[Dict[str, float]] = None
-
-
-class RewardRule:
-    """One reward transformation, independent of the env API.
-
-    A rule owns the state of each learner (created by :meth:`learner` with the learner's cable
-    indices, 0 = master, 1 = slave). ``replaces``: the rule discards the incoming reward.
-    ``team``: in a parallel env, each agent gets the mean over agents of the contributions.
-    """
-
-    replaces = False
-    team = False
-    #: Whether :meth:`Learner.step` reads ``StepData.actions`` and ``tensions`` (else they are
-    #: None: clipping and packing them costs more than the rest of a cheap rule).
-    uses_actions = False
-
-    def learner(self, cables: Tuple[int, ...]) -> "Learner":
-        raise NotImplementedError
-
-    def team_contribution(self, contributions: Sequence["Contribution"]) -> "Contribution":
-        """What every agent of a team gets (``team`` rules only): by default the mean of each
-        component and term value over the agents' contributions."""
-        return team_mean(contributions)
-
-
-class Learner:
-    """Per-learner state of a rule."""
-
-    def reset(self, info: Mapping[str, Any]) -> None:
-        """Start an episode from its reset info."""
-
-    def step(self, step: StepData) -> Contribution:
-        raise NotImplementedError
-
-
-class WeightedTermsRule(RewardRule):
-    """:func:`weighted_terms`: the reward is ``-sum(w * term)`` over the terms of the task's reward."""
-
-    replaces = True
-    uses_actions = True
-
-    def __init__(self, config: EnvConfig, weights: RewardWeights):
-        self.config = config
-        self.weights = weights
-        self.team = weights.mode is RewardMode.TEAM
-        # Fails at construction, not at the first step, if the band does not fit a cable.
-        self.bands: List[Band] = cable_bands(config, weights)
-
-    def learner(self, cables: Tuple[int, ...]) -> "Learner":
-        return _TermsLearner(self.weights, [self.bands[i] for i in cables])
-
-    def team_contribution(self, contributions: Sequence[Contribution]) -> Contribution:
-        """The team's: the mean over agents of each term, weighted (as the env's team reward)."""
-        terms = _mean([c.term_values for c in contributions if c.term_values is not None])
-        return Contribution(weighted_components(terms, self.weights), terms)
-
-
-class _TermsLearner(Learner):
-    def __init__(self, weights: RewardWeights, bands: List[Band]):
-        self.weights, self.bands = weights, bands
-        self.previous: Optional[Actions] = None
-
-    def reset(self, info):
-        self.previous = None
-
-    def step(self, step):
-        info, actions = step.info, step.actions
-        terms = learner_terms(float(info["load_position_error"]), float(info["load_attitude_error"]), actions,
-                              self.previous, step.tensions, self.bands, float(info["storage"]))
-        self.previous = actions  # a new list every step (clip_actions), so no copy is needed
-        return Contribution(weighted_components(terms, self.weights), terms)
-
-
-class PotentialShapingRule(RewardRule):
-    """:func:`potential_shaping`: adds ``F = gamma Phi(s') - Phi(s)``, ``Phi = -scale V``."""
-
-    def __init__(self, gamma: float, scale: float):
-        gamma = _finite("potential_shaping.gamma", gamma)
-        if not 0.0 < gamma <= 1.0:
-            raise ConfigError(f"potential_shaping.gamma={gamma} must be in (0, 1] (the learner's discount)")
-        self.gamma = gamma
-        self.scale = _non_negative("potential_shaping.scale", scale)
-
-    def potential(self, info: Mapping[str, Any]) -> float:
-        """``Phi(s) = -scale V(s)`` [J * scale]."""
-        return -self.scale * float(info["storage"])
-
-    def learner(self, cables):
-        return _ShapingLearner(self)
-
-
-class _ShapingLearner(Learner):
-    def __init__(self, rule: PotentialShapingRule):
-        self.rule = rule
-        self.phi = 0.0
-
-    def reset(self, info):
-        self.phi = self.rule.potential(info)
-
-    def step(self, step):
-        phi_next = 0.0 if step.terminated else self.rule.potential(step.info)
-        shaping = self.rule.gamma * phi_next - self.phi
-        self.phi = phi_next
-        return Contribution({"shaping": shaping})
-
-
-class SuccessBonusRule(RewardRule):
-    """:func:`success_bonus`: adds ``bonus`` on steps with ``info["is_success"]``."""
-
-    def __init__(self, bonus: float, once: bool):
-        self.bonus = _non_negative("success_bonus.bonus", bonus)
-        if not isinstance(once, bool):
-            raise ConfigError(f"success_bonus.once={once!r} must be True or False")
-        self.once = once
-
-    def learner(self, cables):
-        return _BonusLearner(self)
-
-
-class _BonusLearner(Learner):
-    def __init__(self, rule: SuccessBonusRule):
-        self.rule = rule
-        self.paid = False
-
-    def reset(self, info):
-        self.paid = False
-
-    def step(self, step):
-        earned = bool(step.info["is_success"]) and not (self.rule.once and self.paid)
-        self.paid = self.paid or earned
-        return Contribution({"success_bonus": self.rule.bonus if earned else 0.0})
-
-
-def failed(step: StepData) -> bool:
-    """The step ended the episode with a failure (terminated, with a termination reason)."""
-    return step.terminated and step.info.get("termination_reason") is not None
-
-
-class _FailureRule(RewardRule, Learner):
-    """A stateless rule paying one value on a failing step and another on every other step
-    (it is its own learner)."""
-
-    component = ""
-    on_failure = 0.0
-    otherwise = 0.0
-
-    def learner(self, cables):
-        return self
-
-    def step(self, step):
-        return Contribution({self.component: self.on_failure if failed(step) else self.otherwise})
-
-
-class AliveBonusRule(_FailureRule):
-    """:func:`alive_bonus`: adds ``bonus`` on every step that does not end in a failure."""
-
-    component = "alive_bonus"
-
-    def __init__(self, bonus: float):
-        self.bonus = self.otherwise = _non_negative("alive_bonus.bonus", bonus)
-
-
-class TerminationPenaltyRule(_FailureRule):
-    """:func:`termination_penalty`: adds ``-penalty`` on a failure's terminating step."""
-
-    component = "termination_penalty"
-
-    def __init__(self, penalty: float):
-        self.penalty = _non_negative("termination_penalty.penalty", penalty)
-        self.on_failure = -self.penalty
-
-
-# ---------------------------------------------------------------------------------------- combining
 def incoming_components(reward: float, info: Mapping[str, Any]) -> Dict[str, float]:
     """The components of the incoming reward: the info's, or ``{"env": reward}``.
 
@@ -344,7 +152,7 @@ def incoming_components(reward: float, info: Mapping[str, Any]) -> Dict[str, flo
     """
     components = info.get("reward_components")
     if components is None:
-        return {"env": float(reward)}
+        return {ENV_COMPONENT: float(reward)}
     components = dict(components)
     residual = float(reward) - sum(components.values())
     if residual != 0.0:
@@ -352,28 +160,17 @@ def incoming_components(reward: float, info: Mapping[str, Any]) -> Dict[str, flo
     return components
 
 
-def apply_contribution(reward: float, info: Mapping[str, Any], contribution: Contribution,
-                       replaces: bool) -> Tuple[float, Dict[str, Any]]:
-    """The new reward and a new info holding ``reward_components`` (and ``reward_term_values``)."""
-    components = {} if replaces else incoming_components(reward, info)
-    for name, value in contribution.components.items():
-        components[name] = components.get(name, 0.0) + value
+def apply_contribution(reward: float, info: Mapping[str, Any], contribution: Contribution, payee: int,
+                       rule: RewardRule) -> Tuple[float, Dict[str, Any]]:
+    """The new reward of one payee of a one-copy step and a new info holding its ``reward_components``
+    (and ``reward_term_values``)."""
+    components, term_values = contribution.of(payee, copy=0)
+    components = add_contribution(incoming_components(reward, info), components, rule.replaces)
     info = dict(info)
     info["reward_components"] = components
-    if contribution.term_values is not None:
-        info["reward_term_values"] = dict(contribution.term_values)
+    if term_values is not None:
+        info["reward_term_values"] = term_values
     return float(sum(components.values())), info
-
-
-def _mean(dicts: Sequence[Mapping[str, float]]) -> Dict[str, float]:
-    return {key: sum(d[key] for d in dicts) / len(dicts) for key in dicts[0]}
-
-
-def team_mean(contributions: Sequence[Contribution]) -> Contribution:
-    """The mean over learners of each component and term value."""
-    terms = [c.term_values for c in contributions if c.term_values is not None]
-    return Contribution(_mean([c.components for c in contributions]),
-                        _mean(terms) if len(terms) == len(contributions) else None)
 
 
 def _reset_info(info: Mapping[str, Any]) -> Dict[str, Any]:
@@ -389,15 +186,9 @@ def _config_of(env: Any) -> EnvConfig:
     return config
 
 
-def _cable_index(agent: Any, config: EnvConfig) -> int:
-    """The index of the agent's robot and cable in the config (agent order)."""
-    if agent not in config.agents:
-        raise ValueError(f"unknown agent {quote(agent)}; reward wrappers expect agents among {list(config.agents)}")
-    return config.agents.index(agent)
-
-
 class RewardParallelWrapper(BaseParallelWrapper):
-    """Applies a :class:`RewardRule` to a PettingZoo parallel env, each agent a learner.
+    """Applies a :class:`RewardRule` to a PettingZoo parallel env: one copy, each agent a payee
+    owning its robot and cable.
 
     Everything else (spaces, ``agents``, ``state()``, ``observation_layout``, ``config``, ...)
     is forwarded to the wrapped env.
@@ -407,33 +198,29 @@ class RewardParallelWrapper(BaseParallelWrapper):
         super().__init__(env)
         config = _config_of(env)
         self.rule = rule
-        self._learners = {agent: rule.learner((_cable_index(agent, config),)) for agent in env.possible_agents}
+        self._payees: Tuple[str, ...] = tuple(env.possible_agents)
+        self._memory: Arrays = rule.memory(1, [cable_indices(config, (agent,)) for agent in self._payees])
 
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         observations, infos = self.env.reset(seed=seed, options=options)
-        infos = dict(infos)
-        for agent in self._learners:
-            if agent in infos:
-                self._learners[agent].reset(infos[agent])
-                infos[agent] = _reset_info(infos[agent])
-        return observations, infos
+        self.rule.start(self._memory, _ONE_COPY, np.array([[infos[a]["storage"] for a in self._payees]],
+                                                          dtype=np.float64))
+        return observations, {agent: _reset_info(info) for agent, info in infos.items()}
 
     def step(self, actions):
         observations, rewards, terminations, truncations, infos = self.env.step(actions)
-        uses_actions = self.rule.uses_actions
-        contributions = {
-            agent: self._learners[agent].step(StepData(
-                infos[agent], clip_actions(actions[agent], 1) if uses_actions else None,
-                [float(infos[agent]["cable_tension"])] if uses_actions else None,
-                bool(terminations[agent]), bool(truncations[agent])))
-            for agent in rewards}
-        if self.rule.team and contributions:
-            shared = self.rule.team_contribution(list(contributions.values()))
-            contributions = dict.fromkeys(contributions, shared)
+        payees, rule = self._payees, self.rule
+        if set(rewards) != set(payees):
+            raise ValueError(f"reward wrappers pay every agent at every step; the env returned rewards for "
+                             f"{sorted(rewards)}, not {list(payees)}")
+        uses = rule.uses_actions
+        data = one_copy_step([infos[a] for a in payees], [terminations[a] for a in payees], rule,
+                             [actions[a] for a in payees] if uses else None,
+                             [infos[a]["cable_tension"] for a in payees] if uses else None)
+        contribution = rule.step(self._memory, data, _ONE_COPY)
         rewards, infos = dict(rewards), dict(infos)
-        for agent, contribution in contributions.items():
-            rewards[agent], infos[agent] = apply_contribution(rewards[agent], infos[agent], contribution,
-                                                              self.rule.replaces)
+        for p, agent in enumerate(payees):
+            rewards[agent], infos[agent] = apply_contribution(rewards[agent], infos[agent], contribution, p, rule)
         return observations, rewards, terminations, truncations, infos
 
     def __str__(self) -> str:
@@ -441,8 +228,8 @@ class RewardParallelWrapper(BaseParallelWrapper):
 
 
 class RewardGymWrapper(gymnasium.Wrapper):
-    """Applies a :class:`RewardRule` to a Gymnasium view: one learner owning
-    ``env.unwrapped.controlled_agents`` (``mode`` is ignored)."""
+    """Applies a :class:`RewardRule` to a Gymnasium view: one copy, one payee owning
+    ``env.unwrapped.controlled_agents`` (``mode`` is ignored: a single payee is its own team)."""
 
     def __init__(self, env: gymnasium.Env, rule: RewardRule):
         super().__init__(env)
@@ -453,28 +240,21 @@ class RewardGymWrapper(gymnasium.Wrapper):
                              "Gymnasium view of cable_comanip_env")
         self.controlled_agents = tuple(controlled)
         self.rule = rule
-        self._learner = rule.learner(tuple(_cable_index(a, config) for a in self.controlled_agents))
+        self._memory: Arrays = rule.memory(1, [cable_indices(config, self.controlled_agents)])
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         observation, info = self.env.reset(seed=seed, options=options)
-        self._learner.reset(info)
+        self.rule.start(self._memory, _ONE_COPY, np.array([[info["storage"]]], dtype=np.float64))
         return observation, _reset_info(info)
 
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
-        robots = len(self.controlled_agents)
-        uses_actions = self.rule.uses_actions
-        contribution = self._learner.step(StepData(
-            info, clip_actions(action, robots) if uses_actions else None,
-            _tensions(info["cable_tensions"], robots) if uses_actions else None,
-            bool(terminated), bool(truncated)))
-        new_reward, info = apply_contribution(float(reward), info, contribution, self.rule.replaces)
+        uses = self.rule.uses_actions
+        data = one_copy_step([info], [terminated], self.rule, [action] if uses else None,
+                             [info["cable_tensions"]] if uses else None)
+        contribution = self.rule.step(self._memory, data, _ONE_COPY)
+        new_reward, info = apply_contribution(float(reward), info, contribution, 0, self.rule)
         return observation, new_reward, terminated, truncated, info
-
-
-def _tensions(value: Any, robots: int) -> List[float]:
-    """A view's ``info["cable_tensions"]`` as `robots` floats [N]."""
-    return np.asarray(value, dtype=np.float64).reshape(robots).tolist()
 
 
 def wrap(env: Any, rule: RewardRule) -> Union[RewardParallelWrapper, RewardGymWrapper]:
@@ -560,7 +340,7 @@ def termination_penalty(env: Any, penalty: float = 100.0):
     return wrap(env, TerminationPenaltyRule(penalty))
 
 
-__all__ = ["AliveBonusRule", "Contribution", "Learner", "PotentialShapingRule", "REWARD_KEYS", "RewardGymWrapper",
-           "RewardParallelWrapper", "RewardRule", "StepData", "SuccessBonusRule",
-           "TerminationPenaltyRule", "WeightedTermsRule", "alive_bonus", "potential_shaping", "success_bonus",
+__all__ = ["AliveBonusRule", "Contribution", "PotentialShapingRule", "REWARD_KEYS", "RewardGymWrapper",
+           "RewardParallelWrapper", "RewardRule", "StepArrays", "SuccessBonusRule", "TerminationPenaltyRule",
+           "WeightedTermsRule", "alive_bonus", "potential_shaping", "resolve_weights", "success_bonus",
            "termination_penalty", "weighted_terms", "wrap"]

@@ -245,7 +245,7 @@ def _learner_terms_of(position_error, attitude_error, storage, actions, previous
     ``previous`` is NaN: an episode's first step) and ``tension_band`` (:func:`_band_violation`
     of each cable's tension T_i against [low_i, high_i]). actions, previous (k, 3); tensions,
     low, high (k,). The one implementation of the terms: the env's reward (a learner per robot,
-    or the whole team) and the reward wrappers' learners all use it."""
+    or the whole team) and the training reward rules (``envs.reward_rules``) all use it."""
     robots = tensions.shape[0]
     effort = 0.0
     rate = 0.0

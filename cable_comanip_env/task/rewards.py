@@ -3,9 +3,10 @@
 The env's reward is computed by :func:`cable_comanip_env.task.kernels.reward_terms` and
 :func:`~cable_comanip_env.task.kernels.weighted_rewards` (for every env, one copy or many); this
 module names the terms (:data:`TERMS`, in the kernels' order), weighs a learner's terms
-(:func:`weighted_reward`, the kernels' sum) and holds the per-learner forms the reward wrappers
-use. The weights are one :class:`~cable_comanip_env.core.reward_weights.RewardWeights` (the
-scenario's ``reward:`` section). Per agent
+(:func:`weighted_reward`, the kernels' sum) and holds one-copy forms of the terms (for tables
+and checks; the training reward rules call the kernel). The weights are one
+:class:`~cable_comanip_env.core.reward_weights.RewardWeights` (the scenario's ``reward:``
+section). Per agent
 
     r = -(w_position e_p + w_attitude e_R + w_effort effort + w_action_rate action_rate
           + w_tension_band tension_band + w_storage V)
@@ -35,7 +36,7 @@ weight is nonzero (computing them every step would cost the default reward time 
 from __future__ import annotations
 
 import math
-from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -175,10 +176,11 @@ def weighted_reward(terms: Dict[str, float], weights: RewardWeights) -> float:
     return -total
 
 
-def weighted_components(terms: Dict[str, float], weights: RewardWeights) -> Dict[str, float]:
+def weighted_components(terms: Mapping[str, Any], weights: RewardWeights) -> Dict[str, Any]:
     """The signed contributions ``-w * term`` of every term, keyed by weight name (the wrappers' components).
 
-    Their sum, in this order, is :func:`weighted_reward` (exactly, up to the sign of a zero).
+    The terms are floats, or arrays of them (the reward rules' (copies, payees) arrays). Their
+    sum, in this order, is :func:`weighted_reward` (exactly, up to the sign of a zero).
     """
     return {term.weight: -getattr(weights, term.weight) * terms[term.name] for term in TERMS}
 
