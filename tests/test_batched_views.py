@@ -13,6 +13,7 @@ from cable_comanip_env.envs.batched import batched_env
 from cable_comanip_env.envs.batched_views import (BATCHED_VIEWS, BatchedCentralizedView, BatchedMasterOnlyView,
                                                   BatchedSlaveOnlyView)
 from cable_comanip_env.envs.registration import GYM_IDS
+from cable_comanip_env.learning.learner_envs import make_batched_env, make_learner_env
 
 IDS = sorted(GYM_IDS)
 WIDTH = {"CableComanip/SlaveOnly-v0": 3, "CableComanip/MasterOnly-v0": 3, "CableComanip/Centralized-v0": 6}
@@ -136,15 +137,126 @@ def test_the_default_autoreset_is_next_step_and_the_modes_are_named(env_id):
             gym.make_vec(env_id, num_envs=2, autoreset_mode=bad)
 
 
-def test_next_step_needs_a_plain_batched_env():
-    from cable_comanip_env.envs.batched_rewards import wrap_rewards
-
-    env = wrap_rewards(batched_env(2, time_limit=0.2), None, 0.99)
-    with pytest.raises(ValueError, match="same_step"):
-        BatchedSlaveOnlyView(batched_env=env)
-    view = BatchedSlaveOnlyView(batched_env=env, autoreset_mode="same_step")
+def test_next_step_needs_a_batched_env_that_holds_copies():
+    env = make_batched_env(2, DEFAULT_SCENARIO, {"time_limit": 0.2}, REWARD_SPEC, 0.99)
+    view = BatchedSlaveOnlyView(batched_env=env)  # reward-wrapped: NEXT_STEP (the default) is fine
+    assert view.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    view.close()
+    residual = make_batched_env(2, DEFAULT_SCENARIO, {"time_limit": 0.2}, REWARD_SPEC, 0.99,
+                                residual=(0.3, ("slave",)))
+    with pytest.raises(ValueError, match=r"BatchedResidualActions cannot \(its step\(\) has no hold=\).*same_step"):
+        BatchedSlaveOnlyView(batched_env=residual)
+    view = BatchedSlaveOnlyView(batched_env=residual, autoreset_mode="same_step")
     assert view.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
     view.close()
+
+
+#: Every training reward rule (individual terms, so the agents' components differ).
+REWARD_SPEC = {"weighted_terms": {"position": 2.0, "attitude": 0.5, "effort": 0.1, "action_rate": 0.5,
+                                  "tension_band": 0.3, "storage": 0.2, "tension_band_limits": [4.0, 5.0],
+                                  "mode": "individual"},
+               "potential_shaping": {"scale": 2.0}, "alive_bonus": {"bonus": 1.0},
+               "success_bonus": {"bonus": 1.0, "once": True}, "termination_penalty": {"penalty": 50.0}}
+REWARD_OVERRIDES = {"time_limit": 1.0, "success_position_tolerance": 0.35, "success_attitude_tolerance": 0.45}
+KINDS = {"CableComanip/SlaveOnly-v0": "slave-only", "CableComanip/MasterOnly-v0": "master-only",
+         "CableComanip/Centralized-v0": "centralized"}
+
+
+def _close(got, want, where):
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12, err_msg=where)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_next_step_over_a_reward_wrapped_env_is_the_reward_wrapped_sync_views(env_id):
+    """gym.make_vec over the reward-wrapped batched env (NEXT_STEP) against SyncVectorEnv (NEXT_STEP)
+    of the learners' single envs under the reward wrappers: the same observations, flags and shaped
+    rewards (1e-12), and for a single-robot learner the same components and term values; the steps
+    after an episode's end (reset, reward 0) pay 0 in every component."""
+    n, seed, gamma = 3, 5, 0.97
+    batched = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                           batched_env=make_batched_env(n, DEFAULT_SCENARIO, REWARD_OVERRIDES, REWARD_SPEC, gamma))
+    sync = gym.vector.SyncVectorEnv(
+        [lambda: make_learner_env(KINDS[env_id], DEFAULT_SCENARIO, REWARD_OVERRIDES, REWARD_SPEC, gamma)] * n,
+        autoreset_mode=AutoresetMode.NEXT_STEP)
+    counts = {"terminated": 0, "truncated": 0, "reset_steps": 0, "compared": 0}
+    try:
+        assert batched.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+        got, want = batched.reset(seed=seed), sync.reset(seed=seed)
+        np.testing.assert_array_equal(got[0], want[0])
+        rng = np.random.default_rng(seed)
+        pending = np.zeros(n, bool)  # NEXT_STEP: the copies whose episode ended on the step before
+        for t in range(160):
+            pushing = (t + 23 * np.arange(n)) % 100 < 50  # saturated pushes end episodes by failures
+            action = (pushing[:, None] + 0.3 * rng.uniform(-1, 1, (n, WIDTH[env_id]))).astype(np.float32)
+            got, want = batched.step(action), sync.step(action)
+            where = f"step {t}"
+            np.testing.assert_array_equal(got[0], want[0], err_msg=where)
+            _close(got[1], want[1], f"{where} reward")
+            np.testing.assert_array_equal(got[2], want[2], err_msg=where)
+            np.testing.assert_array_equal(got[3], want[3], err_msg=where)
+            counts["terminated"] += int(want[2].sum())
+            counts["truncated"] += int(want[3].sum())
+            counts["reset_steps"] += int(pending.sum())
+            np.testing.assert_array_equal(want[1][pending], 0.0)
+            names = [k for k in got[4] if k.startswith(("reward_component_", "reward_term_value_"))]
+            assert len(names) == 6 + 4 + 6  # the weighted terms, the 4 added rules, the term values
+            for key in names:  # a reset step pays nothing
+                np.testing.assert_array_equal(got[4][key][pending], 0.0, err_msg=f"{where} {key}")
+            pending = want[2] | want[3]
+            total = sum(got[4][k] for k in names if k.startswith("reward_component_"))
+            _close(total, got[1], f"{where} sum rule")
+            if env_id == "CableComanip/Centralized-v0":
+                continue  # the single view reports the master's components, the batched one the mean
+            for nested, prefix in (("reward_components", "reward_component_"),
+                                   ("reward_term_values", "reward_term_value_")):
+                values = want[4].get(nested, {})
+                for name in [k for k in values if not k.startswith("_")]:
+                    mask = values["_" + name]
+                    _close(got[4][prefix + name][mask], values[name][mask], f"{where} {name}")
+                    counts["compared"] += int(mask.sum())
+    finally:
+        batched.close()
+        sync.close()
+    assert counts["terminated"] > 0 and counts["truncated"] > 0 and counts["reset_steps"] > 0, counts
+    if env_id != "CableComanip/Centralized-v0":  # every paid step's 16 values were compared
+        assert counts["compared"] == (160 * n - counts["reset_steps"]) * 16, counts
+
+
+def test_cleanrl_wrapper_stack_runs_on_a_reward_wrapped_make_vec():
+    """CleanRL's vector wrappers (NEXT_STEP) over gym.make_vec of the reward-wrapped batched env: the
+    episode returns are the shaped rewards' sums."""
+    n = 4
+    inner = make_batched_env(n, DEFAULT_SCENARIO, {"time_limit": 0.5}, REWARD_SPEC, 0.99)
+    envs = gym.make_vec("CableComanip/SlaveOnly-v0", n, batched_env=inner)
+    envs = gym.wrappers.vector.RecordEpisodeStatistics(envs)
+    shaped = []  # the shaped rewards as the stack receives them
+    envs = gym.wrappers.vector.TransformReward(envs, lambda reward: shaped.append(reward.copy()) or reward)
+    envs = gym.wrappers.vector.ClipAction(envs)
+    envs = gym.wrappers.vector.NormalizeObservation(envs)
+    envs = gym.wrappers.vector.TransformObservation(envs, lambda obs: np.clip(obs, -10, 10))
+    envs = gym.wrappers.vector.NormalizeReward(envs, gamma=0.99)
+    envs = gym.wrappers.vector.TransformReward(envs, lambda reward: np.clip(reward, -10, 10))
+    try:
+        envs.reset(seed=1)
+        rng = np.random.default_rng(0)
+        returns = np.zeros(n)
+        episodes = 0
+        for _ in range(120):
+            observations, rewards, terminations, truncations, infos = envs.step(
+                rng.normal(0.0, 0.5, (n, 3)).astype(np.float32))
+            assert np.isfinite(observations).all() and np.abs(observations).max() <= 10
+            assert np.isfinite(rewards).all() and np.abs(rewards).max() <= 10
+            returns += shaped[-1]
+            if "episode" in infos:
+                done = infos["_episode"]
+                episodes += int(done.sum())
+                assert (infos["episode"]["l"][done] == 25).all()  # 0.5 s of 0.02 s steps
+                np.testing.assert_allclose(infos["episode"]["r"][done], returns[done], rtol=1e-6)
+                returns[done] = 0.0
+        assert episodes >= 4 * 4
+        assert infos["reward_component_alive_bonus"].max() == 1.0  # the spec's bonus, paid
+    finally:
+        envs.close()
 
 
 def test_cleanrl_ppo_continuous_wrapper_stack_runs_on_make_vec_defaults():

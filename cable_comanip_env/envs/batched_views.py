@@ -20,7 +20,8 @@ Autoreset (``autoreset_mode=``, Gymnasium's modes, in ``metadata["autoreset_mode
   reward, flags and infos; the next step returns the new episode's reset observation and infos,
   reward 0, terminated and truncated False, and ignores that copy's action (the batched env holds
   the copy: ``BatchedCableEnv.step(..., hold=...)``). Exactly ``SyncVectorEnv``'s ``NEXT_STEP``.
-  Needs a plain :class:`BatchedCableEnv` (a reward-wrapped one runs ``"same_step"``).
+  Needs a batched env whose ``step`` takes ``hold=``: a plain or a reward-wrapped one
+  (``BatchedRewardEnv``: its rules do not step on held copies), not the residual-action one.
 * ``"same_step"`` (the batched env's own; the SB3 adapters of
   :mod:`cable_comanip_env.learning.batched_vec_env` use it): on the step where copy ``i`` ends,
   row ``i`` of the observation and of the infos are the new episode's reset ones, and
@@ -38,6 +39,7 @@ key). ``cable_tensions`` is (N, 1) for a single robot, (N, 2) for the centralize
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
@@ -73,6 +75,15 @@ def base_env(env: Any) -> BatchedCableEnv:
             raise ValueError(f"expected a BatchedCableEnv or a wrapper of one, got {type(env).__name__}")
         env, seen = inner, seen + 1
     return env
+
+
+def takes_hold(env: Any) -> bool:
+    """Whether `env`'s ``step`` takes ``hold=`` (``NEXT_STEP`` needs it): the batched env and the
+    reward-wrapped one do."""
+    try:
+        return "hold" in inspect.signature(env.step).parameters
+    except (TypeError, ValueError):  # no signature to read
+        return False
 
 
 class _BatchedView(VectorEnv):
@@ -115,9 +126,9 @@ class _BatchedView(VectorEnv):
         base = base_env(batched_env)
         if base.observation_format != "local":
             raise ValueError("the views need a batched env with observation_format='local'")
-        if autoreset_mode is AutoresetMode.NEXT_STEP and batched_env is not base:
-            raise ValueError("autoreset_mode='next_step' holds copies for a step, which a reward-wrapped batched env "
-                             "cannot: pass autoreset_mode='same_step' with it")
+        if autoreset_mode is AutoresetMode.NEXT_STEP and not takes_hold(batched_env):
+            raise ValueError(f"autoreset_mode='next_step' holds copies for a step, which {type(batched_env).__name__} "
+                             "cannot (its step() has no hold=): pass autoreset_mode='same_step' with it")
         #: ``AutoresetMode.NEXT_STEP`` or ``AutoresetMode.SAME_STEP`` (also ``metadata["autoreset_mode"]``).
         self.autoreset_mode = autoreset_mode
         self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
