@@ -77,7 +77,7 @@ def base_env(env: Any) -> BatchedCableEnv:
     return env
 
 
-def takes_hold(env: Any) -> bool:
+def _takes_hold(env: Any) -> bool:
     """Whether `env`'s ``step`` takes ``hold=`` (``NEXT_STEP`` needs it): the batched env and the
     reward-wrapped one do."""
     try:
@@ -126,7 +126,7 @@ class _BatchedView(VectorEnv):
         base = base_env(batched_env)
         if base.observation_format != "local":
             raise ValueError("the views need a batched env with observation_format='local'")
-        if autoreset_mode is AutoresetMode.NEXT_STEP and not takes_hold(batched_env):
+        if autoreset_mode is AutoresetMode.NEXT_STEP and not _takes_hold(batched_env):
             raise ValueError(f"autoreset_mode='next_step' holds copies for a step, which {type(batched_env).__name__} "
                              "cannot (its step() has no hold=): pass autoreset_mode='same_step' with it")
         #: ``AutoresetMode.NEXT_STEP`` or ``AutoresetMode.SAME_STEP`` (also ``metadata["autoreset_mode"]``).
