@@ -3,7 +3,10 @@
 Every copy's shaped reward, components and term values are checked, step by step, against
 ``learning.learner_envs.make_parallel_env(scenario, overrides, reward, gamma)`` (the parallel env
 under the reward wrappers), copy ``i`` reset with seed ``s + i`` and then without a seed after
-each of its episodes, with actions that end episodes both by failures and by the time limit.
+each of its episodes, with actions that end episodes both by failures and by the time limit: both
+paths run the same rule objects (envs/reward_rules.py), so they agree to 1e-12 (the batched env's
+infos may differ from the single env's in the last bits) and bit for bit on the loop backend.
+Held copies (``step(hold=)``, the views' NEXT_STEP autoreset) pay 0 and keep their memory.
 """
 
 import numpy as np
@@ -60,16 +63,16 @@ def actions_at(rng, step):
     return {a: np.where(pushing[:, None], PUSH[a], 0.0) + rng.normal(0.0, 1.5, (N, 3)) for a in PUSH}
 
 
-def close(value, reference):
-    return abs(float(value) - float(reference)) <= TOL * max(1.0, abs(float(reference)))
+def close(value, reference, tol=TOL):
+    return abs(float(value) - float(reference)) <= tol * max(1.0, abs(float(reference)))
 
 
 class Twins:
     """A wrapped batched env of N copies and the N wrapped single envs it must equal, stepped with
     the same actions; :meth:`step` checks every row (counting what happened, for coverage asserts)."""
 
-    def __init__(self, spec, scenario=SCENARIO, overrides=OVERRIDES, gamma=GAMMA, copies=N):
-        self.n = copies
+    def __init__(self, spec, scenario=SCENARIO, overrides=OVERRIDES, gamma=GAMMA, copies=N, tol=TOL):
+        self.n, self.tol = copies, tol
         self.env = wrap_rewards(batched_env(copies, scenario, **overrides), spec, gamma)
         self.singles = [make_parallel_env(scenario, overrides, spec, gamma) for _ in range(copies)]
         self.agents = self.env.possible_agents
@@ -112,21 +115,21 @@ class Twins:
             for a in agents:
                 where = f"{label}, copy {i}, {a}"
                 assert te[a] == terminations[a][i] and tr[a] == truncations[a][i], where
-                assert close(rewards[a][i], r[a]), (where, rewards[a][i], r[a])
+                assert close(rewards[a][i], r[a], self.tol), (where, rewards[a][i], r[a])
                 components = info[a].get("reward_components")
                 if components is None:  # no rule: the env's own reward, no keys
                     assert not [k for k in infos[a] if k.startswith(COMPONENT_PREFIX)], where
                     continue
                 assert tuple(components) == env.component_names, where
                 for name, value in components.items():
-                    assert close(infos[a][COMPONENT_PREFIX + name][i], value), (where, name)
+                    assert close(infos[a][COMPONENT_PREFIX + name][i], value, self.tol), (where, name)
                     if ended[i]:  # the final infos hold the components of the episode's last step
                         assert infos[a]["final_info"][COMPONENT_PREFIX + name][i] == \
                             infos[a][COMPONENT_PREFIX + name][i], (where, name)
                 term_values = info[a].get("reward_term_values", {})
                 assert set(term_values) == set(env.term_names), where
                 for name, value in term_values.items():
-                    assert close(infos[a][TERM_VALUE_PREFIX + name][i], value), (where, name)
+                    assert close(infos[a][TERM_VALUE_PREFIX + name][i], value, self.tol), (where, name)
                 counts["success"] += components.get("success_bonus", 0.0) > 0.0
                 counts["success_unpaid"] += bool(info[a]["is_success"]) and components.get("success_bonus", 1.0) == 0.0
                 counts["band"] += term_values.get("tension_band", 0.0) > 0.0
@@ -147,9 +150,9 @@ class Twins:
             single.close()
 
 
-def run_both(spec, scenario=SCENARIO, overrides=OVERRIDES, steps=STEPS, gamma=GAMMA):
+def run_both(spec, scenario=SCENARIO, overrides=OVERRIDES, steps=STEPS, gamma=GAMMA, tol=TOL):
     """Run :class:`Twins` of `spec` for `steps` steps of :func:`actions_at`; return its counts."""
-    twins = Twins(spec, scenario, overrides, gamma)
+    twins = Twins(spec, scenario, overrides, gamma, tol=tol)
     try:
         twins.reset()
         rng = np.random.default_rng(0)
@@ -221,10 +224,12 @@ def test_no_rule_is_the_env_itself():
 
 
 def test_the_loop_backend_too():
+    """The loop backend's infos are its single envs' own, so the one rule implementation must give the
+    single env's rewards, components and term values bit for bit (tolerance 0)."""
     env = batched_env(N, "paper_transport", **OVERRIDES)
     assert env.backend == "loop"
     env.close()
-    counts = run_both(SPECS["everything_individual"], scenario="paper_transport", steps=110)
+    counts = run_both(SPECS["everything_individual"], scenario="paper_transport", steps=110, tol=0.0)
     assert counts["terminated"] > 0 and counts["truncated"] > 0
 
 
