@@ -649,7 +649,7 @@ def test_no_termination_penalty_on_truncation():
 def test_termination_penalty_rule(terminated, truncated, reason, expected):
     rule = TerminationPenaltyRule(7.0)
     data = one_copy_step([{"load_position_error": 0.1, "load_attitude_error": 0.2, "storage": 0.3, "is_success": False,
-                           "termination_reason": reason}], [terminated], rule)
+                           "termination_reason": reason}], [terminated], rule.reads)
     contribution = rule.step(rule.memory(1, [(0,)]), data, np.ones(1, bool))
     assert contribution.of(0, copy=0) == ({"termination_penalty": expected}, None)
 

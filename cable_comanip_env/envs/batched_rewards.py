@@ -318,12 +318,13 @@ class BatchedRewardEnv:
             return np.stack([np.asarray(values[key], dtype) for values in read], axis=1)
 
         terminated = np.stack([np.asarray(terminations[a], bool) for a in agents], axis=1)
-        uses = any(rule.uses_actions for rule in self._rules)
-        clipped = np.stack([np.clip(np.asarray(actions[a], np.float64), -1.0, 1.0) for a in agents],
-                           axis=1)[:, :, None] if uses else None
+        clipped = tensions = None
+        if any("actions" in rule.reads or "tensions" in rule.reads for rule in self._rules):  # (N, agents, 1, ...)
+            clipped = np.clip(np.stack([np.asarray(actions[a], np.float64) for a in agents], axis=1), -1.0, 1.0)
+            clipped, tensions = clipped[:, :, None], column("cable_tension")[:, :, None]
         return StepArrays(column("load_position_error"), column("load_attitude_error"), column("storage"),
                           column("is_success", bool), terminated, terminated & (column("termination_code") != 0),
-                          clipped, column("cable_tension")[:, :, None] if uses else None)
+                          clipped, tensions)
 
     @staticmethod
     def _read(info: Mapping[str, Any], ended: np.ndarray) -> Arrays:

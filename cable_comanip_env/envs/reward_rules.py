@@ -43,22 +43,25 @@ ENV_COMPONENT = "env"
 class StepArrays(NamedTuple):
     """What the rules read at one step of C copies and P payees (the state after the step).
 
+    A field is None when no rule of the caller reads it (:attr:`RewardRule.reads`): packing an
+    info into arrays costs more than a cheap rule's arithmetic.
+
     Attributes:
         position_error, attitude_error: e_p [m], e_R [rad], (C, P).
         storage: V [J], (C, P).
         is_success: (C, P) bool.
         terminated: (C, P) bool, the payee's episode terminated.
         failed: (C, P) bool, terminated with a termination reason (a failure, never a truncation).
-        actions: the payees' clipped actions (C, P, k, 3) (None for rules that do not read them).
-        tensions: the tensions of the payees' cables (C, P, k) [N] (as ``actions``).
+        actions: the payees' clipped actions (C, P, k, 3).
+        tensions: the tensions of the payees' cables (C, P, k) [N].
     """
 
-    position_error: np.ndarray
-    attitude_error: np.ndarray
-    storage: np.ndarray
-    is_success: np.ndarray
-    terminated: np.ndarray
-    failed: np.ndarray
+    position_error: Optional[np.ndarray] = None
+    attitude_error: Optional[np.ndarray] = None
+    storage: Optional[np.ndarray] = None
+    is_success: Optional[np.ndarray] = None
+    terminated: Optional[np.ndarray] = None
+    failed: Optional[np.ndarray] = None
     actions: Optional[np.ndarray] = None
     tensions: Optional[np.ndarray] = None
 
@@ -80,14 +83,14 @@ class Contribution(NamedTuple):
 class RewardRule:
     """One reward transformation on arrays (see the module docstring).
 
-    Class attributes: ``replaces`` (the rule discards the incoming reward), ``uses_actions``
-    (:meth:`step` reads ``StepArrays.actions`` and ``tensions``; else they may be None, since
-    building them costs more than a cheap rule), ``names`` (the components it writes, in order),
-    ``term_names`` (the unweighted terms it reports, :class:`WeightedTermsRule` only).
+    Class attributes: ``replaces`` (the rule discards the incoming reward), ``reads`` (the
+    :class:`StepArrays` fields :meth:`step` reads; the others may be None), ``names`` (the
+    components it writes, in order), ``term_names`` (the unweighted terms it reports,
+    :class:`WeightedTermsRule` only).
     """
 
     replaces = False
-    uses_actions = False
+    reads: Tuple[str, ...] = ()
     names: Tuple[str, ...] = ()
     term_names: Tuple[str, ...] = ()
 
@@ -115,7 +118,7 @@ class WeightedTermsRule(RewardRule):
     """
 
     replaces = True
-    uses_actions = True
+    reads = ("position_error", "attitude_error", "storage", "actions", "tensions")
     names = tuple(term.weight for term in TERMS)
     term_names = TERM_NAMES
 
@@ -137,30 +140,30 @@ class WeightedTermsRule(RewardRule):
         memory["previous"][rows] = np.nan
 
     def step(self, memory, data, active):
+        assert data.position_error is not None and data.attitude_error is not None and data.storage is not None
         assert data.actions is not None and data.tensions is not None
-        previous = memory["previous"]
-        payees = previous.shape[1]
-        columns = []
-        for p in range(payees):
-            columns.append(learner_terms_kernel(
-                np.ascontiguousarray(data.position_error[:, p], dtype=np.float64),
-                np.ascontiguousarray(data.attitude_error[:, p], dtype=np.float64),
-                np.ascontiguousarray(data.storage[:, p], dtype=np.float64),
-                np.ascontiguousarray(data.actions[:, p], dtype=np.float64),
-                np.ascontiguousarray(previous[:, p]),
-                np.ascontiguousarray(data.tensions[:, p], dtype=np.float64), memory["low"][p], memory["high"][p]))
-        values = np.stack(columns, axis=1)  # (C, P, terms)
+        actions = np.ascontiguousarray(data.actions, dtype=np.float64)
+        values = learner_terms_kernel(_floats(data.position_error), _floats(data.attitude_error),
+                                      _floats(data.storage), actions, memory["previous"], _floats(data.tensions),
+                                      memory["low"], memory["high"])  # (C, P, terms)
+        payees = values.shape[1]
         if self.team and payees > 1:
             values = np.repeat(values.sum(axis=1, keepdims=True) / payees, payees, axis=1)
         terms = {name: values[:, :, k] for k, name in enumerate(TERM_NAMES)}
-        memory["previous"] = np.where(active[:, None, None, None], data.actions, previous)
+        memory["previous"] = np.where(active[:, None, None, None], actions, memory["previous"])
         return Contribution(weighted_components(terms, self.weights), terms)
+
+
+def _floats(values: np.ndarray) -> np.ndarray:
+    """`values` as a C-contiguous float64 array (what the compiled kernel takes; no copy if it is one)."""
+    return np.ascontiguousarray(values, dtype=np.float64)
 
 
 class PotentialShapingRule(RewardRule):
     """:func:`~.reward_wrappers.potential_shaping`: adds ``F = gamma Phi(s') - Phi(s)``,
     ``Phi = -scale V``, ``Phi(s') = 0`` on a terminated step (the absorbing state)."""
 
+    reads = ("storage", "terminated")
     names = ("shaping",)
 
     def __init__(self, gamma: float, scale: float):
@@ -181,6 +184,7 @@ class PotentialShapingRule(RewardRule):
         memory["phi"][rows] = self.potential(storage)[rows]
 
     def step(self, memory, data, active):
+        assert data.storage is not None and data.terminated is not None
         phi_next = np.where(data.terminated, 0.0, self.potential(data.storage))
         shaping = self.gamma * phi_next - memory["phi"]
         memory["phi"] = np.where(active[:, None], phi_next, memory["phi"])
@@ -191,6 +195,7 @@ class SuccessBonusRule(RewardRule):
     """:func:`~.reward_wrappers.success_bonus`: adds ``bonus`` on steps with ``is_success``
     (``once``: only the first of an episode)."""
 
+    reads = ("is_success",)
     names = ("success_bonus",)
 
     def __init__(self, bonus: float, once: bool):
@@ -206,6 +211,7 @@ class SuccessBonusRule(RewardRule):
         memory["paid"][rows] = False
 
     def step(self, memory, data, active):
+        assert data.is_success is not None
         earned = np.asarray(data.is_success, bool)
         if self.once:
             earned = earned & ~memory["paid"]
@@ -216,10 +222,12 @@ class SuccessBonusRule(RewardRule):
 class _FailureRule(RewardRule):
     """A memoryless rule paying ``on_failure`` on a failing step and ``otherwise`` on every other step."""
 
+    reads = ("failed",)
     on_failure = 0.0
     otherwise = 0.0
 
     def step(self, memory, data, active):
+        assert data.failed is not None
         return Contribution({self.names[0]: np.where(data.failed, self.on_failure, self.otherwise)})
 
 

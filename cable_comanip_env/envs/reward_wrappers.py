@@ -108,6 +108,7 @@ from pettingzoo.utils import BaseParallelWrapper
 
 from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.core.reward_weights import RewardWeights
+from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import require_readable_infos
 from cable_comanip_env.envs.reward_rules import (
     ENV_COMPONENT, AliveBonusRule, Arrays, Contribution, PotentialShapingRule, RewardRule, StepArrays,
@@ -118,30 +119,43 @@ _ONE_COPY = np.ones(1, bool)
 
 
 # ---------------------------------------------------------------------------------------- one copy
-def one_copy_step(infos: Sequence[Mapping[str, Any]], terminated: Sequence[Any], rule: RewardRule,
+def one_copy_step(infos: Sequence[Mapping[str, Any]], terminated: Sequence[Any], reads: Sequence[str],
                   actions: Optional[Sequence[Any]] = None, tensions: Optional[Sequence[Any]] = None) -> StepArrays:
     """The rules' :class:`StepArrays` of one copy from each payee's readable info and flag.
 
     Args:
         infos, terminated: per payee, its info (the state after the step) and ``terminated``.
-        rule: the rule that reads them (actions and tensions are packed only if it uses them).
+        reads: the fields to pack (a rule's :attr:`~RewardRule.reads`); the others are None.
         actions: per payee, its action (k robots, 3 each, any shape of 3k numbers), clipped here
-            to [-1, 1] as the env clips it. tensions: per payee, its k cable tensions [N].
+            to [-1, 1] as the env clips it (needed if `reads` has ``actions``). tensions: per
+            payee, its k cable tensions [N] (if `reads` has ``tensions``).
     """
-    def row(key: str, dtype: Any = np.float64) -> np.ndarray:
-        return np.array([[info[key] for info in infos]], dtype=dtype)
+    return StepArrays(**{field: _pack(field, infos, terminated, actions, tensions) for field in reads})
 
-    done = np.array([[bool(flag) for flag in terminated]])
-    packed_actions = packed_tensions = None
-    if rule.uses_actions:
-        assert actions is not None and tensions is not None
-        packed_tensions = np.array([np.asarray(t, dtype=np.float64).reshape(-1) for t in tensions])[None]
-        robots = packed_tensions.shape[2]
-        packed_actions = np.clip(np.array([np.asarray(a, dtype=np.float64).reshape(robots, 3) for a in actions]),
-                                 -1.0, 1.0)[None]
-    failed = done & np.array([[info.get("termination_reason") is not None for info in infos]])
-    return StepArrays(row("load_position_error"), row("load_attitude_error"), row("storage"), row("is_success", bool),
-                      done, failed, packed_actions, packed_tensions)
+
+#: StepArrays' float fields read from an info key of the same meaning.
+_INFO_KEYS = {"position_error": "load_position_error", "attitude_error": "load_attitude_error", "storage": "storage"}
+
+
+def _pack(field: str, infos: Sequence[Mapping[str, Any]], terminated: Sequence[Any],
+          actions: Optional[Sequence[Any]], tensions: Optional[Sequence[Any]]) -> np.ndarray:
+    """One :class:`StepArrays` field of one copy (see :func:`one_copy_step`)."""
+    if field in _INFO_KEYS:
+        return np.array([[info[_INFO_KEYS[field]] for info in infos]], dtype=np.float64)
+    if field == "is_success":
+        return np.array([[bool(info["is_success"]) for info in infos]])
+    if field == "terminated":
+        return np.array([[bool(done) for done in terminated]])
+    if field == "failed":
+        return np.array([[bool(done) and info.get("termination_reason") is not None
+                          for done, info in zip(terminated, infos)]])
+    if field == "actions":
+        assert actions is not None
+        return np.clip(np.array(actions, dtype=np.float64).reshape(1, len(actions), -1, 3), -1.0, 1.0)
+    if field == "tensions":
+        assert tensions is not None
+        return np.array([np.asarray(t, dtype=np.float64).reshape(-1) for t in tensions])[None]
+    raise ValueError(f"no step array named {quote(field)}")
 
 
 def incoming_components(reward: float, info: Mapping[str, Any]) -> Dict[str, float]:
@@ -213,10 +227,10 @@ class RewardParallelWrapper(BaseParallelWrapper):
         if set(rewards) != set(payees):
             raise ValueError(f"reward wrappers pay every agent at every step; the env returned rewards for "
                              f"{sorted(rewards)}, not {list(payees)}")
-        uses = rule.uses_actions
-        data = one_copy_step([infos[a] for a in payees], [terminations[a] for a in payees], rule,
-                             [actions[a] for a in payees] if uses else None,
-                             [infos[a]["cable_tension"] for a in payees] if uses else None)
+        reads = rule.reads
+        data = one_copy_step([infos[a] for a in payees], [terminations[a] for a in payees], reads,
+                             [actions[a] for a in payees] if "actions" in reads else None,
+                             [infos[a]["cable_tension"] for a in payees] if "tensions" in reads else None)
         contribution = rule.step(self._memory, data, _ONE_COPY)
         rewards, infos = dict(rewards), dict(infos)
         for p, agent in enumerate(payees):
@@ -249,9 +263,9 @@ class RewardGymWrapper(gymnasium.Wrapper):
 
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
-        uses = self.rule.uses_actions
-        data = one_copy_step([info], [terminated], self.rule, [action] if uses else None,
-                             [info["cable_tensions"]] if uses else None)
+        reads = self.rule.reads
+        data = one_copy_step([info], [terminated], reads, [action] if "actions" in reads else None,
+                             [info["cable_tensions"]] if "tensions" in reads else None)
         contribution = self.rule.step(self._memory, data, _ONE_COPY)
         new_reward, info = apply_contribution(float(reward), info, contribution, 0, self.rule)
         return observation, new_reward, terminated, truncated, info

@@ -267,12 +267,15 @@ def _learner_terms_of(position_error, attitude_error, storage, actions, previous
 
 @_jit
 def learner_terms(position_error, attitude_error, storage, actions, previous, tensions, low, high):
-    """:func:`_learner_terms_of` of C copies of one learner, (C, NUM_TERMS): position_error,
-    attitude_error, storage (C,); actions, previous (C, k, 3); tensions (C, k); low, high (k,)."""
-    out = np.empty((actions.shape[0], NUM_TERMS))
-    for c in range(actions.shape[0]):
-        _learner_terms_of(position_error[c], attitude_error[c], storage[c], actions[c], previous[c], tensions[c],
-                          low, high, out[c])
+    """:func:`_learner_terms_of` of C copies of L learners, (C, L, NUM_TERMS): position_error,
+    attitude_error, storage (C, L); actions, previous (C, L, k, 3); tensions (C, L, k); low, high
+    (L, k), the bands of each learner's k cables."""
+    copies, learners = actions.shape[0], actions.shape[1]
+    out = np.empty((copies, learners, NUM_TERMS))
+    for c in range(copies):
+        for j in range(learners):
+            _learner_terms_of(position_error[c, j], attitude_error[c, j], storage[c, j], actions[c, j],
+                              previous[c, j], tensions[c, j], low[j], high[j], out[c, j])
     return out
 
 

@@ -109,15 +109,16 @@ def learner_terms(position_error: float, attitude_error: float, actions: Actions
             after a reset: ``action_rate`` 0).
         tensions: the tensions of the learner's k cables [N]; bands: their ``(t_low, t_high)`` [N].
     """
-    now = np.asarray(actions, dtype=np.float64).reshape(1, -1, 3)
+    now = np.asarray(actions, dtype=np.float64).reshape(1, 1, -1, 3)
     before = np.full(now.shape, np.nan) if previous is None else np.asarray(previous, dtype=np.float64).reshape(
         now.shape)
-    edges = np.asarray(bands, dtype=np.float64).reshape(-1, 2)
-    values = learner_terms_kernel(np.array([position_error], dtype=np.float64),
-                                  np.array([attitude_error], dtype=np.float64), np.array([storage], dtype=np.float64),
-                                  now, before, np.asarray(tensions, dtype=np.float64).reshape(1, -1),
-                                  np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1]))
-    return dict(zip(TERM_NAMES, values[0].tolist()))
+    edges = np.asarray(bands, dtype=np.float64).reshape(1, -1, 2)
+    values = learner_terms_kernel(np.array([[position_error]], dtype=np.float64),
+                                  np.array([[attitude_error]], dtype=np.float64),
+                                  np.array([[storage]], dtype=np.float64), now, before,
+                                  np.asarray(tensions, dtype=np.float64).reshape(1, 1, -1),
+                                  np.ascontiguousarray(edges[..., 0]), np.ascontiguousarray(edges[..., 1]))
+    return dict(zip(TERM_NAMES, values[0, 0].tolist()))
 
 
 def effort(actions) -> float:
