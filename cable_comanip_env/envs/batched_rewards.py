@@ -251,11 +251,14 @@ class BatchedRewardEnv:
                     term_values[k] = terms
         if ended.any():
             self._start(ended, infos)
+
+        def paid(value: np.ndarray) -> np.ndarray:  # a new (N,) array, 0 in the held copies
+            return np.array(value, np.float64) if hold is None else np.where(active, value, 0.0)
+
         out_rewards, out_infos = {}, {}
         for k, agent in enumerate(agents):
-            written = {COMPONENT_PREFIX + name: np.where(active, value, 0.0) for name, value in components[k].items()}
-            written.update({TERM_VALUE_PREFIX + name: np.where(active, value, 0.0)
-                            for name, value in term_values[k].items()})
+            written = {COMPONENT_PREFIX + name: paid(value) for name, value in components[k].items()}
+            written.update({TERM_VALUE_PREFIX + name: paid(value) for name, value in term_values[k].items()})
             # The sum of the components, in their order (the wrappers' sum).
             out_rewards[agent] = sum(written[COMPONENT_PREFIX + name] for name in components[k])
             info = {**infos[agent], **written}
