@@ -32,9 +32,9 @@ storage function of eq. (18) [J].
 * ``storage`` = V [J] (>= 0 up to rounding near the target).
 
 These are the terms of the task's reward, computed by its kernel
-(:func:`cable_comanip_env.task.kernels.learner_terms`, as the env's own reward), and the weights are the scenario's
-:class:`~cable_comanip_env.core.reward_weights.RewardWeights`: they default to
-the env's ``reward:`` section (``position``, ``attitude``, ``effort``, ``action_rate``,
+(:func:`cable_comanip_env.task.kernels.learner_terms`, as the env's own reward), and the
+weights are the scenario's :class:`~cable_comanip_env.core.reward_weights.RewardWeights`: they
+default to the env's ``reward:`` section (``position``, ``attitude``, ``effort``, ``action_rate``,
 ``tension_band``, ``storage``, ``mode``, ``tension_band_limits``), so ``weighted_terms(env)``
 re-weighs the env's own reward and, with no weights given, reproduces it exactly on the
 parallel env and the centralized view.
@@ -202,7 +202,8 @@ def _config_of(env: Any) -> EnvConfig:
 
 class RewardParallelWrapper(BaseParallelWrapper):
     """Applies a :class:`RewardRule` to a PettingZoo parallel env: one copy, each agent a payee
-    owning its robot and cable.
+    owning its robot and cable. Every agent is paid at every step (the env ends the agents'
+    episodes together); a step returning rewards for other agents raises ``ValueError``.
 
     Everything else (spaces, ``agents``, ``state()``, ``observation_layout``, ``config``, ...)
     is forwarded to the wrapped env.
