@@ -3,7 +3,10 @@
 Every copy's shaped reward, components and term values are checked, step by step, against
 ``learning.learner_envs.make_parallel_env(scenario, overrides, reward, gamma)`` (the parallel env
 under the reward wrappers), copy ``i`` reset with seed ``s + i`` and then without a seed after
-each of its episodes, with actions that end episodes both by failures and by the time limit.
+each of its episodes, with actions that end episodes both by failures and by the time limit: both
+paths run the same rule objects (envs/reward_rules.py), so they agree to 1e-12 (the batched env's
+infos may differ from the single env's in the last bits) and bit for bit on the loop backend.
+Held copies (``step(hold=)``, the views' NEXT_STEP autoreset) pay 0 and keep their memory.
 """
 
 import numpy as np
@@ -14,17 +17,16 @@ from cable_comanip_env import ConfigError
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import batched_env
 from cable_comanip_env.envs.batched_rewards import (
-    COMPONENT_PREFIX, REWARD_KEYS, TERM_VALUE_PREFIX, BatchedRewardEnv, batch_learner_terms, wrap_rewards)
+    COMPONENT_PREFIX, REWARD_KEYS, TERM_VALUE_PREFIX, BatchedRewardEnv, wrap_rewards)
 from cable_comanip_env.learning import hyperparams
 from cable_comanip_env.learning.learner_envs import make_parallel_env
-from cable_comanip_env.task.rewards import TERM_NAMES, learner_terms
 
 SCENARIO = "paper_regulation"
 N = 4
 SEED = 11
 GAMMA = 0.99
 STEPS = 160
-TOL = 1e-9
+TOL = 1e-12
 # 50 steps per episode; success tolerances near the start's errors, so is_success comes and goes.
 OVERRIDES = {"time_limit": 1.0, "success_position_tolerance": 0.35, "success_attitude_tolerance": 0.45}
 # Saturated pushes (master +x, slave -x, both up): an overspeed failure within an episode.
@@ -61,21 +63,21 @@ def actions_at(rng, step):
     return {a: np.where(pushing[:, None], PUSH[a], 0.0) + rng.normal(0.0, 1.5, (N, 3)) for a in PUSH}
 
 
-def close(value, reference):
-    return abs(float(value) - float(reference)) <= TOL * max(1.0, abs(float(reference)))
+def close(value, reference, tol=TOL):
+    return abs(float(value) - float(reference)) <= tol * max(1.0, abs(float(reference)))
 
 
 class Twins:
     """A wrapped batched env of N copies and the N wrapped single envs it must equal, stepped with
     the same actions; :meth:`step` checks every row (counting what happened, for coverage asserts)."""
 
-    def __init__(self, spec, scenario=SCENARIO, overrides=OVERRIDES, gamma=GAMMA, copies=N):
-        self.n = copies
+    def __init__(self, spec, scenario=SCENARIO, overrides=OVERRIDES, gamma=GAMMA, copies=N, tol=TOL):
+        self.n, self.tol = copies, tol
         self.env = wrap_rewards(batched_env(copies, scenario, **overrides), spec, gamma)
         self.singles = [make_parallel_env(scenario, overrides, spec, gamma) for _ in range(copies)]
         self.agents = self.env.possible_agents
         self.counts = dict(terminated=0, truncated=0, failures_and_ends_together=0, success=0, success_unpaid=0,
-                           band=0, rate=0, diverged=0)
+                           band=0, rate=0, diverged=0, held=0)
 
     def reset(self, seed=SEED):
         env = self.env
@@ -90,33 +92,44 @@ class Twins:
             for key in keys:
                 np.testing.assert_array_equal(infos[a][key], np.zeros(self.n))
 
-    def step(self, actions, label=""):
+    def step(self, actions, label="", hold=None):
+        """One step of both; `hold` (N,) bool: the batched env holds those copies, whose single envs
+        are not stepped (their rows must pay 0 and their memory must carry over)."""
         env, agents, counts = self.env, self.agents, self.counts
-        _, rewards, terminations, truncations, infos = env.step(actions)
+        _, rewards, terminations, truncations, infos = env.step(actions, hold=hold)
         ended = terminations[agents[0]] | truncations[agents[0]]
         counts["terminated"] += int(terminations[agents[0]].sum())
         counts["truncated"] += int(truncations[agents[0]].sum())
         counts["failures_and_ends_together"] += int(terminations[agents[0]].any() and truncations[agents[0]].any())
         for i, single in enumerate(self.singles):
+            if hold is not None and hold[i]:
+                counts["held"] += 1
+                for a in agents:
+                    assert rewards[a][i] == 0.0 and not terminations[a][i] and not truncations[a][i]
+                    for key in env.component_names:
+                        assert infos[a][COMPONENT_PREFIX + key][i] == 0.0, (label, i, a, key)
+                    for key in env.term_names:
+                        assert infos[a][TERM_VALUE_PREFIX + key][i] == 0.0, (label, i, a, key)
+                continue
             _, r, te, tr, info = single.step({a: actions[a][i] for a in agents})
             for a in agents:
                 where = f"{label}, copy {i}, {a}"
                 assert te[a] == terminations[a][i] and tr[a] == truncations[a][i], where
-                assert close(rewards[a][i], r[a]), (where, rewards[a][i], r[a])
+                assert close(rewards[a][i], r[a], self.tol), (where, rewards[a][i], r[a])
                 components = info[a].get("reward_components")
                 if components is None:  # no rule: the env's own reward, no keys
                     assert not [k for k in infos[a] if k.startswith(COMPONENT_PREFIX)], where
                     continue
                 assert tuple(components) == env.component_names, where
                 for name, value in components.items():
-                    assert close(infos[a][COMPONENT_PREFIX + name][i], value), (where, name)
+                    assert close(infos[a][COMPONENT_PREFIX + name][i], value, self.tol), (where, name)
                     if ended[i]:  # the final infos hold the components of the episode's last step
                         assert infos[a]["final_info"][COMPONENT_PREFIX + name][i] == \
                             infos[a][COMPONENT_PREFIX + name][i], (where, name)
                 term_values = info[a].get("reward_term_values", {})
                 assert set(term_values) == set(env.term_names), where
                 for name, value in term_values.items():
-                    assert close(infos[a][TERM_VALUE_PREFIX + name][i], value), (where, name)
+                    assert close(infos[a][TERM_VALUE_PREFIX + name][i], value, self.tol), (where, name)
                 counts["success"] += components.get("success_bonus", 0.0) > 0.0
                 counts["success_unpaid"] += bool(info[a]["is_success"]) and components.get("success_bonus", 1.0) == 0.0
                 counts["band"] += term_values.get("tension_band", 0.0) > 0.0
@@ -137,9 +150,9 @@ class Twins:
             single.close()
 
 
-def run_both(spec, scenario=SCENARIO, overrides=OVERRIDES, steps=STEPS, gamma=GAMMA):
+def run_both(spec, scenario=SCENARIO, overrides=OVERRIDES, steps=STEPS, gamma=GAMMA, tol=TOL):
     """Run :class:`Twins` of `spec` for `steps` steps of :func:`actions_at`; return its counts."""
-    twins = Twins(spec, scenario, overrides, gamma)
+    twins = Twins(spec, scenario, overrides, gamma, tol=tol)
     try:
         twins.reset()
         rng = np.random.default_rng(0)
@@ -164,16 +177,59 @@ def test_every_copy_matches_the_single_env_wrapper_stack(name):
         assert counts["band"] > 0 and counts["rate"] > 0, counts
 
 
+@pytest.mark.parametrize("name", ["everything_individual", "weighted_terms_team", "ppo_default"])
+def test_held_copies_keep_their_memory(name):
+    """``step(hold=)`` as the vector views' NEXT_STEP autoreset uses it: a copy that ended is held on
+    the next step (plus random copies at random steps). A held copy pays 0 and its single env is not
+    stepped; every later step still equals the single env's, so no rule stepped on it (the previous
+    action, the potential, the paid bonus) and its memory was reset when its episode ended."""
+    twins = Twins(SPECS[name])
+    try:
+        twins.reset()
+        rng = np.random.default_rng(4)
+        just_ended = np.zeros(N, bool)
+        for step in range(STEPS):
+            hold = just_ended | (rng.random(N) < 0.15)
+            _, infos = twins.step(actions_at(rng, step), f"step {step}", hold=hold if hold.any() else None)
+            just_ended = np.asarray(infos["master"].get("_final_info", np.zeros(N, bool)), bool)
+    finally:
+        twins.close()
+    counts = twins.counts
+    assert counts["held"] > 20 and counts["terminated"] > 0 and counts["truncated"] > 0, counts
+
+
+def test_a_bad_hold_is_refused_and_changes_nothing():
+    spec = SPECS["everything_individual"]
+    env, twin = (wrap_rewards(batched_env(2, SCENARIO, **OVERRIDES), spec, GAMMA) for _ in range(2))
+    zero = {a: np.zeros((2, 3)) for a in env.possible_agents}
+    for e in (env, twin):
+        e.reset(seed=3)
+        e.step(zero)
+    for bad in (np.array([1, 0]), np.zeros(3, bool), [[True, False]]):
+        with pytest.raises(ValueError, match="hold must be a"):
+            env.step(zero, hold=bad)
+    pushed = {a: np.full((2, 3), 0.5) for a in env.possible_agents}
+    got, want = env.step(pushed), twin.step(pushed)
+    for agent in env.possible_agents:
+        np.testing.assert_array_equal(got[1][agent], want[1][agent])
+        for key, value in want[4][agent].items():
+            np.testing.assert_array_equal(got[4][agent][key], value, err_msg=key)
+    env.close()
+    twin.close()
+
+
 def test_no_rule_is_the_env_itself():
     counts = run_both({}, steps=60)
     assert counts["terminated"] > 0 and counts["truncated"] > 0
 
 
 def test_the_loop_backend_too():
+    """The loop backend's infos are its single envs' own, so the one rule implementation must give the
+    single env's rewards, components and term values bit for bit (tolerance 0)."""
     env = batched_env(N, "paper_transport", **OVERRIDES)
     assert env.backend == "loop"
     env.close()
-    counts = run_both(SPECS["everything_individual"], scenario="paper_transport", steps=110)
+    counts = run_both(SPECS["everything_individual"], scenario="paper_transport", steps=110, tol=0.0)
     assert counts["terminated"] > 0 and counts["truncated"] > 0
 
 
@@ -199,24 +255,6 @@ def test_a_diverging_copy(monkeypatch, tmp_path):
 def test_gamma_reaches_the_shaping():
     for gamma in (0.9, 1.0):
         run_both({"potential_shaping": {"scale": 1.0}}, steps=60, gamma=gamma)
-
-
-def test_the_batched_terms_are_the_single_learners():
-    rng = np.random.default_rng(3)
-    n = 7
-    actions, previous = rng.uniform(-1, 1, (n, 3)), rng.uniform(-1, 1, (n, 3))
-    has_previous = rng.random(n) < 0.5
-    tensions = rng.uniform(0.0, 10.0, n)
-    position, attitude, storage = rng.random(n), rng.random(n), rng.random(n)
-    band = (3.0, 6.0)
-    terms = batch_learner_terms(position, attitude, actions, previous, has_previous, tensions, band, storage)
-    assert tuple(terms) == TERM_NAMES
-    for i in range(n):
-        single = learner_terms(position[i], attitude[i], [actions[i].tolist()],
-                               [previous[i].tolist()] if has_previous[i] else None, [tensions[i]], [band], storage[i])
-        for name in TERM_NAMES:
-            assert terms[name][i] == single[name], (i, name)  # bit-equal: the same operations
-    assert (terms["tension_band"] > 0).any() and (terms["tension_band"] == 0).any()
 
 
 def test_the_interface_is_the_batched_envs():

@@ -3,9 +3,10 @@
 The env's reward is computed by :func:`cable_comanip_env.task.kernels.reward_terms` and
 :func:`~cable_comanip_env.task.kernels.weighted_rewards` (for every env, one copy or many); this
 module names the terms (:data:`TERMS`, in the kernels' order), weighs a learner's terms
-(:func:`weighted_reward`, the kernels' sum) and holds the per-learner forms the reward wrappers
-use. The weights are one :class:`~cable_comanip_env.core.reward_weights.RewardWeights` (the
-scenario's ``reward:`` section). Per agent
+(:func:`weighted_reward`, the kernels' sum) and holds one-copy forms of the terms (for tables
+and checks; the training reward rules call the kernel). The weights are one
+:class:`~cable_comanip_env.core.reward_weights.RewardWeights` (the scenario's ``reward:``
+section). Per agent
 
     r = -(w_position e_p + w_attitude e_R + w_effort effort + w_action_rate action_rate
           + w_tension_band tension_band + w_storage V)
@@ -35,7 +36,7 @@ weight is nonzero (computing them every step would cost the default reward time 
 from __future__ import annotations
 
 import math
-from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -108,15 +109,16 @@ def learner_terms(position_error: float, attitude_error: float, actions: Actions
             after a reset: ``action_rate`` 0).
         tensions: the tensions of the learner's k cables [N]; bands: their ``(t_low, t_high)`` [N].
     """
-    now = np.asarray(actions, dtype=np.float64).reshape(1, -1, 3)
+    now = np.asarray(actions, dtype=np.float64).reshape(1, 1, -1, 3)
     before = np.full(now.shape, np.nan) if previous is None else np.asarray(previous, dtype=np.float64).reshape(
         now.shape)
-    edges = np.asarray(bands, dtype=np.float64).reshape(-1, 2)
-    values = learner_terms_kernel(np.array([position_error], dtype=np.float64),
-                                  np.array([attitude_error], dtype=np.float64), np.array([storage], dtype=np.float64),
-                                  now, before, np.asarray(tensions, dtype=np.float64).reshape(1, -1),
-                                  np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1]))
-    return dict(zip(TERM_NAMES, values[0].tolist()))
+    edges = np.asarray(bands, dtype=np.float64).reshape(1, -1, 2)
+    values = learner_terms_kernel(np.array([[position_error]], dtype=np.float64),
+                                  np.array([[attitude_error]], dtype=np.float64),
+                                  np.array([[storage]], dtype=np.float64), now, before,
+                                  np.asarray(tensions, dtype=np.float64).reshape(1, 1, -1),
+                                  np.ascontiguousarray(edges[..., 0]), np.ascontiguousarray(edges[..., 1]))
+    return dict(zip(TERM_NAMES, values[0, 0].tolist()))
 
 
 def effort(actions) -> float:
@@ -175,10 +177,11 @@ def weighted_reward(terms: Dict[str, float], weights: RewardWeights) -> float:
     return -total
 
 
-def weighted_components(terms: Dict[str, float], weights: RewardWeights) -> Dict[str, float]:
+def weighted_components(terms: Mapping[str, Any], weights: RewardWeights) -> Dict[str, Any]:
     """The signed contributions ``-w * term`` of every term, keyed by weight name (the wrappers' components).
 
-    Their sum, in this order, is :func:`weighted_reward` (exactly, up to the sign of a zero).
+    The terms are floats, or arrays of them (the reward rules' (copies, payees) arrays). Their
+    sum, in this order, is :func:`weighted_reward` (exactly, up to the sign of a zero).
     """
     return {term.weight: -getattr(weights, term.weight) * terms[term.name] for term in TERMS}
 
