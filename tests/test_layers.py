@@ -34,7 +34,7 @@ PACKAGE = "cable_comanip_env"
 RANKS = {"_version": 0, "core": 1, "sim": 2, "task": 3, "baselines": 4, "envs": 5, "analysis": 6, "learning": 7,
          "tools": 8}
 FACADE_RANK = 9
-FACADE_MODULES = {PACKAGE, f"{PACKAGE}.reward_wrappers"}
+FACADE_MODULES = {PACKAGE, f"{PACKAGE}.reward_wrappers", f"{PACKAGE}.benchmarl"}
 
 
 def _modules() -> Dict[str, Path]:
