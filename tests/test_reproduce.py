@@ -195,6 +195,29 @@ def test_figures_have_the_papers_axes(tmp_path):
     assert path.stat().st_size > 1000
 
 
+def test_every_curve_of_a_figure_is_in_its_legend():
+    """Every line of every axes (curves and tolerance lines) carries a label its legend shows; the
+    transport's dotted curves are its runs' errors to the moving reference, one per run."""
+    pyplot = pytest.importorskip("matplotlib.pyplot")
+    for name in ("transport", "mass_sensitivity"):
+        result = quick(name)
+        figure = result.figure()
+        try:
+            for axis in figure.axes:
+                entries = [text.get_text() for text in axis.get_legend().get_texts()]
+                assert axis.get_lines()
+                for line in axis.get_lines():
+                    label = line.get_label()
+                    assert not label.startswith("_"), f"{name}: a {line.get_linestyle()} curve without a label"
+                    assert label in entries, label
+            if name == "transport":
+                dotted = [line for line in figure.axes[0].get_lines() if line.get_linestyle() == ":"]
+                assert len(dotted) == len(result.rows) == 2
+                assert all(line.get_label().endswith(", to reference") for line in dotted)
+        finally:
+            pyplot.close(figure)
+
+
 # ---------------------------------------------------------------------------- quadrotors
 def test_quadrotor_thrust_cost_smoke():
     problem = reproduce.robot_model_problem("quadrotor")

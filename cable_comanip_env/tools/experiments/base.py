@@ -38,6 +38,8 @@ from cable_comanip_env.tools.video import DEFAULT_VIDEO_FPS, EpisodeVideos, chec
 #: The paper's success tolerances (VII-A): 0.02 m on the position, 5 deg on the attitude.
 POSITION_TOLERANCE = 0.02
 ATTITUDE_TOLERANCE = math.radians(5.0)
+#: A panel's legend takes two columns past this many entries (the transport's 6 runs x 2 curves).
+LEGEND_ROWS = 8
 #: The last stretch of an episode over which the steady values are read [s].
 STEADY_WINDOW = 5.0
 #: A settled run agrees with the closed-form rest state within these [m, rad].
@@ -210,7 +212,23 @@ class ExperimentResult:
         })
 
     def plot(self, path: Union[str, Path]) -> Path:
-        """Save the experiment's figure (900 x 500 px at dpi 100; the format follows the suffix).
+        """Save the experiment's figure (:meth:`figure`; the format follows the suffix).
+
+        Raises:
+            ImportError: matplotlib is not installed (message: how to install it).
+            ValueError: the experiment was skipped or has nothing to draw.
+        """
+        figure = self.figure()
+        out = Path(path)
+        try:
+            figure.savefig(out, dpi=100)
+        finally:
+            pyplot().close(figure)
+        return out
+
+    def figure(self) -> Any:
+        """The experiment's matplotlib figure (900 x 500 px at dpi 100), one axes per panel, every
+        curve and tolerance line in its axes' legend; the caller closes it.
 
         Raises:
             ImportError: matplotlib is not installed (message: how to install it).
@@ -235,13 +253,12 @@ class ExperimentResult:
             axis.set_xlabel(panel.xlabel)
             axis.set_ylabel(panel.ylabel)
             axis.grid(True, which="both", alpha=0.3)
-            axis.legend(fontsize="x-small", loc="best")
+            labelled = sum(1 for series in panel.series if series.label) + len(panel.hlines)
+            axis.legend(fontsize="xx-small" if labelled > LEGEND_ROWS else "x-small", loc="best",
+                        ncol=2 if labelled > LEGEND_ROWS else 1, columnspacing=0.8, handlelength=1.5)
         figure.suptitle(f"{self.title} [{self.robot_model}]", fontsize="medium")
         figure.tight_layout()
-        out = Path(path)
-        figure.savefig(out, dpi=100)
-        plt.close(figure)
-        return out
+        return figure
 
 
 # ---------------------------------------------------------------------------- running

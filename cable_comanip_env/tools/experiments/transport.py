@@ -82,7 +82,8 @@ def _trace_panels(runs: List[Run], label_of) -> List[Panel]:
     for index, run in enumerate(runs):
         trace, color = run.episode.trace, f"C{index % 10}"
         position.series.append(Series(label_of(run), trace.time, trace.position_error, color=color))
-        position.series.append(Series(None, trace.time, run.reference_position_error, style=":", color=color))
+        position.series.append(Series(f"{label_of(run)}, to reference", trace.time,
+                                      run.reference_position_error, style=":", color=color))
         attitude.series.append(Series(label_of(run), trace.time, np.degrees(trace.attitude_error), color=color))
     return [position, attitude]
 
