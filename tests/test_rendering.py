@@ -20,9 +20,10 @@ import pytest  # noqa: E402
 
 import cable_comanip_env  # noqa: E402
 from cable_comanip_env.envs import rendering  # noqa: E402
-from cable_comanip_env.envs.rendering import (BREAKING_RGBA, CAMERAS, SLACK_RGBA, TAUT_RGBA,  # noqa: E402
-                                              EnvRenderer, display_problem, frame_colours, tension_rgba,
-                                              tracking_view, validate_render_options)
+from cable_comanip_env.envs.rendering import (BREAKING_RGBA, CAMERAS, HINT_INSET, HINT_RGB,  # noqa: E402
+                                              SLACK_RGBA, TAUT_RGBA, EnvRenderer, display_problem, draw_hint,
+                                              edge_hint, frame_colours, project, tension_rgba, tracking_view,
+                                              validate_render_options)
 from cable_comanip_env.sim.scene import MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH  # noqa: E402
 from gl import needs_gl  # noqa: E402  (tests/gl.py: the frame tests' skip condition)
 
@@ -265,6 +266,7 @@ def test_tracking_view_fits_the_points():
     ({"camera": "x" * 500}, "camera"),
     ({"show_forces": "yes"}, "show_forces"),
     ({"shadows": 1}, "shadows"),
+    ({"ghost_hint": None}, "ghost_hint"),
 ])
 def test_bad_renderer_arguments_are_value_errors(kwargs, words):
     env = _env()
@@ -272,7 +274,7 @@ def test_bad_renderer_arguments_are_value_errors(kwargs, words):
     with pytest.raises(ValueError, match=words) as error:
         EnvRenderer(env.physics, **arguments)
     assert len(str(error.value)) < 300  # the value is quoted short
-    if "show_forces" not in kwargs and "shadows" not in kwargs:  # the constructor's own check says the same
+    if not {"show_forces", "shadows", "ghost_hint"} & set(kwargs):  # the constructor's own check says the same
         with pytest.raises(ValueError, match=words):
             validate_render_options(**arguments)
     env.close()
@@ -560,3 +562,136 @@ def test_the_env_and_the_views_take_the_render_keywords(env_id):
 def test_bad_render_keywords_fail_at_construction(keywords, message):
     with pytest.raises(ValueError, match=message):
         cable_comanip_env.parallel_env(render_mode="rgb_array", **keywords)
+
+
+# ---------------------------------------------------------------------------- quadrotor looks, the off-frame ghost
+def _body_pixels(renderer: EnvRenderer, body: str) -> np.ndarray:
+    """The (row, column) pixels of the renderer's frame that show any geom of `body` (segmentation)."""
+    renderer.update()
+    gl = mujoco.Renderer(renderer.model, renderer.height, renderer.width)
+    try:
+        gl.enable_segmentation_rendering()
+        gl.update_scene(renderer.data, camera=renderer._camera())
+        ids = gl.render()
+    finally:
+        gl.close()
+    model = renderer.model
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == model.body(body).id]
+    shown = np.isin(ids[..., 0], geoms) & (ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
+    return np.argwhere(shown)
+
+
+def test_quadrotors_wear_the_colours_of_the_ideal_robots():
+    ideal = cable_comanip_env.parallel_env().physics.model
+    quadrotor = cable_comanip_env.parallel_env(robot_model="quadrotor").physics.model
+    for agent in ("master", "slave"):
+        colour = ideal.geom(f"{agent}_body").rgba
+        for part in ("body", "arm_a", "arm_b"):
+            np.testing.assert_array_equal(quadrotor.geom(f"{agent}_{part}").rgba, colour)
+        for rotor in range(4):
+            np.testing.assert_array_equal(quadrotor.geom(f"{agent}_rotor_{rotor}").rgba[:3], colour[:3])
+    assert not np.array_equal(ideal.geom("master_body").rgba, ideal.geom("slave_body").rgba)
+
+
+@needs_gl
+def test_a_quadrotor_frame_shows_each_robot_in_its_colour_at_its_place_and_size():
+    sizes = {}
+    for robot_model in ("double_integrator", "quadrotor"):
+        env = _env(robot_model=robot_model)
+        renderer = EnvRenderer(env.physics, "rgb_array", task=env.task)
+        try:
+            frame = renderer.render()
+            for agent in ("master", "slave"):
+                pixels = _body_pixels(renderer, agent)
+                sizes[robot_model, agent] = int(np.ptp(pixels[:, 1])) + 1  # its width in the frame [pixels]
+                if robot_model != "quadrotor":
+                    continue
+                column, row, depth = project(renderer.data.xpos[renderer.model.body(agent).id],
+                                             renderer.view_camera(), renderer.width, renderer.height)
+                assert depth > 0
+                # the projection lands on the robot's own pixels (the segmentation's centre)
+                np.testing.assert_allclose(pixels.mean(axis=0), [row, column], atol=3.0)
+                c, r = int(round(column)), int(round(row))
+                window = frame[max(r - 25, 0):r + 26, max(c - 25, 0):c + 26]
+                colour = renderer.model.geom(f"{agent}_body").rgba
+                coloured = frame_colours(window, colour) * window.shape[0] * window.shape[1]
+                assert coloured >= 40, f"{agent}: {coloured:.0f} pixels of its colour near it"
+        finally:
+            renderer.close()
+            env.close()
+    for agent in ("master", "slave"):  # as wide as the ideal robot of the same agent (rotor disc included)
+        assert sizes["quadrotor", agent] >= 0.9 * sizes["double_integrator", agent] >= 25, sizes
+
+
+def test_edge_hint_is_none_in_frame_and_on_the_border_towards_the_ghost_outside():
+    width, height = 640, 480
+    assert edge_hint(320.0, 240.0, 2.0, width, height) is None
+    assert edge_hint(0.0, 0.0, 2.0, width, height) is None and edge_hint(639.9, 479.9, 2.0, width, height) is None
+    tip, direction = edge_hint(1000.0, 240.0, 2.0, width, height)  # far right, level with the centre
+    np.testing.assert_allclose(tip, [width - HINT_INSET, 240.0])
+    np.testing.assert_allclose(direction, [1.0, 0.0])
+    tip, direction = edge_hint(320.0, -500.0, 2.0, width, height)  # above
+    np.testing.assert_allclose(tip, [320.0, HINT_INSET])
+    np.testing.assert_allclose(direction, [0.0, -1.0])
+    tip, direction = edge_hint(320.0 - 3000.0, 240.0 + 3000.0, 2.0, width, height)  # down-left, on the diagonal
+    np.testing.assert_allclose(direction, np.array([-1.0, 1.0]) / math.sqrt(2.0))
+    assert tip[0] > HINT_INSET - 1e-9 and tip[1] == pytest.approx(height - HINT_INSET)
+    np.testing.assert_allclose(tip[0] - 320.0, -(tip[1] - 240.0))
+    # behind the camera: a hint even where the mirrored point falls inside the frame
+    tip, direction = edge_hint(400.0, 240.0, -1.0, width, height)
+    np.testing.assert_allclose(tip, [width - HINT_INSET, 240.0])
+    tip, direction = edge_hint(320.0, 240.0, -1.0, width, height)  # exactly behind: straight down
+    np.testing.assert_allclose(tip, [320.0, height - HINT_INSET])
+
+
+def test_draw_hint_paints_an_arrow_at_the_tip_pointing_along_the_direction():
+    frame = np.zeros((480, 640, 3), np.uint8)
+    draw_hint(frame, np.array([637.0, 240.0]), np.array([1.0, 0.0]))
+    green = np.argwhere((frame == HINT_RGB).all(axis=-1))
+    assert len(green) > 100
+    assert green[:, 1].max() <= 637 and green[:, 1].min() > 637 - 0.08 * 480 - 1  # behind the tip, one length
+    assert abs(green[:, 0].mean() - 240.0) < 1.0  # symmetric about the direction
+    # the head (its back half) is wider than the shaft behind it
+    length = 0.08 * 480
+    head = green[(green[:, 1] > 637 - 0.55 * length) & (green[:, 1] < 637 - 0.35 * length)]
+    shaft = green[green[:, 1] < 637 - 0.65 * length]
+    assert np.ptp(head[:, 0]) > 2 * np.ptp(shaft[:, 0])
+
+
+def _hint_pixels(frame: np.ndarray, tip: np.ndarray, radius: float = 45.0) -> int:
+    rows, columns = np.nonzero((np.abs(frame.astype(int) - HINT_RGB) <= 2).all(axis=-1))
+    return int(np.sum(np.hypot(columns - tip[0], rows - tip[1]) < radius))
+
+
+@needs_gl
+@pytest.mark.parametrize("camera, load_position", [("track", (3.0, 3.0, 2.0)), ("top", (4.0, -3.0, 2.0))])
+def test_an_off_frame_ghost_gets_an_arrow_at_the_edge(camera, load_position):
+    env = _at(_env(), load_position)  # the target ([0.3, 0.3, 0.2] m) is far out of this frame
+    renderer = EnvRenderer(env.physics, "rgb_array", camera=camera, task=env.task)
+    try:
+        frame = renderer.render()
+        column, row, depth = project(env.target.load_position, renderer.view_camera(), 640, 480)
+        assert not (depth > 0 and 0 <= column < 640 and 0 <= row < 480)
+        tip, direction = renderer.off_frame_hint()
+        on_border = min(tip[0], 640 - tip[0], tip[1], 480 - tip[1])
+        assert on_border == pytest.approx(HINT_INSET)
+        assert _hint_pixels(frame, tip) > 100
+        renderer.ghost_hint = False
+        assert _hint_pixels(renderer.render(), tip) < 5  # the arrow is the hint's, not the scene's
+    finally:
+        renderer.close()
+        env.close()
+
+
+@needs_gl
+def test_an_in_frame_ghost_gets_no_hint():
+    env = _env()
+    renderer = EnvRenderer(env.physics, "rgb_array", task=env.task)
+    try:
+        frame = renderer.render()
+        assert renderer.off_frame_hint() is None
+        renderer.ghost_hint = False
+        np.testing.assert_array_equal(renderer.render(), frame)
+    finally:
+        renderer.close()
+        env.close()

@@ -4,7 +4,9 @@
 the state (``MjData`` of its own: drawing never touches the env's data): before each frame it
 copies qpos/qvel, places the target ghost and the equilibrium markers (mocap bodies) at the
 desired pose, colours each cable by its tension (:func:`tension_rgba`, written to the model's
-``tendon_rgba``, a drawing-only field) and, if asked, adds the cable-force arrows.
+``tendon_rgba``, a drawing-only field) and, if asked, adds the cable-force arrows. When the
+ghost's centre is out of an ``rgb_array`` frame (far from the target, or behind the camera), a
+green arrowhead at the frame's edge points to it (:func:`project`, :func:`edge_hint`, :func:`draw_hint`).
 
 Cameras (:data:`CAMERAS`): ``"track"`` (default) is a free camera aimed at the centre of the
 box around the load, the anchors and the robots, at a distance that keeps that box in frame
@@ -56,6 +58,11 @@ TRACK_MARGIN = 1.0
 FORCE_SCALE, FORCE_ARROW_RADIUS = 0.05, 0.02
 #: ``human`` mode: a viewer more than this behind real time [s] stops catching up.
 MAX_LAG = 0.25
+#: Off-frame ghost hint: the arrow's length as a fraction of the frame's smaller side (at least
+#: :data:`MIN_HINT_LENGTH` pixels), and the gap between its tip and the frame's edge [pixels].
+HINT_LENGTH, MIN_HINT_LENGTH, HINT_INSET = 0.08, 8.0, 3.0
+#: The hint's colours: the ghost's green, opaque, on a dark outline (RGB, 0-255).
+HINT_RGB, HINT_OUTLINE_RGB = (51, 230, 89), (15, 20, 25)
 
 
 def tension_rgba(tension: float, breaking_tension: float) -> Tuple[float, float, float, float]:
@@ -81,6 +88,108 @@ def tracking_view(points: np.ndarray, margin: float = 0.25, fovy: float = FOVY) 
     centre = 0.5 * (low + high)
     radius = 0.5 * float(np.linalg.norm(high - low)) + margin
     return centre, TRACK_MARGIN * radius / math.sin(math.radians(fovy) / 2.0)
+
+
+def project(point: Sequence[float], camera: Any, width: int, height: int) -> Tuple[float, float, float]:
+    """Where a world point lands in a frame: (column, row, depth).
+
+    Args:
+        point: a world position [m].
+        camera: the scene's OpenGL camera after ``update_scene`` (``mujoco.MjvGLCamera``:
+            position, forward and up axes, frustum), as the frame was drawn.
+        width, height: the frame's size [pixels].
+
+    Returns:
+        The column and row [pixels, from the top-left corner; the frame holds [0, width) x [0, height)]
+        and the depth along the view axis [m]. A point behind the camera (depth <= 0) is projected
+        as if mirrored in front of it (with |depth|), so the direction from the frame's centre still
+        says which way to turn.
+    """
+    forward = np.asarray(camera.forward, dtype=float)
+    up = np.asarray(camera.up, dtype=float)
+    right = np.cross(forward, up)
+    relative = np.asarray(point, dtype=float) - np.asarray(camera.pos, dtype=float)
+    depth = float(relative @ forward)
+    near = float(camera.frustum_near)
+    scale = near / max(abs(depth), 1e-9)
+    x, y = float(relative @ right) * scale, float(relative @ up) * scale  # on the near plane
+    bottom, top = float(camera.frustum_bottom), float(camera.frustum_top)
+    # MuJoCo's renderer takes the frustum's half-width from the aspect ratio when the scene gives none.
+    half_width = float(camera.frustum_width) or 0.5 * (width / height) * (top - bottom)
+    centre = float(camera.frustum_center)
+    column = (x - (centre - half_width)) / (2.0 * half_width) * width
+    row = (top - y) / (top - bottom) * height
+    return column, row, depth
+
+
+def edge_hint(column: float, row: float, depth: float, width: int, height: int,
+              inset: float = HINT_INSET) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """Where to point at an off-frame object (the target ghost) from the frame's edge.
+
+    Args:
+        column, row, depth: the object's projection (:func:`project`).
+        width, height: the frame's size [pixels].
+        inset: the gap between the hint's tip and the frame's edge [pixels].
+
+    Returns:
+        None if the object is in frame (in front of the camera, inside [0, width) x [0, height));
+        else (tip, direction): the point [column, row] on the frame's border, `inset` inside it,
+        on the ray from the frame's centre towards the object, and that ray's unit direction
+        (straight down for an object exactly behind the camera's axis).
+    """
+    if depth > 0.0 and 0.0 <= column < width and 0.0 <= row < height:
+        return None
+    centre = np.array([0.5 * width, 0.5 * height])
+    offset = np.array([column, row], dtype=float) - centre
+    length = float(np.linalg.norm(offset))
+    direction = offset / length if length > 1e-9 and math.isfinite(length) else np.array([0.0, 1.0])
+    half = np.maximum(centre - inset, 0.0)
+    # the ray leaves the inset box where it first meets a side
+    reach = min(half[k] / abs(direction[k]) for k in (0, 1) if abs(direction[k]) > 1e-12)
+    return centre + reach * direction, direction
+
+
+def _fill_triangle(frame: np.ndarray, corners: np.ndarray, rgb: Sequence[int]) -> None:
+    """Paint the pixels whose centres lie in a triangle (corners: (3, 2) [column, row])."""
+    height, width = frame.shape[:2]
+    low = np.clip(np.floor(corners.min(axis=0)).astype(int), 0, [width - 1, height - 1])
+    high = np.clip(np.ceil(corners.max(axis=0)).astype(int), 0, [width - 1, height - 1])
+    columns, rows = np.meshgrid(np.arange(low[0], high[0] + 1) + 0.5, np.arange(low[1], high[1] + 1) + 0.5)
+    a, b, c = corners
+
+    def side(p, q):  # which side of the edge p -> q each pixel centre is on
+        return (q[0] - p[0]) * (rows - p[1]) - (q[1] - p[1]) * (columns - p[0])
+
+    sides = np.stack([side(a, b), side(b, c), side(c, a)])
+    inside = (sides >= 0).all(axis=0) | (sides <= 0).all(axis=0)
+    frame[low[1]:high[1] + 1, low[0]:high[0] + 1][inside] = rgb
+
+
+def _arrow_triangles(tip: np.ndarray, direction: np.ndarray, length: float, inset: float) -> List[np.ndarray]:
+    """An arrow (a head of half its length, a shaft behind) as triangles (3, 2); `inset`
+    [fraction of the length] shrinks it inside the full-size one (for the fill over the outline)."""
+    normal = np.array([-direction[1], direction[0]])
+    head, half_head, half_shaft = 0.55 * length, 0.3 * length, 0.12 * length
+    apex = tip - 2.0 * inset * length * direction
+    base = tip - head * direction
+    shrink = (head - 2.0 * inset * length) / head  # the head's sides move in parallel
+    side = half_head * shrink - inset * length
+    shaft_end = tip - (1.0 - inset) * length * direction
+    shaft = half_shaft - inset * length
+    quad = [base + shaft * normal, base - shaft * normal, shaft_end - shaft * normal, shaft_end + shaft * normal]
+    return [np.array([apex, base + side * normal, base - side * normal]),
+            np.array(quad[:3]), np.array([quad[0], quad[2], quad[3]])]
+
+
+def draw_hint(frame: np.ndarray, tip: np.ndarray, direction: np.ndarray) -> None:
+    """Draw an arrow on `frame` (in place) with its tip at `tip`, pointing along `direction` (unit,
+    [column, row]): :data:`HINT_RGB` on a :data:`HINT_OUTLINE_RGB` outline, :data:`HINT_LENGTH` of
+    the frame's smaller side long (at least :data:`MIN_HINT_LENGTH` pixels)."""
+    length = max(HINT_LENGTH * min(frame.shape[:2]), MIN_HINT_LENGTH)
+    for inset, rgb in ((0.0, HINT_OUTLINE_RGB), (0.05, HINT_RGB)):
+        for triangle in _arrow_triangles(np.asarray(tip, dtype=float), np.asarray(direction, dtype=float),
+                                         length, inset):
+            _fill_triangle(frame, triangle, rgb)
 
 
 def display_problem(environ: Optional[Mapping[str, str]] = None, platform: Optional[str] = None) -> Optional[str]:
@@ -170,6 +279,8 @@ class EnvRenderer:
             its reference pose (a moving one at the current time) and the markers its
             equilibrium robot positions; without it, Theorem 1 for the config's target.
         show_forces: draw each cable's force on the load as an arrow (:data:`FORCE_SCALE`).
+        ghost_hint: when the target ghost's centre is out of an ``rgb_array`` frame, draw an arrowhead
+            at the frame's edge pointing to it (:func:`edge_hint`, :func:`draw_hint`).
         shadows: let the sun cast shadows (``rgb_array``; off saves about a third of a frame's
             time with software rendering).
         launcher: ``(model, data) -> viewer`` for ``human`` mode (default
@@ -183,10 +294,11 @@ class EnvRenderer:
 
     def __init__(self, physics: Any, mode: str, width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
                  camera: Optional[str] = None, task: Any = None, show_forces: bool = False, shadows: bool = True,
+                 ghost_hint: bool = True,
                  launcher: Optional[Callable[[mujoco.MjModel, mujoco.MjData], Any]] = None,
                  clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep):
         camera = validate_render_options(mode, width, height, camera)
-        for name, flag in (("show_forces", show_forces), ("shadows", shadows)):
+        for name, flag in (("show_forces", show_forces), ("shadows", shadows), ("ghost_hint", ghost_hint)):
             if not isinstance(flag, bool):
                 raise ValueError(f"{name}={quote(flag)}; expected True or False")
         self.physics = physics
@@ -196,6 +308,7 @@ class EnvRenderer:
         self.task = task
         self.show_forces = show_forces
         self.shadows = shadows
+        self.ghost_hint = ghost_hint
         model = physics.model
         self.model = model
         #: The state drawn: a copy of the env's, updated before each frame.
@@ -314,7 +427,27 @@ class EnvRenderer:
                 scene.lights[light].castshadow = 0
         if self.show_forces:
             self._add_force_arrows(self._renderer.scene)
-        return self._renderer.render()
+        frame = self._renderer.render()
+        hint = self.off_frame_hint() if self.ghost_hint else None
+        if hint is not None:
+            draw_hint(frame, *hint)
+        return frame
+
+    def off_frame_hint(self) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+        """The hint for the last frame drawn (:func:`edge_hint` of the ghost's centre through the
+        scene's camera): None if the ghost's centre is in frame or nothing was drawn yet."""
+        if self._renderer is None:
+            return None
+        return edge_hint(*project(self.data.mocap_pos[self._ghost], self.view_camera(), self.width, self.height),
+                         self.width, self.height)
+
+    def view_camera(self) -> Any:
+        """The OpenGL camera the last frame was drawn with (``mujoco.MjvGLCamera``; a mono frame is
+        drawn from the average of the scene's two stereo cameras)."""
+        if self._renderer is None:
+            raise RuntimeError("no frame has been drawn yet")
+        cameras = self._renderer.scene.camera
+        return mujoco.mjv_averageCamera(cameras[0], cameras[1])
 
     def _show(self) -> None:
         if self._viewer is None:

@@ -13,9 +13,11 @@ MuJoCo motors, robot-major in ``ctrl``: the collective thrust f along body z on 
 [N], and three torques about the body axes, ctrl in ±τ_max [N m] with τ_max =
 :data:`TORQUE_LIMIT_ANGULAR_ACCELERATION` × J_i. The torques act on the free joint's rotational
 dofs (gear ``0 0 0 1 0 0`` etc.), which are body-frame: the same torques as on a site at the CoM,
-without the per-substep site Jacobian such a transmission costs. Its geoms (hub, two crossed arms,
-four rotor discs, inside the sphere of ``radius``) have no mass and no contacts, so the mass and
-inertia are exactly the configured ones.
+without the per-substep site Jacobian such a transmission costs. Its geoms (hub and two crossed arms
+in the agent's colour, four translucent rotor discs in it, reaching :data:`QUADROTOR_ARM` +
+:data:`QUADROTOR_ROTOR` = 2 ``radius`` from the centre like the ideal robot's rotor disc) have no
+mass and no contacts, so the mass and inertia are exactly the configured ones; the clearance checks
+use the sphere of ``radius``.
 
 **Inner loop** (Lee, Leok, McClamroch, "Geometric tracking control of a quadrotor UAV on SE(3)",
 CDC 2010), run before every physics substep for all robots at once:
@@ -64,6 +66,8 @@ from numba import njit
 from cable_comanip_env.core.params import GRAVITY, RobotParams
 from cable_comanip_env.sim.robots.base import RobotModel
 
+#: Looks: the distance from the centre to a rotor's axis, and a rotor disc's radius, in robot radii.
+QUADROTOR_ARM, QUADROTOR_ROTOR = 1.4, 0.6
 #: Thrust limit as a multiple of the robot's weight: T_max = 4 m g (about 40 N for Table I). A
 #: hover at the paper's equilibrium needs 1.4-1.5 m g; 4 m g leaves room for the commanded
 #: accelerations the admittance baseline asks for. Only extreme commands saturate it.
@@ -231,25 +235,29 @@ class QuadrotorRobot(RobotModel):
 
     # ------------------------------------------------------------------ MJCF
     def body_xml(self, agent: str, robot: RobotParams, rgba: str) -> str:
+        # Looks only (no mass, no contacts): the ideal robot's span (its rotor disc reaches 2 radius) in
+        # the agent's colour, so that a quadrotor reads as that robot in a frame; the clearance checks
+        # still use the sphere of `radius`.
         r = robot.radius
-        arm, rotor, hub = 0.7 * r, 0.28 * r, 0.25 * r  # everything inside the sphere of `radius`
+        arm, rotor, hub = QUADROTOR_ARM * r, QUADROTOR_ROTOR * r, 0.45 * r
         d = arm / math.sqrt(2.0)
         mass = 'contype="0" conaffinity="0" mass="0"'
+        rotor_rgba = " ".join(rgba.split()[:3] + ["0.45"])  # the agent's colour, translucent
         rotors = "".join(
             f'\n      <geom name="{agent}_rotor_{k}" type="cylinder" '
             f'pos="{sx * d:.17g} {sy * d:.17g} {0.3 * hub:.17g}" '
-            f'size="{rotor:.17g} {0.03 * r:.17g}" rgba="0.1 0.1 0.1 0.5" {mass}/>'
+            f'size="{rotor:.17g} {0.04 * r:.17g}" rgba="{rotor_rgba}" {mass}/>'
             for k, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))))
         jx, jy, jz = robot.inertia
         return f"""
     <body name="{agent}">
       <freejoint name="{agent}_free"/>
       <inertial pos="0 0 0" mass="{robot.mass:.17g}" diaginertia="{jx:.17g} {jy:.17g} {jz:.17g}"/>
-      <geom name="{agent}_body" type="box" size="{hub:.17g} {hub:.17g} {0.4 * hub:.17g}" rgba="{rgba}" {mass}/>
+      <geom name="{agent}_body" type="box" size="{hub:.17g} {hub:.17g} {0.7 * hub:.17g}" rgba="{rgba}" {mass}/>
       <geom name="{agent}_arm_a" type="capsule" fromto="{-d:.17g} {-d:.17g} 0 {d:.17g} {d:.17g} 0"
-            size="{0.06 * r:.17g}" rgba="0.3 0.3 0.3 1" {mass}/>
+            size="{0.12 * r:.17g}" rgba="{rgba}" {mass}/>
       <geom name="{agent}_arm_b" type="capsule" fromto="{-d:.17g} {d:.17g} 0 {d:.17g} {-d:.17g} 0"
-            size="{0.06 * r:.17g}" rgba="0.3 0.3 0.3 1" {mass}/>{rotors}
+            size="{0.12 * r:.17g}" rgba="{rgba}" {mass}/>{rotors}
       <site name="{agent}_attachment" size="0.01"/>
       <site name="{agent}_thrust" size="0.005"/>
     </body>"""
