@@ -124,6 +124,13 @@ def test_overrides_reach_the_env():
     env = task.make_parallel_env()
     assert env.config.task.internal_force == 0.25
     assert env.info_format == "numeric" and env.render_mode == "rgb_array"
+    # the env's rendering keywords ride along (for BenchMARL's evaluation videos)
+    task = module.CableComanipTask.PAPER_REGULATION.get_task({"overrides": {"camera": "side", "render_width": 320}})
+    env = task.make_parallel_env()
+    assert env.camera == "side" and env.render_width == 320
+    assert task.max_steps(None) == 2000
+    with pytest.raises(ValueError, match="camera="):
+        module.CableComanipTask.PAPER_REGULATION.get_task({"overrides": {"camera": "nope"}})
 
 
 @pytest.mark.clients

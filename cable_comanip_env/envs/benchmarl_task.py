@@ -31,7 +31,8 @@ The task config (a dict; :data:`DEFAULT_CONFIG`, every key optional):
     both agents in one group ``robots`` on shared observations (default False: a group per agent).
 ``overrides``
     keyword overrides of the scenario, as :func:`cable_comanip_env.parallel_env` takes them
-    (``{"internal_force": 0.0}``, ``{"robot_model": "quadrotor"}``).
+    (``{"internal_force": 0.0}``, ``{"robot_model": "quadrotor"}``), and the env's rendering keywords
+    :data:`ENV_KEYWORDS` (``{"camera": "side"}`` for BenchMARL's evaluation videos).
 
 This is BenchMARL's Python API; its Hydra command line (``benchmarl/run.py task=...``) knows only the
 tasks of BenchMARL's own config folder.
@@ -40,7 +41,7 @@ tasks of BenchMARL's own config folder.
 from __future__ import annotations
 
 import itertools
-from typing import Any, Callable, Dict, List, Mapping, Optional
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 try:
     import torch
@@ -67,6 +68,14 @@ DEFAULT_CONFIG: Dict[str, Any] = {"max_cycles": None, "one_group": False, "overr
 ONE_GROUP = "robots"
 #: The env's own keywords, which the task sets: not scenario overrides.
 _TASK_KEYWORDS = ("scenario", "render_mode", "info_format", "observation_format", "max_cycles")
+#: The env constructor's keywords that ``overrides`` may hold beside the scenario's fields.
+ENV_KEYWORDS = ("render_width", "render_height", "camera", "task_class")
+
+
+def _split(overrides: Mapping[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """(the env constructor's keywords, the scenario's overrides) of ``overrides``."""
+    return ({k: v for k, v in overrides.items() if k in ENV_KEYWORDS},
+            {k: v for k, v in overrides.items() if k not in ENV_KEYWORDS})
 
 
 def check_task_config(config: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -109,8 +118,8 @@ class CableComanipClass(TaskClass):
 
     Args:
         name: ``PAPER_REGULATION``, ``PAPER_NOISE`` or ``PAPER_TRANSPORT`` (the scenario, upper case).
-        config: the task config (:func:`check_task_config`); the scenario and its overrides are
-            checked here, so a bad field fails before any experiment.
+        config: the task config (:func:`check_task_config`); the scenario, its overrides and the env
+            keywords are checked here (an env is built once), so a bad field fails before any experiment.
 
     Raises:
         ValueError: an unknown scenario, or a bad config (ConfigError, a ValueError, for a bad override).
@@ -121,7 +130,7 @@ class CableComanipClass(TaskClass):
         if self.scenario not in available_scenarios():
             raise ValueError(f"task {quote(name)} names no shipped scenario; expected one of "
                              f"{[s.upper() for s in available_scenarios()]}")
-        self.max_episode_steps()  # the scenario with its overrides, checked now
+        self.make_parallel_env().close()  # the scenario, its overrides and the env keywords, checked now
 
     @property
     def scenario(self) -> str:
@@ -135,14 +144,16 @@ class CableComanipClass(TaskClass):
     def max_episode_steps(self) -> int:
         """Control steps of an episode: ``max_cycles``, or the scenario's time limit over its period."""
         settings = self._settings()
-        return load_env_config(self.scenario, settings["max_cycles"], settings["overrides"]).task.max_episode_steps
+        _, overrides = _split(settings["overrides"])
+        return load_env_config(self.scenario, settings["max_cycles"], overrides).task.max_episode_steps
 
     def make_parallel_env(self) -> CableComanipEnv:
         """The parallel env a TorchRL env of this task wraps (numeric infos; rendering on request)."""
         settings = self._settings()
+        env_keywords, overrides = _split(settings["overrides"])
         return CableComanipEnv(self.scenario, render_mode="rgb_array", info_format="numeric",
                                observation_format="shared" if settings["one_group"] else "local",
-                               max_cycles=settings["max_cycles"], **settings["overrides"])
+                               max_cycles=settings["max_cycles"], **env_keywords, **overrides)
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: Optional[int],
                     device: Any) -> Callable[[], EnvBase]:
@@ -224,9 +235,9 @@ class CableComanipClass(TaskClass):
         done = batch.get(("next", "done"), None)
         if done is None or not bool(done.any()):
             return {}
-        for group in batch.get("next").keys():
-            info = batch.get(("next", group, "info"), None) if isinstance(group, str) else None
-            if info is None or "is_success" not in info.keys():
+        for group, entries in batch.get("next").items():
+            info = entries.get("info", None) if isinstance(entries, TensorDictBase) else None
+            if not isinstance(info, TensorDictBase) or "is_success" not in info.keys():
                 continue
             ended = done.reshape(done.shape[:-1])  # (..., 1) -> the batch's shape
             # the team metrics are the same for every agent of the group: take the first
@@ -259,4 +270,4 @@ class CableComanipTask(Task):
         return self.get_task(config=dict(config))
 
 
-__all__ = ["DEFAULT_CONFIG", "ONE_GROUP", "CableComanipClass", "CableComanipTask", "check_task_config"]
+__all__ = ["DEFAULT_CONFIG", "ENV_KEYWORDS", "ONE_GROUP", "CableComanipClass", "CableComanipTask", "check_task_config"]
