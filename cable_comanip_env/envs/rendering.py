@@ -6,7 +6,7 @@ copies qpos/qvel, places the target ghost and the equilibrium markers (mocap bod
 desired pose, colours each cable by its tension (:func:`tension_rgba`, written to the model's
 ``tendon_rgba``, a drawing-only field) and, if asked, adds the cable-force arrows. When the
 ghost's centre is out of an ``rgb_array`` frame (far from the target, or behind the camera), a
-green arrowhead at the frame's edge points to it (:func:`project`, :func:`edge_hint`, :func:`draw_hint`).
+green arrow at the frame's edge points to it (:func:`project`, :func:`edge_hint`, :func:`draw_hint`).
 
 Cameras (:data:`CAMERAS`): ``"track"`` (default) is a free camera aimed at the centre of the
 box around the load, the anchors and the robots, at a distance that keeps that box in frame
@@ -166,7 +166,7 @@ def _fill_triangle(frame: np.ndarray, corners: np.ndarray, rgb: Sequence[int]) -
 
 
 def _arrow_triangles(tip: np.ndarray, direction: np.ndarray, length: float, inset: float) -> List[np.ndarray]:
-    """An arrow (a head of half its length, a shaft behind) as triangles (3, 2); `inset`
+    """An arrow (a head of about half its length, a shaft behind) as triangles (3, 2); `inset`
     [fraction of the length] shrinks it inside the full-size one (for the fill over the outline)."""
     normal = np.array([-direction[1], direction[0]])
     head, half_head, half_shaft = 0.55 * length, 0.3 * length, 0.12 * length
@@ -279,7 +279,7 @@ class EnvRenderer:
             its reference pose (a moving one at the current time) and the markers its
             equilibrium robot positions; without it, Theorem 1 for the config's target.
         show_forces: draw each cable's force on the load as an arrow (:data:`FORCE_SCALE`).
-        ghost_hint: when the target ghost's centre is out of an ``rgb_array`` frame, draw an arrowhead
+        ghost_hint: when the target ghost's centre is out of an ``rgb_array`` frame, draw an arrow
             at the frame's edge pointing to it (:func:`edge_hint`, :func:`draw_hint`).
         shadows: let the sun cast shadows (``rgb_array``; off saves about a third of a frame's
             time with software rendering).
