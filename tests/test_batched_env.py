@@ -7,6 +7,14 @@ positions and velocities are the state's numbers and the cable forces, computed 
 MuJoCo's formulas, have rounded to the same float32 in every run so far), rewards and infos to
 1e-10 (NumPy and Python float arithmetic round differently in the last bits; 1e-10 is far above
 that and far below any physical difference).
+
+Quadrotors (``robot_model="quadrotor"``) run their inner loop over the copies on inputs the batch
+computes from the state (the attitude from the quaternion, the cable forces by the spring's
+formula), which equal the single env's MuJoCo read-outs to rounding (~1e-16 relative) rather than
+bit for bit; those differences stay at rounding size along the trajectories (about 5e-15 m in the
+positions after 1,000 steps of the baseline, 1e-13 in the infos under random pushes). So their
+tolerances are :data:`QUADROTOR_TOLERANCE` on rewards and infos and, on observations, one float32
+rounding step (a position off by 1e-15 may round to the neighbouring float32).
 """
 
 from __future__ import annotations
@@ -19,61 +27,82 @@ import numpy as np
 import pytest
 
 import cable_comanip_env
+from baselines import AdmittancePolicy
 from cable_comanip_env.envs.batched import BatchedCableEnv, staggered_lengths
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.sim.batched_physics import default_threads
+from cable_comanip_env.sim.readouts import quaternion_rotation
 
 AGENTS = ("master", "slave")
 TOLERANCE = 1e-10
+#: Rewards and infos of quadrotor copies against single envs (see the module docstring): four orders
+#: of magnitude above the differences measured, six below a millimetre or a millinewton.
+QUADROTOR_TOLERANCE = 1e-9
+#: Observations of quadrotor copies: one float32 step of the value (2^-23 relative), or 1e-9 absolute.
+QUADROTOR_OBS_RTOL, QUADROTOR_OBS_ATOL = 2.0 ** -23, 1e-9
 TARGET = {"load_position": [0.3, 0.3, 0.2], "load_rpy": [0.0, math.pi / 8, math.pi / 7]}
 
 
-def _assert_rows_equal(batched: dict, single: dict, row: int, what: str) -> None:
+def _assert_rows_equal(batched: dict, single: dict, row: int, what: str, tolerance: float = TOLERANCE) -> None:
     """One copy's numeric infos against a single env's (same keys, same values)."""
     assert set(single) <= set(batched), f"{what}: missing keys {set(single) - set(batched)}"
     for key, value in single.items():
-        np.testing.assert_allclose(batched[key][row], value, rtol=0, atol=TOLERANCE, err_msg=f"{what}: {key}")
+        np.testing.assert_allclose(batched[key][row], value, rtol=0, atol=tolerance, err_msg=f"{what}: {key}")
 
 
 def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, steps: int = 150, seed: int = 7,
-                         scale: float = 1.5, num_threads=None) -> int:
-    """Step a batched env and one single env per copy with the same random actions; return how
-    many episodes ended (so that callers can require resets to have been exercised)."""
+                         scale: float = 1.5, num_threads=None, policy: str = "random") -> int:
+    """Step a batched env and one single env per copy with the same actions (random ones with
+    sustained pushes, or ``policy="baseline"``: the admittance baseline on the batch's observations
+    plus 0.2 of random noise); return how many episodes ended (so that callers can require resets
+    to have been exercised). Quadrotor scenarios are compared to their tolerances."""
     batched = cable_comanip_env.batched_env(num_envs, scenario, num_threads=num_threads, **overrides)
     singles = [CableComanipEnv(scenario, info_format="numeric", **overrides) for _ in range(num_envs)]
+    tolerance, obs_rtol, obs_atol = TOLERANCE, 0.0, 0.0
+    if overrides.get("robot_model") == "quadrotor":
+        tolerance, obs_rtol, obs_atol = QUADROTOR_TOLERANCE, QUADROTOR_OBS_RTOL, QUADROTOR_OBS_ATOL
+
+    def same_observations(got, want, what):
+        np.testing.assert_allclose(got, want, rtol=obs_rtol, atol=obs_atol, err_msg=what)
+
     observations, infos = batched.reset(seed=seed)
     for i, env in enumerate(singles):
         obs, info = env.reset(seed=seed + i)
         for agent in AGENTS:
-            np.testing.assert_array_equal(observations[agent][i], obs[agent])
-            _assert_rows_equal(infos[agent], info[agent], i, "reset")
+            same_observations(observations[agent][i], obs[agent], "reset")
+            _assert_rows_equal(infos[agent], info[agent], i, "reset", tolerance)
+    baseline = AdmittancePolicy(batched._template) if policy == "baseline" else None
     rng = np.random.default_rng(0)
     ended = 0
     push = {a: np.zeros((num_envs, 3)) for a in AGENTS}
     for t in range(steps):
-        if t % 15 == 0:  # a sustained push in a random direction now and then: terminations
-            push = {a: rng.choice([-1.0, 0.0, 0.0, 1.0], (num_envs, 3)) for a in AGENTS}
-        actions = {a: (rng.uniform(-scale, scale, (num_envs, 3)) + push[a]).astype(np.float32) for a in AGENTS}
+        if baseline is not None:
+            actions = {a: (u + 0.2 * rng.uniform(-1.0, 1.0, u.shape)).astype(np.float32)
+                       for a, u in baseline.act_batch(observations).items()}
+        else:
+            if t % 15 == 0:  # a sustained push in a random direction now and then: terminations
+                push = {a: rng.choice([-1.0, 0.0, 0.0, 1.0], (num_envs, 3)) for a in AGENTS}
+            actions = {a: (rng.uniform(-scale, scale, (num_envs, 3)) + push[a]).astype(np.float32) for a in AGENTS}
         observations, rewards, terminations, truncations, infos = batched.step(actions)
         for i, env in enumerate(singles):
             obs, reward, terminated, truncated, info = env.step({a: actions[a][i] for a in AGENTS})
             done = terminated["master"] or truncated["master"]
             for agent in AGENTS:
                 assert terminations[agent][i] == terminated[agent] and truncations[agent][i] == truncated[agent]
-                assert abs(rewards[agent][i] - reward[agent]) <= TOLERANCE
+                assert abs(rewards[agent][i] - reward[agent]) <= tolerance
                 assert infos[agent]["_final_obs"][i] == done if "_final_obs" in infos[agent] else not done
                 if done:
-                    np.testing.assert_array_equal(infos[agent]["final_obs"][i], obs[agent])
-                    _assert_rows_equal(infos[agent]["final_info"], info[agent], i, f"final step {t}")
+                    same_observations(infos[agent]["final_obs"][i], obs[agent], f"final step {t}")
+                    _assert_rows_equal(infos[agent]["final_info"], info[agent], i, f"final step {t}", tolerance)
                 else:
-                    np.testing.assert_array_equal(observations[agent][i], obs[agent])
-                    _assert_rows_equal(infos[agent], info[agent], i, f"step {t}")
+                    same_observations(observations[agent][i], obs[agent], f"step {t}")
+                    _assert_rows_equal(infos[agent], info[agent], i, f"step {t}", tolerance)
             if done:
                 ended += 1
                 obs, info = env.reset()
                 for agent in AGENTS:
-                    np.testing.assert_array_equal(observations[agent][i], obs[agent])
-                    _assert_rows_equal(infos[agent], info[agent], i, f"autoreset at step {t}")
+                    same_observations(observations[agent][i], obs[agent], f"autoreset at step {t}")
+                    _assert_rows_equal(infos[agent], info[agent], i, f"autoreset at step {t}", tolerance)
     batched.close()
     return ended
 
@@ -95,8 +124,76 @@ def test_each_copy_equals_a_single_env(scenario, overrides):
     assert _run_against_singles(scenario, overrides) >= 3  # episodes ended and copies were reset
 
 
+@pytest.mark.parametrize("overrides, policy", [
+    ({"robot_model": "quadrotor"}, "random"),
+    ({"robot_model": "quadrotor", "time_limit": 1.0, "internal_force": 1.5}, "baseline"),
+])
+def test_each_quadrotor_copy_equals_a_single_env(overrides, policy):
+    """Quadrotors on the batch: every copy's inner loop before every substep; each copy against a
+    single env with the same seed and actions, through terminations (random pushes) or time limits
+    (the baseline), and the autoresets after them."""
+    batched = cable_comanip_env.batched_env(1, "paper_regulation", **overrides)
+    assert batched.backend == "mujoco.batch" and batched.fallback_reason is None
+    assert batched._physics is not None and batched._physics.inner_loop is not None
+    assert _run_against_singles("paper_regulation", overrides, policy=policy) >= 3
+
+
+def test_quadrotor_thrusts_are_the_controls_the_inner_loop_applied():
+    batched = cable_comanip_env.batched_env(2, robot_model="quadrotor")
+    batched.reset(seed=0)
+    _, _, _, _, infos = batched.step({a: np.full((2, 3), 0.3, np.float32) for a in AGENTS})
+    physics = batched._physics
+    assert physics is not None
+    thrusts = physics.ctrl[:, physics.template.robot_model.thrust_controls]
+    for k, agent in enumerate(AGENTS):
+        np.testing.assert_array_equal(infos[agent]["thrust"], thrusts[:, k])
+        assert (infos[agent]["thrust"] > 5.0).all()  # each robot carries its weight and its cable's pull
+
+
+def test_quadrotor_inputs_agree_with_mujocos_own():
+    """The inner loop's attitude and cable forces, computed from the state rows, against MuJoCo's
+    xmat and spring forces of the same states."""
+    batched = cable_comanip_env.batched_env(3, robot_model="quadrotor")
+    batched.reset(seed=2)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        batched.step({a: rng.uniform(-1, 1, (3, 3)) for a in AGENTS})
+    physics = batched._physics
+    assert physics is not None
+    template = physics.template
+    readouts = physics.readouts()
+    for i in range(3):
+        data = batched.batch.get_data(i)
+        mujoco.mj_forward(batched.model, data)
+        for k, agent in enumerate(AGENTS):
+            q = template._robot_q_list[3 * k] + 3
+            rotation = np.array(quaternion_rotation(*data.qpos[q:q + 4])).reshape(3, 3)
+            np.testing.assert_allclose(rotation, data.body(agent).xmat.reshape(3, 3), rtol=0, atol=1e-14)
+        spring = -data.qfrc_spring[template._robot_v_list].reshape(-1, 3)
+        np.testing.assert_allclose(readouts.cable_forces[i], spring, rtol=0, atol=1e-12)
+        assert np.abs(spring).max() > 1.0
+
+
+def test_held_quadrotor_copies_keep_their_inner_loop():
+    """A held copy's references stay with its state: afterwards it flies on as if the held step
+    had not happened (a copy whose references moved on would not)."""
+    env = cable_comanip_env.batched_env(2, robot_model="quadrotor")
+    reference = cable_comanip_env.batched_env(2, robot_model="quadrotor")
+    env.reset(seed=6)
+    reference.reset(seed=6)
+    actions = [{a: np.full((2, 3), u, np.float32) for a in AGENTS} for u in (0.4, -0.3, 0.2)]
+    env.step(actions[0])
+    reference.step(actions[0])
+    env.step(actions[1], hold=np.array([True, False]))  # copy 0 skips this step
+    for _ in range(4):
+        observations, want = env.step(actions[2])[0], reference.step(actions[2])[0]
+    for agent in AGENTS:
+        np.testing.assert_array_equal(observations[agent][0], want[agent][0])
+    np.testing.assert_array_equal(env.state()[0], reference.state()[0])
+    assert not np.array_equal(env.state()[1], reference.state()[1])  # copy 1 did take the other step
+
+
 @pytest.mark.parametrize("scenario, overrides, reason", [
-    ("paper_regulation", {"robot_model": "quadrotor"}, "robot_model='quadrotor'"),
     ("paper_transport", {}, "transport"),
     ("paper_regulation", {"disturbances": {"force_bias": [0.1, 0.0, 0.0]}}, "force bias"),
 ])

@@ -22,15 +22,18 @@ episode's last observation is in ``infos[agent]["final_obs"]`` (N, obs_dim), its
 True (other rows are zeros). Copy ``i`` thus runs exactly the episodes of a single env reset with
 seed ``s + i`` and then reset without a seed after each episode; a test checks it step by step.
 
-**Backends.** Scenarios with ideal robots, a constant reference and at most measurement noise (the
-paper's regulation and noise scenarios and their overrides) run on ``mujoco.batch``: every copy's
-physics substeps in one MuJoCo call on ``num_threads`` threads, and the task's observations,
-rewards, terminations and infos as NumPy arrays (:mod:`cable_comanip_env.task.batched_task`; the
-read-outs that need more than the state, the anchors, beam axis and cable forces, are computed
-from it with MuJoCo's formulas, :mod:`cable_comanip_env.sim.batched_physics`);
-``backend == "mujoco.batch"``. Other scenarios (quadrotor robots, whose inner loop runs in Python at
-every physics step; transports; disturbances; randomisation) step one single env per copy with
-the same interface and results; ``backend == "loop"`` and ``fallback_reason`` says why.
+**Backends.** Scenarios with ideal robots or quadrotors, a constant reference and at most
+measurement noise (the paper's regulation and noise scenarios and their overrides, with either
+``robot_model``) run on ``mujoco.batch``: every copy's physics substeps in one MuJoCo call on
+``num_threads`` threads, and the task's observations, rewards, terminations and infos as NumPy
+arrays (:mod:`cable_comanip_env.task.batched_task`; the read-outs that need more than the state,
+the anchors, beam axis and cable forces, are computed from it with MuJoCo's formulas,
+:mod:`cable_comanip_env.sim.batched_physics`); ``backend == "mujoco.batch"``. Quadrotors step one
+MuJoCo call per physics substep, each after the compiled inner loop of every copy
+(:mod:`cable_comanip_env.sim.batched_inner_loop`: the single env's Lee law on inputs computed from
+the state, equal to the single env's to rounding, so the copies equal single envs to 1e-9 rather
+than to 1e-10). Other scenarios (transports; disturbances; randomisation) step one single env per
+copy with the same interface and results; ``backend == "loop"`` and ``fallback_reason`` says why.
 
 Resets (rare: once per episode and copy) run the single env's own reset code on a template env
 and copy the resulting MuJoCo state into the copy's row, so every start is the single env's.
@@ -351,7 +354,7 @@ class BatchedCableEnv:
         s = physics.readouts()
         with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
             numbers = task.step(s.flat, commands, self._previous, self._rngs)
-        observations, rewards, infos = task.outputs(numbers, time)
+        observations, rewards, infos = task.outputs(numbers, time, physics.thrusts())
         codes = numbers.codes
         diverged = failed | ~np.isfinite(numbers.storage) | physics.diverged(time)
         self._previous = commands.copy()
@@ -383,19 +386,19 @@ class BatchedCableEnv:
         """A step in which the copies `held` do not advance (see :meth:`step`'s ``hold``).
 
         On the loop backend their single envs are not stepped. On the ``mujoco.batch`` backend
-        the one batch call steps every row, so the held rows' integration states, generators and
-        last actions are restored afterwards.
+        the one batch call steps every row, so the held rows' integration states (and the
+        quadrotors' inner-loop references), generators and last actions are restored afterwards.
         """
         rows = np.flatnonzero(held)
         before_obs = [obs[rows].copy() for obs in self._observations]
         before_infos = [{key: value[rows].copy() for key, value in info.items()} for info in self._infos]
         if self._physics is not None:
             physics = self._physics
-            states = np.array(physics.batch.state[rows], copy=True)
+            saved = physics.save(rows.tolist())
             generators = [self._rngs[int(i)].bit_generator.state for i in rows]
             previous = self._previous[rows].copy()
             observations, rewards, codes, infos = self._step_batch(commands)
-            physics.load_states([int(i) for i in rows], states)
+            physics.restore(rows.tolist(), saved)
             for i, state in zip(rows, generators):
                 self._rngs[int(i)].bit_generator.state = state
             self._previous[rows] = previous

@@ -12,23 +12,31 @@ The beam axis, the anchors and the cable forces at the new state are computed fr
 MuJoCo's formulas (see :meth:`BatchedPhysics.readouts`) rather than by an extra MuJoCo stage: that
 stage would cost a tenth of a step. The physics itself is MuJoCo's, bit for bit.
 
+Quadrotors (a robot model with an inner loop) step one substep per ``Batch.step`` call: before each,
+:class:`~cable_comanip_env.sim.batched_inner_loop.BatchedInnerLoop` runs the single env's Lee law
+for every copy and writes the copies' ``ctrl``, as the single env's ``inner_loop -> mj_step2 ->
+mj_step1`` does. The law's inputs that MuJoCo derives (each robot's attitude matrix and cable force)
+are computed from the state rows by the same formulas as the read-outs, so they equal the single
+env's to rounding rather than bit for bit, and so do the copies' trajectories (a test, 1e-9).
+
 Frames and units are those of ``CablePhysics``: world-frame positions [m] and velocities [m/s],
 the load's angular velocity in the load frame [rad/s], cable forces f_i on the load [N].
 """
 
 from __future__ import annotations
 
-import math
 import os
-from typing import Dict, List, NamedTuple, Sequence
+from typing import Dict, List, NamedTuple, Optional, Sequence
 
 import mujoco
 import numpy as np
 from mujoco.batch import Batch, SimulationError
 from numba import njit
 
+from cable_comanip_env.sim.batched_inner_loop import BatchedInnerLoop, LoopState
 from cable_comanip_env.sim.physics import CablePhysics
-from cable_comanip_env.sim.readouts import readout_columns, readout_offsets
+from cable_comanip_env.sim.readouts import readout_columns, state_readouts
+from cable_comanip_env.sim.robots.quadrotor import QuadrotorRobot
 
 #: MuJoCo's full integration state: what one row of the batch holds.
 STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -52,6 +60,14 @@ class BatchReadouts(NamedTuple):
     flat: np.ndarray
 
 
+class CopyState(NamedTuple):
+    """What some copies carry from step to step: their integration state rows and, for robots
+    with an inner loop, that loop's own state (:meth:`BatchedPhysics.save`)."""
+
+    states: np.ndarray            # (n, nstate)
+    loop: Optional[LoopState]
+
+
 def default_threads(num_envs: int) -> int:
     """The batch's threads when the caller gives none: one per 4 copies, at most the CPUs this process
     may use. Measured on a 2-core machine (random actions, physics only): two threads step 8 copies
@@ -72,15 +88,18 @@ class BatchedPhysics:
         num_envs: copies (>= 1).
         num_threads: the batch's threads (>= 1).
 
+    A robot model with an inner loop (the quadrotor) runs it for every copy before every substep
+    (:class:`~cable_comanip_env.sim.batched_inner_loop.BatchedInnerLoop`), one ``Batch.step``
+    call per substep; otherwise the ``frame_skip`` substeps run in one call.
+
     Raises:
-        ValueError: the robot model runs a Python inner loop at every substep (the quadrotor),
-            which one batched call cannot run.
+        ValueError: a robot model with an inner loop other than the quadrotor's.
     """
 
     def __init__(self, template: CablePhysics, num_envs: int, num_threads: int):
-        if template.robot_model.has_inner_loop:
-            raise ValueError(f"robot model {template.robot_model.name!r} runs an inner loop at every physics step; "
-                             "a mujoco.batch call cannot run it")
+        robot_model = template.robot_model
+        if robot_model.has_inner_loop and not isinstance(robot_model, QuadrotorRobot):
+            raise ValueError(f"robot model {robot_model.name!r} runs an inner loop that the batch does not run")
         self.template = template
         self.model = template.model
         self.num_envs = num_envs
@@ -92,12 +111,25 @@ class BatchedPhysics:
         self.time = self.batch.bind("time")
         self._robot_q = np.asarray(template._robot_q_list)
         self._robot_v = np.asarray(template._robot_v_list)
-        self._ctrl_columns = _ctrl_columns(template.robot_model, self.model, 3 * self.robots)
         bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                 mujoco.mjtWarning.mjWARN_BADQACC)]
         self._bad_warnings = np.asarray(bad)
         self._half_timestep = 0.5 * float(self.model.opt.timestep)
         self._layout()
+        #: The robots' inner loop over the copies (None for robots without one).
+        self.inner_loop: Optional[BatchedInnerLoop] = None
+        self.inner_loop = self.make_inner_loop(self.batch)
+        if self.inner_loop is None:
+            self._ctrl_columns = _ctrl_columns(robot_model, self.model, 3 * self.robots)
+
+    def make_inner_loop(self, batch: Batch) -> Optional[BatchedInnerLoop]:
+        """The robots' inner loop over the copies of `batch` (a batch of this model: this one's, or a
+        benchmark's bare one), or None for robots without an inner loop."""
+        robot_model = self.template.robot_model
+        if not isinstance(robot_model, QuadrotorRobot):
+            return None
+        return BatchedInnerLoop(robot_model, batch, self._state_columns, self._anchors_body, self._stiffness,
+                                self._rest_length)
 
     # ----------------------------------------------------------------- state
     def state_of(self, data: mujoco.MjData) -> np.ndarray:
@@ -113,26 +145,59 @@ class BatchedPhysics:
         ids = [int(i) for i in rows]
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE.value)
         self.batch.state[ids] = states
+        if self.inner_loop is not None:
+            self.inner_loop.restart(ids)
+
+    def save(self, rows: Sequence[int]) -> CopyState:
+        """Everything copies `rows` carry from step to step (for :meth:`restore`)."""
+        ids = [int(i) for i in rows]
+        loop = None if self.inner_loop is None else self.inner_loop.save(ids)
+        return CopyState(np.array(self.batch.state[ids], copy=True), loop)
+
+    def restore(self, rows: Sequence[int], saved: CopyState) -> None:
+        """Put copies `rows` back where :meth:`save` found them (their integration states and the
+        inner loop's references), as if they had not stepped since."""
+        ids = [int(i) for i in rows]
+        self.load_states(ids, saved.states)
+        if self.inner_loop is not None and saved.loop is not None:
+            self.inner_loop.load(ids, saved.loop)
 
     # ----------------------------------------------------------------- stepping
     def write_commands(self, commands: np.ndarray) -> None:
-        """The robots' normalised commands, (N, 3R) robot-major in [-1, 1], into ``ctrl`` (the
-        double integrator's ``ctrl`` is the command itself)."""
-        self.ctrl[:, self._ctrl_columns] = commands
+        """The robots' normalised commands, (N, 3R) robot-major in [-1, 1]: into ``ctrl`` (the
+        double integrator's ``ctrl`` is the command itself), or to the inner loop."""
+        if self.inner_loop is not None:
+            self.inner_loop.write_commands(commands)
+        else:
+            self.ctrl[:, self._ctrl_columns] = commands
 
     def step(self, nstep: int) -> np.ndarray:
-        """Run `nstep` substeps of every copy (``mj_step`` each; no stage beyond them).
+        """Run `nstep` substeps of every copy (``mj_step`` each; no stage beyond them), the inner
+        loop of every copy before each substep if the robots have one.
 
         Returns:
             (N,) bool: copies in which MuJoCo raised an error (they keep their state before the
             call; the others ran). Such a copy has diverged.
         """
         failed = np.zeros(self.num_envs, bool)
-        try:
-            self.batch.step(nstep=nstep)
-        except SimulationError as error:
-            failed[np.asarray(error.ids, dtype=int)] = True
+        batch, inner_loop = self.batch, self.inner_loop
+        if inner_loop is None:
+            calls, substeps = 1, nstep
+        else:
+            calls, substeps = nstep, 1
+        for _ in range(calls):
+            if inner_loop is not None:
+                inner_loop.substep(batch.state)
+            try:
+                batch.step(nstep=substeps)
+            except SimulationError as error:
+                failed[np.asarray(error.ids, dtype=int)] = True
         return failed
+
+    def thrusts(self) -> Optional[np.ndarray]:
+        """(N, R) each robot's own thrust [N] (the quadrotor's, as its last substep applied it), or
+        None for ideal robots (the task computes the thrust they need)."""
+        return None if self.inner_loop is None else self.inner_loop.thrusts(self.batch.state)
 
     def diverged(self, expected_time: np.ndarray) -> np.ndarray:
         """(N,) bool: copies MuJoCo reset during the last call (a non-finite or huge state), read
@@ -209,45 +274,16 @@ class BatchedPhysics:
 
 @njit(cache=True, nogil=True)
 def derived_readouts(state, state_columns, anchors_body, stiffness, rest_length, out):
-    """Every copy's read-outs row (``sim.readouts``) into out (N, K) from its integration state row:
-    the state's columns copied, then the beam axis R_L e1 and the anchors p_L + R_L b_i (R_L from the
-    normalised quaternion, MuJoCo's mju_normalize4 and mju_quat2Mat) and the cable forces
-    f_i = k_i max(|l_i| - l0_i, 0) l_i / |l_i|, l_i = p_Ri - b_i (the dead-band tendon spring).
+    """Every copy's read-outs row (``sim.readouts``) into out (N, K) from its integration state row
+    (:func:`~cable_comanip_env.sim.readouts.state_readouts` of each copy).
 
     Args:
         state: (N, nstate) MuJoCo integration states. state_columns: (S,) where the row's first S
             numbers are read from. anchors_body: (R, 3) anchors in the load frame [m].
         stiffness, rest_length: (R,) each cable's k_i [N/m] and l0_i [m].
     """
-    robots = anchors_body.shape[0]
-    o = readout_offsets(robots)
     for c in range(state.shape[0]):
-        row = out[c]
-        for j in range(state_columns.shape[0]):
-            row[j] = state[c, state_columns[j]]
-        q = o[3]
-        scale = 1.0 / math.sqrt(row[q] * row[q] + row[q + 1] * row[q + 1] + row[q + 2] * row[q + 2]
-                                + row[q + 3] * row[q + 3])
-        w, x, y, z = row[q] * scale, row[q + 1] * scale, row[q + 2] * scale, row[q + 3] * scale
-        ww, xx, yy, zz = w * w, x * x, y * y, z * z
-        xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
-        r00, r01, r02 = ww + xx - yy - zz, 2.0 * (xy - wz), 2.0 * (xz + wy)
-        r10, r11, r12 = 2.0 * (xy + wz), ww - xx + yy - zz, 2.0 * (yz - wx)
-        r20, r21, r22 = 2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz
-        row[o[7]], row[o[7] + 1], row[o[7] + 2] = r00, r10, r20
-        px, py, pz = row[o[2]], row[o[2] + 1], row[o[2] + 2]
-        for i in range(robots):
-            b0, b1, b2 = anchors_body[i, 0], anchors_body[i, 1], anchors_body[i, 2]
-            a = o[8] + 3 * i
-            row[a] = (r00 * b0 + r01 * b1 + r02 * b2) + px
-            row[a + 1] = (r10 * b0 + r11 * b1 + r12 * b2) + py
-            row[a + 2] = (r20 * b0 + r21 * b1 + r22 * b2) + pz
-            p = o[0] + 3 * i
-            l0, l1, l2 = row[p] - row[a], row[p + 1] - row[a + 1], row[p + 2] - row[a + 2]
-            length = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
-            pull = stiffness[i] * max(length - rest_length[i], 0.0) / length
-            f = o[6] + 3 * i
-            row[f], row[f + 1], row[f + 2] = l0 * pull, l1 * pull, l2 * pull
+        state_readouts(state[c], state_columns, anchors_body, stiffness, rest_length, out[c])
 
 
 def _ctrl_columns(robot_model, model: mujoco.MjModel, size: int) -> slice:

@@ -21,6 +21,7 @@ World frame unless noted; robots in the config's agent order (robot 0 the master
 
 from __future__ import annotations
 
+import math
 from typing import Dict
 
 from numba import njit
@@ -65,3 +66,54 @@ def readout_columns(robots: int) -> Dict[str, slice]:
     """Name -> columns of each field in a row of `robots` robots."""
     offsets = readout_offsets(robots)
     return {name: slice(start, stop) for name, start, stop in zip(READOUT_FIELDS, offsets[:-1], offsets[1:])}
+
+
+@njit(cache=True, nogil=True)
+def quaternion_rotation(w, x, y, z):
+    """R (row-major 9-tuple, world from body) of the quaternion (w, x, y, z) after normalising it:
+    MuJoCo's ``mju_normalize4`` then ``mju_quat2Mat``, term for term (MuJoCo skips the scaling when
+    the norm is within 1e-15 of 1, so the two agree to rounding)."""
+    scale = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w * scale, x * scale, y * scale, z * scale
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    return (ww + xx - yy - zz, 2.0 * (xy - wz), 2.0 * (xz + wy),
+            2.0 * (xy + wz), ww - xx + yy - zz, 2.0 * (yz - wx),
+            2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz)
+
+
+@njit(cache=True, nogil=True)
+def state_readouts(state, state_columns, anchors_body, stiffness, rest_length, row):
+    """One read-outs row (K,) from one MuJoCo integration state row, without a MuJoCo stage: the
+    state's columns copied, then the beam axis R_L e1 and the anchors p_L + R_L b_i
+    (:func:`quaternion_rotation` of the load's quaternion) and the cable forces on the load
+    f_i = k_i max(|l_i| - l0_i, 0) l_i / |l_i|, l_i = p_Ri - b_i (the dead-band tendon spring of
+    eq. (1)): MuJoCo's formulas on the model's constants, equal to its sensors and spring forces to
+    rounding.
+
+    Args:
+        state: (nstate,) the integration state. state_columns: (S,) where the row's first S numbers
+            (positions, velocities, the load's pose and twist, in this module's layout) are read from.
+        anchors_body: (R, 3) anchors in the load frame [m]. stiffness, rest_length: (R,) each
+            cable's k_i [N/m] and l0_i [m]. row: (K,) written.
+    """
+    robots = anchors_body.shape[0]
+    o = readout_offsets(robots)
+    for j in range(state_columns.shape[0]):
+        row[j] = state[state_columns[j]]
+    q = o[3]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = quaternion_rotation(row[q], row[q + 1], row[q + 2], row[q + 3])
+    row[o[7]], row[o[7] + 1], row[o[7] + 2] = r00, r10, r20
+    px, py, pz = row[o[2]], row[o[2] + 1], row[o[2] + 2]
+    for i in range(robots):
+        b0, b1, b2 = anchors_body[i, 0], anchors_body[i, 1], anchors_body[i, 2]
+        a = o[8] + 3 * i
+        row[a] = (r00 * b0 + r01 * b1 + r02 * b2) + px
+        row[a + 1] = (r10 * b0 + r11 * b1 + r12 * b2) + py
+        row[a + 2] = (r20 * b0 + r21 * b1 + r22 * b2) + pz
+        p = o[0] + 3 * i
+        l0, l1, l2 = row[p] - row[a], row[p + 1] - row[a + 1], row[p + 2] - row[a + 2]
+        length = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+        pull = stiffness[i] * max(length - rest_length[i], 0.0) / length
+        f = o[6] + 3 * i
+        row[f], row[f + 1], row[f + 2] = l0 * pull, l1 * pull, l2 * pull

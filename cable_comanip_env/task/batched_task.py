@@ -7,9 +7,9 @@ arrays, in the single env's key order. There is no second formulation of anythin
 numbers are the single env's to rounding (a test compares every copy with a single env stepped
 with the same seed and actions).
 
-It covers the scenarios one batched MuJoCo call can step with no per-copy Python:
-:func:`unsupported_features` names what else a scenario uses (the batched env then steps single
-envs instead).
+It covers the scenarios the batch steps with no per-copy Python (ideal robots, and quadrotors
+whose inner loop runs over the copies): :func:`unsupported_features` names what else a scenario
+uses (the batched env then steps single envs instead).
 """
 
 from __future__ import annotations
@@ -23,7 +23,11 @@ from cable_comanip_env.task.references import ConstantReference
 from cable_comanip_env.task.sensors import MeasurementModel
 from cable_comanip_env.task.termination import NON_FINITE_CODE
 
-__all__ = ["BatchedTask", "NON_FINITE_CODE", "unsupported_features"]
+__all__ = ["BATCHED_ROBOT_MODELS", "BatchedTask", "NON_FINITE_CODE", "unsupported_features"]
+
+#: The robot models the batch steps: the ideal robots, and quadrotors (their inner loop over the
+#: copies, :mod:`cable_comanip_env.sim.batched_inner_loop`).
+BATCHED_ROBOT_MODELS = ("double_integrator", "quadrotor")
 
 
 def unsupported_features(task: CableTask) -> List[str]:
@@ -31,7 +35,7 @@ def unsupported_features(task: CableTask) -> List[str]:
     (empty: it covers it)."""
     config = task.config
     found = []
-    if config.robot_model.value != "double_integrator":
+    if config.robot_model.value not in BATCHED_ROBOT_MODELS:
         found.append(f"robot_model={config.robot_model.value!r}")
     if not isinstance(task.reference, ConstantReference):
         found.append("a moving reference (transport)")
@@ -78,13 +82,15 @@ class BatchedTask:
         task = self.task
         return task.measure(readouts, actions, previous, task.commands(0.0), rngs, sensors=self.sensors)
 
-    def outputs(self, numbers: StepNumbers, time: np.ndarray
+    def outputs(self, numbers: StepNumbers, time: np.ndarray, thrusts: Optional[np.ndarray] = None
                 ) -> Tuple[List[np.ndarray], List[np.ndarray], List[Dict[str, np.ndarray]]]:
         """Per agent, in agent order: (N, obs_dim) float32 observations, (N,) rewards, and numeric
         infos of (N,) arrays with the single env's keys in its order. Arrays shared by the agents
         (the load's errors, V, the time, ...) are one array in every agent's dict; each call
-        returns new arrays."""
-        metrics, tensions, thrusts, values = numbers.metrics, numbers.tensions, numbers.thrusts, numbers.values
+        returns new arrays. `thrusts`: (N, R) the robots' own thrusts [N] (the quadrotor's), or None
+        for the thrust ideal robots need (``numbers.thrusts``)."""
+        metrics, tensions, values = numbers.metrics, numbers.tensions, numbers.values
+        thrusts = numbers.thrusts if thrusts is None else thrusts
         position_error, attitude_error = metrics[:, 0].copy(), metrics[:, 1].copy()
         common = {"load_position_error": position_error, "load_attitude_error": attitude_error,
                   "reference_position_error": position_error, "reference_attitude_error": attitude_error,

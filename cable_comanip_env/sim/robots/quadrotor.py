@@ -201,6 +201,18 @@ def lee_substep(qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, co
         ref[3], ref[4], ref[5] = rvx, rvy, rvz
 
 
+@njit(cache=True, nogil=True)
+def anchor_references(qpos, qvel, addresses, references):
+    """Restart every robot's reference (p_ref, v_ref) from its state: ``references`` (R, 6) from
+    the positions and world-frame velocities in ``qpos``/``qvel`` at the addresses of
+    :func:`lee_substep`."""
+    for i in range(addresses.shape[0]):
+        a = addresses[i]
+        for k in range(3):
+            references[i, k] = qpos[a[k]]
+            references[i, 3 + k] = qvel[a[3 + k]]
+
+
 class QuadrotorRobot(RobotModel):
     """``robot_model = "quadrotor"``: Table I's airframes flown by Lee's geometric controller.
 
@@ -215,6 +227,7 @@ class QuadrotorRobot(RobotModel):
         self._timestep = 0.0
         self._gains: List[QuadrotorGains] = []
         self._limits: List[float] = []           # max_acceleration per robot [m/s^2]
+        self._limit_array = np.zeros(0)          # the same, as an (R,) array
         # Per robot: (qpos address, dof address, xmat offset, thrust ctrl id) resolved in bind.
         self._addresses: List[Tuple[int, int, int, int]] = []
         self._ctrl_slice: Optional[slice] = None
@@ -278,6 +291,7 @@ class QuadrotorRobot(RobotModel):
         self._timestep = float(model.opt.timestep)
         self._gains = [QuadrotorGains(robot) for robot in robots]
         self._limits = [robot.max_acceleration for robot in robots]
+        self._limit_array = np.array(self._limits, dtype=np.float64)
         bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, agent) for agent in agents]
         # Only the robots' rows of xmat are read: bodies first..last, offsets relative to the first.
         self._bodies = slice(min(bodies), max(bodies) + 1)
@@ -304,9 +318,12 @@ class QuadrotorRobot(RobotModel):
     # ------------------------------------------------------------------ commands and state
     def write_commands(self, ctrl: np.ndarray, commands: Sequence[float]) -> None:
         # Kept for the inner loop, which writes ctrl (thrust and torques) every substep.
-        values = [float(c) for c in commands]
-        self._commands = np.array([(values[3 * i] * limit, values[3 * i + 1] * limit, values[3 * i + 2] * limit)
-                                   for i, limit in enumerate(self._limits)], dtype=np.float64).reshape(-1, 3)
+        self._commands = self.accelerations(np.asarray(commands, dtype=np.float64).reshape(1, -1, 3))[0]
+
+    def accelerations(self, commands: np.ndarray) -> np.ndarray:
+        """The commanded accelerations u [m/s², world] of normalised commands: (C, R, 3) commands
+        (robot-major, in [-1, 1]) times each robot's ``max_acceleration``, a new (C, R, 3) array."""
+        return commands * self._limit_array[:, None]
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """The state was set: start every robot in trim and restart the references from its state.
@@ -345,9 +362,7 @@ class QuadrotorRobot(RobotModel):
 
     def _anchor(self, data: mujoco.MjData) -> None:
         """Restart the references from the robots' state in ``data``."""
-        for i, (qpos, dof, _, _) in enumerate(self._addresses):
-            self._references[i, :3] = data.qpos[qpos:qpos + 3]
-            self._references[i, 3:] = data.qvel[dof:dof + 3]
+        anchor_references(data.qpos, data.qvel, self._plan_addresses, self._references)
         self._next_time = float(data.time)
 
     def __getstate__(self) -> Dict[str, Any]:
@@ -383,7 +398,12 @@ class QuadrotorRobot(RobotModel):
         """The collective thrust [N] each robot commanded in the last substep (as applied, within
         [0, T_max]); the trim thrust after a state was set (see :meth:`reset`)."""
         ctrl = data.ctrl.tolist()
-        return [ctrl[thrust] for _, _, _, thrust in self._addresses]
+        return [ctrl[thrust] for thrust in self.thrust_controls]
+
+    @property
+    def thrust_controls(self) -> List[int]:
+        """Each robot's thrust actuator: its index in ``ctrl``, agent order."""
+        return [thrust for _, _, _, thrust in self._addresses]
 
     def references(self) -> List[List[float]]:
         """(p_ref [m], v_ref [m/s]) of every robot, world frame: the ideal robot the loop tracks."""
