@@ -332,19 +332,23 @@ def test_bench_prints_the_ratio_line(capsys):
     assert cli.main(["bench", "--steps", "200", "--repeats", "1", "--warmup", "10", "--no-batched"]) == 0
     out = capsys.readouterr().out
     assert "ratio env/raw = " in out and "AEC/raw = " in out
-    assert "mujoco " in out and "steps/s" in out and "bare mujoco.batch" not in out
+    assert "mujoco " in out and "steps/s" in out and "bare mujoco.batch" not in out  # nor the quadrotors'
 
 
 def test_bench_json(capsys):
     assert cli.main(["bench", "--steps", "50", "--repeats", "2", "--warmup", "0", "--json", "-",
-                     "--batched", "4:1", "3:2", "--batched-steps", "5"]) == 0
+                     "--batched", "4:1", "3:2", "--batched-steps", "5", "--batched-quadrotor", "3:1"]) == 0
     captured = capsys.readouterr()
     data = json.loads(captured.out)
     assert data["ratio_parallel_to_raw"] > 0 and len(data["timings"]["aec"]["seconds"]) == 2
     assert data["machine"]["mujoco"] and data["settings"]["frame_skip"] == 10
     assert [(b["num_envs"], b["num_threads"]) for b in data["batched"]] == [(4, 1), (3, 2)]
     assert all(b["ratio"] > 0 and len(b["batched_seconds"]) == 2 for b in data["batched"])
+    assert [(b["num_envs"], b["num_threads"], b["robot_model"]) for b in data["batched_quadrotor"]] == [
+        (3, 1, "quadrotor")]
+    assert data["batched_quadrotor"][0]["ratio"] > 0
     assert "bare mujoco.batch" in captured.err  # the tables go to stderr when the JSON goes to stdout
+    assert "bare mujoco.batch + inner loop" in captured.err
 
 
 @pytest.mark.parametrize("value", ["0:1", "4:0", "a:b", "4:1:2", "70000:1", ":2"])

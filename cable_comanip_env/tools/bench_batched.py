@@ -5,7 +5,10 @@ batch steps:
 
 * **bare**: ``mujoco.batch.Batch(model, nsim=num_envs, nthread=num_threads).step(nstep=frame_skip)``
   on the env's own ``MjModel``, every copy started from the batched env's reset state, ``ctrl``
-  left as it is: MuJoCo's physics of the same system and nothing else;
+  left as it is: MuJoCo's physics of the same system and nothing else. With quadrotors
+  (``robot_model="quadrotor"``) the bare loop is what flying them takes at the least: per physics
+  substep, the compiled inner loop of every copy (``sim.batched_inner_loop.lee_copies``, one call,
+  commands zero: hover) then ``Batch.step(nstep=1)``;
 * **batched**: ``env.step(actions)`` of :func:`cable_comanip_env.batched_env` with the same copies
   and threads, on small uniformly random actions drawn beforehand (``action_scale`` = 0.1 of the
   range: the robots hover and the load swings, and episodes do not end within the timed steps, as
@@ -16,7 +19,7 @@ batch steps:
 
 The loops alternate, once untimed (warm-up), then ``repeats`` times each; the best (minimum) time
 of each is reported. The figure of merit is the throughput ratio batched / bare (env-steps per
-second), the issue's goal being >= 0.9.
+second), the issue's goal being >= 0.9 (for quadrotors too).
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ from cable_comanip_env.envs.batched import BatchedCableEnv
 
 #: The configurations ``cable-comanip bench`` times by default: (copies, threads).
 DEFAULT_CONFIGURATIONS: Tuple[Tuple[int, int], ...] = ((64, 1), (256, 1), (256, 2))
+#: The quadrotor configurations ``cable-comanip bench`` times by default (``--batched-quadrotor``).
+DEFAULT_QUADROTOR_CONFIGURATIONS: Tuple[Tuple[int, int], ...] = ((64, 1), (256, 2))
 
 
 @dataclass
@@ -44,6 +49,7 @@ class BatchedTiming:
         steps: batch steps per repeat (each ``num_envs`` env-steps).
         bare_seconds, batched_seconds: wall time of each repeat [s].
         episodes: episodes that ended (and were reset) in the batched env's timed repeats.
+        robot_model: the robots (``"quadrotor"``: the bare loop runs their inner loop too).
     """
 
     num_envs: int
@@ -52,6 +58,7 @@ class BatchedTiming:
     bare_seconds: List[float]
     batched_seconds: List[float]
     episodes: int
+    robot_model: str = "double_integrator"
 
     def env_steps_per_second(self, which: str) -> float:
         """Env-steps per wall-clock second of the best repeat of ``"bare"`` or ``"batched"`` [1/s]."""
@@ -83,15 +90,24 @@ def time_configuration(num_envs: int, num_threads: int, steps: int = 200, repeat
     actions = [{a: rng.uniform(-action_scale, action_scale, (num_envs, 3)).astype(np.float32) for a in AGENTS}
                for _ in range(steps)]
     bare = Batch(env.model, nsim=num_envs, nthread=num_threads)
-    assert env.batch is not None
+    assert env.batch is not None and env._physics is not None
     start_state = env.batch.state.copy()  # every copy's reset state
     frame_skip = env.frame_skip
+    inner_loop = env._physics.make_inner_loop(bare)  # the quadrotors' compiled inner loop, or None
 
     def run_bare() -> float:
         bare.state[:] = start_state
+        if inner_loop is None:
+            begin = perf_counter()
+            for _ in range(steps):
+                bare.step(nstep=frame_skip)
+            return perf_counter() - begin
+        inner_loop.restart(range(num_envs))
+        state, substep, step = bare.state, inner_loop.substep, bare.step
         begin = perf_counter()
-        for _ in range(steps):
-            bare.step(nstep=frame_skip)
+        for _ in range(steps * frame_skip):
+            substep(state)
+            step(nstep=1)
         return perf_counter() - begin
 
     def run_batched() -> Tuple[float, int]:
@@ -115,7 +131,8 @@ def time_configuration(num_envs: int, num_threads: int, steps: int = 200, repeat
         batched_seconds.append(seconds)
         episodes += ended
     env.close()
-    return BatchedTiming(num_envs, num_threads, steps, bare_seconds, batched_seconds, episodes)
+    return BatchedTiming(num_envs, num_threads, steps, bare_seconds, batched_seconds, episodes,
+                         env.config.robot_model.value)
 
 
 def run_batched_bench(configurations: Sequence[Tuple[int, int]] = DEFAULT_CONFIGURATIONS, steps: int = 200,
@@ -129,7 +146,10 @@ def run_batched_bench(configurations: Sequence[Tuple[int, int]] = DEFAULT_CONFIG
 
 def format_batched(timings: Sequence[BatchedTiming]) -> str:
     """A Markdown table of the timings (one row per configuration)."""
-    rows = ["| copies | threads | bare mujoco.batch [env-steps/s] | batched env [env-steps/s] | ratio |",
+    bare = "bare mujoco.batch"
+    if any(t.robot_model == "quadrotor" for t in timings):
+        bare += " + inner loop"
+    rows = [f"| copies | threads | {bare} [env-steps/s] | batched env [env-steps/s] | ratio |",
             "|---:|---:|---:|---:|---:|"]
     for t in timings:
         rows.append(f"| {t.num_envs} | {t.num_threads} | {t.env_steps_per_second('bare'):,.0f} | "

@@ -60,6 +60,7 @@ from cable_comanip_env.learning.hyperparams import ENV_KINDS
 from cable_comanip_env.sim.scene import MAX_FRAME_HEIGHT, MAX_FRAME_WIDTH
 from cable_comanip_env.tools.bench import format_bench, run_bench
 from cable_comanip_env.tools.bench_batched import DEFAULT_CONFIGURATIONS as DEFAULT_BATCHED
+from cable_comanip_env.tools.bench_batched import DEFAULT_QUADROTOR_CONFIGURATIONS as DEFAULT_BATCHED_QUADROTOR
 from cable_comanip_env.tools.bench_batched import format_batched, run_batched_bench
 from cable_comanip_env.tools.compare import (baseline_contender, compare, comparison_to_dict, format_comparison,
                                              format_comparison_markdown, learned_contender, plot_comparison,
@@ -240,7 +241,14 @@ def _add_bench(commands) -> None:
     parser.add_argument("--batched-steps", type=_positive_int, default=200,
                         help="batch steps per repeat of the batched loops (default: 200)")
     parser.add_argument("--no-batched", dest="batched", action="store_const", const=[],
-                        help="skip the batched env")
+                        help="skip the batched env (the quadrotors' too, unless --batched-quadrotor is given)")
+    parser.add_argument("--batched-quadrotor", nargs="+", type=_copies_and_threads, metavar="COPIES:THREADS",
+                        default=None,
+                        help="batched env with quadrotors against bare mujoco.batch substeps plus their compiled "
+                             "inner loop, for these copies and threads (default: "
+                             + " ".join(f"{n}:{t}" for n, t in DEFAULT_BATCHED_QUADROTOR) + ")")
+    parser.add_argument("--no-batched-quadrotor", dest="batched_quadrotor", action="store_const", const=[],
+                        help="skip the batched env with quadrotors")
     parser.set_defaults(run=_bench)
 
 
@@ -502,6 +510,17 @@ def _bench(args: argparse.Namespace) -> int:
               file=text_out)
         print(format_batched(batched), file=text_out)
         out["batched"] = [timing.to_dict() for timing in batched]
+    quadrotor = args.batched_quadrotor
+    if quadrotor is None:
+        quadrotor = list(DEFAULT_BATCHED_QUADROTOR) if args.batched else []
+    if quadrotor:
+        timings = run_batched_bench(quadrotor, steps=args.batched_steps, repeats=args.repeats, seed=args.seed,
+                                    progress=progress, scenario=args.scenario,
+                                    **{**overrides, "robot_model": "quadrotor"})
+        print("\nbatched env with quadrotors against bare mujoco.batch substeps plus their compiled inner loop "
+              "(same model, copies and threads; env-steps/s):", file=text_out)
+        print(format_batched(timings), file=text_out)
+        out["batched_quadrotor"] = [timing.to_dict() for timing in timings]
     if args.json:
         write_json(out, args.json)
     return 0
