@@ -115,6 +115,9 @@ def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, step
     ("paper_regulation", {"reward": {"action_rate": 0.1, "tension_band": 0.2, "storage": 0.5, "mode": "individual"}}),
     ("paper_regulation", {"time_limit": 0.7, "internal_force": 0.0}),
     ("paper_regulation", {"gains": {"slave": {"inertia": [[1.0, 0.2, 0.0], [0.2, 1.0, 0.0], [0.0, 0.0, 1.0]]}}}),
+    ("paper_noise", {"disturbances": {"observation_delay": 0.04, "force_delay": 0.02, "force_bias": [0.1, 0.0, -0.2],
+                                      "force_bias_std": 0.3}}),
+    ("paper_regulation", {"disturbances": {"force_delay": 0.06}}),
 ])
 def test_each_copy_equals_a_single_env(scenario, overrides):
     """The batched env's copies (one MuJoCo batch, the task's kernels on the batch) against single
@@ -174,6 +177,26 @@ def test_quadrotor_inputs_agree_with_mujocos_own():
         assert np.abs(spring).max() > 1.0
 
 
+def test_held_copies_keep_their_sensor_buffers():
+    """A held copy's delayed measurements stay with its state: afterwards it measures on as if the
+    held step had not happened."""
+    overrides = {"disturbances": {"observation_delay": 0.06, "force_bias_std": 0.2}}
+    env = cable_comanip_env.batched_env(2, **overrides)
+    reference = cable_comanip_env.batched_env(2, **overrides)
+    assert env.backend == "mujoco.batch"
+    env.reset(seed=8)
+    reference.reset(seed=8)
+    actions = [{a: np.full((2, 3), u, np.float32) for a in AGENTS} for u in (0.4, -0.3, 0.2)]
+    env.step(actions[0])
+    reference.step(actions[0])
+    env.step(actions[1], hold=np.array([True, False]))  # copy 0 skips this step
+    for _ in range(4):
+        observations, want = env.step(actions[2])[0], reference.step(actions[2])[0]
+        for agent in AGENTS:
+            np.testing.assert_array_equal(observations[agent][0], want[agent][0])
+    assert not np.array_equal(observations["master"][1], want["master"][1])  # copy 1 did take the other step
+
+
 def test_held_quadrotor_copies_keep_their_inner_loop():
     """A held copy's references stay with its state: afterwards it flies on as if the held step
     had not happened (a copy whose references moved on would not)."""
@@ -195,7 +218,7 @@ def test_held_quadrotor_copies_keep_their_inner_loop():
 
 @pytest.mark.parametrize("scenario, overrides, reason", [
     ("paper_transport", {}, "transport"),
-    ("paper_regulation", {"disturbances": {"force_bias": [0.1, 0.0, 0.0]}}, "force bias"),
+    ("paper_regulation", {"disturbances": {"actuation_lag": 0.05}}, "actuation lag"),
 ])
 def test_other_scenarios_run_on_the_loop_backend_with_the_same_results(scenario, overrides, reason):
     batched = cable_comanip_env.batched_env(2, scenario, **overrides)

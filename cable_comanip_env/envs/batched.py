@@ -32,11 +32,15 @@ the anchors, beam axis and cable forces, are computed from it with MuJoCo's form
 MuJoCo call per physics substep, each after the compiled inner loop of every copy
 (:mod:`cable_comanip_env.sim.batched_inner_loop`: the single env's Lee law on inputs computed from
 the state, equal to the single env's to rounding, so the copies equal single envs to 1e-9 rather
-than to 1e-10). Other scenarios (transports; disturbances; randomisation) step one single env per
-copy with the same interface and results; ``backend == "loop"`` and ``fallback_reason`` says why.
+than to 1e-10). Sensor delays and force biases run on the batch too (each copy's delay buffers and
+bias in the batch's measurement model, copied from the template's after each reset). Other
+scenarios (transports; the load's wrench, gusts and the actuation lag; randomisation) step one
+single env per copy with the same interface and results; ``backend == "loop"`` and
+``fallback_reason`` says why.
 
 Resets (rare: once per episode and copy) run the single env's own reset code on a template env
-and copy the resulting MuJoCo state into the copy's row, so every start is the single env's.
+and copy the resulting MuJoCo state (and its measurement model's episode state) into the copy's
+row, so every start is the single env's.
 """
 
 from __future__ import annotations
@@ -387,18 +391,20 @@ class BatchedCableEnv:
 
         On the loop backend their single envs are not stepped. On the ``mujoco.batch`` backend
         the one batch call steps every row, so the held rows' integration states (and the
-        quadrotors' inner-loop references), generators and last actions are restored afterwards.
+        quadrotors' inner-loop references), sensor buffers, generators and last actions are
+        restored afterwards.
         """
         rows = np.flatnonzero(held)
         before_obs = [obs[rows].copy() for obs in self._observations]
         before_infos = [{key: value[rows].copy() for key, value in info.items()} for info in self._infos]
-        if self._physics is not None:
-            physics = self._physics
-            saved = physics.save(rows.tolist())
+        if self._physics is not None and self._task is not None:
+            physics, sensors = self._physics, self._task.sensors
+            saved, measured = physics.save(rows.tolist()), sensors.save(rows.tolist())
             generators = [self._rngs[int(i)].bit_generator.state for i in rows]
             previous = self._previous[rows].copy()
             observations, rewards, codes, infos = self._step_batch(commands)
             physics.restore(rows.tolist(), saved)
+            sensors.load(rows.tolist(), measured)
             for i, state in zip(rows, generators):
                 self._rngs[int(i)].bit_generator.state = state
             self._previous[rows] = previous
@@ -435,17 +441,23 @@ class BatchedCableEnv:
 
     # ------------------------------------------------------------------ resets
     def _start_copy(self, i: int, rng: np.random.Generator, options: Optional[dict]):
-        """Copy i's episode start by the single env's reset code: ``(observations, infos, state)``
-        (infos numeric; state: the MuJoCo integration state, or None for the loop backend)."""
+        """Copy i's episode start by the single env's reset code: ``(observations, infos, state,
+        sensors)`` (infos numeric; state: the MuJoCo integration state, sensors: the measurement
+        model's episode state (bias, delay buffers), both None for the loop backend)."""
         env = self._envs[i] if self._envs else self._template
         env._rng = rng  # the copy's generator continues, as a single env's reset() without a seed
         observations, infos = env.reset(options=options)
-        row = None if self._physics is None else self._physics.state_of(self._template.data)
-        return observations, infos, row
+        if self._physics is None:
+            return observations, infos, None, None
+        return (observations, infos, self._physics.state_of(self._template.data),
+                self._template.task.sensors.save([0]))
 
     def _commit_starts(self, rows: Sequence[int], starts: Sequence[tuple]) -> None:
         if self._physics is not None:
+            assert self._task is not None
             self._physics.load_states(rows, np.stack([start[2] for start in starts]))
+            for row, start in zip(rows, starts):
+                self._task.sensors.load([row], start[3])
 
     def _autoreset(self, rows: np.ndarray):
         """Reset the finished copies `rows`; return the final observations and infos (per agent,

@@ -117,8 +117,7 @@ class BatchedPhysics:
         self._half_timestep = 0.5 * float(self.model.opt.timestep)
         self._layout()
         #: The robots' inner loop over the copies (None for robots without one).
-        self.inner_loop: Optional[BatchedInnerLoop] = None
-        self.inner_loop = self.make_inner_loop(self.batch)
+        self.inner_loop: Optional[BatchedInnerLoop] = self.make_inner_loop(self.batch)
         if self.inner_loop is None:
             self._ctrl_columns = _ctrl_columns(robot_model, self.model, 3 * self.robots)
 

@@ -41,8 +41,6 @@ def unsupported_features(task: CableTask) -> List[str]:
         found.append("a moving reference (transport)")
     if task.disturbances.active:
         found.append("disturbances (wrench, gusts or actuation lag)")
-    if task.sensors.delayed or task.sensors.biased:
-        found.append("sensor delays or force bias")
     if config.randomization.enabled:
         found.append("randomization")
     return found
@@ -65,6 +63,8 @@ class BatchedTask:
             raise ValueError(f"BatchedTask does not vectorise {', '.join(missing)}")
         self.task = task
         self.agents: Tuple[str, ...] = task.agents
+        #: The copies' measurement model: each copy's own noise draws, delay buffers and force bias
+        #: (the batched env loads a copy's from the template's after each of its resets).
         self.sensors = MeasurementModel(task.config, task.agents, num_envs)
         # (info key, the term's column of each robot) of every reported term
         self._reported = [(f"reward_term_{name}", [task.term_column(name, i) for i in range(len(task.agents))])

@@ -21,7 +21,7 @@ of them configured :attr:`MeasurementModel.active` is False and the env skips th
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence
+from typing import Any, NamedTuple, Optional, Sequence
 
 import numpy as np
 
@@ -31,6 +31,15 @@ from cable_comanip_env.core.params import EnvConfig
 MEASURED_SIZE = 9
 #: Where the cable force sits among the measured numbers.
 FORCE = slice(6, 9)
+
+
+class SensorState(NamedTuple):
+    """What a measurement model carries from step to step for some copies (:meth:`MeasurementModel.save`)."""
+
+    bias: Optional[np.ndarray]  # (n, R, 3) the episode's force bias [N], or None
+    history: np.ndarray         # (L, n, R, 9) the delay buffers
+    latest: np.ndarray          # (n,) each copy's newest slot
+    empty: np.ndarray           # (n,) whether the next measurement fills the buffers
 
 
 class MeasurementModel:
@@ -83,6 +92,24 @@ class MeasurementModel:
                 self.bias = np.zeros(self._history.shape[1:3] + (3,))
             self.bias[where] = np.asarray(bias, dtype=float)
         self._empty[where] = True
+
+    def save(self, rows: Sequence[int]) -> SensorState:
+        """A copy of the episode state (bias, delay buffers) of copies `rows`, for :meth:`load`."""
+        where = np.asarray(rows, dtype=np.int64)
+        return SensorState(None if self.bias is None else self.bias[where].copy(), self._history[:, where].copy(),
+                           self._latest[where].copy(), self._empty[where].copy())
+
+    def load(self, rows: Sequence[int], saved: SensorState) -> None:
+        """Give copies `rows` the episode state :meth:`save` took (of this model, or of another
+        model of the same scenario: the batched env copies its template's after each reset)."""
+        where = np.asarray(rows, dtype=np.int64)
+        if saved.bias is not None:
+            if self.bias is None:
+                self.bias = np.zeros(self._history.shape[1:3] + (3,))
+            self.bias[where] = saved.bias
+        self._history[:, where] = saved.history
+        self._latest[where] = saved.latest
+        self._empty[where] = saved.empty
 
     def apply(self, measured: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
         """Turn the true measured blocks (C, R, 9) float32 into the measured ones, in place: delay,

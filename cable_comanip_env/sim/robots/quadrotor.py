@@ -48,7 +48,8 @@ stepping needs ω_R h << 1).
 **Cost.** The substep is one compiled function, :func:`lee_substep` (numba, cached on disk), general
 attitude path included (a desired force that vanishes or points along e1): ids, addresses and
 gains are resolved once in :meth:`bind` into two arrays, and MuJoCo's arrays are passed as views
-fetched once per ``MjData``.
+fetched once per ``MjData``. The batched env runs the same function for each of its copies
+(:mod:`cable_comanip_env.sim.batched_inner_loop`).
 """
 
 from __future__ import annotations
