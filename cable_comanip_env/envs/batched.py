@@ -22,21 +22,20 @@ episode's last observation is in ``infos[agent]["final_obs"]`` (N, obs_dim), its
 True (other rows are zeros). Copy ``i`` thus runs exactly the episodes of a single env reset with
 seed ``s + i`` and then reset without a seed after each episode; a test checks it step by step.
 
-**Backends.** Scenarios with ideal robots or quadrotors, a constant reference and at most
-measurement noise (the paper's regulation and noise scenarios and their overrides, with either
-``robot_model``) run on ``mujoco.batch``: every copy's physics substeps in one MuJoCo call on
-``num_threads`` threads, and the task's observations, rewards, terminations and infos as NumPy
-arrays (:mod:`cable_comanip_env.task.batched_task`; the read-outs that need more than the state,
-the anchors, beam axis and cable forces, are computed from it with MuJoCo's formulas,
-:mod:`cable_comanip_env.sim.batched_physics`); ``backend == "mujoco.batch"``. Quadrotors step one
-MuJoCo call per physics substep, each after the compiled inner loop of every copy
-(:mod:`cable_comanip_env.sim.batched_inner_loop`: the single env's Lee law on inputs computed from
-the state, equal to the single env's to rounding, so the copies equal single envs to 1e-9 rather
-than to 1e-10). Sensor delays and force biases run on the batch too (each copy's delay buffers and
-bias in the batch's measurement model, copied from the template's after each reset). Other
-scenarios (transports; the load's wrench, gusts and the actuation lag; randomisation) step one
-single env per copy with the same interface and results; ``backend == "loop"`` and
-``fallback_reason`` says why.
+**Backends.** Scenarios with ideal robots or quadrotors, a constant reference and no disturbance
+beyond the sensors' (noise, delays, force bias: the paper's regulation and noise scenarios and
+their overrides, with either ``robot_model``) run on ``mujoco.batch``: every copy's physics
+substeps in one MuJoCo call on ``num_threads`` threads, and the task's observations, rewards,
+terminations and infos as NumPy arrays (:mod:`cable_comanip_env.task.batched_task`; the read-outs
+that need more than the state, the anchors, beam axis and cable forces, are computed from it with
+MuJoCo's formulas, :mod:`cable_comanip_env.sim.batched_physics`); ``backend == "mujoco.batch"``.
+Quadrotors step one MuJoCo call per physics substep, each after the compiled inner loop of every
+copy (:mod:`cable_comanip_env.sim.batched_inner_loop`: the single env's Lee law on inputs computed
+from the state, equal to the single env's to rounding, so the copies equal single envs to 1e-9
+rather than to 1e-10). Each copy's sensor delay buffers and force bias live in the batch's
+measurement model, copied from the template's after each reset. Other scenarios (transports; the
+load's wrench, gusts and the actuation lag; randomisation) step one single env per copy with the
+same interface and results; ``backend == "loop"`` and ``fallback_reason`` says why.
 
 Resets (rare: once per episode and copy) run the single env's own reset code on a template env
 and copy the resulting MuJoCo state (and its measurement model's episode state) into the copy's
