@@ -16,6 +16,8 @@ from cable_comanip_env.envs.registration import GYM_IDS
 
 IDS = sorted(GYM_IDS)
 WIDTH = {"CableComanip/SlaveOnly-v0": 3, "CableComanip/MasterOnly-v0": 3, "CableComanip/Centralized-v0": 6}
+#: A feature only the batched env's loop backend steps (the actuation lag) [s].
+LOOP_ONLY = {"actuation_lag": 0.05}
 
 
 def _pair(env_id, n, mode=AutoresetMode.SAME_STEP, **overrides):
@@ -89,7 +91,7 @@ def test_each_copy_is_the_single_view_through_terminations(env_id):
 
 
 def test_loop_backend_view_equals_the_sync_views():
-    counts = _replay("CableComanip/SlaveOnly-v0", 2, 30, 0.3, 5, time_limit=0.2, robot_model="quadrotor")
+    counts = _replay("CableComanip/SlaveOnly-v0", 2, 30, 0.3, 5, time_limit=0.2, disturbances=LOOP_ONLY)
     assert counts["truncated"] >= 2
 
 
@@ -117,7 +119,7 @@ def test_next_step_staggered_ends_and_measurement_noise_equal_the_sync_views():
 
 def test_next_step_loop_backend_equals_the_sync_views():
     counts = _replay("CableComanip/SlaveOnly-v0", 2, 30, 0.3, 5, mode=AutoresetMode.NEXT_STEP, time_limit=0.2,
-                     robot_model="quadrotor")
+                     disturbances=LOOP_ONLY)
     assert counts["truncated"] >= 2
 
 

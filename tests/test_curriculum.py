@@ -223,7 +223,7 @@ def test_the_batched_env_gives_the_stage_to_the_copies_that_reset():
 
 
 def test_the_batched_loop_backend_takes_an_internal_force_stage():
-    env = batched_env(2, load_config("paper_regulation", robot_model="quadrotor", **SHORT))
+    env = batched_env(2, load_config("paper_regulation", disturbances={"actuation_lag": 0.05}, **SHORT))
     assert env.backend == "loop"
     staged = stage_config(env.config, {"internal_force": 2.5})
     env.set_episode_config(staged)
