@@ -510,3 +510,29 @@ def test_robot_model_from_the_config_and_the_thrust_info(robot_model):
         observations, _, terminations, _, infos = env.step(policy.act(observations))
     assert not any(terminations.values())
     assert all(np.isfinite(infos[a]["thrust"]) and infos[a]["thrust"] > 0 for a in env.possible_agents)
+
+
+def test_the_compiled_substeps_equal_the_inner_loop_then_mujoco_bit_for_bit():
+    """``QuadrotorRobot.run_substeps`` (the inner loop and MuJoCo's substeps in one compiled call)
+    against the robot-model interface's own loop (``inner_loop``, ``mj_step2``, ``mj_step1`` from
+    Python) on a twin env, over control steps with random commands and a state set in between."""
+    from cable_comanip_env.sim.robots.base import RobotModel
+
+    compiled = cable_comanip_env.parallel_env(robot_model="quadrotor")
+    python = cable_comanip_env.parallel_env(robot_model="quadrotor")
+    rng = np.random.default_rng(3)
+    for env in (compiled, python):
+        env.reset(seed=5)
+    for step in range(40):
+        if step == 20:  # a new episode's state: both restart their references from it
+            for env in (compiled, python):
+                env.reset(seed=6)
+        commands = rng.uniform(-1.0, 1.0, 6).tolist()
+        for env in (compiled, python):
+            env.physics.write_commands(commands)
+        compiled.physics.step(None, compiled.frame_skip)
+        robot, physics = python.physics.robot_model, python.physics
+        RobotModel.run_substeps(robot, physics.model, physics.data, physics.addresses, python.frame_skip)
+        for name in ("qpos", "qvel", "ctrl", "qfrc_spring", "xmat"):
+            np.testing.assert_array_equal(getattr(compiled.data, name), getattr(python.data, name), err_msg=name)
+        np.testing.assert_array_equal(compiled.physics.robot_model.references(), robot.references())

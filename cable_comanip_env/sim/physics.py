@@ -167,18 +167,15 @@ class CablePhysics:
                 :meth:`write_commands` wrote (the env's path).
             nstep: physics substeps.
 
-        A robot model with an inner loop runs it before every substep (one MuJoCo call per
-        substep); otherwise the substeps run in one call.
+        A robot model with an inner loop runs it before every substep
+        (:meth:`RobotModel.run_substeps`, one compiled call for the quadrotor); otherwise the
+        substeps run in one compiled call (:func:`cable_comanip_env.sim.native.substeps`).
         """
         model, data = self.model, self.data
         if ctrl is not None:
             data.ctrl[:] = ctrl
         if self.robot_model.has_inner_loop:
-            inner_loop = self.robot_model.inner_loop
-            for _ in range(nstep):
-                inner_loop(model, data)
-                mujoco.mj_step2(model, data)
-                mujoco.mj_step1(model, data)
+            self.robot_model.run_substeps(model, data, self.addresses, nstep)
             return
         native.substeps(*self.addresses, nstep)
 

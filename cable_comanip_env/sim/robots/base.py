@@ -74,6 +74,17 @@ class RobotModel:
     def inner_loop(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Run before every physics substep (only when :attr:`has_inner_loop`)."""
 
+    def run_substeps(self, model: mujoco.MjModel, data: mujoco.MjData, addresses: Tuple[int, int],
+                     nstep: int) -> None:
+        """`nstep` physics substeps, each after :meth:`inner_loop` (only when :attr:`has_inner_loop`):
+        ``inner_loop``, ``mj_step2``, ``mj_step1`` per substep, so that the derived quantities are
+        the final state's. A model may override it with one compiled call doing the same
+        (`addresses`: the model's and the data's C addresses, :mod:`cable_comanip_env.sim.native`)."""
+        for _ in range(nstep):
+            self.inner_loop(model, data)
+            mujoco.mj_step2(model, data)
+            mujoco.mj_step1(model, data)
+
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """The state in ``data`` was just set (and its derived quantities computed): restart
         whatever the model keeps between substeps from it. The physics calls it after every

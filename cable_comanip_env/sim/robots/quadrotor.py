@@ -65,6 +65,7 @@ import numpy as np
 from numba import njit
 
 from cable_comanip_env.core.params import GRAVITY, RobotParams
+from cable_comanip_env.sim import native
 from cable_comanip_env.sim.robots.base import RobotModel
 
 #: Looks: the distance from the centre to a rotor's axis, and a rotor disc's radius, in robot radii.
@@ -204,6 +205,19 @@ def lee_substep(qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, co
         rvz += h * uz
         ref[0], ref[1], ref[2] = rpx + h * rvx, rpy + h * rvy, rpz + h * rvz
         ref[3], ref[4], ref[5] = rvx, rvy, rvz
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def lee_substeps(model, data, nstep, qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, commands,
+                 references, h, g):
+    """`nstep` physics substeps of the ``MjData`` at address `data` (model at `model`), each after
+    :func:`lee_substep` wrote the controls (the arrays are that ``MjData``'s views): the single
+    env's inner loop and physics in one compiled call (``mj_step2`` then ``mj_step1`` per substep,
+    :mod:`cable_comanip_env.sim.native`)."""
+    for _ in range(nstep):
+        lee_substep(qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, commands, references, h, g)
+        native.mj_step2(model, data)
+        native.mj_step1(model, data)
 
 
 @njit(cache=True, nogil=True)
@@ -400,6 +414,23 @@ class QuadrotorRobot(RobotModel):
         lee_substep(qpos, qvel, xmat, spring, ctrl, self._ctrl_slice.start, self._plan_addresses, self._plan_gains,
                     self._commands, self._references, self._timestep, GRAVITY)
         self._next_time = time + self._timestep
+
+    def run_substeps(self, model: mujoco.MjModel, data: mujoco.MjData, addresses: Tuple[int, int],
+                     nstep: int) -> None:
+        """:meth:`inner_loop` and a physics substep, `nstep` times, in one compiled call
+        (:func:`lee_substeps`). The clock check of :meth:`inner_loop` runs once, before the first
+        substep (the substeps then follow one another)."""
+        views = self._views
+        if views is None or data is not self._data:
+            views = self._attach(data)
+        if data.time != self._next_time:  # the state was set since the last substep
+            self._anchor(data)
+        qpos, qvel, xmat, spring, ctrl = views
+        assert self._ctrl_slice is not None
+        lee_substeps(addresses[0], addresses[1], nstep, qpos, qvel, xmat, spring, ctrl, self._ctrl_slice.start,
+                     self._plan_addresses, self._plan_gains, self._commands, self._references, self._timestep,
+                     GRAVITY)
+        self._next_time = data.time  # MuJoCo's time + h per substep, as inner_loop's bookkeeping adds it
 
     # ------------------------------------------------------------------ read-outs
     def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[np.ndarray] = None,
