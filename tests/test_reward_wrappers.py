@@ -761,3 +761,58 @@ def test_the_reward_module_is_the_only_reward_code():
         for name in ("RewardTermWeights", "effort", "action_rate", "tension_band", "learner_terms", "Learner",
                      "StepData"):
             assert not hasattr(module, name), (module.__name__, name)
+
+
+@pytest.mark.parametrize("view", [False, True])
+def test_one_wrapper_of_several_rules_equals_the_chain_of_one_rule_wrappers(view):
+    """The training envs' stack in one wrapper (one conversion a step) against the five wrapper
+    functions chained in the same order: every reward and info equal, bit for bit, through
+    terminations and resets; and the same printed name."""
+    from cable_comanip_env.envs import reward_wrappers
+    from cable_comanip_env.envs.batched_rewards import parse_spec
+    from cable_comanip_env.envs.reward_wrappers import wrap
+    from cable_comanip_env.envs.views import SingleAgentView
+
+    spec = {"weighted_terms": {"position": 5.0, "attitude": 1.0, "effort": 0.01, "action_rate": 0.1,
+                               "tension_band": 0.5}, "potential_shaping": {"scale": 1.0},
+            "alive_bonus": {"bonus": 10.0}, "success_bonus": {"bonus": 5.0, "once": True},
+            "termination_penalty": {"penalty": 100.0}}
+    gamma = 0.99
+
+    def base():
+        env = cable_comanip_env.parallel_env()
+        return SingleAgentView("slave", parallel_env=env) if view else env
+
+    def chain():
+        env = base()
+        for name, arguments in spec.items():
+            arguments = dict(arguments, gamma=gamma) if name == "potential_shaping" else arguments
+            env = getattr(reward_wrappers, name)(env, **arguments)
+        return env
+
+    stacked = base()
+    stacked = wrap(stacked, [rule for _, rule in parse_spec(stacked.unwrapped.config, spec, gamma)])
+    chained = chain()
+    if not view:
+        assert str(stacked) == str(chained)
+    rng = np.random.default_rng(2)
+    pulls = {"master": np.float32([1.0, 0.0, 1.0]), "slave": np.float32([-1.0, 0.0, 1.0])}  # stretch to a break
+    terminated = False
+    for episode in range(3):
+        first = [env.reset(seed=episode) for env in (stacked, chained)]
+        assert first[0][1] == first[1][1]
+        for _ in range(400):
+            if view:
+                action = pulls["slave"] if episode == 2 else rng.uniform(-0.2, 0.2, 3).astype(np.float32)
+                got, want = stacked.step(action), chained.step(action)
+                done, terminated = got[2] or got[3], terminated or got[2]
+            else:
+                actions = dict(pulls) if episode == 2 else {
+                    a: rng.uniform(-0.2, 0.2, 3).astype(np.float32) for a in stacked.possible_agents}
+                got, want = stacked.step(actions), chained.step(actions)
+                done, terminated = not stacked.agents, terminated or any(got[2].values())
+            for g, w in zip(got[1:], want[1:]):
+                assert g == w
+            if done:
+                break
+    assert terminated, "the pushed episode should end in a termination (the penalty's step)"

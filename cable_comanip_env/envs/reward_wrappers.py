@@ -178,8 +178,22 @@ def apply_contribution(reward: float, info: Mapping[str, Any], contribution: Con
                        rule: RewardRule) -> Tuple[float, Dict[str, Any]]:
     """The new reward of one payee of a one-copy step and a new info holding its ``reward_components``
     (and ``reward_term_values``)."""
-    components, term_values = contribution.of(payee, copy=0)
-    components = add_contribution(incoming_components(reward, info), components, rule.replaces)
+    return apply_contributions(reward, info, ((contribution, rule),), payee)
+
+
+def apply_contributions(reward: float, info: Mapping[str, Any],
+                        contributions: Sequence[Tuple[Contribution, RewardRule]],
+                        payee: int) -> Tuple[float, Dict[str, Any]]:
+    """:func:`apply_contribution` of several rules in order, building the info once: the same
+    components, term values and reward as applying them one after the other (each reward is the
+    sum of its components, so the next rule finds no unexplained remainder)."""
+    components = incoming_components(reward, info)
+    term_values = None
+    for contribution, rule in contributions:
+        contributed, terms = contribution.of(payee, copy=0)
+        components = add_contribution(components, contributed, rule.replaces)
+        if terms is not None:
+            term_values = terms
     info = dict(info)
     info["reward_components"] = components
     if term_values is not None:
@@ -200,53 +214,83 @@ def _config_of(env: Any) -> EnvConfig:
     return config
 
 
+def _rule_tuple(rule: Union[RewardRule, Sequence[RewardRule]]) -> Tuple[RewardRule, ...]:
+    """One rule or a non-empty sequence of rules as a tuple, or TypeError."""
+    rules = (rule,) if isinstance(rule, RewardRule) else tuple(rule)
+    if not rules or not all(isinstance(r, RewardRule) for r in rules):
+        raise TypeError(f"a reward wrapper takes a RewardRule or a non-empty sequence of them, got {quote(rule)}")
+    return rules
+
+
+def _reads(rules: Sequence[RewardRule]) -> Tuple[str, ...]:
+    """The step arrays any of `rules` reads, each once, in first-read order."""
+    return tuple(dict.fromkeys(field for rule in rules for field in rule.reads))
+
+
+def _nested_name(rules: Sequence[RewardRule], inner: Any) -> str:
+    """``Last<...<First<env>>...>``: the rules as the chain of one-rule wrappers prints them."""
+    text = str(inner)
+    for rule in rules:
+        text = f"{type(rule).__name__}<{text}>"
+    return text
+
+
 class RewardParallelWrapper(BaseParallelWrapper):
-    """Applies a :class:`RewardRule` to a PettingZoo parallel env: one copy, each agent a payee
-    owning its robot and cable. Every agent is paid at every step (the env ends the agents'
-    episodes together); a step returning rewards for other agents raises ``ValueError``.
+    """Applies a :class:`RewardRule`, or several in order, to a PettingZoo parallel env: one copy,
+    each agent a payee owning its robot and cable. Every agent is paid at every step (the env ends
+    the agents' episodes together); a step returning rewards for other agents raises ``ValueError``.
+
+    Several rules in one wrapper give exactly the rewards and infos of a chain of one-rule
+    wrappers in the same order (a test), with one conversion of the step into arrays instead of
+    one per rule (the training envs stack five).
 
     Everything else (spaces, ``agents``, ``state()``, ``observation_layout``, ``config``, ...)
     is forwarded to the wrapped env.
     """
 
-    def __init__(self, env: pettingzoo.ParallelEnv, rule: RewardRule):
+    def __init__(self, env: pettingzoo.ParallelEnv, rule: Union[RewardRule, Sequence[RewardRule]]):
         super().__init__(env)
         config = _config_of(env)
-        self.rule = rule
+        self.rules = _rule_tuple(rule)
+        #: The rule of a one-rule wrapper (None when it stacks several: see :attr:`rules`).
+        self.rule: Optional[RewardRule] = self.rules[0] if len(self.rules) == 1 else None
+        self._reads = _reads(self.rules)
         self._payees: Tuple[str, ...] = tuple(env.possible_agents)
-        self._memory: Arrays = rule.memory(1, [cable_indices(config, (agent,)) for agent in self._payees])
+        cables = [cable_indices(config, (agent,)) for agent in self._payees]
+        self._memories: Tuple[Arrays, ...] = tuple(r.memory(1, cables) for r in self.rules)
 
     def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
         observations, infos = self.env.reset(seed=seed, options=options)
-        self.rule.start(self._memory, _ONE_COPY, np.array([[infos[a]["storage"] for a in self._payees]],
-                                                          dtype=np.float64))
+        storage = np.array([[infos[a]["storage"] for a in self._payees]], dtype=np.float64)
+        for rule, memory in zip(self.rules, self._memories):
+            rule.start(memory, _ONE_COPY, storage)
         return observations, {agent: _reset_info(info) for agent, info in infos.items()}
 
     def step(self, actions):
         observations, rewards, terminations, truncations, infos = self.env.step(actions)
-        payees, rule = self._payees, self.rule
+        payees, reads = self._payees, self._reads
         if set(rewards) != set(payees):
             raise ValueError(f"reward wrappers pay every agent at every step; the env returned rewards for "
                              f"{sorted(rewards)}, not {list(payees)}")
-        reads = rule.reads
         data = one_copy_step([infos[a] for a in payees], [terminations[a] for a in payees], reads,
                              [actions[a] for a in payees] if "actions" in reads else None,
                              [infos[a]["cable_tension"] for a in payees] if "tensions" in reads else None)
-        contribution = rule.step(self._memory, data, _ONE_COPY)
+        contributions = [(rule.step(memory, data, _ONE_COPY), rule) for rule, memory in zip(self.rules, self._memories)]
         rewards, infos = dict(rewards), dict(infos)
         for p, agent in enumerate(payees):
-            rewards[agent], infos[agent] = apply_contribution(rewards[agent], infos[agent], contribution, p, rule)
+            rewards[agent], infos[agent] = apply_contributions(rewards[agent], infos[agent], contributions, p)
         return observations, rewards, terminations, truncations, infos
 
     def __str__(self) -> str:
-        return f"{type(self.rule).__name__}<{self.env}>"
+        return _nested_name(self.rules, self.env)
 
 
 class RewardGymWrapper(gymnasium.Wrapper):
-    """Applies a :class:`RewardRule` to a Gymnasium view: one copy, one payee owning
-    ``env.unwrapped.controlled_agents`` (``mode`` is ignored: a single payee is its own team)."""
+    """Applies a :class:`RewardRule`, or several in order (as :class:`RewardParallelWrapper`), to a
+    Gymnasium view: one copy, one payee owning ``env.unwrapped.controlled_agents`` (``mode`` is
+    ignored: a single payee is its own team)."""
 
-    def __init__(self, env: gymnasium.Env, rule: RewardRule):
+    def __init__(self, env: gymnasium.Env, rule: Union[RewardRule, Sequence[RewardRule]]):
         super().__init__(env)
         config = _config_of(env)
         controlled = getattr(env.unwrapped, "controlled_agents", None)
@@ -254,26 +298,33 @@ class RewardGymWrapper(gymnasium.Wrapper):
             raise ValueError(f"{type(env.unwrapped).__name__} has no 'controlled_agents': reward wrappers need a "
                              "Gymnasium view of cable_comanip_env")
         self.controlled_agents = tuple(controlled)
-        self.rule = rule
-        self._memory: Arrays = rule.memory(1, [cable_indices(config, self.controlled_agents)])
+        self.rules = _rule_tuple(rule)
+        #: The rule of a one-rule wrapper (None when it stacks several: see :attr:`rules`).
+        self.rule: Optional[RewardRule] = self.rules[0] if len(self.rules) == 1 else None
+        self._reads = _reads(self.rules)
+        cables = [cable_indices(config, self.controlled_agents)]
+        self._memories: Tuple[Arrays, ...] = tuple(r.memory(1, cables) for r in self.rules)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         observation, info = self.env.reset(seed=seed, options=options)
-        self.rule.start(self._memory, _ONE_COPY, np.array([[info["storage"]]], dtype=np.float64))
+        storage = np.array([[info["storage"]]], dtype=np.float64)
+        for rule, memory in zip(self.rules, self._memories):
+            rule.start(memory, _ONE_COPY, storage)
         return observation, _reset_info(info)
 
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
-        reads = self.rule.reads
+        reads = self._reads
         data = one_copy_step([info], [terminated], reads, [action] if "actions" in reads else None,
                              [info["cable_tensions"]] if "tensions" in reads else None)
-        contribution = self.rule.step(self._memory, data, _ONE_COPY)
-        new_reward, info = apply_contribution(float(reward), info, contribution, 0, self.rule)
+        contributions = [(rule.step(memory, data, _ONE_COPY), rule) for rule, memory in zip(self.rules, self._memories)]
+        new_reward, info = apply_contributions(float(reward), info, contributions, 0)
         return observation, new_reward, terminated, truncated, info
 
 
-def wrap(env: Any, rule: RewardRule) -> Union[RewardParallelWrapper, RewardGymWrapper]:
-    """Wrap a parallel env or a Gymnasium view with a rule (the right wrapper type for each)."""
+def wrap(env: Any, rule: Union[RewardRule, Sequence[RewardRule]]) -> Union[RewardParallelWrapper, RewardGymWrapper]:
+    """Wrap a parallel env or a Gymnasium view with a rule, or several applied in order in one
+    wrapper (the right wrapper type for each)."""
     if isinstance(env, pettingzoo.ParallelEnv):
         return RewardParallelWrapper(env, rule)
     if isinstance(env, gymnasium.Env):

@@ -39,7 +39,7 @@ from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import BatchedCableEnv
-from cable_comanip_env.envs.batched_rewards import wrap_rewards
+from cable_comanip_env.envs.batched_rewards import parse_spec, wrap_rewards
 from cable_comanip_env.envs.batched_views import BatchedCentralizedView, BatchedSingleAgentView
 from cable_comanip_env.envs.communication import ObservationSharing
 from cable_comanip_env.envs.parallel import CableComanipEnv
@@ -49,7 +49,6 @@ from cable_comanip_env.learning.batched_vec_env import BatchedSharedVecEnv, Batc
 from cable_comanip_env.learning.hyperparams import (
     DEFAULT_RESIDUAL_SCALE,
     ENV_KINDS,
-    REWARD_KEYS,
     SLOT_KINDS,
     CRITIC_STATE_KINDS,
     Hyperparams,
@@ -80,13 +79,9 @@ def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapp
             residual actions, which take the robot's own blocks); None: communication-less.
     """
     env: Any = CableComanipEnv(scenario, **dict(overrides or {}))
-    specs = dict(reward or {})
-    for name in REWARD_KEYS:
-        if name in specs:
-            kwargs = dict(specs[name])
-            if name == "potential_shaping":
-                kwargs["gamma"] = gamma
-            env = getattr(reward_wrappers, name)(env, **kwargs)
+    rules = [rule for _, rule in parse_spec(env.config, reward, gamma)]
+    if rules:  # one wrapper applying them in order: the rewards of the chained wrappers, one conversion a step
+        env = reward_wrappers.wrap(env, rules)
     if communication_delay is not None:
         env = ObservationSharing(env, communication_delay)
     if residual is not None:
