@@ -329,6 +329,7 @@ class CableTask:
     def _measure_data(self, physics: CablePhysics, nstep: int, actions: Optional[np.ndarray],
                       previous: Optional[np.ndarray], commands: np.ndarray, rng: np.random.Generator,
                       reset: bool) -> StepNumbers:
+        """The one compiled call of :meth:`measure_physics` (``nstep == 0``) and :meth:`advance`."""
         sensors = self.sensors
         clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
         observations = np.empty(self._observations_shape, np.float32)
