@@ -217,6 +217,14 @@ class CableParams:
         return self.rest_length + self.breaking_tension / self.stiffness
 
 
+#: The quadrotor's default thrust limit as a multiple of its weight (T_max = 4 m g, about 40 N for
+#: Table I): a hover at the paper's equilibrium needs 1.4-1.5 m g, and 4 m g leaves room for the
+#: accelerations the admittance baseline commands.
+DEFAULT_THRUST_TO_WEIGHT = 4.0
+#: The largest thrust-to-weight ratio a robot may have.
+MAX_THRUST_TO_WEIGHT = 100.0
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """One aerial robot.
@@ -230,12 +238,18 @@ class RobotParams:
         max_acceleration: commanded-acceleration limit per axis [m/s^2], at least 1e-3; an
             action of +-1 commands +-max_acceleration.
         radius: robot radius for clearances and drawing [m].
+        thrust_to_weight: the quadrotor model's thrust limit as a multiple of the robot's weight,
+            T_max = thrust_to_weight m_Ri g (>= 1: it must hover; at most 100), not used by the
+            double-integrator model. The default (:data:`DEFAULT_THRUST_TO_WEIGHT`) saturates only
+            under extreme commands; lower values make the thrust limit part of the experiment
+            (:mod:`cable_comanip_env.core.thrust_limits`).
     """
 
     mass: float = 1.0
     inertia: Vector3 = (0.015, 0.015, 0.015)
     max_acceleration: float = 10.0
     radius: float = 0.05
+    thrust_to_weight: float = DEFAULT_THRUST_TO_WEIGHT
 
     def __post_init__(self):
         object.__setattr__(self, "mass", _positive("robot.mass", self.mass))
@@ -243,6 +257,8 @@ class RobotParams:
         object.__setattr__(self, "max_acceleration", _positive("robot.max_acceleration", self.max_acceleration,
                                                                minimum=MIN_ACCELERATION_LIMIT))
         object.__setattr__(self, "radius", _positive("robot.radius", self.radius, maximum=MAX_LENGTH))
+        object.__setattr__(self, "thrust_to_weight", _positive("robot.thrust_to_weight", self.thrust_to_weight,
+                                                               minimum=1.0, maximum=MAX_THRUST_TO_WEIGHT))
 
 
 @dataclass(frozen=True)

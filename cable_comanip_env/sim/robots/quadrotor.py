@@ -9,15 +9,15 @@ with the airframe of Table I instead of an ideal vehicle.
 velocity Ω), with the configured mass m_Ri and diagonal inertia J_Ri at the body origin (the CoM,
 where the site ``<agent>_attachment`` holds the cable); gravity acts on it (no gravcomp). Four
 MuJoCo motors, robot-major in ``ctrl``: the collective thrust f along body z on the site
-``<agent>_thrust`` at the CoM (gear ``0 0 1 0 0 0``), ctrl in [0, :data:`THRUST_TO_WEIGHT` m g]
-[N], and three torques about the body axes, ctrl in ±τ_max [N m] with τ_max =
-:data:`TORQUE_LIMIT_ANGULAR_ACCELERATION` × J_i. The torques act on the free joint's rotational
-dofs (gear ``0 0 0 1 0 0`` etc.), which are body-frame: the same torques as on a site at the CoM,
-without the per-substep site Jacobian such a transmission costs. Its geoms (hub and two crossed arms
-in the agent's colour, four translucent rotor discs in it, reaching :data:`QUADROTOR_ARM` +
-:data:`QUADROTOR_ROTOR` = 2 ``radius`` from the centre like the ideal robot's rotor disc) have no
-mass and no contacts, so the mass and inertia are exactly the configured ones; the clearance checks
-use the sphere of ``radius``.
+``<agent>_thrust`` at the CoM (gear ``0 0 1 0 0 0``), ctrl in [0, ``thrust_to_weight`` m g] [N]
+(the robot's config; default :data:`THRUST_TO_WEIGHT`), and three torques about the body axes,
+ctrl in ±τ_max [N m] with τ_max = :data:`TORQUE_LIMIT_ANGULAR_ACCELERATION` × J_i. The torques
+act on the free joint's rotational dofs (gear ``0 0 0 1 0 0`` etc.), which are body-frame: the
+same torques as on a site at the CoM, without the per-substep site Jacobian such a transmission
+costs. Its geoms (hub and two crossed arms in the agent's colour, four translucent rotor discs in
+it, reaching :data:`QUADROTOR_ARM` + :data:`QUADROTOR_ROTOR` = 2 ``radius`` from the centre like the
+ideal robot's rotor disc) have no mass and no contacts, so the mass and inertia are exactly the
+configured ones; the clearance checks use the sphere of ``radius``.
 
 **Inner loop** (Lee, Leok, McClamroch, "Geometric tracking control of a quadrotor UAV on SE(3)",
 CDC 2010), run before every physics substep for all robots at once:
@@ -64,16 +64,17 @@ import numpy as np
 
 from numba import njit
 
-from cable_comanip_env.core.params import GRAVITY, RobotParams
+from cable_comanip_env.core.params import DEFAULT_THRUST_TO_WEIGHT, GRAVITY, RobotParams
 from cable_comanip_env.sim import native
 from cable_comanip_env.sim.robots.base import RobotModel
 
 #: Looks: the distance from the centre to a rotor's axis, and a rotor disc's radius, in robot radii.
 QUADROTOR_ARM, QUADROTOR_ROTOR = 1.4, 0.6
-#: Thrust limit as a multiple of the robot's weight: T_max = 4 m g (about 40 N for Table I). A
-#: hover at the paper's equilibrium needs 1.4-1.5 m g; 4 m g leaves room for the commanded
-#: accelerations the admittance baseline asks for. Only extreme commands saturate it.
-THRUST_TO_WEIGHT = 4.0
+#: The default thrust limit as a multiple of the robot's weight (the robot's ``thrust_to_weight``
+#: sets it per robot): T_max = 4 m g (about 40 N for Table I). A hover at the paper's equilibrium
+#: needs 1.4-1.5 m g; 4 m g leaves room for the commanded accelerations the admittance baseline
+#: asks for. Only extreme commands saturate it.
+THRUST_TO_WEIGHT = DEFAULT_THRUST_TO_WEIGHT
 #: Torque limit per axis as an angular acceleration [rad/s²]: τ_max,i = 200 J_i (3 N m for
 #: J = 0.015 kg m²), about what four rotors of a ~1 kg quadrotor on 0.2 m arms give.
 TORQUE_LIMIT_ANGULAR_ACCELERATION = 200.0
@@ -104,7 +105,7 @@ class QuadrotorGains:
         self.k_v = 2.0 * zeta * w_x * mass
         self.k_r = tuple(j * w_r * w_r for j in inertia)
         self.k_w = tuple(2.0 * zeta * w_r * j for j in inertia)
-        self.max_thrust = THRUST_TO_WEIGHT * mass * GRAVITY
+        self.max_thrust = robot.thrust_to_weight * mass * GRAVITY
         self.max_torque = tuple(TORQUE_LIMIT_ANGULAR_ACCELERATION * j for j in inertia)
 
 
