@@ -261,3 +261,26 @@ def test_reproduce_video_into_a_missing_directory_fails_before_running(tmp_path,
     error = capsys.readouterr().err
     assert "--video" in error and "does not exist" in error
     assert not (tmp_path / "missing").exists()
+
+
+def test_reproduce_set_reaches_every_case_and_is_recorded(tmp_path, capsys):
+    """``reproduce --set``: the override is in every case's env (a slave thrust limit of 1.55 m g,
+    Dm* = 1.08 by ``core.thrust_limits``, cannot hold the quick sweep's Dm = 1.2, which then does
+    not settle, while 1.0 still does), in the JSON's settings and in the notes."""
+    out = tmp_path / "r.json"
+    assert main(["reproduce", "mass_sensitivity", "--quick", "--robot-model", "quadrotor", "--no-progress",
+                 "--set", "robots.slave.thrust_to_weight=1.55", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["settings"]["overrides"] == {"robots__slave__thrust_to_weight": 1.55}
+    assert any("robots.slave.thrust_to_weight=1.55" in note for note in result["notes"])
+    settled = {row["mass_factor"]: row["settled"] for row in result["rows"]}
+    assert settled[1.0] and not settled[1.2]
+
+
+@pytest.mark.parametrize("item, message", [("robots.slave.thrust_to_weight=0.5", "thrust_to_weight"),
+                                           ("robot_model=quadrotor", "robot_model"),
+                                           ("no_such_field=1", "no_such_field")])
+def test_reproduce_refuses_a_bad_set_before_running(item, message, capsys):
+    assert main(["reproduce", "mass_sensitivity", "--quick", "--no-progress", "--set", item]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1

@@ -371,6 +371,9 @@ def _add_reproduce(commands) -> None:
     parser.add_argument("--robot-model", default="double_integrator", choices=ROBOT_MODELS,
                         help="the robots: ideal double integrators or quadrotors (default: double_integrator)")
     parser.add_argument("--quick", action="store_true", help="a reduced sweep (smoke test), not the paper's")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="scenario override for every case, repeatable; KEY a dotted path "
+                             "(robots.slave.thrust_to_weight), VALUE YAML; a case's swept settings win")
     parser.add_argument("--plot", metavar="FILE.png", help="save the experiment's figure (needs matplotlib)")
     parser.add_argument("--json", metavar="FILE", help="write the table and verdicts as JSON; '-' for stdout")
     _add_video(parser, "write one mp4 per episode into DIR, named after the case and seed")
@@ -684,13 +687,14 @@ def _reproduce(args: argparse.Namespace) -> int:
         return 0
     if args.name is None:
         raise ValueError(f"reproduce: name an experiment ({', '.join(EXPERIMENTS)}) or give --list")
+    overrides = parse_set(args.overrides)
     missing = _check_outputs(args)
     if missing is not None:
         return missing
     text_out = sys.stderr if args.json == "-" else sys.stdout
     start = time.perf_counter()
     result = run_experiment(args.name, robot_model=args.robot_model, quick=args.quick, progress=not args.no_progress,
-                            video_dir=args.video, **_video_settings(args))
+                            video_dir=args.video, overrides=overrides, **_video_settings(args))
     elapsed = time.perf_counter() - start
     print(result.table(), file=text_out)
     print(f"\n{args.name} in {elapsed:.1f} s", file=text_out)

@@ -20,13 +20,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Dict, Optional, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Union
 
 from cable_comanip_env.core.params import RobotModelName
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH
 from cable_comanip_env.tools.experiments import regulation, sensitivity, thrust, transport
-from cable_comanip_env.tools.experiments.base import ExperimentResult, recording_videos
+from cable_comanip_env.tools.experiments.base import ExperimentResult, overriding_scenario, recording_videos
 from cable_comanip_env.tools.formatting import short
 from cable_comanip_env.tools.video import DEFAULT_VIDEO_FPS
 
@@ -101,7 +101,8 @@ def robot_model_problem(robot_model: str) -> Optional[str]:
 def run_experiment(name: str, robot_model: str = "double_integrator", quick: bool = False,
                    progress: bool = False, video_dir: Optional[Union[str, Path]] = None,
                    video_camera: Optional[str] = None, video_fps: float = DEFAULT_VIDEO_FPS,
-                   video_width: int = DEFAULT_WIDTH, video_height: int = DEFAULT_HEIGHT) -> ExperimentResult:
+                   video_width: int = DEFAULT_WIDTH, video_height: int = DEFAULT_HEIGHT,
+                   overrides: Optional[Mapping[str, Any]] = None) -> ExperimentResult:
     """Run one of the paper's experiments with the admittance baseline.
 
     Args:
@@ -116,6 +117,9 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
         video_camera: the videos' camera (default the tracking camera).
         video_fps: the videos' frames per second of simulated time (every ``k``-th state drawn).
         video_width, video_height: the videos' frame size [pixels] (even).
+        overrides: scenario overrides for every case, env keyword form (``reproduce --set``: e.g.
+            ``{"robots__slave__thrust_to_weight": 1.65}``); a case's swept settings win over an
+            override of the same field. Recorded in the result's ``settings["overrides"]`` and notes.
 
     Returns:
         The result; ``skipped`` holds the reason when the robot model does not run yet.
@@ -131,9 +135,18 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
     for flag, value in (("quick", quick), ("progress", progress)):
         if not isinstance(value, bool):
             raise ValueError(f"{flag}={short(value)}: expected True or False")
+    overrides = dict(overrides or {})
+    if "robot_model" in overrides:
+        raise ValueError("overrides: the robots' model is robot_model=, not an override")
     experiment = EXPERIMENTS[name]
-    with recording_videos(video_dir, video_camera, video_fps, video_width, video_height):  # checked first
+    with recording_videos(video_dir, video_camera, video_fps, video_width, video_height), \
+            overriding_scenario(overrides):  # videos checked first
         problem = robot_model_problem(robot_model)
         if problem is not None:
             return ExperimentResult(name, experiment.source, robot_model, quick, skipped=problem)
-        return experiment.run(robot_model, quick, progress)
+        result = experiment.run(robot_model, quick, progress)
+    if overrides:
+        result.settings["overrides"] = overrides
+        result.notes.append("scenario overrides for every case: "
+                            + ", ".join(f"{key.replace('__', '.')}={value!r}" for key, value in overrides.items()))
+    return result

@@ -458,6 +458,22 @@ def video_request() -> Optional[VideoRequest]:
     return _VIDEOS.get()
 
 
+#: Scenario overrides every env of an experiment gets while :func:`overriding_scenario` is active
+#: (``reproduce NAME --set KEY=VALUE``), env keyword form (``robots__slave__thrust_to_weight``).
+_OVERRIDES: contextvars.ContextVar[Dict[str, Any]] = contextvars.ContextVar("reproduce_overrides", default={})
+
+
+@contextlib.contextmanager
+def overriding_scenario(overrides: Optional[Mapping[str, Any]]):
+    """Within the block, every env an experiment builds gets `overrides` (env keyword form) before
+    the case's own: a case's swept settings win over an override of the same field."""
+    token = _OVERRIDES.set(dict(overrides or {}))
+    try:
+        yield
+    finally:
+        _OVERRIDES.reset(token)
+
+
 def _case_name(name: str, params: Mapping[str, Any]) -> str:
     return "_".join([name] + [f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}" for k, v in params.items()])
 
@@ -478,7 +494,8 @@ class Runner:
                  progress: bool, name: str, seeds: Sequence[int] = (0,)) -> None:
         self.name = name
         self.seeds = list(seeds)
-        self.cases = [(params, CableComanipEnv(scenario, robot_model=robot_model, **overrides))
+        common = _OVERRIDES.get()
+        self.cases = [(params, CableComanipEnv(scenario, robot_model=robot_model, **{**common, **overrides}))
                       for params, overrides in cases]
         self.bar = EpisodeProgress(len(self.cases) * len(self.seeds), progress, name)
 
