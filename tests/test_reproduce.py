@@ -269,9 +269,14 @@ def test_reproduce_set_reaches_every_case_and_is_recorded(tmp_path, capsys):
     not settle, while 1.0 still does), in the JSON's settings and in the notes."""
     out = tmp_path / "r.json"
     assert main(["reproduce", "mass_sensitivity", "--quick", "--robot-model", "quadrotor", "--no-progress",
-                 "--set", "robots.slave.thrust_to_weight=1.55", "--json", str(out)]) == 0
+                 "--set", "robots.slave.thrust_to_weight=1.55", "--set", "controller.load.mass=5.0",
+                 "--json", str(out)]) == 0
     result = json.loads(out.read_text())
-    assert result["settings"]["overrides"] == {"robots__slave__thrust_to_weight": 1.55}
+    assert result["settings"]["overrides"] == {"robots__slave__thrust_to_weight": 1.55, "controller__load__mass": 5.0}
+    # the swept believed mass wins over an override of the same field: at Dm = 1 the controller
+    # believes the true mass (no error), not 5 kg
+    at_one = next(row for row in result["rows"] if row["mass_factor"] == 1.0)
+    assert at_one["e_p"] < 1e-3 and at_one["e_p_theory"] < 1e-9
     assert any("robots.slave.thrust_to_weight=1.55" in note for note in result["notes"])
     settled = {row["mass_factor"]: row["settled"] for row in result["rows"]}
     assert settled[1.0] and not settled[1.2]
