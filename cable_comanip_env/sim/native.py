@@ -13,8 +13,9 @@ attribute, a C pointer as an integer). They are MuJoCo's own ``mj_step``, ``mj_s
 ``mj_step2``, bit for bit (a test compares :func:`substeps` with ``mujoco.mj_step``).
 
 MuJoCo reports a diverging state through its warning counters and carries on (the env reads
-them); a fatal MuJoCo error (``mju_error``: e.g. an exhausted arena) inside a compiled call would
-end the process rather than raise, so the models this package builds size their arena for it.
+them). A fatal MuJoCo error (``mju_error``: e.g. an exhausted arena) inside a compiled call would
+end the process rather than raise ``mujoco.FatalError`` as the Python bindings do; the package's
+scenes (a few bodies and tendons, few contacts) stay far from MuJoCo's default arena.
 """
 
 from __future__ import annotations
