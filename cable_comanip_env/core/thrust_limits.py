@@ -27,18 +27,20 @@ its horizontal part):
 
 The rest is held for ``Dm*_master < Dm < Dm*_slave``. For the paper's scenario (t_L = 1.5 N,
 pitch π/8, yaw π/7, Table I's masses) a slave thrust-to-weight of 1.75 puts ``Dm*_slave`` at
-1.53 and 1.6 at 1.19; the default 4 puts both thresholds far outside the paper's sweep.
+1.51 and 1.6 at 1.18; the default 4 puts both thresholds far outside the paper's sweep.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import NamedTuple, Optional
+from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from cable_comanip_env.core.frames import rotation_from_rpy
+from cable_comanip_env.core.frames import E3, rotation_from_rpy
 from cable_comanip_env.core.params import GRAVITY, EnvConfig
+from cable_comanip_env.core.statics import equilibrium
 
 
 class RestThrusts(NamedTuple):
@@ -61,20 +63,24 @@ class MassThresholds(NamedTuple):
     high: Optional[float]
 
 
-def _beam_axis(config: EnvConfig) -> np.ndarray:
-    """R̄ e1, the desired beam axis, world frame."""
-    return rotation_from_rpy(config.task.target_rpy)[:, 0]
-
-
 def _check_two_robots(config: EnvConfig) -> None:
     if len(config.agents) != 2:
         raise ValueError(f"the thrust criterion is the master-slave beam's (two robots); got {len(config.agents)}")
+
+
+def _thrust_limits(config: EnvConfig) -> Tuple[float, float]:
+    """T_max = ``thrust_to_weight`` m_Ri g [N] of the master and the slave."""
+    master, slave = config.robots
+    return (master.thrust_to_weight * master.mass * GRAVITY, slave.thrust_to_weight * slave.mass * GRAVITY)
 
 
 def rest_thrusts(config: EnvConfig, mass_ratio: float) -> RestThrusts:
     """Each robot's thrust [N] at the rest the controller reaches when it believes the load's
     mass is ``mass_ratio`` times the true one (module docstring), with the robots' limits
     ``thrust_to_weight m_Ri g`` [N].
+
+    The slave's command is Theorem 1's (:func:`~cable_comanip_env.core.statics.equilibrium` of the
+    believed system); the master's cable is what the load's balance leaves.
 
     Raises:
         ValueError: a mass ratio that is not a positive finite number, or not two robots.
@@ -83,16 +89,15 @@ def rest_thrusts(config: EnvConfig, mass_ratio: float) -> RestThrusts:
     if isinstance(mass_ratio, bool) or not (isinstance(mass_ratio, (int, float)) and math.isfinite(mass_ratio)
                                             and mass_ratio > 0.0):
         raise ValueError(f"mass_ratio={mass_ratio!r} must be a positive finite number")
-    m_load, t_l, axis = config.load.mass, config.task.internal_force, _beam_axis(config)
+    plant = config.plant_model()
+    believed = dataclasses.replace(plant, load_mass=mass_ratio * plant.load_mass)
+    slave_force = equilibrium(config, model=believed).cable_forces[1]   # f̂_2 on the load
+    master_force = plant.load_mass * GRAVITY * E3 - slave_force          # f_1 by the load's balance
     master, slave = config.robots
-    e3 = np.array([0.0, 0.0, 1.0])
-    slave_force = 0.5 * mass_ratio * m_load * GRAVITY * e3 - t_l * axis   # f̂_2 on the load
-    master_force = m_load * GRAVITY * e3 - slave_force                     # f_1 by the load's balance
-    return RestThrusts(
-        master=float(np.linalg.norm(master.mass * GRAVITY * e3 + master_force)),
-        slave=float(np.linalg.norm(slave.mass * GRAVITY * e3 + slave_force)),
-        master_limit=master.thrust_to_weight * master.mass * GRAVITY,
-        slave_limit=slave.thrust_to_weight * slave.mass * GRAVITY)
+    master_limit, slave_limit = _thrust_limits(config)
+    return RestThrusts(master=float(np.linalg.norm(master.mass * GRAVITY * E3 + master_force)),
+                       slave=float(np.linalg.norm(slave.mass * GRAVITY * E3 + slave_force)),
+                       master_limit=master_limit, slave_limit=slave_limit)
 
 
 def mass_thresholds(config: EnvConfig) -> MassThresholds:
@@ -104,17 +109,16 @@ def mass_thresholds(config: EnvConfig) -> MassThresholds:
             (no rest at any ratio: the limit cannot even hold t_L sideways).
     """
     _check_two_robots(config)
-    m_load, t_l, axis = config.load.mass, config.task.internal_force, _beam_axis(config)
-    a_z, a_h = float(axis[2]), math.hypot(float(axis[0]), float(axis[1]))
-    limits = rest_thrusts(config, 1.0)
-    master, slave = config.robots
+    m_load, t_l = config.load.mass, config.task.internal_force
+    axis = rotation_from_rpy(config.task.target_rpy)[:, 0]  # R̄ e1
+    a_z, sideways = float(axis[2]), abs(t_l * math.hypot(float(axis[0]), float(axis[1])))
     reach = []
-    for limit in (limits.master_limit, limits.slave_limit):
-        sideways = t_l * a_h
-        if limit <= abs(sideways):
+    for limit in _thrust_limits(config):
+        if limit <= sideways:
             raise ValueError(f"a thrust limit of {limit:.6g} N cannot hold the internal force's horizontal part "
-                             f"{abs(sideways):.6g} N at any believed mass")
+                             f"{sideways:.6g} N at any believed mass")
         reach.append(math.sqrt(limit * limit - sideways * sideways))
+    master, slave = config.robots
     weight = m_load * GRAVITY
     high = 2.0 * (reach[1] + t_l * a_z - slave.mass * GRAVITY) / weight
     low = 2.0 * ((master.mass + m_load) * GRAVITY + t_l * a_z - reach[0]) / weight
