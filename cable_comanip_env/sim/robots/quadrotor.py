@@ -405,15 +405,7 @@ class QuadrotorRobot(RobotModel):
     def inner_loop(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """Lee's controller for every robot (see the module docstring, :func:`lee_substep`); writes ``ctrl``."""
         time = data.time
-        views = self._views
-        if views is None or data is not self._data:
-            views = self._attach(data)
-        if time != self._next_time:  # the state was set since the last substep
-            self._anchor(data)
-        qpos, qvel, xmat, spring, ctrl = views
-        assert self._ctrl_slice is not None
-        lee_substep(qpos, qvel, xmat, spring, ctrl, self._ctrl_slice.start, self._plan_addresses, self._plan_gains,
-                    self._commands, self._references, self._timestep, GRAVITY)
+        lee_substep(*self._law_arguments(data))
         self._next_time = time + self._timestep
 
     def run_substeps(self, model: mujoco.MjModel, data: mujoco.MjData, addresses: Tuple[int, int],
@@ -421,17 +413,21 @@ class QuadrotorRobot(RobotModel):
         """:meth:`inner_loop` and a physics substep, `nstep` times, in one compiled call
         (:func:`lee_substeps`). The clock check of :meth:`inner_loop` runs once, before the first
         substep (the substeps then follow one another)."""
+        lee_substeps(addresses[0], addresses[1], nstep, *self._law_arguments(data))
+        self._next_time = data.time  # MuJoCo's time + h per substep, as inner_loop's bookkeeping adds it
+
+    def _law_arguments(self, data: mujoco.MjData) -> Tuple[Any, ...]:
+        """:func:`lee_substep`'s arguments for `data`: its views (fetched once per ``MjData``) and
+        the model's arrays, the references first restarted from the state if it was set since the
+        last substep (the clock is not where the last substep left it)."""
         views = self._views
         if views is None or data is not self._data:
             views = self._attach(data)
         if data.time != self._next_time:  # the state was set since the last substep
             self._anchor(data)
-        qpos, qvel, xmat, spring, ctrl = views
         assert self._ctrl_slice is not None
-        lee_substeps(addresses[0], addresses[1], nstep, qpos, qvel, xmat, spring, ctrl, self._ctrl_slice.start,
-                     self._plan_addresses, self._plan_gains, self._commands, self._references, self._timestep,
-                     GRAVITY)
-        self._next_time = data.time  # MuJoCo's time + h per substep, as inner_loop's bookkeeping adds it
+        return (*views, self._ctrl_slice.start, self._plan_addresses, self._plan_gains, self._commands,
+                self._references, self._timestep, GRAVITY)
 
     # ------------------------------------------------------------------ read-outs
     def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[np.ndarray] = None,
