@@ -177,6 +177,20 @@ def test_quadrotor_inputs_agree_with_mujocos_own():
         assert np.abs(spring).max() > 1.0
 
 
+def _steps_after_holding_copy_0(env, reference, seed):
+    """Step two identical batched envs of 2 copies alike, except that `env` holds copy 0 for one
+    step (a different action, which copy 1 takes); then yield 4 pairs of (env's, reference's)
+    observations of further steps alike: copy 0 must go on as the reference's, copy 1 not."""
+    env.reset(seed=seed)
+    reference.reset(seed=seed)
+    actions = [{a: np.full((2, 3), u, np.float32) for a in AGENTS} for u in (0.4, -0.3, 0.2)]
+    env.step(actions[0])
+    reference.step(actions[0])
+    env.step(actions[1], hold=np.array([True, False]))  # copy 0 skips this step
+    for _ in range(4):
+        yield env.step(actions[2])[0], reference.step(actions[2])[0]
+
+
 def test_held_copies_keep_their_sensor_buffers():
     """A held copy's delayed measurements stay with its state: afterwards it measures on as if the
     held step had not happened."""
@@ -184,14 +198,7 @@ def test_held_copies_keep_their_sensor_buffers():
     env = cable_comanip_env.batched_env(2, **overrides)
     reference = cable_comanip_env.batched_env(2, **overrides)
     assert env.backend == "mujoco.batch"
-    env.reset(seed=8)
-    reference.reset(seed=8)
-    actions = [{a: np.full((2, 3), u, np.float32) for a in AGENTS} for u in (0.4, -0.3, 0.2)]
-    env.step(actions[0])
-    reference.step(actions[0])
-    env.step(actions[1], hold=np.array([True, False]))  # copy 0 skips this step
-    for _ in range(4):
-        observations, want = env.step(actions[2])[0], reference.step(actions[2])[0]
+    for observations, want in _steps_after_holding_copy_0(env, reference, seed=8):
         for agent in AGENTS:
             np.testing.assert_array_equal(observations[agent][0], want[agent][0])
     assert not np.array_equal(observations["master"][1], want["master"][1])  # copy 1 did take the other step
@@ -202,14 +209,7 @@ def test_held_quadrotor_copies_keep_their_inner_loop():
     had not happened (a copy whose references moved on would not)."""
     env = cable_comanip_env.batched_env(2, robot_model="quadrotor")
     reference = cable_comanip_env.batched_env(2, robot_model="quadrotor")
-    env.reset(seed=6)
-    reference.reset(seed=6)
-    actions = [{a: np.full((2, 3), u, np.float32) for a in AGENTS} for u in (0.4, -0.3, 0.2)]
-    env.step(actions[0])
-    reference.step(actions[0])
-    env.step(actions[1], hold=np.array([True, False]))  # copy 0 skips this step
-    for _ in range(4):
-        observations, want = env.step(actions[2])[0], reference.step(actions[2])[0]
+    *_, (observations, want) = _steps_after_holding_copy_0(env, reference, seed=6)  # the last of the steps
     for agent in AGENTS:
         np.testing.assert_array_equal(observations[agent][0], want[agent][0])
     np.testing.assert_array_equal(env.state()[0], reference.state()[0])

@@ -224,20 +224,27 @@ def test_next_step_over_a_reward_wrapped_env_is_the_reward_wrapped_sync_views(en
         assert counts["compared"] == (160 * n - counts["reset_steps"]) * 16, counts
 
 
+def _cleanrl_stack(envs, received=None):
+    """CleanRL ppo_continuous_action.py's vector wrappers around `envs`; `received`, if given, is
+    a reward transform inserted right after the episode statistics (it sees the env's rewards)."""
+    envs = gym.wrappers.vector.RecordEpisodeStatistics(envs)
+    if received is not None:
+        envs = gym.wrappers.vector.TransformReward(envs, received)
+    envs = gym.wrappers.vector.ClipAction(envs)
+    envs = gym.wrappers.vector.NormalizeObservation(envs)
+    envs = gym.wrappers.vector.TransformObservation(envs, lambda obs: np.clip(obs, -10, 10))
+    envs = gym.wrappers.vector.NormalizeReward(envs, gamma=0.99)
+    return gym.wrappers.vector.TransformReward(envs, lambda reward: np.clip(reward, -10, 10))
+
+
 def test_cleanrl_wrapper_stack_runs_on_a_reward_wrapped_make_vec():
     """CleanRL's vector wrappers (NEXT_STEP) over gym.make_vec of the reward-wrapped batched env: the
     episode returns are the shaped rewards' sums."""
     n = 4
     inner = make_batched_env(n, DEFAULT_SCENARIO, {"time_limit": 0.5}, REWARD_SPEC, 0.99)
-    envs = gym.make_vec("CableComanip/SlaveOnly-v0", n, batched_env=inner)
-    envs = gym.wrappers.vector.RecordEpisodeStatistics(envs)
     shaped = []  # the shaped rewards as the stack receives them
-    envs = gym.wrappers.vector.TransformReward(envs, lambda reward: shaped.append(reward.copy()) or reward)
-    envs = gym.wrappers.vector.ClipAction(envs)
-    envs = gym.wrappers.vector.NormalizeObservation(envs)
-    envs = gym.wrappers.vector.TransformObservation(envs, lambda obs: np.clip(obs, -10, 10))
-    envs = gym.wrappers.vector.NormalizeReward(envs, gamma=0.99)
-    envs = gym.wrappers.vector.TransformReward(envs, lambda reward: np.clip(reward, -10, 10))
+    envs = _cleanrl_stack(gym.make_vec("CableComanip/SlaveOnly-v0", n, batched_env=inner),
+                          received=lambda reward: shaped.append(reward.copy()) or reward)
     try:
         envs.reset(seed=1)
         rng = np.random.default_rng(0)
@@ -263,13 +270,7 @@ def test_cleanrl_wrapper_stack_runs_on_a_reward_wrapped_make_vec():
 
 def test_cleanrl_ppo_continuous_wrapper_stack_runs_on_make_vec_defaults():
     """CleanRL's ppo_continuous_action.py: its vector wrappers on gym.make_vec(id, n) as is."""
-    envs = gym.make_vec("CableComanip/SlaveOnly-v0", 4, time_limit=0.5)
-    envs = gym.wrappers.vector.RecordEpisodeStatistics(envs)
-    envs = gym.wrappers.vector.ClipAction(envs)
-    envs = gym.wrappers.vector.NormalizeObservation(envs)
-    envs = gym.wrappers.vector.TransformObservation(envs, lambda obs: np.clip(obs, -10, 10))
-    envs = gym.wrappers.vector.NormalizeReward(envs, gamma=0.99)
-    envs = gym.wrappers.vector.TransformReward(envs, lambda reward: np.clip(reward, -10, 10))
+    envs = _cleanrl_stack(gym.make_vec("CableComanip/SlaveOnly-v0", 4, time_limit=0.5))
     try:
         observations, _ = envs.reset(seed=1)
         rng = np.random.default_rng(0)
