@@ -214,8 +214,10 @@ BAD_NUMBERS = {
 
 # reward.* is validated by core/reward_weights.py, whose messages quote with repr() (refused for
 # ints of more than 4300 digits): that one combination is left to that module's own tests.
+# load.inertia may be None: the load shape's default inertia (tested in test_n_robots.py).
 NUMBER_CASES = [(leaf, kind) for leaf in NUMERIC_LEAVES for kind in BAD_NUMBERS
-                if not (kind == "int-too-big-to-print" and leaf.startswith("reward__"))]
+                if not (kind == "int-too-big-to-print" and leaf.startswith("reward__"))
+                and not (kind == "none" and leaf == "load__inertia")]
 
 
 @pytest.mark.parametrize("leaf, kind", NUMBER_CASES)

@@ -66,7 +66,7 @@ def test_the_quantities_agree_with_core(overrides):
     readouts, states = _random_readouts(env, 30, seed=3)
     tensions = kernels.cable_tensions(readouts, 2)
     storage = kernels.storage_function(readouts, tensions, arrays.scalars, arrays.params)
-    metrics = kernels.load_metrics(readouts, 2, arrays.scalars)
+    metrics = kernels.load_metrics(readouts, 2, arrays.scalars, arrays.params)
     target = env.target
     for c, (robots, v_r, load, rotation, v_l, w) in enumerate(states):
         forces = statics.cable_forces(env.config, robots, load, rotation)
@@ -115,7 +115,7 @@ def test_reward_terms_and_rewards_are_the_learner_forms(mode):
     a = env.task.arrays
     tensions = kernels.cable_tensions(readouts, 2)
     storage = kernels.storage_function(readouts, tensions, a.scalars, a.params)
-    metrics = kernels.load_metrics(readouts, 2, a.scalars)
+    metrics = kernels.load_metrics(readouts, 2, a.scalars, a.params)
     terms = kernels.reward_terms(metrics[:, 0].copy(), metrics[:, 1].copy(), storage, actions, previous, tensions,
                                  a.scalars, a.params)
     rewards = kernels.weighted_rewards(terms, a.scalars)

@@ -48,7 +48,7 @@ def test_observations_are_strictly_local():
             cable = np.array([0.1, 0.2, 1.2])
             rotation = frames.rotation_from_rpy(rng.uniform(-0.6, 0.6, 3))
             anchor = own_position - cable
-            load_position = anchor - rotation @ env.config.load.anchors_body[agent_index]
+            load_position = anchor - rotation @ env.config.anchors_body[agent_index]
             robots = np.zeros((2, 3))
             robots[agent_index] = own_position
             robots[other] = load_position + rng.uniform(-1.5, 1.5, 3) + [0, 0, 1.0]

@@ -169,7 +169,7 @@ def test_actuators_push_along_body_z_and_turn_about_body_axes():
     model, data = sim.model, sim.data
     model.opt.gravity[:] = 0.0
     eq = statics.equilibrium(config)
-    anchors = eq.load_position + config.load.anchors_body @ eq.load_rotation.T
+    anchors = eq.load_position + config.anchors_body @ eq.load_rotation.T
     sim.set_state(anchors + [0.0, 0.0, 0.1], eq.load_position, frames.quaternion_from_rpy(config.task.target_rpy),
                   hook=False)
     qpos, dof = sim.addresses[0]

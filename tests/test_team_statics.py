@@ -152,7 +152,7 @@ def test_symmetric_anchors_share_the_weight_equally():
     for the paper's +-d e1 (their sum is exactly zero), to 1e-15 for regular polygons (whose
     cosines cancel only to rounding)."""
     rotation = frames.rotation_from_rpy([0.3, -0.7, 2.0])
-    exact = ts.weight_forces(EnvConfig().load.anchors_body, rotation, 0.9, "beam")
+    exact = ts.weight_forces(EnvConfig().anchors_body, rotation, 0.9, "beam")
     np.testing.assert_array_equal(exact, np.tile(0.5 * 0.9 * GRAVITY * E3, (2, 1)))
     for count in (3, 4, 6):
         anchors = ts.regular_polygon_anchors(count, 0.7)
@@ -213,7 +213,7 @@ def test_edge_tension_is_symmetric_for_a_regular_polygon(count):
 def test_edge_tension_for_two_robots_is_the_papers_internal_force():
     """N = 2: one edge, f̄_1 - f̄_2 = 2 t R̄ e1 and eq. (5) gives back t_L, for the beam and the point."""
     rotation = frames.rotation_from_rpy([0.3, math.pi / 8, math.pi / 7])
-    anchors = EnvConfig().load.anchors_body
+    anchors = EnvConfig().anchors_body
     cases = (("beam", anchors, rotation), ("point", np.zeros((2, 3)), np.eye(3)))  # a point spreads along +x
     for shape, anchor_rows, frame in cases:
         forces = ts.desired_cable_forces(anchor_rows, rotation, 0.9, shape, internal_force=1.5)
@@ -306,7 +306,7 @@ def test_slack_or_downward_cable_is_refused(scale, match):
     beyond, the master's force points down (its robot would hang below the beam)."""
     rotation = frames.rotation_from_rpy([0.0, -math.pi / 2, 0.0])
     np.testing.assert_allclose(rotation[:, 0], E3, atol=1e-15)
-    anchors, mass = EnvConfig().load.anchors_body, 0.9
+    anchors, mass = EnvConfig().anchors_body, 0.9
     t_l = -scale * 0.5 * mass * GRAVITY
     with pytest.raises(ts.SlackCableError, match=f"cable 0 {match}"):
         ts.team_equilibrium(np.zeros(3), rotation, anchors, mass, [20.0] * 2, [1.0] * 2, "beam", internal_force=t_l)
@@ -356,7 +356,7 @@ def test_asymmetric_anchors_depart_from_the_printed_split():
     config = EnvConfig(load=LoadParams(anchors=anchors))
     rotation = frames.rotation_from_rpy(config.task.target_rpy)
     printed = statics.equilibrium(config).cable_forces
-    body = config.load.anchors_body
+    body = config.anchors_body
     balanced = ts.desired_cable_forces(body, rotation, config.load.mass, "beam", internal_force=1.5)
     assert np.linalg.norm(wrench_by_hand(printed, body, rotation)[3:]) > 0.1
     np.testing.assert_allclose(wrench_by_hand(balanced, body, rotation), weight_wrench(config.load.mass),
@@ -372,7 +372,7 @@ def test_beam_stiffness_is_2_d_t_l_and_predicts_theorem_3(rpy, internal_force):
     stable iff t_L > 0 (Theorem 3); t_L = 0 is neutral (the test says not stable)."""
     config = EnvConfig()
     rotation = frames.rotation_from_rpy(config.task.target_rpy if rpy is None else rpy)
-    anchors, d = config.load.anchors_body, config.load.anchor_offset
+    anchors, d = config.anchors_body, config.load.anchor_offset
     forces = statics.equilibrium(config, None, rotation, internal_force).cable_forces
     axis = rotation[:, 0]
     expected = 2 * d * internal_force * (np.eye(3) - np.outer(axis, axis))
@@ -500,7 +500,7 @@ def test_stability_needs_an_equilibrium_with_taut_cables():
         ts.predicts_stable(anchors, None, off, "plate")
     # The N = 2 vertical beam with t_L = m g / 2: the master's force is zero (a slack cable).
     rotation = frames.rotation_from_rpy([0.0, -math.pi / 2, 0.0])
-    beam = EnvConfig().load.anchors_body
+    beam = EnvConfig().anchors_body
     slack = ts.desired_cable_forces(beam, rotation, 0.9, "beam", internal_force=-0.45 * GRAVITY)
     with pytest.raises(ts.SlackCableError, match="cable 0 is zero"):
         ts.predicts_stable(beam, rotation, slack, "beam")

@@ -87,7 +87,7 @@ def eq1_cable_forces(config, robot_positions, load_position, rotation):
     """Eq. (1) written out here: f_i = k_i (|l_i| - l0_i)^+ l_i / |l_i| on the load [N]."""
     forces = np.zeros((2, 3))
     for i in range(2):
-        anchor = load_position + rotation @ config.load.anchors_body[i]
+        anchor = load_position + rotation @ config.anchors_body[i]
         cable = robot_positions[i] - anchor
         length = np.linalg.norm(cable)
         stretch = length - config.cables[i].rest_length
@@ -121,7 +121,7 @@ def storage_eq18(config, target, state, alignment_gain=1.0):
             v = s["robot_velocities"][i]
             e = target.robot_positions[i] - s["robot_positions"][i]
             value += 0.5 * (v @ np.asarray(gains.inertia) @ v + e @ np.asarray(gains.stiffness) @ e)
-            anchor = s["load_position"] + s["load_rotation"] @ config.load.anchors_body[i]
+            anchor = s["load_position"] + s["load_rotation"] @ config.anchors_body[i]
             cable = s["robot_positions"][i] - anchor
             stretch = max(np.linalg.norm(cable) - config.cables[i].rest_length, 0.0)
             value += 0.5 * config.cables[i].stiffness * stretch ** 2 - cable @ target.cable_forces[i]
@@ -234,7 +234,7 @@ def test_theorem1_against_maths(internal_force, pose):
     # Force balance: the cables carry the weight; torque about the CoM vanishes.
     np.testing.assert_allclose(eq.cable_forces.sum(axis=0), config.load.mass * GRAVITY * np.array([0, 0, 1.0]),
                                rtol=0, atol=1e-12)
-    lever_arms = config.load.anchors_body @ rotation.T
+    lever_arms = config.anchors_body @ rotation.T
     np.testing.assert_allclose(np.cross(lever_arms, eq.cable_forces).sum(axis=0), 0.0, rtol=0, atol=1e-12)
     # Cable lengths |f̄|/k + l0 along f̄; forcing input K p̄_R + f̄ (the slave's K = 0).
     for i in range(2):
@@ -295,7 +295,7 @@ def test_cable_force_readout_matches_eq1():
         load_position = rng.uniform(-2.0, 2.0, 3)
         quaternion = rng.normal(size=4)
         rotation = rotation_from_quaternion(quaternion)
-        anchors = load_position + config.load.anchors_body @ rotation.T
+        anchors = load_position + config.anchors_body @ rotation.T
         directions = rng.normal(size=(2, 3))
         directions /= np.linalg.norm(directions, axis=1, keepdims=True)
         lengths = rest * rng.uniform(0.2, 1.8, 2)
@@ -319,7 +319,7 @@ def test_cable_force_readout_matches_eq1():
         # joint, the torque sum Lb_i x (R_L' f_i) in the load frame (eq. (1) at the anchors).
         spring = physics.data.qfrc_spring
         np.testing.assert_allclose(spring[physics.load_velocity_dofs], expected.sum(axis=0), rtol=0, atol=1e-9)
-        torque = sum(np.cross(config.load.anchors_body[i], rotation.T @ expected[i]) for i in range(2))
+        torque = sum(np.cross(config.anchors_body[i], rotation.T @ expected[i]) for i in range(2))
         np.testing.assert_allclose(spring[physics.load_angular_velocity_dofs], torque, rtol=0, atol=1e-9)
     assert slack_seen > 50 and taut_seen > 50
 
@@ -391,7 +391,7 @@ def test_negative_internal_force_settles_reversed(position_offset, rpy_offset):
 
     infos, terminations = rollout(env, obs, track)
     info = infos["master"]
-    mirrored = target.load_position + 2.0 * target.load_rotation @ config.load.anchors_body[0]
+    mirrored = target.load_position + 2.0 * target.load_rotation @ config.anchors_body[0]
     distance = np.linalg.norm(env.physics.load_position() - mirrored)
     print(f"final attitude error {math.degrees(info['load_attitude_error']):.2f} deg, "
           f"{distance:.3g} m from the mirrored position, V = {info['storage']:.5f} J")

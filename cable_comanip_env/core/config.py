@@ -2,7 +2,10 @@
 
 A scenario YAML holds any subset of the config tree; what it leaves out keeps the defaults
 (Table I). Unknown or misspelt keys are errors that name the full key path. Per-agent sections
-(``cables``, ``robots``, ``gains``) are keyed by agent name (:attr:`EnvConfig.agents`).
+(``cables``, ``robots``, ``gains``, ``controller.cables``, ``controller.robots``) are keyed by
+agent name (:attr:`EnvConfig.agents`) or given as a list in agent order. ``num_robots`` sets the
+team; changing it (or ``load.shape``) from the base scenario starts the per-agent sections, the
+anchors and an unset inertia from their defaults for the new team or shape.
 
 Files are read with PyYAML's safe loader only, and bounded while they are composed, before any
 Python object is built: at most :data:`MAX_YAML_BYTES` bytes, :data:`MAX_YAML_DEPTH` levels of
@@ -51,6 +54,7 @@ from cable_comanip_env.core.scenario_sections import (
     RandomizationParams,
 )
 from cable_comanip_env.core.params import (
+    MAX_ROBOTS,
     AdmittanceGains,
     CableParams,
     ConfigError,
@@ -61,6 +65,9 @@ from cable_comanip_env.core.params import (
     RewardWeights,
     RobotParams,
     TaskParams,
+    agent_names,
+    default_load_inertia,
+    default_per_agent,
 )
 from cable_comanip_env.core.validation import quote, shorten
 
@@ -158,12 +165,69 @@ def _build(path: str, cls, values: Dict[str, Any], **nested):
         raise ConfigError(f"{path}: {shorten(str(error), 200)}") from None
 
 
+def _team_of(tree: Mapping[str, Any], base: EnvConfig) -> Tuple[int, str]:
+    """The team size and the load shape the tree asks for (the base's where it says nothing)."""
+    count = tree.get("num_robots", base.num_robots) if isinstance(tree, Mapping) else base.num_robots
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 2 <= count <= MAX_ROBOTS:
+        raise ConfigError(f"num_robots={quote(count)} must be a whole number from 2 to {MAX_ROBOTS}")
+    load = tree.get("load") if isinstance(tree, Mapping) else None
+    shape = load.get("shape", base.load.shape) if isinstance(load, Mapping) else base.load.shape
+    return int(count), shape
+
+
+def _base_tree(base: EnvConfig, count: int, shape: Any) -> Dict[str, Any]:
+    """`base` as a tree to merge into, with what depends on the team and the shape started afresh
+    when the tree changes them (the per-agent sections, the anchors, an inertia left at its
+    shape's default)."""
+    tree = config_to_dict(base)
+    load = base.load
+    if load.inertia == default_load_inertia(load.shape, load.mass, load.anchor_offset, load.radius):
+        tree["load"]["inertia"] = None  # unset: the merged shape's default
+    if shape != load.shape:
+        tree["load"]["anchors"] = None
+    if count != base.num_robots:
+        agents = agent_names(count)
+        for name in _PER_AGENT_SECTIONS:
+            tree[name] = {agent: _plain(item) for agent, item in zip(agents, default_per_agent(name, count))}
+        for name, kind in (("cables", ControllerCable), ("robots", ControllerRobot)):
+            tree["controller"][name] = {agent: _plain(kind()) for agent in agents}
+        tree["load"]["anchors"] = None
+        tree["controller"]["load"]["anchors"] = None
+    return tree
+
+
+def _lists_by_agent(tree: Mapping[str, Any], agents: Tuple[str, ...]) -> Mapping[str, Any]:
+    """The tree with each per-agent section given as a list (agent order) turned into a mapping."""
+    if not isinstance(tree, Mapping):
+        return tree
+
+    def by_agent(path: str, value: Any) -> Any:
+        if not isinstance(value, list):
+            return value
+        if len(value) != len(agents):
+            raise ConfigError(f"{path} lists {len(value)} entries; the team {list(agents)} needs one per agent "
+                              f"({len(agents)}), or a mapping by agent name")
+        return dict(zip(agents, value))
+
+    out = dict(tree)
+    for name in _PER_AGENT_SECTIONS:
+        if name in out:
+            out[name] = by_agent(name, out[name])
+    controller = out.get("controller")
+    if isinstance(controller, Mapping):
+        out["controller"] = {key: by_agent(f"controller.{key}", value) if key in ("cables", "robots") else value
+                             for key, value in controller.items()}
+    return out
+
+
 def config_from_dict(tree: Mapping[str, Any], base: EnvConfig | None = None) -> EnvConfig:
     """Build a validated config from a (partial) tree; missing keys keep `base` (default: Table I)."""
     base = base or EnvConfig()
-    full = _merge(config_to_dict(base), tree, "")
+    count, shape = _team_of(tree, base)
+    agents = agent_names(count)
+    full = _merge(_base_tree(base, count, shape), _lists_by_agent(tree, agents), "")
     per_agent = {
-        name: tuple(_build(f"{name}.{agent}", cls, full[name][agent]) for agent in base.agents)
+        name: tuple(_build(f"{name}.{agent}", cls, full[name][agent]) for agent in agents)
         for name, cls in _PER_AGENT_SECTIONS.items()
     }
     task_values = dict(full["task"])
@@ -176,13 +240,14 @@ def config_from_dict(tree: Mapping[str, Any], base: EnvConfig | None = None) -> 
     controller = _build("controller", ControllerModel, {}, load=_build("controller.load", ControllerLoad,
                                                                           belief["load"]),
                         cables=tuple(_build(f"controller.cables.{a}", ControllerCable, belief["cables"][a])
-                                     for a in base.agents),
+                                     for a in agents),
                         robots=tuple(_build(f"controller.robots.{a}", ControllerRobot, belief["robots"][a])
-                                     for a in base.agents))
+                                     for a in agents))
     disturbances = _build("disturbances", DisturbanceParams, full["disturbances"])
     randomization = _build("randomization", RandomizationParams, full["randomization"])
     try:  # the checks across sections (master stiffness, the cables' stable step)
-        return EnvConfig(load=load, task=task, reward=reward, robot_model=full["robot_model"], controller=controller,
+        return EnvConfig(num_robots=count, load=load, task=task, reward=reward, robot_model=full["robot_model"],
+                         controller=controller,
                          disturbances=disturbances, randomization=randomization, **per_agent)
     except ConfigError as error:
         raise ConfigError(f"config: {error}") from None

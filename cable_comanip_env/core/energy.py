@@ -52,8 +52,13 @@ def storage_function(config: EnvConfig, eq: Equilibrium, robot_positions, robot_
 
 
 def alignment_gain(config: EnvConfig) -> float:
-    """|Lb_1 - Lb_2| = 2 d [m], the coefficient of t_L in the alignment term of V."""
-    return config.load.anchor_span
+    """|Lb_1 - Lb_2| = 2 d [m], the coefficient of t_L in the alignment term of V; 0 for every team
+    but the paper's two robots under a beam (the term is the beam's: other teams' V has none, and
+    its dissipation identity is proven for the beam only)."""
+    if not config.is_paper_team:
+        return 0.0
+    anchors = config.anchors_body
+    return float(np.linalg.norm(anchors[0] - anchors[1]))
 
 
 def storage_offset(config: EnvConfig, eq: Equilibrium) -> float:

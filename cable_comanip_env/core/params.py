@@ -7,8 +7,9 @@ robot; plus the task (target, internal force, timing, limits) and the reward wei
 Passivity", IEEE RA-L 3(3), 2018. All quantities are SI: m, kg, s, N, rad.
 
 Agents are named in robot order by :attr:`EnvConfig.agents`: robot 0 is ``"master"`` (robot 1
-of the paper), robot 1 is ``"slave"`` (robot 2). Per-agent parameters are stored as tuples in
-that order.
+of the paper), robot 1 is ``"slave"`` (robot 2); a team of N >= 3 (``num_robots``) is
+``"master", "slave_1", ..., "slave_{N-1}"``. Per-agent parameters are stored as tuples in that
+order.
 
 The dataclasses validate themselves in ``__post_init__`` (rules in
 :mod:`cable_comanip_env.core.validation`: real numbers only, no bools, finite); YAML loading,
@@ -32,14 +33,22 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
+from cable_comanip_env.core.constants import GRAVITY
 from cable_comanip_env.core.reward_weights import RewardWeights
 from cable_comanip_env.core.scenario_sections import (
     AGENT_NAMES,
+    MAX_ROBOTS,
+    ControllerCable,
     ControllerModel,
+    ControllerRobot,
     DisturbanceParams,
     RandomizationParams,
+    agent_names,
     anchor_mapping,
+    check_agent_keys,
+    unset_per_agent,
 )
+from cable_comanip_env.core.team_statics import SHAPES, TeamGeometryError, check_geometry, regular_polygon_anchors
 from cable_comanip_env.core.validation import (
     MAX_QUANTITY,
     ConfigError,  # noqa: F401  (re-exported: `from cable_comanip_env.core.params import ConfigError`)
@@ -51,8 +60,8 @@ from cable_comanip_env.core.validation import (
     quote,
 )
 
+#: The agents of the default (the paper's) two-robot team.
 AGENTS: Tuple[str, str] = AGENT_NAMES
-GRAVITY = 9.81  # m/s^2, along -z of the world frame
 
 #: Largest coordinate of a position, target or workspace bound [m].
 MAX_POSITION = 1e4
@@ -129,22 +138,30 @@ def _min_eigenvalue(matrix: Matrix3) -> float:
 
 @dataclass(frozen=True)
 class LoadParams:
-    """The beam carried by the two cables.
+    """The load the cables carry: the paper's beam (the default), a plate or a point mass.
 
     Attributes:
+        shape: ``"beam"`` (a rigid beam with its anchors on its axis, x_L; the paper's load),
+            ``"plate"`` (a rigid body with N >= 3 anchors not on one line; full 6-DoF attitude)
+            or ``"point"`` (a point mass, every cable attached at its centre; no attitude terms).
         mass: m_L [kg].
-        inertia: diagonal of J_L in the load frame F_L [kg m^2]; x_L is along the beam.
-        anchor_offset: d [m]; the anchors are at Lb_1 = [d, 0, 0] (master) and
-            Lb_2 = [-d, 0, 0] (slave) in F_L (Assumption 1: CoM at the midpoint), unless
-            ``anchors`` is set.
+        inertia: diagonal of J_L in the load frame F_L [kg m^2]; None: the shape's default
+            (:func:`default_load_inertia`: Table I's beam, a uniform disc plate of radius
+            ``anchor_offset`` and thickness 2 ``radius``, a uniform sphere of ``radius``).
+        anchor_offset: d [m]. Beam: the anchors are at Lb_1 = [d, 0, 0] (master) and
+            Lb_2 = [-d, 0, 0] (slave) in F_L (Assumption 1: CoM at the midpoint), N >= 3 anchors
+            evenly spaced from +d e1 to -d e1. Plate: the circumradius of the regular polygon of
+            anchors in its top face (z_L = ``radius``), robot 0 on +x_L. Unused by a point.
         anchors: the anchors in F_L relative to the CoM, ``{agent: [x, y, z]}`` [m], for 3-D
-            anchors or a CoM offset (then Assumption 1 does not hold); None: ``+-d e1``.
+            anchors or a CoM offset (for the two-robot beam Assumption 1 then does not hold);
+            None: the shape's default above.
         angular_damping: B_L [N m s/rad], isotropic viscous torque -B_L w_L on the load.
-        radius: visual/collision radius of the beam [m], used for the robot-beam clearance.
+        radius: the beam's radius, the plate's half-thickness or the point load's radius [m],
+            drawn and used for the robot-load clearance.
     """
 
     mass: float = 0.900
-    inertia: Vector3 = (0.112, 5.681, 5.681)
+    inertia: Optional[Vector3] = None
     anchor_offset: float = 0.433
     # B_L is not given in the paper. A small value keeps the roll motion (never controllable,
     # Theorem 2) from ringing forever while leaving the pitch/yaw dynamics essentially the
@@ -152,38 +169,70 @@ class LoadParams:
     angular_damping: float = 0.01
     radius: float = 0.02
     anchors: Optional[Dict[str, Vector3]] = None
+    shape: str = "beam"
 
     def __post_init__(self):
+        _require(isinstance(self.shape, str) and self.shape in SHAPES,
+                 f"load.shape={quote(self.shape)} must be one of {list(SHAPES)}")
         object.__setattr__(self, "mass", _positive("load.mass", self.mass))
         object.__setattr__(self, "anchors", anchor_mapping("load.anchors", self.anchors))
+        object.__setattr__(self, "anchor_offset",
+                           _positive("load.anchor_offset", self.anchor_offset, maximum=MAX_LENGTH))
+        object.__setattr__(self, "radius", _positive("load.radius", self.radius, maximum=MAX_LENGTH))
+        if self.inertia is None:
+            object.__setattr__(self, "inertia", default_load_inertia(self.shape, self.mass, self.anchor_offset,
+                                                                     self.radius))
         inertia = _positive_vector3("load.inertia", self.inertia)
         a, b, c = inertia
         _require(a + b >= c and b + c >= a and a + c >= b,
                  f"load.inertia={quote(list(inertia))} violates the triangle inequality of a rigid body")
         object.__setattr__(self, "inertia", inertia)
-        object.__setattr__(self, "anchor_offset",
-                           _positive("load.anchor_offset", self.anchor_offset, maximum=MAX_LENGTH))
         object.__setattr__(self, "angular_damping", _non_negative("load.angular_damping", self.angular_damping))
-        object.__setattr__(self, "radius", _positive("load.radius", self.radius, maximum=MAX_LENGTH))
 
-    @property
-    def anchors_body(self) -> np.ndarray:
-        """Anchor positions Lb_i in F_L relative to the CoM, shape (2, 3) [m], rows (master, slave)."""
+    def anchors_for(self, agents: Sequence[str]) -> np.ndarray:
+        """Anchor positions Lb_i in F_L relative to the CoM, shape (N, 3) [m], rows in the order of
+        `agents` (the team's; ``EnvConfig.anchors_body`` is this for the config's agents)."""
         if self.anchors is not None:
-            return np.array([self.anchors[agent] for agent in AGENT_NAMES], dtype=float)
-        d = self.anchor_offset
-        return np.array([[d, 0.0, 0.0], [-d, 0.0, 0.0]])
+            return np.array([self.anchors[agent] for agent in agents], dtype=float)
+        return default_anchors(self.shape, len(agents), self.anchor_offset, self.radius)
 
     @property
-    def anchor_span(self) -> float:
-        """|Lb_1 - Lb_2| [m] (2d for the paper's anchors)."""
-        anchors = self.anchors_body
-        return float(np.linalg.norm(anchors[0] - anchors[1]))
+    def attitude_is_controlled(self) -> bool:
+        """Whether the load has an attitude the task regulates (not for a point load)."""
+        return self.shape != "point"
 
-    @property
-    def anchor_reach(self) -> float:
-        """max_i |Lb_i| [m], the farthest anchor from the CoM (d for the paper's anchors)."""
-        return float(np.linalg.norm(self.anchors_body, axis=1).max())
+
+#: Table I's beam inertia [kg m^2] (x_L along the beam).
+BEAM_INERTIA: Vector3 = (0.112, 5.681, 5.681)
+
+
+def default_load_inertia(shape: str, mass: float, anchor_offset: float, radius: float) -> Vector3:
+    """The diagonal of J_L [kg m^2] a load of `shape` gets unless ``load.inertia`` is given: the
+    beam's of Table I; a plate's of a uniform disc of radius `anchor_offset` [m] and thickness
+    2 `radius` [m] (J_xx = J_yy = m (3 r^2 + t^2) / 12, J_zz = m r^2 / 2); a point's of a uniform
+    sphere of `radius` (2/5 m r^2 per axis; it only keeps the free joint's rotation well posed)."""
+    if shape == "beam":
+        return BEAM_INERTIA
+    if shape == "plate":
+        side = mass * (3.0 * anchor_offset ** 2 + (2.0 * radius) ** 2) / 12.0
+        return (side, side, 0.5 * mass * anchor_offset ** 2)
+    sphere = 0.4 * mass * radius ** 2
+    return (sphere, sphere, sphere)
+
+
+def default_anchors(shape: str, count: int, anchor_offset: float, radius: float) -> np.ndarray:
+    """The default anchors of `count` cables on a load of `shape`, (N, 3) [m], load frame: a beam's
+    evenly spaced from +d e1 to -d e1 (the paper's +-d e1 for two, exactly), a plate's at the
+    vertices of a regular polygon of circumradius d in its top face z = `radius`
+    (:func:`~cable_comanip_env.core.team_statics.regular_polygon_anchors`), a point's all zero."""
+    d = anchor_offset
+    if shape == "beam":
+        if count == 2:
+            return np.array([[d, 0.0, 0.0], [-d, 0.0, 0.0]])
+        return np.stack([np.linspace(d, -d, count), np.zeros(count), np.zeros(count)], axis=1)
+    if shape == "plate":
+        return regular_polygon_anchors(count, d, radius)
+    return np.zeros((count, 3))
 
 
 @dataclass(frozen=True)
@@ -514,7 +563,7 @@ class TaskParams:
         return int(math.ceil(self.time_limit / self.control_period - 1e-9))
 
 
-def max_stable_physics_step(load: LoadParams, cables: Sequence[CableParams]) -> float:
+def max_stable_physics_step(load: LoadParams, cables: Sequence[CableParams], anchors=None) -> float:
     """The largest physics step [s] that the cables on the load allow.
 
     MuJoCo's Euler integrator treats the tendon springs explicitly (semi-implicit Euler; only
@@ -534,37 +583,79 @@ def max_stable_physics_step(load: LoadParams, cables: Sequence[CableParams]) -> 
     has mass-weighted squared norm at most 1/m_L + d^2/J_perp). A safety factor of
     :data:`STABILITY_SAFETY_FACTOR` = 0.5 covers what the bound leaves out (the taut cables'
     geometric stiffness, the load's rotation), so the result is 0.5 * 2 / omega = 1 / omega.
-    Table I gives about 0.148 s, far above the default 2 ms.
+    Table I gives about 0.148 s, far above the default 2 ms. For other loads d is the reach
+    max_i |Lb_i| of the anchors and J_perp the smallest inertia about an axis the cables can turn
+    the load about (a plate's every axis; a point load, whose cables have no lever arm, has
+    translation only).
 
     Args:
-        load: the load (m_L [kg], J_L [kg m^2], d [m]).
+        load: the load (m_L [kg], J_L [kg m^2], d [m], its shape).
         cables: the cables on the load (k_i [N/m]).
+        anchors: Lb_i, (N, 3) [m] (default: the load's default anchors for ``len(cables)`` cables).
 
     Returns:
         The largest accepted ``task.physics_step`` [s] (0 if omega overflows).
     """
     stiffness = math.fsum(c.stiffness for c in cables)
-    inertia = min(load.inertia[1], load.inertia[2])
-    omega_squared = stiffness * (1.0 / load.mass + load.anchor_reach ** 2 / inertia)  # [1/s^2], > 0
+    if anchors is None:
+        anchors = default_anchors(load.shape, len(cables), load.anchor_offset, load.radius)
+    omega_squared = stiffness * (1.0 / load.mass + anchor_reach(anchors) ** 2 / turning_inertia(load))  # [1/s^2]
     if not math.isfinite(omega_squared):
         return 0.0
     return STABILITY_SAFETY_FACTOR * 2.0 / math.sqrt(omega_squared)
+
+
+def anchor_reach(anchors) -> float:
+    """max_i |Lb_i| [m], the farthest anchor from the CoM (d for the paper's anchors)."""
+    return float(np.linalg.norm(np.asarray(anchors, dtype=float), axis=1).max(initial=0.0))
+
+
+def turning_inertia(load: LoadParams) -> float:
+    """The smallest inertia [kg m^2] about an axis the cables can turn the load about: a beam's
+    J_y, J_z (none has a lever arm about its own axis), a plate's or a point's smallest."""
+    return min(load.inertia[1:]) if load.shape == "beam" else min(load.inertia)
+
+
+def _default_robots(count: int) -> Tuple["RobotParams", ...]:
+    """Table I's robots: the master 1.02 kg, every slave 0.993 kg."""
+    return (RobotParams(mass=1.02),) + tuple(RobotParams(mass=0.993) for _ in range(count - 1))
+
+
+def _default_team_gains(count: int) -> Tuple["AdmittanceGains", ...]:
+    """Table I's gains: the master's, and the slave's (zero stiffness) for every slave."""
+    master, slave = _default_gains()
+    return (master,) + tuple(slave for _ in range(count - 1))
+
+
+def default_per_agent(name: str, count: int) -> tuple:
+    """The default entries of a per-agent section (``cables``, ``robots``, ``gains``) for a team of `count`."""
+    if name == "cables":
+        return tuple(CableParams() for _ in range(count))
+    if name == "robots":
+        return _default_robots(count)
+    return _default_team_gains(count)
 
 
 @dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines a scenario. Per-agent tuples are in the order of :attr:`agents`.
 
-    Besides each section's own checks, the whole config needs a positive definite master
-    stiffness K_A1, a physics step within :func:`max_stable_physics_step`, a start stretch of the
-    cables of at most 1e6 m, and accelerations that keep every body inside MuJoCo's range over
-    one control period.
+    ``num_robots`` (2 to :data:`~cable_comanip_env.core.scenario_sections.MAX_ROBOTS`) sets the
+    team: the per-agent sections hold one entry per agent (None: Table I's values for every
+    robot, the slave's for every slave). Besides each section's own checks, the whole config
+    needs anchors that fit the load's shape (``core.team_statics.check_geometry``; the
+    two-robot beam only needs two different anchors), a positive definite master stiffness K_A1,
+    a physics step within :func:`max_stable_physics_step`, a start stretch of the cables of at
+    most 1e6 m, and accelerations that keep every body inside MuJoCo's range over one control
+    period. A transport, randomised anchors and the believed anchors of the ``controller`` are
+    the two-robot beam's features (refused for other teams).
     """
 
+    num_robots: int = 2
     load: LoadParams = field(default_factory=LoadParams)
-    cables: Tuple[CableParams, CableParams] = (CableParams(), CableParams())
-    robots: Tuple[RobotParams, RobotParams] = (RobotParams(mass=1.02), RobotParams(mass=0.993))
-    gains: Tuple[AdmittanceGains, AdmittanceGains] = field(default_factory=_default_gains)
+    cables: Tuple[CableParams, ...] = None  # type: ignore[assignment]  # None: the defaults for num_robots
+    robots: Tuple[RobotParams, ...] = None  # type: ignore[assignment]
+    gains: Tuple[AdmittanceGains, ...] = None  # type: ignore[assignment]
     task: TaskParams = field(default_factory=TaskParams)
     reward: RewardWeights = field(default_factory=RewardWeights)
     robot_model: RobotModelName = RobotModelName.DOUBLE_INTEGRATOR
@@ -573,6 +664,20 @@ class EnvConfig:
     randomization: RandomizationParams = field(default_factory=RandomizationParams)
 
     def __post_init__(self):
+        count = self.num_robots
+        _require(isinstance(count, (int, np.integer)) and not isinstance(count, (bool, np.bool_))
+                 and 2 <= count <= MAX_ROBOTS,
+                 f"num_robots={quote(count)} must be a whole number from 2 to {MAX_ROBOTS} (one robot cannot "
+                 "share a load: its cable holds it only straight below)")
+        object.__setattr__(self, "num_robots", int(count))
+        for name in ("cables", "robots", "gains"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default_per_agent(name, count))
+        if isinstance(self.controller, ControllerModel) and len(self.controller.cables) != count \
+                and self.controller.is_plant:
+            object.__setattr__(self, "controller", ControllerModel(
+                load=self.controller.load, cables=unset_per_agent(ControllerCable, count),
+                robots=unset_per_agent(ControllerRobot, count)))
         agents = self.agents
         try:
             object.__setattr__(self, "robot_model", RobotModelName(self.robot_model))
@@ -593,26 +698,79 @@ class EnvConfig:
             value = getattr(self, name)
             _require(isinstance(value, tuple) and len(value) == len(agents) and all(isinstance(v, cls) for v in value),
                      f"{name} must be a tuple of {cls.__name__}, one per agent {agents}")
+        for name in ("cables", "robots"):
+            _require(len(getattr(self.controller, name)) == len(agents),
+                     f"controller.{name} must hold one entry per agent {list(agents)}")
         for section, kind in (("load", LoadParams), ("task", TaskParams), ("reward", RewardWeights)):
             _require(isinstance(getattr(self, section), kind), f"{section} must be {kind.__name__}")
+        self._check_team()
         master, master_gains = agents[0], self.gains[0]
         _require(_min_eigenvalue(master_gains.stiffness) > 0,
                  f"gains.{master}.stiffness={quote(master_gains.stiffness)} must be positive definite "
                  "(the master alone steers the load's position)")
-        limit = max_stable_physics_step(self.load, self.cables)
+        limit = max_stable_physics_step(self.load, self.cables, self.anchors_body)
         _require(self.task.physics_step <= limit,
                  f"task.physics_step={self.task.physics_step:g} s is beyond the stability limit of the cables: "
                  f"stiffness {' + '.join(f'{c.stiffness:g}' for c in self.cables)} N/m on the load "
-                 f"(m_L={self.load.mass:g} kg, reach={self.load.anchor_reach:g} m, "
-                 f"J_perp={min(self.load.inertia[1:]):g} kg m^2) needs physics_step <= {limit:.3g} s")
+                 f"(m_L={self.load.mass:g} kg, reach={self.anchor_reach:g} m, "
+                 f"J_perp={turning_inertia(self.load):g} kg m^2) needs physics_step <= {limit:.3g} s")
         self._check_start_stretch()
         self._check_motion_per_control_period()
+
+    @property
+    def is_paper_team(self) -> bool:
+        """Two robots under a beam: the paper's system (its features: transport, Fig. 9's anchors)."""
+        return self.num_robots == 2 and self.load.shape == "beam"
+
+    def _check_team(self) -> None:
+        """The anchors fit the team and the shape; the two-robot beam's features only on it."""
+        agents, load = self.agents, self.load
+        check_agent_keys("load.anchors", load.anchors, agents)
+        check_agent_keys("controller.load.anchors", self.controller.load.anchors, agents)
+        for name, anchors in (("load.anchors", self.anchors_body), ("controller.load.anchors",
+                                                                     self.controller_anchors_body)):
+            if self.is_paper_team:
+                _require(not np.array_equal(anchors[0], anchors[1]), f"{name}: the two anchors must differ")
+                continue
+            try:
+                check_geometry(anchors, load.shape)
+            except TeamGeometryError as error:
+                raise ConfigError(f"{name} (load.shape={load.shape!r}, num_robots={self.num_robots}): {error}") from None
+        if not self.is_paper_team:
+            team = f"num_robots={self.num_robots} with load.shape={load.shape!r}"
+            _require(self.task.transport_duration == 0.0 and self.task.start_position is None,
+                     f"task.transport_duration and task.start_position are the two-robot beam's (a transport's "
+                     f"reference is Theorem 1 of the beam); not with {team}")
+            _require(self.randomization.anchors == 0.0,
+                     f"randomization.anchors is the two-robot beam's (random offsets break the shape's anchor "
+                     f"geometry); not with {team}")
+
+    @property
+    def anchors_body(self) -> np.ndarray:
+        """The plant's anchors Lb_i in F_L relative to the CoM, (N, 3) [m], rows in agent order."""
+        return self.load.anchors_for(self.agents)
+
+    @property
+    def controller_anchors_body(self) -> np.ndarray:
+        """The anchors the controller believes, (N, 3) [m] (the plant's unless ``controller.load.anchors``)."""
+        belief = self.controller.load.anchors
+        return self.anchors_body if belief is None else np.array([belief[a] for a in self.agents], dtype=float)
+
+    @property
+    def anchor_reach(self) -> float:
+        """max_i |Lb_i| [m], the farthest anchor from the CoM (d for the paper's anchors)."""
+        return anchor_reach(self.anchors_body)
 
     def _check_start_stretch(self) -> None:
         """The robots start at the equilibrium of Theorem 1, cable i stretched by |f̄_i| / k_i with
         |f̄_i| = |m_L g e3 / 2 +- t_L R_L e1| <= m_L g / 2 + |t_L| for any attitude: that stretch
-        must be at most :data:`MAX_LENGTH` (else the robots would start beyond MuJoCo's range)."""
-        tension = 0.5 * self.load.mass * GRAVITY + abs(self.task.internal_force)
+        must be at most :data:`MAX_LENGTH` (else the robots would start beyond MuJoCo's range).
+        For other teams the estimate is m_L g + 2 |t_L| (the whole weight on one cable, and the
+        tension of the two polygon edges that meet at its anchor)."""
+        if self.is_paper_team:
+            tension = 0.5 * self.load.mass * GRAVITY + abs(self.task.internal_force)
+        else:
+            tension = self.load.mass * GRAVITY + 2.0 * abs(self.task.internal_force)
         for agent, cable in zip(self.agents, self.cables):
             stretch = tension / cable.stiffness
             _require(stretch <= MAX_LENGTH,
@@ -636,8 +794,8 @@ class EnvConfig:
         bodies.append((f"the load pulled by its cables at breaking tension ({breaking:g} N, m_L={self.load.mass:g} kg)",
                        breaking / self.load.mass + GRAVITY, "m/s^2", True))
         bodies.append((f"the load turned by its cables at breaking tension ({breaking:g} N, "
-                       f"reach={self.load.anchor_reach:g} m, J_perp={min(self.load.inertia[1:]):g} kg m^2)",
-                       breaking * self.load.anchor_reach / min(self.load.inertia[1:]), "rad/s^2", False))
+                       f"reach={self.anchor_reach:g} m, J_perp={turning_inertia(self.load):g} kg m^2)",
+                       breaking * self.anchor_reach / turning_inertia(self.load), "rad/s^2", False))
         for what, acceleration, unit, moves in bodies:
             gained = acceleration * period
             travel = 0.5 * acceleration * period ** 2 if moves else 0.0
@@ -649,14 +807,15 @@ class EnvConfig:
 
     @property
     def agents(self) -> Tuple[str, ...]:
-        """The agent names in robot order; robot 0 is the master (today ``("master", "slave")``)."""
-        return AGENTS
+        """The agent names in robot order; robot 0 is the master (``("master", "slave")`` for two
+        robots, ``("master", "slave_1", ..., "slave_{N-1}")`` for N >= 3)."""
+        return agent_names(self.num_robots)
 
     def plant_model(self) -> "SystemModel":
         """The system as it is (what the physics simulates)."""
         return SystemModel(
             agents=self.agents, load_mass=self.load.mass,
-            anchors=tuple(tuple(float(x) for x in row) for row in self.load.anchors_body),  # type: ignore[misc]
+            anchors=tuple(tuple(float(x) for x in row) for row in self.anchors_body),  # type: ignore[misc]
             stiffness=tuple(c.stiffness for c in self.cables), rest_length=tuple(c.rest_length for c in self.cables),
             robot_masses=tuple(r.mass for r in self.robots))
 
@@ -665,7 +824,7 @@ class EnvConfig:
         plant, belief = self.plant_model(), self.controller
         anchors = plant.anchors
         if belief.load.anchors is not None:
-            anchors = tuple(belief.load.anchors[agent] for agent in self.agents)
+            anchors = tuple(belief.load.anchors[agent] for agent in self.agents)  # type: ignore[misc]
         return SystemModel(
             agents=self.agents,
             load_mass=plant.load_mass if belief.load.mass is None else belief.load.mass,

@@ -20,29 +20,45 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 
 from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, _positive, _require, quote
 
-#: The agents a per-agent mapping must name (robot order; robot 0 the master).
+#: The agents of the paper's two-robot team (robot order; robot 0 the master).
 AGENT_NAMES: Tuple[str, str] = ("master", "slave")
+#: The most robots a team may have.
+MAX_ROBOTS = 16
 #: Largest anchor offset from the load's centre of mass [m].
 MAX_ANCHOR = 1e3
 #: Largest delay or lag [s].
 MAX_DELAY = 10.0
 
 
+def agent_names(num_robots: int) -> Tuple[str, ...]:
+    """The agents of a team of `num_robots` robots, in robot order: ``("master", "slave")`` for two
+    (the paper's), ``("master", "slave_1", ..., "slave_{N-1}")`` for N >= 3."""
+    if num_robots == 2:
+        return AGENT_NAMES
+    return ("master",) + tuple(f"slave_{i}" for i in range(1, num_robots))
+
+
 def anchor_mapping(name: str, value: Any) -> Optional[Dict[str, Tuple[float, float, float]]]:
-    """``{agent: [x, y, z]}`` anchor positions in the load frame [m] (None: unset), validated."""
+    """``{agent: [x, y, z]}`` anchor positions in the load frame [m] (None: unset), validated as
+    numbers; which agents it must name is checked by ``EnvConfig`` (it knows the team)."""
     if value is None:
         return None
-    _require(isinstance(value, Mapping) and set(value) == set(AGENT_NAMES),
-             f"{name}={quote(value)} must map each of {list(AGENT_NAMES)} to 3 numbers [m] in the load frame")
+    _require(isinstance(value, Mapping) and 1 <= len(value) <= MAX_ROBOTS and all(isinstance(k, str) for k in value),
+             f"{name}={quote(value)} must map each agent's name to 3 numbers [m] in the load frame")
     anchors = {}
-    for agent in AGENT_NAMES:
-        vector = value[agent]
+    for agent, vector in value.items():
         _require(isinstance(vector, (list, tuple)) and len(vector) == 3,
                  f"{name}.{agent}={quote(vector)} must be 3 numbers [m]")
         x, y, z = (_finite(f"{name}.{agent}[{i}]", c, limit=MAX_ANCHOR) for i, c in enumerate(vector))
         anchors[agent] = (x, y, z)
-    _require(anchors[AGENT_NAMES[0]] != anchors[AGENT_NAMES[1]], f"{name}: the two anchors must differ")
     return anchors
+
+
+def check_agent_keys(name: str, mapping: Optional[Mapping[str, Any]], agents: Tuple[str, ...]) -> None:
+    """A per-agent mapping names exactly the team's agents (ConfigError naming the field)."""
+    if mapping is not None:
+        _require(set(mapping) == set(agents),
+                 f"{name} names {sorted(mapping)}; it must name each of {list(agents)} exactly once")
 
 
 # ---------------------------------------------------------------------------------- controller
@@ -104,6 +120,11 @@ def _per_agent(kind):
     return field(default_factory=lambda: tuple(kind() for _ in AGENT_NAMES))
 
 
+def unset_per_agent(kind, count: int) -> tuple:
+    """`count` unset entries of a ``controller`` per-agent section (the plant's values)."""
+    return tuple(kind() for _ in range(count))
+
+
 @dataclass(frozen=True)
 class ControllerModel:
     """The ``controller`` section: the system as the controller believes it to be.
@@ -116,16 +137,16 @@ class ControllerModel:
     """
 
     load: ControllerLoad = field(default_factory=ControllerLoad)
-    cables: Tuple[ControllerCable, ControllerCable] = _per_agent(ControllerCable)
-    robots: Tuple[ControllerRobot, ControllerRobot] = _per_agent(ControllerRobot)
+    cables: Tuple[ControllerCable, ...] = _per_agent(ControllerCable)
+    robots: Tuple[ControllerRobot, ...] = _per_agent(ControllerRobot)
 
     def __post_init__(self):
         _require(isinstance(self.load, ControllerLoad), "controller.load must be ControllerLoad")
         for name, kind in (("cables", ControllerCable), ("robots", ControllerRobot)):
             value = getattr(self, name)
-            _require(isinstance(value, tuple) and len(value) == len(AGENT_NAMES)
+            _require(isinstance(value, tuple) and 1 <= len(value) <= MAX_ROBOTS
                      and all(isinstance(v, kind) for v in value),
-                     f"controller.{name} must hold one {kind.__name__} per agent {list(AGENT_NAMES)}")
+                     f"controller.{name} must hold one {kind.__name__} per agent")
 
     @property
     def is_plant(self) -> bool:

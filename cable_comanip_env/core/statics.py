@@ -15,7 +15,7 @@ import numpy as np
 from cable_comanip_env.core.frames import E3, rotation_from_rpy
 
 from cable_comanip_env.core.params import GRAVITY, EnvConfig, SystemModel
-from cable_comanip_env.core.team_statics import robot_positions
+from cable_comanip_env.core.team_statics import SlackCableError, TeamGeometryError, robot_positions, team_equilibrium
 
 
 class SingularEquilibriumError(ValueError):
@@ -23,13 +23,13 @@ class SingularEquilibriumError(ValueError):
 
 
 def cable_constants(config: EnvConfig):
-    """(k_i, l0_i) of both cables as arrays of shape (2,) [N/m, m]."""
+    """(k_i, l0_i) of every cable as arrays of shape (N,) [N/m, m]."""
     return (np.array([c.stiffness for c in config.cables]), np.array([c.rest_length for c in config.cables]))
 
 
 def cable_vectors(config: EnvConfig, robot_positions, load_position, load_rotation):
-    """l_i = p_Ri - b_i, shape (2, 3) [m], and |l_i|, shape (2,) [m]."""
-    anchors = np.asarray(load_position, dtype=float) + config.load.anchors_body @ np.asarray(load_rotation).T
+    """l_i = p_Ri - b_i, shape (N, 3) [m], and |l_i|, shape (N,) [m]."""
+    anchors = np.asarray(load_position, dtype=float) + config.anchors_body @ np.asarray(load_rotation).T
     cables = np.asarray(robot_positions, dtype=float) - anchors
     return cables, np.linalg.norm(cables, axis=1)
 
@@ -42,10 +42,10 @@ class Equilibrium:
         load_position: p̄_L [m], world.
         load_rotation: R̄_L, world from load frame.
         internal_force: t_L [N].
-        cable_forces: f̄_i, shape (2, 3) [N], world; force of cable i on the load.
-        robot_positions: p̄_Ri, shape (2, 3) [m], world.
-        forcing_inputs: pi_Ai = K_Ai p̄_Ri + f̄_i, shape (2, 3) [N].
-        cable_lengths: |l̄_i| = |f̄_i| / k_i + l0_i, shape (2,) [m].
+        cable_forces: f̄_i, shape (N, 3) [N], world; force of cable i on the load.
+        robot_positions: p̄_Ri, shape (N, 3) [m], world.
+        forcing_inputs: pi_Ai = K_Ai p̄_Ri + f̄_i, shape (N, 3) [N].
+        cable_lengths: |l̄_i| = |f̄_i| / k_i + l0_i, shape (N,) [m].
     """
 
     load_position: np.ndarray
@@ -74,17 +74,23 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
             For the paper's anchors +-d e1 the forces are also
             :func:`cable_comanip_env.core.team_statics.desired_cable_forces` of the N = 2 beam,
             bit for bit; for other anchors that function balances their torque, while this split
-            stays eqs. (6)-(7) as printed (which assume Assumption 1).
+            stays eqs. (6)-(7) as printed (which assume Assumption 1). Any other team (N >= 3
+            robots, or a plate or point load) gets Theorem 1 generalised,
+            :func:`cable_comanip_env.core.team_statics.team_equilibrium` with the default internal
+            forces: a tension t_L along each edge of the anchor polygon.
 
     Raises:
         SingularEquilibriumError: if some f̄_i is zero (only possible when m_L g / 2 = 0
-            and t_L = 0, or for a vertical beam with t_L = +-m_L g / 2).
+            and t_L = 0, or for a vertical beam with t_L = +-m_L g / 2), or, for other teams,
+            points downward (no taut cable can pull it).
     """
     task = config.task
     p_load = np.asarray(task.target_position if load_position is None else load_position, dtype=float)
     rotation = rotation_from_rpy(task.target_rpy) if load_rotation is None else np.asarray(load_rotation, dtype=float)
     t_l = task.internal_force if internal_force is None else float(internal_force)
     model = config.plant_model() if model is None else model
+    if not config.is_paper_team:
+        return _team_equilibrium(config, model, p_load, rotation, t_l)
     axis = rotation[:, 0]
     weight_share = 0.5 * model.load_mass * GRAVITY * E3
     forces = np.stack([weight_share + t_l * axis, weight_share - t_l * axis])
@@ -99,8 +105,21 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
     return Equilibrium(p_load, rotation, t_l, forces, robots, inputs, lengths)
 
 
+def _team_equilibrium(config: EnvConfig, model: SystemModel, p_load: np.ndarray, rotation: np.ndarray,
+                      t_l: float) -> Equilibrium:
+    """:func:`equilibrium` of a team that is not the paper's (``team_statics.team_equilibrium``)."""
+    try:
+        team = team_equilibrium(p_load, rotation, model.anchors_body, model.load_mass, model.stiffness,
+                                model.rest_length, config.load.shape, internal_force=t_l)
+    except (SlackCableError, TeamGeometryError) as error:
+        raise SingularEquilibriumError(f"internal_force={t_l}: {error}") from None
+    inputs = np.stack([np.asarray(g.stiffness) @ team.robot_positions[i] + team.cable_forces[i]
+                       for i, g in enumerate(config.gains)])
+    return Equilibrium(p_load, rotation, t_l, team.cable_forces, team.robot_positions, inputs, team.cable_lengths)
+
+
 def cable_forces(config: EnvConfig, robot_positions, load_position, load_rotation) -> np.ndarray:
-    """Eq. (1): f_i = k_i (|l_i| - l0_i)^+ n_i with l_i = p_Ri - b_i; shape (2, 3) [N]."""
+    """Eq. (1): f_i = k_i (|l_i| - l0_i)^+ n_i with l_i = p_Ri - b_i; shape (N, 3) [N]."""
     cables, lengths = cable_vectors(config, robot_positions, load_position, load_rotation)
     stiffness, rest = cable_constants(config)
     tension = stiffness * np.maximum(lengths - rest, 0.0)
@@ -238,6 +257,9 @@ def plant_equilibrium_under(config: EnvConfig, commands_model: Optional[SystemMo
             statics), a cable force vanishes, or no attitude balances the load.
         SingularEquilibriumError: the commands themselves are singular (see :func:`equilibrium`).
     """
+    if not config.is_paper_team:
+        raise ValueError("plant_equilibrium_under is the two-robot beam's closed form "
+                         f"(num_robots={config.num_robots}, load.shape={config.load.shape!r})")
     commanded = equilibrium(config, load_position, load_rotation, internal_force,
                             model=config.controller_model() if commands_model is None else commands_model)
     for agent, gains in zip(config.agents[1:], config.gains[1:]):

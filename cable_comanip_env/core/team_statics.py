@@ -30,7 +30,7 @@ from typing import Callable, List, Optional, Tuple
 import numpy as np
 
 from cable_comanip_env.core.frames import E3
-from cable_comanip_env.core.params import GRAVITY
+from cable_comanip_env.core.constants import GRAVITY
 
 SHAPES: Tuple[str, ...] = ("beam", "plate", "point")
 
@@ -104,9 +104,14 @@ def reach(anchors) -> float:
     return float(np.linalg.norm(_anchors(anchors), axis=1).max(initial=0.0))
 
 
-def _check_geometry(anchors: np.ndarray, shape: str) -> None:
+def check_geometry(anchors, shape: str) -> None:
     """The anchors fit the shape: enough cables, no coincident anchors, a beam's on its axis
-    through the centre of mass, a point's all at the point (see :func:`internal_dimension`)."""
+    through the centre of mass, a point's all at the point (see :func:`internal_dimension`).
+
+    Raises:
+        TeamGeometryError: naming what is wrong."""
+    anchors = _anchors(anchors)
+    shape = _check_shape(shape)
     count = anchors.shape[0]
     if count < 2:
         raise TeamGeometryError(f"a {shape} load needs at least 2 cables, got {count}: one cable holds a load's "
@@ -203,7 +208,7 @@ def _decompose(anchors: np.ndarray, rotation: np.ndarray, shape: str) -> _Decomp
     (:data:`RANK_TOLERANCE`) serves loads of any size; D is invertible, so G̃ f = D w has the same
     solutions and the same null space as G f = w.
     """
-    _check_geometry(anchors, shape)
+    check_geometry(anchors, shape)
     grasp = grasp_matrix(anchors, rotation, shape)
     rows = grasp.shape[0]
     scale = np.ones(rows) if shape == "point" else np.concatenate([np.ones(3), np.full(3, 1.0 / reach(anchors))])
@@ -317,7 +322,7 @@ def edge_tension_forces(anchors, rotation, internal_force: float, shape: str) ->
     """
     shape = _check_shape(shape)
     body = _anchors(anchors)
-    _check_geometry(body, shape)
+    check_geometry(body, shape)
     count = body.shape[0]
     if shape == "point":
         body, matrix = regular_polygon_anchors(count, 1.0), np.eye(3)
@@ -539,7 +544,7 @@ def constrained_rotations(anchors, rotation, shape: str) -> np.ndarray:
     if shape == "point":
         return np.zeros((3, 0))
     body = _anchors(anchors)
-    _check_geometry(body, shape)
+    check_geometry(body, shape)
     axis = _rotation(rotation) @ beam_axis(body)
     return np.linalg.svd(axis[None, :])[2][1:].T
 

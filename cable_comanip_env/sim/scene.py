@@ -39,6 +39,7 @@ import math
 from typing import Optional, Tuple
 
 import mujoco
+import numpy as np
 
 from cable_comanip_env.core.params import GRAVITY, EnvConfig
 from cable_comanip_env.core.validation import ConfigError
@@ -56,6 +57,27 @@ FOVY = 45.0
 
 def _vec(values) -> str:
     return " ".join(f"{float(v):.17g}" for v in values)
+
+
+def _load_shape_xml(config: EnvConfig, name: str, scale: float, rgba: str, extra: str) -> str:
+    """The geom that draws the load (no mass, no contacts): the beam as a capsule between its two
+    outermost anchors (the slave's to the master's for the paper's two), a plate as a disc of the
+    anchors' largest horizontal reach and thickness 2 ``radius`` centred on the CoM, a point load as a
+    sphere of ``radius``; `scale` widens it (the ghost's)."""
+    load = config.load
+    anchors = config.anchors_body
+    size = scale * load.radius
+    if load.shape == "beam":
+        spans = [(float(np.linalg.norm(anchors[i] - anchors[j])), i, j)
+                 for i in range(len(anchors)) for j in range(i + 1, len(anchors))]
+        _, first, last = max(spans)
+        geometry = f'type="capsule" fromto="{_vec(anchors[last])} {_vec(anchors[first])}" size="{size:.17g}"'
+    elif load.shape == "plate":
+        reach = float(np.linalg.norm(anchors[:, :2], axis=1).max())
+        geometry = f'type="cylinder" size="{reach + size - load.radius:.17g} {size:.17g}"'
+    else:
+        geometry = f'type="sphere" size="{size:.17g}"'
+    return f'<geom name="{name}" {geometry} rgba="{rgba}" contype="0" conaffinity="0" mass="0"{extra}/>'
 
 
 def _looks(config: EnvConfig) -> Tuple[str, str, str]:
@@ -79,18 +101,17 @@ def _looks(config: EnvConfig) -> Tuple[str, str, str]:
       <geom name="equilibrium_{agent}_marker" type="sphere" size="{1.25 * robot.radius:.17g}"
             rgba="{_COLORS[min(i, 1)][:-1]}0.3" contype="0" conaffinity="0" mass="0" group="1"/>
     </body>""" for i, (agent, robot) in enumerate(zip(config.agents, config.robots)))
-    beam = f"{_vec(config.load.anchors_body[1])} {_vec(config.load.anchors_body[0])}"
+    ghost = _load_shape_xml(config, "target_ghost_beam", 1.3, _GHOST_RGBA, ' group="1"')
     world = f"""
     <light name="fill" pos="0 0 4" dir="0 0 -1" directional="true" diffuse="0.25 0.25 0.25"
            specular="0 0 0" castshadow="false"/>
     <geom name="floor" type="plane" size="{floor_size} 1" pos="{floor_centre}" material="floor"
           contype="0" conaffinity="0" mass="0"/>
     <body name="target_ghost" mocap="true">
-      <geom name="target_ghost_beam" type="capsule" fromto="{beam}" size="{1.3 * config.load.radius:.17g}"
-            rgba="{_GHOST_RGBA}" contype="0" conaffinity="0" mass="0" group="1"/>
+      {ghost}
     </body>{markers}"""
     # Cameras on the load: distance from the system's size (beam half-span plus a cable).
-    anchors = config.load.anchors_body
+    anchors = config.anchors_body
     half_span = max(float(sum(x * x for x in a)) ** 0.5 for a in anchors) + max(c.rest_length for c in config.cables)
     distance = 1.25 * half_span / math.tan(math.radians(FOVY / 2.0))
     rise = 0.5 * max(c.rest_length for c in config.cables)  # the robots hang above the load
@@ -111,8 +132,7 @@ def build_mjcf(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> s
     load, task = config.load, config.task
     assets, looks, cameras = _looks(config)
     agents = config.agents
-    # the beam is drawn from the slave's anchor to the master's
-    beam = f"{_vec(load.anchors_body[1])} {_vec(load.anchors_body[0])}"
+    shape_xml = _load_shape_xml(config, "beam", 1.0, "0.8 0.7 0.3 1", "")
     robots_xml = [robot_model.body_xml(agent, robot, _COLORS[min(i, 1)])
                   for i, (agent, robot) in enumerate(zip(agents, config.robots))]
     actuators_xml = [robot_model.actuator_xml(agent, robot) for agent, robot in zip(agents, config.robots)]
@@ -123,7 +143,7 @@ def build_mjcf(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> s
       <site site="{agent}_attachment"/>
     </spatial>""" for agent, cable in zip(agents, config.cables)]
     anchors_xml = "".join(f'\n      <site name="anchor_{agent}" pos="{_vec(anchor)}" size="0.015"/>'
-                          for agent, anchor in zip(agents, load.anchors_body))
+                          for agent, anchor in zip(agents, config.anchors_body))
     anchor_sensors = "".join(f'\n    <framepos name="anchor_{agent}_position" objtype="site" objname="anchor_{agent}"/>'
                              for agent in agents)
     actuators = "\n".join("    " + line for block in actuators_xml for line in block.split("\n")).strip()
@@ -148,8 +168,7 @@ def build_mjcf(config: EnvConfig, robot_model: Optional[RobotModel] = None) -> s
       <joint name="load_z" type="slide" axis="0 0 1"/>
       <joint name="load_rotation" type="ball" damping="{load.angular_damping:.17g}"/>
       <inertial pos="0 0 0" mass="{load.mass:.17g}" diaginertia="{_vec(load.inertia)}"/>
-      <geom name="beam" type="capsule" fromto="{beam}" size="{load.radius:.17g}"
-            rgba="0.8 0.7 0.3 1" contype="0" conaffinity="0" mass="0"/>{anchors_xml}{cameras}
+      {shape_xml}{anchors_xml}{cameras}
     </body>{looks}
   </worldbody>
   <tendon>{''.join(tendons_xml)}

@@ -79,7 +79,7 @@ def _corner_config(config: EnvConfig, mass_factor: float, stiffness_factor: floa
     ``anchor_shift`` per component)."""
     load = config.load
     anchors = {agent: _vector(row + anchor_shift * np.where(row >= 0.0, 1.0, -1.0))
-               for agent, row in zip(config.agents, load.anchors_body)}
+               for agent, row in zip(config.agents, config.anchors_body)}
     new_load = dataclasses.replace(load, mass=load.mass * mass_factor,
                                    inertia=_vector(np.asarray(load.inertia) * mass_factor),
                                    anchors=anchors if anchor_shift > 0 else load.anchors)

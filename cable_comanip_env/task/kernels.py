@@ -65,7 +65,12 @@ S_MAX_ANGULAR_SPEED_SQ = 29  # squared angular speed limit of the load [rad²/s�
 S_BEAM_REACH = 30            # farther than this from the load's centre no robot touches the beam [m]
 S_WEIGHTS = 31               # NUM_TERMS: the reward weights, in the order of TERM_ORDER
 S_TEAM = 37                  # 1.0: team reward (per-robot terms averaged over robots), 0.0: individual
-NUM_SCALARS = 38
+S_TARGET_QUATERNION = 38     # 4: R̄_L as (w, x, y, z) [-]
+S_SHAPE = 42                 # the load's shape: SHAPE_BEAM, SHAPE_PLATE or SHAPE_POINT
+NUM_SCALARS = 43
+#: ``S_SHAPE``'s values: how the load's attitude error is measured (the beam's axis, a plate's whole
+#: attitude, none for a point).
+SHAPE_BEAM, SHAPE_PLATE, SHAPE_POINT = 0.0, 1.0, 2.0
 # per-robot parameters (one (R, NUM_ROBOT_PARAMS) block per task, or per copy)
 P_TARGET_FORCE = 0           # 3: f̄_i [N]
 P_TARGET_POSITION = 3        # 3: p̄_Ri [m]
@@ -78,7 +83,9 @@ P_BAND_LOW = 27              # tension band of the tension_band term [N]
 P_BAND_HIGH = 28             # [N]
 P_THRUST_SCALE = 29          # m_Ri u_max,i: the force of a full normalised command [N]
 P_WEIGHT = 30                # m_Ri g [N]
-NUM_ROBOT_PARAMS = 31
+P_INTERNAL = 31              # 3: the internal-force pattern u_i / |u|² [1/N·N]: t = Σ_i f_i · P_INTERNAL_i
+P_OUTLINE_NEXT = 34          # the anchor the load's outline runs to from this robot's (-1: none)
+NUM_ROBOT_PARAMS = 35
 #: The reward terms the kernel computes, in the order they are summed (``rewards.TERMS`` follows it).
 TERM_ORDER = ("position_error", "attitude_error", "effort", "action_rate", "tension_band", "storage")
 NUM_TERMS = 6
@@ -186,21 +193,34 @@ def _storage_of(x, o, robots, tensions, s, p):
 
 
 @_jit
-def _load_metrics_of(x, o, s, out):
+def _load_metrics_of(x, o, robots, s, p, out):
     """The load's position error, attitude error, pitch-yaw error and internal force into out[:4]
     (see :func:`load_metrics`)."""
     d0 = x[o[2]] - s[S_TARGET_POSITION]
     d1 = x[o[2] + 1] - s[S_TARGET_POSITION + 1]
     d2 = x[o[2] + 2] - s[S_TARGET_POSITION + 2]
     out[0] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    out[1] = math.acos(min(1.0, max(-1.0, _dot3(x, o[7], s, S_TARGET_AXIS))))
-    ax, ay, az = x[o[7]], x[o[7] + 1], x[o[7] + 2]
-    pitch = math.atan2(-az, math.hypot(ax, ay))
-    yaw = math.atan2(ay, ax)
-    out[2] = abs(_wrap(pitch - s[S_TARGET_PITCH])) + abs(_wrap(yaw - s[S_TARGET_YAW]))
-    f = o[6]
-    out[3] = 0.5 * ((x[f] - x[f + 3]) * s[S_TARGET_AXIS] + (x[f + 1] - x[f + 4]) * s[S_TARGET_AXIS + 1]
-                    + (x[f + 2] - x[f + 5]) * s[S_TARGET_AXIS + 2])
+    shape = s[S_SHAPE]
+    if shape == SHAPE_BEAM:
+        out[1] = math.acos(min(1.0, max(-1.0, _dot3(x, o[7], s, S_TARGET_AXIS))))
+        ax, ay, az = x[o[7]], x[o[7] + 1], x[o[7] + 2]
+        pitch = math.atan2(-az, math.hypot(ax, ay))
+        yaw = math.atan2(ay, ax)
+        out[2] = abs(_wrap(pitch - s[S_TARGET_PITCH])) + abs(_wrap(yaw - s[S_TARGET_YAW]))
+    elif shape == SHAPE_PLATE:  # the angle of R̄_Lᵀ R_L: 2 acos |q̄ · q| (q normalised)
+        q = o[3]
+        norm = math.sqrt(x[q] * x[q] + x[q + 1] * x[q + 1] + x[q + 2] * x[q + 2] + x[q + 3] * x[q + 3])
+        t = S_TARGET_QUATERNION
+        dot = (x[q] * s[t] + x[q + 1] * s[t + 1] + x[q + 2] * s[t + 2] + x[q + 3] * s[t + 3]) / norm
+        out[1] = 2.0 * math.acos(min(1.0, abs(dot)))
+        out[2] = out[1]
+    else:  # a point load has no attitude
+        out[1] = 0.0
+        out[2] = 0.0
+    internal = 0.0
+    for i in range(robots):
+        internal += _dot3(x, o[6] + 3 * i, p[i], P_INTERNAL)
+    out[3] = internal
 
 
 @_jit
@@ -215,13 +235,14 @@ def _check_of(x, o, robots, tensions, s, p, clearances):
             d0, d1, d2 = x[a] - x[b], x[a + 1] - x[b + 1], x[a + 2] - x[b + 2]
             if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < clearances[i, j]:
                 return 2
-    if robots >= 2:
-        for i in range(robots):
-            r = o[0] + 3 * i
-            d0, d1, d2 = x[r] - x[o[2]], x[r + 1] - x[o[2] + 1], x[r + 2] - x[o[2] + 2]
-            if (math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < s[S_BEAM_REACH]
-                    and _segment_distance(x, r, o[8], o[8] + 3) < p[i, P_BEAM_CLEARANCE]):
-                return 3
+    for i in range(robots):
+        r = o[0] + 3 * i
+        d0, d1, d2 = x[r] - x[o[2]], x[r + 1] - x[o[2] + 1], x[r + 2] - x[o[2] + 2]
+        if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) < s[S_BEAM_REACH]:
+            for j in range(robots):
+                k = int(p[j, P_OUTLINE_NEXT])
+                if k >= 0 and _segment_distance(x, r, o[8] + 3 * j, o[8] + 3 * k) < p[i, P_BEAM_CLEARANCE]:
+                    return 3
     for k in range(3):
         if not (s[S_LOAD_LOW + k] < x[o[2] + k] < s[S_LOAD_HIGH + k]):
             return 4
@@ -360,14 +381,19 @@ def storage_function(readouts, tensions, scalars, params):
 
 
 @_jit
-def load_metrics(readouts, robots, scalars):
-    """Per copy (C, 4): the load's position error |p_L - p̄_L| [m], attitude error angle(R_L e1,
-    R̄_L e1) [rad], pitch-yaw error |Δpitch| + |Δyaw| of the beam axis [rad], and the internal force
-    of eq. (5), t_L = ½ (f_1 - f_2) · R̄_L e1 [N], of the master's and the first slave's cables."""
+def load_metrics(readouts, robots, scalars, params):
+    """Per copy (C, 4): the load's position error |p_L - p̄_L| [m]; its attitude error [rad]: for a
+    beam angle(R_L e1, R̄_L e1), for a plate the angle of R̄_Lᵀ R_L, 0 for a point; the pitch-yaw
+    error |Δpitch| + |Δyaw| of a beam's axis [rad] (a plate's attitude error; 0 for a point); and
+    the internal force t = Σ_i f_i · u_i / |u|² [N], the coordinate of the cable forces along the
+    default internal forces u (``core.team_statics.edge_tension_forces`` at the target, per unit
+    tension): for the paper's beam u = (R̄_L e1, -R̄_L e1), so t is eq. (5)'s
+    t_L = ½ (f_1 - f_2) · R̄_L e1; for N robots the edge tension of the anchor polygon."""
     o = readout_offsets(robots)
     out = np.empty((readouts.shape[0], 4))
     for c in range(readouts.shape[0]):
-        _load_metrics_of(readouts[c], o, scalars[min(c, scalars.shape[0] - 1)], out[c])
+        _load_metrics_of(readouts[c], o, robots, scalars[min(c, scalars.shape[0] - 1)],
+                         params[min(c, params.shape[0] - 1)], out[c])
     return out
 
 
@@ -375,9 +401,11 @@ def load_metrics(readouts, robots, scalars):
 def termination_checks(readouts, tensions, scalars, params, clearances):
     """The first violated limit of each copy, (C,) int64: the 1-based index into
     :data:`CHECK_ORDER` (0: none). Tested in that order: a cable above its breaking tension, two
-    robots closer than their clearance, a robot within its clearance of the beam (the segment
-    between the first two anchors), the load or a robot outside its box (a NaN is outside), a robot
-    or the load faster than the speed limit, or the load spinning faster than its limit."""
+    robots closer than their clearance, a robot within its clearance of the load's outline (the
+    segments ``P_OUTLINE_NEXT`` draws between anchors: the beam's between its outermost two, a
+    plate's around its anchor polygon, none for a point), the load or a robot outside its box (a
+    NaN is outside), a robot or the load faster than the speed limit, or the load spinning faster
+    than its limit."""
     copies, robots = tensions.shape
     o = readout_offsets(robots)
     out = np.zeros(copies, np.int64)
@@ -476,7 +504,7 @@ def evaluate(readouts, actions, previous, scalars, params, clearances, commands,
         p = params[min(c, params.shape[0] - 1)]
         _tensions_of(x, o, robots, tensions)
         storage = _storage_of(x, o, robots, tensions, s, p)
-        _load_metrics_of(x, o, s, load)
+        _load_metrics_of(x, o, robots, s, p, load)
         check = _check_of(x, o, robots, tensions, s, p, clearances)
         clip = clip_mode == CLIP_ALL or (clip_mode == CLIP_VIOLATED and check != 0)
         _observe_of(x, o, robots, commands[min(c, commands.shape[0] - 1)], sizes, low, high, clip, observations[c])

@@ -89,7 +89,7 @@ def position_margin(config: EnvConfig) -> float:
     """How far beyond the load's workspace a robot may go [m]: a cable at breaking tension
     plus the anchor offset and the robot's size."""
     reach = max(c.rest_length + c.breaking_tension / c.stiffness for c in config.cables)
-    return reach + config.load.anchor_reach + max(r.radius for r in config.robots)
+    return reach + config.anchor_reach + max(r.radius for r in config.robots)
 
 
 def _bounds(config: EnvConfig) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:

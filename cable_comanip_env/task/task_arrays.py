@@ -19,12 +19,49 @@ import numpy as np
 from gymnasium import spaces
 
 from cable_comanip_env.core.energy import alignment_gain, storage_offset
-from cable_comanip_env.core.frames import pitch_yaw_of_axis
+from cable_comanip_env.core.frames import pitch_yaw_of_axis, quaternion_from_rpy
 from cable_comanip_env.core.params import GRAVITY, EnvConfig, SystemModel
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 from cable_comanip_env.core.statics import Equilibrium
+from cable_comanip_env.core.team_statics import edge_tension_forces, polygon_edges
 from cable_comanip_env.task import kernels as k
 from cable_comanip_env.task.rewards import TERMS
+
+
+_SHAPE_CODES = {"beam": k.SHAPE_BEAM, "plate": k.SHAPE_PLATE, "point": k.SHAPE_POINT}
+
+
+def internal_force_pattern(config: EnvConfig, target: Equilibrium) -> np.ndarray:
+    """P_i with t = Σ_i f_i · P_i the internal force the kernels report [N], (N, 3) [-]: for the
+    paper's beam eq. (5), t_L = ½ (f_1 - f_2) · R̄_L e1 (P = ±½ R̄_L e1); for other teams the
+    coordinate of the forces along the default internal forces u
+    (:func:`~cable_comanip_env.core.team_statics.edge_tension_forces` of unit tension on the
+    controller's anchors at the target), P = u / |u|², so that the target's forces give t_L."""
+    if config.is_paper_team:
+        axis = 0.5 * target.load_rotation[:, 0]
+        return np.stack([axis, -axis])
+    pattern = edge_tension_forces(config.controller_anchors_body, target.load_rotation, 1.0, config.load.shape)
+    return pattern / float(np.sum(pattern * pattern))
+
+
+def outline_next(config: EnvConfig) -> np.ndarray:
+    """For each robot, the anchor the load's outline runs to from its anchor (-1: none), (N,): the
+    segments robots must keep their clearance from. A beam's one segment between its outermost
+    anchors (the master's to the slave's for the paper's two), a plate's anchor polygon
+    (:func:`~cable_comanip_env.core.team_statics.polygon_edges`), nothing for a point."""
+    count = config.num_robots
+    following = np.full(count, -1.0)
+    shape = config.load.shape
+    if shape == "beam":
+        anchors = config.anchors_body
+        spans = [(float(np.linalg.norm(anchors[i] - anchors[j])), i, j)
+                 for i in range(count) for j in range(i + 1, count)]
+        _, first, last = max(spans)
+        following[first] = last
+    elif shape == "plate":
+        for i, j in polygon_edges(count):
+            following[i] = j
+    return following
 
 
 class TaskArrays:
@@ -71,10 +108,12 @@ class TaskArrays:
         beam_clearance = [task.beam_clearance + r.radius + config.load.radius for r in config.robots]
         # A robot farther than this from the load's centre cannot touch the beam (randomised
         # anchors may reach sqrt(3) times their half-width farther).
-        scalars[k.S_BEAM_REACH] = (config.load.anchor_reach + math.sqrt(3.0) * config.randomization.anchors
+        scalars[k.S_BEAM_REACH] = (config.anchor_reach + math.sqrt(3.0) * config.randomization.anchors
                                    + max(beam_clearance))
         scalars[k.S_WEIGHTS:k.S_WEIGHTS + k.NUM_TERMS] = [getattr(weights, term.weight) for term in TERMS]
         scalars[k.S_TEAM] = 1.0 if weights.mode is RewardMode.TEAM else 0.0
+        scalars[k.S_TARGET_QUATERNION:k.S_TARGET_QUATERNION + 4] = quaternion_from_rpy(task.target_rpy)
+        scalars[k.S_SHAPE] = _SHAPE_CODES[config.load.shape]
         params = np.zeros((robots, k.NUM_ROBOT_PARAMS))
         bands = [weights.band(c.breaking_tension, a) for c, a in zip(config.cables, config.agents)] \
             if bands is None else bands
@@ -90,6 +129,8 @@ class TaskArrays:
             row[k.P_BAND_LOW], row[k.P_BAND_HIGH] = bands[i]
             row[k.P_THRUST_SCALE] = robot.mass * robot.max_acceleration
             row[k.P_WEIGHT] = robot.mass * GRAVITY
+        params[:, k.P_INTERNAL:k.P_INTERNAL + 3] = internal_force_pattern(config, target)
+        params[:, k.P_OUTLINE_NEXT] = outline_next(config)
         radii = [r.radius for r in config.robots]
         clearances = np.array([[task.robot_clearance + radii[i] + radii[j] for j in range(robots)]
                                for i in range(robots)])
