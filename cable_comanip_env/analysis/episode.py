@@ -6,7 +6,7 @@ Units: SI (m, s, N); angles in radians.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -23,7 +23,8 @@ class EpisodeTrace:
         position_error: |p_L - p̄_L|, shape (n + 1,) [m].
         attitude_error: angle between R_L e1 and R̄_L e1, shape (n + 1,) [rad].
         pitch_yaw_error: |pitch - pitch̄| + |yaw - yaw̄| of the beam axis, shape (n + 1,) [rad].
-        cable_tension: tension of each cable, shape (n + 1, 2) [N], columns (master, slave).
+        cable_tension: tension of each cable, shape (n + 1, N) [N], columns in agent order.
+        agents: the agents of the columns (robot order).
 
     A sample whose infos lack a metric (a wrapper that drops it) is NaN. After a divergence
     the env repeats the last finite metrics, so the final sample stays finite.
@@ -34,6 +35,7 @@ class EpisodeTrace:
     attitude_error: np.ndarray
     pitch_yaw_error: np.ndarray
     cable_tension: np.ndarray
+    agents: Tuple[str, ...] = AGENTS
 
     def to_dict(self) -> Dict[str, Any]:
         """The trace as JSON-able lists (non-finite values become None)."""
@@ -42,7 +44,7 @@ class EpisodeTrace:
             "position_error": json_list(self.position_error),
             "attitude_error": json_list(self.attitude_error),
             "pitch_yaw_error": json_list(self.pitch_yaw_error),
-            "cable_tension": {agent: json_list(self.cable_tension[:, i]) for i, agent in enumerate(AGENTS)},
+            "cable_tension": {agent: json_list(self.cable_tension[:, i]) for i, agent in enumerate(self.agents)},
         }
 
 

@@ -18,14 +18,13 @@ during training all use these.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
 from baselines import AdmittancePolicy
 from cable_comanip_env.analysis.episode import EpisodeResult, EpisodeTrace
 from cable_comanip_env.analysis.metrics import convergence_time, nan_reduce
-from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.task.rewards import effort
 from cable_comanip_env.envs.client_options import require_readable_infos
 
@@ -41,17 +40,18 @@ _TRACE_KEYS = ("load_position_error", "load_attitude_error", "load_pitch_yaw_err
 class TraceRecorder:
     """Collects the per-step infos into lists (cheap next to a ~0.1 ms env step)."""
 
-    def __init__(self) -> None:
+    def __init__(self, agents: Sequence[str]) -> None:
+        self.agents = tuple(agents)
         self.columns: Dict[str, List[float]] = {key: [] for key in ("time", *_TRACE_KEYS)}
         self.tensions: List[Tuple[float, ...]] = []
 
     def add(self, infos: Mapping[str, Mapping[str, Any]]) -> None:
         """Record one sample from the env's infos (the shared metrics are read from the master's)."""
-        shared = infos[AGENTS[0]]
+        shared = infos[self.agents[0]]
         # A metric missing from the infos (e.g. a wrapper dropped it) is recorded as NaN.
         for key, column in self.columns.items():
             column.append(float(shared.get(key, math.nan)))
-        self.tensions.append(tuple(float(infos[a].get("cable_tension", math.nan)) for a in AGENTS))
+        self.tensions.append(tuple(float(infos[a].get("cable_tension", math.nan)) for a in self.agents))
 
     def trace(self) -> EpisodeTrace:
         """The samples so far as arrays."""
@@ -59,13 +59,13 @@ class TraceRecorder:
         return EpisodeTrace(
             time=np.array(c["time"]), position_error=np.array(c["load_position_error"]),
             attitude_error=np.array(c["load_attitude_error"]), pitch_yaw_error=np.array(c["load_pitch_yaw_error"]),
-            cable_tension=np.array(self.tensions, dtype=float).reshape(-1, len(AGENTS)))
+            cable_tension=np.array(self.tensions, dtype=float).reshape(-1, len(self.agents)), agents=self.agents)
 
 
 def step_effort(actions: Mapping[str, Any]) -> float:
     """:func:`cable_comanip_env.task.rewards.effort` of the robots' actions, clipped to [-1, 1]
     as the env applies them: the mean over robots of |a_i|² [-]."""
-    return effort(np.clip(np.asarray([actions[a] for a in AGENTS], dtype=np.float64), -1.0, 1.0))
+    return effort(np.clip(np.asarray(list(actions.values()), dtype=np.float64), -1.0, 1.0))
 
 
 def rollout(env: Any, policy: Policy, seed: Optional[int], options: Optional[dict] = None,
@@ -88,9 +88,10 @@ def rollout(env: Any, policy: Policy, seed: Optional[int], options: Optional[dic
         ValueError: from the env, for invalid actions or reset options.
     """
     require_readable_infos(env, "analysis.rollout")
-    task = getattr(env, "unwrapped", env).config.task
+    config = getattr(env, "unwrapped", env).config
+    task, master = config.task, config.agents[0]
     observations, infos = env.reset(seed=seed, options=options)
-    recorder = TraceRecorder()
+    recorder = TraceRecorder(config.agents)
     recorder.add(infos)
     total_reward = effort_sum = 0.0
     steps = 0
@@ -99,12 +100,12 @@ def rollout(env: Any, policy: Policy, seed: Optional[int], options: Optional[dic
         actions = policy(observations)
         observations, rewards, terminations, _, infos = env.step(actions)
         steps += 1
-        total_reward += float(rewards[AGENTS[0]])
+        total_reward += float(rewards[master])
         effort_sum += step_effort(actions)
         terminated = any(terminations.values())
         recorder.add(infos)
     trace = recorder.trace()
-    final = infos[AGENTS[0]]
+    final = infos[master]
     converged_at = None if terminated else convergence_time(
         trace.time, trace.position_error, trace.attitude_error,
         task.success_position_tolerance, task.success_attitude_tolerance)

@@ -187,9 +187,10 @@ class CableComanipClass(TaskClass):
 
     def group_map(self, env: Any) -> Dict[str, List[str]]:
         """A group per agent, or both in :data:`ONE_GROUP` with ``one_group=True``."""
+        agents = list(getattr(env, "possible_agents", None) or AGENTS)
         if self._settings()["one_group"]:
-            return {ONE_GROUP: list(AGENTS)}
-        return {agent: [agent] for agent in AGENTS}
+            return {ONE_GROUP: agents}
+        return {agent: [agent] for agent in agents}
 
     def _group_entries(self, env: EnvBase, key: str) -> Composite:
         # The env's observation spec with only `key` left in each group (no state).

@@ -97,10 +97,10 @@ class _ParallelView(gym.Env):
 def learner_and_partner(learner: str, agents) -> Tuple[str, str]:
     """``(learner, partner)`` of a single-learner view of a team of two `agents`, or ValueError."""
     agents = list(agents)
+    if len(agents) != 2:
+        raise ValueError(f"a single-learner view needs a team of two robots (num_robots=2), not {len(agents)}")
     if learner not in agents:
         raise ValueError(f"learner={quote(learner)}; expected one of {agents}")
-    if len(agents) != 2:
-        raise ValueError(f"a single-learner view needs a team of two robots, not {len(agents)}")
     return learner, next(a for a in agents if a != learner)
 
 

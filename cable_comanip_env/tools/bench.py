@@ -36,7 +36,7 @@ import os
 import platform
 from dataclasses import asdict, dataclass
 from time import perf_counter
-from typing import Any, Callable, Dict, List, Optional
+from typing import Any, Callable, Dict, List, Optional, Sequence
 
 import gymnasium as gym
 import mujoco
@@ -47,7 +47,6 @@ from pettingzoo.utils.conversions import parallel_to_aec
 
 from baselines import AdmittancePolicy
 from cable_comanip_env._version import __version__
-from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.registration import register_envs
 
@@ -165,10 +164,10 @@ def machine_info() -> Dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- loops
-def random_actions(steps: int, seed: int) -> List[Dict[str, np.ndarray]]:
-    """`steps` action dicts, uniform in [-1, 1], float32 like the action space."""
-    values = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, len(AGENTS), 3)).astype(np.float32)
-    return [{agent: row[i] for i, agent in enumerate(AGENTS)} for row in values]
+def random_actions(steps: int, seed: int, agents: Sequence[str] = ("master", "slave")) -> List[Dict[str, np.ndarray]]:
+    """`steps` action dicts of `agents`, uniform in [-1, 1], float32 like the action space."""
+    values = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, len(agents), 3)).astype(np.float32)
+    return [{agent: row[i] for i, agent in enumerate(agents)} for row in values]
 
 
 def time_raw(model: mujoco.MjModel, data: mujoco.MjData, initial: Dict[str, np.ndarray], steps: int,
@@ -218,7 +217,7 @@ def time_aec(aec, actions: List[Dict[str, np.ndarray]], seed: int) -> tuple:
         ended = False
         while i < n and not ended:
             cycle = actions[i]
-            for _ in AGENTS:
+            for _ in cycle:
                 agent = aec.agent_selection
                 aec.last()
                 aec.step(cycle[agent])
@@ -312,7 +311,8 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
     aec = parallel_to_aec(CableComanipEnv(scenario, **overrides))
     quadrotor = CableComanipEnv(scenario, **{**overrides, "robot_model": "quadrotor"})
     register_envs()
-    view = gym.make(VIEW_ID, scenario=scenario, **overrides)
+    # the single-learner views are the two-robot team's
+    view = gym.make(VIEW_ID, scenario=scenario, **overrides) if parallel.config.num_robots == 2 else None
     baseline_env = CableComanipEnv(parallel.config, time_limit=BASELINE_EPISODE_SECONDS)
     baseline = AdmittancePolicy(baseline_env)
     parallel.reset(seed=seed)
@@ -320,7 +320,7 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
     data = mujoco.MjData(model)  # a fresh MjData, started from the env's reset state
     initial = _snapshot(parallel.data)
     nstep, episode_steps = parallel.frame_skip, parallel.max_episode_steps
-    actions = random_actions(steps, seed)
+    actions = random_actions(steps, seed, parallel.possible_agents)
     baseline_episodes = -(-steps // baseline_env.max_episode_steps)  # at least `steps` control steps
     baseline_steps: Dict[str, int] = {}
 
@@ -333,11 +333,14 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
         "raw": (f"mj_step(nstep={nstep})",
                 lambda acts: time_raw(model, data, initial, len(acts), nstep, episode_steps)),
         "parallel": ("parallel env.step, random actions", lambda acts: time_parallel(parallel, acts, seed)),
-        "aec": ("AEC env, 2 agent steps (last+step)", lambda acts: time_aec(aec, acts, seed)),
+        "aec": (f"AEC env, {len(parallel.possible_agents)} agent steps (last+step)",
+                lambda acts: time_aec(aec, acts, seed)),
         "quadrotor": ("parallel env.step, quadrotor robots", lambda acts: time_parallel(quadrotor, acts, seed)),
         "view": ("SlaveOnly view.step, scripted master", lambda acts: time_view(view, acts, seed)),
         "baseline_episode": (f"{BASELINE_EPISODE_SECONDS:g}-s baseline episode, act+step", run_baseline),
     }
+    if view is None:
+        del loops["view"]
     if warmup:
         for _, run in loops.values():
             run(actions[:warmup])
@@ -350,7 +353,8 @@ def run_bench(scenario: str = "paper_regulation", steps: int = 20000, repeats: i
             elapsed, episodes[name] = run(actions)
             seconds[name].append(elapsed)
     for env in (parallel, aec, quadrotor, view, baseline_env):
-        env.close()
+        if env is not None:
+            env.close()
     timings = {name: Timing(name, description, steps, seconds[name], episodes[name])
                for name, (description, _) in loops.items()}
     timings["baseline_episode"].steps = baseline_steps["done"]

@@ -25,7 +25,6 @@ from cable_comanip_env.analysis.jsonable import jsonable
 from cable_comanip_env.analysis.metrics import convergence_time
 from cable_comanip_env.analysis.rollout import admittance_policy_factory, rollout
 from cable_comanip_env.core.frames import attitude_error, pitch_yaw_error, rotation_from_rpy
-from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.core.statics import plant_equilibrium_under
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH
@@ -300,10 +299,11 @@ class InfoTap:
         return out
 
     def _record(self, infos: Mapping[str, Mapping[str, Any]]) -> None:
-        shared = infos[AGENTS[0]]
+        team = self.env.possible_agents
+        shared = infos[team[0]]
         self.reference_position_error.append(float(shared.get("reference_position_error", math.nan)))
         self.reference_attitude_error.append(float(shared.get("reference_attitude_error", math.nan)))
-        self.thrust.append(tuple(float(infos[a].get("thrust", math.nan)) for a in AGENTS))
+        self.thrust.append(tuple(float(infos[a].get("thrust", math.nan)) for a in team))
 
 
 def closed_form_errors(env: CableComanipEnv) -> Dict[str, float]:
@@ -523,7 +523,7 @@ class Runner:
                             videos.end_episode()
                         runs.append(Run({**params, "seed": seed}, episode,
                                         np.array(tap.reference_position_error), np.array(tap.reference_attitude_error),
-                                        np.array(tap.thrust, dtype=float).reshape(-1, len(AGENTS))))
+                                        np.array(tap.thrust, dtype=float).reshape(-1, env.config.num_robots)))
                         self.bar.done(" ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
                                                for k, v in params.items()))
                 finally:  # an interrupted episode leaves no file under its name
