@@ -65,29 +65,30 @@ def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, step
     def same_observations(got, want, what):
         np.testing.assert_allclose(got, want, rtol=obs_rtol, atol=obs_atol, err_msg=what)
 
+    agents = tuple(batched.possible_agents)
     observations, infos = batched.reset(seed=seed)
     for i, env in enumerate(singles):
         obs, info = env.reset(seed=seed + i)
-        for agent in AGENTS:
+        for agent in agents:
             same_observations(observations[agent][i], obs[agent], "reset")
             _assert_rows_equal(infos[agent], info[agent], i, "reset", tolerance)
     baseline = AdmittancePolicy(batched._template) if policy == "baseline" else None
     rng = np.random.default_rng(0)
     ended = 0
-    push = {a: np.zeros((num_envs, 3)) for a in AGENTS}
+    push = {a: np.zeros((num_envs, 3)) for a in agents}
     for t in range(steps):
         if baseline is not None:
             actions = {a: (u + 0.2 * rng.uniform(-1.0, 1.0, u.shape)).astype(np.float32)
                        for a, u in baseline.act_batch(observations).items()}
         else:
             if t % 15 == 0:  # a sustained push in a random direction now and then: terminations
-                push = {a: rng.choice([-1.0, 0.0, 0.0, 1.0], (num_envs, 3)) for a in AGENTS}
-            actions = {a: (rng.uniform(-scale, scale, (num_envs, 3)) + push[a]).astype(np.float32) for a in AGENTS}
+                push = {a: rng.choice([-1.0, 0.0, 0.0, 1.0], (num_envs, 3)) for a in agents}
+            actions = {a: (rng.uniform(-scale, scale, (num_envs, 3)) + push[a]).astype(np.float32) for a in agents}
         observations, rewards, terminations, truncations, infos = batched.step(actions)
         for i, env in enumerate(singles):
-            obs, reward, terminated, truncated, info = env.step({a: actions[a][i] for a in AGENTS})
+            obs, reward, terminated, truncated, info = env.step({a: actions[a][i] for a in agents})
             done = terminated["master"] or truncated["master"]
-            for agent in AGENTS:
+            for agent in agents:
                 assert terminations[agent][i] == terminated[agent] and truncations[agent][i] == truncated[agent]
                 assert abs(rewards[agent][i] - reward[agent]) <= tolerance
                 assert infos[agent]["_final_obs"][i] == done if "_final_obs" in infos[agent] else not done
@@ -100,7 +101,7 @@ def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, step
             if done:
                 ended += 1
                 obs, info = env.reset()
-                for agent in AGENTS:
+                for agent in agents:
                     same_observations(observations[agent][i], obs[agent], f"autoreset at step {t}")
                     _assert_rows_equal(infos[agent], info[agent], i, f"autoreset at step {t}", tolerance)
     batched.close()
@@ -118,6 +119,9 @@ def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, step
     ("paper_noise", {"disturbances": {"observation_delay": 0.04, "force_delay": 0.02, "force_bias": [0.1, 0.0, -0.2],
                                       "force_bias_std": 0.3}}),
     ("paper_regulation", {"disturbances": {"force_delay": 0.06}}),
+    ("paper_regulation", {"num_robots": 3, "load": {"shape": "plate"}}),
+    ("paper_regulation", {"num_robots": 4, "load": {"shape": "point"}, "reward": {"mode": "individual"}}),
+    ("paper_regulation", {"num_robots": 3, "load": {"shape": "beam"}, "internal_force": -1.0}),
 ])
 def test_each_copy_equals_a_single_env(scenario, overrides):
     """The batched env's copies (one MuJoCo batch, the task's kernels on the batch) against single
