@@ -7,7 +7,12 @@ actions, every 5th step. ``tests/golden/features.npz`` was recorded by
 whose four implementations agreed bit for bit): quadrotors, a transport, disturbances with sensor
 delays and bias, a randomised plant, every reward term, a collision, the ``SlaveOnly-v0`` view
 and the batched env on both of its backends. Every stored number (observations, rewards, numeric
-infos, ``state()``, physics read-outs) must replay within :data:`TOLERANCE`.
+infos, ``state()``, physics read-outs) must replay within :data:`TOLERANCE`. One exception was
+re-recorded on purpose: ``randomised_s4``'s ``info_*_storage`` (V of a plant with randomised anchors),
+when V's alignment term became the anchors' potential U(R_L) - U(R̄_L) (issue 22), exact for any
+anchors (``tests/test_n_robots.py::test_storage_derivative_is_minus_the_dissipation``), where the
+beam's 2 d t_L (1 - R_L e1 · R̄_L e1) is exact for the anchors ±d e1 only; it moved by 0.061 J.
+Everything else is as recorded.
 
 Why 1e-9 holds everywhere, including the episodes through the unstable equilibrium (t_L = -1 N,
 the beam flips) and the random-action ones: the physics, the observations (MuJoCo's read-outs

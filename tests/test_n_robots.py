@@ -298,3 +298,50 @@ def test_observations_have_the_same_layout_for_every_team():
         assert all(env.observation_space(a).shape == (15,) for a in env.possible_agents[1:])
         sizes[count] = env.state_space.shape[0]
     assert all(sizes[n] == sizes[2] + 9 * (n - 2) for n in sizes)
+
+
+# ------------------------------------------------------------------------------ the storage function
+FD_STEP = 1e-6  # s: a forward difference errs by O(h); measured below 2e-5 W at this step
+
+
+@pytest.mark.parametrize("overrides", [
+    {"num_robots": 3, "load": {"shape": "plate"}},
+    {"num_robots": 4, "load": {"shape": "point"}},
+    {"num_robots": 4, "load": {"shape": "beam"}},
+    # the paper's two robots with 3-D anchors off the beam's axis (Fig. 9's kind of plant)
+    {"load": {"anchors": {"master": [0.45, 0.05, 0.03], "slave": [-0.41, -0.02, 0.04]}}},
+])
+def test_storage_derivative_is_minus_the_dissipation(overrides):
+    """dV/dt = -Σ v_Ri' B_Ai v_Ri - w_L' B_L w_L (docs/model.md) for the infos' V, with its alignment
+    term U(R_L) - U(R̄_L) of the anchors' potential, at random moving states: N robots, every shape,
+    and anchors that are not ±d e1 (where the beam's 2 d t_L (1 - R_L e1 · R̄_L e1) would be off)."""
+    env = cable_comanip_env.parallel_env(internal_force=1.5, physics_step=FD_STEP, control_period=FD_STEP,
+                                         **overrides)
+    config, target, physics = env.config, env.task.target, env.physics
+    rng = np.random.default_rng(5)
+    agents = env.possible_agents
+    errors, scale = [], []
+    for _ in range(5):
+        rpy = np.asarray(config.task.target_rpy) + rng.uniform(-0.3, 0.3, 3)
+        position = target.load_position + rng.uniform(-0.1, 0.1, 3)
+        start = statics.equilibrium(config, position, Rotation.from_euler("ZYX", rpy[::-1]).as_matrix())
+        robots = start.robot_positions + rng.uniform(-0.03, 0.03, (len(agents), 3))
+        velocities = rng.uniform(-0.2, 0.2, (len(agents), 3))
+        _, infos = env.reset(options={"initial_state": {
+            "load_position": position, "load_rpy": rpy,
+            "robot_positions": dict(zip(agents, robots)), "robot_velocities": dict(zip(agents, velocities)),
+            "load_velocity": rng.uniform(-0.2, 0.2, 3), "load_angular_velocity": rng.uniform(-0.3, 0.3, 3)}})
+        v_r, w = physics.robot_velocities(), physics.load_angular_velocity()
+        forces = physics.cable_forces()
+        actions = {}
+        for i, agent in enumerate(agents):
+            g = config.gains[i]
+            u = np.linalg.solve(np.asarray(g.inertia), -np.asarray(g.damping) @ v_r[i]
+                                - np.asarray(g.stiffness) @ physics.robot_positions()[i] - forces[i]
+                                + target.forcing_inputs[i])
+            actions[agent] = (u / config.robots[i].max_acceleration).astype(np.float32)
+        _, _, _, _, after = env.step(actions)
+        loss = sum(v @ np.asarray(g.damping) @ v for v, g in zip(v_r, config.gains)) + config.load.angular_damping * w @ w
+        errors.append((after["master"]["storage"] - infos["master"]["storage"]) / FD_STEP + loss)
+        scale.append(loss)
+    np.testing.assert_allclose(errors, 0.0, atol=1e-4 * max(1.0, max(scale)))

@@ -13,8 +13,10 @@ def storage_function(config: EnvConfig, eq: Equilibrium, robot_positions, robot_
     """The storage function V of eq. (18), with the alignment term corrected, and V = 0 at `eq`.
 
     ``V = ½ (Σ v_Ri' M_Ai v_Ri + Σ e_Ri' K_Ai e_Ri + m_L |v_L|² + w_L' J_L w_L
-    + Σ k_i ((|l_i| - l0_i)^+)²) - Σ l_i' f̄_i + 2 d t_L (1 - (R̄_L e1)'(R_L e1)) + V0``
-    with ``e_Ri = p̄_Ri - p_Ri``; the slave's K_A2 = 0 reduces the K sum to the paper's.
+    + Σ k_i ((|l_i| - l0_i)^+)²) - Σ l_i' f̄_i + U(R_L) - U(R̄_L) + V0``
+    with ``e_Ri = p̄_Ri - p_Ri`` and the anchors' potential ``U(R) = -Σ_i f̄_i' R Lb_i``
+    (:func:`anchor_potential`), which for the paper's anchors ±d e1 is the alignment term
+    ``2 d t_L (1 - (R̄_L e1)'(R_L e1))``; the slave's K_A2 = 0 reduces the K sum to the paper's.
 
     The paper prints the alignment term as ``t_L (1 - (R̄_L e1)'(R_L e1))``. Differentiating
     along eqs. (1)-(3), the work of the constant f̄_i at the anchors contributes
@@ -22,10 +24,11 @@ def storage_function(config: EnvConfig, eq: Equilibrium, robot_positions, robot_
     coefficient ``2 d t_L = t_L |Lb_1 - Lb_2|``; the two agree for d = 0.5 m (Table I has
     d = 0.433 m). With the corrected coefficient ``dV/dt = -v_R' B_A v_R - w_L' B_L w_L``
     holds exactly (tests/test_theory.py checks it by finite differences); the conclusions of
-    Theorem 3 are unchanged, and at the reversed equilibrium Q- V = 4 d t_L.
+    Theorem 3 are unchanged, and at the reversed equilibrium Q- V = 4 d t_L. The same holds for N
+    robots and any anchors with U (docs/model.md, "N robots: statics and stability").
 
     Args:
-        robot_positions, robot_velocities: shape (2, 3) [m, m/s], world.
+        robot_positions, robot_velocities: shape (N, 3) [m, m/s], world.
         load_position, load_velocity: [m, m/s], world. load_rotation: R_L.
         load_angular_velocity: w_L [rad/s], load (body) frame.
 
@@ -46,19 +49,18 @@ def storage_function(config: EnvConfig, eq: Equilibrium, robot_positions, robot_
     stiffness, rest = cable_constants(config)
     spring = float(np.sum(stiffness * np.maximum(lengths - rest, 0.0) ** 2))
     work = float(np.sum(cables * eq.cable_forces))
-    alignment = (alignment_gain(config) * eq.internal_force
-                 * (1.0 - float(eq.load_rotation[:, 0] @ rotation[:, 0])))
+    anchors = config.anchors_body
+    alignment = (anchor_potential(eq.cable_forces, anchors, rotation)
+                 - anchor_potential(eq.cable_forces, anchors, eq.load_rotation))
     return float(0.5 * (kinetic + spring) - work + alignment + storage_offset(config, eq))
 
 
-def alignment_gain(config: EnvConfig) -> float:
-    """|Lb_1 - Lb_2| = 2 d [m], the coefficient of t_L in the alignment term of V; 0 for every team
-    but the paper's two robots under a beam (the term is the beam's: other teams' V has none, and
-    its dissipation identity is proven for the beam only)."""
-    if not config.is_paper_team:
-        return 0.0
-    anchors = config.anchors_body
-    return float(np.linalg.norm(anchors[0] - anchors[1]))
+def anchor_potential(forces, anchors, rotation) -> float:
+    """U(R) = -Σ_i f̄_i · R Lb_i [J]: the potential of constant forces f̄_i (N, 3) [N], world frame,
+    at the anchors Lb_i (N, 3) [m], load frame, turned by R (world from load frame); for the
+    paper's beam ``-2 d t_L (R̄_L e1) · (R e1)``."""
+    return -float(np.sum(np.asarray(forces, dtype=float) * (np.asarray(anchors, dtype=float)
+                                                            @ np.asarray(rotation, dtype=float).T)))
 
 
 def storage_offset(config: EnvConfig, eq: Equilibrium) -> float:

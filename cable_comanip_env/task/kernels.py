@@ -50,7 +50,7 @@ S_TARGET_POSITION = 0        # 3: p̄_L [m]
 S_TARGET_AXIS = 3            # 3: R̄_L e1 [-]
 S_TARGET_PITCH = 6           # pitch of R̄_L e1 [rad]
 S_TARGET_YAW = 7             # yaw of R̄_L e1 [rad]
-S_ALIGNMENT = 8              # the alignment coefficient of V times t_L [J]
+S_ALIGNMENT = 8              # U(R̄_L) - ... : Σ_i f̄_i · R̄_L Lb_i, the anchors' potential at the target [J]
 S_STORAGE_OFFSET = 9         # the constant that makes V zero at the target [J]
 S_LOAD_MASS = 10             # m_L [kg]
 S_LOAD_INERTIA = 11          # 3: the load's principal inertia [kg m²]
@@ -188,7 +188,10 @@ def _storage_of(x, o, robots, tensions, s, p):
     twice += s[S_LOAD_MASS] * (x[vl] * x[vl] + x[vl + 1] * x[vl + 1] + x[vl + 2] * x[vl + 2])
     twice += (s[S_LOAD_INERTIA] * x[w] * x[w] + s[S_LOAD_INERTIA + 1] * x[w + 1] * x[w + 1]
               + s[S_LOAD_INERTIA + 2] * x[w + 2] * x[w + 2])
-    alignment = s[S_ALIGNMENT] * (1.0 - _dot3(x, o[7], s, S_TARGET_AXIS))
+    alignment = s[S_ALIGNMENT]  # U(R_L) - U(R̄_L), U(R) = -Σ_i f̄_i · R Lb_i with R_L Lb_i = b_i - p_L
+    for i in range(robots):
+        for k in range(3):
+            alignment -= (x[o[8] + 3 * i + k] - x[o[2] + k]) * p[i, P_TARGET_FORCE + k]
     return 0.5 * (twice + spring) - work + alignment + s[S_STORAGE_OFFSET]
 
 
@@ -365,11 +368,12 @@ def storage_function(readouts, tensions, scalars, params):
     """The storage function V of eq. (18), (C,) [J], zero at the target:
 
     V = ½ Σ_i (v_Ri' M_Ai v_Ri + e_i' K_Ai e_i + T_i² / k_i) + ½ (m_L |v_L|² + w_L' J_L w_L)
-        - Σ_i (p_Ri - b_i) · f̄_i + α t_L (1 - R_L e1 · R̄_L e1) + V_0,
+        - Σ_i (p_Ri - b_i) · f̄_i + Σ_i f̄_i · (R̄_L - R_L) Lb_i + V_0,
 
-    e_i = p_Ri - p̄_Ri, T_i the cable tension (k δ² = T² / k), α t_L the alignment coefficient
-    (:func:`cable_comanip_env.core.energy.alignment_gain`), V_0 the offset that zeroes it at the target
-    (``core.energy.storage_function`` is the readable form).
+    e_i = p_Ri - p̄_Ri, T_i the cable tension (k δ² = T² / k), the alignment term U(R_L) - U(R̄_L)
+    of the anchors' potential U(R) = -Σ_i f̄_i · R Lb_i (for the paper's beam 2 d t_L (1 - R_L e1 ·
+    R̄_L e1), eq. (18) with its corrected coefficient; docs/model.md for N robots), V_0 the offset
+    that zeroes V at the target (``core.energy.storage_function`` is the readable form).
     """
     copies, robots = tensions.shape
     o = readout_offsets(robots)

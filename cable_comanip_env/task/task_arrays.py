@@ -18,7 +18,7 @@ from typing import Mapping, Optional, Sequence
 import numpy as np
 from gymnasium import spaces
 
-from cable_comanip_env.core.energy import alignment_gain, storage_offset
+from cable_comanip_env.core.energy import anchor_potential, storage_offset
 from cable_comanip_env.core.frames import pitch_yaw_of_axis, quaternion_from_rpy
 from cable_comanip_env.core.params import GRAVITY, EnvConfig, SystemModel
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
@@ -93,7 +93,7 @@ class TaskArrays:
         scalars[k.S_TARGET_POSITION:k.S_TARGET_POSITION + 3] = target.load_position
         scalars[k.S_TARGET_AXIS:k.S_TARGET_AXIS + 3] = axis
         scalars[k.S_TARGET_PITCH], scalars[k.S_TARGET_YAW] = pitch_yaw_of_axis(axis.tolist())
-        scalars[k.S_ALIGNMENT] = alignment_gain(config) * target.internal_force
+        scalars[k.S_ALIGNMENT] = -anchor_potential(target.cable_forces, config.anchors_body, target.load_rotation)
         scalars[k.S_STORAGE_OFFSET] = storage_offset(config, target)
         scalars[k.S_LOAD_MASS] = config.load.mass
         scalars[k.S_LOAD_INERTIA:k.S_LOAD_INERTIA + 3] = config.load.inertia
@@ -146,6 +146,7 @@ class TaskArrays:
         self.sizes = np.array([box.shape[0] for box in boxes], dtype=np.int64)
         self.low, self.high = low, high
         self._configured = (self.scalars.copy(), self.params.copy())
+        self._target = target
 
     def use_plant(self, plant: Optional[SystemModel], load_inertia: Optional[Sequence[float]] = None) -> None:
         """Evaluate V on an episode's plant (a randomised load mass, inertia and cable stiffnesses);
@@ -158,3 +159,5 @@ class TaskArrays:
         if load_inertia is not None:
             self.scalars[0, k.S_LOAD_INERTIA:k.S_LOAD_INERTIA + 3] = load_inertia
         self.params[0, :, k.P_INVERSE_STIFFNESS] = [1.0 / stiffness for stiffness in plant.stiffness]
+        target = self._target
+        self.scalars[0, k.S_ALIGNMENT] = -anchor_potential(target.cable_forces, plant.anchors_body, target.load_rotation)
