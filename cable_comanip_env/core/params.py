@@ -48,7 +48,9 @@ from cable_comanip_env.core.scenario_sections import (
     check_agent_keys,
     unset_per_agent,
 )
-from cable_comanip_env.core.team_statics import SHAPES, TeamGeometryError, check_geometry, regular_polygon_anchors
+from cable_comanip_env.core.frames import rotation_from_rpy
+from cable_comanip_env.core.team_statics import (SHAPES, SlackCableError, TeamGeometryError, check_geometry, check_taut,
+                                                 desired_cable_forces, regular_polygon_anchors)
 from cable_comanip_env.core.validation import (
     MAX_QUANTITY,
     ConfigError,  # noqa: F401  (re-exported: `from cable_comanip_env.core.params import ConfigError`)
@@ -741,6 +743,13 @@ class EnvConfig:
             _require(self.task.transport_duration == 0.0 and self.task.start_position is None,
                      f"task.transport_duration and task.start_position are the two-robot beam's (a transport's "
                      f"reference is Theorem 1 of the beam); not with {team}")
+            believed = self.load.mass if self.controller.load.mass is None else self.controller.load.mass
+            try:
+                check_taut(desired_cable_forces(self.controller_anchors_body, rotation_from_rpy(self.task.target_rpy),
+                                                believed, load.shape, internal_force=self.task.internal_force))
+            except SlackCableError as error:
+                raise ConfigError(f"task.internal_force={self.task.internal_force:g} N at the target attitude "
+                                  f"({team}): {error}") from None
             _require(self.randomization.anchors == 0.0,
                      f"randomization.anchors is the two-robot beam's (random offsets break the shape's anchor "
                      f"geometry); not with {team}")

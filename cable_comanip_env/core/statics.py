@@ -58,7 +58,7 @@ class Equilibrium:
 
 
 def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, internal_force=None,
-                model: Optional[SystemModel] = None) -> Equilibrium:
+                model: Optional[SystemModel] = None, allow_downward: bool = False) -> Equilibrium:
     """Theorem 1 (inverse problem), eqs. (6)-(8).
 
     Args:
@@ -78,6 +78,8 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
             robots, or a plate or point load) gets Theorem 1 generalised,
             :func:`cable_comanip_env.core.team_statics.team_equilibrium` with the default internal
             forces: a tension t_L along each edge of the anchor polygon.
+        allow_downward: accept a desired force pointing down (a robot below its anchor) for
+            other teams; a start pose may need one (the commands may not: ``check_taut``).
 
     Raises:
         SingularEquilibriumError: if some f̄_i is zero (only possible when m_L g / 2 = 0
@@ -90,7 +92,7 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
     t_l = task.internal_force if internal_force is None else float(internal_force)
     model = config.plant_model() if model is None else model
     if not config.is_paper_team:
-        return _team_equilibrium(config, model, p_load, rotation, t_l)
+        return _team_equilibrium(config, model, p_load, rotation, t_l, allow_downward)
     axis = rotation[:, 0]
     weight_share = 0.5 * model.load_mass * GRAVITY * E3
     forces = np.stack([weight_share + t_l * axis, weight_share - t_l * axis])
@@ -106,11 +108,12 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
 
 
 def _team_equilibrium(config: EnvConfig, model: SystemModel, p_load: np.ndarray, rotation: np.ndarray,
-                      t_l: float) -> Equilibrium:
+                      t_l: float, allow_downward: bool) -> Equilibrium:
     """:func:`equilibrium` of a team that is not the paper's (``team_statics.team_equilibrium``)."""
     try:
         team = team_equilibrium(p_load, rotation, model.anchors_body, model.load_mass, model.stiffness,
-                                model.rest_length, config.load.shape, internal_force=t_l)
+                                model.rest_length, config.load.shape, internal_force=t_l,
+                                allow_downward=allow_downward)
     except (SlackCableError, TeamGeometryError) as error:
         raise SingularEquilibriumError(f"internal_force={t_l}: {error}") from None
     inputs = np.stack([np.asarray(g.stiffness) @ team.robot_positions[i] + team.cable_forces[i]

@@ -436,8 +436,9 @@ class TeamEquilibrium:
     cable_lengths: np.ndarray
 
 
-def check_taut(forces) -> None:
-    """Every desired cable force can be exerted by a taut cable to a robot above its anchor.
+def check_taut(forces, allow_downward: bool = False) -> None:
+    """Every desired cable force can be exerted by a taut cable to a robot above its anchor (or,
+    with `allow_downward`, to a robot anywhere: a start state may have a robot below its anchor).
 
     Raises:
         SlackCableError: some |f̄_i| <= :data:`FORCE_TOLERANCE` (a slack cable: its direction and the
@@ -451,14 +452,14 @@ def check_taut(forces) -> None:
         if not norm > FORCE_TOLERANCE:
             raise SlackCableError(f"the desired force of cable {i} is zero ({force.tolist()} N): a slack cable "
                                   "cannot hold the load; choose another internal force")
-        if float(force[2]) < -FORCE_TOLERANCE * norm:
+        if not allow_downward and float(force[2]) < -FORCE_TOLERANCE * norm:
             raise SlackCableError(f"the desired force of cable {i} points downward ({force.tolist()} N): robot {i} "
                                   "would hang below its anchor; choose another internal force")
 
 
 def team_equilibrium(load_position, rotation, anchors, load_mass: float, stiffness, rest_length, shape: str,
                      internal_force: Optional[float] = None, internal_coordinates=None,
-                     gravity: float = GRAVITY) -> TeamEquilibrium:
+                     gravity: float = GRAVITY, allow_downward: bool = False) -> TeamEquilibrium:
     """Theorem 1 generalised to N robots: the desired cable forces f̄ (:func:`desired_cable_forces`)
     and the robots' positions p̄_Ri (:func:`robot_positions`) that hold the load at rest at
     (p̄_L, R̄).
@@ -487,7 +488,7 @@ def team_equilibrium(load_position, rotation, anchors, load_mass: float, stiffne
     if not np.all(springs > 0) or not np.all(rest >= 0):
         raise TeamGeometryError("cable stiffnesses must be > 0 [N/m] and rest lengths >= 0 [m]")
     forces = desired_cable_forces(body, matrix, load_mass, shape, internal_force, internal_coordinates, gravity)
-    check_taut(forces)
+    check_taut(forces, allow_downward)
     robots, lengths = robot_positions(position, matrix, body, forces, springs, rest)
     lam = internal_force_basis(body, matrix, shape).T @ forces.ravel()
     return TeamEquilibrium(position, matrix, shape, forces, lam, robots, lengths)

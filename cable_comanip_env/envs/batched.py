@@ -517,7 +517,7 @@ class BatchedCableEnv:
         if self._shared_size is None:
             return observations.copy()
         agents = self.possible_agents
-        return pad_and_tag(observations, agents.index(agent), self._shared_size, len(agents))
+        return pad_and_tag(observations, agents.index(agent), self._shared_size)
 
     def _per_agent(self, observations: List[np.ndarray]) -> Dict[str, np.ndarray]:
         return {a: self._format(obs, a) for a, obs in zip(self.possible_agents, observations)}

@@ -43,8 +43,11 @@ class CableComanipEnv(ParallelEnv):
     MuJoCo call, with no Python per substep.
 
     ## Agents
-    ``possible_agents = ["master", "slave"]``; both act at every step and the episode ends for
-    both at once.
+    ``possible_agents = ["master", "slave"]``; with ``num_robots=N`` (2-16) ``["master",
+    "slave_1", ..., "slave_{N-1}"]``, under the paper's beam (``load.shape="beam"``), a plate
+    (``"plate"``, N >= 3, full attitude) or a point mass (``"point"``, no attitude terms). All act
+    at every step and the episode ends for all at once. Every slave has the slave's observation
+    layout, so a policy's input size does not depend on N (docs/n_robots.md).
 
     ## Action Space
     Per agent ``Box(-1, 1, (3,), float32)``: the commanded acceleration u_Ri, world frame,
@@ -74,7 +77,8 @@ class CableComanipEnv(ParallelEnv):
     ## Rewards
     ``r = -sum(reward.<weight> * term)`` over the terms of :mod:`cable_comanip_env.task.rewards`.
     Team reward by default: ``-(1.0 e_p + 1.0 e_R + 0.01 effort)`` with e_p the load position
-    error [m], e_R the angle between R_L e1 and R̄_L e1 [rad], effort the squared norm |a|²
+    error [m], e_R the angle between R_L e1 and R̄_L e1 [rad] (a plate's whole attitude error, 0 for
+    a point load), effort the squared norm |a|²
     of an agent's clipped action, averaged over the agents (``reward.mode=individual``
     charges each agent its own). ``action_rate`` (|a_t - a_t-1|²), ``tension_band`` (squared N
     outside ``reward.tension_band_limits``) and ``storage`` (V [J]) weigh 0 by default.
@@ -103,7 +107,7 @@ class CableComanipEnv(ParallelEnv):
     ``reference_attitude_error`` [rad] (to the moving reference of a transport; the final errors
     otherwise), ``cable_tension`` [N, own], ``thrust`` [N, own: the commanded collective thrust of
     a quadrotor; for an ideal robot what one of its mass needs, |m_Ri (u_i + g e3) + f_i|],
-    ``internal_force`` [N, eq. 5], ``storage`` [J, eq. 18, zero at the target], ``is_success`` (errors below
+    ``internal_force`` [N, eq. 5; for N robots the edge tension of the anchor polygon], ``storage`` [J, eq. 18, zero at the target], ``is_success`` (errors below
     ``task.success_*_tolerance``, default 0.02 m and 5°), ``time`` [s], ``reward_terms``,
     ``termination_reason`` (None unless terminated).
 
@@ -447,7 +451,8 @@ class CableComanipEnv(ParallelEnv):
         rotation = frames.rotation_from_rpy(initial["load_rpy"])
         robots = initial.get("robot_positions")
         if robots is None:
-            robots = statics.equilibrium(self.config, initial["load_position"], rotation, model=plant).robot_positions
+            robots = statics.equilibrium(self.config, initial["load_position"], rotation, model=plant,
+                                         allow_downward=True).robot_positions
         return {"robot_positions": robots, "load_position": initial["load_position"],
                 "load_quaternion": frames.quaternion_from_rpy(initial["load_rpy"]),
                 "robot_velocities": initial.get("robot_velocities"), "load_velocity": initial.get("load_velocity"),

@@ -4,13 +4,15 @@ Parameter-sharing clients (SuperSuit's ``pettingzoo_env_to_vec_env_v1``, RLlib's
 policies) need every agent to have the same observation space, but the master observes 18
 numbers and the paper's slave 15 (it does not know its target position). The shared format
 gives each agent its own local observation zero-padded to the largest agent's size, then a
-one-hot agent id in agent order (``[1, 0]`` for the master, ``[0, 1]`` for the slave): the slave's
-padding is zeros, so it learns nothing it should not know, and a shared policy can still tell
-the roles apart. It is the observation of the package's own shared learner
-(:mod:`cable_comanip_env.learning.shared`), number for number.
+one-hot role (``[1, 0]`` for the master, ``[0, 1]`` for the slave, and for every slave of a
+larger team): the slave's padding is zeros, so it learns nothing it should not know, a shared
+policy can still tell the roles apart, and agents of the same role look alike, so one shared
+policy runs on teams of any size. For two robots the role is the one-hot agent id. It is the
+observation of the package's own shared learner (:mod:`cable_comanip_env.learning.shared`),
+number for number.
 
-Layout of a shared observation of ``size + n_agents`` numbers: the agent's local blocks at their
-usual indices (``env.observation_layout(agent)``), zeros up to ``size``, then ``agent_id``.
+Layout of a shared observation of ``size + 2`` numbers: the agent's local blocks at their usual
+indices (``env.observation_layout(agent)``), zeros up to ``size``, then ``agent_id`` (the role).
 """
 
 from __future__ import annotations
@@ -22,14 +24,21 @@ from gymnasium import spaces
 
 #: The values of ``observation_format``.
 OBSERVATION_FORMATS: Tuple[str, ...] = ("local", "shared")
+#: The roles the one-hot tag tells apart: the master (robot 0) and the slaves.
+ROLES = 2
+
+
+def role_of(agent_index: int) -> int:
+    """The role of agent number `agent_index`: 0 the master, 1 a slave."""
+    return 0 if agent_index == 0 else 1
 
 
 def shared_observation_space(local_spaces: Mapping[str, spaces.Box], agents: Sequence[str]) -> spaces.Box:
     """The one observation space of every agent: the union of the local bounds over the padded
-    size (zero included: the padding), then the agent id in [0, 1]."""
+    size (zero included: the padding), then the role tag in [0, 1]."""
     size = max(local_spaces[a].shape[0] for a in agents)
-    low = np.zeros(size + len(agents), np.float32)
-    high = np.zeros(size + len(agents), np.float32)
+    low = np.zeros(size + ROLES, np.float32)
+    high = np.zeros(size + ROLES, np.float32)
     for agent in agents:
         box = local_spaces[agent]
         n = box.shape[0]
@@ -39,14 +48,14 @@ def shared_observation_space(local_spaces: Mapping[str, spaces.Box], agents: Seq
     return spaces.Box(low, high, dtype=np.float32)
 
 
-def pad_and_tag(observations, agent_index: int, size: int, n_agents: int) -> np.ndarray:
-    """Local observations (..., d) in the shared format, float32 (..., size + n_agents): zero-padded
-    to `size`, then the one-hot id of agent number `agent_index`. One observation (d,) or a batch
-    (n, d) alike (the batched env, the shared learner's VecEnvs)."""
+def pad_and_tag(observations, agent_index: int, size: int) -> np.ndarray:
+    """Local observations (..., d) in the shared format, float32 (..., size + ROLES): zero-padded
+    to `size`, then the one-hot role of agent number `agent_index` (:func:`role_of`). One
+    observation (d,) or a batch (n, d) alike (the batched env, the shared learner's VecEnvs)."""
     observations = np.asarray(observations)
-    out = np.zeros(observations.shape[:-1] + (size + n_agents,), np.float32)
+    out = np.zeros(observations.shape[:-1] + (size + ROLES,), np.float32)
     out[..., :observations.shape[-1]] = observations
-    out[..., size + agent_index] = 1.0
+    out[..., size + role_of(agent_index)] = 1.0
     return out
 
 
@@ -55,7 +64,7 @@ class SharedObservations:
 
     Args:
         local_spaces: each agent's local observation space.
-        agents: the agents, in the order of the one-hot id.
+        agents: the agents, robot 0 (the master) first.
     """
 
     def __init__(self, local_spaces: Mapping[str, spaces.Box], agents: Sequence[str]):
@@ -66,8 +75,8 @@ class SharedObservations:
         self.space = shared_observation_space(local_spaces, self.agents)
         self._templates: Dict[str, np.ndarray] = {}
         for i, agent in enumerate(self.agents):
-            template = np.zeros(self.size + len(self.agents), np.float32)
-            template[self.size + i] = 1.0
+            template = np.zeros(self.size + ROLES, np.float32)
+            template[self.size + role_of(i)] = 1.0
             self._templates[agent] = template
 
     def __call__(self, observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
@@ -80,8 +89,8 @@ class SharedObservations:
         return out
 
     def layout(self, local_layout: Mapping[str, slice]) -> Dict[str, slice]:
-        """An agent's local layout plus ``agent_id`` (the last ``len(agents)`` numbers)."""
-        return {**local_layout, "agent_id": slice(self.size, self.size + len(self.agents))}
+        """An agent's local layout plus ``agent_id`` (the role tag: the last :data:`ROLES` numbers)."""
+        return {**local_layout, "agent_id": slice(self.size, self.size + ROLES)}
 
 
 # ---------------------------------------------------------------------------- centralized critics

@@ -223,7 +223,7 @@ class BatchedSharedVecEnv(VecEnv):
     def _format(self, observations: np.ndarray, agent: str) -> np.ndarray:
         if not self._pad:
             return np.asarray(observations, np.float32)
-        return pad_and_tag(observations, AGENTS.index(agent), self.observation_size, self.n_agents)
+        return pad_and_tag(observations, AGENTS.index(agent), self.observation_size)
 
     def _slots(self, observations: Mapping[str, np.ndarray], state: Optional[np.ndarray]) -> np.ndarray:
         out = np.empty((self.num_envs, int(np.prod(self.observation_space.shape or (0,)))), np.float32)

@@ -6,7 +6,7 @@ A :class:`LearnedPolicy` turns an SB3 model of any learner into the evaluation c
 * ``slave-only`` / ``master-only``: the model acts for its robot from that robot's own
   observation; the other robot runs the admittance baseline, as in training;
 * ``shared``: the one model acts for both robots, each from its own padded, id-tagged
-  observation (:func:`~cable_comanip_env.learning.shared.shared_observation`);
+  observation (:func:`~cable_comanip_env.envs.shared_observations.pad_and_tag`: one policy per role, any team);
 * ``mappo``: as ``shared``, from each robot's own observation only: the model was trained on
   ``concat(observation, state())`` with a critic that reads the state
   (:mod:`~cable_comanip_env.learning.centralized_critic`), and its actor reads only the first part;
@@ -25,7 +25,7 @@ from __future__ import annotations
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, Optional, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Union
 
 import numpy as np
 from gymnasium import spaces
@@ -34,6 +34,7 @@ from stable_baselines3.common.vec_env.stacked_observations import StackedObserva
 from baselines import AdmittancePolicy
 from cable_comanip_env.envs.communication import Channel
 from cable_comanip_env.envs.residual import residual_command
+from cable_comanip_env.envs.shared_observations import ROLES, pad_and_tag
 from cable_comanip_env.core.config import load_config, read_yaml
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.core.validation import quote
@@ -50,7 +51,6 @@ from cable_comanip_env.learning.hyperparams import (
 from cable_comanip_env.learning.learner_envs import learner_policy, learner_spaces
 from cable_comanip_env.learning.run_format import (PARTNER_DIR, PICKLE_FILES, POLICY_FILE, load_policy, read_metadata,
                                                    run_file, run_format)
-from cable_comanip_env.learning.shared import shared_observation
 
 
 class LearnedPolicy:
@@ -179,21 +179,29 @@ class LearnedPolicy:
             self._check(expected, core.state_space.shape)
             return lambda observations: self._centralized(core, history)
         if kind in SLOT_KINDS:
-            size = max(sizes[a] for a in AGENTS)
+            team = tuple(core.possible_agents)
+            size = max(sizes[a] for a in team)
             # mappo: the critic's state entries, which the actor does not read, stay unknown (NaN)
             blind = core.state_space.shape[0] if kind in CRITIC_STATE_KINDS else 0
-            self._check(expected, (size + len(AGENTS) + blind,))
-            return lambda observations: self._shared(observations, size, history, blind)
+            self._check(expected, (size + ROLES + blind,))
+            # one policy for every robot of its role: it flies a team of any size (a slave like a slave)
+            return lambda observations: self._shared(observations, team, size, history, blind)
         learner = kind.split("-")[0]
-        self._check(expected, (sizes[learner],))
+        self._check(expected, (sizes[learner if learner in sizes else core.possible_agents[1]],))
         if self.partner is not None:  # the learned partner flies the other robot, from its own observation
             other = next(a for a in core.possible_agents if a != learner)
             partner_act = self.partner.robot_actor(env, other)
             return lambda observations: {other: partner_act(observations[other]),
                                          learner: self._predict(observations[learner][None], history)[0]}
         partner = AdmittancePolicy(core)
-        return lambda observations: {**partner.act({a: o for a, o in observations.items() if a != learner}),
-                                     learner: self._predict(observations[learner][None], history)[0]}
+        # a slave-only model flies every slave of a larger team, each from its own observation
+        flown = list(core.possible_agents[1:]) if learner == "slave" else [learner]
+
+        def act(observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+            actions = self._predict(np.stack([observations[a] for a in flown]), history)
+            return {**partner.act({a: o for a, o in observations.items() if a not in flown}),
+                    **{agent: actions[i] for i, agent in enumerate(flown)}}
+        return act
 
     # ------------------------------------------------------------------ internals
     def _predict(self, batch: np.ndarray, history: Optional["ObservationHistory"] = None) -> np.ndarray:
@@ -204,13 +212,13 @@ class LearnedPolicy:
         actions, _ = self.model.predict(batch.astype(np.float32), deterministic=True)
         return np.asarray(actions, dtype=np.float32)
 
-    def _shared(self, observations: Mapping[str, np.ndarray], size: int,
+    def _shared(self, observations: Mapping[str, np.ndarray], team: Sequence[str], size: int,
                 history: Optional["ObservationHistory"], blind: int = 0) -> Dict[str, np.ndarray]:
-        batch = np.stack([shared_observation(observations[a], a, size) for a in AGENTS])
+        batch = np.stack([pad_and_tag(observations[a], i, size) for i, a in enumerate(team)])
         if blind:  # decentralized execution: no state; NaN, so that any use of it would show
-            batch = np.concatenate([batch, np.full((len(AGENTS), blind), np.nan, np.float32)], axis=1)
+            batch = np.concatenate([batch, np.full((len(team), blind), np.nan, np.float32)], axis=1)
         actions = self._predict(batch, history)
-        return {agent: actions[i] for i, agent in enumerate(AGENTS)}
+        return {agent: actions[i] for i, agent in enumerate(team)}
 
     def _centralized(self, core, history: Optional["ObservationHistory"]) -> Dict[str, np.ndarray]:
         space = core.state_space

@@ -42,7 +42,7 @@ def shared_observation_space(parallel_env) -> spaces.Box:
 
 def shared_observation(observation: np.ndarray, agent: str, size: int) -> np.ndarray:
     """``observation`` zero-padded to ``size``, then the one-hot id of ``agent`` (float32)."""
-    return pad_and_tag(observation, AGENTS.index(agent), size, len(AGENTS))
+    return pad_and_tag(observation, AGENTS.index(agent), size)
 
 
 class SharedPolicyVecEnv(VecEnv):

@@ -25,6 +25,8 @@ from typing import Any, Dict, List, Tuple
 import numpy as np
 
 from cable_comanip_env.core import team_statics
+from cable_comanip_env.core.config import load_config
+from cable_comanip_env.core.validation import ConfigError
 from cable_comanip_env.tools.experiments.base import (DEG, Column, ExperimentResult, Panel, Runner, Series, Verdict,
                                                       number)
 from cable_comanip_env.tools.formatting import force_text
@@ -42,10 +44,26 @@ TIME_LIMIT, QUICK_TIME_LIMIT = 40.0, 40.0
 TURNED_OVER = math.radians(150.0)
 
 
-def _cases(teams, forces, limit) -> List[Tuple[Dict[str, Any], Dict[str, Any]]]:
-    return [({"shape": shape, "num_robots": count, "internal_force": force},
-             {"num_robots": count, "load": {"shape": shape}, "internal_force": force, "time_limit": limit})
-            for shape, counts in teams for count in counts for force in forces]
+def _cases(teams, forces, limit) -> Tuple[List[Tuple[Dict[str, Any], Dict[str, Any]]], List[Dict[str, Any]]]:
+    """The runnable cases, and the rows of those whose commands no taut cable can exert (a desired
+    cable force pointing down: a large internal force on a tilted beam, say)."""
+    cases, infeasible = [], []
+    for shape, counts in teams:
+        for count in counts:
+            for force in forces:
+                params = {"shape": shape, "num_robots": count, "internal_force": force}
+                overrides = {"num_robots": count, "load": {"shape": shape}, "internal_force": force,
+                             "time_limit": limit}
+                try:
+                    load_config("paper_regulation", **overrides)
+                except ConfigError as error:
+                    infeasible.append({**params, "success": "infeasible", "successes": 0, "episodes": 0,
+                                       "median_e_p": None, "median_e_att": None, "turned_over": "-",
+                                       "terminated": "-", "predicted_stable": None, "agrees": None,
+                                       "reason": str(error)[:160]})
+                    continue
+                cases.append((params, overrides))
+    return cases, infeasible
 
 
 def _predicted_stable(env) -> bool:
@@ -60,7 +78,8 @@ def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
     teams, forces = (QUICK_TEAMS, QUICK_FORCES) if quick else (TEAMS, FORCES)
     seeds = range(QUICK_SEEDS if quick else SEEDS)
     limit = QUICK_TIME_LIMIT if quick else TIME_LIMIT
-    runner = Runner("paper_regulation", robot_model, _cases(teams, forces, limit), progress, "n_robots", seeds)
+    cases, infeasible = _cases(teams, forces, limit)
+    runner = Runner("paper_regulation", robot_model, cases, progress, "n_robots", seeds)
     predictions = [_predicted_stable(env) for _, env in runner.cases]
     runs = runner.run()
     rows: List[Dict[str, Any]] = []
@@ -78,6 +97,10 @@ def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
                      "terminated": sum(e.termination_reason is not None for e in episodes),
                      "predicted_stable": prediction,
                      "agrees": prediction == (successes == len(episodes)) and (prediction or successes == 0)})
+    rows.extend(infeasible)
+    order = {(shape, count, force): k for k, (shape, count, force) in enumerate(
+        (shape, count, force) for shape, counts in teams for count in counts for force in forces)}
+    rows.sort(key=lambda row: order[(row["shape"], row["num_robots"], row["internal_force"])])
     result = ExperimentResult(
         "n_robots", "team size and internal force, N = 2-6 (beyond the paper)", robot_model, quick,
         columns=[Column("shape", "load", str), Column("num_robots", "N", str),
@@ -94,10 +117,12 @@ def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
                "position error < 0.02 m and attitude error < 5 deg at the end",
                "e_att: a beam's axis error, a plate's whole attitude error, 0 for a point; turned over: e_att > 150 deg",
                "predicted stable: the geometric-stiffness criterion at the target (docs/model.md); agrees: every "
-               "episode succeeded where it predicts stability and none where it does not"])
-    tension = [row for row in rows if row["internal_force"] > 0]
-    compression = [row for row in rows if row["internal_force"] < 0 and row["shape"] != "point"]
-    points = [row for row in rows if row["shape"] == "point"]
+               "episode succeeded where it predicts stability and none where it does not",
+               "infeasible: Theorem 1's commands ask some cable to push (a desired force pointing down), not run"])
+    rows_run = [row for row in rows if row["episodes"]]
+    tension = [row for row in rows_run if row["internal_force"] > 0]
+    compression = [row for row in rows_run if row["internal_force"] < 0 and row["shape"] != "point"]
+    points = [row for row in rows_run if row["shape"] == "point"]
     result.verdicts.append(Verdict(
         "stretching internal forces converge for every team and shape",
         all(row["successes"] == row["episodes"] for row in tension),
@@ -111,10 +136,11 @@ def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
                                                                      for row in points) if points else None,
         _failures(points, lambda row: row["successes"] < row["episodes"])))
     result.verdicts.append(Verdict(
-        "the geometric-stiffness criterion predicts every row", all(row["agrees"] for row in rows),
-        _failures(rows, lambda row: not row["agrees"])))
-    result.panels = [_panel(rows, forces, "success [%]", lambda row: 100.0 * row["successes"] / row["episodes"]),
-                     _panel(rows, forces, "median final attitude error [deg]",
+        "the geometric-stiffness criterion predicts every row", all(row["agrees"] for row in rows_run),
+        _failures(rows_run, lambda row: not row["agrees"])))
+    result.panels = [_panel(rows_run, forces, "success [%]",
+                            lambda row: 100.0 * row["successes"] / row["episodes"]),
+                     _panel(rows_run, forces, "median final attitude error [deg]",
                             lambda row: DEG * row["median_e_att"])]
     return result
 
