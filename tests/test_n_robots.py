@@ -104,8 +104,8 @@ def test_the_inertia_follows_the_shape_unless_given():
     assert load_config().load.inertia == BEAM_INERTIA
     plate = load_config(num_robots=4, load={"shape": "plate"}).load
     r, t, m = plate.anchor_offset, 2 * plate.radius, plate.mass
-    np.testing.assert_allclose(plate.inertia, [m * (3 * r * r + t * t) / 12, m * (3 * r * r + t * t) / 12, m * r * r / 2],
-                               rtol=1e-15)
+    side = m * (3 * r * r + t * t) / 12
+    np.testing.assert_allclose(plate.inertia, [side, side, m * r * r / 2], rtol=1e-15)
     given = load_config(num_robots=4, load={"shape": "plate", "inertia": [0.1, 0.1, 0.2]}).load
     assert given.inertia == (0.1, 0.1, 0.2)
     back = load_config(load_config(num_robots=4, load={"shape": "plate"}), num_robots=2, load={"shape": "beam"})
@@ -341,7 +341,8 @@ def test_storage_derivative_is_minus_the_dissipation(overrides):
                                 + target.forcing_inputs[i])
             actions[agent] = (u / config.robots[i].max_acceleration).astype(np.float32)
         _, _, _, _, after = env.step(actions)
-        loss = sum(v @ np.asarray(g.damping) @ v for v, g in zip(v_r, config.gains)) + config.load.angular_damping * w @ w
+        loss = (sum(v @ np.asarray(g.damping) @ v for v, g in zip(v_r, config.gains))
+                + config.load.angular_damping * w @ w)
         errors.append((after["master"]["storage"] - infos["master"]["storage"]) / FD_STEP + loss)
         scale.append(loss)
     np.testing.assert_allclose(errors, 0.0, atol=1e-4 * max(1.0, max(scale)))

@@ -43,7 +43,7 @@ def test_list_names_every_experiment_once(capsys):
     assert main(["reproduce", "--list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert [line.split()[0] for line in lines] == list(EXPERIMENTS)
-    assert len(EXPERIMENTS) == 8
+    assert len(EXPERIMENTS) == 9  # the paper's eight and n_robots
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -163,7 +163,7 @@ class LoadParams:
     """
 
     mass: float = 0.900
-    inertia: Optional[Vector3] = None
+    inertia: Vector3 = None  # type: ignore[assignment]  # None: the shape's default, resolved on construction
     anchor_offset: float = 0.433
     # B_L is not given in the paper. A small value keeps the roll motion (never controllable,
     # Theorem 2) from ringing forever while leaving the pitch/yaw dynamics essentially the
@@ -737,7 +737,8 @@ class EnvConfig:
             try:
                 check_geometry(anchors, load.shape)
             except TeamGeometryError as error:
-                raise ConfigError(f"{name} (load.shape={load.shape!r}, num_robots={self.num_robots}): {error}") from None
+                raise ConfigError(f"{name} (load.shape={load.shape!r}, num_robots={self.num_robots}): "
+                                  f"{error}") from None
         if not self.is_paper_team:
             team = f"num_robots={self.num_robots} with load.shape={load.shape!r}"
             _require(self.task.transport_duration == 0.0 and self.task.start_position is None,
@@ -833,7 +834,7 @@ class EnvConfig:
         plant, belief = self.plant_model(), self.controller
         anchors = plant.anchors
         if belief.load.anchors is not None:
-            anchors = tuple(belief.load.anchors[agent] for agent in self.agents)  # type: ignore[misc]
+            anchors = tuple(belief.load.anchors[agent] for agent in self.agents)
         return SystemModel(
             agents=self.agents,
             load_mass=plant.load_mass if belief.load.mass is None else belief.load.mass,

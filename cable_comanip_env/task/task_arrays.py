@@ -160,4 +160,5 @@ class TaskArrays:
             self.scalars[0, k.S_LOAD_INERTIA:k.S_LOAD_INERTIA + 3] = load_inertia
         self.params[0, :, k.P_INVERSE_STIFFNESS] = [1.0 / stiffness for stiffness in plant.stiffness]
         target = self._target
-        self.scalars[0, k.S_ALIGNMENT] = -anchor_potential(target.cable_forces, plant.anchors_body, target.load_rotation)
+        self.scalars[0, k.S_ALIGNMENT] = -anchor_potential(target.cable_forces, plant.anchors_body,
+                                                           target.load_rotation)

@@ -86,7 +86,8 @@ def time_configuration(num_envs: int, num_threads: int, steps: int = 200, repeat
                          "the batched benchmark needs the mujoco.batch backend")
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    actions = [{a: rng.uniform(-action_scale, action_scale, (num_envs, 3)).astype(np.float32) for a in env.possible_agents}
+    actions = [{a: rng.uniform(-action_scale, action_scale, (num_envs, 3)).astype(np.float32)
+                for a in env.possible_agents}
                for _ in range(steps)]
     bare = Batch(env.model, nsim=num_envs, nthread=num_threads)
     assert env.batch is not None and env._physics is not None

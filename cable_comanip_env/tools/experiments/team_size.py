@@ -115,7 +115,8 @@ def run(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
                   "internal_forces": list(forces), "seeds": list(seeds), "time_limit": limit},
         notes=[f"starts: the scenario's initial-state distribution, one per seed; {limit:g} s each; success: "
                "position error < 0.02 m and attitude error < 5 deg at the end",
-               "e_att: a beam's axis error, a plate's whole attitude error, 0 for a point; turned over: e_att > 150 deg",
+               "e_att: a beam's axis error, a plate's whole attitude error, 0 for a point; "
+               "turned over: e_att > 150 deg",
                "predicted stable: the geometric-stiffness criterion at the target (docs/model.md); agrees: every "
                "episode succeeded where it predicts stability and none where it does not",
                "infeasible: Theorem 1's commands ask some cable to push (a desired force pointing down), not run"])
