@@ -23,16 +23,15 @@ one (the batched env's ``final_state``), as ``SharedPolicyVecEnv(..., with_state
 
 from __future__ import annotations
 
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from cable_comanip_env.core.params import AGENTS
 from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, FINAL_STATE
-from cable_comanip_env.envs.shared_observations import critic_state, pad_and_tag, shared_observation_space
+from cable_comanip_env.envs.shared_observations import ROLES, critic_state, pad_and_tag, shared_observation_space
 from cable_comanip_env.envs.shared_observations import with_state_space
 
 
@@ -127,34 +126,34 @@ class BatchedViewVecEnv(VecEnv):
 
 
 class BatchedSharedVecEnv(VecEnv):
-    """Every robot of every copy of a batched env as one slot of an SB3 ``VecEnv``: ``num_envs = 2 N``.
+    """Every robot of every copy of a batched env as one slot of an SB3 ``VecEnv``: ``num_envs = R C``
+    for C copies of a team of R robots (one policy flies every robot of its role).
 
     Args:
         env: a :class:`~cable_comanip_env.envs.batched.BatchedCableEnv` (``observation_format``
-            ``"local"`` or ``"shared"``) or a reward-wrapped one, with two agents in ``AGENTS`` order.
+            ``"local"`` or ``"shared"``) or a reward-wrapped one.
         with_state: append the copy's clipped ``state()`` to every slot's observation (``mappo``).
     """
 
     def __init__(self, env: Any, with_state: bool = False):
         self.env = env
-        agents = list(env.possible_agents)
-        if agents != list(AGENTS):
-            raise ValueError(f"the shared learner needs the agents {list(AGENTS)}, got {agents}")
-        self.n_agents = len(AGENTS)
+        #: The team of every copy (robot 0 the master).
+        self.agents: Tuple[str, ...] = tuple(env.possible_agents)
+        self.n_agents = len(self.agents)
         self.copies = env.num_envs
         self._pad = getattr(env, "observation_format", "local") != "shared"
-        local = {a: env.observation_space(a) for a in AGENTS}
+        local = {a: env.observation_space(a) for a in self.agents}
         if self._pad:
             self.observation_size = max(space.shape[0] for space in local.values())
-            observation_space = shared_observation_space(local, AGENTS)
+            observation_space = shared_observation_space(local, self.agents)
         else:
-            observation_space = local[AGENTS[0]]
-            self.observation_size = observation_space.shape[0] - self.n_agents
+            observation_space = local[self.agents[0]]
+            self.observation_size = observation_space.shape[0] - ROLES
         #: The state space appended to every slot's observation, or None (the plain shared learner).
         self.state_space: Optional[spaces.Box] = env.state_space if with_state else None
         if self.state_space is not None:
             observation_space = with_state_space(observation_space, self.state_space)
-        super().__init__(self.copies * self.n_agents, observation_space, env.action_space(AGENTS[0]))
+        super().__init__(self.copies * self.n_agents, observation_space, env.action_space(self.agents[0]))
         self._actions: Optional[np.ndarray] = None
 
     def reset(self) -> np.ndarray:
@@ -174,10 +173,10 @@ class BatchedSharedVecEnv(VecEnv):
             raise ValueError(f"expected {self.num_envs} actions, got {None if actions is None else actions.shape}")
         actions = actions.reshape(self.num_envs, -1)
         observations, rewards, terminations, truncations, infos = self.env.step(
-            {agent: actions[k::self.n_agents] for k, agent in enumerate(AGENTS)})
+            {agent: actions[k::self.n_agents] for k, agent in enumerate(self.agents)})
         stacked = self._slots(observations, self._state())  # the new episodes' states where done
-        terminated = np.logical_or.reduce([terminations[a] for a in AGENTS])
-        truncated = np.logical_or.reduce([truncations[a] for a in AGENTS])
+        terminated = np.logical_or.reduce([terminations[a] for a in self.agents])
+        truncated = np.logical_or.reduce([truncations[a] for a in self.agents])
         done = terminated | truncated
         slot_infos = self._interleave_infos(infos)
         rows = np.flatnonzero(done)
@@ -188,17 +187,17 @@ class BatchedSharedVecEnv(VecEnv):
             for slot, reset_info in zip(slots, _pick(slot_infos, slots)):
                 self.reset_infos[slot] = reset_info
             final_state = self._final_state(infos)
-            for k, agent in enumerate(AGENTS):
+            for k, agent in enumerate(self.agents):
                 _replace_rows(slot_infos, infos[agent][FINAL_INFO], rows, self.n_agents, k)
                 final = self._with_state(self._format(np.asarray(infos[agent][FINAL_OBS]), agent), final_state)
                 for row in rows:
                     slot_infos[self.n_agents * row + k]["terminal_observation"] = final[row].copy()
-        for k, agent in enumerate(AGENTS):
+        for k, agent in enumerate(self.agents):
             flags = truncations[agent] & ~terminations[agent]
             for i in range(self.copies):
                 slot_infos[self.n_agents * i + k]["TimeLimit.truncated"] = bool(flags[i])
         rewards_out = np.empty(self.num_envs, np.float32)
-        for k, agent in enumerate(AGENTS):
+        for k, agent in enumerate(self.agents):
             rewards_out[k::self.n_agents] = rewards[agent]
         return stacked, rewards_out, np.repeat(done, self.n_agents), slot_infos
 
@@ -223,11 +222,11 @@ class BatchedSharedVecEnv(VecEnv):
     def _format(self, observations: np.ndarray, agent: str) -> np.ndarray:
         if not self._pad:
             return np.asarray(observations, np.float32)
-        return pad_and_tag(observations, AGENTS.index(agent), self.observation_size)
+        return pad_and_tag(observations, self.agents.index(agent), self.observation_size)
 
     def _slots(self, observations: Mapping[str, np.ndarray], state: Optional[np.ndarray]) -> np.ndarray:
         out = np.empty((self.num_envs, int(np.prod(self.observation_space.shape or (0,)))), np.float32)
-        for k, agent in enumerate(AGENTS):
+        for k, agent in enumerate(self.agents):
             out[k::self.n_agents] = self._with_state(self._format(np.asarray(observations[agent]), agent), state)
         return out
 
@@ -241,14 +240,14 @@ class BatchedSharedVecEnv(VecEnv):
         """The clipped last ``state()`` rows of the episodes that just ended (valid on done rows), or None."""
         if self.state_space is None:
             return None
-        return critic_state(infos[AGENTS[0]][FINAL_STATE], self.state_space)
+        return critic_state(infos[self.agents[0]][FINAL_STATE], self.state_space)
 
     def _with_state(self, slots: np.ndarray, state: Optional[np.ndarray]) -> np.ndarray:
         """(N, d) slot observations of one agent, followed by the copies' (N, state_dim) states when given."""
         return slots if state is None else np.concatenate([slots, state], axis=1)
 
     def _interleave_infos(self, infos: Mapping[str, Mapping[str, np.ndarray]]) -> List[Dict[str, Any]]:
-        per_agent = [_slot_infos(infos[agent], self.copies) for agent in AGENTS]
+        per_agent = [_slot_infos(infos[agent], self.copies) for agent in self.agents]
         return [per_agent[k][i] for i in range(self.copies) for k in range(self.n_agents)]
 
 

@@ -16,7 +16,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, Optional, Tuple, Union
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 from cable_comanip_env.core.config import read_yaml, scenario_directories
 from cable_comanip_env.core.params import AGENTS, ConfigError
@@ -59,17 +59,20 @@ def base_kind(env_kind: str) -> str:
     return env_kind[len("residual-"):] if env_kind in RESIDUAL_KINDS else env_kind
 
 
-def residual_agents(env_kind: str) -> Tuple[str, ...]:
-    """The robots that act residually in a learner (none for the base learners)."""
+def residual_agents(env_kind: str, team: Sequence[str] = AGENTS) -> Tuple[str, ...]:
+    """The robots of `team` (robot 0 the master) that act residually in a learner (none for the
+    base learners): every robot for the slot learners, every slave for ``residual-slave-only``."""
     if env_kind not in RESIDUAL_KINDS:
         return ()
     kind = base_kind(env_kind)
-    return tuple(AGENTS) if kind in SLOT_KINDS else (kind.split("-")[0],)
+    if kind in SLOT_KINDS:
+        return tuple(team)
+    return tuple(team[1:]) if kind == "slave-only" else (team[0],)
 
 
-def agent_slots(env_kind: str) -> int:
-    """SB3 slots (timesteps) per env copy (per env step): 2 for the slot learners, else 1."""
-    return len(AGENTS) if base_kind(env_kind) in SLOT_KINDS else 1
+def agent_slots(env_kind: str, num_robots: int = 2) -> int:
+    """SB3 slots (timesteps) per env copy (per env step): one per robot for the slot learners, else 1."""
+    return num_robots if base_kind(env_kind) in SLOT_KINDS else 1
 EVAL_KEYS = ("freq", "episodes")
 #: Bound of budgets and evaluation periods (SB3 timesteps): beyond any training this package runs.
 MAX_COUNT = 10 ** 12

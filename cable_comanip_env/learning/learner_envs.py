@@ -61,7 +61,7 @@ from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observa
 
 def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                       reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
-                      residual: Optional[Tuple[float, Tuple[str, ...]]] = None,
+                      residual: Optional[Tuple[float, Optional[Tuple[str, ...]]]] = None,
                       communication_delay: Optional[int] = None) -> Any:
     """The parallel env with the reward wrappers of a hyperparameter entry.
 
@@ -89,9 +89,13 @@ def make_parallel_env(scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapp
     return env
 
 
-def _residual(env_kind: str, scale: float) -> Optional[Tuple[float, Tuple[str, ...]]]:
+def _residual(env_kind: str, scale: float) -> Optional[Tuple[float, Optional[Tuple[str, ...]]]]:
+    """``(scale, agents)`` of a residual learner's wrapper (agents None: every robot of the env's
+    team, the slot learners'), or None for a base learner."""
     agents = residual_agents(env_kind)
-    return (scale or DEFAULT_RESIDUAL_SCALE, agents) if agents else None
+    if not agents:
+        return None
+    return scale or DEFAULT_RESIDUAL_SCALE, None if base_kind(env_kind) in SLOT_KINDS else agents
 
 
 def make_learner_env(env_kind: str, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
@@ -222,7 +226,7 @@ def resolve_learner_vec_env(hyperparams: Hyperparams, vec_env: str, copies: int)
 def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
                      num_threads: Optional[int] = None,
-                     residual: Optional[Tuple[float, Tuple[str, ...]]] = None, stagger_starts: bool = False) -> Any:
+                     residual: Optional[Tuple[float, Optional[Tuple[str, ...]]]] = None, stagger_starts: bool = False) -> Any:
     """The batched env of `n_envs` copies paying the reward of a hyperparameter entry's spec.
 
     Copy ``i`` pays what :func:`make_parallel_env` (same scenario, overrides, reward, gamma,

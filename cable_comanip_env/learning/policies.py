@@ -114,7 +114,7 @@ class LearnedPolicy:
         if not self.residual_agents:
             return act
         controller = AdmittancePolicy(env.unwrapped)
-        scale, agents = self.residual_scale, self.residual_agents
+        scale, agents = self.residual_scale, residual_agents(self.env_kind, tuple(env.unwrapped.possible_agents))
 
         def residual_act(observations: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
             actions = act(observations)

@@ -23,7 +23,7 @@ SB3's ``seed=`` (SuperSuit's vector env fails on it) and to save its ~40 µs per
 
 from __future__ import annotations
 
-from typing import Any, Callable, List, Optional, Sequence
+from typing import Any, Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 from gymnasium import spaces
@@ -35,27 +35,31 @@ from cable_comanip_env.envs.shared_observations import shared_observation_space 
 
 
 def shared_observation_space(parallel_env) -> spaces.Box:
-    """The padded, id-tagged observation space of the shared policy (the env's own
-    ``observation_format="shared"`` space, :mod:`cable_comanip_env.envs.shared_observations`)."""
-    return shared_space({a: parallel_env.observation_space(a) for a in AGENTS}, AGENTS)
+    """The padded, role-tagged observation space of the shared policy (the env's own
+    ``observation_format="shared"`` space, :mod:`cable_comanip_env.envs.shared_observations`), for
+    the env's team of any size."""
+    team = tuple(parallel_env.possible_agents)
+    return shared_space({a: parallel_env.observation_space(a) for a in team}, team)
 
 
-def shared_observation(observation: np.ndarray, agent: str, size: int) -> np.ndarray:
-    """``observation`` zero-padded to ``size``, then the one-hot id of ``agent`` (float32)."""
-    return pad_and_tag(observation, AGENTS.index(agent), size)
+def shared_observation(observation: np.ndarray, agent: str, size: int,
+                       team: Sequence[str] = AGENTS) -> np.ndarray:
+    """``observation`` zero-padded to ``size``, then the one-hot role of ``agent`` in ``team`` (float32)."""
+    return pad_and_tag(observation, list(team).index(agent), size)
 
 
 class SharedPolicyVecEnv(VecEnv):
-    """Every robot of ``len(env_fns)`` parallel envs as one slot of an SB3 ``VecEnv``.
+    """Every robot of ``len(env_fns)`` parallel envs as one slot of an SB3 ``VecEnv`` (N slots per
+    env for a team of N: one policy flies every robot of its role).
 
     Args:
         env_fns: callables that each build one parallel env (possibly reward-wrapped).
         with_state: append the copy's clipped ``state()`` to every slot's observation (``mappo``).
 
-    Episodes end for both robots of a copy at once; that copy is then reset (no seed: its own
+    Episodes end for every robot of a copy at once; that copy is then reset (no seed: its own
     generator continues) and the slot infos carry ``terminal_observation`` and
     ``TimeLimit.truncated``, as SB3's ``DummyVecEnv``. ``seed(s)`` (SB3's base class) seeds
-    copy ``i`` with ``s + 2 i`` at the next reset: the seed of its master's slot.
+    copy ``i`` with ``s + N i`` at the next reset: the seed of its master's slot.
     """
 
     def __init__(self, env_fns: Sequence[Callable[[], Any]], with_state: bool = False):
@@ -63,14 +67,16 @@ class SharedPolicyVecEnv(VecEnv):
             raise ValueError("SharedPolicyVecEnv needs at least one env")
         self.envs = [fn() for fn in env_fns]
         first = self.envs[0]
-        self.observation_size = max(first.observation_space(a).shape[0] for a in AGENTS)
+        #: The team every env flies (robot 0 the master).
+        self.agents: Tuple[str, ...] = tuple(first.possible_agents)
+        self.observation_size = max(first.observation_space(a).shape[0] for a in self.agents)
         observation_space = shared_observation_space(first)
         #: The state space appended to every slot's observation, or None (the plain shared learner).
         self.state_space: Optional[spaces.Box] = first.unwrapped.state_space if with_state else None
         if self.state_space is not None:
             observation_space = with_state_space(observation_space, self.state_space)
-        action_space = first.action_space(AGENTS[0])
-        self.n_agents = len(AGENTS)
+        action_space = first.action_space(self.agents[0])
+        self.n_agents = len(self.agents)
         super().__init__(len(self.envs) * self.n_agents, observation_space, action_space)
         self._actions: Optional[np.ndarray] = None
 
@@ -81,7 +87,7 @@ class SharedPolicyVecEnv(VecEnv):
             slot = i * self.n_agents
             options = self._options[slot] or None
             obs, infos = env.reset(seed=self._seeds[slot], options=options)
-            for k, agent in enumerate(AGENTS):
+            for k, agent in enumerate(self.agents):
                 self.reset_infos[slot + k] = infos[agent]
             observations.append(self._slots(obs, env))
         self._reset_seeds()
@@ -99,10 +105,10 @@ class SharedPolicyVecEnv(VecEnv):
         for i, env in enumerate(self.envs):
             slot = i * self.n_agents
             obs, reward, terminated, truncated, infos = env.step(
-                {agent: actions[slot + k] for k, agent in enumerate(AGENTS)})
+                {agent: actions[slot + k] for k, agent in enumerate(self.agents)})
             stacked = self._slots(obs, env)  # before any reset: a terminal observation has the last state
             done = any(terminated.values()) or any(truncated.values())
-            for k, agent in enumerate(AGENTS):
+            for k, agent in enumerate(self.agents):
                 info = dict(infos[agent])
                 info["TimeLimit.truncated"] = bool(truncated[agent]) and not bool(terminated[agent])
                 if done:
@@ -113,7 +119,7 @@ class SharedPolicyVecEnv(VecEnv):
             if done:
                 obs, infos = env.reset()
                 stacked = self._slots(obs, env)
-                for k, agent in enumerate(AGENTS):
+                for k, agent in enumerate(self.agents):
                     self.reset_infos[slot + k] = infos[agent]
             observations.append(stacked)
         self._actions = None
@@ -139,8 +145,8 @@ class SharedPolicyVecEnv(VecEnv):
 
     # ------------------------------------------------------------------ internals
     def _slots(self, observations, env) -> np.ndarray:
-        slots = np.stack([shared_observation(observations[a], a, self.observation_size) for a in AGENTS])
+        slots = np.stack([pad_and_tag(observations[a], k, self.observation_size) for k, a in enumerate(self.agents)])
         if self.state_space is None:
             return slots
         state = critic_state(env.state(), self.state_space)
-        return np.concatenate([slots, np.broadcast_to(state, (len(AGENTS), state.shape[0]))], axis=1)
+        return np.concatenate([slots, np.broadcast_to(state, (self.n_agents, state.shape[0]))], axis=1)

@@ -222,8 +222,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     timesteps = whole_number("timesteps", timesteps if timesteps is not None else hyperparams.n_timesteps, 1)
     copies = whole_number("n_envs", n_envs if n_envs is not None else hyperparams.n_envs, 1, MAX_ENVS)
     resolved_vec_env = resolve_learner_vec_env(hyperparams, vec_env, copies)
-    # the shared learners (shared, mappo) seed slot 2 i's copy with seed + 2 i
-    slots = copies * agent_slots(env_kind)
+    # the shared learners (shared, mappo) seed slot N i's copy with seed + N i (N robots)
+    slots = copies * agent_slots(env_kind, config.num_robots)
     if seed + slots > VALIDATION_SEEDS[0]:
         raise ConfigError(f"seed={seed} with {copies} env copies would reset copies with the validation seeds "
                           f"(from {VALIDATION_SEEDS[0]}); use a smaller seed or fewer copies")
@@ -286,7 +286,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         callback.evaluate()
     save_model(run_dir, model)
     trained = int(model.num_timesteps)
-    env_steps = trained // agent_slots(env_kind)
+    env_steps = trained // agent_slots(env_kind, config.num_robots)
     result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [], model)
     meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
             "versions": package_versions(),
