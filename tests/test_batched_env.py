@@ -145,13 +145,14 @@ def test_each_quadrotor_copy_equals_a_single_env(overrides, policy):
     assert _run_against_singles("paper_regulation", overrides, policy=policy) >= 3
 
 
-def test_quadrotor_thrusts_are_the_controls_the_inner_loop_applied():
+def test_quadrotor_thrusts_are_the_rotor_thrusts_the_last_substep_applied():
     batched = cable_comanip_env.batched_env(2, robot_model="quadrotor")
     batched.reset(seed=0)
     _, _, _, _, infos = batched.step({a: np.full((2, 3), 0.3, np.float32) for a in AGENTS})
     physics = batched._physics
     assert physics is not None
-    thrusts = physics.ctrl[:, physics.template.robot_model.thrust_controls]
+    first = physics.template.robot_model.thrust_activations
+    thrusts = np.stack([physics.batch.bind("act")[:, i:i + 4].sum(axis=1) for i in first], axis=1)
     for k, agent in enumerate(AGENTS):
         np.testing.assert_array_equal(infos[agent]["thrust"], thrusts[:, k])
         assert (infos[agent]["thrust"] > 5.0).all()  # each robot carries its weight and its cable's pull

@@ -65,9 +65,21 @@ def test_reproduces_golden_trajectory(case):
     _compare(name, RECORDER.record_case(scenario, overrides, policy, seed, steps), STORED)
 
 
-@pytest.mark.parametrize("case", FEATURES.CASES, ids=[c[0] for c in FEATURES.CASES])
+#: The quadrotor cases were recorded with the torque-level quadrotor (a collective thrust and three
+#: body torques applied directly); the rotor-level model that replaced it is that model when its
+#: rotors are not clamped (and its motors instant, no drag: the ``paper`` airframe), to rounding.
+#: ``quadrotor_random_s1`` is not replayed: its random commands drove the torque-level model into
+#: its per-axis torque limit (±200 J_i), which the rotor-level model does not have (unclamped, it
+#: differs by up to 0.32 N of thrust; tests/test_quadrotor.py flies it).
+LEGACY_QUADROTOR = {"robots": {agent: {"rotor_saturation": False} for agent in ("master", "slave")}}
+_FEATURE_CASES = [case for case in FEATURES.CASES if case[0] != "quadrotor_random_s1"]
+
+
+@pytest.mark.parametrize("case", _FEATURE_CASES, ids=[c[0] for c in _FEATURE_CASES])
 def test_reproduces_golden_feature_trajectory(case):
     name, scenario, overrides, policy, seed, steps = case
+    if overrides.get("robot_model") == "quadrotor":
+        overrides = {**overrides, **LEGACY_QUADROTOR}
     _compare(name, FEATURES.record_case(scenario, overrides, policy, seed, steps), STORED_FEATURES)
 
 

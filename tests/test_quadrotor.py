@@ -31,10 +31,13 @@ from cable_comanip_env.sim.robots import ROBOT_MODELS, make_robot_model
 from cable_comanip_env.sim.robots.quadrotor import (
     ATTITUDE_BANDWIDTH,
     POSITION_BANDWIDTH,
+    ROTORS,
+    SPINS,
     THRUST_TO_WEIGHT,
-    TORQUE_LIMIT_ANGULAR_ACCELERATION,
     QuadrotorRobot,
     desired_attitude,
+    mixer_matrix,
+    rotor_positions,
 )
 from cable_comanip_env.sim.scene import build_model
 
@@ -147,23 +150,34 @@ def test_builds_for_both_agents_with_the_configured_mass_and_inertia():
         assert len(geoms) == 7  # hub, two arms, four rotors
         for g in geoms:
             assert model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0
-        # The cable is attached at the CoM, the thrust acts there.
-        for site in (f"{agent}_attachment", f"{agent}_thrust"):
-            assert model.site(site).bodyid[0] == body.id
-            np.testing.assert_array_equal(model.site(site).pos, 0.0)
-        # Thrust, then torques about x y z; limits 4 m g and 200 J_i.
+        # The cable is attached at the CoM; the rotors push at the airframe's arm positions.
+        site = model.site(f"{agent}_attachment")
+        assert site.bodyid[0] == body.id
+        np.testing.assert_array_equal(site.pos, 0.0)
+        airframe = robot.rotors
+        positions = rotor_positions(airframe)
+        np.testing.assert_allclose(np.linalg.norm(positions, axis=1), airframe.arm_length, rtol=1e-15)
+        # Four rotors: thrust along body z and the reaction torque about it; each at most m g (T_max / 4).
         names = [model.actuator(4 * i + k).name for k in range(4)]
-        assert names == [f"{agent}_thrust", f"{agent}_torque_x", f"{agent}_torque_y", f"{agent}_torque_z"]
-        np.testing.assert_allclose(model.actuator_ctrlrange[4 * i], [0.0, THRUST_TO_WEIGHT * robot.mass * GRAVITY])
-        for k in range(3):
-            limit = TORQUE_LIMIT_ANGULAR_ACCELERATION * robot.inertia[k]
-            np.testing.assert_allclose(model.actuator_ctrlrange[4 * i + 1 + k], [-limit, limit])
-    assert model.nu == 8
+        assert names == [f"{agent}_rotor_{k}" for k in range(4)]
+        for k in range(ROTORS):
+            actuator = 4 * i + k
+            rotor_site = model.site(f"{agent}_rotor_site_{k}")
+            assert rotor_site.bodyid[0] == body.id
+            np.testing.assert_allclose(rotor_site.pos, positions[k], rtol=0, atol=1e-15)
+            np.testing.assert_allclose(model.actuator_gear[actuator],
+                                       [0, 0, 1, 0, 0, SPINS[k] * airframe.torque_coefficient], rtol=0, atol=0)
+            assert int(model.actuator_dyntype[actuator]) == mujoco.mjtDyn.mjDYN_INTEGRATOR
+            assert model.actuator_actlimited[actuator]
+            np.testing.assert_allclose(model.actuator_actrange[actuator],
+                                       [0.0, THRUST_TO_WEIGHT * robot.mass * GRAVITY / 4], rtol=1e-15)
+    assert model.nu == 8 and model.na == 8
 
 
 def test_actuators_push_along_body_z_and_turn_about_body_axes():
-    """With gravity off and the cables slack: the thrust accelerates the robot along its body z
-    (world frame), a torque turns it about a body axis, and qvel[0:3] is the world-frame velocity."""
+    """With gravity off and the cables slack: the rotors' thrusts accelerate the robot along its body
+    z (world frame), their moments and reaction torques turn it about the body axes as the
+    allocation says, and qvel[0:3] is the world-frame velocity."""
     config = paper()
     sim = QuadSim(config)
     model, data = sim.model, sim.data
@@ -177,7 +191,11 @@ def test_actuators_push_along_body_z_and_turn_about_body_axes():
     data.qpos[qpos + 3:qpos + 7] = frames.quaternion_from_rpy([0.3, -0.5, 1.0])
     mujoco.mj_forward(model, data)
     np.testing.assert_array_equal(sim.cable_forces(), 0.0)
-    data.ctrl[:] = [2.0, 0.03, -0.045, 0.015, 0.0, 0.0, 0.0, 0.0]
+    # The master's rotors at the thrusts of 2 N and the torques (0.03, -0.045, 0.015) N m (the
+    # mixer's), held (rate 0); the slave's off.
+    data.act[:] = 0.0
+    data.act[:4] = mixer_matrix(config.robots[0].rotors) @ [2.0, 0.03, -0.045, 0.015]
+    data.ctrl[:] = 0.0
     mujoco.mj_forward(model, data)
     mass, inertia = config.robots[0].mass, np.asarray(config.robots[0].inertia)
     np.testing.assert_allclose(data.qacc[dof:dof + 3], 2.0 / mass * rotation[:, 2], rtol=0, atol=1e-12)
@@ -242,8 +260,11 @@ def _vee(matrix):
 @pytest.mark.parametrize("seed", range(4))
 def test_inner_loop_is_lees_controller(seed):
     """One substep's thrust and torques against Lee's law written out here in NumPy, on random
-    attitudes, rates, velocities, commands and references (a slightly off-nominal airframe)."""
-    config = paper(robots={"master": {"inertia": [0.012, 0.015, 0.02]}})
+    attitudes, rates, velocities, commands and references (a slightly off-nominal airframe): the
+    rotor thrusts the loop commands (rotors unclamped, instant motors: act + h ctrl) are the mixer
+    M = A⁻¹ of that thrust and those torques."""
+    config = paper(robots={"master": {"inertia": [0.012, 0.015, 0.02], "rotor_saturation": False},
+                           "slave": {"rotor_saturation": False}})
     sim = QuadSim(config)
     rng = np.random.default_rng(seed)
     sim.start(*target_start(config))
@@ -273,9 +294,10 @@ def test_inner_loop_is_lees_controller(seed):
         e_r = 0.5 * _vee(desired.T @ rotation - rotation.T @ desired)
         inertia = np.asarray(params.inertia)
         torque = -np.asarray(gains.k_r) * e_r - np.asarray(gains.k_w) * omega + np.cross(omega, inertia * omega)
-        thrust = np.clip(force @ rotation[:, 2], 0.0, gains.max_thrust)
-        np.testing.assert_allclose(data.ctrl[4 * i], thrust, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(data.ctrl[4 * i + 1:4 * i + 4], torque, rtol=1e-12, atol=1e-12)
+        thrust = force @ rotation[:, 2]
+        rotors = data.act[4 * i:4 * i + 4] + model.opt.timestep * data.ctrl[4 * i:4 * i + 4]
+        expected = mixer_matrix(params.rotors) @ np.concatenate([[thrust], torque])
+        np.testing.assert_allclose(rotors, expected, rtol=1e-12, atol=1e-11)
 
 
 @pytest.mark.parametrize("force", [[1.0, 2.0, 3.0], [0.0, 0.0, -5.0], [2.0, 0.0, 0.0], [-3.0, 1e-12, 0.0],
@@ -372,15 +394,21 @@ def test_tracks_a_commanded_acceleration_step():
     assert slave_error < 0.05
 
 
-def test_a_command_beyond_the_thrust_limit_saturates_at_it():
+def test_a_command_beyond_the_thrust_limit_saturates_each_rotor_at_its_limit():
+    """u_z = 50 m/s² needs ~65 N, beyond 4 m g = 40 N: the master's rotors run at their limit m g
+    (the collective gives way to the attitude, so the most loaded one sits at T_max / 4 and the
+    sum is just below T_max); the slave is within its range."""
     config = paper(robots={"master": {"max_acceleration": 50.0}})
     sim = QuadSim(config)
     sim.start(*target_start(config))
-    sim.step([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])  # u_z = 50 m/s^2 needs ~65 N, beyond 4 m g = 40 N
+    sim.step([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
     master, slave = sim.robot.thrusts(sim.model, sim.data)
-    assert master == THRUST_TO_WEIGHT * config.robots[0].mass * GRAVITY
+    limit = THRUST_TO_WEIGHT * config.robots[0].mass * GRAVITY
+    rotors = sim.robot.rotor_thrusts(sim.data)
+    print(f"master rotors {rotors[0]} (limit {limit / 4:.4f} N), collective {master:.4f} N")
+    assert rotors[0].max() == pytest.approx(limit / 4, abs=1e-12)
+    assert np.all(rotors[0] <= limit / 4) and 0.9 * limit < master <= limit  # measured 37.6 N of 40.0
     assert 0.0 < slave < THRUST_TO_WEIGHT * config.robots[1].mass * GRAVITY
-    assert sim.data.ctrl[0] == master
 
 
 def test_gains_scale_with_mass_and_inertia():
@@ -533,6 +561,6 @@ def test_the_compiled_substeps_equal_the_inner_loop_then_mujoco_bit_for_bit():
         compiled.physics.step(None, compiled.frame_skip)
         robot, physics = python.physics.robot_model, python.physics
         RobotModel.run_substeps(robot, physics.model, physics.data, physics.addresses, python.frame_skip)
-        for name in ("qpos", "qvel", "ctrl", "qfrc_spring", "xmat"):
+        for name in ("qpos", "qvel", "act", "ctrl", "qfrc_spring", "qfrc_applied", "xmat"):
             np.testing.assert_array_equal(getattr(compiled.data, name), getattr(python.data, name), err_msg=name)
         np.testing.assert_array_equal(compiled.physics.robot_model.references(), robot.references())

@@ -33,6 +33,7 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
+from cable_comanip_env.core.airframes import AIRFRAMES, DEFAULT_AIRFRAME, LAYOUTS, ROTOR_FIELDS, Airframe, resolve_airframe
 from cable_comanip_env.core.constants import GRAVITY
 from cable_comanip_env.core.reward_weights import RewardWeights
 from cable_comanip_env.core.scenario_sections import (
@@ -271,9 +272,11 @@ class CableParams:
 #: The quadrotor's default thrust limit as a multiple of its weight (T_max = 4 m g, about 40 N for
 #: Table I): a hover at the paper's equilibrium needs 1.4-1.5 m g, and 4 m g leaves room for the
 #: accelerations the admittance baseline commands.
-DEFAULT_THRUST_TO_WEIGHT = 4.0
+DEFAULT_THRUST_TO_WEIGHT = AIRFRAMES[DEFAULT_AIRFRAME].thrust_to_weight
 #: The largest thrust-to-weight ratio a robot may have.
 MAX_THRUST_TO_WEIGHT = 100.0
+#: The longest motor time constant [s] (a motor slower than the 40 rad/s attitude loop cannot fly it).
+MAX_MOTOR_TIME_CONSTANT = 1.0
 
 
 @dataclass(frozen=True)
@@ -281,7 +284,8 @@ class RobotParams:
     """One aerial robot.
 
     In the default (ideal position-controlled) model the robot is the double integrator of
-    eq. (2); `mass` and `inertia` are the airframe's and are kept for the quadrotor model.
+    eq. (2); `mass` and `inertia` are the airframe's and are kept for the quadrotor model, and so
+    are the rotor-level fields from `airframe` on (:mod:`cable_comanip_env.core.airframes`).
 
     Attributes:
         mass: m_Ri [kg] (Table I), not used by the double-integrator model.
@@ -289,18 +293,38 @@ class RobotParams:
         max_acceleration: commanded-acceleration limit per axis [m/s^2], at least 1e-3; an
             action of +-1 commands +-max_acceleration.
         radius: robot radius for clearances and drawing [m].
-        thrust_to_weight: the quadrotor model's thrust limit as a multiple of the robot's weight,
-            T_max = thrust_to_weight m_Ri g (>= 1: it must hover; at most 100), not used by the
-            double-integrator model. The default (:data:`DEFAULT_THRUST_TO_WEIGHT`) saturates only
-            under extreme commands; lower values make the thrust limit part of the experiment
+        airframe: the quadrotor's preset (:data:`~cable_comanip_env.core.airframes.AIRFRAMES`:
+            ``"paper"``, ``"paper_fig8"``, ``"hummingbird"``); the rotor fields below left at None
+            take its values (:attr:`rotors` resolves them).
+        thrust_to_weight: the quadrotor's thrust limit T_max = thrust_to_weight m_Ri g, all four
+            rotors together, each rotor clamped to [0, T_max / 4] (>= 1: it must hover; at most
+            100); lower values make the thrust limit part of the experiment
             (:mod:`cable_comanip_env.core.thrust_limits`).
+        layout: ``"x"`` or ``"+"``. arm_length: a rotor's distance from the CoM [m].
+        torque_coefficient: reaction torque about body z per newton of rotor thrust [m] (> 0).
+        motor_time_constant_up, motor_time_constant_down: first-order motor time constants for a
+            rising and a falling rotor thrust [s] (0: instant, at most 1 s).
+        body_drag: c_d [N s/m] of the linear drag force -c_d v on the robot (v world-frame).
+        rotor_saturation: clamp each rotor to [0, T_max / 4] with the mixer's priorities (false:
+            no limit at all, the rotors may pull; for comparisons with an unlimited airframe).
+        cable_feedforward: the inner loop feeds the measured cable force forward (false: the
+            position loop alone takes the cable's pull).
     """
 
     mass: float = 1.0
     inertia: Vector3 = (0.015, 0.015, 0.015)
     max_acceleration: float = 10.0
     radius: float = 0.05
-    thrust_to_weight: float = DEFAULT_THRUST_TO_WEIGHT
+    airframe: str = DEFAULT_AIRFRAME
+    thrust_to_weight: Optional[float] = None
+    layout: Optional[str] = None
+    arm_length: Optional[float] = None
+    torque_coefficient: Optional[float] = None
+    motor_time_constant_up: Optional[float] = None
+    motor_time_constant_down: Optional[float] = None
+    body_drag: Optional[float] = None
+    rotor_saturation: bool = True
+    cable_feedforward: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "mass", _positive("robot.mass", self.mass))
@@ -308,8 +332,31 @@ class RobotParams:
         object.__setattr__(self, "max_acceleration", _positive("robot.max_acceleration", self.max_acceleration,
                                                                minimum=MIN_ACCELERATION_LIMIT))
         object.__setattr__(self, "radius", _positive("robot.radius", self.radius, maximum=MAX_LENGTH))
-        object.__setattr__(self, "thrust_to_weight", _positive("robot.thrust_to_weight", self.thrust_to_weight,
-                                                               minimum=1.0, maximum=MAX_THRUST_TO_WEIGHT))
+        _require(isinstance(self.airframe, str) and self.airframe in AIRFRAMES,
+                 f"robot.airframe={quote(self.airframe)} must be one of {sorted(AIRFRAMES)}")
+        checks = {"thrust_to_weight": lambda name, v: _positive(name, v, minimum=1.0, maximum=MAX_THRUST_TO_WEIGHT),
+                  "arm_length": lambda name, v: _positive(name, v, maximum=MAX_LENGTH),
+                  "torque_coefficient": lambda name, v: _positive(name, v, maximum=MAX_LENGTH),
+                  "motor_time_constant_up": lambda name, v: _non_negative(name, v, maximum=MAX_MOTOR_TIME_CONSTANT),
+                  "motor_time_constant_down": lambda name, v: _non_negative(name, v,
+                                                                            maximum=MAX_MOTOR_TIME_CONSTANT),
+                  "body_drag": lambda name, v: _non_negative(name, v)}
+        for key, check in checks.items():
+            value = getattr(self, key)
+            if value is not None:
+                object.__setattr__(self, key, check(f"robot.{key}", value))
+        _require(self.layout is None or self.layout in LAYOUTS,
+                 f"robot.layout={quote(self.layout)} must be one of {list(LAYOUTS)} (or null: the airframe's)")
+        for key in ("rotor_saturation", "cable_feedforward"):
+            value = getattr(self, key)
+            _require(isinstance(value, (bool, np.bool_)), f"robot.{key}={quote(value)} must be true or false")
+            object.__setattr__(self, key, bool(value))
+
+    @property
+    def rotors(self) -> Airframe:
+        """The quadrotor's rotor-level parameters: the airframe preset with this section's fields
+        that are not None (:func:`~cable_comanip_env.core.airframes.resolve_airframe`)."""
+        return resolve_airframe(self.airframe, {key: getattr(self, key) for key in ROTOR_FIELDS})
 
 
 @dataclass(frozen=True)

@@ -71,7 +71,7 @@ def _check_two_robots(config: EnvConfig) -> None:
 def _thrust_limits(config: EnvConfig) -> Tuple[float, float]:
     """T_max = ``thrust_to_weight`` m_Ri g [N] of the master and the slave."""
     master, slave = config.robots
-    return (master.thrust_to_weight * master.mass * GRAVITY, slave.thrust_to_weight * slave.mass * GRAVITY)
+    return (master.rotors.thrust_to_weight * master.mass * GRAVITY, slave.rotors.thrust_to_weight * slave.mass * GRAVITY)
 
 
 def rest_thrusts(config: EnvConfig, mass_ratio: float) -> RestThrusts:

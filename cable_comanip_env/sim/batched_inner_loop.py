@@ -4,7 +4,8 @@
 :meth:`QuadrotorRobot.inner_loop <cable_comanip_env.sim.robots.quadrotor.QuadrotorRobot.inner_loop>`:
 before every physics substep, :func:`lee_copies` runs the one implementation of Lee's law,
 :func:`~cable_comanip_env.sim.robots.quadrotor.lee_substep`, once per copy, on that copy's state
-row, and writes the copy's ``ctrl`` (thrust [N] and three body torques [N m] per robot) into the row.
+row, and writes the copy's ``ctrl`` (four rotor thrust rates [N/s] per robot) and the robots' body
+drag (``qfrc_applied``) into the row; the rotor thrusts are the row's ``act``.
 
 What the law reads, and where it comes from here (the single env reads them from its ``MjData``):
 
@@ -41,7 +42,7 @@ from numba import njit
 
 from cable_comanip_env.core.params import GRAVITY
 from cable_comanip_env.sim.readouts import quaternion_rotation, readout_offsets, state_readouts
-from cable_comanip_env.sim.robots.quadrotor import QuadrotorRobot, anchor_references, lee_substep
+from cable_comanip_env.sim.robots.quadrotor import ROTORS, QuadrotorRobot, anchor_references, lee_substep
 
 
 class LoopState(NamedTuple):
@@ -53,13 +54,15 @@ class LoopState(NamedTuple):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def lee_copies(state, qpos0, nq, qvel0, nv, ctrl0, nu, state_columns, anchors_body, stiffness, rest_length,
-               readouts, xmat, spring, ctrl_start, addresses, gains, commands, references, next_time, h, g):
+def lee_copies(state, qpos0, nq, qvel0, nv, ctrl0, nu, act0, na, applied0, state_columns, anchors_body, stiffness,
+               rest_length, readouts, xmat, spring, ctrl_start, addresses, gains, commands, references, next_time, h,
+               g):
     """Lee's controller of every copy before a physics substep: ``lee_substep`` on each state row.
 
     Args:
         state: (N, nstate) the batch's integration states (time first); each row's ``ctrl`` is written.
-        qpos0, nq, qvel0, nv, ctrl0, nu: where ``qpos``, ``qvel`` and ``ctrl`` start in a row, and their sizes.
+        qpos0, nq, qvel0, nv, ctrl0, nu, act0, na, applied0: where ``qpos``, ``qvel``, ``ctrl``, ``act``
+            and ``qfrc_applied`` start in a row, and their sizes (``qfrc_applied``'s is nv).
         state_columns, anchors_body, stiffness, rest_length: ``state_readouts``'s constants.
         readouts: (K,), xmat: (9 B,) and spring: (nv,) scratch (one copy's read-outs row, the robots'
             rotations at the offsets of ``addresses`` and minus the cable forces at the robots' dofs).
@@ -83,8 +86,8 @@ def lee_copies(state, qpos0, nq, qvel0, nv, ctrl0, nu, state_columns, anchors_bo
         time = row[0]
         if time != next_time[c]:  # the state was set since the last substep
             anchor_references(qpos, qvel, addresses, references[c])
-        lee_substep(qpos, qvel, xmat, spring, row[ctrl0:ctrl0 + nu], ctrl_start, addresses, gains, commands[c],
-                    references[c], h, g)
+        lee_substep(qpos, qvel, xmat, spring, row[act0:act0 + na], row[applied0:applied0 + nv], row[ctrl0:ctrl0 + nu],
+                    ctrl_start, addresses, gains, commands[c], references[c], h, g)
         next_time[c] = time + h
 
 
@@ -107,11 +110,13 @@ class BatchedInnerLoop:
         self.commands = np.zeros((num_envs, robots, 3))
         self.references = np.zeros((num_envs, robots, 6))
         self.next_time = np.full(num_envs, np.nan)  # NaN: every copy restarts its references first
-        columns = {name: _state_column(batch, name) for name in ("time", "qpos", "qvel", "ctrl")}
+        columns = {name: _state_column(batch, name) for name in ("time", "qpos", "qvel", "ctrl", "act", "qfrc_applied")}
         if columns["time"] != 0:
             raise ValueError("the clock must open the batch's state rows")
-        self._layout = (columns["qpos"], model.nq, columns["qvel"], model.nv, columns["ctrl"], model.nu)
-        self._thrust_columns = columns["ctrl"] + np.array(robot.thrust_controls, dtype=np.int64)
+        self._layout = (columns["qpos"], model.nq, columns["qvel"], model.nv, columns["ctrl"], model.nu,
+                        columns["act"], model.na, columns["qfrc_applied"])
+        first = columns["act"] + np.array(robot.thrust_activations, dtype=np.int64)
+        self._rotor_columns = first[:, None] + np.arange(ROTORS)  # (R, 4)
         width = int(robot._plan_addresses[:, 10].max())
         self._constants = (state_columns, anchors_body, stiffness, rest_length,
                            np.empty(readout_offsets(robots)[-1]), np.zeros(width), np.zeros(model.nv),
@@ -142,9 +147,9 @@ class BatchedInnerLoop:
         self.commands[rows], self.references[rows], self.next_time[rows] = saved
 
     def thrusts(self, state: np.ndarray) -> np.ndarray:
-        """(N, R) each robot's collective thrust [N] as the last substep applied it (``ctrl``), as
-        :meth:`QuadrotorRobot.thrusts` reports it."""
-        return state[:, self._thrust_columns]
+        """(N, R) each robot's collective thrust [N] as the last substep applied it (the sum of its
+        rotors' activations), as :meth:`QuadrotorRobot.thrusts` reports it."""
+        return state[:, self._rotor_columns].sum(axis=2)
 
 
 def _state_column(batch: Batch, name: str) -> int:

@@ -64,38 +64,62 @@ import numpy as np
 
 from numba import njit
 
+from cable_comanip_env.core.airframes import Airframe
 from cable_comanip_env.core.params import DEFAULT_THRUST_TO_WEIGHT, GRAVITY, RobotParams
 from cable_comanip_env.sim import native
 from cable_comanip_env.sim.robots.base import RobotModel
 
 #: Looks: the distance from the centre to a rotor's axis, and a rotor disc's radius, in robot radii.
 QUADROTOR_ARM, QUADROTOR_ROTOR = 1.4, 0.6
-#: The default thrust limit as a multiple of the robot's weight (the robot's ``thrust_to_weight``
-#: sets it per robot): T_max = 4 m g (about 40 N for Table I). A hover at the paper's equilibrium
-#: needs 1.4-1.5 m g; 4 m g leaves room for the commanded accelerations the admittance baseline
-#: asks for. Only extreme commands saturate it.
+#: The default thrust limit as a multiple of the robot's weight (the ``paper`` airframe's; the
+#: robot's ``thrust_to_weight`` or ``airframe`` sets it per robot): T_max = 4 m g (about 40 N for
+#: Table I), each rotor at most m g. A hover at the paper's equilibrium needs 1.4-1.5 m g.
 THRUST_TO_WEIGHT = DEFAULT_THRUST_TO_WEIGHT
-#: Torque limit per axis as an angular acceleration [rad/s²]: τ_max,i = 200 J_i (3 N m for
-#: J = 0.015 kg m²), about what four rotors of a ~1 kg quadrotor on 0.2 m arms give.
-TORQUE_LIMIT_ANGULAR_ACCELERATION = 200.0
 #: Position-loop natural frequency ω_x [rad/s] (see the module docstring).
 POSITION_BANDWIDTH = 6.0
 #: Attitude-loop natural frequency ω_R [rad/s] (see the module docstring).
 ATTITUDE_BANDWIDTH = 40.0
 #: Damping ratio of both loops.
 DAMPING_RATIO = 1.0
-_ACTUATORS = (("thrust", "site", "0 0 1 0 0 0"), ("torque_x", "joint", "0 0 0 1 0 0"),
-              ("torque_y", "joint", "0 0 0 0 1 0"), ("torque_z", "joint", "0 0 0 0 0 1"))
+#: Rotor k's spin: its reaction torque about body z is SPINS[k] torque_coefficient T_k.
+SPINS = (1.0, -1.0, 1.0, -1.0)
+#: Rotors per robot.
+ROTORS = 4
 _TINY = 1e-9  # |F| [N] below it: keep the current body z; |b3_d x e1| below it: heading from e2
+#: Entries of a robot's row of lee_substep's gains (see QuadrotorRobot.bind).
+_GAINS = 34
+
+
+def rotor_positions(airframe: Airframe) -> np.ndarray:
+    """(4, 3) the rotors' positions in the body frame [m]: at ``arm_length`` from the CoM in the
+    body's x-y plane, rotor k at the angle 45° + 90° k from body x (layout ``"x"``) or 90° k (``"+"``)."""
+    start = math.pi / 4.0 if airframe.layout == "x" else 0.0
+    angles = [start + 0.5 * math.pi * k for k in range(ROTORS)]
+    return np.array([(airframe.arm_length * math.cos(a), airframe.arm_length * math.sin(a), 0.0) for a in angles])
+
+
+def allocation_matrix(airframe: Airframe) -> np.ndarray:
+    """(4, 4) A with (f, τ_x, τ_y, τ_z) = A (T_0, ..., T_3): the collective thrust [N] and the body
+    torques [N m] of the rotor thrusts T_k [N] (rotor k at (x_k, y_k): τ = (y_k, -x_k, s_k c) T_k,
+    c the torque coefficient, s_k :data:`SPINS`)."""
+    positions = rotor_positions(airframe)
+    return np.array([np.ones(ROTORS), positions[:, 1], -positions[:, 0],
+                     [s * airframe.torque_coefficient for s in SPINS]])
+
+
+def mixer_matrix(airframe: Airframe) -> np.ndarray:
+    """(4, 4) the mixer M = A⁻¹ (:func:`allocation_matrix`): rotor thrusts of (f, τ_x, τ_y, τ_z)."""
+    return np.linalg.inv(allocation_matrix(airframe))
 
 
 class QuadrotorGains:
-    """The inner-loop gains and limits of one robot, derived from its mass and inertia.
+    """The inner-loop gains and limits of one robot, derived from its mass, inertia and airframe.
 
     Attributes:
         k_x: position gain [N/m]; k_v: velocity gain [N s/m].
         k_r: attitude gains per body axis [N m/rad]; k_w: angular-rate gains [N m s/rad].
-        max_thrust: T_max [N]; max_torque: τ_max per body axis [N m].
+        max_thrust: T_max [N], all rotors together; rotor_limit: T_max / 4, one rotor's [N].
+        airframe: the robot's resolved :class:`~cable_comanip_env.core.airframes.Airframe`.
     """
 
     def __init__(self, robot: RobotParams):
@@ -105,8 +129,16 @@ class QuadrotorGains:
         self.k_v = 2.0 * zeta * w_x * mass
         self.k_r = tuple(j * w_r * w_r for j in inertia)
         self.k_w = tuple(2.0 * zeta * w_r * j for j in inertia)
-        self.max_thrust = robot.thrust_to_weight * mass * GRAVITY
-        self.max_torque = tuple(TORQUE_LIMIT_ANGULAR_ACCELERATION * j for j in inertia)
+        self.airframe = robot.rotors
+        self.max_thrust = self.airframe.thrust_to_weight * mass * GRAVITY
+        self.rotor_limit = self.max_thrust / ROTORS
+
+
+def motor_factor(time_constant: float, h: float) -> float:
+    """1 - exp(-h / τ): the fraction of the step to its command a first-order motor of time
+    constant τ [s] covers in one physics step h [s] (exact for a command held over the step); 1
+    for an instant motor (τ = 0)."""
+    return 1.0 if time_constant <= 0.0 else -math.expm1(-h / time_constant)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -145,35 +177,90 @@ def _attitude_error(d, r):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def lee_substep(qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, commands, references, h, g):
-    """Lee's controller for every robot of one ``MjData`` before a physics substep (the module
-    docstring): writes each robot's thrust and three torques into ``ctrl`` from ``ctrl_start`` and
-    advances its reference (p_ref, v_ref) by one step of MuJoCo's semi-implicit Euler.
+def mix_rotors(f, tx, ty, tz, k, out):
+    """The rotor thrusts [N] of the collective thrust f [N] and body torques τ [N m] into ``out``
+    (4,): the mixer M (``k[18:34]``, row k of rotor k) and, when ``k[13]`` (saturation) is set,
+    each rotor in [0, T_r] (T_r = ``k[12]``) with the priorities roll-pitch, collective, yaw:
+
+    1. the roll-pitch part d_k = M_k1 τ_x + M_k2 τ_y: if its spread max d - min d exceeds T_r it is
+       scaled down to T_r (direction kept), the collective set to fill [0, T_r], yaw dropped;
+    2. otherwise the collective part c = f / 4 is moved into [-min d, T_r - max d] (the thrust
+       gives way to the attitude);
+    3. the yaw part y_k = M_k3 τ_z is scaled by the largest λ in [0, 1] that keeps every rotor in
+       [0, T_r].
+
+    Below saturation (every M (f, τ) in [0, T_r]) this is M (f, τ) exactly: c, d and λ = 1 unchanged.
+    """
+    if k[13] == 0.0:
+        for r in range(4):
+            m = 18 + 4 * r
+            out[r] = k[m] * f + k[m + 1] * tx + k[m + 2] * ty + k[m + 3] * tz
+        return
+    limit = k[12]
+    d0 = k[19] * tx + k[20] * ty
+    d1 = k[23] * tx + k[24] * ty
+    d2 = k[27] * tx + k[28] * ty
+    d3 = k[31] * tx + k[32] * ty
+    low, high = min(min(d0, d1), min(d2, d3)), max(max(d0, d1), max(d2, d3))
+    spread = high - low
+    lam = 1.0
+    if spread > limit:
+        scale = limit / spread
+        d0, d1, d2, d3 = d0 * scale, d1 * scale, d2 * scale, d3 * scale
+        c = -low * scale
+        lam = 0.0
+    else:
+        c = k[18] * f
+        c = -low if c < -low else limit - high if c > limit - high else c
+    y0, y1, y2, y3 = k[21] * tz, k[25] * tz, k[29] * tz, k[33] * tz
+    for d, y in ((d0, y0), (d1, y1), (d2, y2), (d3, y3)):
+        if y > 0.0:
+            room = (limit - c - d) / y
+            lam = room if room < lam else lam
+        elif y < 0.0:
+            room = (c + d) / -y
+            lam = room if room < lam else lam
+    lam = 0.0 if lam < 0.0 else lam
+    for r, (d, y) in enumerate(((d0, y0), (d1, y1), (d2, y2), (d3, y3))):
+        t = c + d + lam * y
+        out[r] = 0.0 if t < 0.0 else limit if t > limit else t
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def lee_substep(qpos, qvel, xmat, spring, act, applied, ctrl, ctrl_start, addresses, gains, commands, references,
+                h, g):
+    """Lee's controller, the mixer and the motors of every robot of one ``MjData`` before a physics
+    substep (the module docstring): writes each robot's four rotor rates into ``ctrl`` from
+    ``ctrl_start``, its body drag into ``applied``, and advances its reference (p_ref, v_ref) by
+    one step of MuJoCo's semi-implicit Euler.
 
     Args:
-        qpos, qvel, spring: the MjData's qpos, qvel and qfrc_spring. xmat: the robots' rows of
-            ``xmat``, flat. addresses: (R, 11) int64 per robot: qpos x y z, dofs x y z and the three
-            rotational ones, its first and last+1 entry of ``xmat``. gains: (R, 13) per robot:
-            mass [kg], k_x, k_v, half the attitude gains, minus the rate gains, the gyroscopic
-            coefficients J3 - J2, J1 - J3, J2 - J1, the thrust limit [N]. commands: (R, 3)
-            accelerations u [m/s²]. references: (R, 6), updated in place. h: the physics step [s].
-            g: gravity [m/s²].
+        qpos, qvel, spring, act, applied: the MjData's qpos, qvel, qfrc_spring, act and
+            qfrc_applied. xmat: the robots' rows of ``xmat``, flat. addresses: (R, 12) int64 per
+            robot: qpos x y z, dofs x y z and the three rotational ones, its first and last+1 entry
+            of ``xmat``, its first rotor's entry of ``act``. gains: (R, 34) per robot: mass [kg],
+            k_x, k_v, half the attitude gains, minus the rate gains, the gyroscopic coefficients
+            J3 - J2, J1 - J3, J2 - J1, one rotor's limit T_r [N], the saturation flag (1/0), the
+            cable feed-forward flag (1/0), the body drag c_d [N s/m], the motor factors
+            (:func:`motor_factor`) rising and falling, the mixer M (4x4 row-major, rotor-major).
+            commands: (R, 3) accelerations u [m/s²]. references: (R, 6), updated in place.
+            h: the physics step [s]. g: gravity [m/s²].
     """
+    thrusts = np.empty(4)
     for i in range(addresses.shape[0]):
         a, k, ref = addresses[i], gains[i], references[i]
         q0, q1, q2, d0, d1, d2, d3, d4, d5, x0 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9]
-        m, k_x, k_v = k[0], k[1], k[2]
+        m, k_x, k_v, ff = k[0], k[1], k[2], k[14]
         ux, uy, uz = commands[i, 0], commands[i, 1], commands[i, 2]
         rpx, rpy, rpz, rvx, rvy, rvz = ref[0], ref[1], ref[2], ref[3], ref[4], ref[5]
         # Desired force: feedforward, reference tracking, and the cable's pull (s) cancelled.
-        fx = m * ux + k_x * (rpx - qpos[q0]) + k_v * (rvx - qvel[d0]) - spring[d0]
-        fy = m * uy + k_x * (rpy - qpos[q1]) + k_v * (rvy - qvel[d1]) - spring[d1]
-        fz = m * (uz + g) + k_x * (rpz - qpos[q2]) + k_v * (rvz - qvel[d2]) - spring[d2]
+        fx = m * ux + k_x * (rpx - qpos[q0]) + k_v * (rvx - qvel[d0]) - ff * spring[d0]
+        fy = m * uy + k_x * (rpy - qpos[q1]) + k_v * (rvy - qvel[d1]) - ff * spring[d1]
+        fz = m * (uz + g) + k_x * (rpz - qpos[q2]) + k_v * (rvz - qvel[d2]) - ff * spring[d2]
         r00, r01, r02 = xmat[x0], xmat[x0 + 1], xmat[x0 + 2]
         r10, r11, r12 = xmat[x0 + 3], xmat[x0 + 4], xmat[x0 + 5]
         r20, r21, r22 = xmat[x0 + 6], xmat[x0 + 7], xmat[x0 + 8]
         thrust = fx * r02 + fy * r12 + fz * r22  # F . (R e3)
-        thrust = 0.0 if thrust < 0.0 else k[12] if thrust > k[12] else thrust
         norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         n = 0.0
         x = y = z = 0.0
@@ -194,12 +281,19 @@ def lee_substep(qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, co
                                    (r00, r01, r02, r10, r11, r12, r20, r21, r22))
             e1, e2, e3 = 2.0 * half[0], 2.0 * half[1], 2.0 * half[2]
         w1, w2, w3 = qvel[d3], qvel[d4], qvel[d5]
-        # tau = -K_R e_R - K_W W + W x J W; MuJoCo clamps the torques to their ctrlrange.
-        c = ctrl_start + 4 * i
-        ctrl[c] = thrust
-        ctrl[c + 1] = k[6] * w1 - k[3] * e1 + k[9] * w2 * w3
-        ctrl[c + 2] = k[7] * w2 - k[4] * e2 + k[10] * w3 * w1
-        ctrl[c + 3] = k[8] * w3 - k[5] * e3 + k[11] * w1 * w2
+        # tau = -K_R e_R - K_W W + W x J W, then the rotor thrusts (mixer and clamp) ...
+        mix_rotors(thrust, k[6] * w1 - k[3] * e1 + k[9] * w2 * w3, k[7] * w2 - k[4] * e2 + k[10] * w3 * w1,
+                   k[8] * w3 - k[5] * e3 + k[11] * w1 * w2, k, thrusts)
+        # ... and the motors: act (the rotor thrust) += h ctrl reaches act + (T - act)(1 - e^{-h/tau}).
+        c, first = ctrl_start + 4 * i, a[11]
+        inv_h = 1.0 / h
+        for r in range(4):
+            now = act[first + r]
+            target = thrusts[r]
+            ctrl[c + r] = (target - now) * (k[16] if target > now else k[17]) * inv_h
+        drag = k[15]
+        if drag != 0.0:  # body drag -c_d v, world frame, at the CoM
+            applied[d0], applied[d1], applied[d2] = -drag * qvel[d0], -drag * qvel[d1], -drag * qvel[d2]
         # Advance the reference as MuJoCo advances the ideal robot (semi-implicit Euler).
         rvx += h * ux
         rvy += h * uy
@@ -209,14 +303,15 @@ def lee_substep(qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, co
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def lee_substeps(model, data, nstep, qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, commands,
-                 references, h, g):
+def lee_substeps(model, data, nstep, qpos, qvel, xmat, spring, act, applied, ctrl, ctrl_start, addresses, gains,
+                 commands, references, h, g):
     """`nstep` physics substeps of the ``MjData`` at address `data` (model at `model`), each after
     :func:`lee_substep` wrote the controls (the arrays are that ``MjData``'s views): the single
     env's inner loop and physics in one compiled call (``mj_step2`` then ``mj_step1`` per substep,
     :mod:`cable_comanip_env.sim.native`)."""
     for _ in range(nstep):
-        lee_substep(qpos, qvel, xmat, spring, ctrl, ctrl_start, addresses, gains, commands, references, h, g)
+        lee_substep(qpos, qvel, xmat, spring, act, applied, ctrl, ctrl_start, addresses, gains, commands, references,
+                    h, g)
         native.mj_step2(model, data)
         native.mj_step1(model, data)
 
@@ -277,6 +372,9 @@ class QuadrotorRobot(RobotModel):
             f'pos="{sx * d:.17g} {sy * d:.17g} {0.3 * hub:.17g}" '
             f'size="{rotor:.17g} {0.04 * r:.17g}" rgba="{rotor_rgba}" {mass}/>'
             for k, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))))
+        # The rotors' thrust sites, where the airframe puts them (the looks above keep the robot's span).
+        sites = "".join(f'\n      <site name="{agent}_rotor_site_{k}" pos="{x:.17g} {y:.17g} 0" size="0.005"/>'
+                        for k, (x, y, _) in enumerate(rotor_positions(robot.rotors)))
         jx, jy, jz = robot.inertia
         return f"""
     <body name="{agent}">
@@ -287,17 +385,21 @@ class QuadrotorRobot(RobotModel):
             size="{0.12 * r:.17g}" rgba="{rgba}" {mass}/>
       <geom name="{agent}_arm_b" type="capsule" fromto="{-d:.17g} {d:.17g} 0 {d:.17g} {-d:.17g} 0"
             size="{0.12 * r:.17g}" rgba="{rgba}" {mass}/>{rotors}
-      <site name="{agent}_attachment" size="0.01"/>
-      <site name="{agent}_thrust" size="0.005"/>
+      <site name="{agent}_attachment" size="0.01"/>{sites}
     </body>"""
 
     def actuator_xml(self, agent: str, robot: RobotParams) -> str:
+        # Rotor k: its thrust (the activation, a rotor's state) along body z at its site and its
+        # reaction torque about body z (gear); ctrl is the thrust's rate, which the inner loop sets so
+        # that the motor follows its first-order law; actearly: the force is the activation after the step.
         gains = QuadrotorGains(robot)
-        ranges = [(0.0, gains.max_thrust)] + [(-t, t) for t in gains.max_torque]
-        targets = {"site": f'site="{agent}_thrust"', "joint": f'joint="{agent}_free"'}
-        return "\n".join(f'<motor name="{agent}_{what}" {targets[kind]} gear="{gear}" '
-                         f'ctrllimited="true" ctrlrange="{lo:.17g} {hi:.17g}"/>'
-                         for (what, kind, gear), (lo, hi) in zip(_ACTUATORS, ranges))
+        c = gains.airframe.torque_coefficient
+        limits = (f'actlimited="true" actrange="0 {gains.rotor_limit:.17g}"' if robot.rotor_saturation
+                  else 'actlimited="false"')
+        return "\n".join(f'<general name="{agent}_rotor_{k}" site="{agent}_rotor_site_{k}" '
+                          f'gear="0 0 1 0 0 {spin * c:.17g}" dyntype="integrator" gaintype="fixed" gainprm="1" '
+                          f'biastype="none" actearly="true" ctrllimited="false" {limits}/>'
+                          for k, spin in enumerate(SPINS))
 
     # ------------------------------------------------------------------ binding
     def state_addresses(self, model: mujoco.MjModel, agent: str) -> Tuple[int, int]:
@@ -307,12 +409,15 @@ class QuadrotorRobot(RobotModel):
         return int(model.jnt_qposadr[joint]), int(model.jnt_dofadr[joint])
 
     def bind(self, model: mujoco.MjModel, agents: Sequence[str], robots: Sequence[RobotParams]) -> None:
-        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{agent}_{what}")
-               for agent in agents for what, _, _ in _ACTUATORS]
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{agent}_rotor_{k}")
+               for agent in agents for k in range(ROTORS)]
         if min(ids) < 0 or ids != list(range(ids[0], ids[0] + len(ids))):
-            raise ValueError("the robots' actuators must be contiguous, robot-major: thrust, torque x y z")
+            raise ValueError("the robots' rotor actuators must be contiguous, robot-major, rotors 0-3")
+        acts = [int(model.actuator_actadr[i]) for i in ids]
+        if min(acts) < 0 or acts != list(range(acts[0], acts[0] + len(acts))):
+            raise ValueError("the robots' rotor activations must be contiguous, robot-major")
         self._ctrl_slice = slice(ids[0], ids[0] + len(ids))
-        self._timestep = float(model.opt.timestep)
+        self._timestep = h = float(model.opt.timestep)
         self._gains = [QuadrotorGains(robot) for robot in robots]
         self._limits = [robot.max_acceleration for robot in robots]
         self._limit_array = np.array(self._limits, dtype=np.float64)
@@ -322,21 +427,29 @@ class QuadrotorRobot(RobotModel):
         self._addresses = []
         for i, (agent, body) in enumerate(zip(agents, bodies)):
             qpos, dof = self.state_addresses(model, agent)
-            self._addresses.append((qpos, dof, 9 * (body - min(bodies)), ids[4 * i]))
+            self._addresses.append((qpos, dof, 9 * (body - min(bodies)), acts[ROTORS * i]))
         self._commands = np.zeros((len(agents), 3))
         self._references = np.zeros((len(agents), 6))
         # The inner loop's constants per robot (lee_substep): addresses, then mass, position gains,
         # half the attitude gains (e_R's 1/2 folded in), minus the rate gains, the gyroscopic
-        # coefficients J3 - J2, J1 - J3, J2 - J1, the thrust limit.
+        # coefficients J3 - J2, J1 - J3, J2 - J1, a rotor's limit, the flags, the drag, the motor
+        # factors and the mixer.
         addresses, constants = [], []
-        for (qpos, dof, xmat, _), gains, robot in zip(self._addresses, self._gains, robots):
+        for (qpos, dof, xmat, act), gains, robot in zip(self._addresses, self._gains, robots):
             jx, jy, jz = robot.inertia
+            airframe = gains.airframe
+            mixer = mixer_matrix(airframe)
+            if not np.allclose(mixer[:, 0], 0.25, rtol=0.0, atol=1e-12):
+                raise ValueError("the mixer must share the collective thrust equally between the rotors")
             addresses.append((qpos, qpos + 1, qpos + 2, dof, dof + 1, dof + 2, dof + 3, dof + 4, dof + 5,
-                              xmat, xmat + 9))
+                              xmat, xmat + 9, act))
             constants.append((robot.mass, gains.k_x, gains.k_v, *(0.5 * k for k in gains.k_r),
-                              *(-k for k in gains.k_w), jz - jy, jx - jz, jy - jx, gains.max_thrust))
-        self._plan_addresses = np.array(addresses, dtype=np.int64).reshape(-1, 11)
-        self._plan_gains = np.array(constants, dtype=np.float64).reshape(-1, 13)
+                              *(-k for k in gains.k_w), jz - jy, jx - jz, jy - jx, gains.rotor_limit,
+                              float(robot.rotor_saturation), float(robot.cable_feedforward), airframe.body_drag,
+                              motor_factor(airframe.motor_time_constant_up, h),
+                              motor_factor(airframe.motor_time_constant_down, h), *mixer.ravel()))
+        self._plan_addresses = np.array(addresses, dtype=np.int64).reshape(-1, 12)
+        self._plan_gains = np.array(constants, dtype=np.float64).reshape(-1, _GAINS)
         self._data, self._views, self._next_time, self._unpickled = None, None, None, False
 
     # ------------------------------------------------------------------ commands and state
@@ -353,21 +466,24 @@ class QuadrotorRobot(RobotModel):
         """The state was set: start every robot in trim and restart the references from its state.
 
         Trim: the attitude R_d of the desired force with u = 0 (hover against gravity and the
-        cable's current pull, yaw 0) and zero body rates, so that a robot set at rest at an
+        cable's current pull, yaw 0), zero body rates, and every rotor at a quarter of the hover
+        thrust |F| (clamped to its range; its rate control zero), so that a robot set at rest at an
         equilibrium starts in equilibrium; then the derived quantities are recomputed. The
-        commands are cleared (u = 0 until the next :meth:`write_commands`), and the thrust control
-        holds the trim thrust |F| (what :meth:`thrusts` reports until the first substep).
+        commands are cleared (u = 0 until the next :meth:`write_commands`).
         """
         spring = data.qfrc_spring.tolist()
         quaternion = np.empty(4)
-        for (qpos, dof, _, thrust), mass in zip(self._addresses, self._plan_gains[:, 0].tolist()):
+        for (qpos, dof, _, act), row in zip(self._addresses, self._plan_gains.tolist()):
+            mass, limit, saturation = row[0], row[12], row[13]
             fx, fy, fz = -spring[dof], -spring[dof + 1], mass * GRAVITY - spring[dof + 2]
             rotation = np.array(desired_attitude(fx, fy, fz, (0.0, 0.0, 1.0)))
             mujoco.mju_mat2Quat(quaternion, rotation)
             data.qpos[qpos + 3:qpos + 7] = quaternion
             data.qvel[dof + 3:dof + 6] = 0.0
-            low, high = model.actuator_ctrlrange[thrust]
-            data.ctrl[thrust] = min(max(math.sqrt(fx * fx + fy * fy + fz * fz), low), high)
+            rotor = math.sqrt(fx * fx + fy * fy + fz * fz) / ROTORS
+            data.act[act:act + ROTORS] = min(rotor, limit) if saturation else rotor
+        assert self._ctrl_slice is not None
+        data.ctrl[self._ctrl_slice] = 0.0
         mujoco.mj_forward(model, data)
         self._commands = np.zeros_like(self._commands)
         self._attach(data)
@@ -381,7 +497,7 @@ class QuadrotorRobot(RobotModel):
         self._unpickled = False
         self._data = data
         views = self._views = (data.qpos, data.qvel, data.xmat[self._bodies].reshape(-1), data.qfrc_spring,
-                               data.ctrl)
+                               data.act, data.qfrc_applied, data.ctrl)
         return views
 
     def _anchor(self, data: mujoco.MjData) -> None:
@@ -432,15 +548,20 @@ class QuadrotorRobot(RobotModel):
     # ------------------------------------------------------------------ read-outs
     def thrusts(self, model: mujoco.MjModel, data: mujoco.MjData, commands: Optional[np.ndarray] = None,
                 cable_forces: Optional[np.ndarray] = None) -> List[float]:
-        """The collective thrust [N] each robot commanded in the last substep (as applied, within
-        [0, T_max]); the trim thrust after a state was set (see :meth:`reset`)."""
-        ctrl = data.ctrl.tolist()
-        return [ctrl[thrust] for thrust in self.thrust_controls]
+        """The collective thrust [N] of each robot's rotors as the last substep applied it (the sum
+        of their activations, within [0, T_max] with the clamps on); the trim thrust after a state
+        was set (see :meth:`reset`)."""
+        act = data.act.tolist()
+        return [sum(act[first:first + ROTORS]) for first in self.thrust_activations]
+
+    def rotor_thrusts(self, data: mujoco.MjData) -> np.ndarray:
+        """(R, 4) each robot's rotor thrusts T_k [N] as the last substep applied them, agent order."""
+        return np.array([data.act[first:first + ROTORS] for first in self.thrust_activations])
 
     @property
-    def thrust_controls(self) -> List[int]:
-        """Each robot's thrust actuator: its index in ``ctrl``, agent order."""
-        return [thrust for _, _, _, thrust in self._addresses]
+    def thrust_activations(self) -> List[int]:
+        """Each robot's first rotor's index in ``act`` (its four rotors follow), agent order."""
+        return [act for _, _, _, act in self._addresses]
 
     def references(self) -> List[List[float]]:
         """(p_ref [m], v_ref [m/s]) of every robot, world frame: the ideal robot the loop tracks."""
