@@ -16,6 +16,7 @@ from cable_comanip_env.core import statics
 from cable_comanip_env.core.config import load_config
 from cable_comanip_env.core.params import GRAVITY
 from cable_comanip_env.core.thrust_limits import mass_thresholds, rest_thrusts
+from cable_comanip_env.tools.experiments.base import SENSITIVITY_SETUP
 
 E3 = np.array([0.0, 0.0, 1.0])
 
@@ -59,12 +60,12 @@ def test_the_paper_scenario_thresholds():
     assert default.low is None and default.high > 6.0  # 4 m g: no threshold in the paper's sweep
 
 
-def _rest_of(mass_ratio, seconds=60.0):
-    """A quadrotor run with the slave at thrust-to-weight 1.75 and the believed load mass
-    `mass_ratio` m_L: the last step's thrusts [N] and the robots' largest speed over its last 2 s."""
-    env = cable_comanip_env.parallel_env(robot_model="quadrotor", robots={"slave": {"thrust_to_weight": 1.75}},
-                                         controller={"load": {"mass": mass_ratio * 0.9}},
-                                         task={"time_limit": seconds})
+def _rest_of(mass_ratio, slave, setup):
+    """A quadrotor run with the slave's section `slave`, the scenario overrides `setup` and the
+    believed load mass `mass_ratio` m_L: the last step's thrusts [N], the slave's rotor thrusts [N]
+    and the robots' largest speed over its last 2 s."""
+    env = cable_comanip_env.parallel_env(robot_model="quadrotor", robots={"slave": slave},
+                                         controller={"load": {"mass": mass_ratio * 0.9}}, **setup)
     policy = AdmittancePolicy(env)
     observations, _ = env.reset(seed=0)
     speeds = []
@@ -72,23 +73,36 @@ def _rest_of(mass_ratio, seconds=60.0):
         observations, _, terminations, _, infos = env.step(policy.act(observations))
         assert not any(terminations.values()), infos["slave"]["termination_reason"]
         speeds.append(float(np.abs(env.physics.state_vector()[6:12]).max()))
-    return infos["master"]["thrust"], infos["slave"]["thrust"], max(speeds[-100:])
+    rotors = env.physics.robot_model.rotor_thrusts(env.physics.data)[1]
+    return infos["master"]["thrust"], infos["slave"]["thrust"], rotors, max(speeds[-100:])
 
 
-def test_simulated_quadrotors_hold_the_rest_below_the_slaves_threshold_and_lose_it_above():
-    """One sweep step (0.1) each side of Dm*_slave = 1.512: below, the robots come to rest with
-    the predicted thrusts (to 0.01 N after 60 s); above, the slave's thrust sits at its limit and
-    the robots keep moving."""
-    config = _config(1.75)
+@pytest.mark.parametrize("slave, setup, step", [
+    ({"thrust_to_weight": 1.75}, {"time_limit": 60.0}, 0.1),
+    ({"airframe": "paper_fig8"}, SENSITIVITY_SETUP, 0.05),
+], ids=["thrust_to_weight_1.75", "paper_fig8"])
+def test_simulated_quadrotors_hold_the_rest_below_the_slaves_threshold_and_lose_it_above(slave, setup, step):
+    """One sweep step each side of Dm*_slave: with the slave at thrust-to-weight 1.75 from the
+    default start (Dm* = 1.512, steps of 0.1), and with the ``paper_fig8`` airframe (1.65) in the
+    ``mass_sensitivity`` experiment's setup (Dm* = 1.304, its sweep's steps of 0.05). Below, the
+    robots come to rest with the predicted thrusts (to 0.01 N); above, the slave's rotors run at
+    their limit T_max / 4 (the collective giving way to the attitude: their sum within 5 % of
+    T_max) and the robots keep moving."""
+    config = load_config("paper_regulation", robots={"slave": slave}, **setup)
     high = mass_thresholds(config).high
-    below, above = round(high - 0.1, 2), round(high + 0.1, 2)
-    master, slave, speed = _rest_of(below)
+    below, above = round(high - step, 2), round(high + step, 2)
+    master, thrust, _, speed = _rest_of(below, slave, setup)
     predicted = rest_thrusts(config, below)
+    print(f"Dm* = {high:.3f}: at {below} speed {speed:.2g} m/s, thrusts {master:.4f} {thrust:.4f} N "
+          f"(predicted {predicted.master:.4f} {predicted.slave:.4f})")
     assert speed < 5e-3
-    assert master == pytest.approx(predicted.master, abs=0.01) and slave == pytest.approx(predicted.slave, abs=0.01)
-    assert slave < predicted.slave_limit - 0.1
-    _, slave, speed = _rest_of(above)
-    assert slave == pytest.approx(predicted.slave_limit, rel=1e-9)
+    assert master == pytest.approx(predicted.master, abs=0.01) and thrust == pytest.approx(predicted.slave, abs=0.01)
+    assert thrust < predicted.slave_limit - 0.1
+    _, thrust, rotors, speed = _rest_of(above, slave, setup)
+    print(f"at {above}: speed {speed:.2g} m/s, slave thrust {thrust:.4f} N of {predicted.slave_limit:.4f}, "
+          f"rotors {rotors}")
+    assert rotors.max() == pytest.approx(predicted.slave_limit / 4, rel=1e-9)
+    assert 0.95 * predicted.slave_limit < thrust <= predicted.slave_limit * (1 + 1e-12)
     assert speed > 0.05
 
 
@@ -113,5 +127,6 @@ def test_a_limit_that_cannot_hold_the_internal_force_sideways_is_refused():
 def test_the_quadrotors_thrust_limit_is_the_configured_one():
     env = cable_comanip_env.parallel_env(robot_model="quadrotor", robots={"slave": {"thrust_to_weight": 1.75}})
     model, config = env.model, env.config
-    limits = [model.actuator_ctrlrange[4 * i][1] for i in range(2)]
-    assert limits == [4.0 * config.robots[0].mass * GRAVITY, 1.75 * config.robots[1].mass * GRAVITY]
+    limits = [model.actuator_actrange[4 * i + k][1] for i in range(2) for k in range(4)]
+    expected = [4.0 * config.robots[0].mass * GRAVITY / 4] * 4 + [1.75 * config.robots[1].mass * GRAVITY / 4] * 4
+    np.testing.assert_allclose(limits, expected, rtol=1e-15)
