@@ -134,6 +134,10 @@ def test_each_copy_equals_a_single_env(scenario, overrides):
 @pytest.mark.parametrize("overrides, policy", [
     ({"robot_model": "quadrotor"}, "random"),
     ({"robot_model": "quadrotor", "time_limit": 1.0, "internal_force": 1.5}, "baseline"),
+    # motors with rising and falling time constants, body drag, a "+" layout, unclamped rotors on one robot
+    ({"robot_model": "quadrotor", "robots": {"master": {"airframe": "hummingbird"},
+                                             "slave": {"airframe": "hummingbird", "rotor_saturation": False}}},
+     "random"),
 ])
 def test_each_quadrotor_copy_equals_a_single_env(overrides, policy):
     """Quadrotors on the batch: every copy's inner loop before every substep; each copy against a
