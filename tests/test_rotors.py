@@ -215,7 +215,8 @@ def test_the_rotor_fields_come_from_the_airframe_unless_given():
     assert slave.rotors.thrust_to_weight == 1.65 and slave.thrust_to_weight is None
     assert master.rotors.arm_length == 0.25 and master.rotors.layout == "+"
     assert master.rotors.motor_time_constant_down == 0.025
-    assert load_config("paper_regulation", robots={"slave": {"thrust_to_weight": 1.7}}).robots[1].rotors.thrust_to_weight == 1.7
+    given = load_config("paper_regulation", robots={"slave": {"thrust_to_weight": 1.7}})
+    assert given.robots[1].rotors.thrust_to_weight == 1.7
     # The YAML round trip keeps the unset fields unset, so another airframe still applies after it.
     assert load_config("paper_regulation").robots[0].rotors == AIRFRAMES["paper"]
     text = config_to_yaml(config)
@@ -250,7 +251,8 @@ def test_theorem_3_with_every_airframe(preset):
     env = cable_comanip_env.parallel_env(robot_model="quadrotor", robots=robots, internal_force=1.5, time_limit=40.0)
     infos, terminations = _rollout(env, env.reset(seed=0)[0])
     info = infos["master"]
-    print(f"{preset} t_L = 1.5: {info['load_position_error']:.2g} m {math.degrees(info['load_attitude_error']):.2g} deg")
+    print(f"{preset} t_L = 1.5: {info['load_position_error']:.2g} m, "
+          f"{math.degrees(info['load_attitude_error']):.2g} deg")
     assert not terminations["master"] and info["is_success"]
 
     attitudes = []

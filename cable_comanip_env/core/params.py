@@ -33,7 +33,14 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
-from cable_comanip_env.core.airframes import AIRFRAMES, DEFAULT_AIRFRAME, LAYOUTS, ROTOR_FIELDS, Airframe, resolve_airframe
+from cable_comanip_env.core.airframes import (
+    AIRFRAMES,
+    DEFAULT_AIRFRAME,
+    LAYOUTS,
+    ROTOR_FIELDS,
+    Airframe,
+    resolve_airframe,
+)
 from cable_comanip_env.core.constants import GRAVITY
 from cable_comanip_env.core.reward_weights import RewardWeights
 from cable_comanip_env.core.scenario_sections import (

@@ -69,9 +69,10 @@ def _check_two_robots(config: EnvConfig) -> None:
 
 
 def _thrust_limits(config: EnvConfig) -> Tuple[float, float]:
-    """T_max = ``thrust_to_weight`` m_Ri g [N] of the master and the slave."""
-    master, slave = config.robots
-    return (master.rotors.thrust_to_weight * master.mass * GRAVITY, slave.rotors.thrust_to_weight * slave.mass * GRAVITY)
+    """T_max = ``thrust_to_weight`` m_Ri g [N] of the master and the slave (each robot's airframe's
+    unless its section sets it: :attr:`~cable_comanip_env.core.params.RobotParams.rotors`)."""
+    master, slave = (robot.rotors.thrust_to_weight * robot.mass * GRAVITY for robot in config.robots)
+    return master, slave
 
 
 def rest_thrusts(config: EnvConfig, mass_ratio: float) -> RestThrusts:
