@@ -24,14 +24,15 @@ Sources of the numbers (docs/quadrotor.md has the table):
 * ``paper``: Tognon et al., RA-L 2018, Table I gives the masses (1.02 kg, 0.993 kg) and the
   inertia (0.015 I3 kg m²) but no rotor data. Thrust-to-weight 4: the hovers of the paper's
   equilibria need 1.4-1.5 m g, and 4 leaves the commanded accelerations of the admittance
-  baseline room without saturating; with 0.2 m arms in an X it gives about the ±3 N m of body
-  torque the previous (torque-level) model allowed. No data on motors or drag: instant motors, no
+  baseline room without saturating; with 0.2 m arms in an X it gives about the ±3 N m of roll
+  and pitch torque the previous (torque-level) model allowed. No data on motors or drag: instant motors, no
   drag, the reaction-torque ratio of the hummingbird (0.016 m). Flown with the clamps on, it is
   today's torque-level model wherever no rotor saturates.
 * ``paper_fig8``: the ``paper`` airframe with thrust-to-weight 1.65, the limit the paper's Fig. 8
   implies: the closed form of :mod:`cable_comanip_env.core.thrust_limits` puts the slave's loss of
-  rest at Dm* = 1.30 for 1.65 (1.18 at 1.6, 1.51 at 1.75), where Fig. 8 shows the instability
-  (past Dm ~ 1.3). For the slave: ``--set robots.slave.airframe=paper_fig8``.
+  rest at Dm* = 1.304 for 1.65 in the ``mass_sensitivity`` experiment's setup (1.291 at the paper
+  scenario's target; 1.18 at 1.6, 1.51 at 1.75), where Fig. 8 shows the instability (past
+  Dm ~ 1.3). For the slave: ``--set robots.slave.airframe=paper_fig8``.
 * ``hummingbird``: the AscTec Hummingbird of RotorS (ethz-asl/rotors_simulator,
   ``rotors_description/urdf/hummingbird.xacro``, after Wang et al., "Novel dynamic inversion
   architecture design for quadrocopter control"): mass 0.68 kg, inertia (0.007, 0.007, 0.012)
@@ -96,7 +97,7 @@ _HOVER_SPEED = math.sqrt(_HUMMINGBIRD_MASS * 9.81 / (4.0 * _HUMMINGBIRD_KF))
 AIRFRAMES: Dict[str, Airframe] = {
     "paper": _PAPER,
     "paper_fig8": dataclasses.replace(_PAPER, name="paper_fig8", thrust_to_weight=1.65,
-                                      source="paper with the thrust limit of Fig. 8 (Dm* = 1.30)"),
+                                      source="paper with the thrust limit of Fig. 8 (Dm* = 1.304)"),
     "hummingbird": Airframe(
         "hummingbird",
         thrust_to_weight=4.0 * _HUMMINGBIRD_KF * _HUMMINGBIRD_MAX_SPEED ** 2 / (_HUMMINGBIRD_MASS * 9.81),

@@ -276,9 +276,9 @@ class CableParams:
         return self.rest_length + self.breaking_tension / self.stiffness
 
 
-#: The quadrotor's default thrust limit as a multiple of its weight (T_max = 4 m g, about 40 N for
-#: Table I): a hover at the paper's equilibrium needs 1.4-1.5 m g, and 4 m g leaves room for the
-#: accelerations the admittance baseline commands.
+#: The quadrotor's default thrust limit as a multiple of its weight, the default airframe's
+#: (T_max = 4 m g, about 40 N for Table I, each rotor m g): a hover at the paper's equilibrium
+#: needs 1.4-1.5 m g, and 4 m g leaves room for the accelerations the admittance baseline commands.
 DEFAULT_THRUST_TO_WEIGHT = AIRFRAMES[DEFAULT_AIRFRAME].thrust_to_weight
 #: The largest thrust-to-weight ratio a robot may have.
 MAX_THRUST_TO_WEIGHT = 100.0

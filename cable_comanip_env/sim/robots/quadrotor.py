@@ -1,23 +1,32 @@
-"""A quadrotor: a rigid body flown by a geometric (SE(3)) controller that tracks the commanded acceleration.
+"""A quadrotor: a rigid body on four rotors flown by a geometric (SE(3)) controller tracking an acceleration.
 
 ``robot_model = "quadrotor"``. The agents' interface stays that of eq. (2): they command an
 acceleration u_Ri [m/s², world frame] divided by ``max_acceleration``. This model realises it
-with the airframe of Table I instead of an ideal vehicle.
+with the airframe of Table I (or another airframe preset) instead of an ideal vehicle.
 
 **Plant.** Each robot is a body on a free joint (position and world-frame linear velocity in
 ``qpos``/``qvel`` at the joint's addresses, then its attitude quaternion and its body-frame angular
 velocity Ω), with the configured mass m_Ri and diagonal inertia J_Ri at the body origin (the CoM,
-where the site ``<agent>_attachment`` holds the cable); gravity acts on it (no gravcomp). Four
-MuJoCo motors, robot-major in ``ctrl``: the collective thrust f along body z on the site
-``<agent>_thrust`` at the CoM (gear ``0 0 1 0 0 0``), ctrl in [0, ``thrust_to_weight`` m g] [N]
-(the robot's config; default :data:`THRUST_TO_WEIGHT`), and three torques about the body axes,
-ctrl in ±τ_max [N m] with τ_max = :data:`TORQUE_LIMIT_ANGULAR_ACCELERATION` × J_i. The torques
-act on the free joint's rotational dofs (gear ``0 0 0 1 0 0`` etc.), which are body-frame: the
-same torques as on a site at the CoM, without the per-substep site Jacobian such a transmission
-costs. Its geoms (hub and two crossed arms in the agent's colour, four translucent rotor discs in
-it, reaching :data:`QUADROTOR_ARM` + :data:`QUADROTOR_ROTOR` = 2 ``radius`` from the centre like the
-ideal robot's rotor disc) have no mass and no contacts, so the mass and inertia are exactly the
-configured ones; the clearance checks use the sphere of ``radius``.
+where the site ``<agent>_attachment`` holds the cable); gravity acts on it (no gravcomp). Its
+rotor-level parameters are the robot section's airframe fields
+(:attr:`~cable_comanip_env.core.params.RobotParams.rotors`, presets in
+:mod:`cable_comanip_env.core.airframes`). Four rotors, robot-major: MuJoCo actuators
+``<agent>_rotor_k`` on the sites ``<agent>_rotor_site_k`` at ``arm_length`` from the CoM
+(:func:`rotor_positions`, an X or a + layout), gear ``0 0 1 0 0 s_k c``: the rotor's thrust T_k
+along body z and its reaction torque s_k c T_k about it (:data:`SPINS`, c the
+``torque_coefficient``); the collective thrust and body torques are A T (:func:`allocation_matrix`).
+Each rotor's thrust is the actuator's activation (``act``, ``dyntype="integrator"``, ``actearly``),
+clamped by MuJoCo to [0, T_max / 4] (``actrange``; T_max = ``thrust_to_weight`` m g, default
+:data:`THRUST_TO_WEIGHT`); ``ctrl`` is its rate, which the inner loop sets so that the motor is
+first order with the time constant ``motor_time_constant_up`` when it rises and
+``motor_time_constant_down`` when it falls (:func:`motor_factor`; 0: instant). The motor state
+is in ``MjData.act``, so ``set_state``, ``mj_getState`` and pickling carry it. A body drag
+-c_d v (``body_drag``, v world-frame) is written into ``qfrc_applied`` at the free joint's
+translational dofs (world frame, at the CoM) before every substep. Its geoms (hub and two crossed
+arms in the agent's colour, four translucent rotor discs in it, reaching :data:`QUADROTOR_ARM` +
+:data:`QUADROTOR_ROTOR` = 2 ``radius`` from the centre like the ideal robot's rotor disc) are
+looks: no mass and no contacts, so the mass and inertia are exactly the configured ones; the
+clearance checks use the sphere of ``radius``.
 
 **Inner loop** (Lee, Leok, McClamroch, "Geometric tracking control of a quadrotor UAV on SE(3)",
 CDC 2010), run before every physics substep for all robots at once:
@@ -30,13 +39,15 @@ CDC 2010), run before every physics substep for all robots at once:
 * the desired force F = m (u + g e3) + k_x (p_ref - p) + k_v (v_ref - v) + f_i, where f_i (the
   cable force on the load, read as -``qfrc_spring`` at the robot's translational dofs, as the
   physics does) cancels the cable's pull -f_i, so that the robot's acceleration is u as for the
-  ideal model;
+  ideal model (dropped with ``cable_feedforward: false``);
 * b3_d = F / |F|, b1_d from a fixed heading (yaw 0: b1_c = e1), R_d = [b1_d, b2_d, b3_d];
   e_R = ½ vee(R_dᵀR - RᵀR_d), e_Ω = Ω (Ω_d = 0: the desired attitude changes slowly against the
   attitude loop, whose lag is then the tracking error the position loop absorbs; measured in
   docs/quadrotor.md);
-* thrust f = F · (R e3), clipped to [0, T_max] (so ``ctrl`` holds the applied thrust), torque
-  τ = -K_R e_R - K_Ω e_Ω + Ω × JΩ (MuJoCo clips it to ±τ_max).
+* thrust f = F · (R e3), torque τ = -K_R e_R - K_Ω e_Ω + Ω × JΩ;
+* the rotor thrusts M (f, τ), M = A⁻¹ (:func:`mixer_matrix`), each clamped to [0, T_max / 4]
+  with roll-pitch before the collective thrust before yaw (:func:`mix_rotors`; none with
+  ``rotor_saturation: false``), and each motor's rate towards its rotor's.
 
 **Gains**, per robot and scaled by its mass and inertia so that every robot has the same
 closed-loop poles (critically damped, ζ = 1):
@@ -47,11 +58,11 @@ K_Ω = 2 J ω_R per axis with ω_R = :data:`ATTITUDE_BANDWIDTH` (40 rad/s, well 
 loop (6.7x) and well inside the 500 Hz physics rate: ω_R h = 0.08 at h = 2 ms, while explicit
 stepping needs ω_R h << 1).
 
-**Cost.** The substep is one compiled function, :func:`lee_substep` (numba, cached on disk), general
-attitude path included (a desired force that vanishes or points along e1): ids, addresses and
-gains are resolved once in :meth:`bind` into two arrays, and MuJoCo's arrays are passed as views
-fetched once per ``MjData``. The batched env runs the same function for each of its copies
-(:mod:`cable_comanip_env.sim.batched_inner_loop`).
+**Cost.** The substep is one compiled function, :func:`lee_substep` (numba, cached on disk), with
+the mixer, the motors, the drag and the general attitude path (a desired force that vanishes or
+points along e1): ids, addresses and gains are resolved once in :meth:`bind` into two arrays, and
+MuJoCo's arrays are passed as views fetched once per ``MjData``. The batched env runs the same
+function for each of its copies (:mod:`cable_comanip_env.sim.batched_inner_loop`).
 """
 
 from __future__ import annotations
