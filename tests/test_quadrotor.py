@@ -396,8 +396,8 @@ def test_tracks_a_commanded_acceleration_step():
 
 def test_a_command_beyond_the_thrust_limit_saturates_each_rotor_at_its_limit():
     """u_z = 50 m/s² needs ~65 N, beyond 4 m g = 40 N: the master's rotors run at their limit m g
-    (the collective gives way to the attitude, so the most loaded one sits at T_max / 4 and the
-    sum is just below T_max); the slave is within its range."""
+    (the collective gives way to the attitude the robot still corrects, so the most loaded one
+    sits at T_max / 4 and the sum below T_max); the slave is within its range."""
     config = paper(robots={"master": {"max_acceleration": 50.0}})
     sim = QuadSim(config)
     sim.start(*target_start(config))

@@ -276,3 +276,20 @@ def test_theorem_3_with_every_airframe(preset):
     infos, terminations = _rollout(env, observations)
     print(f"{preset} t_L = -1: {math.degrees(infos['master']['load_attitude_error']):.1f} deg")
     assert not terminations["master"] and infos["master"]["load_attitude_error"] > math.radians(150.0)
+
+
+def test_the_rotor_fields_from_a_scenario_yaml_and_from_set(tmp_path):
+    """A scenario file's ``robots`` section and ``--set robots.<agent>.<field>=VALUE`` both take them."""
+    from cable_comanip_env.tools.cli import parse_set
+
+    path = tmp_path / "rotors.yaml"
+    path.write_text("robot_model: quadrotor\nrobots:\n  slave:\n    airframe: hummingbird\n"
+                    "    motor_time_constant_up: 0.02\n    cable_feedforward: false\n")
+    slave = load_config(str(path)).robots[1]
+    assert slave.rotors.motor_time_constant_up == 0.02 and slave.rotors.motor_time_constant_down == 0.025
+    assert slave.cable_feedforward is False
+    overrides = parse_set(["robots.slave.airframe=paper_fig8", "robots.master.rotor_saturation=false",
+                           "robots.master.layout=+"])
+    config = load_config("paper_regulation", **overrides)
+    assert config.robots[1].rotors.thrust_to_weight == 1.65
+    assert config.robots[0].rotor_saturation is False and config.robots[0].rotors.layout == "+"
