@@ -257,7 +257,6 @@ def lee_substep(qpos, qvel, xmat, spring, act, applied, ctrl, ctrl_start, addres
             commands: (R, 3) accelerations u [m/s²]. references: (R, 6), updated in place.
             h: the physics step [s]. g: gravity [m/s²].
     """
-    thrusts = np.empty(4)
     for i in range(addresses.shape[0]):
         a, k, ref = addresses[i], gains[i], references[i]
         q0, q1, q2, d0, d1, d2, d3, d4, d5, x0 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9]
@@ -292,15 +291,15 @@ def lee_substep(qpos, qvel, xmat, spring, act, applied, ctrl, ctrl_start, addres
                                    (r00, r01, r02, r10, r11, r12, r20, r21, r22))
             e1, e2, e3 = 2.0 * half[0], 2.0 * half[1], 2.0 * half[2]
         w1, w2, w3 = qvel[d3], qvel[d4], qvel[d5]
-        # tau = -K_R e_R - K_W W + W x J W, then the rotor thrusts (mixer and clamp) ...
-        mix_rotors(thrust, k[6] * w1 - k[3] * e1 + k[9] * w2 * w3, k[7] * w2 - k[4] * e2 + k[10] * w3 * w1,
-                   k[8] * w3 - k[5] * e3 + k[11] * w1 * w2, k, thrusts)
-        # ... and the motors: act (the rotor thrust) += h ctrl reaches act + (T - act)(1 - e^{-h/tau}).
+        # tau = -K_R e_R - K_W W + W x J W, then the rotor thrusts (mixer and clamp) into ctrl ...
         c, first = ctrl_start + 4 * i, a[11]
+        mix_rotors(thrust, k[6] * w1 - k[3] * e1 + k[9] * w2 * w3, k[7] * w2 - k[4] * e2 + k[10] * w3 * w1,
+                   k[8] * w3 - k[5] * e3 + k[11] * w1 * w2, k, ctrl[c:c + 4])
+        # ... and the motors: act (the rotor thrust) += h ctrl reaches act + (T - act)(1 - e^{-h/tau}).
         inv_h = 1.0 / h
         for r in range(4):
             now = act[first + r]
-            target = thrusts[r]
+            target = ctrl[c + r]
             ctrl[c + r] = (target - now) * (k[16] if target > now else k[17]) * inv_h
         drag = k[15]
         if drag != 0.0:  # body drag -c_d v, world frame, at the CoM
