@@ -6,12 +6,15 @@ actions, every 5th step. ``tests/golden/features.npz`` was recorded by
 ``tests/golden/record_features.py`` at the last commit before the task was written once (06020a0,
 whose four implementations agreed bit for bit): quadrotors, a transport, disturbances with sensor
 delays and bias, a randomised plant, every reward term, a collision, the ``SlaveOnly-v0`` view
-and the batched env on both of its backends. Every stored number (observations, rewards, numeric
-infos, ``state()``, physics read-outs) must replay within :data:`TOLERANCE`. One exception was
-re-recorded on purpose: ``randomised_s4``'s ``info_*_storage`` (V of a plant with randomised anchors),
-when V's alignment term became the anchors' potential U(R_L) - U(R̄_L) (issue 22), exact for any
-anchors (``tests/test_n_robots.py::test_storage_derivative_is_minus_the_dissipation``), where the
-beam's 2 d t_L (1 - R_L e1 · R̄_L e1) is exact for the anchors ±d e1 only; it moved by 0.061 J.
+and the batched env on both of its backends (its quadrotors were the torque-level model:
+:data:`LEGACY_QUADROTOR`). ``tests/golden/rotors.npz`` was recorded by
+``tests/golden/record_rotors.py`` at the commit it names: the rotor-level quadrotor. Every stored
+number (observations, rewards, numeric infos, ``state()``, physics read-outs) must replay within
+:data:`TOLERANCE`. One exception was re-recorded on purpose: ``randomised_s4``'s ``info_*_storage``
+(V of a plant with randomised anchors), when V's alignment term became the anchors' potential
+U(R_L) - U(R̄_L) (issue 22), exact for any anchors
+(``tests/test_n_robots.py::test_storage_derivative_is_minus_the_dissipation``), where the beam's
+2 d t_L (1 - R_L e1 · R̄_L e1) is exact for the anchors ±d e1 only; it moved by 0.061 J.
 Everything else is as recorded.
 
 Why 1e-9 holds everywhere, including the episodes through the unstable equilibrium (t_L = -1 N,
@@ -45,8 +48,10 @@ def _module(name):
 
 RECORDER = _module("record")
 FEATURES = _module("record_features")
+ROTORS = _module("record_rotors")
 STORED = np.load(GOLDEN / "trajectories.npz")
 STORED_FEATURES = np.load(GOLDEN / "features.npz")
+STORED_ROTORS = np.load(GOLDEN / "rotors.npz")
 
 
 def _compare(name, replayed, stored):
@@ -70,7 +75,7 @@ def test_reproduces_golden_trajectory(case):
 #: rotors are not clamped (and its motors instant, no drag: the ``paper`` airframe), to rounding.
 #: ``quadrotor_random_s1`` is not replayed: its random commands drove the torque-level model into
 #: its per-axis torque limit (±200 J_i), which the rotor-level model does not have (unclamped, it
-#: differs by up to 0.32 N of thrust; tests/test_quadrotor.py flies it).
+#: differs by up to 0.32 N of thrust); ``tests/golden/rotors.npz`` holds it as the rotor-level model flies it.
 LEGACY_QUADROTOR = {"robots": {agent: {"rotor_saturation": False} for agent in ("master", "slave")}}
 _FEATURE_CASES = [case for case in FEATURES.CASES if case[0] != "quadrotor_random_s1"]
 
@@ -81,6 +86,14 @@ def test_reproduces_golden_feature_trajectory(case):
     if overrides.get("robot_model") == "quadrotor":
         overrides = {**overrides, **LEGACY_QUADROTOR}
     _compare(name, FEATURES.record_case(scenario, overrides, policy, seed, steps), STORED_FEATURES)
+
+
+@pytest.mark.parametrize("case", ROTORS.CASES, ids=[c[0] for c in ROTORS.CASES])
+def test_reproduces_golden_rotor_trajectory(case):
+    """The rotor-level quadrotor as it was recorded (``tests/golden/record_rotors.py``): its
+    default airframe (rotors saturating in these episodes) and hummingbirds (motors, drag)."""
+    name, scenario, overrides, policy, seed, steps = case
+    _compare(name, FEATURES.record_case(scenario, overrides, policy, seed, steps), STORED_ROTORS)
 
 
 def test_reproduces_golden_view_trajectory():
@@ -96,3 +109,4 @@ def test_reproduces_golden_batched_trajectory(case):
 def test_golden_files_name_their_commits():
     assert len(str(STORED["recorded_at_commit"])) == 40
     assert str(STORED_FEATURES["recorded_at_commit"]).startswith("06020a0")
+    assert len(str(STORED_ROTORS["recorded_at_commit"])) == 40
