@@ -107,8 +107,8 @@ class CableComanipEnv(ParallelEnv):
     ``reference_attitude_error`` [rad] (to the moving reference of a transport; the final errors
     otherwise), ``cable_tension`` [N, own], ``thrust`` [N, own: the collective
     thrust of a quadrotor's rotors as applied; for an ideal robot what one of its mass needs,
-    |m_Ri (u_i + g e3) + f_i|],
-    ``internal_force`` [N, eq. 5; for N robots the edge tension of the anchor polygon], ``storage`` [J, eq. 18, zero at the target], ``is_success`` (errors below
+    |m_Ri (u_i + g e3) + f_i|], ``internal_force`` [N, eq. 5; for N robots the edge tension of the
+    anchor polygon], ``storage`` [J, eq. 18, zero at the target], ``is_success`` (errors below
     ``task.success_*_tolerance``, default 0.02 m and 5°), ``time`` [s], ``reward_terms``,
     ``termination_reason`` (None unless terminated).
 
