@@ -791,7 +791,8 @@ class EnvConfig:
             try:
                 check_geometry(anchors, load.shape)
             except TeamGeometryError as error:
-                raise ConfigError(f"{name} (load.shape={load.shape!r}, num_robots={self.num_robots}): {error}") from None
+                raise ConfigError(f"{name} (load.shape={load.shape!r}, num_robots={self.num_robots}): "
+                                  f"{error}") from None
         if not self.is_paper_team:
             team = f"num_robots={self.num_robots} with load.shape={load.shape!r}"
             _require(self.task.transport_duration == 0.0 and self.task.start_position is None,
