@@ -1,6 +1,7 @@
 """Airframe presets of the rotor-level quadrotor (``robot_model = "quadrotor"``).
 
-Plain Python (no NumPy, no MuJoCo). A robot's ``airframe`` (its ``robots.<agent>`` section,
+Plain Python (no NumPy, no MuJoCo; gravity from :mod:`cable_comanip_env.core.constants`).
+A robot's ``airframe`` (its ``robots.<agent>`` section,
 :class:`~cable_comanip_env.core.params.RobotParams`) names one of :data:`AIRFRAMES`; every rotor
 field of that section left at ``None`` takes the preset's value, a field given a value overrides
 it (``--set robots.slave.thrust_to_weight=1.7`` with any airframe). The robot's ``mass`` and
@@ -51,6 +52,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Dict, Optional, Tuple
 
+from cable_comanip_env.core.constants import GRAVITY
+
 #: The rotor layouts: "x" puts the rotors at ±45° and ±135° from body x, "+" on the body axes.
 LAYOUTS = ("x", "+")
 #: The fields of a robot's section that an airframe preset supplies when they are ``None``.
@@ -92,7 +95,7 @@ class Airframe:
 _PAPER = Airframe("paper", 4.0, "x", 0.2, 0.016, 0.0, 0.0, 0.0,
                   source="Tognon et al. 2018, Table I (masses, inertia); thrust-to-weight, arms and rotors assumed")
 _HUMMINGBIRD_KF, _HUMMINGBIRD_MAX_SPEED, _HUMMINGBIRD_MASS = 8.54858e-6, 838.0, 0.68
-_HOVER_SPEED = math.sqrt(_HUMMINGBIRD_MASS * 9.81 / (4.0 * _HUMMINGBIRD_KF))
+_HOVER_SPEED = math.sqrt(_HUMMINGBIRD_MASS * GRAVITY / (4.0 * _HUMMINGBIRD_KF))
 #: The presets by name (module docstring).
 AIRFRAMES: Dict[str, Airframe] = {
     "paper": _PAPER,
@@ -100,7 +103,7 @@ AIRFRAMES: Dict[str, Airframe] = {
                                       source="paper with the thrust limit of Fig. 8 (Dm* = 1.304)"),
     "hummingbird": Airframe(
         "hummingbird",
-        thrust_to_weight=4.0 * _HUMMINGBIRD_KF * _HUMMINGBIRD_MAX_SPEED ** 2 / (_HUMMINGBIRD_MASS * 9.81),
+        thrust_to_weight=4.0 * _HUMMINGBIRD_KF * _HUMMINGBIRD_MAX_SPEED ** 2 / (_HUMMINGBIRD_MASS * GRAVITY),
         layout="+", arm_length=0.17, torque_coefficient=0.016, motor_time_constant_up=0.0125,
         motor_time_constant_down=0.025, body_drag=4.0 * _HOVER_SPEED * 8.06428e-5, mass=_HUMMINGBIRD_MASS,
         inertia=(0.007, 0.007, 0.012), source="RotorS hummingbird.xacro (ethz-asl/rotors_simulator)"),
