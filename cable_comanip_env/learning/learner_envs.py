@@ -226,7 +226,8 @@ def resolve_learner_vec_env(hyperparams: Hyperparams, vec_env: str, copies: int)
 def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: Optional[Mapping[str, Any]] = None,
                      reward: Optional[Mapping[str, Mapping[str, Any]]] = None, gamma: float = 0.99,
                      num_threads: Optional[int] = None,
-                     residual: Optional[Tuple[float, Optional[Tuple[str, ...]]]] = None, stagger_starts: bool = False) -> Any:
+                     residual: Optional[Tuple[float, Optional[Tuple[str, ...]]]] = None,
+                     stagger_starts: bool = False) -> Any:
     """The batched env of `n_envs` copies paying the reward of a hyperparameter entry's spec.
 
     Copy ``i`` pays what :func:`make_parallel_env` (same scenario, overrides, reward, gamma,
