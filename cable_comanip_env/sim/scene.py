@@ -47,6 +47,8 @@ from cable_comanip_env.sim.robots import RobotModel, make_robot_model
 
 _COLORS = ("0.85 0.25 0.2 1", "0.2 0.45 0.85 1")  # master red, slaves blue
 _GHOST_RGBA = "0.2 0.9 0.35 0.3"  # the target beam: translucent green, unlike the beam's gold
+#: Smallest radius a point load is drawn with [m] (a drawing property only; no contacts).
+POINT_DRAWN_RADIUS = 0.04
 #: Width the cables are drawn with [m] (tendon width is a drawing property only).
 CABLE_WIDTH = 0.012
 #: Largest frame (pixels) the offscreen buffer holds; the renderer refuses larger ones.
@@ -63,7 +65,7 @@ def _load_shape_xml(config: EnvConfig, name: str, scale: float, rgba: str, extra
     """The geom that draws the load (no mass, no contacts): the beam as a capsule between its two
     outermost anchors (the slave's to the master's for the paper's two), a plate as a disc of the
     anchors' largest horizontal reach and thickness 2 ``radius`` centred on the CoM, a point load as a
-    sphere of ``radius``; `scale` widens it (the ghost's)."""
+    sphere of ``radius`` (at least :data:`POINT_DRAWN_RADIUS`); `scale` widens it (the ghost's)."""
     load = config.load
     anchors = config.anchors_body
     size = scale * load.radius
@@ -75,8 +77,8 @@ def _load_shape_xml(config: EnvConfig, name: str, scale: float, rgba: str, extra
     elif load.shape == "plate":
         reach = float(np.linalg.norm(anchors[:, :2], axis=1).max())
         geometry = f'type="cylinder" size="{reach + size - load.radius:.17g} {size:.17g}"'
-    else:
-        geometry = f'type="sphere" size="{size:.17g}"'
+    else:  # drawn at least 4 cm across so that a small point load shows in a frame
+        geometry = f'type="sphere" size="{scale * max(load.radius, POINT_DRAWN_RADIUS):.17g}"'
     return f'<geom name="{name}" {geometry} rgba="{rgba}" contype="0" conaffinity="0" mass="0"{extra}/>'
 
 
