@@ -43,7 +43,7 @@ def test_list_names_every_experiment_once(capsys):
     assert main(["reproduce", "--list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert [line.split()[0] for line in lines] == list(EXPERIMENTS)
-    assert len(EXPERIMENTS) == 9  # the paper's eight and n_robots
+    assert len(EXPERIMENTS) == 10  # the paper's eight, n_robots and delay_margin
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -186,6 +186,22 @@ def test_thrust_cost_is_zero_without_internal_force_and_grows():
     for row in rows.values():  # at rest at the equilibrium: Theorem 1's thrusts
         assert row["f_R"] == pytest.approx(row["f_R_theory"], rel=1e-4)
     assert [v.matches for v in result.verdicts] == [True, True]
+
+
+def test_delay_margin_quick_run_fails_where_the_linear_loop_is_unstable():
+    """No lag: converges, predicted stable; 80 ms of lag or 40 ms of delay: fails, predicted unstable
+    (a growing mode); the ideal robot has no motor rows; a reduced sweep decides no verdict."""
+    result = quick("delay_margin")
+    rows = {(row["kind"], row["value"]): row for row in result.rows}
+    assert set(rows) == {("actuation_lag", 0.0), ("actuation_lag", 0.08), ("observation_delay", 0.04)}
+    assert rows["actuation_lag", 0.0]["successes"] == 1 and rows["actuation_lag", 0.0]["predicted_stable"] is True
+    assert rows["actuation_lag", 0.0]["growth"] < 0
+    for key in (("actuation_lag", 0.08), ("observation_delay", 0.04)):
+        assert rows[key]["successes"] == 0 and rows[key]["predicted_stable"] is False and rows[key]["growth"] > 0
+    assert 0.030 < result.settings["predicted_critical_lag"] < 0.045
+    assert result.settings["predicted_critical_delay"] == pytest.approx(0.04)
+    assert result.verdicts and all(v.matches is None for v in result.verdicts)
+    assert [p.ylabel for p in result.panels] == ["success [%]", "predicted growth rate -zeta omega [1/s]"]
 
 
 def test_figures_have_the_papers_axes(tmp_path):

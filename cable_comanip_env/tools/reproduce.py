@@ -1,4 +1,4 @@
-"""Reproduce the paper's eight experiments (Tognon et al., RA-L 2018 and its technical report), and one beyond it.
+"""Reproduce the paper's eight experiments (Tognon et al., RA-L 2018 and its technical report), and two beyond it.
 
 :func:`run_experiment` runs one experiment with the paper's admittance baseline on the ideal
 robots (``double_integrator``) or the quadrotors (``quadrotor``) and returns an
@@ -25,7 +25,7 @@ from typing import Any, Callable, Dict, Mapping, Optional, Union
 from cable_comanip_env.core.params import RobotModelName
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH
-from cable_comanip_env.tools.experiments import regulation, sensitivity, team_size, thrust, transport
+from cable_comanip_env.tools.experiments import delay, regulation, sensitivity, team_size, thrust, transport
 from cable_comanip_env.tools.experiments.base import ExperimentResult, overriding_scenario, recording_videos
 from cable_comanip_env.tools.formatting import short
 from cable_comanip_env.tools.video import DEFAULT_VIDEO_FPS
@@ -73,6 +73,9 @@ EXPERIMENTS: Dict[str, Experiment] = {e.name: e for e in (
                thrust.run),
     Experiment("n_robots", "beyond the paper", "teams of 2-6 robots under a beam, a plate or a point, t from -1.5 "
                "to 3 N: stretching converges, compressing turns the load over", team_size.run),
+    Experiment("delay_margin", "beyond the paper", "t_L = 1.5 N regulation vs actuation lag, observation delay and "
+               "(quadrotor) motor time constant: the gains tolerate about 40 ms; the linearised loop's margin beside",
+               delay.run),
 )}
 
 
