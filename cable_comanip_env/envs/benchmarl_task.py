@@ -17,7 +17,7 @@ Each env is TorchRL's ``PettingZooWrapper`` over :func:`cable_comanip_env.parall
 infos (``(group, "info")``) and the global state (``"state"``, ``env.state()``, which MAPPO's critic
 reads; the agents' observations stay local). Groups: one per agent (``master``, ``slave``: own
 policies, own observation sizes 18 and 15) by default; ``one_group=True`` puts both in the group
-``robots`` on the shared observations (20 each, a one-hot agent id last) for parameter sharing.
+``robots`` on the shared observations (20 each, a one-hot role last) for parameter sharing.
 Actions are continuous only (``Box(-1, 1, (3,))`` per agent). BenchMARL steps the copies of a
 non-vectorized env in a ``SerialEnv`` (or ``ParallelEnv``); each copy made by one env function is
 seeded ``seed + k`` (its k-th env), so the copies start from different poses.

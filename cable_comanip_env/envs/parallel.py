@@ -134,7 +134,7 @@ class CableComanipEnv(ParallelEnv):
     ``cable_comanip_env.TERMINATION_REASONS``, 0 = ``"none"``; one ``reward_term_<name>`` per
     term; :mod:`cable_comanip_env.envs.numeric_infos`); ``observation_format="shared"`` gives both
     agents one observation space: the local observation zero-padded to the largest agent's size,
-    then a one-hot agent id (:mod:`cable_comanip_env.envs.shared_observations`); ``max_cycles=N``
+    then a one-hot role (:mod:`cable_comanip_env.envs.shared_observations`); ``max_cycles=N``
     (PettingZoo's name) sets ``time_limit = N * control_period``, refused together with ``time_limit``.
 
     A new task: ``task_class=MyTask``, a subclass of :class:`~cable_comanip_env.task.cable_task.CableTask`

@@ -4,7 +4,7 @@
 every robot of every copy is one slot (``num_envs = 2 n``, slot ``2 i`` the master of copy
 ``i``, slot ``2 i + 1`` its slave). Each slot observes :func:`shared_observation` of its own
 robot's local observation only: the vector zero-padded to the largest agent's size (the slave
-lacks ``target_position`` unless ``task.slave_knows_target_position``), then a one-hot agent id
+lacks ``target_position`` unless ``task.slave_knows_target_position``), then a one-hot role (master, slave)
 ``[is_master, is_slave]``. Nothing of the other robot or of the load enters it, so the learned
 policy is communication-less; one network is trained on both roles' experience.
 
