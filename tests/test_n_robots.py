@@ -346,3 +346,38 @@ def test_storage_derivative_is_minus_the_dissipation(overrides):
         errors.append((after["master"]["storage"] - infos["master"]["storage"]) / FD_STEP + loss)
         scale.append(loss)
     np.testing.assert_allclose(errors, 0.0, atol=1e-4 * max(1.0, max(scale)))
+
+
+# ------------------------------------------------------------------------------ learners on N robots
+def test_a_slave_only_learner_flies_every_slave_beside_the_baseline_master():
+    """Training a slave-only learner on a team of 3: one slot per slave (its own 15 numbers), the
+    master on the baseline from its own observation; the env steps as a plain env given the same
+    commands."""
+    pytest.importorskip("stable_baselines3")
+    from cable_comanip_env.learning.hyperparams import agent_slots
+    from cable_comanip_env.learning.shared import SharedPolicyVecEnv
+
+    def build():
+        return _env(3, "plate")
+
+    probe = build()
+    baseline = AdmittancePolicy(probe)
+    vec = SharedPolicyVecEnv([build, build], scripted={"master": baseline.agents["master"]})
+    assert vec.num_envs == 2 * agent_slots("slave-only", 3) == 4 and vec.agents == ("slave_1", "slave_2")
+    assert vec.observation_space.shape == (15,)
+    vec.seed(7)
+    slots = vec.reset()
+    twin = build()
+    observations, _ = twin.reset(seed=7)
+    np.testing.assert_array_equal(slots[:2], [observations["slave_1"], observations["slave_2"]])
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        actions = rng.uniform(-1, 1, (4, 3)).astype(np.float32)
+        vec.step_async(actions)
+        slots, rewards, dones, infos = vec.step_wait()
+        commands = {"master": baseline.agents["master"](observations["master"]),
+                    "slave_1": actions[0], "slave_2": actions[1]}
+        observations, twin_rewards, *_ = twin.step(commands)
+        np.testing.assert_array_equal(slots[:2], [observations["slave_1"], observations["slave_2"]])
+        assert rewards[0] == np.float32(twin_rewards["slave_1"])
+    vec.close()

@@ -71,8 +71,12 @@ def residual_agents(env_kind: str, team: Sequence[str] = AGENTS) -> Tuple[str, .
 
 
 def agent_slots(env_kind: str, num_robots: int = 2) -> int:
-    """SB3 slots (timesteps) per env copy (per env step): one per robot for the slot learners, else 1."""
-    return num_robots if base_kind(env_kind) in SLOT_KINDS else 1
+    """SB3 slots (timesteps) per env copy (per env step): one per robot for the slot learners, one
+    per slave for ``slave-only`` on a team of more than two (every slave learns), else 1."""
+    kind = base_kind(env_kind)
+    if kind in SLOT_KINDS:
+        return num_robots
+    return num_robots - 1 if kind == "slave-only" and num_robots > 2 else 1
 EVAL_KEYS = ("freq", "episodes")
 #: Bound of budgets and evaluation periods (SB3 timesteps): beyond any training this package runs.
 MAX_COUNT = 10 ** 12

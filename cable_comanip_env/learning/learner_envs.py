@@ -34,7 +34,8 @@ from gymnasium import spaces
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
 
-from cable_comanip_env.core.config import DEFAULT_SCENARIO
+from baselines import AdmittancePolicy
+from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.envs import reward_wrappers
@@ -274,6 +275,8 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
     kind = base_kind(hyperparams.env_kind)
+    if kind == "slave-only" and load_config(scenario, **merged).num_robots > 2:
+        return _every_slave_vec_env(hyperparams, scenario, merged, count, vec_env, seed)
     resolved = resolve_learner_vec_env(hyperparams, vec_env, count)
     if resolved == "batched":
         batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads,
@@ -303,6 +306,25 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     else:
         monitored: List[Callable[[], Any]] = [lambda: Monitor(build())] * count
         dummy = DummyVecEnv(monitored)
+    return _seeded_and_normalized(dummy, hyperparams, seed)
+
+
+def _every_slave_vec_env(hyperparams: Hyperparams, scenario: Any, merged: Mapping[str, Any], count: int,
+                         vec_env: str, seed: int) -> Tuple[VecEnv, Optional[VecNormalize]]:
+    """A ``slave-only`` learner on a team of more than two: one slot per slave (each from its own
+    observation, one policy), the baseline master from its own (single env copies)."""
+    if hyperparams.env_kind != "slave-only" or hyperparams.communication_delay is not None or vec_env == "batched":
+        raise ConfigError(f"{hyperparams.env_kind} with more than two robots: only the plain slave-only learner "
+                          "on single env copies (--vec-env dummy or auto) learns beside a team of slaves")
+
+    def build() -> Any:
+        return make_parallel_env(scenario, merged, hyperparams.reward, hyperparams.gamma)
+
+    probe = build()
+    master = probe.possible_agents[0]
+    scripted = {master: AdmittancePolicy(probe.unwrapped).agents[master]}  # eq. (3) on the config: one for all copies
+    probe.close()
+    dummy = VecMonitor(SharedPolicyVecEnv([build] * count, scripted=scripted))
     return _seeded_and_normalized(dummy, hyperparams, seed)
 
 

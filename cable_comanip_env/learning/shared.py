@@ -23,7 +23,7 @@ SB3's ``seed=`` (SuperSuit's vector env fails on it) and to save its ~40 µs per
 
 from __future__ import annotations
 
-from typing import Any, Callable, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 from gymnasium import spaces
@@ -55,6 +55,10 @@ class SharedPolicyVecEnv(VecEnv):
     Args:
         env_fns: callables that each build one parallel env (possibly reward-wrapped).
         with_state: append the copy's clipped ``state()`` to every slot's observation (``mappo``).
+        scripted: robots flown by a fixed policy each from its own observation (``agent ->
+            observation -> action``), with no slot: the baseline master of a ``slave-only`` learner
+            that flies every slave of a larger team. The slots are then the other robots', and their
+            observations are the robots' local ones (no padding, no role: one role learns).
 
     Episodes end for every robot of a copy at once; that copy is then reset (no seed: its own
     generator continues) and the slot infos carry ``terminal_observation`` and
@@ -62,15 +66,27 @@ class SharedPolicyVecEnv(VecEnv):
     copy ``i`` with ``s + N i`` at the next reset: the seed of its master's slot.
     """
 
-    def __init__(self, env_fns: Sequence[Callable[[], Any]], with_state: bool = False):
+    def __init__(self, env_fns: Sequence[Callable[[], Any]], with_state: bool = False,
+                 scripted: Optional[Mapping[str, Callable[[np.ndarray], np.ndarray]]] = None):
         if not env_fns:
             raise ValueError("SharedPolicyVecEnv needs at least one env")
         self.envs = [fn() for fn in env_fns]
         first = self.envs[0]
-        #: The team every env flies (robot 0 the master).
-        self.agents: Tuple[str, ...] = tuple(first.possible_agents)
+        self.scripted = dict(scripted or {})
+        team = tuple(first.possible_agents)
+        #: The robots with a slot, in robot order (robot 0 the master unless it is scripted).
+        self.agents: Tuple[str, ...] = tuple(a for a in team if a not in self.scripted)
+        self._team = team
         self.observation_size = max(first.observation_space(a).shape[0] for a in self.agents)
-        observation_space = shared_observation_space(first)
+        if self.scripted:
+            sizes = {first.observation_space(a).shape for a in self.agents}
+            if len(sizes) != 1 or with_state:
+                raise ValueError("robots learning beside scripted ones must share one observation layout "
+                                 "(and no critic state)")
+            observation_space = first.observation_space(self.agents[0])
+        else:
+            observation_space = shared_observation_space(first)
+        self._last: List[Dict[str, np.ndarray]] = [{} for _ in self.envs]
         #: The state space appended to every slot's observation, or None (the plain shared learner).
         self.state_space: Optional[spaces.Box] = first.unwrapped.state_space if with_state else None
         if self.state_space is not None:
@@ -87,6 +103,7 @@ class SharedPolicyVecEnv(VecEnv):
             slot = i * self.n_agents
             options = self._options[slot] or None
             obs, infos = env.reset(seed=self._seeds[slot], options=options)
+            self._last[i] = obs
             for k, agent in enumerate(self.agents):
                 self.reset_infos[slot + k] = infos[agent]
             observations.append(self._slots(obs, env))
@@ -104,8 +121,11 @@ class SharedPolicyVecEnv(VecEnv):
         observations, rewards, dones, slot_infos = [], [], [], []
         for i, env in enumerate(self.envs):
             slot = i * self.n_agents
-            obs, reward, terminated, truncated, infos = env.step(
-                {agent: actions[slot + k] for k, agent in enumerate(self.agents)})
+            commands = {agent: actions[slot + k] for k, agent in enumerate(self.agents)}
+            for agent, policy in self.scripted.items():
+                commands[agent] = policy(self._last[i][agent])
+            obs, reward, terminated, truncated, infos = env.step(commands)
+            self._last[i] = obs
             stacked = self._slots(obs, env)  # before any reset: a terminal observation has the last state
             done = any(terminated.values()) or any(truncated.values())
             for k, agent in enumerate(self.agents):
@@ -118,6 +138,7 @@ class SharedPolicyVecEnv(VecEnv):
                 dones.append(done)
             if done:
                 obs, infos = env.reset()
+                self._last[i] = obs
                 stacked = self._slots(obs, env)
                 for k, agent in enumerate(self.agents):
                     self.reset_infos[slot + k] = infos[agent]
@@ -145,6 +166,8 @@ class SharedPolicyVecEnv(VecEnv):
 
     # ------------------------------------------------------------------ internals
     def _slots(self, observations, env) -> np.ndarray:
+        if self.scripted:
+            return np.stack([np.asarray(observations[a], np.float32) for a in self.agents])
         slots = np.stack([pad_and_tag(observations[a], k, self.observation_size) for k, a in enumerate(self.agents)])
         if self.state_space is None:
             return slots
