@@ -188,6 +188,24 @@ def test_thrust_cost_is_zero_without_internal_force_and_grows():
     assert [v.matches for v in result.verdicts] == [True, True]
 
 
+def test_n_robots_agrees_with_the_criterion_and_reports_infeasible_commands(monkeypatch):
+    """A reduced sweep: a plate and a point of 3, a beam of 4, t = -1.5 and 3 N, one seed. The beam at
+    3 N would ask a cable to push: reported, not run; every other row as the criterion says."""
+    from cable_comanip_env.tools.experiments import team_size
+
+    monkeypatch.setattr(team_size, "QUICK_TEAMS", (("beam", (4,)), ("plate", (3,)), ("point", (3,))))
+    monkeypatch.setattr(team_size, "QUICK_FORCES", (-1.5, 3.0))
+    monkeypatch.setattr(team_size, "QUICK_SEEDS", 1)
+    result = quick("n_robots")
+    rows = {(row["shape"], row["num_robots"], row["internal_force"]): row for row in result.rows}
+    assert rows["beam", 4, 3.0]["success"] == "infeasible" and rows["beam", 4, 3.0]["episodes"] == 0
+    assert rows["beam", 4, -1.5]["successes"] == 0 and rows["beam", 4, -1.5]["turned_over"] == "1/1"
+    assert rows["plate", 3, 3.0]["successes"] == 1 and rows["plate", 3, -1.5]["successes"] == 0
+    assert rows["point", 3, -1.5]["successes"] == rows["point", 3, 3.0]["successes"] == 1
+    assert all(row["agrees"] for row in result.rows if row["episodes"])
+    assert [v.matches for v in result.verdicts] == [True, True, True, True]
+
+
 def test_delay_margin_quick_run_fails_where_the_linear_loop_is_unstable():
     """No lag: converges, predicted stable; 80 ms of lag or 40 ms of delay: fails, predicted unstable
     (a growing mode); the ideal robot has no motor rows; a reduced sweep decides no verdict."""
