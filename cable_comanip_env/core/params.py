@@ -206,11 +206,6 @@ class LoadParams:
             return np.array([self.anchors[agent] for agent in agents], dtype=float)
         return default_anchors(self.shape, len(agents), self.anchor_offset, self.radius)
 
-    @property
-    def attitude_is_controlled(self) -> bool:
-        """Whether the load has an attitude the task regulates (not for a point load)."""
-        return self.shape != "point"
-
 
 #: Table I's beam inertia [kg m^2] (x_L along the beam).
 BEAM_INERTIA: Vector3 = (0.112, 5.681, 5.681)

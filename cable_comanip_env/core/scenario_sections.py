@@ -116,13 +116,14 @@ class ControllerRobot:
             object.__setattr__(self, "mass", _positive("controller.robots.mass", self.mass))
 
 
-def _per_agent(kind):
-    return field(default_factory=lambda: tuple(kind() for _ in AGENT_NAMES))
-
-
 def unset_per_agent(kind, count: int) -> tuple:
     """`count` unset entries of a ``controller`` per-agent section (the plant's values)."""
     return tuple(kind() for _ in range(count))
+
+
+def _per_agent(kind):
+    """The default: unset entries for the paper's two robots (``EnvConfig`` resizes them to its team)."""
+    return field(default_factory=lambda: unset_per_agent(kind, len(AGENT_NAMES)))
 
 
 @dataclass(frozen=True)
