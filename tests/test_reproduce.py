@@ -170,6 +170,78 @@ def test_anchor_sensitivity_error_grows_with_the_offset():
     assert reproduce.sensitivity.believed_anchors(0.0) == {"master": [0.433, 0.0, 0.0], "slave": [-0.433, 0.0, 0.0]}
 
 
+def test_anchor_sensitivity_printed_reading_moves_the_anchors_sqrt3_further():
+    """``reading="printed"``: d_i = [1, 1, 1], [-1, -1, 1] unnormalised, so the believed anchors move
+    sqrt(3) Db |Lb_1|; under Theorem 1's commands the load then rests displaced by exactly that
+    offset (e_p = sqrt(3) Db |Lb_1| = 0.375 m at Db = 0.5), with no attitude error."""
+    result = run_experiment("anchor_sensitivity", quick=True, reading="printed")
+    assert result.settings["reading"] == "printed"
+    assert result.settings["directions"] == {"master": [1.0, 1.0, 1.0], "slave": [-1.0, -1.0, 1.0]}
+    assert any("reading 'printed'" in note for note in result.notes)
+    rows = rows_by(result, "anchor_offset")
+    offset = math.sqrt(3.0) * 0.5 * 0.433
+    assert rows[0.5]["e_p_theory"] == pytest.approx(offset, abs=1e-9)
+    assert rows[0.5]["e_p"] == pytest.approx(offset, abs=1e-3)
+    assert rows[0.5]["e_a"] < math.radians(0.1) and rows[0.5]["settled"]
+    normalised = rows_by(quick("anchor_sensitivity"), "anchor_offset")
+    assert rows[0.5]["e_p_theory"] == pytest.approx(math.sqrt(3.0) * normalised[0.5]["e_p_theory"], rel=1e-9)
+
+
+def test_the_default_readings_are_recorded():
+    assert quick("anchor_sensitivity").settings["reading"] == "normalised"
+    assert quick("convergence_time").settings["reading"] == "max"
+    assert EXPERIMENTS["anchor_sensitivity"].readings == ("normalised", "printed")
+    assert EXPERIMENTS["convergence_time"].readings == ("max", "min")
+    assert EXPERIMENTS["thrust_cost"].readings == ()
+
+
+def test_convergence_time_min_reading_judges_the_literal_min():
+    result = run_experiment("convergence_time", quick=True, reading="min")
+    assert result.settings["reading"] == "min"
+    assert result.verdicts[0].claim.startswith("t_c = min(t_cp, t_ca)")
+    assert "max:" in result.verdicts[0].detail  # where the other reading is fastest
+    curve = result.panels[0].series[0]
+    assert curve.label == "t_c = min(t_cp, t_ca)"
+    assert curve.y.tolist() == [row["t_c_min"] for row in result.rows]
+    assert [row["t_c_min"] for row in result.rows] == [row["t_c_min"] for row in quick("convergence_time").rows]
+
+
+def test_valley_verdict_says_which_reading_has_the_valley():
+    """A t_c_max with its minimum at 0.7 N and a t_c_min that falls all the way: the max reading
+    MATCHES, and the detail says the min reading has no valley (fastest at the last force)."""
+    forces = [0.1, 0.3, 0.5, 0.7, 0.9, 1.5, 3.0]
+    t_max = [9.0, 7.0, 5.0, 3.0, 4.0, 6.0, 8.0]
+    t_min = [6.0, 5.0, 4.0, 3.5, 3.0, 2.5, 2.0]
+    rows = [{"internal_force": f, "t_c_max": a, "t_c_min": b} for f, a, b in zip(forces, t_max, t_min)]
+    on_max = reproduce.sensitivity._valley_verdict(rows, "max")
+    assert on_max.matches is True and "fastest at t_L = 0.7 N" in on_max.detail
+    assert "min: no valley in 0.4-1.5 N, fastest at t_L = 3 N (2.0 s); at the sweep's end" in on_max.detail
+    on_min = reproduce.sensitivity._valley_verdict(rows, "min")
+    assert on_min.matches is False and "max: a valley, fastest at t_L = 0.7 N (3.0 s)" in on_min.detail
+    rows[-1]["t_c_min"] = 2.6  # now the min reading's minimum is at 1.5 N, inside: a valley
+    assert reproduce.sensitivity._valley_verdict(rows, "min").matches is True
+    rows[-2]["t_c_min"] = rows[-1]["t_c_min"] = 9.0  # at 0.9 N, but also inside 0.4-1.5
+    rows[1]["t_c_min"] = 1.0  # fastest at 0.3 N: inside the sweep, outside 0.4-1.5 N
+    assert "a minimum outside 0.4-1.5 N" in reproduce.sensitivity._valley_verdict(rows, "min").detail
+
+
+@pytest.mark.parametrize("kwargs", [{"name": "anchor_sensitivity", "reading": "nope"},
+                                    {"name": "convergence_time", "reading": "normalised"},
+                                    {"name": "thrust_cost", "reading": "max"},
+                                    {"name": "anchor_sensitivity", "reading": 1}])
+def test_run_experiment_refuses_a_reading_it_does_not_have(kwargs):
+    with pytest.raises(ValueError, match="reading"):
+        run_experiment(quick=True, **kwargs)
+    with pytest.raises(ValueError, match="reading"):
+        reproduce.sensitivity.believed_anchors(0.1, "nope")
+
+
+def test_cli_refuses_a_bad_reading_in_one_line(capsys):
+    assert main(["reproduce", "anchor_sensitivity", "--quick", "--no-progress", "--reading", "nope"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "reading" in err and "normalised, printed" in err and len(err.splitlines()) == 1
+
+
 def test_convergence_times_are_consistent():
     for row in quick("convergence_time").rows:
         assert row["t_cp"] is not None and row["t_ca"] is not None

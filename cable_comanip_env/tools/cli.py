@@ -374,6 +374,10 @@ def _add_reproduce(commands) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="scenario override for every case, repeatable; KEY a dotted path "
                              "(robots.slave.thrust_to_weight), VALUE YAML; a case's swept settings win")
+    readings = "; ".join(f"{e.name}: {', '.join(e.readings)}" for e in EXPERIMENTS.values() if e.readings)
+    parser.add_argument("--reading", metavar="NAME",
+                        help=f"which reading of the paper's ambiguous text to run ({readings}; default the "
+                             "first); refused for an experiment without it")
     parser.add_argument("--plot", metavar="FILE.png", help="save the experiment's figure (needs matplotlib)")
     parser.add_argument("--json", metavar="FILE", help="write the table and verdicts as JSON; '-' for stdout")
     _add_video(parser, "write one mp4 per episode into DIR, named after the case and seed")
@@ -694,7 +698,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     text_out = sys.stderr if args.json == "-" else sys.stdout
     start = time.perf_counter()
     result = run_experiment(args.name, robot_model=args.robot_model, quick=args.quick, progress=not args.no_progress,
-                            video_dir=args.video, overrides=overrides, **_video_settings(args))
+                            video_dir=args.video, overrides=overrides, reading=args.reading,
+                            **_video_settings(args))
     elapsed = time.perf_counter() - start
     print(result.table(), file=text_out)
     print(f"\n{args.name} in {elapsed:.1f} s", file=text_out)

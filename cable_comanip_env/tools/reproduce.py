@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, Optional, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple, Union
 
 from cable_comanip_env.core.params import RobotModelName
 from cable_comanip_env.envs.parallel import CableComanipEnv
@@ -45,13 +45,17 @@ class Experiment:
         name: its command-line name.
         source: the paper's figure or section.
         summary: one line: the set-up and the claim.
-        run: ``(robot_model, quick, progress) -> ExperimentResult``.
+        run: ``(robot_model, quick, progress) -> ExperimentResult``; with ``reading=NAME`` too
+            when the experiment has readings.
+        readings: the readings of the paper's ambiguous text the experiment can run
+            (``reproduce --reading NAME``), the default first; empty: none to choose.
     """
 
     name: str
     source: str
     summary: str
-    run: Callable[[str, bool, bool], ExperimentResult]
+    run: Callable[..., ExperimentResult]
+    readings: Tuple[str, ...] = ()
 
 
 EXPERIMENTS: Dict[str, Experiment] = {e.name: e for e in (
@@ -66,9 +70,9 @@ EXPERIMENTS: Dict[str, Experiment] = {e.name: e for e in (
     Experiment("mass_sensitivity", "RA-L VI-C, Fig 8", "steady errors vs the believed load mass Dm m_L: "
                "grow with |Dm - 1|, stable beyond 25 %", sensitivity.run_mass),
     Experiment("anchor_sensitivity", "RA-L VI-D, Fig 9", "steady errors vs believed anchors moved by Db |Lb_1|: "
-               "grow with Db, stable at 0.5", sensitivity.run_anchor),
+               "grow with Db, stable at 0.5", sensitivity.run_anchor, tuple(sensitivity.ANCHOR_READINGS)),
     Experiment("convergence_time", "RA-L VII-A, Fig 10", "convergence time vs t_L: falls to ~0.7 N, then rises",
-               sensitivity.run_convergence),
+               sensitivity.run_convergence, tuple(sensitivity.CONVERGENCE_READINGS)),
     Experiment("thrust_cost", "RA-L VII-B, Fig 11", "relative extra thrust vs t_L: below 0.5 % at 1 N",
                thrust.run),
     Experiment("n_robots", "beyond the paper", "teams of 2-6 robots under a beam, a plate or a point, t from -1.5 "
@@ -82,7 +86,9 @@ EXPERIMENTS: Dict[str, Experiment] = {e.name: e for e in (
 def format_list() -> str:
     """The experiments, one line each (``reproduce --list``)."""
     width = max(len(name) for name in EXPERIMENTS)
-    return "\n".join(f"{e.name.ljust(width)}  [{e.source}] {e.summary}" for e in EXPERIMENTS.values())
+    return "\n".join(f"{e.name.ljust(width)}  [{e.source}] {e.summary}"
+                     + (f" (--reading {' | '.join(e.readings)}, default {e.readings[0]})" if e.readings else "")
+                     for e in EXPERIMENTS.values())
 
 
 def robot_model_problem(robot_model: str) -> Optional[str]:
@@ -107,7 +113,7 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
                    progress: bool = False, video_dir: Optional[Union[str, Path]] = None,
                    video_camera: Optional[str] = None, video_fps: float = DEFAULT_VIDEO_FPS,
                    video_width: int = DEFAULT_WIDTH, video_height: int = DEFAULT_HEIGHT,
-                   overrides: Optional[Mapping[str, Any]] = None) -> ExperimentResult:
+                   overrides: Optional[Mapping[str, Any]] = None, reading: Optional[str] = None) -> ExperimentResult:
     """Run one of the paper's experiments with the admittance baseline.
 
     Args:
@@ -125,13 +131,17 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
         overrides: scenario overrides for every case, env keyword form (``reproduce --set``: e.g.
             ``{"robots__slave__thrust_to_weight": 1.65}``); a case's swept settings win over an
             override of the same field. Recorded in the result's ``settings["overrides"]`` and notes.
+        reading: which reading of the paper's ambiguous text to run (``reproduce --reading``), one
+            of the experiment's :attr:`Experiment.readings`; None: its default (the first). Recorded
+            in the result's ``settings["reading"]`` and notes.
 
     Returns:
         The result; ``skipped`` holds the reason when the robot model does not run yet.
 
     Raises:
-        ValueError: an unknown experiment or robot model, `quick`/`progress` not a bool, bad
-            video settings or a refused video folder (nothing is run).
+        ValueError: an unknown experiment or robot model, `quick`/`progress` not a bool, a
+            reading the experiment does not have, bad video settings or a refused video folder
+            (nothing is run).
     """
     if not isinstance(name, str) or name not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {short(name)}; expected one of {', '.join(EXPERIMENTS)}")
@@ -144,12 +154,17 @@ def run_experiment(name: str, robot_model: str = "double_integrator", quick: boo
     if "robot_model" in overrides:
         raise ValueError("overrides: the robots' model is robot_model=, not an override")
     experiment = EXPERIMENTS[name]
+    if reading is not None and (not isinstance(reading, str) or reading not in experiment.readings):
+        raise ValueError(f"reading={short(reading)}: {name} has "
+                         + (f"the readings {', '.join(experiment.readings)}" if experiment.readings else "no readings"))
+    chosen = {"reading": reading or experiment.readings[0]} if experiment.readings else {}
     with recording_videos(video_dir, video_camera, video_fps, video_width, video_height), \
             overriding_scenario(overrides):  # videos checked first
         problem = robot_model_problem(robot_model)
         if problem is not None:
-            return ExperimentResult(name, experiment.source, robot_model, quick, skipped=problem)
-        result = experiment.run(robot_model, quick, progress)
+            return ExperimentResult(name, experiment.source, robot_model, quick, skipped=problem,
+                                    settings=dict(chosen))
+        result = experiment.run(robot_model, quick, progress, **chosen)
     if overrides:
         result.settings["overrides"] = overrides
         result.notes.append("scenario overrides for every case: "

@@ -10,7 +10,7 @@ sweeps also show where the plant rests in closed form
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -23,10 +23,24 @@ MASS_FACTORS = tuple(round(0.7 + 0.05 * i, 2) for i in range(15))  # 0.7 ... 1.4
 QUICK_MASS_FACTORS = (0.8, 1.0, 1.2)
 ANCHOR_OFFSETS = tuple(round(0.05 * i, 2) for i in range(11))  # 0 ... 0.5
 QUICK_ANCHOR_OFFSETS = (0.0, 0.25, 0.5)
-#: Our reading of VI-D's garbled directions: unit vectors of [1, 1, 1] and [-1, 1, 1] (each
-#: anchor moved outwards along the beam and up-sideways by the same amount).
-ANCHOR_DIRECTIONS = {"master": np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0),
-                     "slave": np.array([-1.0, 1.0, 1.0]) / math.sqrt(3.0)}
+#: VI-D's directions d_i of Lb'_i = Lb_i + d_i Db |Lb_1|, per reading (``reproduce anchor_sensitivity
+#: --reading NAME``; the first is the default). The extracted text garbles the vectors (signs lost):
+#:
+#: * ``normalised`` (ours, the default): unit vectors of [1, 1, 1] and [-1, 1, 1], each anchor moved
+#:   outwards along the beam and by the same amount sideways and up, |offset| = Db |Lb_1|;
+#: * ``printed``: the vectors as the formula prints them, [1, 1, 1] and [-1, -1, 1], not normalised
+#:   (|offset| = sqrt(3) Db |Lb_1|; the believed beam is the true one turned about the vertical and
+#:   raised).
+ANCHOR_READINGS: Dict[str, Dict[str, np.ndarray]] = {
+    "normalised": {"master": np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0),
+                   "slave": np.array([-1.0, 1.0, 1.0]) / math.sqrt(3.0)},
+    "printed": {"master": np.array([1.0, 1.0, 1.0]), "slave": np.array([-1.0, -1.0, 1.0])},
+}
+#: The default reading's directions.
+ANCHOR_DIRECTIONS = ANCHOR_READINGS["normalised"]
+#: VII-A's t_c per reading (``reproduce convergence_time --reading NAME``; the first is the default):
+#: ``max`` = max(t_cp, t_ca), both errors converged (ours); ``min`` = min{t_ca, t_cp} as the text prints it.
+CONVERGENCE_READINGS: Dict[str, str] = {"max": "t_c_max", "min": "t_c_min"}
 FORCES = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.5, 2.0, 3.0)
 QUICK_FORCES = (0.3, 0.7, 1.5)
 #: An error counts as ~0 below this fraction of the success tolerance.
@@ -115,17 +129,32 @@ def run_mass(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
     return result
 
 
-def believed_anchors(offset: float) -> Dict[str, List[float]]:
-    """VI-D: Lb'_i = Lb_i + d_i Db |Lb_1| with our reading of d_i (:data:`ANCHOR_DIRECTIONS`) [m]."""
+def believed_anchors(offset: float, reading: str = "normalised") -> Dict[str, List[float]]:
+    """VI-D: Lb'_i = Lb_i + d_i Db |Lb_1| with the reading's d_i (:data:`ANCHOR_READINGS`) [m], load frame.
+
+    Raises:
+        ValueError: an unknown reading.
+    """
+    if reading not in ANCHOR_READINGS:
+        raise ValueError(f"reading={reading!r}: expected one of {', '.join(ANCHOR_READINGS)}")
     scale = offset * float(np.linalg.norm(NOMINAL_ANCHORS["master"]))
-    return {agent: (np.array(NOMINAL_ANCHORS[agent]) + scale * ANCHOR_DIRECTIONS[agent]).tolist()
+    return {agent: (np.array(NOMINAL_ANCHORS[agent]) + scale * ANCHOR_READINGS[reading][agent]).tolist()
             for agent in NOMINAL_ANCHORS}
 
 
-def run_anchor(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
-    """``anchor_sensitivity`` (VI-D, Fig 9): the controller believes anchors moved by Db |Lb_1|."""
+def _vector(v: np.ndarray) -> str:
+    return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+
+
+def run_anchor(robot_model: str, quick: bool, progress: bool, reading: str = "normalised") -> ExperimentResult:
+    """``anchor_sensitivity`` (VI-D, Fig 9): the controller believes anchors moved by d_i Db |Lb_1|,
+    d_i per `reading` (:data:`ANCHOR_READINGS`)."""
     offsets = QUICK_ANCHOR_OFFSETS if quick else ANCHOR_OFFSETS
-    cases = [({"anchor_offset": db}, {**SENSITIVITY_SETUP, "controller": {"load": {"anchors": believed_anchors(db)}}})
+    directions = ANCHOR_READINGS[reading] if reading in ANCHOR_READINGS else None
+    if directions is None:
+        raise ValueError(f"reading={reading!r}: expected one of {', '.join(ANCHOR_READINGS)}")
+    cases = [({"anchor_offset": db},
+              {**SENSITIVITY_SETUP, "controller": {"load": {"anchors": believed_anchors(db, reading)}}})
              for db in offsets]
     runner = Runner("paper_regulation", robot_model, cases, progress, "anchor_sensitivity")
     theory = runner.theory()
@@ -134,10 +163,12 @@ def run_anchor(robot_model: str, quick: bool, progress: bool) -> ExperimentResul
         "anchor_sensitivity", "steady errors vs the believed anchors (RA-L 2018 VI-D, Fig 9)", robot_model, quick,
         columns=[Column("anchor_offset", "Db", number("{:.2f}")), *_steady_columns()],
         rows=[{**run.params, **run.steady(), **closed} for run, closed in zip(runs, theory)],
-        settings={"setup": SENSITIVITY_SETUP, "anchor_offsets": list(offsets),
-                  "directions": {k: v.tolist() for k, v in ANCHOR_DIRECTIONS.items()}},
-        notes=[_SETUP_NOTE, "reading of the garbled directions: d_1 = [1, 1, 1]/sqrt(3), d_2 = [-1, 1, 1]/sqrt(3); "
-                            "Lb'_i = Lb_i + d_i Db |Lb_1| (the plant keeps +-0.433 m)"])
+        settings={"setup": SENSITIVITY_SETUP, "anchor_offsets": list(offsets), "reading": reading,
+                  "directions": {k: v.tolist() for k, v in directions.items()}},
+        notes=[_SETUP_NOTE, f"reading {reading!r} of the garbled directions: d_1 = {_vector(directions['master'])}, "
+                            f"d_2 = {_vector(directions['slave'])}; Lb'_i = Lb_i + d_i Db |Lb_1| (the plant keeps "
+                            "+-0.433 m); the commands are Theorem 1's (the weight split equally, +-t_L R̄e1), so the "
+                            "believed anchors enter only p̄_Ri"])
     _growth_verdicts(result, "anchor_offset", 0.0, "Db")
     result.verdicts.append(theory_verdict(result.rows, lambda row: f"Db {row['anchor_offset']:g}"))
     last = max(result.rows, key=lambda row: row["anchor_offset"])
@@ -149,8 +180,11 @@ def run_anchor(robot_model: str, quick: bool, progress: bool) -> ExperimentResul
     return result
 
 
-def run_convergence(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
-    """``convergence_time`` (VII-A, Fig 10): t_c against the internal force."""
+def run_convergence(robot_model: str, quick: bool, progress: bool, reading: str = "max") -> ExperimentResult:
+    """``convergence_time`` (VII-A, Fig 10): t_c against the internal force, t_c per `reading`
+    (:data:`CONVERGENCE_READINGS`: ``max`` both converged, ``min`` the text's)."""
+    if reading not in CONVERGENCE_READINGS:
+        raise ValueError(f"reading={reading!r}: expected one of {', '.join(CONVERGENCE_READINGS)}")
     forces = QUICK_FORCES if quick else FORCES
     limit = SENSITIVITY_SETUP["time_limit"]
     cases = [({"internal_force": f}, {**SENSITIVITY_SETUP, "internal_force": f, "time_limit": limit}) for f in forces]
@@ -161,16 +195,19 @@ def run_convergence(robot_model: str, quick: bool, progress: bool) -> Experiment
         columns=[Column("internal_force", "t_L [N]", number("{:g}")),
                  Column("t_cp", "t_cp [s]", number("{:.2f}")), Column("t_ca", "t_ca [s]", number("{:.2f}")),
                  Column("t_c_max", "t_c = max [s]", number("{:.2f}")),
-                 Column("t_c_min", "min (literal) [s]", number("{:.2f}")),
+                 Column("t_c_min", "t_c = min (literal) [s]", number("{:.2f}")),
                  Column("terminated", "terminated", lambda v: v or "-")],
-        rows=rows, settings={"setup": SENSITIVITY_SETUP, "internal_forces": list(forces), "time_limit": limit},
+        rows=rows, settings={"setup": SENSITIVITY_SETUP, "internal_forces": list(forces), "time_limit": limit,
+                             "reading": reading},
         notes=[_POSES_NOTE,
                "t_cp: time after which e_p stays below 0.02 m; t_ca: after which e_a = |dpitch| + |dyaw| stays "
-               "below 5 deg; our reading t_c = max(t_cp, t_ca) (both converged); the literal min is shown too"])
-    result.verdicts.append(_valley_verdict(rows))
+               f"below 5 deg; reading {reading!r}: t_c = {reading}(t_cp, t_ca) "
+               + ("(both converged; the text's min is shown too)" if reading == "max" else
+                  "(the text's definition; max, both converged, is shown too)")])
+    result.verdicts.append(_valley_verdict(rows, reading))
     x = np.array(forces, dtype=float)
     result.panels = [Panel("t_L [N]", "convergence time [s]", [
-        Series("t_c = max(t_cp, t_ca)", x, _times(rows, "t_c_max"), style="o-"),
+        Series(f"t_c = {reading}(t_cp, t_ca)", x, _times(rows, CONVERGENCE_READINGS[reading]), style="o-"),
         Series("t_cp (position)", x, _times(rows, "t_cp"), style="s--"),
         Series("t_ca (attitude)", x, _times(rows, "t_ca"), style="^--")])]
     return result
@@ -180,16 +217,31 @@ def _times(rows: Sequence[Dict[str, Any]], key: str) -> np.ndarray:
     return np.array([math.nan if row[key] is None else row[key] for row in rows], dtype=float)
 
 
-def _valley_verdict(rows: Sequence[Dict[str, Any]]) -> Verdict:
-    """t_c falls as t_L grows to ~0.7 N, then rises: the fastest t_L lies inside the sweep, in 0.4-1.5 N."""
-    claim = "t_c falls as t_L grows to ~0.7 N, then rises"
-    times = _times(rows, "t_c_max")
+def _valley(rows: Sequence[Dict[str, Any]], key: str) -> Tuple[Optional[bool], str]:
+    """Whether t_c (column `key`) is fastest strictly inside the sweep, in 0.4-1.5 N (None: too few
+    forces), and where."""
+    times = _times(rows, key)
     if not np.isfinite(times).any():
-        return Verdict(claim, False, "no run converged")
+        return False, "no run converged"
     best = int(np.nanargmin(times))
     force = rows[best]["internal_force"]
     detail = f"fastest at t_L = {force:g} N ({times[best]:.1f} s)"
     if len(rows) < 5:
-        return Verdict(claim, None, detail + "; too few forces to see the shape")
-    interior = 0 < best < len(rows) - 1 and 0.4 <= force <= 1.5
-    return Verdict(claim, interior, detail)
+        return None, detail + "; too few forces to see the shape"
+    inside = 0 < best < len(rows) - 1
+    valley = inside and 0.4 <= force <= 1.5
+    return valley, detail + ("" if valley else "; a minimum outside 0.4-1.5 N" if inside else "; at the sweep's end")
+
+
+def _valley_verdict(rows: Sequence[Dict[str, Any]], reading: str = "max") -> Verdict:
+    """t_c (per `reading`) falls as t_L grows to ~0.7 N, then rises: the fastest t_L lies inside the
+    sweep, in 0.4-1.5 N. The detail also says where the other reading's t_c is fastest."""
+    claim = f"t_c = {reading}(t_cp, t_ca) falls as t_L grows to ~0.7 N, then rises"
+    matches, detail = _valley(rows, CONVERGENCE_READINGS[reading])
+    others = []
+    for other, key in CONVERGENCE_READINGS.items():
+        if other != reading:
+            valley, where = _valley(rows, key)
+            shape = {True: "a valley", False: "no valley in 0.4-1.5 N", None: "undecided"}[valley]
+            others.append(f"{other}: {shape}, {where}")
+    return Verdict(claim, matches, "; ".join([detail, *others]))
