@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from cable_comanip_env.tools import reproduce
@@ -170,27 +171,73 @@ def test_anchor_sensitivity_error_grows_with_the_offset():
     assert reproduce.sensitivity.believed_anchors(0.0) == {"master": [0.433, 0.0, 0.0], "slave": [-0.433, 0.0, 0.0]}
 
 
-def test_anchor_sensitivity_printed_reading_moves_the_anchors_sqrt3_further():
-    """``reading="printed"``: d_i = [1, 1, 1], [-1, -1, 1] unnormalised, so the believed anchors move
-    sqrt(3) Db |Lb_1|; under Theorem 1's commands the load then rests displaced by exactly that
-    offset (e_p = sqrt(3) Db |Lb_1| = 0.375 m at Db = 0.5), with no attitude error."""
-    result = run_experiment("anchor_sensitivity", quick=True, reading="printed")
-    assert result.settings["reading"] == "printed"
-    assert result.settings["directions"] == {"master": [1.0, 1.0, 1.0], "slave": [-1.0, -1.0, 1.0]}
-    assert any("reading 'printed'" in note for note in result.notes)
+@pytest.mark.parametrize("reading, scale", [("normalised", 1.0), ("printed", math.sqrt(3.0))])
+def test_anchor_sensitivity_theorem1_readings_only_displace_the_load(reading, scale):
+    """Theorem 1's commands (the weight split equally) use the believed anchors only in p̄_Ri: the
+    load rests displaced by exactly the anchor offset |d_i| Db |Lb_1| (0.2165 m normalised, sqrt(3)
+    times that printed, at Db = 0.5), with no attitude error."""
+    result = run_experiment("anchor_sensitivity", quick=True, reading=reading)
+    assert result.settings["reading"] == reading and result.settings["commands"] == "theorem1"
+    assert any(f"reading {reading!r}" in note for note in result.notes)
     rows = rows_by(result, "anchor_offset")
-    offset = math.sqrt(3.0) * 0.5 * 0.433
+    offset = scale * 0.5 * 0.433
     assert rows[0.5]["e_p_theory"] == pytest.approx(offset, abs=1e-9)
     assert rows[0.5]["e_p"] == pytest.approx(offset, abs=1e-3)
-    assert rows[0.5]["e_a"] < math.radians(0.1) and rows[0.5]["settled"]
-    normalised = rows_by(quick("anchor_sensitivity"), "anchor_offset")
-    assert rows[0.5]["e_p_theory"] == pytest.approx(math.sqrt(3.0) * normalised[0.5]["e_p_theory"], rel=1e-9)
+    assert rows[0.5]["e_a"] < math.radians(0.1) and rows[0.5]["e_a_theory"] < 1e-9 and rows[0.5]["settled"]
+    if reading == "printed":
+        assert result.settings["directions"] == {"master": [1.0, 1.0, 1.0], "slave": [-1.0, -1.0, 1.0]}
+
+
+@pytest.mark.parametrize("directions", ["normalised", "printed"])
+def test_grasp_commands_are_theorem1_for_the_nominal_anchors_and_least_squares_otherwise(directions):
+    """Eq. (13) with the believed grasp matrix G': for the paper's anchors the commands are
+    Theorem 1's (to 1e-12); for the moved anchors (off the line through the CoM) the believed
+    weight g_L is not in G''s range, and f̄' = G'⁺ g_L + r' t_L is its least-squares solution: the
+    normal equations G'ᵀ (g_L - G' f̄') = 0 hold, and its believed wrench residual is smaller than
+    Theorem 1's split's."""
+    from cable_comanip_env.core.constants import GRAVITY
+    from cable_comanip_env.core.statics import equilibrium
+    from cable_comanip_env.core.team_statics import grasp_matrix
+    from cable_comanip_env.envs.parallel import CableComanipEnv
+    from cable_comanip_env.tools.experiments.base import SENSITIVITY_SETUP
+    sensitivity = reproduce.sensitivity
+    env = CableComanipEnv("paper_regulation", **SENSITIVITY_SETUP)
+    ours, theorem1 = sensitivity.grasp_commands(env), equilibrium(env.config, model=env.config.controller_model())
+    assert np.allclose(ours.forcing_inputs, theorem1.forcing_inputs, atol=1e-12)
+    assert np.allclose(ours.robot_positions, theorem1.robot_positions, atol=1e-12)
+    env.close()
+    env = CableComanipEnv("paper_regulation", **SENSITIVITY_SETUP,
+                          controller={"load": {"anchors": sensitivity.believed_anchors(0.5, directions)}})
+    model = env.config.controller_model()
+    ours, theorem1 = sensitivity.grasp_commands(env), equilibrium(env.config, model=model)
+    env.close()
+    grasp = grasp_matrix(model.anchors_body, ours.load_rotation, "plate")
+    weight = np.concatenate([[0.0, 0.0, model.load_mass * GRAVITY], np.zeros(3)])
+    residual = weight - grasp @ ours.cable_forces.reshape(6)
+    assert np.allclose(grasp.T @ residual, 0.0, atol=1e-9)
+    assert np.linalg.norm(residual) > 1e-3  # not exact: the believed load cannot hang at R̄
+    assert np.linalg.norm(residual) < np.linalg.norm(weight - grasp @ theorem1.cable_forces.reshape(6))
+    line = ours.load_rotation @ (np.array(model.anchors_body[0]) - np.array(model.anchors_body[1]))
+    tension = 0.5 * np.dot(ours.cable_forces[0] - ours.cable_forces[1], line / np.linalg.norm(line))
+    assert tension == pytest.approx(SENSITIVITY_SETUP["internal_force"], abs=1e-9)
+
+
+def test_anchor_sensitivity_default_grasp_reading_tilts_the_load_where_the_closed_form_says():
+    rows = rows_by(quick("anchor_sensitivity"), "anchor_offset")
+    assert rows[0.0]["e_a"] < math.radians(0.01)
+    assert rows[0.5]["e_a"] > math.radians(20.0) and rows[0.25]["e_a"] > math.radians(10.0)
+    for row in rows.values():
+        assert row["settled"]
+        assert row["e_a"] == pytest.approx(row["e_a_theory"], abs=math.radians(0.1))
+        assert row["e_p"] == pytest.approx(row["e_p_theory"], abs=1e-3)
 
 
 def test_the_default_readings_are_recorded():
-    assert quick("anchor_sensitivity").settings["reading"] == "normalised"
+    result = quick("anchor_sensitivity")
+    assert result.settings["reading"] == "normalised_grasp" and result.settings["commands"] == "grasp"
     assert quick("convergence_time").settings["reading"] == "max"
-    assert EXPERIMENTS["anchor_sensitivity"].readings == ("normalised", "printed")
+    assert EXPERIMENTS["anchor_sensitivity"].readings == ("normalised_grasp", "normalised", "printed",
+                                                          "printed_grasp")
     assert EXPERIMENTS["convergence_time"].readings == ("max", "min")
     assert EXPERIMENTS["thrust_cost"].readings == ()
 
@@ -232,14 +279,15 @@ def test_valley_verdict_says_which_reading_has_the_valley():
 def test_run_experiment_refuses_a_reading_it_does_not_have(kwargs):
     with pytest.raises(ValueError, match="reading"):
         run_experiment(quick=True, **kwargs)
-    with pytest.raises(ValueError, match="reading"):
+    with pytest.raises(ValueError, match="directions"):
         reproduce.sensitivity.believed_anchors(0.1, "nope")
 
 
 def test_cli_refuses_a_bad_reading_in_one_line(capsys):
     assert main(["reproduce", "anchor_sensitivity", "--quick", "--no-progress", "--reading", "nope"]) == 2
     err = capsys.readouterr().err.strip()
-    assert "reading" in err and "normalised, printed" in err and len(err.splitlines()) == 1
+    assert "reading" in err and "normalised_grasp, normalised, printed, printed_grasp" in err
+    assert len(err.splitlines()) == 1
 
 
 def test_convergence_times_are_consistent():

@@ -215,7 +215,8 @@ def balancing_rotation(anchors_body, forces, guess) -> np.ndarray:
 
 
 def plant_equilibrium_under(config: EnvConfig, commands_model: Optional[SystemModel] = None,
-                            load_position=None, load_rotation=None, internal_force=None) -> Equilibrium:
+                            load_position=None, load_rotation=None, internal_force=None,
+                            commanded: Optional[Equilibrium] = None) -> Equilibrium:
     """Where the plant comes to rest under commands computed from a (possibly wrong) model.
 
     The commands are Theorem 1's for the desired pose (p̄_L, R̄_L, t_L) computed with
@@ -249,6 +250,9 @@ def plant_equilibrium_under(config: EnvConfig, commands_model: Optional[SystemMo
         commands_model: the model the commands are computed from; default the controller's.
         load_position, load_rotation, internal_force: the desired pose and t_L [m, -, N];
             default the task's target.
+        commanded: the commands themselves (its ``forcing_inputs`` pi_Ai; the desired pose is its
+            ``load_rotation``), computed some other way than Theorem 1; then `commands_model`,
+            `load_position`, `load_rotation` and `internal_force` must be None.
 
     Returns:
         The plant's rest state as an :class:`Equilibrium`: its load pose, cable forces, robot
@@ -263,8 +267,11 @@ def plant_equilibrium_under(config: EnvConfig, commands_model: Optional[SystemMo
     if not config.is_paper_team:
         raise ValueError("plant_equilibrium_under is the two-robot beam's closed form "
                          f"(num_robots={config.num_robots}, load.shape={config.load.shape!r})")
-    commanded = equilibrium(config, load_position, load_rotation, internal_force,
-                            model=config.controller_model() if commands_model is None else commands_model)
+    if commanded is None:
+        commanded = equilibrium(config, load_position, load_rotation, internal_force,
+                                model=config.controller_model() if commands_model is None else commands_model)
+    elif any(value is not None for value in (commands_model, load_position, load_rotation, internal_force)):
+        raise ValueError("give either commanded= or the model and pose to compute the commands from, not both")
     for agent, gains in zip(config.agents[1:], config.gains[1:]):
         if np.any(np.asarray(gains.stiffness)):
             raise ValueError(f"gains.{agent}.stiffness must be zero for the closed form (the slave's K_A2 = 0)")

@@ -25,7 +25,7 @@ from cable_comanip_env.analysis.jsonable import jsonable
 from cable_comanip_env.analysis.metrics import convergence_time
 from cable_comanip_env.analysis.rollout import admittance_policy_factory, rollout
 from cable_comanip_env.core.frames import attitude_error, pitch_yaw_error, rotation_from_rpy
-from cable_comanip_env.core.statics import plant_equilibrium_under
+from cable_comanip_env.core.statics import Equilibrium, plant_equilibrium_under
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.rendering import DEFAULT_HEIGHT, DEFAULT_WIDTH
 from cable_comanip_env.tools.formatting import align
@@ -306,18 +306,19 @@ class InfoTap:
         self.thrust.append(tuple(float(infos[a].get("thrust", math.nan)) for a in team))
 
 
-def closed_form_errors(env: CableComanipEnv) -> Dict[str, float]:
+def closed_form_errors(env: CableComanipEnv, commanded: Optional[Equilibrium] = None) -> Dict[str, float]:
     """Where the plant comes to rest under the controller's (wrong) model, in closed form.
 
     :func:`cable_comanip_env.core.statics.plant_equilibrium_under` (ideal robots, no noise or
-    disturbance) for the task's target pose and t_L.
+    disturbance) for the task's target pose and t_L; `commanded`: under these commands instead of
+    Theorem 1's from the controller's model.
 
     Returns:
         ``e_p_theory`` [m], ``e_a_theory`` (pitch + yaw) and ``e_axis_theory`` (beam axis) [rad]
         of that rest state to the target.
     """
     config = env.config
-    rest = plant_equilibrium_under(config)
+    rest = plant_equilibrium_under(config, commanded=commanded)
     target = rotation_from_rpy(config.task.target_rpy)
     return {"e_p_theory": float(np.linalg.norm(rest.load_position - np.asarray(config.task.target_position))),
             "e_a_theory": pitch_yaw_error(rest.load_rotation, target),
@@ -488,27 +489,35 @@ class Runner:
         progress: show a progress bar.
         name: the bar's description.
         seeds: reset seeds run for every case (one episode each).
+        commands: env -> the commands the controller flies instead of the task's (Theorem 1's from
+            its model), an :class:`~cable_comanip_env.core.statics.Equilibrium` whose
+            ``forcing_inputs`` replace every robot's ``forcing_input`` block of its observation
+            (:func:`commanding`); None: the task's. The closed form (:meth:`theory`) uses them too.
     """
 
     def __init__(self, scenario: str, robot_model: str, cases: Sequence[Tuple[Dict[str, Any], Dict[str, Any]]],
-                 progress: bool, name: str, seeds: Sequence[int] = (0,)) -> None:
+                 progress: bool, name: str, seeds: Sequence[int] = (0,),
+                 commands: Optional[Callable[[CableComanipEnv], Equilibrium]] = None) -> None:
         self.name = name
         self.seeds = list(seeds)
+        self.commands = commands
         common = _OVERRIDES.get()
         self.cases = [(params, CableComanipEnv(scenario, robot_model=robot_model, **{**common, **overrides}))
                       for params, overrides in cases]
         self.bar = EpisodeProgress(len(self.cases) * len(self.seeds), progress, name)
+        self._commanded = [None if commands is None else commands(env) for _, env in self.cases]
 
     def theory(self) -> List[Dict[str, float]]:
-        """:func:`closed_form_errors` of every case, in order."""
-        return [closed_form_errors(env) for _, env in self.cases]
+        """:func:`closed_form_errors` of every case (under its commands), in order."""
+        return [closed_form_errors(env, commanded) for (_, env), commanded in zip(self.cases, self._commanded)]
 
     def run(self) -> List[Run]:
         """One episode per case and seed, in order; the envs are closed afterwards."""
         runs: List[Run] = []
         try:
             request = video_request()
-            for params, env in self.cases:
+            for (params, env), commanded in zip(self.cases, self._commanded):
+                base = admittance_policy_factory if commanded is None else commanding(commanded)
                 videos = (None if request is None else
                           EpisodeVideos(env, request.directory, _case_name(self.name, params),
                                         [f"seed{seed}" for seed in self.seeds], camera=request.camera,
@@ -516,8 +525,7 @@ class Runner:
                 try:
                     for seed in self.seeds:
                         tap = InfoTap(env)
-                        factory = admittance_policy_factory if videos is None else videos.policy_factory(
-                            admittance_policy_factory)
+                        factory = base if videos is None else videos.policy_factory(base)
                         episode = rollout(tap, factory(env), seed, label=str(seed))
                         if videos is not None:
                             videos.end_episode()
@@ -534,6 +542,28 @@ class Runner:
             for _, env in self.cases:
                 env.close()
         return runs
+
+
+def commanding(commanded: Equilibrium) -> Callable[[Any], Any]:
+    """A policy factory: the admittance baseline fed `commanded`'s forcing inputs pi_Ai [N] in
+    place of the ``forcing_input`` block of each robot's observation (the commands the controller
+    computed before the mission some other way than the task's; nothing else is changed)."""
+    def factory(env: Any) -> Any:
+        policy = admittance_policy_factory(env)
+        unwrapped = getattr(env, "unwrapped", env)
+        agents = list(unwrapped.config.agents)
+        blocks = {agent: unwrapped.observation_layout(agent)["forcing_input"] for agent in agents}
+        inputs = {agent: np.asarray(commanded.forcing_inputs[i], dtype=float) for i, agent in enumerate(agents)}
+
+        def act(observations: Mapping[str, Any]) -> Any:
+            fed = {}
+            for agent, observation in observations.items():
+                row = np.array(observation, dtype=float)
+                row[blocks[agent]] = inputs[agent]
+                fed[agent] = row
+            return policy(fed)
+        return act
+    return factory
 
 
 def increasing(values: Sequence[float], tolerance: float = 0.0) -> bool:

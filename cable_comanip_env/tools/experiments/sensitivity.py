@@ -14,6 +14,10 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from cable_comanip_env.core.constants import GRAVITY
+from cable_comanip_env.core.frames import E3, rotation_from_rpy
+from cable_comanip_env.core.statics import Equilibrium
+from cable_comanip_env.core.team_statics import grasp_matrix, robot_positions
 from cable_comanip_env.tools.experiments.base import (ATTITUDE_TOLERANCE, DEG, NOMINAL_ANCHORS, POSITION_TOLERANCE,
                                                       SENSITIVITY_SETUP, Column, ExperimentResult, Panel, Run,
                                                       Runner, Series, Verdict, increasing, number, theory_verdict)
@@ -23,21 +27,32 @@ MASS_FACTORS = tuple(round(0.7 + 0.05 * i, 2) for i in range(15))  # 0.7 ... 1.4
 QUICK_MASS_FACTORS = (0.8, 1.0, 1.2)
 ANCHOR_OFFSETS = tuple(round(0.05 * i, 2) for i in range(11))  # 0 ... 0.5
 QUICK_ANCHOR_OFFSETS = (0.0, 0.25, 0.5)
-#: VI-D's directions d_i of Lb'_i = Lb_i + d_i Db |Lb_1|, per reading (``reproduce anchor_sensitivity
-#: --reading NAME``; the first is the default). The extracted text garbles the vectors (signs lost):
+#: VI-D's directions d_i of Lb'_i = Lb_i + d_i Db |Lb_1|. The extracted text garbles the vectors
+#: (signs lost):
 #:
-#: * ``normalised`` (ours, the default): unit vectors of [1, 1, 1] and [-1, 1, 1], each anchor moved
-#:   outwards along the beam and by the same amount sideways and up, |offset| = Db |Lb_1|;
+#: * ``normalised`` (ours): unit vectors of [1, 1, 1] and [-1, 1, 1], each anchor moved outwards
+#:   along the beam and by the same amount sideways and up, |offset| = Db |Lb_1|;
 #: * ``printed``: the vectors as the formula prints them, [1, 1, 1] and [-1, -1, 1], not normalised
 #:   (|offset| = sqrt(3) Db |Lb_1|; the believed beam is the true one turned about the vertical and
 #:   raised).
-ANCHOR_READINGS: Dict[str, Dict[str, np.ndarray]] = {
+ANCHOR_DIRECTION_READINGS: Dict[str, Dict[str, np.ndarray]] = {
     "normalised": {"master": np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0),
                    "slave": np.array([-1.0, 1.0, 1.0]) / math.sqrt(3.0)},
     "printed": {"master": np.array([1.0, 1.0, 1.0]), "slave": np.array([-1.0, -1.0, 1.0])},
 }
-#: The default reading's directions.
-ANCHOR_DIRECTIONS = ANCHOR_READINGS["normalised"]
+#: ``anchor_sensitivity``'s readings (``reproduce anchor_sensitivity --reading NAME``): the
+#: directions (:data:`ANCHOR_DIRECTION_READINGS`) and how the controller computes its commands:
+#: ``theorem1``, eqs. (6)-(8) as printed (the weight split equally, +-t_L R̄e1; the believed
+#: anchors enter only p̄_Ri, so the load is only displaced), or ``grasp``, eq. (13) solved with the
+#: believed anchors' grasp matrix (:func:`grasp_commands`; the believed torque balance tilts the
+#: load). The first is the default: of the four it comes closest to the paper's Fig. 9, the only
+#: kind with an attitude error (docs/reproduction.md).
+ANCHOR_READINGS: Dict[str, Tuple[str, str]] = {
+    "normalised_grasp": ("normalised", "grasp"), "normalised": ("normalised", "theorem1"),
+    "printed": ("printed", "theorem1"), "printed_grasp": ("printed", "grasp"),
+}
+#: The project's first reading's directions.
+ANCHOR_DIRECTIONS = ANCHOR_DIRECTION_READINGS["normalised"]
 #: VII-A's t_c per reading (``reproduce convergence_time --reading NAME``; the first is the default):
 #: ``max`` = max(t_cp, t_ca), both errors converged (ours); ``min`` = min{t_ca, t_cp} as the text prints it.
 CONVERGENCE_READINGS: Dict[str, str] = {"max": "t_c_max", "min": "t_c_min"}
@@ -129,34 +144,71 @@ def run_mass(robot_model: str, quick: bool, progress: bool) -> ExperimentResult:
     return result
 
 
-def believed_anchors(offset: float, reading: str = "normalised") -> Dict[str, List[float]]:
-    """VI-D: Lb'_i = Lb_i + d_i Db |Lb_1| with the reading's d_i (:data:`ANCHOR_READINGS`) [m], load frame.
+def believed_anchors(offset: float, directions: str = "normalised") -> Dict[str, List[float]]:
+    """VI-D: Lb'_i = Lb_i + d_i Db |Lb_1| with the `directions` reading's d_i
+    (:data:`ANCHOR_DIRECTION_READINGS`) [m], load frame.
 
     Raises:
-        ValueError: an unknown reading.
+        ValueError: an unknown directions reading.
     """
-    if reading not in ANCHOR_READINGS:
-        raise ValueError(f"reading={reading!r}: expected one of {', '.join(ANCHOR_READINGS)}")
+    if directions not in ANCHOR_DIRECTION_READINGS:
+        raise ValueError(f"directions={directions!r}: expected one of {', '.join(ANCHOR_DIRECTION_READINGS)}")
     scale = offset * float(np.linalg.norm(NOMINAL_ANCHORS["master"]))
-    return {agent: (np.array(NOMINAL_ANCHORS[agent]) + scale * ANCHOR_READINGS[reading][agent]).tolist()
+    return {agent: (np.array(NOMINAL_ANCHORS[agent]) + scale * ANCHOR_DIRECTION_READINGS[directions][agent]).tolist()
             for agent in NOMINAL_ANCHORS}
+
+
+def grasp_commands(env: Any) -> Equilibrium:
+    """The commands of eq. (13) solved with the controller's believed grasp matrix G' (its anchors).
+
+    f̄'_i from f̄' = G'⁺ g_L + r'_L t_L: g_L = [m'_L g e3; 0] (the believed weight, world frame),
+    G'⁺ the pseudo-inverse of :func:`~cable_comanip_env.core.team_statics.grasp_matrix` with the
+    believed anchors b'_i at the target attitude R̄ (rank 5 for two anchors: where g_L is not in
+    its range, the least-squares force), and r'_L = [u; -u] spanning its null space, u the unit
+    vector of R̄ (b'_1 - b'_2). For the paper's anchors +-d e1 this is Theorem 1's split (the same
+    forces to rounding); the robots' positions p̄'_Ri are eq. (7)'s with the believed anchors and
+    cables (:func:`~cable_comanip_env.core.team_statics.robot_positions`) and pi'_Ai = K_Ai p̄'_Ri + f̄'_i.
+
+    Args:
+        env: the case's env (its config: the controller's model, the task's target and t_L).
+
+    Returns:
+        The believed equilibrium (p̄_L, R̄, t_L, f̄'_i [N], p̄'_Ri [m], pi'_Ai [N], cable lengths [m]).
+    """
+    config = env.config
+    model = config.controller_model()
+    task = config.task
+    rotation = rotation_from_rpy(task.target_rpy)
+    anchors = np.asarray(model.anchors_body, dtype=float)
+    wrench = np.concatenate([model.load_mass * GRAVITY * E3, np.zeros(3)])
+    line = rotation @ (anchors[0] - anchors[1])
+    axis = line / np.linalg.norm(line)
+    forces = (np.linalg.pinv(grasp_matrix(anchors, rotation, "plate")) @ wrench).reshape(2, 3)
+    forces = forces + task.internal_force * np.stack([axis, -axis])
+    position = np.asarray(task.target_position, dtype=float)
+    robots, lengths = robot_positions(position, rotation, anchors, forces, model.stiffness, model.rest_length)
+    inputs = np.stack([np.asarray(g.stiffness, dtype=float) @ robots[i] + forces[i]
+                       for i, g in enumerate(config.gains)])
+    return Equilibrium(position, rotation, task.internal_force, forces, robots, inputs, lengths)
 
 
 def _vector(v: np.ndarray) -> str:
     return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
 
 
-def run_anchor(robot_model: str, quick: bool, progress: bool, reading: str = "normalised") -> ExperimentResult:
+def run_anchor(robot_model: str, quick: bool, progress: bool, reading: str = "normalised_grasp") -> ExperimentResult:
     """``anchor_sensitivity`` (VI-D, Fig 9): the controller believes anchors moved by d_i Db |Lb_1|,
     d_i per `reading` (:data:`ANCHOR_READINGS`)."""
     offsets = QUICK_ANCHOR_OFFSETS if quick else ANCHOR_OFFSETS
-    directions = ANCHOR_READINGS[reading] if reading in ANCHOR_READINGS else None
-    if directions is None:
+    if reading not in ANCHOR_READINGS:
         raise ValueError(f"reading={reading!r}: expected one of {', '.join(ANCHOR_READINGS)}")
+    which, commands = ANCHOR_READINGS[reading]
+    directions = ANCHOR_DIRECTION_READINGS[which]
     cases = [({"anchor_offset": db},
-              {**SENSITIVITY_SETUP, "controller": {"load": {"anchors": believed_anchors(db, reading)}}})
+              {**SENSITIVITY_SETUP, "controller": {"load": {"anchors": believed_anchors(db, which)}}})
              for db in offsets]
-    runner = Runner("paper_regulation", robot_model, cases, progress, "anchor_sensitivity")
+    runner = Runner("paper_regulation", robot_model, cases, progress, "anchor_sensitivity",
+                    commands=grasp_commands if commands == "grasp" else None)
     theory = runner.theory()
     runs = runner.run()
     result = ExperimentResult(
@@ -164,11 +216,14 @@ def run_anchor(robot_model: str, quick: bool, progress: bool, reading: str = "no
         columns=[Column("anchor_offset", "Db", number("{:.2f}")), *_steady_columns()],
         rows=[{**run.params, **run.steady(), **closed} for run, closed in zip(runs, theory)],
         settings={"setup": SENSITIVITY_SETUP, "anchor_offsets": list(offsets), "reading": reading,
-                  "directions": {k: v.tolist() for k, v in directions.items()}},
-        notes=[_SETUP_NOTE, f"reading {reading!r} of the garbled directions: d_1 = {_vector(directions['master'])}, "
+                  "directions": {k: v.tolist() for k, v in directions.items()}, "commands": commands},
+        notes=[_SETUP_NOTE, f"reading {reading!r}: d_1 = {_vector(directions['master'])}, "
                             f"d_2 = {_vector(directions['slave'])}; Lb'_i = Lb_i + d_i Db |Lb_1| (the plant keeps "
-                            "+-0.433 m); the commands are Theorem 1's (the weight split equally, +-t_L R̄e1), so the "
-                            "believed anchors enter only p̄_Ri"])
+                            "+-0.433 m); "
+                            + ("the commands are Theorem 1's (the weight split equally, +-t_L R̄e1), so the believed "
+                               "anchors enter only p̄_Ri" if commands == "theorem1" else
+                               "the commands solve eq. (13) with the believed anchors' grasp matrix, "
+                               "f̄' = G'⁺ g_L + r'_L t_L")])
     _growth_verdicts(result, "anchor_offset", 0.0, "Db")
     result.verdicts.append(theory_verdict(result.rows, lambda row: f"Db {row['anchor_offset']:g}"))
     last = max(result.rows, key=lambda row: row["anchor_offset"])
