@@ -159,3 +159,20 @@ def test_undetermined_or_unsupported_rests_are_refused():
     with pytest.raises(ValueError, match="cable force is zero"):  # the belief puts all the weight on the slave
         config = load_config("paper_regulation", internal_force=0.0, controller={"load": {"mass": 1.8}})
         plant_equilibrium_under(config)
+
+
+def test_plant_equilibrium_under_given_commands():
+    """``commanded=``: the rest under commands given outright. Theorem 1's commands from the
+    controller's model give the default's rest bit for bit; commands of another model give that
+    model's rest; commands together with a model or pose to compute them from are refused."""
+    config = load_config("paper_regulation", controller={"load": {"mass": 1.17}})
+    default = plant_equilibrium_under(config)
+    given = plant_equilibrium_under(config, commanded=equilibrium(config, model=config.controller_model()))
+    np.testing.assert_array_equal(given.load_position, default.load_position)
+    np.testing.assert_array_equal(given.load_rotation, default.load_rotation)
+    plant_commands = plant_equilibrium_under(config, commanded=equilibrium(config))
+    np.testing.assert_allclose(plant_commands.load_position, plant_equilibrium_under(
+        config, commands_model=config.plant_model()).load_position, atol=0.0)
+    for wrong in ({"commands_model": config.plant_model()}, {"internal_force": 1.0}):
+        with pytest.raises(ValueError, match="either commanded"):
+            plant_equilibrium_under(config, commanded=equilibrium(config), **wrong)

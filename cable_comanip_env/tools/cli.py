@@ -13,7 +13,8 @@ Subcommands:
   held-out starts and print one table (see :mod:`cable_comanip_env.tools.compare`).
 * ``cable-comanip reproduce``: run one of the paper's eight experiments with the baseline on the
   ideal robots or the quadrotors, print the table behind its figure with verdicts against the
-  paper's claims; ``--list`` names them (see :mod:`cable_comanip_env.tools.reproduce`).
+  paper's claims; ``--list`` names them, ``--reading NAME`` picks a reading of an ambiguous
+  figure (see :mod:`cable_comanip_env.tools.reproduce`).
 * ``cable-comanip --version``.
 
 Exit codes: 0 on success (also when a Theorem 3 check does not match: that is a result, not
