@@ -283,6 +283,21 @@ def test_run_experiment_refuses_a_reading_it_does_not_have(kwargs):
         reproduce.sensitivity.believed_anchors(0.1, "nope")
 
 
+def test_cli_reading_is_recorded_in_json_and_listed(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["reproduce", "convergence_time", "--quick", "--no-progress", "--reading", "min",
+                 "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["settings"]["reading"] == "min"
+    assert any("reading 'min'" in note for note in result["notes"])
+    assert result["verdicts"][0]["claim"].startswith("t_c = min")
+    capsys.readouterr()
+    assert main(["reproduce", "--list"]) == 0
+    listed = capsys.readouterr().out
+    assert "(--reading max | min, default max)" in listed
+    assert "(--reading normalised_grasp | normalised | printed | printed_grasp, default normalised_grasp)" in listed
+
+
 def test_cli_refuses_a_bad_reading_in_one_line(capsys):
     assert main(["reproduce", "anchor_sensitivity", "--quick", "--no-progress", "--reading", "nope"]) == 2
     err = capsys.readouterr().err.strip()
