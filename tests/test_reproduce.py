@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from cable_comanip_env.tools import reproduce
@@ -168,6 +169,140 @@ def test_anchor_sensitivity_error_grows_with_the_offset():
     assert rows[0.5]["terminated"] is None
     assert rows[0.5]["e_p"] == pytest.approx(rows[0.5]["e_p_theory"], abs=1e-3)
     assert reproduce.sensitivity.believed_anchors(0.0) == {"master": [0.433, 0.0, 0.0], "slave": [-0.433, 0.0, 0.0]}
+
+
+@pytest.mark.parametrize("reading, scale", [("normalised", 1.0), ("printed", math.sqrt(3.0))])
+def test_anchor_sensitivity_theorem1_readings_only_displace_the_load(reading, scale):
+    """Theorem 1's commands (the weight split equally) use the believed anchors only in p̄_Ri: the
+    load rests displaced by exactly the anchor offset |d_i| Db |Lb_1| (0.2165 m normalised, sqrt(3)
+    times that printed, at Db = 0.5), with no attitude error."""
+    result = run_experiment("anchor_sensitivity", quick=True, reading=reading)
+    assert result.settings["reading"] == reading and result.settings["commands"] == "theorem1"
+    assert any(f"reading {reading!r}" in note for note in result.notes)
+    rows = rows_by(result, "anchor_offset")
+    offset = scale * 0.5 * 0.433
+    assert rows[0.5]["e_p_theory"] == pytest.approx(offset, abs=1e-9)
+    assert rows[0.5]["e_p"] == pytest.approx(offset, abs=1e-3)
+    assert rows[0.5]["e_a"] < math.radians(0.1) and rows[0.5]["e_a_theory"] < 1e-9 and rows[0.5]["settled"]
+    if reading == "printed":
+        assert result.settings["directions"] == {"master": [1.0, 1.0, 1.0], "slave": [-1.0, -1.0, 1.0]}
+
+
+@pytest.mark.parametrize("directions", ["normalised", "printed"])
+def test_grasp_commands_are_theorem1_for_the_nominal_anchors_and_least_squares_otherwise(directions):
+    """Eq. (13) with the believed grasp matrix G': for the paper's anchors the commands are
+    Theorem 1's (to 1e-12); for the moved anchors (off the line through the CoM) the believed
+    weight g_L is not in G''s range, and f̄' = G'⁺ g_L + r' t_L is its least-squares solution: the
+    normal equations G'ᵀ (g_L - G' f̄') = 0 hold, and its believed wrench residual is smaller than
+    Theorem 1's split's."""
+    from cable_comanip_env.core.constants import GRAVITY
+    from cable_comanip_env.core.statics import equilibrium
+    from cable_comanip_env.core.team_statics import grasp_matrix
+    from cable_comanip_env.envs.parallel import CableComanipEnv
+    from cable_comanip_env.tools.experiments.base import SENSITIVITY_SETUP
+    sensitivity = reproduce.sensitivity
+    env = CableComanipEnv("paper_regulation", **SENSITIVITY_SETUP)
+    ours, theorem1 = sensitivity.grasp_commands(env), equilibrium(env.config, model=env.config.controller_model())
+    assert np.allclose(ours.forcing_inputs, theorem1.forcing_inputs, atol=1e-12)
+    assert np.allclose(ours.robot_positions, theorem1.robot_positions, atol=1e-12)
+    env.close()
+    env = CableComanipEnv("paper_regulation", **SENSITIVITY_SETUP,
+                          controller={"load": {"anchors": sensitivity.believed_anchors(0.5, directions)}})
+    model = env.config.controller_model()
+    ours, theorem1 = sensitivity.grasp_commands(env), equilibrium(env.config, model=model)
+    env.close()
+    grasp = grasp_matrix(model.anchors_body, ours.load_rotation, "plate")
+    weight = np.concatenate([[0.0, 0.0, model.load_mass * GRAVITY], np.zeros(3)])
+    residual = weight - grasp @ ours.cable_forces.reshape(6)
+    assert np.allclose(grasp.T @ residual, 0.0, atol=1e-9)
+    assert np.linalg.norm(residual) > 1e-3  # not exact: the believed load cannot hang at R̄
+    assert np.linalg.norm(residual) < np.linalg.norm(weight - grasp @ theorem1.cable_forces.reshape(6))
+    line = ours.load_rotation @ (np.array(model.anchors_body[0]) - np.array(model.anchors_body[1]))
+    tension = 0.5 * np.dot(ours.cable_forces[0] - ours.cable_forces[1], line / np.linalg.norm(line))
+    assert tension == pytest.approx(SENSITIVITY_SETUP["internal_force"], abs=1e-9)
+
+
+def test_anchor_sensitivity_default_grasp_reading_tilts_the_load_where_the_closed_form_says():
+    rows = rows_by(quick("anchor_sensitivity"), "anchor_offset")
+    assert rows[0.0]["e_a"] < math.radians(0.01)
+    assert rows[0.5]["e_a"] > math.radians(20.0) and rows[0.25]["e_a"] > math.radians(10.0)
+    for row in rows.values():
+        assert row["settled"]
+        assert row["e_a"] == pytest.approx(row["e_a_theory"], abs=math.radians(0.1))
+        assert row["e_p"] == pytest.approx(row["e_p_theory"], abs=1e-3)
+
+
+def test_the_default_readings_are_recorded():
+    result = quick("anchor_sensitivity")
+    assert result.settings["reading"] == "normalised_grasp" and result.settings["commands"] == "grasp"
+    assert quick("convergence_time").settings["reading"] == "max"
+    assert EXPERIMENTS["anchor_sensitivity"].readings == ("normalised_grasp", "normalised", "printed",
+                                                          "printed_grasp")
+    assert EXPERIMENTS["convergence_time"].readings == ("max", "min")
+    assert EXPERIMENTS["thrust_cost"].readings == ()
+
+
+def test_convergence_time_min_reading_judges_the_literal_min():
+    result = run_experiment("convergence_time", quick=True, reading="min")
+    assert result.settings["reading"] == "min"
+    assert result.verdicts[0].claim.startswith("t_c = min(t_cp, t_ca)")
+    assert "max:" in result.verdicts[0].detail  # where the other reading is fastest
+    curve = result.panels[0].series[0]
+    assert curve.label == "t_c = min(t_cp, t_ca)"
+    assert curve.y.tolist() == [row["t_c_min"] for row in result.rows]
+    assert [row["t_c_min"] for row in result.rows] == [row["t_c_min"] for row in quick("convergence_time").rows]
+
+
+def test_valley_verdict_says_which_reading_has_the_valley():
+    """A t_c_max with its minimum at 0.7 N and a t_c_min that falls all the way: the max reading
+    MATCHES, and the detail says the min reading has no valley (fastest at the last force)."""
+    forces = [0.1, 0.3, 0.5, 0.7, 0.9, 1.5, 3.0]
+    t_max = [9.0, 7.0, 5.0, 3.0, 4.0, 6.0, 8.0]
+    t_min = [6.0, 5.0, 4.0, 3.5, 3.0, 2.5, 2.0]
+    rows = [{"internal_force": f, "t_c_max": a, "t_c_min": b} for f, a, b in zip(forces, t_max, t_min)]
+    on_max = reproduce.sensitivity._valley_verdict(rows, "max")
+    assert on_max.matches is True and "fastest at t_L = 0.7 N" in on_max.detail
+    assert "min: no valley in 0.4-1.5 N, fastest at t_L = 3 N (2.0 s); at the sweep's end" in on_max.detail
+    on_min = reproduce.sensitivity._valley_verdict(rows, "min")
+    assert on_min.matches is False and "max: a valley, fastest at t_L = 0.7 N (3.0 s)" in on_min.detail
+    rows[-1]["t_c_min"] = 2.6  # now the min reading's minimum is at 1.5 N, inside: a valley
+    assert reproduce.sensitivity._valley_verdict(rows, "min").matches is True
+    rows[-2]["t_c_min"] = rows[-1]["t_c_min"] = 9.0  # at 0.9 N, but also inside 0.4-1.5
+    rows[1]["t_c_min"] = 1.0  # fastest at 0.3 N: inside the sweep, outside 0.4-1.5 N
+    assert "a minimum outside 0.4-1.5 N" in reproduce.sensitivity._valley_verdict(rows, "min").detail
+
+
+@pytest.mark.parametrize("kwargs", [{"name": "anchor_sensitivity", "reading": "nope"},
+                                    {"name": "convergence_time", "reading": "normalised"},
+                                    {"name": "thrust_cost", "reading": "max"},
+                                    {"name": "anchor_sensitivity", "reading": 1}])
+def test_run_experiment_refuses_a_reading_it_does_not_have(kwargs):
+    with pytest.raises(ValueError, match="reading"):
+        run_experiment(quick=True, **kwargs)
+    with pytest.raises(ValueError, match="directions"):
+        reproduce.sensitivity.believed_anchors(0.1, "nope")
+
+
+def test_cli_reading_is_recorded_in_json_and_listed(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["reproduce", "convergence_time", "--quick", "--no-progress", "--reading", "min",
+                 "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["settings"]["reading"] == "min"
+    assert any("reading 'min'" in note for note in result["notes"])
+    assert result["verdicts"][0]["claim"].startswith("t_c = min")
+    capsys.readouterr()
+    assert main(["reproduce", "--list"]) == 0
+    listed = capsys.readouterr().out
+    assert "(--reading max | min, default max)" in listed
+    assert "(--reading normalised_grasp | normalised | printed | printed_grasp, default normalised_grasp)" in listed
+
+
+def test_cli_refuses_a_bad_reading_in_one_line(capsys):
+    assert main(["reproduce", "anchor_sensitivity", "--quick", "--no-progress", "--reading", "nope"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "reading" in err and "normalised_grasp, normalised, printed, printed_grasp" in err
+    assert len(err.splitlines()) == 1
 
 
 def test_convergence_times_are_consistent():
