@@ -28,7 +28,6 @@ from cable_comanip_env._version import __version__
 from cable_comanip_env.analysis.jsonable import jsonable
 from cable_comanip_env.core.config import load_config
 from cable_comanip_env.envs.parallel import CableComanipEnv
-from cable_comanip_env.learning.normalization import NormalizationStats
 from cable_comanip_env.learning.policies import TrainedRun, load_run
 from cable_comanip_env.learning.provenance import git_commit, package_versions
 from cable_comanip_env.learning.run_format import (NORMALIZATION_FILE, PICKLE_FILES, POLICY_FILE, RUN_FORMAT,
@@ -67,8 +66,7 @@ def convert_run(path: Union[str, Path], remove_old: bool = False, check_steps: i
             record["from"][key] = _digests(directory, PICKLE_FILES)
             old = load_run(directory, trust=True)
             normalizer = old.policy.normalizer
-            save_policy(directory, old.policy.model.policy,
-                        NormalizationStats.from_vec_normalize(normalizer) if normalizer is not None else None)
+            save_policy(directory, old.policy.model.policy, normalizer)
             record["checked_env_steps"][key] = _check_same_actions(old, load_run(directory), check_steps)
             record["to"][key] = _digests(directory, (POLICY_FILE, NORMALIZATION_FILE))
     except BaseException:

@@ -32,10 +32,11 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
-from cable_comanip_env.core.validation import quote
+from cable_comanip_env.core.validation import quote, strict_number
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import BatchedCableEnv
@@ -56,6 +57,8 @@ from cable_comanip_env.learning.hyperparams import (
     residual_agents,
 )
 from cable_comanip_env.envs.shared_observations import with_state_space
+from cable_comanip_env.learning.normalization import (STD_FLOOR_ABSOLUTE, STD_FLOOR_RELATIVE, normalization_std,
+                                                     normalize_observations)
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation_space
 
 
@@ -241,6 +244,41 @@ def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: O
     return env
 
 
+class FlooredVecNormalize(VecNormalize):
+    """SB3's ``VecNormalize`` with the standard-deviation floor of
+    :func:`~cable_comanip_env.learning.normalization.normalize_observations` (the formula a loaded
+    run's :class:`~cable_comanip_env.learning.normalization.NormalizationStats` applies).
+
+    Args: as ``VecNormalize``'s, plus ``std_floor_relative`` [-] and ``std_floor_absolute`` (the
+    entries' own units), both >= 0 (defaults: the module's ``STD_FLOOR_*``). A hyperparameter
+    file's ``normalize`` mapping may set them.
+
+    Raises:
+        ConfigError: a floor that is not a finite number >= 0.
+    """
+
+    def __init__(self, venv: VecEnv, *args: Any, std_floor_relative: float = STD_FLOOR_RELATIVE,
+                 std_floor_absolute: float = STD_FLOOR_ABSOLUTE, **kwargs: Any) -> None:
+        floors = {name: strict_number(f"normalize.{name}", value)
+                  for name, value in (("std_floor_relative", std_floor_relative),
+                                      ("std_floor_absolute", std_floor_absolute))}
+        for name, value in floors.items():
+            if value < 0:
+                raise ConfigError(f"normalize.{name}={value!r} must be >= 0")
+        super().__init__(venv, *args, **kwargs)
+        self.std_floor_relative = floors["std_floor_relative"]
+        self.std_floor_absolute = floors["std_floor_absolute"]
+
+    def _normalize_obs(self, obs: np.ndarray, obs_rms: RunningMeanStd) -> np.ndarray:
+        return normalize_observations(obs, obs_rms.mean, obs_rms.var, self.epsilon, self.clip_obs,
+                                      self.std_floor_relative, self.std_floor_absolute)
+
+    def _unnormalize_obs(self, obs: np.ndarray, obs_rms: RunningMeanStd) -> np.ndarray:
+        std = normalization_std(obs_rms.mean, obs_rms.var, self.epsilon, self.std_floor_relative,
+                                self.std_floor_absolute)
+        return obs * std + obs_rms.mean
+
+
 def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
                  overrides: Optional[Mapping[str, Any]] = None, seed: int = 0,
                  n_envs: Optional[int] = None, vec_env: str = "auto",
@@ -308,7 +346,7 @@ def _seeded_and_normalized(vec_env: VecEnv, hyperparams: Hyperparams,
     vec_env.seed(seed)
     normalizer = None
     if hyperparams.normalize is not None:
-        normalizer = VecNormalize(vec_env, gamma=hyperparams.gamma, **hyperparams.normalize)
+        normalizer = FlooredVecNormalize(vec_env, gamma=hyperparams.gamma, **hyperparams.normalize)
         vec_env = normalizer
     if hyperparams.frame_stack > 1:
         vec_env = VecFrameStack(vec_env, hyperparams.frame_stack)

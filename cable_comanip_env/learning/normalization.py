@@ -4,18 +4,37 @@ SB3's ``VecNormalize`` keeps running statistics of the observations (and of the 
 returns) and normalises each observation as ``clip((obs - mean) / sqrt(var + epsilon), -clip_obs,
 clip_obs)``. Its own ``save`` pickles the whole object, and unpickling a file can run any code,
 so a run directory stores the statistics as JSON instead (``normalization.json``) and
-:class:`NormalizationStats` applies them exactly as ``VecNormalize.normalize_obs`` does.
+:class:`NormalizationStats` applies them.
+
+**The standard-deviation floor.** An entry that is constant in training (the pre-mission
+commands of a learner trained on one scenario, the centralized state's target, t_L and the
+roll rate about the beam's axis) has a running variance of ~1e-9: SB3's formula divides it by
+``sqrt(var + epsilon)`` ~ 1e-4, so a command change of 1-2 mm or 1-2 mN at evaluation pins that
+input at +-clip_obs. Every normalisation of this project (training's
+:class:`~cable_comanip_env.learning.learner_envs.FlooredVecNormalize` and
+:meth:`NormalizationStats.normalize_obs`) runs :func:`normalize_observations`, which divides by
+``max(sqrt(var + epsilon), floor)`` with the per-entry floor of :func:`std_floor`::
+
+    floor_i = max(std_floor_relative * |mean_i|, std_floor_absolute)
+
+in the entry's own unit (m, m/s, N, rad/s, -): by default 4 % of the entry's magnitude
+(:data:`STD_FLOOR_RELATIVE`) and at least 0.01 (:data:`STD_FLOOR_ABSOLUTE`). A change of a
+constant command by 20 % of its value is then ~5 normalised units instead of ~10^3. The default is
+below the training spread of every entry that varies in the shipped runs (the smallest ratio of
+spread to magnitude there is 0.051, the smallest spread 0.021), so on those entries the
+normalisation is SB3's to the bit, and the shipped runs act as before at the nominal scenario.
 
 The file (every array a list of floats, written with full float64 precision)::
 
-    {"format": 1,
+    {"format": 2,
      "norm_obs": true, "norm_reward": true, "clip_obs": 10.0, "clip_reward": 10.0,
-     "epsilon": 1e-08, "gamma": 0.995,
+     "epsilon": 1e-08, "gamma": 0.995, "std_floor_relative": 0.04, "std_floor_absolute": 0.01,
      "obs_rms": {"mean": [...], "var": [...], "count": 6000648.0001},
      "ret_rms": {"mean": 0.0, "var": 1.0, "count": 1.0}}
 
-Only ``obs_rms`` and the observation flags act on a loaded policy; the return statistics are
-kept so the file holds everything ``VecNormalize`` had.
+A format-1 file (written before the floor existed, no ``std_floor_*`` keys) is read with the
+default floor. Only ``obs_rms``, the floor and the observation flags act on a loaded policy; the
+return statistics are kept so the file holds everything ``VecNormalize`` had.
 """
 
 from __future__ import annotations
@@ -30,10 +49,58 @@ import numpy as np
 from cable_comanip_env.core.config import read_json
 from cable_comanip_env.core.validation import quote, strict_number
 
-#: Version of the ``normalization.json`` layout.
-FORMAT = 1
+#: Version of the ``normalization.json`` layout (2: with the standard-deviation floor).
+FORMAT = 2
+#: The layouts this version reads (1: no floor keys; read with the default floor).
+READ_FORMATS = (1, 2)
+#: The default floor of an entry's standard deviation, relative to the magnitude of its mean [-].
+STD_FLOOR_RELATIVE = 0.04
+#: The default absolute floor of an entry's standard deviation, in the entry's own unit.
+STD_FLOOR_ABSOLUTE = 0.01
 _FLAGS = ("norm_obs", "norm_reward")
 _NUMBERS = ("clip_obs", "clip_reward", "epsilon", "gamma")
+_FLOORS = ("std_floor_relative", "std_floor_absolute")
+
+
+def std_floor(mean: np.ndarray, relative: float = STD_FLOOR_RELATIVE,
+              absolute: float = STD_FLOOR_ABSOLUTE) -> np.ndarray:
+    """The per-entry floor of the standard deviation: ``max(relative * |mean|, absolute)``, in the
+    entry's own unit (see the module docstring).
+
+    Args:
+        mean: the running mean of each observation entry (its own unit).
+        relative: the floor relative to the entry's magnitude [-], >= 0.
+        absolute: the smallest floor of any entry (the entry's unit), >= 0.
+    """
+    return np.maximum(relative * np.abs(mean), absolute)
+
+
+def normalization_std(mean: np.ndarray, var: np.ndarray, epsilon: float, relative: float = STD_FLOOR_RELATIVE,
+                      absolute: float = STD_FLOOR_ABSOLUTE) -> np.ndarray:
+    """What each entry is divided by: ``max(sqrt(var + epsilon), std_floor(mean))`` (the entry's unit).
+
+    Where the floor is below ``sqrt(var + epsilon)`` this is SB3's divisor exactly.
+    """
+    return np.maximum(np.sqrt(var + epsilon), std_floor(mean, relative, absolute))
+
+
+def normalize_observations(observations: np.ndarray, mean: np.ndarray, var: np.ndarray, epsilon: float,
+                           clip_obs: float, relative: float = STD_FLOOR_RELATIVE,
+                           absolute: float = STD_FLOOR_ABSOLUTE) -> np.ndarray:
+    """THE observation normalisation, training's and a loaded run's:
+    ``clip((obs - mean) / normalization_std(...), -clip_obs, clip_obs)``.
+
+    Args:
+        observations: ``(..., size)`` in the observation's units.
+        mean, var: ``(size,)`` running statistics.
+        epsilon: added to the variances [-]; clip_obs: the bound of the result [-].
+        relative, absolute: the floor (:func:`std_floor`).
+
+    Returns:
+        float64 (for float64 statistics) of the observations' shape, in [-clip_obs, clip_obs].
+    """
+    return np.clip((observations - mean) / normalization_std(mean, var, epsilon, relative, absolute),
+                   -clip_obs, clip_obs)
 
 
 @dataclass(frozen=True)
@@ -50,6 +117,8 @@ class NormalizationStats:
         clip_reward: normalised rewards are clipped to [-clip_reward, clip_reward] [-].
         epsilon: added to the variances before the square root [-].
         gamma: the discount of the return statistics [-].
+        std_floor_relative, std_floor_absolute: the floor of the divisor (:func:`std_floor`;
+            [-] and the entries' own units).
     """
 
     obs_mean: np.ndarray
@@ -64,10 +133,14 @@ class NormalizationStats:
     clip_reward: float
     epsilon: float
     gamma: float
+    std_floor_relative: float = STD_FLOOR_RELATIVE
+    std_floor_absolute: float = STD_FLOOR_ABSOLUTE
 
     @classmethod
     def from_vec_normalize(cls, normalizer: Any) -> "NormalizationStats":
-        """The statistics of an SB3 ``VecNormalize`` (flat Box observations only).
+        """The statistics of an SB3 ``VecNormalize`` (flat Box observations only), with its floor
+        (a :class:`~cable_comanip_env.learning.learner_envs.FlooredVecNormalize`'s) or, for a plain
+        ``VecNormalize``, the default one.
 
         Raises:
             ValueError: dict observations (several statistics), or non-finite statistics.
@@ -76,6 +149,8 @@ class NormalizationStats:
             raise ValueError("VecNormalize of dict observations is not supported (the learners observe flat vectors)")
         return cls.from_dict({
             "format": FORMAT, **{key: getattr(normalizer, key) for key in _FLAGS + _NUMBERS},
+            "std_floor_relative": getattr(normalizer, "std_floor_relative", STD_FLOOR_RELATIVE),
+            "std_floor_absolute": getattr(normalizer, "std_floor_absolute", STD_FLOOR_ABSOLUTE),
             "obs_rms": {"mean": normalizer.obs_rms.mean, "var": normalizer.obs_rms.var,
                         "count": normalizer.obs_rms.count},
             "ret_rms": {"mean": normalizer.ret_rms.mean, "var": normalizer.ret_rms.var,
@@ -86,7 +161,8 @@ class NormalizationStats:
         """Validate the JSON form (see the module docstring).
 
         Every number must be written as one: a string (``"10"``), a bool (``true``), an integer too
-        large for a float, inf or NaN is refused, in the lists too.
+        large for a float, inf or NaN is refused, in the lists too. Format 1 (no ``std_floor_*``)
+        gets the default floor; format 2 must have both.
 
         Raises:
             ValueError: a key is missing, of the wrong type, not finite or out of range (named,
@@ -94,8 +170,10 @@ class NormalizationStats:
         """
         if not isinstance(data, Mapping):
             raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
-        if isinstance(data.get("format"), bool) or data.get("format") != FORMAT:
-            raise ValueError(f"{source}: format={quote(data.get('format'))}; this version reads format {FORMAT}")
+        version = data.get("format")
+        if isinstance(version, bool) or version not in READ_FORMATS:
+            raise ValueError(f"{source}: format={quote(version)}; this version reads formats "
+                             f"{' and '.join(str(f) for f in READ_FORMATS)}")
         flags = {}
         for key in _FLAGS:
             if not isinstance(data.get(key), bool):
@@ -105,6 +183,16 @@ class NormalizationStats:
         for key in ("clip_obs", "clip_reward", "epsilon"):
             if numbers[key] <= 0:
                 raise ValueError(f"{source}: {key}={numbers[key]!r} must be > 0")
+        if version == 1:
+            for key in _FLOORS:
+                if key in data:
+                    raise ValueError(f"{source}: {key} is not a key of format 1 (write format {FORMAT})")
+            floors = {"std_floor_relative": STD_FLOOR_RELATIVE, "std_floor_absolute": STD_FLOOR_ABSOLUTE}
+        else:
+            floors = {key: _number(data, key, source) for key in _FLOORS}
+            for key, value in floors.items():
+                if value < 0:
+                    raise ValueError(f"{source}: {key}={value!r} must be >= 0")
         obs = _statistics(data, "obs_rms", source)
         ret = _statistics(data, "ret_rms", source)
         mean, var = obs["mean"], obs["var"]
@@ -119,13 +207,14 @@ class NormalizationStats:
                    ret_mean=float(ret["mean"].reshape(())), ret_var=float(ret["var"].reshape(())),
                    ret_count=float(ret["count"]), norm_obs=flags["norm_obs"], norm_reward=flags["norm_reward"],
                    clip_obs=numbers["clip_obs"], clip_reward=numbers["clip_reward"], epsilon=numbers["epsilon"],
-                   gamma=numbers["gamma"])
+                   gamma=numbers["gamma"], **floors)
 
     def to_dict(self) -> Dict[str, Any]:
         """The JSON form: plain floats, float64 values exactly (``repr`` round-trips)."""
         return {"format": FORMAT, "norm_obs": self.norm_obs, "norm_reward": self.norm_reward,
                 "clip_obs": self.clip_obs, "clip_reward": self.clip_reward, "epsilon": self.epsilon,
-                "gamma": self.gamma,
+                "gamma": self.gamma, "std_floor_relative": self.std_floor_relative,
+                "std_floor_absolute": self.std_floor_absolute,
                 "obs_rms": {"mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(), "count": self.obs_count},
                 "ret_rms": {"mean": self.ret_mean, "var": self.ret_var, "count": self.ret_count}}
 
@@ -145,16 +234,21 @@ class NormalizationStats:
         return cls.from_dict(read_json(path), source=str(path))
 
     def normalize_obs(self, observations: np.ndarray) -> np.ndarray:
-        """Normalise a batch of observations, ``(n, size)``, as ``VecNormalize.normalize_obs`` does.
+        """Normalise a batch of observations, ``(n, size)``, with :func:`normalize_observations`
+        (as training's ``FlooredVecNormalize.normalize_obs`` does).
 
         Returns:
             float32 ``(n, size)``; `observations` unchanged if ``norm_obs`` is false.
         """
         if not self.norm_obs:
             return observations
-        normalized = np.clip((observations - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
-                             -self.clip_obs, self.clip_obs)
+        normalized = normalize_observations(observations, self.obs_mean, self.obs_var, self.epsilon, self.clip_obs,
+                                            self.std_floor_relative, self.std_floor_absolute)
         return normalized.astype(np.float32)
+
+    def floor(self) -> np.ndarray:
+        """The per-entry floor of the divisor (:func:`std_floor`), in the entries' own units."""
+        return std_floor(self.obs_mean, self.std_floor_relative, self.std_floor_absolute)
 
 
 def _number(data: Mapping[str, Any], key: str, source: str) -> float:

@@ -48,6 +48,7 @@ from cable_comanip_env.learning.hyperparams import (
     residual_agents,
 )
 from cable_comanip_env.learning.learner_envs import learner_policy, learner_spaces
+from cable_comanip_env.learning.normalization import NormalizationStats
 from cable_comanip_env.learning.run_format import (PARTNER_DIR, PICKLE_FILES, POLICY_FILE, load_policy, read_metadata,
                                                    run_file, run_format)
 from cable_comanip_env.learning.shared import shared_observation
@@ -405,11 +406,15 @@ def _run_file(path: Path, name: str, *, directory: bool = False) -> Path:
 
 
 def _load_pickled_run(path: Path, env_kind: str, algo: str, settings: Dict[str, Any]) -> TrainedRun:
-    """The old way: SB3's ``load`` (cloudpickled entries) and the pickled ``VecNormalize``. Trusted files only."""
+    """The old way: SB3's ``load`` (cloudpickled entries) and the pickled ``VecNormalize``. Trusted files only.
+
+    The ``VecNormalize``'s statistics act as
+    :class:`~cable_comanip_env.learning.normalization.NormalizationStats` (its floor, or the default
+    one for a plain ``VecNormalize``): the one normalisation of a loaded run."""
     model = algorithm_class(algo).load(path / "model.zip", device="cpu")
     normalizer = None
     if (path / "vecnormalize.pkl").is_file():
         with open(path / "vecnormalize.pkl", "rb") as handle:
-            normalizer = pickle.load(handle)  # noqa: S301 - only with trust=True, see load_run
-        normalizer.training = False
+            pickled = pickle.load(handle)  # noqa: S301 - only with trust=True, see load_run
+        normalizer = NormalizationStats.from_vec_normalize(pickled)
     return TrainedRun(path, env_kind, algo, settings, LearnedPolicy(model, env_kind, normalizer), run_format="pickle")
