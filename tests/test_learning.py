@@ -7,6 +7,7 @@ The one end-to-end ``cable-comanip train`` subprocess and the ``compare`` comman
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -36,10 +37,19 @@ from cable_comanip_env.learning.hyperparams import (  # noqa: E402
     entry_from_dict,
     load_hyperparams,
 )
-from cable_comanip_env.learning.learner_envs import make_parallel_env, make_vec_env  # noqa: E402
-from cable_comanip_env.learning.normalization import NormalizationStats  # noqa: E402
+from cable_comanip_env.learning.learner_envs import FlooredVecNormalize, make_parallel_env, make_vec_env  # noqa: E402
+from cable_comanip_env.learning.normalization import (  # noqa: E402
+    STD_FLOOR_ABSOLUTE,
+    STD_FLOOR_RELATIVE,
+    NormalizationStats,
+    normalization_std,
+    std_floor,
+)
 from cable_comanip_env.learning.policies import LearnedPolicy, load_run  # noqa: E402
-from cable_comanip_env.learning.pretrained import pretrained_runs  # noqa: E402
+from cable_comanip_env.learning.pretrained import pretrained_runs, pretrained_teams  # noqa: E402
+from cable_comanip_env.learning.team import load_team  # noqa: E402
+from cable_comanip_env.task.observations import observation_layout  # noqa: E402
+from cable_comanip_env.tools.robustness import VARIANTS  # noqa: E402
 from cable_comanip_env.learning.run_format import best_validation, load_state_dict, selection_key  # noqa: E402
 from cable_comanip_env.learning.run_format import copy_run as copy_run_files  # noqa: E402
 from cable_comanip_env.tools.compare import run_info  # noqa: E402
@@ -558,7 +568,10 @@ def _edit_json(path: Path, edit) -> None:
     (lambda d: d.update(clip_obs=0.0), ValueError, "clip_obs=0.0 must be > 0"),
     (lambda d: d.pop("epsilon"), ValueError, "epsilon must be a finite number"),
     (lambda d: d.update(norm_obs="yes"), ValueError, "norm_obs must be true or false"),
-    (lambda d: d.update(format=2), ValueError, "format=2"),
+    (lambda d: d.update(format=3), ValueError, "format=3"),
+    (lambda d: d.update(std_floor_relative=-0.1), ValueError, "std_floor_relative=-0.1 must be >= 0"),
+    (lambda d: d.pop("std_floor_absolute"), ValueError, "std_floor_absolute must be a finite number"),
+    (lambda d: d.update(format=1), ValueError, "std_floor_relative is not a key of format 1"),
 ])
 def test_invalid_normalization_files_name_the_key(trained, tmp_path, edit, error, message):
     result, _ = trained("ppo", "slave-only")
@@ -678,6 +691,155 @@ def test_pretrained_runs_are_data_only_small_and_act():
         run = load_run(path)
         assert_same_actions(run.policy, run.policy, steps=3)
 
+
+# ---------------------------------------------------------------------------- the standard-deviation floor
+def _constant_in_training_stats(**floor) -> NormalizationStats:
+    """Statistics as VecNormalize leaves them after 1e6 samples: entry 0 varied (mean 1.5 m, std
+    0.2 m), entry 1 was the constant 4.0 N (its running variance ~1e-9, as a command's is)."""
+    return NormalizationStats(obs_mean=np.array([1.5, 4.0]), obs_var=np.array([0.04, 1.6e-9]), obs_count=1e6,
+                              ret_mean=0.0, ret_var=1.0, ret_count=1.0, norm_obs=True, norm_reward=True,
+                              clip_obs=10.0, clip_reward=10.0, epsilon=1e-8, gamma=0.99, **floor)
+
+
+def test_the_floor_keeps_a_changed_constant_input_off_the_clip():
+    stats = _constant_in_training_stats()
+    np.testing.assert_allclose(stats.floor(), [max(0.04 * 1.5, 0.01), 0.04 * 4.0])  # max(0.04 |mean|, 0.01)
+    np.testing.assert_allclose(std_floor(np.array([0.0, -2.0]), 0.1, 0.5), [0.5, 0.5])
+    observations = np.array([[1.7, 4.0 * 1.2]])  # the constant command 20 % larger
+    normalized = stats.normalize_obs(observations)
+    # entry 0: SB3's formula to the bit (its spread 0.2 m is above its floor 0.06 m)
+    assert normalized[0, 0] == np.float32((1.7 - 1.5) / np.sqrt(0.04 + 1e-8))
+    # entry 1: 0.8 N / (0.04 * 4 N) = 5 normalised units, not 0.8 / sqrt(1.6e-9 + 1e-8) ~ 8e3 clipped to 10
+    assert normalized[0, 1] == pytest.approx(0.8 / 0.16, rel=1e-6)
+    old = dataclasses.replace(stats, std_floor_relative=0.0, std_floor_absolute=0.0)  # SB3's formula
+    assert old.normalize_obs(observations)[0, 1] == 10.0
+    # the default floor of an entry that varies less than 1 % of its magnitude: the floor
+    assert normalization_std(np.array([100.0]), np.array([0.25]), 1e-8)[0] == pytest.approx(4.0)
+
+
+def test_format_1_files_read_with_the_default_floor_and_format_2_round_trips():
+    stats = _constant_in_training_stats(std_floor_relative=0.1, std_floor_absolute=0.02)
+    data = stats.to_dict()
+    assert data["format"] == 2 and data["std_floor_relative"] == 0.1 and data["std_floor_absolute"] == 0.02
+    again = NormalizationStats.from_dict(json.loads(json.dumps(data)))
+    assert (again.std_floor_relative, again.std_floor_absolute) == (0.1, 0.02)
+    old = {key: value for key, value in data.items() if not key.startswith("std_floor")}
+    old["format"] = 1
+    read = NormalizationStats.from_dict(old)
+    assert (read.std_floor_relative, read.std_floor_absolute) == (STD_FLOOR_RELATIVE, STD_FLOOR_ABSOLUTE)
+
+
+def test_training_normalises_with_the_same_floored_formula():
+    """FlooredVecNormalize (training) and NormalizationStats (a loaded run) give the same inputs; the
+    slave's commands, constant in training, are divided by their floor."""
+    hyperparams = tiny_hyperparams("ppo", "slave-only")
+    vec_env, normalizer = make_vec_env(hyperparams, overrides=SHORT, n_envs=2, vec_env="dummy")
+    assert isinstance(normalizer, FlooredVecNormalize)
+    vec_env.reset()
+    for _ in range(20):
+        vec_env.step(np.zeros((2,) + vec_env.action_space.shape, np.float32))
+    stats = NormalizationStats.from_vec_normalize(normalizer)
+    assert (stats.std_floor_relative, stats.std_floor_absolute) == (STD_FLOOR_RELATIVE, STD_FLOOR_ABSOLUTE)
+    commands = observation_layout(SHORT_CONFIG, "slave")
+    constant = np.r_[commands["forcing_input"], commands["expected_cable_force"]]
+    # constant in training: only VecNormalize's start (count 1e-4 at mean 0) gives them a spread, below the floor
+    assert np.all(np.sqrt(normalizer.obs_rms.var[constant] + normalizer.epsilon) < stats.floor()[constant])
+    mean = normalizer.obs_rms.mean  # each entry 5 % of its magnitude (and 0.01) off: ~1.25 floors
+    spread = 0.05 * np.abs(mean) + 0.01
+    batch = np.random.default_rng(0).normal(mean, spread, (16, mean.size)).astype(np.float32)
+    np.testing.assert_array_equal(stats.normalize_obs(batch), normalizer.normalize_obs(batch))
+    expected = (batch[:, constant] - stats.obs_mean[constant]) / stats.floor()[constant]
+    np.testing.assert_allclose(normalizer.normalize_obs(batch)[:, constant], np.clip(expected, -10, 10), rtol=1e-5)
+    assert 1.0 < np.abs(normalizer.normalize_obs(batch)[:, constant]).max() < 10  # not pinned at the clip
+    np.testing.assert_allclose(normalizer.unnormalize_obs(normalizer.normalize_obs(batch)), batch, atol=1e-5)
+    vec_env.close()
+    with pytest.raises(ConfigError, match="std_floor_absolute=-1.0 must be >= 0"):
+        make_vec_env(entry_from_dict("ppo", "slave-only", {**hyperparams.to_dict(), "normalize": {
+            "std_floor_absolute": -1.0}}), overrides=SHORT, n_envs=1, vec_env="dummy")
+
+
+class _BothFormulas:
+    """A loaded run's normaliser that also runs SB3's formula (no floor) and records the largest
+    difference of the inputs and of the deterministic actions they give."""
+
+    def __init__(self, stats: NormalizationStats, model) -> None:
+        self.stats, self.model = stats, model
+        self.old = dataclasses.replace(stats, std_floor_relative=0.0, std_floor_absolute=0.0)
+        self.inputs = self.actions = 0.0
+        self.pinned_old = self.pinned_new = 0
+
+    def normalize_obs(self, batch: np.ndarray) -> np.ndarray:
+        new, old = self.stats.normalize_obs(batch), self.old.normalize_obs(batch)
+        self.inputs = max(self.inputs, float(np.abs(new - old).max()))
+        self.pinned_new += int((np.abs(new) >= self.stats.clip_obs).sum())
+        self.pinned_old += int((np.abs(old) >= self.stats.clip_obs).sum())
+        if self.model.observation_space.shape == new.shape[1:]:  # not a frame stack
+            act_new, _ = self.model.predict(new, deterministic=True)
+            act_old, _ = self.model.predict(old, deterministic=True)
+            self.actions = max(self.actions, float(np.abs(act_new - act_old).max()))
+        return new
+
+
+def _shipped_contenders():
+    return [load_run(path) for path in pretrained_runs()] + [load_team(path) for path in pretrained_teams()]
+
+
+def _roll_both_formulas(contender, overrides, steps: int):
+    runs = list(contender.members.values()) if hasattr(contender, "members") else [contender]
+    recorders = []
+    for run in runs:
+        run.policy.normalizer = _BothFormulas(run.policy.normalizer, run.policy.model)
+        recorders.append(run.policy.normalizer)
+    env = CableComanipEnv(load_config("paper_regulation", **overrides))
+    observations, _ = env.reset(seed=FIRST_HELD_OUT_SEED)
+    act = contender.policy_factory(env)
+    for _ in range(steps):
+        if not env.agents:
+            break
+        observations, *_ = env.step(act(observations))
+    env.close()
+    return recorders
+
+
+def test_the_floor_leaves_the_shipped_runs_nominal_actions_alone():
+    """At the nominal scenario the floor changes the shipped runs' inputs only on the entries that were
+    constant in training, and there only by what SB3's formula made of the nominal commands' tiny
+    offsets from their running means (float32 rounding; for the team's master, whose command entries
+    have running variances up to 1.5e-7, ~1e-5 N): the inputs move by at most 1e-5 (slave-only; the
+    shared learners: 0), 1e-3 (centralized) and 0.05 (the teams), the actions by at most 1e-6, 1e-4
+    and 5e-3 (of their [-1, 1] range)."""
+    for contender in _shipped_contenders():
+        name = contender.path.name
+        for recorder in _roll_both_formulas(contender, {}, steps=100):
+            stats = recorder.stats
+            varied = stats.obs_var > 1e-6
+            assert np.all(stats.floor()[varied] < np.sqrt(stats.obs_var[varied] + stats.epsilon)), name
+            bound = {"team": (0.05, 5e-3), "centralized": (1e-3, 1e-4)}.get(name.split("-")[1], (1e-5, 1e-6))
+            assert recorder.inputs <= bound[0] and recorder.actions <= bound[1], (name, recorder.inputs,
+                                                                                   recorder.actions)
+            assert recorder.pinned_new == recorder.pinned_old == 0, name
+
+
+def test_under_controller_mass_the_command_inputs_are_no_longer_pinned():
+    """controller_mass_+20 changes no physics, only the commands (the slave's f_bar_z by 0.88 N): SB3's
+    formula pinned them at +-10 on every step, the floored one does not."""
+    config = load_config("paper_regulation")
+    overrides = next(v for v in VARIANTS if v.name == "controller_mass_+20").overrides(config)
+    layout = observation_layout(config, "slave")
+    for path in pretrained_runs():
+        run = load_run(path)
+        if run.env_kind != "slave-only":
+            continue
+        stats = run.policy.normalizer
+        env = CableComanipEnv(load_config("paper_regulation", **overrides))
+        observation = env.reset(seed=FIRST_HELD_OUT_SEED)[0]["slave"][None]
+        env.close()
+        commands = np.r_[layout["forcing_input"], layout["expected_cable_force"]]
+        old = dataclasses.replace(stats, std_floor_relative=0.0, std_floor_absolute=0.0)
+        assert np.abs(old.normalize_obs(observation)[0, commands]).max() == 10.0  # the defect
+        new = stats.normalize_obs(observation)[0, commands]
+        assert 1.0 < np.abs(new).max() < 10.0, path.name  # 0.88 N / (0.04 * 4.99 N) = 4.4
+        np.testing.assert_allclose(np.abs(new).max(), 0.8829 / (0.04 * 4.9885), rtol=2e-3)
 
 def test_loading_a_run_leaves_the_callers_random_numbers_alone(trained):
     """Rebuilding the network draws initial weights; that must not shift the caller's torch stream."""
