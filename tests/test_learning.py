@@ -527,8 +527,9 @@ def test_an_old_format_run_is_refused_without_unpickling(trained, tmp_path):
     with pytest.raises(ValueError, match="old-format"):
         load_run(old, trust=False)
     assert not marker.exists()
-    run = load_run(old, trust=True)  # the old way, as asked
-    assert marker.exists() and run.run_format == "pickle"
+    with pytest.raises(ValueError, match="holds a SimpleNamespace, not a VecNormalize"):
+        load_run(old, trust=True)  # the old way, as asked: it unpickles (and then checks what it got)
+    assert marker.exists()
 
 
 def test_a_data_only_run_ignores_stray_pickles(trained, tmp_path):

@@ -29,6 +29,7 @@ from typing import Any, Callable, Dict, Mapping, Optional, Union
 
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecNormalize
 from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
 from baselines import AdmittancePolicy
@@ -416,5 +417,7 @@ def _load_pickled_run(path: Path, env_kind: str, algo: str, settings: Dict[str, 
     if (path / "vecnormalize.pkl").is_file():
         with open(path / "vecnormalize.pkl", "rb") as handle:
             pickled = pickle.load(handle)  # noqa: S301 - only with trust=True, see load_run
+        if not isinstance(pickled, VecNormalize):
+            raise ValueError(f"{path / 'vecnormalize.pkl'} holds a {type(pickled).__name__}, not a VecNormalize")
         normalizer = NormalizationStats.from_vec_normalize(pickled)
     return TrainedRun(path, env_kind, algo, settings, LearnedPolicy(model, env_kind, normalizer), run_format="pickle")
