@@ -36,7 +36,7 @@ from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecFrameStack, VecMonitor, VecNormalize
 
 from baselines import AdmittancePolicy
-from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config
+from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.validation import quote, strict_number
 from cable_comanip_env.core.params import AGENTS, ConfigError
 from cable_comanip_env.envs import reward_wrappers
@@ -313,7 +313,7 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
     kind = base_kind(hyperparams.env_kind)
-    if kind == "slave-only" and load_config(scenario, **merged).num_robots > 2:
+    if kind == "slave-only" and _team_size(scenario, merged) > 2:
         return _every_slave_vec_env(hyperparams, scenario, merged, count, vec_env, seed)
     resolved = resolve_learner_vec_env(hyperparams, vec_env, count)
     if resolved == "batched":
@@ -345,6 +345,15 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         monitored: List[Callable[[], Any]] = [lambda: Monitor(build())] * count
         dummy = DummyVecEnv(monitored)
     return _seeded_and_normalized(dummy, hyperparams, seed)
+
+
+def _team_size(scenario: Any, kwargs: Mapping[str, Any]) -> int:
+    """The number of robots of the env `scenario` and `kwargs` (config overrides and env keywords) build."""
+    probe = CableComanipEnv(scenario, **kwargs)
+    try:
+        return len(probe.possible_agents)
+    finally:
+        probe.close()
 
 
 def _every_slave_vec_env(hyperparams: Hyperparams, scenario: Any, merged: Mapping[str, Any], count: int,
