@@ -52,9 +52,9 @@ from cable_comanip_env.core.scenario_sections import (
     ControllerRobot,
     DisturbanceParams,
     RandomizationParams,
+    check_num_robots,
 )
 from cable_comanip_env.core.params import (
-    MAX_ROBOTS,
     AdmittanceGains,
     CableParams,
     ConfigError,
@@ -167,12 +167,10 @@ def _build(path: str, cls, values: Dict[str, Any], **nested):
 
 def _team_of(tree: Mapping[str, Any], base: EnvConfig) -> Tuple[int, str]:
     """The team size and the load shape the tree asks for (the base's where it says nothing)."""
-    count = tree.get("num_robots", base.num_robots) if isinstance(tree, Mapping) else base.num_robots
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 2 <= count <= MAX_ROBOTS:
-        raise ConfigError(f"num_robots={quote(count)} must be a whole number from 2 to {MAX_ROBOTS}")
+    count = check_num_robots(tree.get("num_robots", base.num_robots) if isinstance(tree, Mapping) else base.num_robots)
     load = tree.get("load") if isinstance(tree, Mapping) else None
     shape = load.get("shape", base.load.shape) if isinstance(load, Mapping) else base.load.shape
-    return int(count), shape
+    return count, shape
 
 
 def _base_tree(base: EnvConfig, count: int, shape: Any) -> Dict[str, Any]:

@@ -45,7 +45,6 @@ from cable_comanip_env.core.constants import GRAVITY
 from cable_comanip_env.core.reward_weights import RewardWeights
 from cable_comanip_env.core.scenario_sections import (
     AGENT_NAMES,
-    MAX_ROBOTS,
     ControllerCable,
     ControllerModel,
     ControllerRobot,
@@ -54,6 +53,7 @@ from cable_comanip_env.core.scenario_sections import (
     agent_names,
     anchor_mapping,
     check_agent_keys,
+    check_num_robots,
     unset_per_agent,
 )
 from cable_comanip_env.core.frames import rotation_from_rpy
@@ -715,12 +715,8 @@ class EnvConfig:
     randomization: RandomizationParams = field(default_factory=RandomizationParams)
 
     def __post_init__(self):
-        count = self.num_robots
-        _require(isinstance(count, (int, np.integer)) and not isinstance(count, (bool, np.bool_))
-                 and 2 <= count <= MAX_ROBOTS,
-                 f"num_robots={quote(count)} must be a whole number from 2 to {MAX_ROBOTS} (one robot cannot "
-                 "share a load: its cable holds it only straight below)")
-        object.__setattr__(self, "num_robots", int(count))
+        count = check_num_robots(self.num_robots)
+        object.__setattr__(self, "num_robots", count)
         for name in ("cables", "robots", "gains"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, default_per_agent(name, count))

@@ -18,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Dict, Mapping, Optional, Tuple
 
+import numpy as np
+
 from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, _positive, _require, quote
 
 #: The agents of the paper's two-robot team (robot order; robot 0 the master).
@@ -28,6 +30,16 @@ MAX_ROBOTS = 16
 MAX_ANCHOR = 1e3
 #: Largest delay or lag [s].
 MAX_DELAY = 10.0
+
+
+def check_num_robots(value: Any) -> int:
+    """`value` as a team size: a whole number (not a bool) from 2 to :data:`MAX_ROBOTS`, or a
+    ConfigError naming ``num_robots``."""
+    _require(isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+             and bool(2 <= value <= MAX_ROBOTS),
+             f"num_robots={quote(value)} must be a whole number from 2 to {MAX_ROBOTS} (one robot cannot "
+             "share a load: its cable holds it only straight below)")
+    return int(value)
 
 
 def agent_names(num_robots: int) -> Tuple[str, ...]:
