@@ -147,6 +147,15 @@ def beam_axis(anchors) -> np.ndarray:
     return array[int(norms.argmax())] / norms.max()
 
 
+def beam_ends(anchors) -> Tuple[int, int]:
+    """The indices (i, j), i < j, of the two anchors farthest apart: a beam's outermost anchors, the
+    ends of the segment it spans (for two anchors (0, 1))."""
+    array = _anchors(anchors)
+    _, first, last = max((float(np.linalg.norm(array[i] - array[j])), i, j)
+                         for i in range(len(array)) for j in range(i + 1, len(array)))
+    return first, last
+
+
 # ------------------------------------------------------------------------------ grasp matrix
 def internal_dimension(count: int, shape: str) -> int:
     """The dimension of the internal forces (the null space of G) for N = ``count`` cables.

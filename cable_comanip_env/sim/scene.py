@@ -42,6 +42,7 @@ import mujoco
 import numpy as np
 
 from cable_comanip_env.core.params import GRAVITY, EnvConfig
+from cable_comanip_env.core.team_statics import beam_ends
 from cable_comanip_env.core.validation import ConfigError
 from cable_comanip_env.sim.robots import RobotModel, make_robot_model
 
@@ -70,9 +71,7 @@ def _load_shape_xml(config: EnvConfig, name: str, scale: float, rgba: str, extra
     anchors = config.anchors_body
     size = scale * load.radius
     if load.shape == "beam":
-        spans = [(float(np.linalg.norm(anchors[i] - anchors[j])), i, j)
-                 for i in range(len(anchors)) for j in range(i + 1, len(anchors))]
-        _, first, last = max(spans)
+        first, last = beam_ends(anchors)
         geometry = f'type="capsule" fromto="{_vec(anchors[last])} {_vec(anchors[first])}" size="{size:.17g}"'
     elif load.shape == "plate":
         reach = float(np.linalg.norm(anchors[:, :2], axis=1).max())

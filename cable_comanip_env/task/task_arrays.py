@@ -23,7 +23,7 @@ from cable_comanip_env.core.frames import pitch_yaw_of_axis, quaternion_from_rpy
 from cable_comanip_env.core.params import GRAVITY, EnvConfig, SystemModel
 from cable_comanip_env.core.reward_weights import RewardMode, RewardWeights
 from cable_comanip_env.core.statics import Equilibrium
-from cable_comanip_env.core.team_statics import edge_tension_forces, polygon_edges
+from cable_comanip_env.core.team_statics import beam_ends, edge_tension_forces, polygon_edges
 from cable_comanip_env.task import kernels as k
 from cable_comanip_env.task.rewards import TERMS
 
@@ -53,10 +53,7 @@ def outline_next(config: EnvConfig) -> np.ndarray:
     following = np.full(count, -1.0)
     shape = config.load.shape
     if shape == "beam":
-        anchors = config.anchors_body
-        spans = [(float(np.linalg.norm(anchors[i] - anchors[j])), i, j)
-                 for i in range(count) for j in range(i + 1, count)]
-        _, first, last = max(spans)
+        first, last = beam_ends(config.anchors_body)
         following[first] = last
     elif shape == "plate":
         for i, j in polygon_edges(count):
