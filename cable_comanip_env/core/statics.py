@@ -102,9 +102,13 @@ def equilibrium(config: EnvConfig, load_position=None, load_rotation=None, inter
             raise SingularEquilibriumError(
                 f"internal_force={t_l} makes the cable force of the {agent} zero at this attitude; choose another")
     robots, lengths = robot_positions(p_load, rotation, model.anchors_body, forces, model.stiffness, model.rest_length)
-    gains_k = [np.asarray(g.stiffness) for g in config.gains]
-    inputs = np.stack([gains_k[i] @ robots[i] + forces[i] for i in range(2)])
-    return Equilibrium(p_load, rotation, t_l, forces, robots, inputs, lengths)
+    return Equilibrium(p_load, rotation, t_l, forces, robots, forcing_inputs(config, robots, forces), lengths)
+
+
+def forcing_inputs(config: EnvConfig, robot_positions, cable_forces) -> np.ndarray:
+    """Eq. (8): pi_Ai = K_Ai p̄_Ri + f̄_i of every robot, shape (N, 3) [N]."""
+    return np.stack([np.asarray(g.stiffness) @ robot_positions[i] + cable_forces[i]
+                     for i, g in enumerate(config.gains)])
 
 
 def _team_equilibrium(config: EnvConfig, model: SystemModel, p_load: np.ndarray, rotation: np.ndarray,
@@ -116,9 +120,8 @@ def _team_equilibrium(config: EnvConfig, model: SystemModel, p_load: np.ndarray,
                                 allow_downward=allow_downward)
     except (SlackCableError, TeamGeometryError) as error:
         raise SingularEquilibriumError(f"internal_force={t_l}: {error}") from None
-    inputs = np.stack([np.asarray(g.stiffness) @ team.robot_positions[i] + team.cable_forces[i]
-                       for i, g in enumerate(config.gains)])
-    return Equilibrium(p_load, rotation, t_l, team.cable_forces, team.robot_positions, inputs, team.cable_lengths)
+    return Equilibrium(p_load, rotation, t_l, team.cable_forces, team.robot_positions,
+                       forcing_inputs(config, team.robot_positions, team.cable_forces), team.cable_lengths)
 
 
 def cable_forces(config: EnvConfig, robot_positions, load_position, load_rotation) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 
 from cable_comanip_env.core.constants import GRAVITY
 from cable_comanip_env.core.frames import E3, rotation_from_rpy
-from cable_comanip_env.core.statics import Equilibrium
+from cable_comanip_env.core.statics import Equilibrium, forcing_inputs
 from cable_comanip_env.core.team_statics import grasp_matrix, robot_positions
 from cable_comanip_env.tools.experiments.base import (ATTITUDE_TOLERANCE, DEG, NOMINAL_ANCHORS, POSITION_TOLERANCE,
                                                       SENSITIVITY_SETUP, Column, ExperimentResult, Panel, Run,
@@ -187,9 +187,8 @@ def grasp_commands(env: Any) -> Equilibrium:
     forces = forces + task.internal_force * np.stack([axis, -axis])
     position = np.asarray(task.target_position, dtype=float)
     robots, lengths = robot_positions(position, rotation, anchors, forces, model.stiffness, model.rest_length)
-    inputs = np.stack([np.asarray(g.stiffness, dtype=float) @ robots[i] + forces[i]
-                       for i, g in enumerate(config.gains)])
-    return Equilibrium(position, rotation, task.internal_force, forces, robots, inputs, lengths)
+    return Equilibrium(position, rotation, task.internal_force, forces, robots,
+                       forcing_inputs(config, robots, forces), lengths)
 
 
 def _vector(v: np.ndarray) -> str:
