@@ -313,8 +313,13 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     merged = {**hyperparams.env_kwargs, **dict(overrides or {})}
     count = n_envs or hyperparams.n_envs
     kind = base_kind(hyperparams.env_kind)
-    if kind == "slave-only" and _team_size(scenario, merged) > 2:
-        return _every_slave_vec_env(hyperparams, scenario, merged, count, vec_env, seed)
+    if kind == "slave-only":
+        probe = make_parallel_env(scenario, merged, hyperparams.reward, hyperparams.gamma)
+        try:
+            if len(probe.possible_agents) > 2:
+                return _every_slave_vec_env(hyperparams, probe, scenario, merged, count, vec_env, seed)
+        finally:
+            probe.close()
     resolved = resolve_learner_vec_env(hyperparams, vec_env, count)
     if resolved == "batched":
         batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads,
@@ -347,19 +352,11 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
     return _seeded_and_normalized(dummy, hyperparams, seed)
 
 
-def _team_size(scenario: Any, kwargs: Mapping[str, Any]) -> int:
-    """The number of robots of the env `scenario` and `kwargs` (config overrides and env keywords) build."""
-    probe = CableComanipEnv(scenario, **kwargs)
-    try:
-        return len(probe.possible_agents)
-    finally:
-        probe.close()
-
-
-def _every_slave_vec_env(hyperparams: Hyperparams, scenario: Any, merged: Mapping[str, Any], count: int,
+def _every_slave_vec_env(hyperparams: Hyperparams, probe: Any, scenario: Any, merged: Mapping[str, Any], count: int,
                          vec_env: str, seed: int) -> Tuple[VecEnv, Optional[VecNormalize]]:
     """A ``slave-only`` learner on a team of more than two: one slot per slave (each from its own
-    observation, one policy), the baseline master from its own (single env copies)."""
+    observation, one policy), the baseline master from its own (single env copies). `probe`: one
+    env of the team (the baseline master's gains and layout are read from it)."""
     if hyperparams.env_kind != "slave-only" or hyperparams.communication_delay is not None or vec_env == "batched":
         raise ConfigError(f"{hyperparams.env_kind} with more than two robots: only the plain slave-only learner "
                           "on single env copies (--vec-env dummy or auto) learns beside a team of slaves")
@@ -367,10 +364,8 @@ def _every_slave_vec_env(hyperparams: Hyperparams, scenario: Any, merged: Mappin
     def build() -> Any:
         return make_parallel_env(scenario, merged, hyperparams.reward, hyperparams.gamma)
 
-    probe = build()
     master = probe.possible_agents[0]
     scripted = {master: AdmittancePolicy(probe.unwrapped).agents[master]}  # eq. (3) on the config: one for all copies
-    probe.close()
     dummy = VecMonitor(SharedPolicyVecEnv([build] * count, scripted=scripted))
     return _seeded_and_normalized(dummy, hyperparams, seed)
 

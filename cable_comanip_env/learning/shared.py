@@ -42,10 +42,10 @@ def shared_observation_space(parallel_env) -> spaces.Box:
     return shared_space({a: parallel_env.observation_space(a) for a in team}, team)
 
 
-def shared_observation(observation: np.ndarray, agent: str, size: int,
-                       team: Sequence[str] = AGENTS) -> np.ndarray:
-    """``observation`` zero-padded to ``size``, then the one-hot role of ``agent`` in ``team`` (float32)."""
-    return pad_and_tag(observation, list(team).index(agent), size)
+def shared_observation(observation: np.ndarray, agent: str, size: int) -> np.ndarray:
+    """``observation`` zero-padded to ``size``, then the one-hot role of ``agent`` of the two-robot
+    team (float32)."""
+    return pad_and_tag(observation, AGENTS.index(agent), size)
 
 
 class SharedPolicyVecEnv(VecEnv):
