@@ -698,8 +698,8 @@ class EnvConfig:
     two-robot beam only needs two different anchors), a positive definite master stiffness K_A1,
     a physics step within :func:`max_stable_physics_step`, a start stretch of the cables of at
     most 1e6 m, and accelerations that keep every body inside MuJoCo's range over one control
-    period. A transport, randomised anchors and the believed anchors of the ``controller`` are
-    the two-robot beam's features (refused for other teams).
+    period. A transport and randomised anchors are the two-robot beam's features (refused for
+    other teams); the ``controller``'s believed anchors must fit the shape as the plant's do.
     """
 
     num_robots: int = 2

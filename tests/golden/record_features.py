@@ -150,13 +150,17 @@ def record_all() -> dict:
     return arrays
 
 
-def main() -> None:
-    out = Path(__file__).with_name("features.npz")
-    arrays = record_all()
+def save(name: str, arrays: dict) -> None:
+    """Write `arrays` and the commit they were recorded at to ``tests/golden/<name>``."""
+    out = Path(__file__).with_name(name)
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     arrays["recorded_at_commit"] = np.array(commit)
     np.savez_compressed(out, **arrays)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB, {len(arrays)} arrays) at commit {commit}")
+
+
+def main() -> None:
+    save("features.npz", record_all())
 
 
 if __name__ == "__main__":

@@ -13,10 +13,7 @@ records (``record_case``). ``tests/test_golden.py`` replays them.
 from __future__ import annotations
 
 import importlib.util
-import subprocess
 from pathlib import Path
-
-import numpy as np
 
 _spec = importlib.util.spec_from_file_location("golden_record_features", Path(__file__).with_name("record_features.py"))
 assert _spec is not None and _spec.loader is not None
@@ -34,15 +31,11 @@ CASES = (
 
 
 def main() -> None:
-    out = Path(__file__).with_name("rotors.npz")
     arrays = {}
     for name, scenario, overrides, policy_name, seed, steps in CASES:
         for key, value in FEATURES.record_case(scenario, overrides, policy_name, seed, steps).items():
             arrays[f"{name}/{key}"] = value
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-    arrays["recorded_at_commit"] = np.array(commit)
-    np.savez_compressed(out, **arrays)
-    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB, {len(arrays)} arrays) at commit {commit}")
+    FEATURES.save("rotors.npz", arrays)
 
 
 if __name__ == "__main__":
