@@ -47,17 +47,19 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from baselines.admittance import AdmittancePolicy
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, FINAL_STATE, BatchedCableEnv
-from cable_comanip_env.envs.views import learner_and_partner
+from cable_comanip_env.envs.client_options import load_env_config
+from cable_comanip_env.envs.views import learners_and_partners, partner_policies
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE
 
 #: ``(n, obs_dim) observations -> (n, 3) actions``: the scripted robot of a single-learner view.
 BatchPartnerPolicy = Callable[[np.ndarray], np.ndarray]
 #: Prefix of the per-term reward contributions a reward-wrapped batched env reports.
 COMPONENT_PREFIX = "reward_component_"
+#: Keywords of the batched env that are not config overrides.
+_ENV_OPTIONS = ("max_cycles", "stagger_starts")
 #: Per-agent info keys the centralized view leaves out (it reports both tensions as ``cable_tensions``).
 _CENTRAL_DROPPED = ("cable_tension",)
 
@@ -103,7 +105,7 @@ class _BatchedView(VectorEnv):
     metadata: Dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, num_envs: Optional[int], scenario: Any, num_threads: Optional[int], batched_env: Any,
-                 overrides: Dict[str, Any]):
+                 overrides: Dict[str, Any], slots_per_copy: Callable[[Tuple[str, ...]], int] = lambda team: 1):
         render_mode = overrides.pop("render_mode", None)
         if render_mode is not None:
             raise ValueError(f"render_mode={quote(render_mode)}: the batched views do not render; use "
@@ -117,12 +119,15 @@ class _BatchedView(VectorEnv):
             raise ValueError("observation_format is not an option of the views (they observe local observations "
                              "or the state)")
         if batched_env is None:
-            batched_env = BatchedCableEnv(1 if num_envs is None else num_envs, scenario, num_threads=num_threads,
-                                          **overrides)
+            slots = slots_per_copy(_team_of(scenario, overrides))
+            batched_env = BatchedCableEnv(_copies(num_envs, slots), scenario, num_threads=num_threads, **overrides)
         elif overrides or scenario is not DEFAULT_SCENARIO or num_threads is not None:
             raise ValueError("pass either batched_env or scenario/num_threads/overrides, not both")
-        elif num_envs is not None and num_envs != batched_env.num_envs:
-            raise ValueError(f"num_envs={quote(num_envs)} differs from the batched env's {batched_env.num_envs}")
+        else:
+            slots = slots_per_copy(tuple(batched_env.possible_agents))
+            if num_envs is not None and num_envs != slots * batched_env.num_envs:
+                raise ValueError(f"num_envs={quote(num_envs)} differs from the batched env's {batched_env.num_envs} "
+                                 f"copies x {slots} sub-environments each")
         base = base_env(batched_env)
         if base.observation_format != "local":
             raise ValueError("the views need a batched env with observation_format='local'")
@@ -136,7 +141,11 @@ class _BatchedView(VectorEnv):
         # them; this step they report that reset and do not advance).
         self._pending = np.zeros(batched_env.num_envs, bool)
         self.batched_env = batched_env
-        self.num_envs = batched_env.num_envs
+        #: The batched env's copies; each holds :attr:`slots_per_copy` consecutive sub-environments.
+        self.copies: int = batched_env.num_envs
+        #: Sub-environments per copy: one per learning robot (the slaves of a slave-only view).
+        self.slots_per_copy: int = slots
+        self.num_envs = self.copies * slots
         #: The scenario (:class:`~cable_comanip_env.core.params.EnvConfig`).
         self.config = base.config
         self.render_mode = None
@@ -158,6 +167,8 @@ class _BatchedView(VectorEnv):
     def _reset_batched(self, seed: Any, options: Optional[dict]):
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
             super().reset(seed=int(seed))  # Gymnasium's own generator; the draws happen in the copies
+            if self.slots_per_copy > 1:  # copy i: the seed of its first sub-environment, s + slots * i
+                seed = [int(seed) + self.slots_per_copy * i for i in range(self.copies)]
         observations, infos = self.batched_env.reset(seed=seed, options=options)
         self._started = True
         self._pending[:] = False
@@ -179,7 +190,7 @@ class _BatchedView(VectorEnv):
         env's ``SAME_STEP`` outputs (`final_obs`, `final_info`: the ended copies' last ones)."""
         if self.autoreset_mode is AutoresetMode.SAME_STEP:
             return observation, self._vector_infos(info, done, final_obs, final_info)
-        self._pending = done.copy()
+        self._pending = done.reshape(self.copies, self.slots_per_copy).any(axis=1)  # a copy's slots end together
         if done.any():
             assert final_obs is not None and final_info is not None
             observation = observation.copy()
@@ -230,62 +241,99 @@ class _BatchedView(VectorEnv):
 
 
 class BatchedSingleAgentView(_BatchedView):
-    """One robot learns in every copy from its own local observation; the other runs the baseline.
+    """One role learns in every copy from its robots' own local observations; the others run the baseline.
 
     Args:
         learner: ``"slave"`` or ``"master"``.
-        num_envs, scenario, num_threads, batched_env, **overrides: as :class:`_BatchedView`.
-        partner_policy: ``(n, obs_dim) -> (n, 3)`` for the other robot, fed that robot's own
-            observations; default the paper's admittance controller (``act_batch``).
+        num_envs: sub-environments: one per learning robot and copy (``"master"``: one per copy;
+            ``"slave"``: one per slave and copy, so a multiple of N - 1 for a team of N).
+        scenario, num_threads, batched_env, **overrides: as :class:`_BatchedView`.
+        partner_policy: ``(n, obs_dim) -> (n, 3)`` for every other robot, fed that robot's own
+            observations (or a mapping agent -> policy); default the paper's admittance controller
+            (``AdmittanceAgent.act_batch``, row for row the single view's partner).
 
-    Reward: the learner's reward (N,) float64. Infos: the learner's numeric infos plus
-    ``cable_tensions`` (N, 1).
+    Sub-environment ``s`` is learner ``s % L`` of copy ``s // L`` for ``L`` learners per copy (the
+    slaves in robot order): one policy flies every slave, each from its own observation. For the
+    paper's team ``L = 1`` and sub-environment ``i`` is copy ``i``. Reward: that robot's reward,
+    float64. Infos: its numeric infos plus ``cable_tensions`` (num_envs, 1). ``reset(seed=s)`` seeds
+    copy ``i`` with ``s + L i`` (the seed of its first sub-environment); a list seeds copy by copy.
+    A copy's sub-environments end and autoreset together.
     """
 
     def __init__(self, learner: str = "slave", num_envs: Optional[int] = None, scenario: Any = DEFAULT_SCENARIO,
-                 num_threads: Optional[int] = None, partner_policy: Optional[BatchPartnerPolicy] = None,
+                 num_threads: Optional[int] = None, partner_policy: Any = None,
                  batched_env: Any = None, **overrides: Any):
-        super().__init__(num_envs, scenario, num_threads, batched_env, overrides)
-        self.learner, self.partner = learner_and_partner(learner, self._base.possible_agents)
+        if learner not in ("master", "slave"):
+            raise ValueError(f"learner={quote(learner)}; expected 'master' or 'slave'")
+        super().__init__(num_envs, scenario, num_threads, batched_env, overrides,
+                         slots_per_copy=lambda team: len(learners_and_partners(learner, team)[0]))
+        #: The learning role; :attr:`learners` its robots (one sub-environment each per copy).
+        self.learner = learner
+        self.learners, self.partners = learners_and_partners(learner, self._base.possible_agents)
+        #: The partner of the paper's team of two (the first partner otherwise).
+        self.partner = self.partners[0]
         #: The agents whose actions the learner chooses.
-        self.controlled_agents: Tuple[str, ...] = (learner,)
-        if partner_policy is None:
-            partner_policy = AdmittancePolicy(self._base).agents[self.partner].act_batch
-        self.partner_policy = partner_policy
-        self._set_spaces(self.batched_env.observation_space(learner), self.batched_env.action_space(learner))
-        self._partner_observations: Optional[np.ndarray] = None
+        self.controlled_agents: Tuple[str, ...] = self.learners
+        self.partner_policies: Dict[str, BatchPartnerPolicy] = partner_policies(partner_policy, self.partners,
+                                                                                self._base, batched=True)
+        shapes = {self.batched_env.observation_space(a).shape for a in self.learners}
+        if len(shapes) != 1:  # pragma: no cover - every slave has the slave layout
+            raise ValueError(f"the learners {list(self.learners)} observe different layouts {sorted(shapes)}")
+        self._set_spaces(self.batched_env.observation_space(self.learners[0]),
+                         self.batched_env.action_space(self.learners[0]))
+        self._partner_observations: Optional[Dict[str, np.ndarray]] = None
+
+    @property
+    def partner_policy(self) -> BatchPartnerPolicy:
+        """The policy of :attr:`partner` (the only partner of a team of two)."""
+        return self.partner_policies[self.partner]
 
     def reset(self, *, seed: Any = None, options: Optional[dict] = None):
         observations, infos = self._reset_batched(seed, options)
-        self._partner_observations = observations[self.partner]
-        return observations[self.learner], self._vector_infos(self._info(infos[self.learner]), _none(self), None, None)
+        self._partner_observations = {a: observations[a] for a in self.partners}
+        observation = self._slots([observations[a] for a in self.learners])
+        return observation, self._vector_infos(self._info(infos), _none(self), None, None)
 
     def step(self, actions: Any):
-        learner_actions = self._actions(actions, self._action_width)
+        learner_actions = self._actions(actions, self._action_width).reshape(self.copies, self.slots_per_copy, -1)
+        commands = {agent: learner_actions[:, k] for k, agent in enumerate(self.learners)}
         assert self._partner_observations is not None
         held = self._held()
-        if held is None:
-            partner_actions = self.partner_policy(self._partner_observations)
-        else:  # a held copy's partner does not act (as a single view's reset)
-            partner_actions = np.zeros((self.num_envs, 3), np.float32)
-            moving = ~held
-            if moving.any():
-                partner_actions[moving] = self.partner_policy(self._partner_observations[moving])
-        observations, rewards, terminations, truncations, infos = self._step_batched(
-            {self.learner: learner_actions, self.partner: partner_actions})
-        self._partner_observations = observations[self.partner]
-        info = infos[self.learner]
-        terminated, truncated = terminations[self.learner], truncations[self.learner]
+        for agent, observation in self._partner_observations.items():
+            policy = self.partner_policies[agent]
+            if held is None:
+                commands[agent] = policy(observation)
+            else:  # a held copy's partner does not act (as a single view's reset)
+                commands[agent] = np.zeros((self.copies, 3), np.float32)
+                moving = ~held
+                if moving.any():
+                    commands[agent][moving] = policy(observation[moving])
+        observations, rewards, terminations, truncations, infos = self._step_batched(commands)
+        self._partner_observations = {a: observations[a] for a in self.partners}
+        first = infos[self.learners[0]]
+        terminated = self._slots([terminations[a] for a in self.learners])
+        truncated = self._slots([truncations[a] for a in self.learners])
         done = terminated | truncated
-        final_obs = info.get(FINAL_OBS)
-        final_info = self._info(info[FINAL_INFO]) if FINAL_INFO in info else None
-        observation, vector_infos = self._outputs(observations[self.learner], self._info(info), done, final_obs,
-                                                  final_info)
-        return observation, rewards[self.learner], terminated, truncated, vector_infos
+        final_obs = final_info = None
+        if FINAL_INFO in first:
+            final_obs = self._slots([np.asarray(infos[a][FINAL_OBS]) for a in self.learners])
+            final_info = self._info({a: infos[a][FINAL_INFO] for a in self.learners})
+        observation, vector_infos = self._outputs(self._slots([observations[a] for a in self.learners]),
+                                                  self._info(infos), done, final_obs, final_info)
+        return observation, self._slots([rewards[a] for a in self.learners]), terminated, truncated, vector_infos
 
-    def _info(self, info: Dict[str, np.ndarray]) -> Dict[str, np.ndarray]:
-        out = {key: value for key, value in info.items() if not _is_final(key)}
-        out["cable_tensions"] = np.asarray(info["cable_tension"], np.float64)[:, None].copy()
+    def _slots(self, rows: List[np.ndarray]) -> np.ndarray:
+        """Per-learner (copies, ...) arrays as one (copies L, ...) array, sub-environment ``L i + k``
+        being learner ``k`` of copy ``i``."""
+        if len(rows) == 1:
+            return rows[0]
+        stacked = np.stack([np.asarray(row) for row in rows], axis=1)
+        return stacked.reshape((self.num_envs,) + stacked.shape[2:])
+
+    def _info(self, infos: Dict[str, Dict[str, np.ndarray]]) -> Dict[str, np.ndarray]:
+        first = infos[self.learners[0]]
+        out = {key: self._slots([infos[a][key] for a in self.learners]) for key in first if not _is_final(key)}
+        out["cable_tensions"] = np.asarray(out["cable_tension"], np.float64)[:, None].copy()
         return out
 
 
@@ -382,6 +430,23 @@ def autoreset_mode_of(value: Any) -> AutoresetMode:
             return mode
     raise ValueError(f"autoreset_mode={quote(value)}; expected one of {list(AUTORESET_MODES)} (Gymnasium's "
                      "AutoresetMode.NEXT_STEP or SAME_STEP)")
+
+
+def _team_of(scenario: Any, overrides: Dict[str, Any]) -> Tuple[str, ...]:
+    """The team of the scenario a view is about to build (its agents, robot 0 the master)."""
+    config_overrides = {k: v for k, v in overrides.items() if k not in _ENV_OPTIONS}
+    return tuple(load_env_config(scenario, overrides.get("max_cycles"), config_overrides).agents)
+
+
+def _copies(num_envs: Optional[int], slots: int) -> int:
+    """The batched env's copies for `num_envs` sub-environments of `slots` per copy, or ValueError."""
+    if num_envs is None:
+        return 1
+    if slots > 1 and (isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, (int, np.integer))
+                      or num_envs < slots or num_envs % slots):
+        raise ValueError(f"num_envs={quote(num_envs)}: the view has one sub-environment per slave, {slots} per copy of "
+                         f"the team; pass a positive multiple of {slots}")
+    return num_envs // slots if slots > 1 else num_envs
 
 
 def _is_final(key: str) -> bool:

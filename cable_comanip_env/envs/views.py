@@ -14,6 +14,11 @@ id                                     learner commands     learner observes   o
                                                                                 communication)
 =====================================  ===================  =================  ======================
 
+For a team of N >= 3 (``num_robots``), MasterOnly's partners are every slave (3 numbers each, the
+learner's observation unchanged) and Centralized commands all N robots (3N); SlaveOnly is one
+learner for every slave, which is ``gym.make_vec`` with one sub-environment per slave
+(:class:`~cable_comanip_env.envs.batched_views.BatchedSingleAgentView`), so ``gym.make`` refuses it.
+
 SlaveOnly and MasterOnly are communication-less: the learner sees only its own robot's local
 observation, as in the paper. Centralized sees the load and both robots and commands both: the
 upper bound that shows what communication-less control costs. Actions are the parallel env's
@@ -39,7 +44,7 @@ Episodes last ``task.time_limit``: the parallel env truncates, and the registrat
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, Optional, Tuple
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -94,60 +99,95 @@ class _ParallelView(gym.Env):
         self.parallel_env.close()
 
 
-def learner_and_partner(learner: str, agents) -> Tuple[str, str]:
-    """``(learner, partner)`` of a single-learner view of a team of two `agents`, or ValueError."""
-    agents = list(agents)
-    if len(agents) != 2:
-        raise ValueError(f"a single-learner view needs a team of two robots (num_robots=2), not {len(agents)}")
-    if learner not in agents:
-        raise ValueError(f"learner={quote(learner)}; expected one of {agents}")
-    return learner, next(a for a in agents if a != learner)
+def learners_and_partners(learner: str, agents) -> Tuple[Tuple[str, ...], Tuple[str, ...]]:
+    """``(learners, partners)`` of the single-learner views for the team `agents` (robot 0 the master).
+
+    ``"master"``: the master learns, every slave is a partner. ``"slave"``: every slave learns (one
+    policy, each from its own observation), the master is the partner. For the paper's team both
+    tuples hold one name.
+
+    Raises:
+        ValueError: `learner` is neither role.
+    """
+    agents = tuple(agents)
+    if learner not in ("master", "slave"):
+        raise ValueError(f"learner={quote(learner)}; expected 'master' or 'slave'")
+    learners = agents[:1] if learner == "master" else agents[1:]
+    return learners, tuple(a for a in agents if a not in learners)
 
 
 class SingleAgentView(_ParallelView):
-    """One robot learns from its own local observation; the other runs a scripted policy.
+    """One robot learns from its own local observation; the others run a scripted policy.
 
     Args:
         learner: ``"slave"`` or ``"master"``.
         scenario: a shipped scenario name or a YAML path (as ``parallel_env``).
         render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (with ``render_width``,
             ``render_height``, ``camera`` among the keywords, as for the parallel env).
-        partner_policy: ``observation -> action`` for the other robot, fed that robot's own
-            observation; default the paper's admittance controller (``baselines``).
+        partner_policy: ``observation -> action`` for every other robot, each fed its own
+            observation (or a mapping agent -> policy); default the paper's admittance controller
+            (``baselines``).
         parallel_env: use this (possibly wrapped) parallel env instead of building one; then
             leave scenario and overrides out.
         **overrides: config overrides, as for ``parallel_env`` (``internal_force=1.5``).
+
+    Teams: the master learns beside any number of baseline slaves. A slave learns alone only in the
+    paper's team of two: with more slaves, one learner flies them all, which is a vector env of one
+    sub-environment per slave (``gym.make_vec``, :mod:`~cable_comanip_env.envs.batched_views`).
 
     The spaces are the learner's spaces of the parallel env; see the module docstring for the
     reward and the infos.
     """
 
     def __init__(self, learner: str = "slave", scenario: Any = DEFAULT_SCENARIO, render_mode: Optional[str] = None,
-                 partner_policy: Optional[PartnerPolicy] = None, parallel_env=None, **overrides: Any):
+                 partner_policy: Any = None, parallel_env=None, **overrides: Any):
+        owned = parallel_env is None
         super().__init__(scenario, render_mode, parallel_env, overrides)
-        self.learner, self.partner = learner_and_partner(learner, self.parallel_env.possible_agents)
-        #: The agents whose actions the learner chooses.
-        self.controlled_agents: Tuple[str, ...] = (learner,)
-        if partner_policy is None:
-            from baselines import AdmittancePolicy  # the baselines package ships with the env
+        try:
+            self._choose_robots(learner, partner_policy)
+        except Exception:
+            if owned:  # an env this view built for itself; a caller's env stays the caller's
+                self.parallel_env.close()
+            raise
 
-            partner_policy = AdmittancePolicy(self.parallel_env.unwrapped).agents[self.partner]
-        self.partner_policy = partner_policy
-        self.observation_space = self.parallel_env.observation_space(learner)
-        self.action_space = self.parallel_env.action_space(learner)
-        self._partner_observation: Optional[np.ndarray] = None
+    def _choose_robots(self, learner: str, partner_policy: Any) -> None:
+        agents = self.parallel_env.possible_agents
+        learners, partners = learners_and_partners(learner, agents)
+        if len(learners) != 1:
+            raise ValueError(f"a team of {len(agents)} robots has {len(learners)} slaves, and one slave-only learner "
+                             f"flies them all: use gym.make_vec(id, num_envs={len(learners)} * copies, ...), one "
+                             "sub-environment per slave (gym.make gives one learner to a team of two)")
+        self.learner = learners[0]
+        #: The robots a scripted policy flies, in robot order.
+        self.partners: Tuple[str, ...] = partners
+        #: The partner of the paper's team of two (the first partner otherwise).
+        self.partner = partners[0]
+        #: The agents whose actions the learner chooses.
+        self.controlled_agents: Tuple[str, ...] = (self.learner,)
+        self.partner_policies: Dict[str, PartnerPolicy] = partner_policies(partner_policy, partners,
+                                                                           self.parallel_env.unwrapped)
+        self.observation_space = self.parallel_env.observation_space(self.learner)
+        self.action_space = self.parallel_env.action_space(self.learner)
+        self._partner_observations: Optional[Dict[str, np.ndarray]] = None
+
+    @property
+    def partner_policy(self) -> PartnerPolicy:
+        """The policy of :attr:`partner` (the only partner of a team of two)."""
+        return self.partner_policies[self.partner]
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         observations, infos = self._reset_parallel(seed, options)
-        self._partner_observation = observations[self.partner]
+        self._partner_observations = {a: observations[a] for a in self.partners}
         return observations[self.learner], self._info(infos)
 
     def step(self, action):
-        if self._partner_observation is None:
+        if self._partner_observations is None:
             raise RuntimeError("step() before reset()")
-        actions = {self.learner: action, self.partner: self.partner_policy(self._partner_observation)}
+        actions = {agent: self.partner_policies[agent](observation)
+                   for agent, observation in self._partner_observations.items()}
+        actions[self.learner] = action
         observations, rewards, terminations, truncations, infos = self.parallel_env.step(actions)
-        self._partner_observation = observations[self.partner]
+        self._partner_observations = {a: observations[a] for a in self.partners}
         return (observations[self.learner], float(rewards[self.learner]), bool(terminations[self.learner]),
                 bool(truncations[self.learner]), self._info(infos))
 
@@ -156,6 +196,33 @@ class SingleAgentView(_ParallelView):
         tensions = (info["cable_tension"],)
         info["cable_tensions"] = np.array(tensions) if self._numeric else tensions
         return info
+
+
+def partner_policies(policy: Any, partners: Tuple[str, ...], env: Any,
+                     batched: bool = False) -> Dict[str, Callable[[np.ndarray], np.ndarray]]:
+    """Each partner's scripted policy: `policy` for every one (a callable), its entry (a mapping with
+    one per partner), or by default the admittance baseline of `env`'s config for each
+    (``act_batch`` when `batched`).
+
+    Raises:
+        ValueError: a mapping that does not name exactly the partners, or a non-callable policy.
+    """
+    if policy is None:
+        from baselines import AdmittancePolicy  # the baselines package ships with the env
+
+        laws = AdmittancePolicy(env).agents
+        return {a: (laws[a].act_batch if batched else laws[a]) for a in partners}
+    if isinstance(policy, Mapping):
+        if set(policy) != set(partners):
+            raise ValueError(f"partner_policy names {sorted(map(str, policy))}; expected one policy per partner "
+                             f"{list(partners)}")
+        chosen = {a: policy[a] for a in partners}
+    else:
+        chosen = {a: policy for a in partners}
+    for agent, candidate in chosen.items():
+        if not callable(candidate):
+            raise ValueError(f"partner_policy for {agent!r} is not callable: {quote(candidate)}")
+    return chosen
 
 
 class SlaveOnlyView(SingleAgentView):

@@ -1,8 +1,10 @@
 """SB3 ``VecEnv`` adapters over the batched env: the learners' vector envs without a Python loop over copies.
 
 * :class:`BatchedViewVecEnv` wraps a batched view (:mod:`cable_comanip_env.envs.batched_views`:
-  slave-only, master-only, centralized): ``num_envs = N`` copies, one slot each. It is what a
-  ``DummyVecEnv`` of ``N`` single views gives, slot for slot.
+  slave-only, master-only, centralized): ``num_envs = N`` copies, one slot each (a slave-only view
+  of a team of R robots: R - 1 slots per copy, one per slave). It is what a ``DummyVecEnv`` of
+  ``N`` single views gives, slot for slot (for R > 2, what ``SharedPolicyVecEnv(scripted=...)``
+  gives).
 * :class:`BatchedSharedVecEnv` is the shared decentralized learner over a batched env: one slot per
   robot, ``num_envs = 2 N``, slot ``2 i`` the master of copy ``i`` and slot ``2 i + 1`` its slave,
   observing :func:`~cable_comanip_env.learning.shared.shared_observation` of its own robot's local
@@ -55,7 +57,9 @@ def _replace_rows(infos: List[Dict[str, Any]], final: Mapping[str, np.ndarray], 
 
 
 class BatchedViewVecEnv(VecEnv):
-    """An SB3 ``VecEnv`` over a batched view: ``num_envs`` = its copies.
+    """An SB3 ``VecEnv`` over a batched view: ``num_envs`` = its sub-environments (its copies, or
+    one per slave and copy for a slave-only view of a larger team; copy ``i`` seeded with the
+    seed of its first slot).
 
     Args:
         view: a :class:`~cable_comanip_env.envs.batched_views.BatchedSingleAgentView` or
@@ -75,7 +79,7 @@ class BatchedViewVecEnv(VecEnv):
         self._actions: Optional[np.ndarray] = None
 
     def reset(self) -> np.ndarray:
-        observations, infos = self.view.reset(seed=_copy_seeds(self._seeds, self.num_envs, 1),
+        observations, infos = self.view.reset(seed=_copy_seeds(self._seeds, self.view.copies, self.view.slots_per_copy),
                                               options=_one_options(self._options))
         self.reset_infos = _slot_infos(infos, self.num_envs)
         self._reset_seeds()

@@ -317,7 +317,7 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         probe = make_parallel_env(scenario, merged, hyperparams.reward, hyperparams.gamma)
         try:
             if len(probe.possible_agents) > 2:
-                return _every_slave_vec_env(hyperparams, probe, scenario, merged, count, vec_env, seed)
+                return _every_slave_vec_env(hyperparams, probe, scenario, merged, count, vec_env, seed, num_threads)
         finally:
             probe.close()
     resolved = resolve_learner_vec_env(hyperparams, vec_env, count)
@@ -353,13 +353,20 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
 
 
 def _every_slave_vec_env(hyperparams: Hyperparams, probe: Any, scenario: Any, merged: Mapping[str, Any], count: int,
-                         vec_env: str, seed: int) -> Tuple[VecEnv, Optional[VecNormalize]]:
+                         vec_env: str, seed: int, num_threads: Optional[int]) -> Tuple[VecEnv, Optional[VecNormalize]]:
     """A ``slave-only`` learner on a team of more than two: one slot per slave (each from its own
-    observation, one policy), the baseline master from its own (single env copies). `probe`: one
+    observation, one policy), the baseline master from its own; `count` copies of the team, so
+    ``count (R - 1)`` slots. On the batched env (:class:`BatchedSingleAgentView`) or single env
+    copies (``SharedPolicyVecEnv(scripted=...)``), the same episodes slot for slot. `probe`: one
     env of the team (the baseline master's gains and layout are read from it)."""
-    if hyperparams.env_kind != "slave-only" or hyperparams.communication_delay is not None or vec_env == "batched":
+    if hyperparams.env_kind != "slave-only" or hyperparams.communication_delay is not None:
         raise ConfigError(f"{hyperparams.env_kind} with more than two robots: only the plain slave-only learner "
-                          "on single env copies (--vec-env dummy or auto) learns beside a team of slaves")
+                          "learns beside a team of slaves")
+    if resolve_learner_vec_env(hyperparams, vec_env, count) == "batched":
+        batched = make_batched_env(count, scenario, merged, hyperparams.reward, hyperparams.gamma, num_threads,
+                                   None, hyperparams.stagger_starts)
+        view = BatchedSingleAgentView("slave", batched_env=batched, autoreset_mode="same_step")
+        return _seeded_and_normalized(VecMonitor(BatchedViewVecEnv(view)), hyperparams, seed)
 
     def build() -> Any:
         return make_parallel_env(scenario, merged, hyperparams.reward, hyperparams.gamma)
