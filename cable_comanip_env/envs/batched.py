@@ -354,13 +354,12 @@ class BatchedCableEnv:
         physics.write_commands(commands.reshape(self.num_envs, -1))
         failed = physics.step(self.frame_skip)
         time = (self._steps + 1) * self.dt
-        s = physics.readouts()
         with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
-            numbers = task.step(s.flat, commands, self._previous, self._rngs)
+            numbers = task.step(physics.flat_readouts(), commands, self._previous, self._rngs)
         observations, rewards, infos = task.outputs(numbers, time, physics.thrusts())
         codes = numbers.codes
-        diverged = failed | ~np.isfinite(numbers.storage) | physics.diverged(time)
-        self._previous = commands.copy()
+        diverged = physics.diverged(time, failed, numbers.storage)
+        self._previous = commands  # a new array at every step (_parse_actions), written by nothing else
         if diverged.any():
             codes = np.where(diverged, NON_FINITE_CODE, codes)
             for k in range(len(self.possible_agents)):

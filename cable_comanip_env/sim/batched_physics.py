@@ -115,6 +115,7 @@ class BatchedPhysics:
                                 mujoco.mjtWarning.mjWARN_BADQACC)]
         self._bad_warnings = np.asarray(bad)
         self._half_timestep = 0.5 * float(self.model.opt.timestep)
+        self._no_failures, self._finite_storage = np.zeros(num_envs, np.bool_), np.zeros(num_envs)
         self._layout()
         #: The robots' inner loop over the copies (None for robots without one).
         self.inner_loop: Optional[BatchedInnerLoop] = self.make_inner_loop(self.batch)
@@ -198,16 +199,26 @@ class BatchedPhysics:
         None for ideal robots (the task computes the thrust they need)."""
         return None if self.inner_loop is None else self.inner_loop.thrusts(self.batch.state)
 
-    def diverged(self, expected_time: np.ndarray) -> np.ndarray:
+    def diverged(self, expected_time: np.ndarray, failed: Optional[np.ndarray] = None,
+                 storage: Optional[np.ndarray] = None) -> np.ndarray:
         """(N,) bool: copies MuJoCo reset during the last call (a non-finite or huge state), read
-        from their bad-state warning counters and their clocks (see ``CablePhysics.was_reset``)."""
-        diverged = np.abs(self.time - expected_time) > self._half_timestep
-        warnings = self.batch.warning[:, self._bad_warnings, 0]
-        if warnings.any():  # rare: the per-copy reduction only then
-            diverged |= warnings.any(axis=1)
-        return diverged
+        from their bad-state warning counters and their clocks (see ``CablePhysics.was_reset``),
+        or that `failed` (:meth:`step`'s errors) or whose `storage` V is not finite."""
+        out = np.empty(self.num_envs, np.bool_)
+        diverged_copies(self.time, expected_time, self._half_timestep, self.batch.warning, self._bad_warnings,
+                        self._no_failures if failed is None else failed,
+                        self._finite_storage if storage is None else storage, out)
+        return out
 
     # ----------------------------------------------------------------- read-outs
+    def flat_readouts(self) -> np.ndarray:
+        """Every copy's read-outs row, one new (N, K) float64 array (the columns of
+        ``sim.readouts.readout_columns``; :meth:`readouts` names its parts)."""
+        flat = np.empty((self.num_envs, self._width))
+        derived_readouts(self.batch.state, self._state_columns, self._anchors_body, self._stiffness,
+                         self._rest_length, flat)
+        return flat
+
     def readouts(self) -> BatchReadouts:
         """Every copy's read-outs: views into one new (N, K) float64 array (:attr:`BatchReadouts.flat`).
 
@@ -218,9 +229,7 @@ class BatchedPhysics:
         l_i from the anchor to the robot), so that a step needs no MuJoCo stage beyond the substeps
         themselves; they agree with MuJoCo's ``sensordata`` and ``qfrc_spring`` to rounding (a test: 1e-12).
         """
-        flat = np.empty((self.num_envs, self._width))
-        derived_readouts(self.batch.state, self._state_columns, self._anchors_body, self._stiffness,
-                         self._rest_length, flat)
+        flat = self.flat_readouts()
         c = self.columns
         n, r = flat.shape[0], self.robots
         return BatchReadouts(
@@ -283,6 +292,18 @@ def derived_readouts(state, state_columns, anchors_body, stiffness, rest_length,
     """
     for c in range(state.shape[0]):
         state_readouts(state[c], state_columns, anchors_body, stiffness, rest_length, out[c])
+
+
+@njit(cache=True, nogil=True)
+def diverged_copies(time, expected_time, half_timestep, warning, bad_warnings, failed, storage, out):
+    """out (N,) bool: each copy's clock is off `expected_time` by more than `half_timestep` (MuJoCo
+    reset it), a `bad_warnings` counter of its `warning` (N, W, 2) rows is set, it `failed`, or
+    its `storage` is not finite."""
+    for c in range(time.shape[0]):
+        flag = failed[c] or abs(time[c] - expected_time[c]) > half_timestep or not np.isfinite(storage[c])
+        for w in bad_warnings:
+            flag = flag or warning[c, w, 0] != 0
+        out[c] = flag
 
 
 def _ctrl_columns(robot_model, model: mujoco.MjModel, size: int) -> slice:

@@ -86,23 +86,26 @@ class BatchedTask:
                 ) -> Tuple[List[np.ndarray], List[np.ndarray], List[Dict[str, np.ndarray]]]:
         """Per agent, in agent order: (N, obs_dim) float32 observations, (N,) rewards, and numeric
         infos of (N,) arrays with the single env's keys in its order. Arrays shared by the agents
-        (the load's errors, V, the time, ...) are one array in every agent's dict; each call
-        returns new arrays. `thrusts`: (N, R) the robots' own thrusts [N] (the quadrotor's), or None
-        for the thrust ideal robots need (``numbers.thrusts``)."""
+        (the load's errors, V, the time, ...) are one array in every agent's dict. Every array is
+        new at each call or a view into `numbers`' buffers, which are new at each step (so nothing
+        handed out is written again by a later step); views, not copies, since a copy costs a
+        microsecond each and a step hands out some forty. `thrusts`: (N, R) the robots' own
+        thrusts [N] (the quadrotor's), or None for the thrust ideal robots need (``numbers.thrusts``)."""
         metrics, tensions, values = numbers.metrics, numbers.tensions, numbers.values
         thrusts = numbers.thrusts if thrusts is None else thrusts
-        position_error, attitude_error = metrics[:, 0].copy(), metrics[:, 1].copy()
+        position_error, attitude_error = metrics[:, 0], metrics[:, 1]
         common = {"load_position_error": position_error, "load_attitude_error": attitude_error,
                   "reference_position_error": position_error, "reference_attitude_error": attitude_error,
-                  "load_pitch_yaw_error": metrics[:, 2].copy(), "internal_force": metrics[:, 3].copy(),
-                  "storage": metrics[:, 4].copy(), "is_success": metrics[:, 5] != 0.0, "time": time,
+                  "load_pitch_yaw_error": metrics[:, 2], "internal_force": metrics[:, 3],
+                  "storage": metrics[:, 4], "is_success": metrics[:, 5] != 0.0, "time": time,
                   "termination_code": numbers.codes}
         observations, rewards, infos = [], [], []
+        all_observations, all_rewards = numbers.observations, numbers.rewards
         for i, size in enumerate(self.task.sizes):
-            observations.append(numbers.observations[:, i, :size].copy())
-            rewards.append(numbers.rewards[:, i].copy())
-            info = {**common, "cable_tension": tensions[:, i].copy(), "thrust": thrusts[:, i].copy()}
+            observations.append(all_observations[:, i, :size])
+            rewards.append(all_rewards[:, i])
+            info = {**common, "cable_tension": tensions[:, i], "thrust": thrusts[:, i]}
             for key, columns in self._reported:
-                info[key] = values[:, columns[i]].copy()
+                info[key] = values[:, columns[i]]
             infos.append(info)
         return observations, rewards, infos
