@@ -29,6 +29,7 @@ from cable_comanip_env.learning.hyperparams import entry_from_dict  # noqa: E402
 from cable_comanip_env.learning.learner_envs import make_vec_env  # noqa: E402
 from cable_comanip_env.learning.policies import load_run  # noqa: E402
 from cable_comanip_env.learning.pretrained import pretrained_runs, pretrained_teams  # noqa: E402
+from cable_comanip_env.learning.train import QUALITY_SUCCESS_RATE, time_to_quality  # noqa: E402
 from cable_comanip_env.tools import cli  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -77,6 +78,11 @@ def test_cli_train_writes_a_data_only_run_that_reloads_and_evaluates(cli_run):
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["run_format"] == 1 and meta["timesteps"] == 128 and meta["env_steps"] == 128
     assert [e["timesteps"] for e in meta["evaluations"]] == [64, 128]
+    seconds = [e["wall_seconds"] for e in meta["evaluations"]]
+    assert 0 < seconds[0] < seconds[1] <= meta["wall_time_seconds"] + 60  # the last evaluation follows learn()
+    quality = meta["time_to_quality"]
+    assert quality["validation_episodes"] == 1 and quality["measured_on_enough_episodes"] is False
+    assert quality == time_to_quality(meta["evaluations"], 1) and "time to quality" in result.stderr
     assert meta["versions"]["stable-baselines3"] and meta["versions"]["cable-comanip-env"]
     if (ROOT / ".git").exists():  # from a source checkout the run names its commit
         assert re.fullmatch(r"[0-9a-f]{40}(\+dirty)?", meta["git_commit"]), meta["git_commit"]
@@ -169,3 +175,15 @@ def test_missing_sb3_gives_the_install_hint(monkeypatch, capsys, tmp_path):
     assert "pip install" in capsys.readouterr().err
     assert cli.main(["compare", str(tmp_path)]) == 1
     assert "cable-comanip-env[train]" in capsys.readouterr().err
+
+
+def test_time_to_quality_is_the_first_evaluation_at_19_of_20():
+    records = [{"timesteps": 100, "success_rate": 0.9, "wall_seconds": 10.0},
+               {"timesteps": 200, "success_rate": 0.95, "wall_seconds": 21.5},
+               {"timesteps": 300, "success_rate": 1.0, "wall_seconds": 33.0}]
+    quality = time_to_quality(records, 20)
+    assert (quality["reached"], quality["seconds"], quality["timesteps"]) == (True, 21.5, 200)
+    assert quality["measured_on_enough_episodes"] and quality["success_rate_threshold"] == QUALITY_SUCCESS_RATE
+    never = time_to_quality(records[:1], 20)
+    assert (never["reached"], never["seconds"], never["timesteps"]) == (False, None, None)
+    assert time_to_quality(records, 5)["measured_on_enough_episodes"] is False

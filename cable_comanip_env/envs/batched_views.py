@@ -190,7 +190,8 @@ class _BatchedView(VectorEnv):
         env's ``SAME_STEP`` outputs (`final_obs`, `final_info`: the ended copies' last ones)."""
         if self.autoreset_mode is AutoresetMode.SAME_STEP:
             return observation, self._vector_infos(info, done, final_obs, final_info)
-        self._pending = np.asarray(done.reshape(self.copies, self.slots_per_copy).any(axis=1))  # a copy's slots end together
+        # a copy's sub-environments end together: the copy is pending when they do
+        self._pending = np.asarray(done.reshape(self.copies, self.slots_per_copy).any(axis=1))
         if done.any():
             assert final_obs is not None and final_info is not None
             observation = observation.copy()

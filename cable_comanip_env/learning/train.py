@@ -71,6 +71,11 @@ __all__ = ["MAX_TRAINING_SEED", "VALIDATION_SEEDS", "TrainResult", "git_commit",
 
 #: Seeds of the periodic evaluation during training (training seeds stay below them).
 VALIDATION_SEEDS = tuple(range(5_000, 5_100))
+#: The quality a run's time to quality waits for: this success rate of the validation-best policy
+#: on the validation starts (19 of 20).
+QUALITY_SUCCESS_RATE = 0.95
+#: The fewest validation episodes a time to quality is measured on (fewer: recorded, flagged).
+QUALITY_EPISODES = 20
 #: Training seeds must leave room for every env copy below :data:`VALIDATION_SEEDS`.
 MAX_TRAINING_SEED = VALIDATION_SEEDS[0] - 1_000
 
@@ -98,6 +103,11 @@ class PeriodicEvaluation(BaseCallback):
         self.history: List[Dict[str, Any]] = []
         self.best_key: Optional[Tuple[float, float]] = None
         self.next_at = freq
+        #: ``time.perf_counter()`` when ``learn`` started (each record's ``wall_seconds`` counts from it).
+        self.started: Optional[float] = None
+
+    def _on_training_start(self) -> None:
+        self.started = time.perf_counter()
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_at:
@@ -117,7 +127,10 @@ class PeriodicEvaluation(BaseCallback):
                   "median_final_position_error": summary.median_final_position_error,
                   "median_final_attitude_error": summary.median_final_attitude_error,
                   "mean_return": float(np.mean([r.episode_return for r in results])),
-                  "terminated": sum(r.termination_reason is not None for r in results)}
+                  "terminated": sum(r.termination_reason is not None for r in results),
+                  # wall time since learn() started, this evaluation included [s]
+                  "wall_seconds": (round(time.perf_counter() - self.started, 2) if self.started is not None
+                                   else None)}
         self.history.append(record)
         for name in ("success_rate", "median_final_position_error", "median_final_attitude_error", "mean_return"):
             self.logger.record(f"eval/{name}", record[name])
@@ -133,6 +146,31 @@ class PeriodicEvaluation(BaseCallback):
                  f"{math.degrees(record['median_final_attitude_error']):.2f} deg, "
                  f"{record['terminated']} terminated{' (best so far)' if improved else ''}")
         return record
+
+
+def time_to_quality(evaluations: List[Dict[str, Any]], episodes: int) -> Dict[str, Any]:
+    """When the run first reached quality: the first periodic evaluation whose validation success
+    rate is at least :data:`QUALITY_SUCCESS_RATE` (that policy is then the validation-best, since
+    ``best/`` ranks by success first).
+
+    Args:
+        evaluations: the periodic evaluation records, in order (``timesteps``, ``success_rate``,
+            ``wall_seconds``).
+        episodes: validation episodes per evaluation.
+
+    Returns:
+        ``{"reached", "seconds", "timesteps", "success_rate_threshold", "validation_episodes",
+        "measured_on_enough_episodes"}``: ``seconds`` the wall time since ``learn`` started,
+        evaluations included [s], and ``timesteps`` SB3's count then (both None if never
+        reached); ``measured_on_enough_episodes`` False below :data:`QUALITY_EPISODES` episodes
+        (a rate on 5 episodes is not 19 of 20).
+    """
+    first = next((record for record in evaluations if record["success_rate"] >= QUALITY_SUCCESS_RATE), None)
+    return {"reached": first is not None,
+            "seconds": None if first is None else first.get("wall_seconds"),
+            "timesteps": None if first is None else first["timesteps"],
+            "success_rate_threshold": QUALITY_SUCCESS_RATE, "validation_episodes": episodes,
+            "measured_on_enough_episodes": episodes >= QUALITY_EPISODES}
 
 
 # ---------------------------------------------------------------------------- saving
@@ -298,8 +336,15 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
             "timesteps_per_second": round(trained / wall_time, 1) if wall_time > 0 else None,
             "validation_seeds": list(VALIDATION_SEEDS[:episodes]) if freq else [],
             "evaluations": result.evaluations,
+            "time_to_quality": time_to_quality(result.evaluations, episodes) if freq else None,
             **({"curriculum": curriculum.record()} if curriculum is not None else {})}
     (run_dir / "metadata.json").write_text(json.dumps(jsonable(meta), indent=2, allow_nan=False) + "\n")
+    quality = meta["time_to_quality"]
+    if quality is not None:
+        log(f"time to quality (validation success >= {QUALITY_SUCCESS_RATE:.0%} on {episodes} starts): "
+            + (f"{quality['seconds']:.0f} s at {quality['timesteps']:,d} timesteps" if quality["reached"]
+               else "not reached") + ("" if quality["measured_on_enough_episodes"]
+                                      else f" (fewer than {QUALITY_EPISODES} starts: indicative only)"))
     log(f"done: {trained:,d} timesteps in {wall_time:.0f} s ({result.env_steps_per_second:,.0f} env-steps/s); "
         f"saved {run_dir}")
     return result
