@@ -123,7 +123,7 @@ class PeriodicEvaluation(BaseCallback):
                                 self.hyperparams.communication_delay, self.partner)
         results = [rollout(self.env, learned.for_env(self.env), seed) for seed in VALIDATION_SEEDS[:self.episodes]]
         summary = summarize(results)
-        record = {"timesteps": int(self.num_timesteps), "success_rate": summary.success_rate,
+        record: Dict[str, Any] = {"timesteps": int(self.num_timesteps), "success_rate": summary.success_rate,
                   "median_final_position_error": summary.median_final_position_error,
                   "median_final_attitude_error": summary.median_final_attitude_error,
                   "mean_return": float(np.mean([r.episode_return for r in results])),
@@ -326,7 +326,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     trained = int(model.num_timesteps)
     env_steps = trained // agent_slots(env_kind, config.num_robots)
     result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [], model)
-    meta = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
+    quality: Optional[Dict[str, Any]] = time_to_quality(result.evaluations, episodes) if freq else None
+    meta: Dict[str, Any] = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
             "versions": package_versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
             "vec_env": resolved_vec_env,
@@ -336,10 +337,9 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
             "timesteps_per_second": round(trained / wall_time, 1) if wall_time > 0 else None,
             "validation_seeds": list(VALIDATION_SEEDS[:episodes]) if freq else [],
             "evaluations": result.evaluations,
-            "time_to_quality": time_to_quality(result.evaluations, episodes) if freq else None,
+            "time_to_quality": quality,
             **({"curriculum": curriculum.record()} if curriculum is not None else {})}
     (run_dir / "metadata.json").write_text(json.dumps(jsonable(meta), indent=2, allow_nan=False) + "\n")
-    quality = meta["time_to_quality"]
     if quality is not None:
         log(f"time to quality (validation success >= {QUALITY_SUCCESS_RATE:.0%} on {episodes} starts): "
             + (f"{quality['seconds']:.0f} s at {quality['timesteps']:,d} timesteps" if quality["reached"]
