@@ -317,3 +317,44 @@ def test_held_out_seeds_are_the_analysis_contract():
     assert HELD_OUT_SEEDS == seed_contract.HELD_OUT_SEEDS == tuple(range(10_000, 10_020))
     assert FIRST_HELD_OUT_SEED == seed_contract.FIRST_HELD_OUT_SEED == 10_000
     assert compare([baseline_contender()], seeds=[10_000], progress=False, task__time_limit=0.1).held_out
+
+
+# ---------------------------------------------------------------------------- out-of-distribution starts
+def test_ood_starts_lie_outside_the_training_distribution_and_inside_its_widened_box():
+    from cable_comanip_env.core.config import load_config
+
+    config = load_config("paper_regulation")
+    task, dist = config.task, config.task.initial_state
+    r = np.asarray(dist.position_range)
+    angles = np.array([dist.roll_range, dist.pitch_range, dist.yaw_range])
+    for seed in range(10_000, 10_200):
+        start = seed_contract.ood_start(config, seed)
+        offset = start["load_position"] - np.asarray(task.target_position)
+        turn = np.abs(start["load_rpy"] - np.asarray(task.target_rpy))
+        assert (np.abs(offset) > r).any() and (np.abs(offset) <= seed_contract.OOD_FACTOR * r + 1e-12).all()
+        varied = angles > 0
+        assert (turn[varied] >= angles[varied]).all()
+        assert (turn[varied] <= seed_contract.OOD_FACTOR * angles[varied]).all()
+        assert (turn[~varied] == 0).all()  # roll: training never varies it
+    again = seed_contract.ood_start(config, 10_003)
+    np.testing.assert_array_equal(again["load_position"], seed_contract.ood_start(config, 10_003)["load_position"])
+    with pytest.raises(ValueError, match="fixed pose"):
+        seed_contract.ood_start(load_config("paper_regulation", task__start_position=[0.3, 0.3, 0.2],
+                                                   task__start_rpy=[0.0, 0.3, 0.4]), 10_000)
+
+
+def test_compare_on_ood_starts_gives_every_contender_the_same_far_start():
+    contenders = [Contender("admittance", Recorder(admittance_policy_factory), "test"),
+                  Contender("hold still", Recorder(hold_still_factory), "test")]
+    ood = compare(contenders, seeds=SEEDS, progress=False, starts="ood", **SHORT)
+    held = compare([Contender("admittance", admittance_policy_factory, "test")], seeds=SEEDS, progress=False,
+                   **SHORT)
+    assert ood.starts == "ood" and "out-of-distribution" in format_comparison(ood)
+    assert comparison_to_dict(ood)["starts"] == "ood" and comparison_to_dict(held)["starts"] == "held-out"
+    first = [e.trace.position_error[0] for e in ood.contenders[0].episodes]
+    assert first == [e.trace.position_error[0] for e in ood.contenders[1].episodes]
+    # farther than the held-out draws of the same seeds (outside the 0.3 m training box)
+    assert min(first) > 0.3 and np.median(first) > np.median([e.trace.position_error[0]
+                                                              for e in held.contenders[0].episodes])
+    with pytest.raises(ValueError, match="starts"):
+        compare(contenders, seeds=SEEDS, progress=False, starts="far", **SHORT)

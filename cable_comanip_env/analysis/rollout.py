@@ -18,7 +18,7 @@ during training all use these.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -127,7 +127,7 @@ def rollout(env: Any, policy: Policy, seed: Optional[int], options: Optional[dic
 
 
 def rollouts(env: Any, policy_factory: PolicyFactory, seeds: Iterable[Optional[int]],
-             options: Optional[dict] = None,
+             options: Union[dict, Callable[[Optional[int]], dict], None] = None,
              on_episode: Optional[Callable[[EpisodeResult], None]] = None) -> List[EpisodeResult]:
     """One :func:`rollout` per seed, each with a fresh ``policy_factory(env)``.
 
@@ -135,7 +135,8 @@ def rollouts(env: Any, policy_factory: PolicyFactory, seeds: Iterable[Optional[i
         env: the parallel env (reused: each episode starts with ``reset(seed=seed)``).
         policy_factory: ``env -> policy`` (see :data:`PolicyFactory`).
         seeds: reset seeds, in order.
-        options: ``env.reset`` options for every episode.
+        options: ``env.reset`` options for every episode, or ``seed -> options`` (e.g. an
+            explicit start per seed, :func:`~cable_comanip_env.analysis.seeds.ood_start`).
         on_episode: called with each result as soon as its episode ends (e.g. to count it on a
             progress bar).
 
@@ -144,7 +145,7 @@ def rollouts(env: Any, policy_factory: PolicyFactory, seeds: Iterable[Optional[i
     """
     results = []
     for seed in seeds:
-        results.append(rollout(env, policy_factory(env), seed, options))
+        results.append(rollout(env, policy_factory(env), seed, options(seed) if callable(options) else options))
         if on_episode is not None:
             on_episode(results[-1])
     return results

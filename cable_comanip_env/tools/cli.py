@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any, Dict, List, NoReturn, Optional, Sequence
 
 from cable_comanip_env._version import __version__
-from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS
+from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, START_SETS
 from cable_comanip_env.core.config import DEFAULT_SCENARIO, load_config, parse_yaml
 from cable_comanip_env.core.params import ConfigError
 from cable_comanip_env.envs.rendering import CAMERAS, DEFAULT_HEIGHT, DEFAULT_WIDTH
@@ -307,6 +307,10 @@ def _add_compare(commands) -> None:
     seeds.add_argument("--episodes", type=_positive_int, default=None, metavar="N",
                        help=f"the first N held-out seeds ({FIRST_HELD_OUT_SEED}:{FIRST_HELD_OUT_SEED}+N; default 20); "
                             "fewer cut the cost")
+    parser.add_argument("--starts", choices=START_SETS, default="held-out",
+                        help="held-out: each seed's draw from the training distribution (default); ood: each "
+                             "seed's start outside it, farther from the target and more turned than any training "
+                             "start (analysis.seeds.ood_start)")
     parser.add_argument("--no-baseline", dest="baseline", action="store_false", help="leave the baseline out")
     parser.add_argument("--no-group", dest="group", action="store_false",
                         help="one row per run, also for runs of one learner with different training seeds")
@@ -602,13 +606,13 @@ def _compare(args: argparse.Namespace) -> int:
         if args.robustness:
             result = run_robustness(contenders, args.scenario, seeds, variants=args.variants,
                                     progress=not args.no_progress, torch_threads=args.threads, group=args.group,
-                                    **overrides)
+                                    starts=args.starts, **overrides)
             text, markdown = format_robustness(result), format_robustness_markdown(result)
             payload = robustness_to_dict(result)
             episodes = sum(len(c.episodes) for v in result.variants for c in v.comparison.contenders)
         else:
             comparison = compare(contenders, args.scenario, seeds, progress=not args.no_progress, group=args.group,
-                                 torch_threads=args.threads, **overrides)
+                                 torch_threads=args.threads, starts=args.starts, **overrides)
             text, markdown = format_comparison(comparison), format_comparison_markdown(comparison)
             payload = comparison_to_dict(comparison)
             episodes = sum(len(c.episodes) for c in comparison.contenders)

@@ -52,11 +52,12 @@ import sys
 from collections import Counter
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterable, Iterator, List, Optional, Sequence, Union
+from typing import Any, Callable, Dict, Iterable, Iterator, List, Optional, Sequence, Union
 
 from cable_comanip_env.analysis.episode import EpisodeResult
 from cable_comanip_env.analysis.rollout import rollouts
-from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS
+from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, START_SETS, ood_start
+from cable_comanip_env.envs.client_options import check_choice
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.tools.comparison_results import (Comparison, ContenderGroup, ContenderResult, ContenderSummary,
                                                         comparison_to_dict, summarize_contender)
@@ -84,7 +85,8 @@ __all__ = ["BASELINE_FLAGS", "BASELINE_LABEL", "BASELINE_ROLES", "CONFIDENCE", "
 # ---------------------------------------------------------------------------- running
 def compare(contenders: Sequence[Contender], scenario: Union[str, Path, Any] = "paper_regulation",
             seeds: Iterable[int] = HELD_OUT_SEEDS, progress: bool = True, group: bool = True,
-            torch_threads: Optional[int] = 1, confidence: float = CONFIDENCE, **overrides: Any) -> Comparison:
+            torch_threads: Optional[int] = 1, confidence: float = CONFIDENCE, starts: str = "held-out",
+            **overrides: Any) -> Comparison:
     """Evaluate every contender on `scenario` for every seed.
 
     One env is built per contender from (scenario, overrides), all of them before the first
@@ -102,6 +104,9 @@ def compare(contenders: Sequence[Contender], scenario: Union[str, Path, Any] = "
         torch_threads: torch's intra-op threads during the comparison (restored afterwards; see
             :func:`torch_threads`); None leaves torch alone.
         confidence: confidence level of the intervals across training seeds.
+        starts: ``"held-out"`` (each seed's draw from the training distribution) or ``"ood"``
+            (each seed's :func:`~cable_comanip_env.analysis.seeds.ood_start`: farther and more
+            turned than any training start), the same start for every contender.
         **overrides: config overrides in the env's keyword form (``task__time_limit=5.0``,
             ``internal_force=0.7``).
 
@@ -110,7 +115,8 @@ def compare(contenders: Sequence[Contender], scenario: Union[str, Path, Any] = "
 
     Raises:
         ValueError: no contender, duplicate or empty labels, no seed, a negative or repeated seed,
-            two runs of one learner with the same training seed, a bad thread count or confidence.
+            two runs of one learner with the same training seed, a bad thread count or confidence,
+            an unknown start set (or ``"ood"`` for a scenario with a fixed start).
         ConfigError: unknown scenario or bad override (a ValueError).
     """
     contenders = list(contenders)
@@ -119,17 +125,24 @@ def compare(contenders: Sequence[Contender], scenario: Union[str, Path, Any] = "
     _check_seeds(seed_list)
     _check_threads(torch_threads)
     check_confidence(confidence)
+    check_choice("starts", starts, START_SETS)
     group_indices = group_contenders(contenders) if group else []
     envs: List[CableComanipEnv] = []
     try:
         for _ in contenders:
             envs.append(CableComanipEnv(scenario, **overrides))
         config = envs[0].config
+        options: Optional[Callable[[Optional[int]], dict]] = None
+        if starts == "ood":
+            ood: Dict[Optional[int], dict] = {seed: {"initial_state": ood_start(config, seed)}  # refuses a fixed start
+                                              for seed in seed_list}
+            options = ood.__getitem__
         comparison = Comparison(
             scenario=scenario if isinstance(scenario, str) else _scenario_name(scenario), overrides=dict(overrides),
             seeds=seed_list, internal_force=config.task.internal_force,
             position_tolerance=config.task.success_position_tolerance,
-            attitude_tolerance=config.task.success_attitude_tolerance, time_limit=config.task.time_limit)
+            attitude_tolerance=config.task.success_attitude_tolerance, time_limit=config.task.time_limit,
+            starts=starts)
         bar = EpisodeProgress(len(contenders) * len(seed_list), progress, "compare")
         try:
             with _limited_torch(torch_threads):
@@ -137,7 +150,7 @@ def compare(contenders: Sequence[Contender], scenario: Union[str, Path, Any] = "
                     def count(result: EpisodeResult, label: str = contender.label) -> None:
                         bar.done(f"{label} seed={result.label}")
 
-                    episodes = rollouts(env, contender.policy_factory, seed_list, on_episode=count)
+                    episodes = rollouts(env, contender.policy_factory, seed_list, options, on_episode=count)
                     comparison.contenders.append(ContenderResult(contender.label, contender.source, episodes,
                                                                  contender.flags, contender.run))
         finally:

@@ -121,6 +121,8 @@ class Comparison:
             grouped or not).
         groups: the runs of one learner across training seeds
             (:func:`~cable_comanip_env.tools.grouping.group_contenders`); empty when not grouped.
+        starts: the start set: ``"held-out"`` (the seeds' draws from the training distribution) or
+            ``"ood"`` (outside it, :func:`~cable_comanip_env.analysis.seeds.ood_start`).
     """
 
     scenario: str
@@ -132,6 +134,7 @@ class Comparison:
     time_limit: float
     contenders: List[ContenderResult] = field(default_factory=list)
     groups: List[ContenderGroup] = field(default_factory=list)
+    starts: str = "held-out"
 
     @property
     def ungrouped(self) -> List[ContenderResult]:
@@ -176,6 +179,7 @@ def comparison_to_dict(comparison: Comparison, include_episodes: bool = True,
         "overrides": jsonable(c.overrides),
         "seeds": list(c.seeds),
         "held_out": c.held_out,
+        "starts": c.starts,
         "internal_force": json_float(c.internal_force),
         "position_tolerance": json_float(c.position_tolerance),
         "attitude_tolerance": json_float(c.attitude_tolerance),

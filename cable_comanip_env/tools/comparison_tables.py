@@ -54,6 +54,8 @@ def format_comparison_header(comparison: Comparison, markdown: bool = False) -> 
     """
     c = comparison
     held = "held out" if c.held_out else f"NOT held out: seeds below {FIRST_HELD_OUT_SEED} are training seeds"
+    if c.starts == "ood":
+        held += "; out-of-distribution starts: farther and more turned than training's"
     overrides = ", ".join(f"`{k}={v!r}`" if markdown else f"{k}={v!r}" for k, v in c.overrides.items())
     prefix = "" if markdown else "== "
     return (f"{prefix}{c.scenario}, t_L = {force_text(c.internal_force)} N -- {len(c.seeds)} seeds "

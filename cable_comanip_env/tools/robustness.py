@@ -30,7 +30,8 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tupl
 import numpy as np
 
 from cable_comanip_env.analysis.jsonable import json_float, jsonable
-from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, all_held_out
+from cable_comanip_env.envs.client_options import check_choice
+from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, START_SETS, all_held_out
 from cable_comanip_env.core.config import load_config
 from cable_comanip_env.core.params import EnvConfig
 from cable_comanip_env.tools.compare import (Comparison, ContenderGroup, Contender, _check_contenders, _check_seeds,
@@ -197,12 +198,14 @@ class RobustnessResult:
         overrides: the user's overrides, applied before each variant's.
         seeds: the reset seeds of every episode (the same for every variant and contender).
         variants: one :class:`VariantResult` per variant, in order.
+        starts: the start set (``"held-out"`` or ``"ood"``, as :func:`~cable_comanip_env.tools.compare.compare`).
     """
 
     scenario: str
     overrides: Dict[str, Any]
     seeds: List[int]
     variants: List[VariantResult] = field(default_factory=list)
+    starts: str = "held-out"
 
     @property
     def labels(self) -> List[str]:
@@ -221,7 +224,7 @@ class RobustnessResult:
 def run_robustness(contenders: Sequence[Contender], scenario: Union[str, Path] = "paper_regulation",
                    seeds: Iterable[int] = HELD_OUT_SEEDS, variants: Optional[Iterable[str]] = None,
                    progress: bool = True, torch_threads: Optional[int] = 1, group: bool = True,
-                   **overrides: Any) -> RobustnessResult:
+                   starts: str = "held-out", **overrides: Any) -> RobustnessResult:
     """Evaluate every contender on every variant (see the module docstring).
 
     Every variant's config is built before the first episode runs, so a bad variant or
@@ -236,6 +239,7 @@ def run_robustness(contenders: Sequence[Contender], scenario: Union[str, Path] =
         torch_threads: torch's threads during the runs (see :func:`~cable_comanip_env.tools.compare.torch_threads`).
         group: runs of one learner with different training seeds make one column (mean over the
             runs and Student-t interval, see :func:`~cable_comanip_env.tools.compare.group_contenders`).
+        starts: ``"held-out"`` or ``"ood"`` (out-of-distribution starts of each variant's config).
         **overrides: config overrides (env keyword form) applied before each variant's.
 
     Raises:
@@ -257,10 +261,11 @@ def run_robustness(contenders: Sequence[Contender], scenario: Union[str, Path] =
             planned.append((variant, resolved, load_config(base, **resolved)))
         except ValueError as error:
             raise type(error)(f"robustness variant {variant.name}: {error}") from None
-    result = RobustnessResult(str(scenario), dict(overrides), seed_list)
+    check_choice("starts", starts, START_SETS)
+    result = RobustnessResult(str(scenario), dict(overrides), seed_list, starts=starts)
     for variant, resolved, config in planned:
         comparison = compare(contenders, config, seed_list, progress=progress, group=group,
-                             torch_threads=torch_threads)
+                             torch_threads=torch_threads, starts=starts)
         comparison.scenario, comparison.overrides = str(scenario), {**overrides, **resolved}
         result.variants.append(VariantResult(variant, resolved, comparison))
     return result
@@ -299,6 +304,8 @@ def _group_cell(group: ContenderGroup) -> str:
 def _header(result: RobustnessResult, markdown: bool) -> str:
     seeds = result.seeds
     held = "held out" if all_held_out(seeds) else f"NOT held out: seeds below {FIRST_HELD_OUT_SEED} are training seeds"
+    if result.starts == "ood":
+        held += "; out-of-distribution starts: farther and more turned than training's"
     overrides = ", ".join(f"`{k}={v!r}`" if markdown else f"{k}={v!r}" for k, v in result.overrides.items())
     first = result.variants[0].comparison if result.variants else None
     tolerance = (f", success: position error < {first.position_tolerance:g} m and attitude error < "
@@ -347,6 +354,7 @@ def robustness_to_dict(result: RobustnessResult) -> Dict[str, Any]:
         "overrides": jsonable(result.overrides),
         "seeds": list(result.seeds),
         "held_out": all_held_out(result.seeds),
+        "starts": result.starts,
         "contenders": contenders,
         "variants": [{
             "name": v.variant.name, "description": v.variant.description, "overrides": jsonable(v.overrides),
