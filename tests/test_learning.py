@@ -385,7 +385,8 @@ def _weights_and_history(run_dir: Path):
     state = load_state_dict(run_dir / "policy.pt")
     normalization = json.loads((run_dir / "normalization.json").read_text())
     evaluations = json.loads((run_dir / "metadata.json").read_text())["evaluations"]
-    return state, normalization, evaluations
+    # the wall time of each evaluation is the machine's, not the run's: everything else repeats
+    return state, normalization, [{k: v for k, v in e.items() if k != "wall_seconds"} for e in evaluations]
 
 
 @pytest.mark.parametrize("env_kind, n_envs, vec_env", [("slave-only", 2, "dummy"), ("shared", 2, "batched")])
