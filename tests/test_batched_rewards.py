@@ -47,6 +47,7 @@ SPECS = {
     "weighted_terms_individual": {"weighted_terms": {**TERMS_ALL, "mode": "individual"}},
     "potential_shaping": {"potential_shaping": {"scale": 0.5}},
     "alive_bonus": {"alive_bonus": {"bonus": 2.0}},
+    "precision_bonus": {"precision_bonus": {"bonus": 4.0, "position_scale": 0.05}},
     "success_bonus": {"success_bonus": {"bonus": 3.0}},
     "success_bonus_once": {"success_bonus": {"bonus": 3.0, "once": True}},
     "termination_penalty": {"termination_penalty": {"penalty": 50.0}},
@@ -339,6 +340,7 @@ def test_a_bad_gamma_is_refused_as_by_the_shaping_wrapper(gamma):
     ({"potential_shaping": {"gamma": 0.9}}, "reward.potential_shaping.gamma is the learner's gamma"),
     ({"potential_shaping": {1: 0.9}}, "unknown argument 1 of reward.potential_shaping"),
     ({"alive_bonus": 3.0}, "reward.alive_bonus must be a mapping of arguments"),
+    ({"precision_bonus": {"position_scale": 0.0}}, "precision_bonus.position_scale=0.0 must be > 0"),
     ({"alive_bonus": None}, "reward.alive_bonus must be a mapping of arguments"),
     ([("alive_bonus", {})], "reward must be a mapping"),
 ])

@@ -816,3 +816,30 @@ def test_one_wrapper_of_several_rules_equals_the_chain_of_one_rule_wrappers(view
             if done:
                 break
     assert terminated, "the pushed episode should end in a termination (the penalty's step)"
+
+
+def test_precision_bonus_is_bounded_and_peaks_at_the_target():
+    """bonus exp(-e_p / s_p - e_R / s_R) of the step's errors, the scales the success tolerances by
+    default: ``bonus`` at the target, ``bonus / e`` one position tolerance off, less farther away."""
+    from cable_comanip_env.envs.reward_wrappers import PrecisionBonusRule, precision_bonus
+
+    env = precision_bonus(cable_comanip_env.parallel_env(), bonus=3.0)
+    task = env.unwrapped.config.task
+    env.reset(options=exact_start(env))
+    for _ in range(20):
+        _, rewards, _, _, infos = env.step({a: np.zeros(3, np.float32) for a in env.possible_agents})
+        info = infos["master"]
+        expected = 3.0 * math.exp(-info["load_position_error"] / task.success_position_tolerance
+                                  - info["load_attitude_error"] / task.success_attitude_tolerance)
+        assert info["reward_components"]["precision_bonus"] == pytest.approx(expected, rel=1e-12)
+        assert 0.0 < info["reward_components"]["precision_bonus"] <= 3.0
+        assert_sum_rule(rewards["master"], info)
+    rule = PrecisionBonusRule(2.0, 0.02, 0.1)
+    from cable_comanip_env.envs.reward_rules import StepArrays
+
+    data = StepArrays(position_error=np.array([[0.0, 0.02, 0.2]]), attitude_error=np.zeros((1, 3)))
+    paid = rule.step({}, data, np.ones(1, bool)).components["precision_bonus"]
+    np.testing.assert_allclose(paid, [[2.0, 2.0 / math.e, 2.0 * math.exp(-10.0)]], rtol=1e-12)
+    for bad in ({"bonus": -1.0}, {"position_scale": 0.0}, {"attitude_scale": float("nan")}):
+        with pytest.raises(ConfigError, match="precision_bonus"):
+            PrecisionBonusRule(**{"bonus": 1.0, "position_scale": 0.02, "attitude_scale": 0.1, **bad})

@@ -25,7 +25,8 @@ Spec
 ``{rule: {argument: value}}`` with the rules of :data:`REWARD_KEYS` and the keyword arguments of
 the wrapper function of the same name (``weighted_terms``: the :class:`RewardWeights` fields or
 ``weights``; ``potential_shaping``: ``scale``, its ``gamma`` is the ``gamma`` argument, the
-learner's discount; ``alive_bonus``: ``bonus``; ``success_bonus``: ``bonus``, ``once``;
+learner's discount; ``alive_bonus``: ``bonus``; ``precision_bonus``: ``bonus``, ``position_scale``,
+``attitude_scale``; ``success_bonus``: ``bonus``, ``once``;
 ``termination_penalty``: ``penalty``), with the wrappers' defaults. An unknown rule or argument,
 or a bad value, raises :class:`~cable_comanip_env.core.validation.ConfigError` (a ``ValueError``)
 naming it; nothing is built then and the env is untouched.
@@ -83,7 +84,8 @@ from cable_comanip_env.core.validation import ConfigError, quote
 from cable_comanip_env.envs import reward_wrappers
 from cable_comanip_env.envs.batched import FINAL_INFO, BatchedCableEnv
 from cable_comanip_env.envs.reward_rules import (
-    ENV_COMPONENT, AliveBonusRule, Arrays, PotentialShapingRule, RewardRule, StepArrays, SuccessBonusRule,
+    ENV_COMPONENT, AliveBonusRule, Arrays, PotentialShapingRule, PrecisionBonusRule, RewardRule, StepArrays,
+    SuccessBonusRule,
     TerminationPenaltyRule, WeightedTermsRule, add_contribution, cable_indices, component_names, resolve_weights)
 from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS
 
@@ -104,6 +106,9 @@ _BUILDERS: Dict[str, Callable[[EnvConfig, Mapping[str, Any]], RewardRule]] = {
     "weighted_terms": _weighted_terms,
     "potential_shaping": lambda config, a: PotentialShapingRule(a["gamma"], a["scale"]),
     "alive_bonus": lambda config, a: AliveBonusRule(a["bonus"]),
+    "precision_bonus": lambda config, a: PrecisionBonusRule(
+        a["bonus"], config.task.success_position_tolerance if a["position_scale"] is None else a["position_scale"],
+        config.task.success_attitude_tolerance if a["attitude_scale"] is None else a["attitude_scale"]),
     "success_bonus": lambda config, a: SuccessBonusRule(a["bonus"], a["once"]),
     "termination_penalty": lambda config, a: TerminationPenaltyRule(a["penalty"]),
 }

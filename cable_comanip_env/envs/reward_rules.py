@@ -19,7 +19,8 @@ translate their infos into a :class:`StepArrays` and back; they hold no reward a
 Rules (the wrapper functions of :mod:`~cable_comanip_env.envs.reward_wrappers` build them):
 :class:`WeightedTermsRule` (``-w * term`` over the task's terms; team mode: the payees' mean
 terms), :class:`PotentialShapingRule` (``gamma Phi(s') - Phi(s)``, ``Phi = -scale V``),
-:class:`SuccessBonusRule`, :class:`AliveBonusRule`, :class:`TerminationPenaltyRule`.
+:class:`SuccessBonusRule`, :class:`AliveBonusRule`, :class:`PrecisionBonusRule` (a bounded positive
+reward peaked at the target), :class:`TerminationPenaltyRule`.
 """
 
 from __future__ import annotations
@@ -217,6 +218,30 @@ class SuccessBonusRule(RewardRule):
             earned = earned & ~memory["paid"]
         memory["paid"] = memory["paid"] | (earned & active[:, None])
         return Contribution({"success_bonus": np.where(earned, self.bonus, 0.0)})
+
+
+class PrecisionBonusRule(RewardRule):
+    """:func:`~.reward_wrappers.precision_bonus`: adds ``bonus exp(-e_p / position_scale - e_R /
+    attitude_scale)`` on every step: bounded in (0, bonus], largest at the target pose, and worth
+    ``bonus / e`` at one scale off (the scales default to the success tolerances, so the reward
+    is steepest where the success criterion is decided)."""
+
+    reads = ("position_error", "attitude_error")
+    names = ("precision_bonus",)
+
+    def __init__(self, bonus: float, position_scale: float, attitude_scale: float):
+        self.bonus = _non_negative("precision_bonus.bonus", bonus)
+        self.position_scale = _finite("precision_bonus.position_scale", position_scale)
+        self.attitude_scale = _finite("precision_bonus.attitude_scale", attitude_scale)
+        for name, scale in (("position_scale", self.position_scale), ("attitude_scale", self.attitude_scale)):
+            if scale <= 0.0:
+                raise ConfigError(f"precision_bonus.{name}={scale} must be > 0 (an error scale: m or rad)")
+
+    def step(self, memory, data, active):
+        assert data.position_error is not None and data.attitude_error is not None
+        exponent = (np.asarray(data.position_error, np.float64) / self.position_scale
+                    + np.asarray(data.attitude_error, np.float64) / self.attitude_scale)
+        return Contribution({"precision_bonus": self.bonus * np.exp(-exponent)})
 
 
 class _FailureRule(RewardRule):

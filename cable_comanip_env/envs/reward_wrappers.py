@@ -52,6 +52,13 @@ penalty above the largest ``c / (1 - gamma)``) removes that incentive. With ``Ph
 the terminal shaping term ``-Phi(s) = scale V(s)`` is a reward, too: keep ``scale V`` at a
 failure well below the penalty.
 
+:func:`precision_bonus` ``(env, bonus=1.0, position_scale=None, attitude_scale=None)`` ADDS
+``bonus exp(-e_p / position_scale - e_R / attitude_scale)`` on every step: bounded in (0, bonus],
+largest at the target and steepest near the scales, which default to the success tolerances (the
+shape of OmniDrones' ``exp(-distance)`` rewards, in units of the tolerance): at one tolerance off,
+1 cm closer is worth ``0.18 bonus`` more per step for the paper's 2 cm, while the alive bonus pays
+the same for every pose.
+
 :func:`success_bonus` ``(env, bonus=1.0, once=False)`` ADDS ``bonus`` on every step where
 ``info["is_success"]`` is True (``once=True``: only on the first such step of an episode).
 
@@ -65,7 +72,7 @@ Info keys written (on a copy of the info; the inner env's dicts are never modifi
   reward is exactly ``sum(info["reward_components"].values())``. A wrapper that adds to the
   reward keeps the incoming components (or ``{"env": reward}`` when the incoming info has none;
   a residual ``"other"`` component keeps the sum when an unaware wrapper in between changed the
-  reward) and appends its own: ``"shaping"``, ``"alive_bonus"``, ``"success_bonus"``,
+  reward) and appends its own: ``"shaping"``, ``"alive_bonus"``, ``"precision_bonus"``, ``"success_bonus"``,
   ``"termination_penalty"``
   (a name already present, e.g. from stacking the same wrapper twice, is accumulated).
   :func:`weighted_terms` discards the incoming components and writes ``"position"``,
@@ -112,7 +119,8 @@ from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import require_readable_infos
 from cable_comanip_env.envs.reward_rules import (
     ENV_COMPONENT, AliveBonusRule, Arrays, Contribution, PotentialShapingRule, RewardRule, StepArrays,
-    SuccessBonusRule, TerminationPenaltyRule, WeightedTermsRule, add_contribution, cable_indices, resolve_weights)
+    PrecisionBonusRule, SuccessBonusRule, TerminationPenaltyRule, WeightedTermsRule, add_contribution, cable_indices,
+    resolve_weights)
 
 #: The one copy of a wrapper's step: it always advances.
 _ONE_COPY = np.ones(1, bool)
@@ -350,8 +358,8 @@ def _check_kind(env: Any) -> EnvConfig:
 #: The wrapper functions a training ``reward:`` spec may name, in the order they are applied
 #: (``learning.hyperparams`` reads specs with it; :mod:`~cable_comanip_env.envs.batched_rewards`
 #: applies them to the batched env in the same order).
-REWARD_KEYS: Tuple[str, ...] = ("weighted_terms", "potential_shaping", "alive_bonus", "success_bonus",
-                                "termination_penalty")
+REWARD_KEYS: Tuple[str, ...] = ("weighted_terms", "potential_shaping", "alive_bonus", "precision_bonus",
+                                "success_bonus", "termination_penalty")
 
 
 def weighted_terms(env: Any, weights: Union[None, Mapping[str, Any], RewardWeights] = None,
@@ -400,6 +408,19 @@ def alive_bonus(env: Any, bonus: float = 1.0):
     return wrap(env, AliveBonusRule(bonus))
 
 
+def precision_bonus(env: Any, bonus: float = 1.0, position_scale: Optional[float] = None,
+                    attitude_scale: Optional[float] = None):
+    """Add ``bonus exp(-e_p / position_scale - e_R / attitude_scale)`` (bonus >= 0, scales > 0
+    [m], [rad]) on every step: a bounded positive reward, largest at the target pose. The scales
+    default to the env's success tolerances (``task.success_position_tolerance``,
+    ``task.success_attitude_tolerance``)."""
+    config = _check_kind(env)
+    task = config.task
+    return wrap(env, PrecisionBonusRule(bonus, task.success_position_tolerance if position_scale is None
+                                        else position_scale,
+                                        task.success_attitude_tolerance if attitude_scale is None else attitude_scale))
+
+
 def termination_penalty(env: Any, penalty: float = 100.0):
     """Add ``-penalty`` (penalty >= 0) on the step that terminates with a failure, not on truncation."""
     _check_kind(env)
@@ -408,5 +429,6 @@ def termination_penalty(env: Any, penalty: float = 100.0):
 
 __all__ = ["AliveBonusRule", "Contribution", "PotentialShapingRule", "REWARD_KEYS", "RewardGymWrapper",
            "RewardParallelWrapper", "RewardRule", "StepArrays", "SuccessBonusRule", "TerminationPenaltyRule",
-           "WeightedTermsRule", "alive_bonus", "potential_shaping", "resolve_weights", "success_bonus",
+           "WeightedTermsRule", "alive_bonus", "potential_shaping", "precision_bonus", "PrecisionBonusRule",
+           "resolve_weights", "success_bonus",
            "termination_penalty", "weighted_terms", "wrap"]
