@@ -165,6 +165,14 @@ def test_the_master_only_view_flies_a_larger_team_with_baseline_slaves():
         closing.close()
 
 
+def test_setting_the_partner_policy_gives_it_to_every_partner():
+    view = gym.make("CableComanip/MasterOnly-v0", **TEAMS[0]).unwrapped
+    still = lambda observation: np.zeros(3, np.float32)  # noqa: E731
+    view.partner_policy = still
+    assert view.partner_policies == {"slave_1": still, "slave_2": still} and view.partner_policy is still
+    view.close()
+
+
 def test_a_partner_policy_mapping_must_name_the_partners():
     with pytest.raises(ValueError, match="one policy per partner"):
         gym.make("CableComanip/MasterOnly-v0", partner_policy={"slave_1": lambda obs: np.zeros(3)}, **TEAMS[0])

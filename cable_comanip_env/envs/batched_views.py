@@ -266,6 +266,7 @@ class BatchedSingleAgentView(_BatchedView):
                  batched_env: Any = None, **overrides: Any):
         if learner not in ("master", "slave"):
             raise ValueError(f"learner={quote(learner)}; expected 'master' or 'slave'")
+        owned = batched_env is None
         super().__init__(num_envs, scenario, num_threads, batched_env, overrides,
                          slots_per_copy=lambda team: len(learners_and_partners(learner, team)[0]))
         #: The learning role; :attr:`learners` its robots (one sub-environment each per copy).
@@ -275,8 +276,13 @@ class BatchedSingleAgentView(_BatchedView):
         self.partner = self.partners[0]
         #: The agents whose actions the learner chooses.
         self.controlled_agents: Tuple[str, ...] = self.learners
-        self.partner_policies: Dict[str, BatchPartnerPolicy] = partner_policies(partner_policy, self.partners,
-                                                                                self._base, batched=True)
+        try:
+            self.partner_policies: Dict[str, BatchPartnerPolicy] = partner_policies(partner_policy, self.partners,
+                                                                                    self._base, batched=True)
+        except Exception:
+            if owned:  # the batched env this view built; a caller's stays the caller's
+                self.batched_env.close()
+            raise
         shapes = {self.batched_env.observation_space(a).shape for a in self.learners}
         if len(shapes) != 1:  # pragma: no cover - every slave has the slave layout
             raise ValueError(f"the learners {list(self.learners)} observe different layouts {sorted(shapes)}")
@@ -286,8 +292,13 @@ class BatchedSingleAgentView(_BatchedView):
 
     @property
     def partner_policy(self) -> BatchPartnerPolicy:
-        """The policy of :attr:`partner` (the only partner of a team of two)."""
+        """The policy of :attr:`partner` (the only partner of a team of two); setting it gives
+        every partner that policy."""
         return self.partner_policies[self.partner]
+
+    @partner_policy.setter
+    def partner_policy(self, policy: BatchPartnerPolicy) -> None:
+        self.partner_policies = partner_policies(policy, self.partners, self._base, batched=True)
 
     def reset(self, *, seed: Any = None, options: Optional[dict] = None):
         observations, infos = self._reset_batched(seed, options)

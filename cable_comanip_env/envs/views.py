@@ -172,8 +172,13 @@ class SingleAgentView(_ParallelView):
 
     @property
     def partner_policy(self) -> PartnerPolicy:
-        """The policy of :attr:`partner` (the only partner of a team of two)."""
+        """The policy of :attr:`partner` (the only partner of a team of two); setting it gives
+        every partner that policy."""
         return self.partner_policies[self.partner]
+
+    @partner_policy.setter
+    def partner_policy(self, policy: PartnerPolicy) -> None:
+        self.partner_policies = partner_policies(policy, self.partners, self.parallel_env.unwrapped)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         observations, infos = self._reset_parallel(seed, options)
