@@ -155,8 +155,9 @@ class SingleAgentView(_ParallelView):
         learners, partners = learners_and_partners(learner, agents)
         if len(learners) != 1:
             raise ValueError(f"a team of {len(agents)} robots has {len(learners)} slaves, and one slave-only learner "
-                             f"flies them all: use gym.make_vec(id, num_envs={len(learners)} * copies, ...), one "
-                             "sub-environment per slave (gym.make gives one learner to a team of two)")
+                             f"flies them all: use gym.make_vec(id, num_envs={len(learners)} * copies, ...) with its "
+                             "default vector entry point, one sub-environment per slave (gym.make and the 'sync' and "
+                             "'async' vector modes give one learner to a team of two)")
         self.learner = learners[0]
         #: The robots a scripted policy flies, in robot order.
         self.partners: Tuple[str, ...] = partners
