@@ -894,3 +894,16 @@ def test_the_cli_can_import_the_learning_names_it_needs_without_sb3_or_torch():
     cli_needs = ["cable_comanip_env.learning.algorithms", "cable_comanip_env.learning.hyperparams"]
     assert _reaches_sb3_or_torch(cli_needs) == []
     assert _reaches_sb3_or_torch(["cable_comanip_env.learning.policies"])  # the check sees what the others need
+
+
+def test_a_run_records_the_commit_it_started_from(tmp_path, monkeypatch):
+    """The commit is read before training: a checkout that moves during a long run does not relabel it."""
+    import cable_comanip_env.learning.train as train_module
+
+    out = tmp_path / "run"
+    # the checkout "moves" once the run has begun (train.yaml written)
+    monkeypatch.setattr(train_module, "git_commit", lambda: "b" * 40 if (out / "train.yaml").exists() else "a" * 40)
+    train("slave-only", "ppo", out=out, timesteps=BUDGET, seed=0, overrides=SHORT,
+          hyperparams=tiny_hyperparams("ppo", "slave-only"), progress=False, eval_freq=0, n_envs=1,
+          log=lambda line: None)
+    assert json.loads((out / "metadata.json").read_text())["git_commit"] == "a" * 40

@@ -282,6 +282,8 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     if progress:
         progress = _progress_bar_available(log)
 
+    # The source the run trains from: read before training, since the checkout may move during a long run.
+    source_commit = git_commit()
     torch.set_num_threads(threads)
     # Every env copy is built from the config resolved once (re-applying env_kwargs to it changes nothing).
     partner_policy = partner_run.policy if partner_run is not None else None
@@ -327,7 +329,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
     env_steps = trained // agent_slots(env_kind, config.num_robots)
     result = TrainResult(run_dir, trained, env_steps, wall_time, list(callback.history) if callback else [], model)
     quality: Optional[Dict[str, Any]] = time_to_quality(result.evaluations, episodes) if freq else None
-    meta: Dict[str, Any] = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": git_commit(),
+    meta: Dict[str, Any] = {"cable_comanip_env": __version__, "run_format": RUN_FORMAT, "git_commit": source_commit,
             "versions": package_versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
             "vec_env": resolved_vec_env,
