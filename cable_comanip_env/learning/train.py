@@ -150,8 +150,8 @@ class PeriodicEvaluation(BaseCallback):
 
 def time_to_quality(evaluations: List[Dict[str, Any]], episodes: int) -> Dict[str, Any]:
     """When the run first reached quality: the first periodic evaluation whose validation success
-    rate is at least :data:`QUALITY_SUCCESS_RATE` (that policy is then the validation-best, since
-    ``best/`` ranks by success first).
+    rate is at least :data:`QUALITY_SUCCESS_RATE` (that policy is then the validation-best so far,
+    since ``best/`` ranks by success first).
 
     Args:
         evaluations: the periodic evaluation records, in order (``timesteps``, ``success_rate``,
