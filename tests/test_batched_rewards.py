@@ -265,7 +265,7 @@ def test_the_interface_is_the_batched_envs():
     for attribute in ("num_envs", "possible_agents", "model", "frame_skip", "dt", "max_episode_steps", "config",
                       "backend", "metadata", "num_threads", "fallback_reason", "state_space", "observation_format"):
         assert getattr(env, attribute) is getattr(inner, attribute), attribute
-    assert env.agents == [] and env.rules == REWARD_KEYS
+    assert env.agents == [] and env.rules == tuple(k for k in REWARD_KEYS if k in SPECS["ppo_default"])  # in order
     for agent in inner.possible_agents:
         assert env.observation_space(agent) == inner.observation_space(agent)
         assert env.action_space(agent) == inner.action_space(agent)
