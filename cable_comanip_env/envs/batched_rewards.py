@@ -106,9 +106,8 @@ _BUILDERS: Dict[str, Callable[[EnvConfig, Mapping[str, Any]], RewardRule]] = {
     "weighted_terms": _weighted_terms,
     "potential_shaping": lambda config, a: PotentialShapingRule(a["gamma"], a["scale"]),
     "alive_bonus": lambda config, a: AliveBonusRule(a["bonus"]),
-    "precision_bonus": lambda config, a: PrecisionBonusRule(
-        a["bonus"], config.task.success_position_tolerance if a["position_scale"] is None else a["position_scale"],
-        config.task.success_attitude_tolerance if a["attitude_scale"] is None else a["attitude_scale"]),
+    "precision_bonus": lambda config, a: PrecisionBonusRule.for_config(config, a["bonus"], a["position_scale"],
+                                                                        a["attitude_scale"]),
     "success_bonus": lambda config, a: SuccessBonusRule(a["bonus"], a["once"]),
     "termination_penalty": lambda config, a: TerminationPenaltyRule(a["penalty"]),
 }

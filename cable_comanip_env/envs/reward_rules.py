@@ -237,6 +237,14 @@ class PrecisionBonusRule(RewardRule):
             if scale <= 0.0:
                 raise ConfigError(f"precision_bonus.{name}={scale} must be > 0 (an error scale: m or rad)")
 
+    @classmethod
+    def for_config(cls, config: EnvConfig, bonus: float, position_scale: Optional[float] = None,
+                   attitude_scale: Optional[float] = None) -> "PrecisionBonusRule":
+        """The rule with each scale left as None set to `config`'s success tolerance."""
+        task = config.task
+        return cls(bonus, task.success_position_tolerance if position_scale is None else position_scale,
+                   task.success_attitude_tolerance if attitude_scale is None else attitude_scale)
+
     def step(self, memory, data, active):
         assert data.position_error is not None and data.attitude_error is not None
         exponent = (np.asarray(data.position_error, np.float64) / self.position_scale

@@ -414,11 +414,7 @@ def precision_bonus(env: Any, bonus: float = 1.0, position_scale: Optional[float
     [m], [rad]) on every step: a bounded positive reward, largest at the target pose. The scales
     default to the env's success tolerances (``task.success_position_tolerance``,
     ``task.success_attitude_tolerance``)."""
-    config = _check_kind(env)
-    task = config.task
-    return wrap(env, PrecisionBonusRule(bonus, task.success_position_tolerance if position_scale is None
-                                        else position_scale,
-                                        task.success_attitude_tolerance if attitude_scale is None else attitude_scale))
+    return wrap(env, PrecisionBonusRule.for_config(_check_kind(env), bonus, position_scale, attitude_scale))
 
 
 def termination_penalty(env: Any, penalty: float = 100.0):
