@@ -14,10 +14,9 @@ import math
 import textwrap
 from typing import List, Optional, Sequence
 
-from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED
 from cable_comanip_env.tools.comparison_results import Comparison, ContenderGroup, ContenderResult
 from cable_comanip_env.tools.contenders import ContenderFlags
-from cable_comanip_env.tools.formatting import align, fmt, fmt_deg, force_text, seeds_text
+from cable_comanip_env.tools.formatting import align, fmt, fmt_deg, force_text, seeds_text, starts_text
 from cable_comanip_env.tools.seed_stats import CONFIDENCE, SEED_METRICS, SeedInterval
 
 __all__ = ["format_comparison", "format_comparison_header", "format_comparison_markdown", "format_groups"]
@@ -53,9 +52,7 @@ def format_comparison_header(comparison: Comparison, markdown: bool = False) -> 
     line has no leading ``==``.
     """
     c = comparison
-    held = "held out" if c.held_out else f"NOT held out: seeds below {FIRST_HELD_OUT_SEED} are training seeds"
-    if c.starts == "ood":
-        held += "; out-of-distribution starts: farther and more turned than training's"
+    held = starts_text(c.seeds, c.starts)
     overrides = ", ".join(f"`{k}={v!r}`" if markdown else f"{k}={v!r}" for k, v in c.overrides.items())
     prefix = "" if markdown else "== "
     return (f"{prefix}{c.scenario}, t_L = {force_text(c.internal_force)} N -- {len(c.seeds)} seeds "

@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from typing import Any, List, Optional, Sequence
 
+from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, all_held_out
+
 #: Longest value quoted whole in an error message; longer ones are cut.
 SHORT_QUOTE = 60
 
@@ -67,3 +69,12 @@ def seeds_text(seeds: Sequence[int]) -> str:
     if len(seeds) > 8:
         return ", ".join(map(str, seeds[:6])) + f", ... ({len(seeds)} seeds)"
     return ", ".join(map(str, seeds))
+
+
+def starts_text(seeds: Sequence[int], starts: str) -> str:
+    """What the starts of a table are, for its header: whether the seeds are held out, and whether
+    the starts lie outside the training distribution (``starts="ood"``)."""
+    text = "held out" if all_held_out(seeds) else f"NOT held out: seeds below {FIRST_HELD_OUT_SEED} are training seeds"
+    if starts == "ood":
+        text += "; out-of-distribution starts: farther and more turned than training's"
+    return text

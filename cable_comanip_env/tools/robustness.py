@@ -30,16 +30,16 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tupl
 import numpy as np
 
 from cable_comanip_env.analysis.jsonable import json_float, jsonable
-from cable_comanip_env.envs.client_options import check_choice
-from cable_comanip_env.analysis.seeds import FIRST_HELD_OUT_SEED, HELD_OUT_SEEDS, START_SETS, all_held_out
+from cable_comanip_env.analysis.seeds import HELD_OUT_SEEDS, START_SETS, all_held_out
 from cable_comanip_env.core.config import load_config
 from cable_comanip_env.core.params import EnvConfig
+from cable_comanip_env.envs.client_options import check_choice
 from cable_comanip_env.tools.compare import (Comparison, ContenderGroup, Contender, _check_contenders, _check_seeds,
                                              compare, group_contenders)
 from cable_comanip_env.tools.experiments.base import NOMINAL_ANCHORS, PAPER_NOISE
 from cable_comanip_env.tools.experiments.sensitivity import ANCHOR_DIRECTIONS
 from cable_comanip_env.tools.experiments.transport import UNCERTAIN_PLANT_ANCHORS
-from cable_comanip_env.tools.formatting import fmt, fmt_deg, seeds_text, short
+from cable_comanip_env.tools.formatting import fmt, fmt_deg, seeds_text, short, starts_text
 
 __all__ = ["ANCHOR_ERROR", "MASS_ERROR", "VARIANTS", "RobustnessResult", "Variant", "VariantResult",
            "format_robustness", "format_robustness_markdown", "robustness_to_dict", "run_robustness",
@@ -303,9 +303,7 @@ def _group_cell(group: ContenderGroup) -> str:
 
 def _header(result: RobustnessResult, markdown: bool) -> str:
     seeds = result.seeds
-    held = "held out" if all_held_out(seeds) else f"NOT held out: seeds below {FIRST_HELD_OUT_SEED} are training seeds"
-    if result.starts == "ood":
-        held += "; out-of-distribution starts: farther and more turned than training's"
+    held = starts_text(seeds, result.starts)
     overrides = ", ".join(f"`{k}={v!r}`" if markdown else f"{k}={v!r}" for k, v in result.overrides.items())
     first = result.variants[0].comparison if result.variants else None
     tolerance = (f", success: position error < {first.position_tolerance:g} m and attitude error < "
