@@ -51,7 +51,7 @@ from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.batched import FINAL_INFO, FINAL_OBS, FINAL_STATE, BatchedCableEnv
 from cable_comanip_env.envs.client_options import load_env_config
-from cable_comanip_env.envs.views import learners_and_partners, partner_policies
+from cable_comanip_env.envs.views import ScriptedPartners, learners_and_partners
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE
 
 #: ``(n, obs_dim) observations -> (n, 3) actions``: the scripted robot of a single-learner view.
@@ -119,8 +119,11 @@ class _BatchedView(VectorEnv):
             raise ValueError("observation_format is not an option of the views (they observe local observations "
                              "or the state)")
         if batched_env is None:
-            slots = slots_per_copy(_team_of(scenario, overrides))
-            batched_env = BatchedCableEnv(_copies(num_envs, slots), scenario, num_threads=num_threads, **overrides)
+            # The scenario is read once: its team sets the copies, and the batched env is built from it.
+            options = {key: overrides.pop(key) for key in _ENV_OPTIONS if key in overrides}
+            config = load_env_config(scenario, options.pop("max_cycles", None), overrides)
+            slots = slots_per_copy(tuple(config.agents))
+            batched_env = BatchedCableEnv(_copies(num_envs, slots), config, num_threads=num_threads, **options)
         elif overrides or scenario is not DEFAULT_SCENARIO or num_threads is not None:
             raise ValueError("pass either batched_env or scenario/num_threads/overrides, not both")
         else:
@@ -241,7 +244,7 @@ class _BatchedView(VectorEnv):
             env.close()
 
 
-class BatchedSingleAgentView(_BatchedView):
+class BatchedSingleAgentView(ScriptedPartners, _BatchedView):
     """One role learns in every copy from its robots' own local observations; the others run the baseline.
 
     Args:
@@ -271,14 +274,11 @@ class BatchedSingleAgentView(_BatchedView):
                          slots_per_copy=lambda team: len(learners_and_partners(learner, team)[0]))
         #: The learning role; :attr:`learners` its robots (one sub-environment each per copy).
         self.learner = learner
-        self.learners, self.partners = learners_and_partners(learner, self._base.possible_agents)
-        #: The partner of the paper's team of two (the first partner otherwise).
-        self.partner = self.partners[0]
+        self.learners, partners = learners_and_partners(learner, self._base.possible_agents)
         #: The agents whose actions the learner chooses.
         self.controlled_agents: Tuple[str, ...] = self.learners
         try:
-            self.partner_policies: Dict[str, BatchPartnerPolicy] = partner_policies(partner_policy, self.partners,
-                                                                                    self._base, batched=True)
+            self._script_partners(partners, partner_policy, self._base, batched=True)
         except Exception:
             if owned:  # the batched env this view built; a caller's stays the caller's
                 self.batched_env.close()
@@ -289,16 +289,6 @@ class BatchedSingleAgentView(_BatchedView):
         self._set_spaces(self.batched_env.observation_space(self.learners[0]),
                          self.batched_env.action_space(self.learners[0]))
         self._partner_observations: Optional[Dict[str, np.ndarray]] = None
-
-    @property
-    def partner_policy(self) -> BatchPartnerPolicy:
-        """The policy of :attr:`partner` (the only partner of a team of two); setting it gives
-        every partner that policy."""
-        return self.partner_policies[self.partner]
-
-    @partner_policy.setter
-    def partner_policy(self, policy: BatchPartnerPolicy) -> None:
-        self.partner_policies = partner_policies(policy, self.partners, self._base, batched=True)
 
     def reset(self, *, seed: Any = None, options: Optional[dict] = None):
         observations, infos = self._reset_batched(seed, options)
@@ -442,12 +432,6 @@ def autoreset_mode_of(value: Any) -> AutoresetMode:
             return mode
     raise ValueError(f"autoreset_mode={quote(value)}; expected one of {list(AUTORESET_MODES)} (Gymnasium's "
                      "AutoresetMode.NEXT_STEP or SAME_STEP)")
-
-
-def _team_of(scenario: Any, overrides: Dict[str, Any]) -> Tuple[str, ...]:
-    """The team of the scenario a view is about to build (its agents, robot 0 the master)."""
-    config_overrides = {k: v for k, v in overrides.items() if k not in _ENV_OPTIONS}
-    return tuple(load_env_config(scenario, overrides.get("max_cycles"), config_overrides).agents)
 
 
 def _copies(num_envs: Optional[int], slots: int) -> int:

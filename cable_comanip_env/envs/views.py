@@ -116,7 +116,36 @@ def learners_and_partners(learner: str, agents) -> Tuple[Tuple[str, ...], Tuple[
     return learners, tuple(a for a in agents if a not in learners)
 
 
-class SingleAgentView(_ParallelView):
+class ScriptedPartners:
+    """The robots a single-learner view flies by a scripted policy, each from its own observation:
+    what the single views here and the batched ones (:mod:`~cable_comanip_env.envs.batched_views`)
+    share. :meth:`_script_partners` sets them up; ``partner_policy`` reads or replaces the policy."""
+
+    #: The robots a scripted policy flies, in robot order.
+    partners: Tuple[str, ...]
+    #: The partner of the paper's team of two (the first partner otherwise).
+    partner: str
+    #: Each partner's policy (``observation -> action``, or ``(n, obs_dim) -> (n, 3)`` when batched).
+    partner_policies: Dict[str, Callable[[np.ndarray], np.ndarray]]
+
+    def _script_partners(self, partners: Tuple[str, ...], policy: Any, env: Any, batched: bool = False) -> None:
+        """Fly `partners` by `policy` (see :func:`partner_policies`; None: the baseline of `env`)."""
+        self.partners, self.partner = tuple(partners), partners[0]
+        self._partner_env, self._partner_batched = env, batched
+        self.partner_policies = partner_policies(policy, self.partners, env, batched)
+
+    @property
+    def partner_policy(self) -> Callable[[np.ndarray], np.ndarray]:
+        """The policy of :attr:`partner` (the only partner of a team of two); setting it gives
+        every partner that policy."""
+        return self.partner_policies[self.partner]
+
+    @partner_policy.setter
+    def partner_policy(self, policy: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.partner_policies = partner_policies(policy, self.partners, self._partner_env, self._partner_batched)
+
+
+class SingleAgentView(ScriptedPartners, _ParallelView):
     """One robot learns from its own local observation; the others run a scripted policy.
 
     Args:
@@ -159,27 +188,12 @@ class SingleAgentView(_ParallelView):
                              "default vector entry point, one sub-environment per slave (gym.make and the 'sync' and "
                              "'async' vector modes give one learner to a team of two)")
         self.learner = learners[0]
-        #: The robots a scripted policy flies, in robot order.
-        self.partners: Tuple[str, ...] = partners
-        #: The partner of the paper's team of two (the first partner otherwise).
-        self.partner = partners[0]
         #: The agents whose actions the learner chooses.
         self.controlled_agents: Tuple[str, ...] = (self.learner,)
-        self.partner_policies: Dict[str, PartnerPolicy] = partner_policies(partner_policy, partners,
-                                                                           self.parallel_env.unwrapped)
+        self._script_partners(partners, partner_policy, self.parallel_env.unwrapped)
         self.observation_space = self.parallel_env.observation_space(self.learner)
         self.action_space = self.parallel_env.action_space(self.learner)
         self._partner_observations: Optional[Dict[str, np.ndarray]] = None
-
-    @property
-    def partner_policy(self) -> PartnerPolicy:
-        """The policy of :attr:`partner` (the only partner of a team of two); setting it gives
-        every partner that policy."""
-        return self.partner_policies[self.partner]
-
-    @partner_policy.setter
-    def partner_policy(self, policy: PartnerPolicy) -> None:
-        self.partner_policies = partner_policies(policy, self.partners, self.parallel_env.unwrapped)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         observations, infos = self._reset_parallel(seed, options)
