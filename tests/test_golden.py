@@ -25,6 +25,11 @@ are now computed by other code (the compiled kernels), which may differ in the l
 (rounding, ~1e-15 relative), far inside the tolerance, and never feed back into the dynamics.
 A difference that did feed back (an observation off by one float32 ulp) would grow along the
 unstable episodes and fail this test: it is the check that nothing but rounding changed.
+
+One rounding does feed back: the start pose's quaternion and rotation are MuJoCo's
+(``core.frames``, ``mju_euler2Quat``) since SciPy left the import path, 1e-16 from SciPy's. Every
+episode still replays within 1e-9 but one that does not contract, :data:`GROWING`, which says what
+grows there and bounds it.
 """
 
 from __future__ import annotations
@@ -54,6 +59,16 @@ STORED_FEATURES = np.load(GOLDEN / "features.npz")
 STORED_ROTORS = np.load(GOLDEN / "rotors.npz")
 
 
+#: Episodes that do not contract, with the relative tolerance their replay is held to (on top of
+#: :data:`TOLERANCE`). ``rotors_random_s1``: random commands (0.3 of the range) drive the default
+#: airframe's rotors in and out of saturation for its 4 s, and a difference of one rounding in the
+#: start pose grows there about tenfold every 0.3 s: the start quaternion from MuJoCo's
+#: ``mju_euler2Quat`` instead of SciPy's ``from_euler`` (they differ by 1e-16) replays it to 1e-14
+#: at 1 s, 1e-11 at 2 s and 1e-7 relative (4e-7 N of thrust, 1e-6 J of V) at 4 s. The
+#: tolerance is ten times that end value; a modelling change differs by whole per cent.
+GROWING = {"rotors_random_s1": 1e-6}
+
+
 def _compare(name, replayed, stored):
     stored_keys = sorted(k.split("/", 1)[1] for k in stored.files if k.startswith(f"{name}/"))
     assert sorted(replayed) == stored_keys
@@ -61,7 +76,8 @@ def _compare(name, replayed, stored):
         expected = stored[f"{name}/{key}"]
         actual = replayed[key]
         assert actual.shape == expected.shape, f"{name}/{key}: {actual.shape} != {expected.shape} (episode length?)"
-        np.testing.assert_allclose(actual, expected, rtol=0.0, atol=TOLERANCE, err_msg=f"{name}/{key}")
+        np.testing.assert_allclose(actual, expected, rtol=GROWING.get(name, 0.0), atol=TOLERANCE,
+                                   err_msg=f"{name}/{key}")
 
 
 @pytest.mark.parametrize("case", RECORDER.CASES, ids=[c[0] for c in RECORDER.CASES])

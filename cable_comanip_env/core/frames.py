@@ -1,15 +1,19 @@
-"""Frames and attitudes in plain NumPy: rotations from roll-pitch-yaw, attitude errors.
+"""Frames and attitudes: rotations from roll-pitch-yaw, attitude errors.
 
 Conventions: world frame z up; load frame F_L with x_L along the beam; rotations
 ``R = Rz(yaw) Ry(pitch) Rx(roll)``; quaternions (w, x, y, z), MuJoCo's order.
+
+The rotations of a start pose are MuJoCo's own (``mju_euler2Quat``, ``mju_quat2Mat``): MuJoCo is
+loaded anyway, and SciPy's rotations would add about half a second to every import of the
+package. SciPy is imported only by :func:`rpy_from_rotation`, which no step or reset calls.
 """
 
 from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 E1 = np.array([1.0, 0.0, 0.0])
 E3 = np.array([0.0, 0.0, 1.0])
@@ -17,18 +21,27 @@ E3 = np.array([0.0, 0.0, 1.0])
 
 def rotation_from_rpy(rpy) -> np.ndarray:
     """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll) from (roll, pitch, yaw) [rad]."""
-    roll, pitch, yaw = rpy
-    return Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
+    matrix = np.empty(9)
+    mujoco.mju_quat2Mat(matrix, quaternion_from_rpy(rpy))
+    return matrix.reshape(3, 3)
 
 
 def quaternion_from_rpy(rpy) -> np.ndarray:
-    """Unit quaternion (w, x, y, z), MuJoCo's order, of :func:`rotation_from_rpy`."""
-    roll, pitch, yaw = rpy
-    return Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_quat(scalar_first=True)
+    """Unit quaternion (w, x, y, z), MuJoCo's order, of :func:`rotation_from_rpy`.
+
+    MuJoCo's sequence ``"XYZ"`` (upper case: about the fixed axes, x first) on (roll, pitch, yaw)
+    is ``Rz(yaw) Ry(pitch) Rx(roll)``.
+    """
+    roll, pitch, yaw = (float(angle) for angle in rpy)
+    quaternion = np.empty(4)
+    mujoco.mju_euler2Quat(quaternion, np.array([roll, pitch, yaw]), "XYZ")
+    return quaternion
 
 
 def rpy_from_rotation(rotation) -> np.ndarray:
     """(roll, pitch, yaw) [rad] of a rotation matrix, the inverse of :func:`rotation_from_rpy`."""
+    from scipy.spatial.transform import Rotation  # noqa: PLC0415 - off the import path (see the module)
+
     yaw, pitch, roll = Rotation.from_matrix(rotation).as_euler("ZYX")
     return np.array([roll, pitch, yaw])
 
