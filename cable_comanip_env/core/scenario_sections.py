@@ -8,7 +8,8 @@ disturbances and sensor faults, and the per-episode randomisation of the plant.
 * ``disturbances``: an external wrench on the load (constant, plus seeded random gusts),
   force-sensor bias and delay, observation delay and actuation lag.
 * ``randomization``: per-episode draws of the plant's load mass, anchors and cable stiffnesses,
-  for robustness studies and domain randomisation (the controller's model stays as configured).
+  and of the task's internal force, for robustness studies and domain randomisation (the
+  controller's model of the plant stays as configured).
 
 All SI units (kg, m, s, N, N m); world frame unless said otherwise.
 """
@@ -21,6 +22,9 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 import numpy as np
 
 from cable_comanip_env.core.validation import ConfigError, _finite, _non_negative, _positive, _require, quote
+
+#: The largest |t_L| a per-episode draw may reach [N] (the config's start-stretch check bounds it further).
+MAX_INTERNAL_FORCE = 1_000.0
 
 #: The agents of the paper's two-robot team (robot order; robot 0 the master).
 AGENT_NAMES: Tuple[str, str] = ("master", "slave")
@@ -236,18 +240,23 @@ class DisturbanceParams:
 
 @dataclass(frozen=True)
 class RandomizationParams:
-    """The ``randomization`` section: the plant drawn anew at every reset (uniformly).
+    """The ``randomization`` section: the plant, and the task's internal force, drawn anew at every
+    reset (uniformly).
 
     Attributes:
         load_mass: relative half-width: m_L is drawn from m_L (1 + U(-x, x)); x < 1. The load's
             inertia scales with it.
         anchors: half-width per load-frame component of each anchor's offset [m].
         stiffness: relative half-width: each k_i from k_i (1 + U(-x, x)); x < 1.
+        internal_force_range: ``[low, high]`` [N]: the episode's t_L (``task.internal_force``, eq. 5) drawn
+            from U(low, high), so its target equilibrium, its pre-mission commands and V are those
+            of the drawn t_L; None: the task's own t_L in every episode.
     """
 
     load_mass: float = 0.0
     anchors: float = 0.0
     stiffness: float = 0.0
+    internal_force_range: Optional[Tuple[float, float]] = None
 
     def __post_init__(self):
         for name in ("load_mass", "stiffness"):
@@ -255,7 +264,21 @@ class RandomizationParams:
             _require(value < 1.0, f"randomization.{name}={value:g} must be below 1 (a relative half-width)")
             object.__setattr__(self, name, value)
         object.__setattr__(self, "anchors", _non_negative("randomization.anchors", self.anchors, maximum=1.0))
+        if self.internal_force_range is not None:
+            bounds: Any = self.internal_force_range
+            _require(isinstance(bounds, (list, tuple)) and len(bounds) == 2,
+                     f"randomization.internal_force_range={quote(bounds)} must be [low, high]: two numbers [N]")
+            low = _finite("randomization.internal_force_range[0]", bounds[0], limit=MAX_INTERNAL_FORCE)
+            high = _finite("randomization.internal_force_range[1]", bounds[1], limit=MAX_INTERNAL_FORCE)
+            _require(low <= high, f"randomization.internal_force_range={quote(bounds)}: low must not exceed high")
+            object.__setattr__(self, "internal_force_range", (low, high))
 
     @property
     def enabled(self) -> bool:
+        """The plant is drawn per episode (load mass, anchors or stiffness; not the internal force)."""
         return self.load_mass > 0 or self.anchors > 0 or self.stiffness > 0
+
+    @property
+    def draws_internal_force(self) -> bool:
+        """Each episode draws its own t_L (:attr:`internal_force_range`)."""
+        return self.internal_force_range is not None

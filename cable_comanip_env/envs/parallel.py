@@ -16,7 +16,7 @@ from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig, SystemModel
 from cable_comanip_env.core.validation import quote
 from cable_comanip_env.envs.client_options import check_choice, load_env_config, require_agent_keys
-from cable_comanip_env.envs.episode_config import check_episode_config
+from cable_comanip_env.envs.episode_config import check_episode_config, check_internal_force_draws, draw_internal_force
 from cable_comanip_env.envs.numeric_infos import INFO_FORMATS, NumericInfos
 from cable_comanip_env.envs.rendering import (DEFAULT_HEIGHT, DEFAULT_WIDTH, RENDER_MODES, EnvRenderer,
                                               available_render_modes, validate_render_options)
@@ -120,7 +120,8 @@ class CableComanipEnv(ParallelEnv):
     ``controller={...}`` (the controller's model of the system, for model errors),
     ``transport_duration`` with ``start_position``/``start_rpy`` (a transport along a quintic),
     ``disturbances={...}`` (wrench on the load, gusts, sensor bias and delays, actuation lag) and
-    ``randomization={...}`` (the plant drawn per episode); see docs/references.md and
+    ``randomization={...}`` (the plant, and with ``internal_force_range`` the task's t_L, drawn per
+    episode); see docs/references.md and
     docs/disturbances.md. Rendering: ``render_mode="rgb_array"`` (frames; headless with
     ``MUJOCO_GL=egl``) or ``"human"`` (MuJoCo's viewer; accepted anywhere, but listed in the
     instance's ``metadata["render_modes"]`` only where a display can open it, and without one its
@@ -220,6 +221,10 @@ class CableComanipEnv(ParallelEnv):
         self.scenario_config: EnvConfig = self.config
         # (config, task) of the episodes from the next reset on (set_episode_config), or None.
         self._next_episode: Optional[Tuple[EnvConfig, CableTask]] = None
+        # (config, task) each episode starts from: the scenario's or set_episode_config's, before the
+        # episode's own draw of randomization.internal_force_range (draw_internal_force).
+        self._episode_base: Tuple[EnvConfig, CableTask] = (self.config, self.task)
+        check_internal_force_draws(self.config, task_class)
         self._previous: Optional[np.ndarray] = None  # the last step's clipped actions (action_rate)
         self._guard = ThreadGuard(type(self).__name__)  # one thread at a time in step/reset/render
 
@@ -286,8 +291,12 @@ class CableComanipEnv(ParallelEnv):
         saved = rng.bit_generator.state
         previous = (self.config, self.task)
         try:
-            if self._next_episode is not None:  # set_episode_config: this episode starts with it
-                self._use_task(*self._next_episode)
+            # set_episode_config's (config, task) starts this episode; randomization.internal_force_range
+            # then draws the episode's t_L (first in the draw order; nothing when unset).
+            base = self._next_episode if self._next_episode is not None else self._episode_base
+            episode = draw_internal_force(base, rng, self.task_class)
+            if episode[1] is not self.task:
+                self._use_task(*episode)
             initial = parsed if parsed is not None else self.task.draw_initial_state(rng)
             draw = self.task.draw_episode(rng)
             start = self._start_state(initial, draw.plant)
@@ -297,7 +306,7 @@ class CableComanipEnv(ParallelEnv):
                 self._use_task(*previous)
             raise
         self._rng = rng
-        self._next_episode = None
+        self._episode_base, self._next_episode = base, None
         self.task.begin_episode(draw, self.physics)
         self.physics.set_state(**start)
         self.agents = list(self.possible_agents)

@@ -81,9 +81,14 @@ class Curriculum:
         be built (before anything trains).
 
         Raises:
-            ConfigError: the final ``internal_force`` is not the scenario's t_L, or the first stage's
+            ConfigError: the curriculum moves ``internal_force`` while the scenario's ``randomization``
+                draws it, the final ``internal_force`` is not the scenario's t_L, or the first stage's
                 config is invalid (a start stretch beyond the cables' reach, a range beyond the bounds).
         """
+        drawn = config.randomization.internal_force_range
+        if self.internal_force is not None and drawn is not None:
+            raise ConfigError(f"curriculum.internal_force moves t_L, but the scenario's randomization."
+                              f"internal_force_range={list(drawn)} draws it for every episode: use one of the two")
         if self.internal_force is not None and self.internal_force[1] != config.task.internal_force:
             raise ConfigError(f"curriculum.internal_force ends at {self.internal_force[1]:g} N, but the scenario's "
                               f"internal force is {config.task.internal_force:g} N: the last stage must be the "

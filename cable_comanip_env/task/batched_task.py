@@ -43,6 +43,8 @@ def unsupported_features(task: CableTask) -> List[str]:
         found.append("disturbances (wrench, gusts or actuation lag)")
     if config.randomization.enabled:
         found.append("randomization")
+    if config.randomization.draws_internal_force:
+        found.append("randomization.internal_force_range (a task per copy and episode)")
     return found
 
 
