@@ -300,9 +300,14 @@ def weight_forces(anchors, rotation, load_mass: float, shape: str, gravity: floa
     """
     shape = _check_shape(shape)
     body, matrix = _anchors(anchors), _rotation(rotation)
+    return _weight_forces(body, matrix, load_mass, shape, gravity, _decompose(body, matrix, shape))
+
+
+def _weight_forces(body: np.ndarray, matrix: np.ndarray, load_mass: float, shape: str, gravity: float,
+                   decomposition: _Decomposition) -> np.ndarray:
+    """:func:`weight_forces` of checked anchors and rotation, with their grasp matrix's decomposition."""
     _check_scalar("load_mass", load_mass, "> 0 [kg]", lambda x: x > 0)
     _check_scalar("gravity", gravity, ">= 0 [m/s^2]", lambda x: x >= 0)
-    decomposition = _decompose(body, matrix, shape)
     count = body.shape[0]
     share = (load_mass * gravity / count) * E3
     wrench = load_wrench(load_mass, gravity)
@@ -332,11 +337,14 @@ def edge_tension_forces(anchors, rotation, internal_force: float, shape: str) ->
     shape = _check_shape(shape)
     body = _anchors(anchors)
     check_geometry(body, shape)
+    return _edge_tensions(body, None if shape == "point" else _rotation(rotation), internal_force, shape)
+
+
+def _edge_tensions(body: np.ndarray, matrix: Optional[np.ndarray], internal_force: float, shape: str) -> np.ndarray:
+    """:func:`edge_tension_forces` of checked anchors (their geometry too) and rotation (None for a point)."""
     count = body.shape[0]
-    if shape == "point":
+    if shape == "point" or matrix is None:
         body, matrix = regular_polygon_anchors(count, 1.0), np.eye(3)
-    else:
-        matrix = _rotation(rotation)
     forces = np.zeros((count, 3))
     for i, j in polygon_edges(count):
         edge = body[i] - body[j]
@@ -370,15 +378,26 @@ def desired_cable_forces(anchors, rotation, load_mass: float, shape: str, intern
         TeamGeometryError: bad geometry (:func:`internal_force_basis`), both or neither internal
             argument, lambda of the wrong size or not finite.
     """
+    shape = _check_shape(shape)
+    body, matrix = _anchors(anchors), _rotation(rotation)
+    return _desired_forces(body, matrix, load_mass, shape, internal_force, internal_coordinates, gravity,
+                           _decompose(body, matrix, shape))
+
+
+def _desired_forces(body: np.ndarray, matrix: np.ndarray, load_mass: float, shape: str,
+                    internal_force: Optional[float], internal_coordinates, gravity: float,
+                    decomposition: _Decomposition) -> np.ndarray:
+    """:func:`desired_cable_forces` of checked anchors (their geometry too: `decomposition` is
+    theirs) and rotation: one SVD serves the particular forces and the internal ones."""
     if (internal_force is None) == (internal_coordinates is None):
         raise TeamGeometryError("give exactly one of internal_force (the default edge tension, N) and "
                                 "internal_coordinates (lambda in the null-space basis)")
-    particular = weight_forces(anchors, rotation, load_mass, shape, gravity)
+    particular = _weight_forces(body, matrix, load_mass, shape, gravity, decomposition)
     count = particular.shape[0]
     if internal_force is not None:
         tension = _check_scalar("internal_force", internal_force, "[N]", lambda x: True)
-        return particular + edge_tension_forces(anchors, rotation, tension, shape)
-    basis = internal_force_basis(anchors, rotation, shape)
+        return particular + _edge_tensions(body, matrix, tension, shape)
+    basis = decomposition.null_basis
     coordinates = _finite_array("internal_coordinates", internal_coordinates, (basis.shape[1],))
     return particular + (basis @ coordinates).reshape(count, 3)
 
@@ -496,10 +515,12 @@ def team_equilibrium(load_position, rotation, anchors, load_mass: float, stiffne
     rest = _finite_array("rest_length", rest_length, (count,))
     if not np.all(springs > 0) or not np.all(rest >= 0):
         raise TeamGeometryError("cable stiffnesses must be > 0 [N/m] and rest lengths >= 0 [m]")
-    forces = desired_cable_forces(body, matrix, load_mass, shape, internal_force, internal_coordinates, gravity)
+    decomposition = _decompose(body, matrix, shape)  # one SVD for the forces and lambda
+    forces = _desired_forces(body, matrix, load_mass, shape, internal_force, internal_coordinates, gravity,
+                             decomposition)
     check_taut(forces, allow_downward)
     robots, lengths = robot_positions(position, matrix, body, forces, springs, rest)
-    lam = internal_force_basis(body, matrix, shape).T @ forces.ravel()
+    lam = decomposition.null_basis.T @ forces.ravel()
     return TeamEquilibrium(position, matrix, shape, forces, lam, robots, lengths)
 
 
