@@ -2,6 +2,8 @@
 
 import json
 
+import numpy as np
+
 import pytest
 
 from cable_comanip_env.tools import bench
@@ -54,3 +56,26 @@ def test_reports_of_the_four_original_loops_still_format():
                             {k: v for k, v in full.timings.items() if k in ("raw", "parallel", "aec", "quadrotor")})
     assert "view/raw" not in bench.format_bench(old)
     assert "ratio_view_to_raw" not in old.to_dict()
+
+
+def test_the_batched_loops_actions_come_in_antithetic_pairs():
+    from cable_comanip_env.tools.bench_batched import antithetic_actions
+
+    actions = antithetic_actions(("master", "slave"), 4, 7, 0.1, seed=0)
+    assert len(actions) == 7
+    for k in range(0, 6, 2):
+        for agent in ("master", "slave"):
+            even, odd = actions[k][agent], actions[k + 1][agent]
+            assert even.shape == (4, 3) and even.dtype == np.float32 and np.all(np.abs(even) <= 0.1)
+            np.testing.assert_array_equal(odd, -even)
+            assert not np.array_equal(even, actions[k + 2][agent])  # each pair is a new draw
+
+
+def test_six_robots_hover_through_the_batched_loop_without_an_episode_ending():
+    """The batched loop compares with a bare batch that never resets: its actions must not end
+    an episode (independent draws of 2 % of the range drive six robots into each other)."""
+    from cable_comanip_env.tools.bench_batched import format_batched, time_configuration
+
+    timing = time_configuration(8, 1, steps=200, repeats=1, num_robots=6)
+    assert timing.episodes == 0
+    assert format_batched([timing]).splitlines()[0].endswith("| episodes ended |")

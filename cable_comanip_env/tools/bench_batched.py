@@ -10,12 +10,15 @@ batch steps:
   substep, the compiled inner loop of every copy (``sim.batched_inner_loop.lee_copies``, one call,
   commands zero: hover) then ``Batch.step(nstep=1)``;
 * **batched**: ``env.step(actions)`` of :func:`cable_comanip_env.batched_env` with the same copies
-  and threads, on small uniformly random actions drawn beforehand (``action_scale`` = 0.1 of the
-  range: the robots hover and the load swings, and episodes do not end within the timed steps, as
-  in the bare loop, which never resets): the physics plus the observations, rewards, termination
-  checks and infos. A reset costs a few hundred microseconds per copy (it runs the single env's
-  reset code); with ``action_scale=1`` random actions end an episode every ~150 steps and the
-  autoresets are timed too, which the ``episodes`` count shows.
+  and threads, on small random actions drawn beforehand in antithetic pairs: each even step's
+  uniformly in ``action_scale`` = 0.1 of the range, the next step's their negatives, so that the
+  robots' velocities do not random-walk (with independent draws, 2 % of the range was enough for
+  six robots to drift into each other within 200 steps): the robots hover and the load swings, and
+  episodes do not end within the timed steps, as in the bare loop, which never resets. The loop
+  times the physics plus the observations, rewards, termination checks and infos. A reset costs
+  0.5 (two robots) to 3 ms (six) per copy (it runs the single env's reset code), so an ended
+  episode weighs on the ratio: the ``episodes`` column counts them (0 is the comparison the ratio
+  is meant to be).
 
 The loops alternate, once untimed (warm-up), then ``repeats`` times each; the best (minimum) time
 of each is reported. The figure of merit is the throughput ratio batched / bare (env-steps per
@@ -74,6 +77,21 @@ class BatchedTiming:
                 "batched_env_steps_per_second": self.env_steps_per_second("batched"), "ratio": self.ratio}
 
 
+def antithetic_actions(agents: Sequence[str], num_envs: int, steps: int, scale: float,
+                       seed: int) -> List[Dict[str, np.ndarray]]:
+    """`steps` action dicts ``{agent: (num_envs, 3) float32}``: even steps uniform in [-scale, scale],
+    each odd step the negatives of the step before (the robots' velocities stay within one step's
+    change instead of random-walking)."""
+    rng = np.random.default_rng(seed)
+    actions: List[Dict[str, np.ndarray]] = []
+    for k in range(steps):
+        if k % 2 == 0:
+            actions.append({a: rng.uniform(-scale, scale, (num_envs, 3)).astype(np.float32) for a in agents})
+        else:
+            actions.append({a: -value for a, value in actions[-1].items()})
+    return actions
+
+
 def time_configuration(num_envs: int, num_threads: int, steps: int = 200, repeats: int = 5, seed: int = 0,
                        scenario: str = "paper_regulation", progress: Optional[Callable[[str], None]] = None,
                        action_scale: float = 0.1, **overrides: Any) -> BatchedTiming:
@@ -85,10 +103,7 @@ def time_configuration(num_envs: int, num_threads: int, steps: int = 200, repeat
         raise ValueError(f"scenario {scenario!r} runs on the {env.backend!r} backend ({env.fallback_reason}); "
                          "the batched benchmark needs the mujoco.batch backend")
     env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    actions = [{a: rng.uniform(-action_scale, action_scale, (num_envs, 3)).astype(np.float32)
-                for a in env.possible_agents}
-               for _ in range(steps)]
+    actions = antithetic_actions(env.possible_agents, num_envs, steps, action_scale, seed)
     bare = Batch(env.model, nsim=num_envs, nthread=num_threads)
     assert env.batch is not None and env._physics is not None
     start_state = env.batch.state.copy()  # every copy's reset state
@@ -149,9 +164,9 @@ def format_batched(timings: Sequence[BatchedTiming]) -> str:
     bare = "bare mujoco.batch"
     if any(t.robot_model == "quadrotor" for t in timings):
         bare += " + inner loop"
-    rows = [f"| copies | threads | {bare} [env-steps/s] | batched env [env-steps/s] | ratio |",
-            "|---:|---:|---:|---:|---:|"]
+    rows = [f"| copies | threads | {bare} [env-steps/s] | batched env [env-steps/s] | ratio | episodes ended |",
+            "|---:|---:|---:|---:|---:|---:|"]
     for t in timings:
         rows.append(f"| {t.num_envs} | {t.num_threads} | {t.env_steps_per_second('bare'):,.0f} | "
-                    f"{t.env_steps_per_second('batched'):,.0f} | {t.ratio:.2f}x |")
+                    f"{t.env_steps_per_second('batched'):,.0f} | {t.ratio:.2f}x | {t.episodes} |")
     return "\n".join(rows)
