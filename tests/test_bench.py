@@ -8,10 +8,6 @@ import pytest
 
 from cable_comanip_env.tools import bench
 
-#: One worker runs this module, so its module-scoped fixture (a costly set-up) runs once per suite
-#: instead of once per xdist worker (``--dist loadgroup`` in pyproject.toml).
-pytestmark = pytest.mark.xdist_group("bench")
-
 
 @pytest.fixture(scope="module")
 def report():

@@ -24,10 +24,6 @@ from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observa
 from cable_comanip_env.learning.train import train
 from cable_comanip_env.tools.compare import learner_flags
 
-#: One worker runs this module, so its module-scoped fixture (a costly set-up) runs once per suite
-#: instead of once per xdist worker (``--dist loadgroup`` in pyproject.toml).
-pytestmark = pytest.mark.xdist_group("mappo")
-
 ACTOR = 20  # the shared learner's observation: 18 padded local numbers + the agent id
 STATE = 39
 

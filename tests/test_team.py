@@ -21,10 +21,6 @@ from cable_comanip_env.learning.train import train  # noqa: E402
 from cable_comanip_env.tools.cli import main  # noqa: E402
 from cable_comanip_env.tools.compare import compare, team_contender  # noqa: E402
 
-#: One worker runs this module, so its module-scoped fixture (a costly set-up) runs once per suite
-#: instead of once per xdist worker (``--dist loadgroup`` in pyproject.toml).
-pytestmark = pytest.mark.xdist_group("team")
-
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):

@@ -32,10 +32,6 @@ from cable_comanip_env.learning.pretrained import pretrained_runs, pretrained_te
 from cable_comanip_env.learning.train import QUALITY_SUCCESS_RATE, time_to_quality  # noqa: E402
 from cable_comanip_env.tools import cli  # noqa: E402
 
-#: One worker runs this module, so its module-scoped fixture (a costly set-up) runs once per suite
-#: instead of once per xdist worker (``--dist loadgroup`` in pyproject.toml).
-pytestmark = pytest.mark.xdist_group("train_cli")
-
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = ["--set", "task.time_limit=1.0"]  # 50-step episodes
 TINY = """\
