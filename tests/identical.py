@@ -18,6 +18,8 @@ def assert_identical(a, b, path="step"):
             assert_identical(x, y, f"{path}[{i}]")
     elif isinstance(a, np.ndarray):
         assert a.dtype == b.dtype and a.shape == b.shape, f"{path}: {a.dtype}{a.shape} != {b.dtype}{b.shape}"
+        if a.dtype != object and a.tobytes() == b.tobytes():
+            return  # the same bits: equal (numpy.testing's verdict, slower, decides every other case)
         np.testing.assert_array_equal(a, b, err_msg=path)
     elif isinstance(a, float):
         assert a == b or (a != a and b != b), f"{path}: {a!r} != {b!r}"

@@ -47,7 +47,13 @@ def _assert_rows_equal(batched: dict, single: dict, row: int, what: str, toleran
     """One copy's numeric infos against a single env's (same keys, same values)."""
     assert set(single) <= set(batched), f"{what}: missing keys {set(single) - set(batched)}"
     for key, value in single.items():
-        np.testing.assert_allclose(batched[key][row], value, rtol=0, atol=tolerance, err_msg=f"{what}: {key}")
+        got = batched[key][row]
+        # A plain comparison first (this runs some 20,000 times per test; numpy.testing's costs 0.3 ms
+        # a call), numpy.testing's for anything else: its verdict and message decide.
+        if (type(value) is float and abs(float(got) - value) <= tolerance) or (type(value) in (bool, int)
+                                                                             and got == value):
+            continue
+        np.testing.assert_allclose(got, value, rtol=0, atol=tolerance, err_msg=f"{what}: {key}")
 
 
 def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, steps: int = 150, seed: int = 7,
@@ -63,6 +69,8 @@ def _run_against_singles(scenario: str, overrides: dict, num_envs: int = 3, step
         tolerance, obs_rtol, obs_atol = QUADROTOR_TOLERANCE, QUADROTOR_OBS_RTOL, QUADROTOR_OBS_ATOL
 
     def same_observations(got, want, what):
+        if obs_rtol == obs_atol == 0.0 and np.array_equal(got, want):  # the fast verdict of the common case
+            return
         np.testing.assert_allclose(got, want, rtol=obs_rtol, atol=obs_atol, err_msg=what)
 
     agents = tuple(batched.possible_agents)

@@ -75,6 +75,8 @@ def _same_info(got, want, where, subset=False):
             np.testing.assert_allclose(got[key], value, rtol=0, atol=1e-9, err_msg=f"{where} {key}")
         else:
             assert type(got[key]) is type(value), (where, key, type(got[key]), type(value))
+            if got[key] == value or (type(value) is float and abs(got[key] - value) <= 1e-9):
+                continue  # the plain verdict first: this runs some 40,000 times per test; pytest.approx's is slow
             assert got[key] == pytest.approx(value, rel=0, abs=1e-9), (where, key)
 
 

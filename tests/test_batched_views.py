@@ -43,6 +43,8 @@ def _same_infos(got, want, where):
         else:
             assert got[key].dtype == value.dtype, (where, key, got[key].dtype, value.dtype)
             assert got[key].shape == value.shape, (where, key)
+            if np.array_equal(got[key], value):
+                continue  # the plain verdict first (numpy.testing's costs 0.1-0.3 ms a call); it decides otherwise
             if value.dtype == bool or value.dtype.kind in "iu":
                 np.testing.assert_array_equal(got[key], value, err_msg=f"{where} {key}")
             else:
