@@ -28,7 +28,7 @@ import pytest
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
-from cable_comanip_env.envs.batched import BatchedCableEnv, staggered_lengths
+from cable_comanip_env.envs.batched import BatchedCableEnv, clip_finite_commands, staggered_lengths
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.sim.batched_physics import default_threads
 from cable_comanip_env.sim.readouts import quaternion_rotation
@@ -607,3 +607,22 @@ def test_held_copies_stay_and_a_bad_hold_is_refused():
     finally:
         env.close()
         reference.close()
+
+
+def test_the_compiled_clip_is_numpys_and_refuses_non_finite_commands_untouched():
+    """`clip_finite_commands` (the batched env's one pass over the actions) against ``np.clip`` on
+    random commands, with -0.0, the bounds themselves and huge finite values; a NaN or +-inf
+    anywhere returns False and leaves every entry as it was."""
+    rng = np.random.default_rng(5)
+    for shape in [(1, 2, 3), (64, 2, 3), (7, 6, 3)]:
+        commands = rng.uniform(-3.0, 3.0, shape)
+        commands.flat[:4] = [-0.0, 1.0, -1.0, 1e308]
+        want = np.clip(commands, -1.0, 1.0)
+        assert clip_finite_commands(commands)
+        assert commands.tobytes() == want.tobytes()  # bit for bit, the sign of -0.0 included
+    for bad in (np.nan, np.inf, -np.inf):
+        commands = rng.uniform(-3.0, 3.0, (5, 3, 3))
+        commands[4, 2, 1] = bad
+        before = commands.copy()
+        assert not clip_finite_commands(commands)
+        np.testing.assert_array_equal(commands, before)

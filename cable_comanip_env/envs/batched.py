@@ -50,6 +50,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from mujoco.batch import Batch
+from numba import njit
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig
@@ -504,13 +505,13 @@ class BatchedCableEnv:
             if value.shape != (self.num_envs, 3):
                 raise ValueError(f"actions of {agent!r} have shape {value.shape}; expected ({self.num_envs}, 3)")
             commands[:, j] = value
-        if not np.isfinite(commands).all():  # one pass over every agent's; the message names the first bad one
+        # The single env clips a float32 action after widening it to float64, as here.
+        if not clip_finite_commands(commands):  # one pass over every agent's; the message names the first bad one
             for j, agent in enumerate(agents):
                 bad = np.flatnonzero(~np.isfinite(commands[:, j]).all(axis=1))
                 if bad.size:
                     raise ValueError(f"actions of {agent!r} are not finite in copies {bad[:5].tolist()}")
-        # The single env clips a float32 action after widening it to float64, as here.
-        return np.clip(commands, -1.0, 1.0, out=commands)
+        return commands
 
     def _format(self, observations: np.ndarray, agent: str) -> np.ndarray:
         """An agent's (N, d) observations in the env's ``observation_format``."""
@@ -537,6 +538,24 @@ class BatchedCableEnv:
                                  f"got {len(seed)} seeds")
             return [check_seed(s) for s in seed]
         return [check_seed(seed) + i for i in range(self.num_envs)]
+
+
+@njit(cache=True, nogil=True)
+def clip_finite_commands(commands):
+    """Clip `commands` (C-contiguous float64, any shape) into [-1, 1] in place; False (and the
+    array left as it was) if any entry is NaN or infinite. One compiled pass replaces NumPy's
+    ``isfinite(...).all()`` and ``clip(out=...)``, 15 µs of a 64-copy step."""
+    flat = commands.reshape(-1)
+    for k in range(flat.size):
+        x = flat[k]
+        if x - x != 0.0:  # NaN or +-inf (x - x is 0.0 exactly for every finite x)
+            return False
+    for k in range(flat.size):
+        if flat[k] > 1.0:
+            flat[k] = 1.0
+        elif flat[k] < -1.0:
+            flat[k] = -1.0
+    return True
 
 
 def _count(name: str, value: Any, limit: int) -> int:
