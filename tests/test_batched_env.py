@@ -48,7 +48,7 @@ def _assert_rows_equal(batched: dict, single: dict, row: int, what: str, toleran
     assert set(single) <= set(batched), f"{what}: missing keys {set(single) - set(batched)}"
     for key, value in single.items():
         got = batched[key][row]
-        # A plain comparison first (this runs some 20,000 times per test; numpy.testing's costs 0.3 ms
+        # A plain comparison first (this runs some 20,000 times per test; numpy.testing's costs 0.1-0.3 ms
         # a call), numpy.testing's for anything else: its verdict and message decide.
         if (type(value) is float and abs(float(got) - value) <= tolerance) or (type(value) in (bool, int)
                                                                              and got == value):
