@@ -39,11 +39,15 @@ from cable_comanip_env.learning.hyperparams import (  # noqa: E402
 )
 from cable_comanip_env.learning.learner_envs import FlooredVecNormalize, make_parallel_env, make_vec_env  # noqa: E402
 from cable_comanip_env.learning.normalization import (  # noqa: E402
+    COMMAND_COLUMNS,
+    FORCE_COLUMNS,
     STD_FLOOR_ABSOLUTE,
     STD_FLOOR_RELATIVE,
     NormalizationStats,
     normalization_std,
+    normalize_observations,
     std_floor,
+    unnormalize_observations,
 )
 from cable_comanip_env.learning.policies import LearnedPolicy, load_run  # noqa: E402
 from cable_comanip_env.learning.pretrained import pretrained_runs, pretrained_teams  # noqa: E402
@@ -570,7 +574,19 @@ def _edit_json(path: Path, edit) -> None:
     (lambda d: d.update(clip_obs=0.0), ValueError, "clip_obs=0.0 must be > 0"),
     (lambda d: d.pop("epsilon"), ValueError, "epsilon must be a finite number"),
     (lambda d: d.update(norm_obs="yes"), ValueError, "norm_obs must be true or false"),
-    (lambda d: d.update(format=3), ValueError, "format=3"),
+    (lambda d: d.update(format=4), ValueError, "format=4"),
+    (lambda d: d.pop("force_error"), ValueError, "force_error is missing"),
+    (lambda d: d.update(format=2), ValueError, "force_error is not a key of format 2"),
+    (lambda d: d.update(force_error={"scale": 0.2, "measured": [6, 7, 8], "command": [9, 10, 11]}), ValueError,
+     r"force_error.command=\[9, 10, 11\]; this version's observation layout has it at \[12, 13, 14\]"),
+    (lambda d: d.update(force_error={"scale": 0.0, "measured": [6, 7, 8], "command": [12, 13, 14]}), ValueError,
+     "force_error.scale must be > 0"),
+    (lambda d: d.update(force_error={"scale": -0.2, "measured": [6, 7, 8], "command": [12, 13, 14]}), ValueError,
+     r"force_error.scale=-0.2 must be >= 0"),
+    (lambda d: d.update(force_error={"scale": "0.2", "measured": [6, 7, 8], "command": [12, 13, 14]}), ValueError,
+     "force_error.scale must be a finite number"),
+    (lambda d: d.update(force_error={"scale": 0.2}), ValueError, "exactly scale, measured and command"),
+    (lambda d: d.update(force_error=0.2), ValueError, "force_error must be null or an object"),
     (lambda d: d.update(std_floor_relative=-0.1), ValueError, "std_floor_relative=-0.1 must be >= 0"),
     (lambda d: d.pop("std_floor_absolute"), ValueError, "std_floor_absolute must be a finite number"),
     (lambda d: d.update(format=1), ValueError, "std_floor_relative is not a key of format 1"),
@@ -719,13 +735,17 @@ def test_the_floor_keeps_a_changed_constant_input_off_the_clip():
     assert normalization_std(np.array([100.0]), np.array([0.25]), 1e-8)[0] == pytest.approx(4.0)
 
 
-def test_format_1_files_read_with_the_default_floor_and_format_2_round_trips():
+def test_format_1_and_2_files_read_and_format_3_round_trips():
     stats = _constant_in_training_stats(std_floor_relative=0.1, std_floor_absolute=0.02)
     data = stats.to_dict()
-    assert data["format"] == 2 and data["std_floor_relative"] == 0.1 and data["std_floor_absolute"] == 0.02
+    assert data["format"] == 3 and data["std_floor_relative"] == 0.1 and data["std_floor_absolute"] == 0.02
+    assert data["force_error"] is None
     again = NormalizationStats.from_dict(json.loads(json.dumps(data)))
-    assert (again.std_floor_relative, again.std_floor_absolute) == (0.1, 0.02)
-    old = {key: value for key, value in data.items() if not key.startswith("std_floor")}
+    assert (again.std_floor_relative, again.std_floor_absolute, again.force_error_scale) == (0.1, 0.02, 0.0)
+    two = {key: value for key, value in data.items() if key != "force_error"}
+    two["format"] = 2  # before the force-error input: read without it
+    assert NormalizationStats.from_dict(two).to_dict() == again.to_dict()
+    old = {key: value for key, value in two.items() if not key.startswith("std_floor")}
     old["format"] = 1
     read = NormalizationStats.from_dict(old)
     assert (read.std_floor_relative, read.std_floor_absolute) == (STD_FLOOR_RELATIVE, STD_FLOOR_ABSOLUTE)
@@ -758,6 +778,95 @@ def test_training_normalises_with_the_same_floored_formula():
     with pytest.raises(ConfigError, match="std_floor_absolute=-1.0 must be >= 0"):
         make_vec_env(entry_from_dict("ppo", "slave-only", {**hyperparams.to_dict(), "normalize": {
             "std_floor_absolute": -1.0}}), overrides=SHORT, n_envs=1, vec_env="dummy")
+
+
+# ---------------------------------------------------------------------------- the force-error input
+def test_the_force_error_columns_are_every_agents_own_force_and_command():
+    """FORCE_COLUMNS / COMMAND_COLUMNS are cable_force / expected_cable_force in every agent's layout
+    (both roles, teams of 2 and 3, the slave that knows its target), and in the shared learner's."""
+    for config in (SHORT_CONFIG, load_config("paper_regulation", num_robots=3, load={"shape": "plate"}),
+                   load_config("paper_regulation", task__slave_knows_target_position=True)):
+        for agent in config.agents:
+            layout = observation_layout(config, agent)
+            assert tuple(range(36)[layout["cable_force"]]) == FORCE_COLUMNS
+            assert tuple(range(36)[layout["expected_cable_force"]]) == COMMAND_COLUMNS
+
+
+def test_the_force_error_input_is_asinh_of_the_own_force_error():
+    """The force columns become asinh((f - f̄) / s), clipped; every other column is the floored
+    normalisation unchanged; unnormalising inverts both."""
+    rng = np.random.default_rng(4)
+    mean, var = rng.normal(0.0, 2.0, 15), rng.uniform(0.5, 9.0, 15)
+    observations = rng.normal(mean, 3.0, (32, 15))
+    observations[0, FORCE_COLUMNS] = observations[0, COMMAND_COLUMNS] + [0.0, 0.05, -1e4]
+    plain = normalize_observations(observations, mean, var, 1e-8, 10.0)
+    with_error = normalize_observations(observations, mean, var, 1e-8, 10.0, force_error_scale=0.2)
+    other = [i for i in range(15) if i not in FORCE_COLUMNS]
+    np.testing.assert_array_equal(with_error[:, other], plain[:, other])
+    error = observations[:, FORCE_COLUMNS] - observations[:, COMMAND_COLUMNS]
+    np.testing.assert_allclose(with_error[:, FORCE_COLUMNS], np.clip(np.arcsinh(error / 0.2), -10, 10), rtol=1e-14)
+    assert with_error[0, 6] == 0.0 and with_error[0, 7] == pytest.approx(math.asinh(0.25), rel=1e-12)
+    assert with_error[0, 8] == -10.0  # asinh(-5e4) = -11.5: clipped like every input
+    assert with_error[0, 7] == pytest.approx(0.2474, abs=1e-4)  # 0.05 N: a quarter unit (0.01 without it)
+    back = unnormalize_observations(with_error[1:], mean, var, 1e-8, force_error_scale=0.2)
+    np.testing.assert_allclose(back, observations[1:], rtol=1e-10, atol=1e-10)
+    unchanged = observations.copy()
+    normalize_observations(observations, mean, var, 1e-8, 10.0, force_error_scale=0.2)
+    np.testing.assert_array_equal(observations, unchanged)  # the caller's observations are not written
+
+
+def test_training_and_a_loaded_run_apply_the_same_force_error_input(trained, tmp_path):
+    """normalize.force_error_scale reaches training's normaliser, the run's normalization.json
+    (format 3, with its columns) and the loaded policy, which acts as the training normaliser does."""
+    entry = {**tiny_hyperparams("ppo", "slave-only").to_dict()}
+    entry["normalize"] = {**entry["normalize"], "force_error_scale": 0.2}
+    hyperparams = entry_from_dict("ppo", "slave-only", entry)
+    vec_env, normalizer = make_vec_env(hyperparams, overrides=SHORT, n_envs=2, vec_env="dummy")
+    assert normalizer.force_error_scale == 0.2
+    raw = vec_env.reset()
+    raw = normalizer.get_original_obs()
+    normalized = normalizer.normalize_obs(raw)
+    error = raw[:, FORCE_COLUMNS] - raw[:, COMMAND_COLUMNS]
+    np.testing.assert_allclose(normalized[:, FORCE_COLUMNS], np.arcsinh(error / 0.2), rtol=1e-6, atol=1e-7)
+    stats = NormalizationStats.from_vec_normalize(normalizer)
+    data = json.loads(json.dumps(stats.to_dict()))
+    assert data["format"] == 3
+    assert data["force_error"] == {"scale": 0.2, "measured": [6, 7, 8], "command": [12, 13, 14]}
+    again = NormalizationStats.from_dict(data)
+    assert again.force_error_scale == 0.2
+    np.testing.assert_array_equal(again.normalize_obs(raw), normalizer.normalize_obs(raw))
+    vec_env.close()
+    result = train("slave-only", "ppo", out=tmp_path / "run", timesteps=128, seed=3, overrides=SHORT,
+                   hyperparams=hyperparams, progress=False, eval_freq=0, n_envs=1, log=lambda line: None)
+    written = json.loads((result.run_dir / "normalization.json").read_text())
+    assert written["force_error"]["scale"] == 0.2
+    loaded = load_run(result.run_dir)
+    assert loaded.policy.normalizer.force_error_scale == 0.2
+    vec_normalize = result.model.get_vec_normalize_env()
+    np.testing.assert_array_equal(loaded.policy.normalizer.normalize_obs(raw[:1]), vec_normalize.normalize_obs(raw[:1]))
+    without, _ = trained("ppo", "slave-only")  # a run without it writes null and reads as off
+    plain = json.loads((without.run_dir / "normalization.json").read_text())
+    assert plain["format"] == 3 and plain["force_error"] is None
+    assert load_run(without.run_dir).policy.normalizer.force_error_scale == 0.0
+
+
+@pytest.mark.parametrize("env_kind, scale, message", [
+    ("slave-only", -0.1, r"normalize.force_error_scale=-0.1 must be >= 0"),
+    ("slave-only", "0.2", "normalize.force_error_scale must be a finite number"),
+    ("slave-only", float("inf"), "normalize.force_error_scale must be a finite number"),
+    ("centralized", 0.2, "the centralized learner's input is the state"),
+])
+def test_a_bad_force_error_scale_is_refused_when_the_file_is_read(env_kind, scale, message):
+    entry = {**tiny_hyperparams("ppo", "slave-only").to_dict()}
+    entry["normalize"] = {**entry["normalize"], "force_error_scale": scale}
+    with pytest.raises(ConfigError, match=message):
+        entry_from_dict("ppo", env_kind, entry)
+
+
+def test_the_centralized_learner_takes_a_zero_force_error_scale():
+    entry = {**tiny_hyperparams("ppo", "centralized").to_dict()}
+    entry["normalize"] = {**(entry["normalize"] or {}), "force_error_scale": 0.0}
+    assert entry_from_dict("ppo", "centralized", entry).normalize["force_error_scale"] == 0.0
 
 
 class _BothFormulas:

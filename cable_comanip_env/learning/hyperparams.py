@@ -26,6 +26,7 @@ from cable_comanip_env.envs.residual import check_residual
 from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS  # the reward section's keys, in the order applied
 from cable_comanip_env.learning.algorithms import algorithm_class
 from cable_comanip_env.learning.curriculum import Curriculum, check_curriculum
+from cable_comanip_env.learning.normalization import check_force_error_scale
 
 #: The learners that act on the robots' commands directly.
 BASE_KINDS = ("slave-only", "master-only", "centralized", "shared", "mappo")
@@ -270,6 +271,10 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
     if normalize is not False and not isinstance(normalize, dict):
         raise ConfigError("normalize must be true, false or a mapping of VecNormalize arguments, "
                           f"got {quote(normalize)}")
+    if normalize is not False and "force_error_scale" in normalize and \
+            check_force_error_scale(normalize["force_error_scale"]) > 0 and base_kind(env_kind) == "centralized":
+        raise ConfigError("normalize.force_error_scale: the centralized learner's input is the state, which has no "
+                          "command f̄_i to take the cable force's error against")
     policy = entry.get("policy", "MlpPolicy")
     if policy not in POLICIES:
         raise ConfigError(f"policy={quote(policy)}: expected {' or '.join(repr(p) for p in POLICIES)} (the learners "

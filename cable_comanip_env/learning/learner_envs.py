@@ -58,8 +58,9 @@ from cable_comanip_env.learning.hyperparams import (
     residual_agents,
 )
 from cable_comanip_env.envs.shared_observations import with_state_space
-from cable_comanip_env.learning.normalization import (STD_FLOOR_ABSOLUTE, STD_FLOOR_RELATIVE, normalization_std,
-                                                     normalize_observations)
+from cable_comanip_env.learning.normalization import (STD_FLOOR_ABSOLUTE, STD_FLOOR_RELATIVE,
+                                                     check_force_error_scale, normalize_observations,
+                                                     unnormalize_observations)
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation_space
 
 
@@ -251,38 +252,41 @@ def make_batched_env(n_envs: int, scenario: Any = DEFAULT_SCENARIO, overrides: O
 
 
 class FlooredVecNormalize(VecNormalize):
-    """SB3's ``VecNormalize`` with the standard-deviation floor of
-    :func:`~cable_comanip_env.learning.normalization.normalize_observations` (the formula a loaded
+    """SB3's ``VecNormalize`` with the standard-deviation floor and the optional force-error input
+    of :func:`~cable_comanip_env.learning.normalization.normalize_observations` (the formula a loaded
     run's :class:`~cable_comanip_env.learning.normalization.NormalizationStats` applies).
 
     Args: as ``VecNormalize``'s, plus ``std_floor_relative`` [-] and ``std_floor_absolute`` (the
-    entries' own units), both >= 0 (defaults: the module's ``STD_FLOOR_*``). A hyperparameter
-    file's ``normalize`` mapping may set them.
+    entries' own units), both >= 0 (defaults: the module's ``STD_FLOOR_*``), and
+    ``force_error_scale`` [N], >= 0 (0, the default: off). A hyperparameter file's ``normalize``
+    mapping may set them.
 
     Raises:
-        ConfigError: a floor that is not a finite number >= 0.
+        ConfigError: a floor or scale that is not a finite number >= 0.
     """
 
     def __init__(self, venv: VecEnv, *args: Any, std_floor_relative: float = STD_FLOOR_RELATIVE,
-                 std_floor_absolute: float = STD_FLOOR_ABSOLUTE, **kwargs: Any) -> None:
+                 std_floor_absolute: float = STD_FLOOR_ABSOLUTE, force_error_scale: float = 0.0,
+                 **kwargs: Any) -> None:
         floors = {name: strict_number(f"normalize.{name}", value)
                   for name, value in (("std_floor_relative", std_floor_relative),
                                       ("std_floor_absolute", std_floor_absolute))}
         for name, value in floors.items():
             if value < 0:
                 raise ConfigError(f"normalize.{name}={value!r} must be >= 0")
+        scale = check_force_error_scale(force_error_scale)
         super().__init__(venv, *args, **kwargs)
         self.std_floor_relative = floors["std_floor_relative"]
         self.std_floor_absolute = floors["std_floor_absolute"]
+        self.force_error_scale = scale
 
     def _normalize_obs(self, obs: np.ndarray, obs_rms: RunningMeanStd) -> np.ndarray:
         return normalize_observations(obs, obs_rms.mean, obs_rms.var, self.epsilon, self.clip_obs,
-                                      self.std_floor_relative, self.std_floor_absolute)
+                                      self.std_floor_relative, self.std_floor_absolute, self.force_error_scale)
 
     def _unnormalize_obs(self, obs: np.ndarray, obs_rms: RunningMeanStd) -> np.ndarray:
-        std = normalization_std(obs_rms.mean, obs_rms.var, self.epsilon, self.std_floor_relative,
-                                self.std_floor_absolute)
-        return obs * std + obs_rms.mean
+        return unnormalize_observations(obs, obs_rms.mean, obs_rms.var, self.epsilon, self.std_floor_relative,
+                                        self.std_floor_absolute, self.force_error_scale)
 
 
 def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,

@@ -24,17 +24,34 @@ below the training spread of every entry that varies in the shipped runs (the sm
 spread to magnitude there is 0.051, the smallest spread 0.021), so on those entries the
 normalisation is SB3's to the bit, and the shipped runs act as before at the nominal scenario.
 
+**The force-error input (optional, off by default).** A robot's own cable force ``f_i`` and its
+own command ``f̄_i`` are both in its observation (columns :data:`FORCE_COLUMNS` and
+:data:`COMMAND_COLUMNS` of every agent's layout). A learned slave must hold ``f_i`` on ``f̄_i`` to a
+few mN, but the running statistics divide the force inputs by their training spread (3-5 N), so
+that error is ~0.01 of a normalised unit (docs/learning.md measures it). With
+``force_error_scale = s`` > 0 [N] the three normalised force inputs are replaced by::
+
+    clip(asinh((f_i - f̄_i) / s), -clip_obs, clip_obs)
+
+(linear, slope 1/s, within ~s of the command; logarithmic beyond). Nothing is lost: f̄_i is still an
+input and asinh is invertible. Every other entry is normalised as above. The centralized learner,
+whose input is the state, cannot take it.
+
 The file (every array a list of floats, written with full float64 precision)::
 
-    {"format": 2,
+    {"format": 3,
      "norm_obs": true, "norm_reward": true, "clip_obs": 10.0, "clip_reward": 10.0,
      "epsilon": 1e-08, "gamma": 0.995, "std_floor_relative": 0.04, "std_floor_absolute": 0.01,
+     "force_error": null,
      "obs_rms": {"mean": [...], "var": [...], "count": 6000648.0001},
      "ret_rms": {"mean": 0.0, "var": 1.0, "count": 1.0}}
 
-A format-1 file (written before the floor existed, no ``std_floor_*`` keys) is read with the
-default floor. Only ``obs_rms``, the floor and the observation flags act on a loaded policy; the
-return statistics are kept so the file holds everything ``VecNormalize`` had.
+with ``"force_error": {"scale": 0.2, "measured": [6, 7, 8], "command": [12, 13, 14]}`` when the
+force-error input is on (the columns are written out, so the file says what it does). A format-1
+file (written before the floor existed, no ``std_floor_*`` keys) is read with the default floor;
+format 1 and 2 files (no ``force_error`` key) without the force-error input. Only ``obs_rms``,
+the floor, the force-error input and the observation flags act on a loaded policy; the return
+statistics are kept so the file holds everything ``VecNormalize`` had.
 """
 
 from __future__ import annotations
@@ -42,17 +59,34 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Mapping, Union
+from typing import Any, Dict, Mapping, Optional, Tuple, Union
 
 import numpy as np
 
 from cable_comanip_env.core.config import read_json
-from cable_comanip_env.core.validation import quote, strict_number
+from cable_comanip_env.core.validation import ConfigError, quote, strict_number
+from cable_comanip_env.task.observations import COMMAND_BLOCKS, MEASURED_BLOCKS
 
-#: Version of the ``normalization.json`` layout (2: with the standard-deviation floor).
-FORMAT = 2
-#: The layouts this version reads (1: no floor keys; read with the default floor).
-READ_FORMATS = (1, 2)
+#: Version of the ``normalization.json`` layout (2: with the standard-deviation floor; 3: with
+#: the ``force_error`` key).
+FORMAT = 3
+#: The layouts this version reads (1: no floor keys, read with the default floor; 1 and 2: no
+#: force-error input).
+READ_FORMATS = (1, 2, 3)
+
+
+def _block_columns(name: str) -> Tuple[int, ...]:
+    """The columns of block `name` in every agent's observation: each layout starts with
+    ``MEASURED_BLOCKS`` and the first two ``COMMAND_BLOCKS`` (see ``task.observations``), and a
+    shared, received or stacked input keeps the agent's own observation first."""
+    start = 3 * (MEASURED_BLOCKS + COMMAND_BLOCKS).index(name)
+    return (start, start + 1, start + 2)
+
+
+#: The own measured cable force f_i in an agent's observation [N] (``cable_force``).
+FORCE_COLUMNS = _block_columns("cable_force")
+#: The own command f̄_i in an agent's observation [N] (``expected_cable_force``).
+COMMAND_COLUMNS = _block_columns("expected_cable_force")
 #: The default floor of an entry's standard deviation, relative to the magnitude of its mean [-].
 STD_FLOOR_RELATIVE = 0.04
 #: The default absolute floor of an entry's standard deviation, in the entry's own unit.
@@ -84,23 +118,56 @@ def normalization_std(mean: np.ndarray, var: np.ndarray, epsilon: float, relativ
     return np.maximum(np.sqrt(var + epsilon), std_floor(mean, relative, absolute))
 
 
+def check_force_error_scale(value: Any, name: str = "normalize.force_error_scale") -> float:
+    """The force-error input's scale s [N] as a float: 0 (off) or a finite number > 0.
+
+    Raises:
+        ConfigError: not a number, not finite, negative (named `name`).
+    """
+    scale = strict_number(name, value)
+    if scale < 0:
+        raise ConfigError(f"{name}={scale!r} must be >= 0 (0: off)")
+    return scale
+
+
 def normalize_observations(observations: np.ndarray, mean: np.ndarray, var: np.ndarray, epsilon: float,
                            clip_obs: float, relative: float = STD_FLOOR_RELATIVE,
-                           absolute: float = STD_FLOOR_ABSOLUTE) -> np.ndarray:
+                           absolute: float = STD_FLOOR_ABSOLUTE, force_error_scale: float = 0.0) -> np.ndarray:
     """THE observation normalisation, training's and a loaded run's:
-    ``clip((obs - mean) / normalization_std(...), -clip_obs, clip_obs)``.
+    ``clip((obs - mean) / normalization_std(...), -clip_obs, clip_obs)``, and with
+    ``force_error_scale = s > 0`` the force columns ``clip(asinh((f - f̄) / s), -clip_obs, clip_obs)``
+    (see the module docstring).
 
     Args:
         observations: ``(..., size)`` in the observation's units.
         mean, var: ``(size,)`` running statistics.
         epsilon: added to the variances [-]; clip_obs: the bound of the result [-].
         relative, absolute: the floor (:func:`std_floor`).
+        force_error_scale: s [N], or 0 for none.
 
     Returns:
         float64 (for float64 statistics) of the observations' shape, in [-clip_obs, clip_obs].
     """
-    return np.clip((observations - mean) / normalization_std(mean, var, epsilon, relative, absolute),
-                   -clip_obs, clip_obs)
+    normalized = np.clip((observations - mean) / normalization_std(mean, var, epsilon, relative, absolute),
+                         -clip_obs, clip_obs)
+    if force_error_scale > 0:
+        raw = np.asarray(observations)
+        error = raw[..., FORCE_COLUMNS] - raw[..., COMMAND_COLUMNS]
+        normalized[..., FORCE_COLUMNS] = np.clip(np.arcsinh(error / force_error_scale), -clip_obs, clip_obs)
+    return normalized
+
+
+def unnormalize_observations(normalized: np.ndarray, mean: np.ndarray, var: np.ndarray, epsilon: float,
+                             relative: float = STD_FLOOR_RELATIVE, absolute: float = STD_FLOOR_ABSOLUTE,
+                             force_error_scale: float = 0.0) -> np.ndarray:
+    """The inverse of :func:`normalize_observations` where nothing was clipped (SB3's
+    ``unnormalize_obs``): ``normalized * std + mean``, and the force columns ``f̄ + s sinh(.)`` with
+    f̄ the command columns' own inverse."""
+    raw = normalized * normalization_std(mean, var, epsilon, relative, absolute) + mean
+    if force_error_scale > 0:
+        raw[..., FORCE_COLUMNS] = (raw[..., COMMAND_COLUMNS]
+                                   + force_error_scale * np.sinh(np.asarray(normalized)[..., FORCE_COLUMNS]))
+    return raw
 
 
 @dataclass(frozen=True)
@@ -119,6 +186,7 @@ class NormalizationStats:
         gamma: the discount of the return statistics [-].
         std_floor_relative, std_floor_absolute: the floor of the divisor (:func:`std_floor`;
             [-] and the entries' own units).
+        force_error_scale: the force-error input's s [N], 0 for none (the module docstring).
     """
 
     obs_mean: np.ndarray
@@ -135,6 +203,7 @@ class NormalizationStats:
     gamma: float
     std_floor_relative: float = STD_FLOOR_RELATIVE
     std_floor_absolute: float = STD_FLOOR_ABSOLUTE
+    force_error_scale: float = 0.0
 
     @classmethod
     def from_vec_normalize(cls, normalizer: Any) -> "NormalizationStats":
@@ -151,6 +220,7 @@ class NormalizationStats:
             "format": FORMAT, **{key: getattr(normalizer, key) for key in _FLAGS + _NUMBERS},
             "std_floor_relative": getattr(normalizer, "std_floor_relative", STD_FLOOR_RELATIVE),
             "std_floor_absolute": getattr(normalizer, "std_floor_absolute", STD_FLOOR_ABSOLUTE),
+            "force_error": _force_error_block(getattr(normalizer, "force_error_scale", 0.0)),
             "obs_rms": {"mean": normalizer.obs_rms.mean, "var": normalizer.obs_rms.var,
                         "count": normalizer.obs_rms.count},
             "ret_rms": {"mean": normalizer.ret_rms.mean, "var": normalizer.ret_rms.var,
@@ -162,7 +232,9 @@ class NormalizationStats:
 
         Every number must be written as one: a string (``"10"``), a bool (``true``), an integer too
         large for a float, inf or NaN is refused, in the lists too. Format 1 (no ``std_floor_*``)
-        gets the default floor; format 2 must have both.
+        gets the default floor; format 2 must have both. Formats 1 and 2 have no ``force_error``;
+        format 3 must have it (null, or the scale with :data:`FORCE_COLUMNS` and
+        :data:`COMMAND_COLUMNS` exactly: this version's observation layout).
 
         Raises:
             ValueError: a key is missing, of the wrong type, not finite or out of range (named,
@@ -193,12 +265,21 @@ class NormalizationStats:
             for key, value in floors.items():
                 if value < 0:
                     raise ValueError(f"{source}: {key}={value!r} must be >= 0")
+        if version < 3:
+            if "force_error" in data:
+                raise ValueError(f"{source}: force_error is not a key of format {version} (write format {FORMAT})")
+            force_error_scale = 0.0
+        else:
+            force_error_scale = _read_force_error(data, source)
         obs = _statistics(data, "obs_rms", source)
         ret = _statistics(data, "ret_rms", source)
         mean, var = obs["mean"], obs["var"]
         if mean.ndim != 1 or mean.shape != var.shape or mean.size == 0:
             raise ValueError(f"{source}: obs_rms.mean and obs_rms.var must be equally long, non-empty lists, "
                              f"got shapes {mean.shape} and {var.shape}")
+        if force_error_scale > 0 and mean.size <= max(FORCE_COLUMNS + COMMAND_COLUMNS):
+            raise ValueError(f"{source}: force_error needs the columns {FORCE_COLUMNS} and {COMMAND_COLUMNS}, "
+                             f"but the observation has {mean.size} entries")
         if ret["mean"].size != 1 or ret["var"].size != 1:
             raise ValueError(f"{source}: ret_rms.mean and ret_rms.var must be single numbers")
         mean.setflags(write=False)
@@ -207,7 +288,7 @@ class NormalizationStats:
                    ret_mean=float(ret["mean"].reshape(())), ret_var=float(ret["var"].reshape(())),
                    ret_count=float(ret["count"]), norm_obs=flags["norm_obs"], norm_reward=flags["norm_reward"],
                    clip_obs=numbers["clip_obs"], clip_reward=numbers["clip_reward"], epsilon=numbers["epsilon"],
-                   gamma=numbers["gamma"], **floors)
+                   gamma=numbers["gamma"], force_error_scale=force_error_scale, **floors)
 
     def to_dict(self) -> Dict[str, Any]:
         """The JSON form: plain floats, float64 values exactly (``repr`` round-trips)."""
@@ -215,6 +296,7 @@ class NormalizationStats:
                 "clip_obs": self.clip_obs, "clip_reward": self.clip_reward, "epsilon": self.epsilon,
                 "gamma": self.gamma, "std_floor_relative": self.std_floor_relative,
                 "std_floor_absolute": self.std_floor_absolute,
+                "force_error": _force_error_block(self.force_error_scale),
                 "obs_rms": {"mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(), "count": self.obs_count},
                 "ret_rms": {"mean": self.ret_mean, "var": self.ret_var, "count": self.ret_count}}
 
@@ -243,12 +325,40 @@ class NormalizationStats:
         if not self.norm_obs:
             return observations
         normalized = normalize_observations(observations, self.obs_mean, self.obs_var, self.epsilon, self.clip_obs,
-                                            self.std_floor_relative, self.std_floor_absolute)
+                                            self.std_floor_relative, self.std_floor_absolute,
+                                            self.force_error_scale)
         return normalized.astype(np.float32)
 
     def floor(self) -> np.ndarray:
         """The per-entry floor of the divisor (:func:`std_floor`), in the entries' own units."""
         return std_floor(self.obs_mean, self.std_floor_relative, self.std_floor_absolute)
+
+
+def _force_error_block(scale: float) -> Optional[Dict[str, Any]]:
+    """The file's ``force_error`` value: null, or the scale and the columns it acts on."""
+    if not scale > 0:
+        return None
+    return {"scale": float(scale), "measured": list(FORCE_COLUMNS), "command": list(COMMAND_COLUMNS)}
+
+
+def _read_force_error(data: Mapping[str, Any], source: str) -> float:
+    """A format-3 file's ``force_error``: its scale [N] (0 for null), checked against the columns."""
+    if "force_error" not in data:
+        raise ValueError(f"{source}: force_error is missing (null or an object with scale, measured, command)")
+    block = data["force_error"]
+    if block is None:
+        return 0.0
+    if not isinstance(block, Mapping) or set(block) != {"scale", "measured", "command"}:
+        raise ValueError(f"{source}: force_error must be null or an object with exactly scale, measured and "
+                         f"command, got {quote(block)}")
+    for key, columns in (("measured", FORCE_COLUMNS), ("command", COMMAND_COLUMNS)):
+        if block[key] != list(columns):
+            raise ValueError(f"{source}: force_error.{key}={quote(block[key])}; this version's observation "
+                             f"layout has it at {list(columns)}")
+    scale = check_force_error_scale(block["scale"], f"{source}: force_error.scale")
+    if scale == 0:
+        raise ValueError(f"{source}: force_error.scale must be > 0 (write null for none)")
+    return scale
 
 
 def _number(data: Mapping[str, Any], key: str, source: str) -> float:
