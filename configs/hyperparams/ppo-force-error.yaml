@@ -1,0 +1,31 @@
+# A trial recipe for issue 24 ("learners that work on every seed"): ppo-precision.yaml's slave-only
+# entry with two changes, each measured in docs/learning.md:
+# - a decaying learning rate (lin_3.0e-4: 3e-4 falling linearly to 0 over the budget);
+# - the force-error input (normalize.force_error_scale 0.2 N): the slave's three normalised
+#   cable-force inputs become asinh((f - f̄) / 0.2 N), its own force's error against its own
+#   command, which the running statistics (force spread 3-5 N) would otherwise make ~0.01 of a unit.
+# Results: docs/learning.md#the-force-error-input-five-seeds.
+slave-only:
+  n_envs: 8
+  n_timesteps: 1.0e+6
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, force_error_scale: 0.2}
+  policy: MlpPolicy
+  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -3.0}
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.98
+  learning_rate: lin_3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.005
+  max_grad_norm: 0.5
+  env_kwargs: {}
+  reward:
+    weighted_terms: {position: 5.0, attitude: 1.0, effort: 0.01}
+    potential_shaping: {scale: 1.0}
+    alive_bonus: {bonus: 3.0}
+    precision_bonus: {bonus: 10.0}
+    success_bonus: {bonus: 5.0}
+    termination_penalty: {penalty: 100.0}
+  eval: {freq: 100000, episodes: 20}
