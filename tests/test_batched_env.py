@@ -28,7 +28,8 @@ import pytest
 
 import cable_comanip_env
 from baselines import AdmittancePolicy
-from cable_comanip_env.envs.batched import BatchedCableEnv, clip_finite_commands, staggered_lengths
+from cable_comanip_env.envs.batched import BatchedCableEnv, staggered_lengths
+from cable_comanip_env.task.kernels import clip_finite_commands
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.sim.batched_physics import default_threads
 from cable_comanip_env.sim.readouts import quaternion_rotation
@@ -610,11 +611,11 @@ def test_held_copies_stay_and_a_bad_hold_is_refused():
 
 
 def test_the_compiled_clip_is_numpys_and_refuses_non_finite_commands_untouched():
-    """`clip_finite_commands` (the batched env's one pass over the actions) against ``np.clip`` on
+    """`clip_finite_commands` (the action law's clip: both envs' and the reward rules') against ``np.clip`` on
     random commands, with -0.0, the bounds themselves and huge finite values; a NaN or +-inf
     anywhere returns False and leaves every entry as it was."""
     rng = np.random.default_rng(5)
-    for shape in [(1, 2, 3), (64, 2, 3), (7, 6, 3)]:
+    for shape in [(1, 2, 3), (64, 2, 3), (7, 6, 3), (1, 3, 2, 3)]:  # (1, payees, robots, 3): a rule's
         commands = rng.uniform(-3.0, 3.0, shape)
         commands.flat[:4] = [-0.0, 1.0, -1.0, 1e308]
         want = np.clip(commands, -1.0, 1.0)
@@ -626,3 +627,23 @@ def test_the_compiled_clip_is_numpys_and_refuses_non_finite_commands_untouched()
         before = commands.copy()
         assert not clip_finite_commands(commands)
         np.testing.assert_array_equal(commands, before)
+
+
+def test_every_path_clips_through_the_one_compiled_clip():
+    """The single env, the batched env, both reward-rule paths and the rollouts' effort call
+    `clip_finite_commands`; no module of the package clips actions with ``np.clip`` on its own
+    (grep: the law lives once; the point-mass robot's clamp of MuJoCo's ``ctrl`` is MuJoCo's)."""
+    import re
+    from pathlib import Path
+
+    import cable_comanip_env
+
+    root = Path(cable_comanip_env.__file__).parent
+    callers = {path.relative_to(root).as_posix() for path in root.rglob("*.py")
+               if "clip_finite_commands(" in path.read_text()}
+    assert {"envs/parallel.py", "envs/batched.py", "envs/batched_rewards.py", "envs/reward_wrappers.py",
+            "analysis/rollout.py", "task/kernels.py"} <= callers
+    for path in root.rglob("*.py"):
+        for line in path.read_text().splitlines():
+            if re.search(r"np\.clip\([^)]*actions", line):
+                raise AssertionError(f"{path.relative_to(root)} clips actions itself: {line.strip()}")

@@ -26,6 +26,7 @@ from baselines import AdmittancePolicy
 from cable_comanip_env.analysis.episode import EpisodeResult, EpisodeTrace
 from cable_comanip_env.analysis.metrics import convergence_time, nan_reduce
 from cable_comanip_env.task.rewards import effort
+from cable_comanip_env.task.kernels import clip_finite_commands
 from cable_comanip_env.envs.client_options import require_readable_infos
 
 #: ``observations -> actions`` on the parallel env's per-agent dicts.
@@ -65,7 +66,9 @@ class TraceRecorder:
 def step_effort(actions: Mapping[str, Any]) -> float:
     """:func:`cable_comanip_env.task.rewards.effort` of the robots' actions, clipped to [-1, 1]
     as the env applies them: the mean over robots of |a_i|² [-]."""
-    return effort(np.clip(np.asarray(list(actions.values()), dtype=np.float64), -1.0, 1.0))
+    clipped = np.array(list(actions.values()), dtype=np.float64)  # a new array
+    clip_finite_commands(clipped)  # the env's clip (a non-finite action stays as it is: NaN effort)
+    return effort(clipped)
 
 
 def rollout(env: Any, policy: Policy, seed: Optional[int], options: Optional[dict] = None,

@@ -50,7 +50,6 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from mujoco.batch import Batch
-from numba import njit
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig
@@ -62,6 +61,7 @@ from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, pad_
 from cable_comanip_env.envs.thread_safety import ThreadGuard, guarded
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
+from cable_comanip_env.task.kernels import clip_finite_commands
 
 #: The most copies one batched env accepts.
 MAX_NUM_ENVS = 65_536
@@ -538,24 +538,6 @@ class BatchedCableEnv:
                                  f"got {len(seed)} seeds")
             return [check_seed(s) for s in seed]
         return [check_seed(seed) + i for i in range(self.num_envs)]
-
-
-@njit(cache=True, nogil=True)
-def clip_finite_commands(commands):
-    """Clip `commands` (C-contiguous float64, any shape) into [-1, 1] in place; False (and the
-    array left as it was) if any entry is NaN or infinite. One compiled pass replaces NumPy's
-    ``isfinite(...).all()`` and ``clip(out=...)``, 15 µs of a 64-copy step."""
-    flat = commands.reshape(-1)
-    for k in range(flat.size):
-        x = flat[k]
-        if x - x != 0.0:  # NaN or +-inf (x - x is 0.0 exactly for every finite x)
-            return False
-    for k in range(flat.size):
-        if flat[k] > 1.0:
-            flat[k] = 1.0
-        elif flat[k] < -1.0:
-            flat[k] = -1.0
-    return True
 
 
 def _count(name: str, value: Any, limit: int) -> int:

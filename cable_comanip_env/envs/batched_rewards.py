@@ -88,6 +88,7 @@ from cable_comanip_env.envs.reward_rules import (
     SuccessBonusRule,
     TerminationPenaltyRule, WeightedTermsRule, add_contribution, cable_indices, component_names, resolve_weights)
 from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS
+from cable_comanip_env.task.kernels import clip_finite_commands
 
 #: Prefixes of the info keys written by the wrapper.
 COMPONENT_PREFIX, TERM_VALUE_PREFIX = "reward_component_", "reward_term_value_"
@@ -327,7 +328,8 @@ class BatchedRewardEnv:
         terminated = np.stack([np.asarray(terminations[a], bool) for a in agents], axis=1)
         clipped = tensions = None
         if any("actions" in rule.reads or "tensions" in rule.reads for rule in self._rules):  # (N, agents, 1, ...)
-            clipped = np.clip(np.stack([np.asarray(actions[a], np.float64) for a in agents], axis=1), -1.0, 1.0)
+            clipped = np.stack([np.asarray(actions[a], np.float64) for a in agents], axis=1)  # a new array
+            clip_finite_commands(clipped)  # the env's own clip (it refused non-finite actions already)
             clipped, tensions = clipped[:, :, None], column("cable_tension")[:, :, None]
         return StepArrays(column("load_position_error"), column("load_attitude_error"), column("storage"),
                           column("is_success", bool), terminated, terminated & (column("termination_code") != 0),

@@ -27,6 +27,7 @@ from cable_comanip_env.sim.readouts import readout_columns
 from cable_comanip_env.sim.robots import make_robot_model
 from cable_comanip_env.sim.robots.point_mass import PointMassRobot
 from cable_comanip_env.task.cable_task import CableTask
+from cable_comanip_env.task.kernels import clip_finite_commands
 
 
 class CableComanipEnv(ParallelEnv):
@@ -434,18 +435,17 @@ class CableComanipEnv(ParallelEnv):
         for agent in agents:
             value = actions[agent]
             if type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f":
-                x, y, z = value.tolist()  # Python floats whatever the byte order and stride
+                commands += value.tolist()  # Python floats whatever the byte order and stride
             else:
-                x, y, z = _real_vector(f"action of {agent!r}", value).tolist()
-            # x - x is 0.0 exactly for a finite x, NaN for NaN and +-inf (checked per component:
-            # a sum of huge finite values must not read as non-finite).
-            if not (x - x == 0.0 and y - y == 0.0 and z - z == 0.0):
-                raise ValueError(f"action of {agent!r} is not finite: {quote(value)}")
-            # MuJoCo would clamp ctrl to [-1, 1] too; the reward sees the clamped command.
-            if x > 1.0 or x < -1.0 or y > 1.0 or y < -1.0 or z > 1.0 or z < -1.0:
-                x, y, z = (1.0 if c > 1.0 else -1.0 if c < -1.0 else c for c in (x, y, z))
-            commands += (x, y, z)
-        return commands, np.array(commands, dtype=np.float64).reshape(1, len(agents), 3)
+                commands += _real_vector(f"action of {agent!r}", value).tolist()
+        array = np.array(commands, dtype=np.float64).reshape(1, len(agents), 3)
+        # The action law's clip, the batched env's and the reward rules' (MuJoCo would clamp ctrl to
+        # [-1, 1] too; the reward sees the clamped command); NaN or +-inf is refused, naming the agent.
+        if not clip_finite_commands(array):
+            for j, agent in enumerate(agents):
+                if not np.isfinite(array[0, j]).all():
+                    raise ValueError(f"action of {agent!r} is not finite: {quote(actions[agent])}")
+        return array.reshape(-1).tolist(), array
 
     def _end_diverged(self, time: float):
         """MuJoCo diverged: end the episode with the last finite observations and metrics (reward 0)."""

@@ -121,6 +121,7 @@ from cable_comanip_env.envs.reward_rules import (
     ENV_COMPONENT, AliveBonusRule, Arrays, Contribution, PotentialShapingRule, RewardRule, StepArrays,
     PrecisionBonusRule, SuccessBonusRule, TerminationPenaltyRule, WeightedTermsRule, add_contribution, cable_indices,
     resolve_weights)
+from cable_comanip_env.task.kernels import clip_finite_commands
 
 #: The one copy of a wrapper's step: it always advances.
 _ONE_COPY = np.ones(1, bool)
@@ -159,7 +160,9 @@ def _pack(field: str, infos: Sequence[Mapping[str, Any]], terminated: Sequence[A
                           for done, info in zip(terminated, infos)]])
     if field == "actions":
         assert actions is not None
-        return np.clip(np.array(actions, dtype=np.float64).reshape(1, len(actions), -1, 3), -1.0, 1.0)
+        clipped = np.array(actions, dtype=np.float64).reshape(1, len(actions), -1, 3)  # a new array
+        clip_finite_commands(clipped)  # the env's own clip (it refused non-finite actions already)
+        return clipped
     if field == "tensions":
         assert tensions is not None
         return np.array([np.asarray(t, dtype=np.float64).reshape(-1) for t in tensions])[None]

@@ -44,6 +44,27 @@ from cable_comanip_env.sim.robots.point_mass import ideal_thrusts
 #: semantics (a division by zero gives inf or NaN, as in NumPy, instead of raising).
 _jit = njit(cache=True, nogil=True, error_model="numpy")
 
+# ----------------------------------------------------------------------------- the actions
+@_jit
+def clip_finite_commands(commands):
+    """THE action law's clip: `commands` (C-contiguous float64, any shape, normalised
+    accelerations [-]) clipped into [-1, 1] in place; False (and the array left as it was) if any
+    entry is NaN or infinite. Every env and reward rule clips through this (the batched env's
+    actions, the single env's, the reward rules' ``actions``). One compiled pass replaces NumPy's
+    ``isfinite(...).all()`` and ``clip(out=...)``, 15 µs of a 64-copy step."""
+    flat = commands.reshape(-1)
+    for k in range(flat.size):
+        x = flat[k]
+        if x - x != 0.0:  # NaN or +-inf (x - x is 0.0 exactly for every finite x)
+            return False
+    for k in range(flat.size):
+        if flat[k] > 1.0:
+            flat[k] = 1.0
+        elif flat[k] < -1.0:
+            flat[k] = -1.0
+    return True
+
+
 # ----------------------------------------------------------------------------- constants' layout
 # task scalars (one row per task, or per copy), [unit]
 S_TARGET_POSITION = 0        # 3: p̄_L [m]
