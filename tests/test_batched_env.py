@@ -647,3 +647,57 @@ def test_every_path_clips_through_the_one_compiled_clip():
         for line in path.read_text().splitlines():
             if re.search(r"np\.clip\([^)]*actions", line):
                 raise AssertionError(f"{path.relative_to(root)} clips actions itself: {line.strip()}")
+
+
+def test_the_rows_split_over_two_threads_give_the_one_thread_numbers_bit_for_bit():
+    """At 2 threads the read-outs and kernels after a batch step run on two row halves at once
+    (:class:`~cable_comanip_env.sim.row_split.RowSplitter`); every number equals the one-thread
+    env's to the bit, over steps with resets (short episodes) and 6 robots."""
+    from cable_comanip_env.sim.row_split import MIN_SPLIT_ROWS
+
+    kw = dict(num_robots=6, load={"shape": "plate"}, task__time_limit=0.3)
+    one, two = (BatchedCableEnv(MIN_SPLIT_ROWS + 7, "paper_regulation", num_threads=t, **kw) for t in (1, 2))
+    assert (one._rows.threads, two._rows.threads) == (1, 2)
+    calls = []
+    run = two._rows.run
+    two._rows.run = lambda work, rows: (calls.append(rows), run(work, rows))[1]
+    outputs = [env.reset(seed=3) for env in (one, two)]
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        actions = {a: rng.uniform(-1.2, 1.2, (one.num_envs, 3)) for a in one.possible_agents}
+        first, second = one.step(actions), two.step(actions)
+        for a in one.possible_agents:
+            assert first[0][a].tobytes() == second[0][a].tobytes()
+            assert first[1][a].tobytes() == second[1][a].tobytes()
+            for key, value in first[4][a].items():
+                other = second[4][a][key]
+                pairs = [(value[k], other[k]) for k in value] if isinstance(value, dict) else [(value, other)]
+                for mine, theirs in pairs:  # final_info: a dict of arrays
+                    assert np.asarray(mine).tobytes() == np.asarray(theirs).tobytes(), key
+    assert outputs and len(calls) == 40 and set(calls) == {one.num_envs}
+    one.close(), two.close()
+
+
+def test_the_row_splitter_runs_both_halves_reraises_and_restarts_after_fork():
+    from cable_comanip_env.sim.row_split import MIN_SPLIT_ROWS, RowSplitter
+
+    seen = []
+    splitter = RowSplitter(2)
+    splitter.run(lambda a, b: seen.append((a, b)), 100)
+    assert sorted(seen) == [(0, 50), (50, 100)]
+    seen.clear()
+    splitter.run(lambda a, b: seen.append((a, b)), MIN_SPLIT_ROWS - 1)  # too few rows: one call here
+    assert seen == [(0, MIN_SPLIT_ROWS - 1)]
+
+    def fail_first_half(a, b):
+        if a == 0:
+            raise ArithmeticError("worker half")
+
+    with pytest.raises(ArithmeticError, match="worker half"):
+        splitter.run(fail_first_half, 100)
+    splitter._pid = -2  # as in a forked child: the pool is made again, not reused
+    old = splitter._pool
+    splitter.run(lambda a, b: seen.append((a, b)), 64)
+    assert splitter._pool is not old and (0, 32) in seen
+    splitter.close()
+    assert RowSplitter(1).threads == 1 and RowSplitter(8).threads == 2

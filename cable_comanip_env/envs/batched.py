@@ -60,6 +60,7 @@ from cable_comanip_env.envs.parallel import CableComanipEnv, check_seed, parse_i
 from cable_comanip_env.envs.shared_observations import OBSERVATION_FORMATS, pad_and_tag, shared_observation_space
 from cable_comanip_env.envs.thread_safety import ThreadGuard, guarded
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
+from cable_comanip_env.sim.row_split import RowSplitter
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
 from cable_comanip_env.task.kernels import clip_finite_commands
 
@@ -172,6 +173,8 @@ class BatchedCableEnv:
             self.num_threads = num_threads or default_threads(self.num_envs)
             self._physics = BatchedPhysics(template.physics, self.num_envs, self.num_threads)
             self._task = BatchedTask(template.task, self.num_envs)
+        #: The read-outs and kernels after each batch step, on the batch's threads (1 or 2).
+        self._rows = RowSplitter(self.num_threads)
         n = self.num_envs
         self._rngs: List[np.random.Generator] = [np.random.default_rng() for _ in range(n)]
         self._steps = np.zeros(n, np.int64)
@@ -343,6 +346,7 @@ class BatchedCableEnv:
         for env in self._envs:
             env.close()
         self._template.close()
+        self._rows.close()
 
     def __repr__(self) -> str:
         return (f"BatchedCableEnv(num_envs={self.num_envs}, backend={self.backend!r}, "
@@ -356,7 +360,7 @@ class BatchedCableEnv:
         failed = physics.step(self.frame_skip)
         time = (self._steps + 1) * self.dt
         with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
-            numbers = task.step(physics.flat_readouts(), commands, self._previous, self._rngs)
+            numbers = task.step_physics(physics, commands, self._previous, self._rngs, self._rows.run)
         observations, rewards, infos = task.outputs(numbers, time, physics.thrusts())
         codes = numbers.codes
         diverged = physics.diverged(time, failed, numbers.storage)

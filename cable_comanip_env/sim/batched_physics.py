@@ -214,10 +214,19 @@ class BatchedPhysics:
     def flat_readouts(self) -> np.ndarray:
         """Every copy's read-outs row, one new (N, K) float64 array (the columns of
         ``sim.readouts.readout_columns``; :meth:`readouts` names its parts)."""
-        flat = np.empty((self.num_envs, self._width))
-        derived_readouts(self.batch.state, self._state_columns, self._anchors_body, self._stiffness,
-                         self._rest_length, flat)
+        flat = self.empty_readouts()
+        self.readouts_into(flat, 0, self.num_envs)
         return flat
+
+    def empty_readouts(self) -> np.ndarray:
+        """A new (N, K) float64 array for :meth:`readouts_into`."""
+        return np.empty((self.num_envs, self._width))
+
+    def readouts_into(self, flat: np.ndarray, start: int, stop: int) -> None:
+        """The read-outs rows of copies ``start:stop`` into the same rows of `flat` (N, K) (a
+        compiled call that releases the GIL: row ranges may run on different threads)."""
+        derived_readouts(self.batch.state[start:stop], self._state_columns, self._anchors_body, self._stiffness,
+                         self._rest_length, flat[start:stop])
 
     def readouts(self) -> BatchReadouts:
         """Every copy's read-outs: views into one new (N, K) float64 array (:attr:`BatchReadouts.flat`).

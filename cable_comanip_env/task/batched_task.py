@@ -14,10 +14,11 @@ uses (the batched env then steps single envs instead).
 
 from __future__ import annotations
 
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from cable_comanip_env.task import kernels
 from cable_comanip_env.task.cable_task import CableTask, StepNumbers
 from cable_comanip_env.task.references import ConstantReference
 from cable_comanip_env.task.sensors import MeasurementModel
@@ -84,6 +85,30 @@ class BatchedTask:
         task = self.task
         return task.measure(readouts, actions, previous, task.commands(0.0), rngs, sensors=self.sensors)
 
+    def step_physics(self, physics: Any, actions: np.ndarray, previous: np.ndarray,
+                     rngs: Sequence[np.random.Generator], split: Callable[[Callable[[int, int], None], int], None]
+                     ) -> StepNumbers:
+        """:meth:`step` on the read-outs of `physics` (a ``BatchedPhysics``): the read-outs and the
+        task's kernels of each row range together, so that `split` (e.g.
+        :meth:`~cable_comanip_env.sim.row_split.RowSplitter.run`) may run the ranges on different
+        threads; the same numbers as ``step(physics.flat_readouts(), ...)`` bit for bit.
+
+        Args:
+            physics: has ``empty_readouts()`` and ``readouts_into(flat, start, stop)``.
+            actions, previous: (N, R, 3) as :meth:`step`'s. rngs: each copy's generator.
+            split: ``split(work, rows)`` calls ``work(start, stop)`` over disjoint ranges covering ``0:rows``.
+        """
+        task, sensors = self.task, self.sensors
+        numbers = task.new_numbers(physics.empty_readouts())
+        commands, clip_mode = task.commands(0.0), task.clip_mode(sensors, False)
+
+        def rows(start: int, stop: int) -> None:
+            physics.readouts_into(numbers.readouts, start, stop)
+            task.evaluate_rows(numbers, actions, previous, commands, clip_mode, start, stop)
+
+        split(rows, actions.shape[0])
+        return task.finish(numbers, actions, previous, clip_mode, sensors, rngs)
+
     def outputs(self, numbers: StepNumbers, time: np.ndarray, thrusts: Optional[np.ndarray] = None
                 ) -> Tuple[List[np.ndarray], List[np.ndarray], List[Dict[str, np.ndarray]]]:
         """Per agent, in agent order: (N, obs_dim) float32 observations, (N,) rewards, and numeric
@@ -93,21 +118,26 @@ class BatchedTask:
         handed out is written again by a later step); views, not copies, since a copy costs a
         microsecond each and a step hands out some forty. `thrusts`: (N, R) the robots' own
         thrusts [N] (the quadrotor's), or None for the thrust ideal robots need (``numbers.thrusts``)."""
-        metrics, tensions, values = numbers.metrics, numbers.tensions, numbers.values
-        thrusts = numbers.thrusts if thrusts is None else thrusts
-        position_error, attitude_error = metrics[:, 0], metrics[:, 1]
+        # One C-level pass makes every column view of the values (list() of the transposed rows),
+        # and one the agents' observation views: ~0.1 µs a view against ~0.6 µs for values[:, k].
+        columns = list(numbers.values.T)
+        own_thrusts = None if thrusts is None else list(thrusts.T)
+        position_error, attitude_error = columns[0], columns[1]  # kernels.METRICS' order
         common = {"load_position_error": position_error, "load_attitude_error": attitude_error,
                   "reference_position_error": position_error, "reference_attitude_error": attitude_error,
-                  "load_pitch_yaw_error": metrics[:, 2], "internal_force": metrics[:, 3],
-                  "storage": metrics[:, 4], "is_success": metrics[:, 5] != 0.0, "time": time,
+                  "load_pitch_yaw_error": columns[2], "internal_force": columns[3],
+                  "storage": columns[4], "is_success": columns[5] != 0.0, "time": time,
                   "termination_code": numbers.codes}
         observations, rewards, infos = [], [], []
-        all_observations, all_rewards = numbers.observations, numbers.rewards
-        for i, size in enumerate(self.task.sizes):
-            observations.append(all_observations[:, i, :size])
-            rewards.append(all_rewards[:, i])
-            info = {**common, "cable_tension": tensions[:, i], "thrust": thrusts[:, i]}
-            for key, columns in self._reported:
-                info[key] = values[:, columns[i]]
+        all_observations = numbers.observations
+        width = all_observations.shape[2]
+        for i, (size, agent_observations) in enumerate(zip(self.task.sizes, all_observations.transpose(1, 0, 2))):
+            observations.append(agent_observations if size == width else agent_observations[:, :size])
+            robot = kernels.OUT_ROBOTS + kernels.ROBOT_BLOCK * i
+            rewards.append(columns[robot + kernels.ROBOT_REWARD])
+            info = {**common, "cable_tension": columns[robot + kernels.ROBOT_TENSION],
+                    "thrust": columns[robot + kernels.ROBOT_THRUST] if own_thrusts is None else own_thrusts[i]}
+            for key, term_columns in self._reported:
+                info[key] = columns[term_columns[i]]
             infos.append(info)
         return observations, rewards, infos

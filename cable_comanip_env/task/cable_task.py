@@ -300,13 +300,33 @@ class CableTask:
             actions = np.zeros((copies, len(self.agents), 3)) if copies > 1 else self._no_actions
         if previous is None:
             previous = np.full(actions.shape, np.nan) if copies > 1 else self._no_previous
-        clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
-        observations = np.empty((copies,) + self._observations_shape[1:], np.float32)
-        values = np.empty((copies, self._width))
-        kernels.evaluate(readouts, actions, previous, *self._constants, commands, *self._bounds, clip_mode,
-                         observations, values)
-        return self._finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
-                            clip_mode, sensors, rngs)
+        clip_mode = self.clip_mode(sensors, reset)
+        numbers = self.new_numbers(readouts)
+        self.evaluate_rows(numbers, actions, previous, commands, clip_mode, 0, copies)
+        return self.finish(numbers, actions, previous, clip_mode, sensors, rngs)
+
+    @staticmethod
+    def clip_mode(sensors: MeasurementModel, reset: bool) -> int:
+        """How the kernels clip the observations into their spaces: not at all before measurement
+        noise (:meth:`finish` clips after it), every entry at a reset, else the violated ones."""
+        return kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
+
+    def new_numbers(self, readouts: np.ndarray) -> StepNumbers:
+        """New, unfilled :class:`StepNumbers` buffers for the copies of `readouts` (C, K)."""
+        copies = readouts.shape[0]
+        return StepNumbers(np.empty((copies,) + self._observations_shape[1:], np.float32),
+                           np.empty((copies, self._width)), readouts, self._check_code_array)
+
+    def evaluate_rows(self, numbers: StepNumbers, actions: np.ndarray, previous: np.ndarray, commands: np.ndarray,
+                      clip_mode: int, start: int, stop: int) -> None:
+        """The kernels (:func:`kernels.evaluate`) on copies ``start:stop`` of `numbers`' read-outs,
+        into the same rows of its buffers. One compiled call that releases the GIL: disjoint row
+        ranges may run on different threads. `commands`: (1 or C, R, 9)."""
+        rows = slice(start, stop)
+        if commands.shape[0] != 1:
+            commands = commands[rows]
+        kernels.evaluate(numbers.readouts[rows], actions[rows], previous[rows], *self._constants, commands,
+                         *self._bounds, clip_mode, numbers.observations[rows], numbers.values[rows])
 
     def measure_physics(self, physics: CablePhysics, actions: Optional[np.ndarray], previous: Optional[np.ndarray],
                         commands: np.ndarray, rng: np.random.Generator, reset: bool = False) -> StepNumbers:
@@ -331,18 +351,18 @@ class CableTask:
                       reset: bool) -> StepNumbers:
         """The one compiled call of :meth:`measure_physics` (``nstep == 0``) and :meth:`advance`."""
         sensors = self.sensors
-        clip_mode = kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
+        clip_mode = self.clip_mode(sensors, reset)
         observations = np.empty(self._observations_shape, np.float32)
         values, readouts = self._values, self._readouts
         actions = self._no_actions if actions is None else actions
         previous = self._no_previous if previous is None else previous
         kernels.step_data(*physics.addresses, nstep, *physics.readout_sources, actions, previous, *self._constants,
                           commands, *self._bounds, clip_mode, readouts, observations, values)
-        return self._finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
-                            clip_mode, sensors, (rng,))
+        return self.finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
+                           clip_mode, sensors, (rng,))
 
-    def _finish(self, numbers: StepNumbers, actions: np.ndarray, previous: np.ndarray, clip_mode: int,
-                sensors: MeasurementModel, rngs: Sequence[np.random.Generator]) -> StepNumbers:
+    def finish(self, numbers: StepNumbers, actions: np.ndarray, previous: np.ndarray, clip_mode: int,
+               sensors: MeasurementModel, rngs: Sequence[np.random.Generator]) -> StepNumbers:
         """What follows the kernels in both :meth:`measure` and :meth:`measure_physics`: the task's
         extra terms and reasons, then the sensor models (and the clipping after their noise)."""
         if self._extras:
