@@ -62,6 +62,7 @@ from cable_comanip_env.envs.thread_safety import ThreadGuard, guarded
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
 from cable_comanip_env.sim.row_split import RowSplitter
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
+from cable_comanip_env.task.cable_task import StepNumbers
 from cable_comanip_env.task.kernels import clip_finite_commands
 
 #: The most copies one batched env accepts.
@@ -359,11 +360,15 @@ class BatchedCableEnv:
         physics.write_commands(commands.reshape(self.num_envs, -1))
         failed = physics.step(self.frame_skip)
         time = (self._steps + 1) * self.dt
+        diverged = np.empty(self.num_envs, np.bool_)
+
+        def check(numbers: StepNumbers, start: int, stop: int) -> None:  # with each row range's kernels
+            physics.diverged_into(diverged, time, failed, numbers.storage, start, stop)
+
         with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
-            numbers = task.step_physics(physics, commands, self._previous, self._rngs, self._rows.run)
+            numbers = task.step_physics(physics, commands, self._previous, self._rngs, self._rows.run, check)
         observations, rewards, infos = task.outputs(numbers, time, physics.thrusts())
         codes = numbers.codes
-        diverged = physics.diverged(time, failed, numbers.storage)
         self._previous = commands  # a new array at every step (_parse_actions), written by nothing else
         if diverged.any():
             codes = np.where(diverged, NON_FINITE_CODE, codes)

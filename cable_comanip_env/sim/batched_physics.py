@@ -205,10 +205,17 @@ class BatchedPhysics:
         from their bad-state warning counters and their clocks (see ``CablePhysics.was_reset``),
         or that `failed` (:meth:`step`'s errors) or whose `storage` V is not finite."""
         out = np.empty(self.num_envs, np.bool_)
-        diverged_copies(self.time, expected_time, self._half_timestep, self.batch.warning, self._bad_warnings,
-                        self._no_failures if failed is None else failed,
-                        self._finite_storage if storage is None else storage, out)
+        self.diverged_into(out, expected_time, failed, storage, 0, self.num_envs)
         return out
+
+    def diverged_into(self, out: np.ndarray, expected_time: np.ndarray, failed: Optional[np.ndarray],
+                      storage: Optional[np.ndarray], start: int, stop: int) -> None:
+        """:meth:`diverged` of copies ``start:stop`` into the same rows of `out` (N,) bool (a
+        compiled call that releases the GIL: row ranges may run on different threads)."""
+        rows = slice(start, stop)
+        diverged_copies(self.time[rows], expected_time[rows], self._half_timestep, self.batch.warning[rows],
+                        self._bad_warnings, (self._no_failures if failed is None else failed)[rows],
+                        (self._finite_storage if storage is None else storage)[rows], out[rows])
 
     # ----------------------------------------------------------------- read-outs
     def flat_readouts(self) -> np.ndarray:

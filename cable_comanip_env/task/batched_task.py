@@ -86,8 +86,8 @@ class BatchedTask:
         return task.measure(readouts, actions, previous, task.commands(0.0), rngs, sensors=self.sensors)
 
     def step_physics(self, physics: Any, actions: np.ndarray, previous: np.ndarray,
-                     rngs: Sequence[np.random.Generator], split: Callable[[Callable[[int, int], None], int], None]
-                     ) -> StepNumbers:
+                     rngs: Sequence[np.random.Generator], split: Callable[[Callable[[int, int], None], int], None],
+                     after: Optional[Callable[[StepNumbers, int, int], None]] = None) -> StepNumbers:
         """:meth:`step` on the read-outs of `physics` (a ``BatchedPhysics``): the read-outs and the
         task's kernels of each row range together, so that `split` (e.g.
         :meth:`~cable_comanip_env.sim.row_split.RowSplitter.run`) may run the ranges on different
@@ -97,6 +97,8 @@ class BatchedTask:
             physics: has ``empty_readouts()`` and ``readouts_into(flat, start, stop)``.
             actions, previous: (N, R, 3) as :meth:`step`'s. rngs: each copy's generator.
             split: ``split(work, rows)`` calls ``work(start, stop)`` over disjoint ranges covering ``0:rows``.
+            after: ``after(numbers, start, stop)``, more per-row work on a range once its kernels
+                ran (the env's divergence check), on the same thread.
         """
         task, sensors = self.task, self.sensors
         numbers = task.new_numbers(physics.empty_readouts())
@@ -105,6 +107,8 @@ class BatchedTask:
         def rows(start: int, stop: int) -> None:
             physics.readouts_into(numbers.readouts, start, stop)
             task.evaluate_rows(numbers, actions, previous, commands, clip_mode, start, stop)
+            if after is not None:
+                after(numbers, start, stop)
 
         split(rows, actions.shape[0])
         return task.finish(numbers, actions, previous, clip_mode, sensors, rngs)
