@@ -653,11 +653,10 @@ def test_the_rows_split_over_two_threads_give_the_one_thread_numbers_bit_for_bit
     """At 2 threads the read-outs and kernels after a batch step run on two row halves at once
     (:class:`~cable_comanip_env.sim.row_split.RowSplitter`); every number equals the one-thread
     env's to the bit, over steps with resets (short episodes) and 6 robots."""
-    from cable_comanip_env.sim.row_split import MIN_SPLIT_ROWS
-
     kw = dict(num_robots=6, load={"shape": "plate"}, task__time_limit=0.3)
-    one, two = (BatchedCableEnv(MIN_SPLIT_ROWS + 7, "paper_regulation", num_threads=t, **kw) for t in (1, 2))
+    one, two = (BatchedCableEnv(39, "paper_regulation", num_threads=t, **kw) for t in (1, 2))
     assert (one._rows.threads, two._rows.threads) == (1, 2)
+    two._rows.min_rows = 32  # split these 39 copies (19 and 20) as a large batch would be
     calls = []
     run = two._rows.run
     two._rows.run = lambda work, rows: (calls.append(rows), run(work, rows))[1]
@@ -683,8 +682,8 @@ def test_the_row_splitter_runs_both_halves_reraises_and_restarts_after_fork():
 
     seen = []
     splitter = RowSplitter(2)
-    splitter.run(lambda a, b: seen.append((a, b)), 100)
-    assert sorted(seen) == [(0, 50), (50, 100)]
+    splitter.run(lambda a, b: seen.append((a, b)), 2 * MIN_SPLIT_ROWS)
+    assert sorted(seen) == [(0, MIN_SPLIT_ROWS), (MIN_SPLIT_ROWS, 2 * MIN_SPLIT_ROWS)]
     seen.clear()
     splitter.run(lambda a, b: seen.append((a, b)), MIN_SPLIT_ROWS - 1)  # too few rows: one call here
     assert seen == [(0, MIN_SPLIT_ROWS - 1)]
@@ -694,10 +693,10 @@ def test_the_row_splitter_runs_both_halves_reraises_and_restarts_after_fork():
             raise ArithmeticError("worker half")
 
     with pytest.raises(ArithmeticError, match="worker half"):
-        splitter.run(fail_first_half, 100)
+        splitter.run(fail_first_half, MIN_SPLIT_ROWS)
     splitter._pid = -2  # as in a forked child: the pool is made again, not reused
     old = splitter._pool
-    splitter.run(lambda a, b: seen.append((a, b)), 64)
-    assert splitter._pool is not old and (0, 32) in seen
+    splitter.run(lambda a, b: seen.append((a, b)), MIN_SPLIT_ROWS)
+    assert splitter._pool is not old and (0, MIN_SPLIT_ROWS // 2) in seen
     splitter.close()
     assert RowSplitter(1).threads == 1 and RowSplitter(8).threads == 2

@@ -6,7 +6,8 @@ thread, so at 2 threads it was the largest part of the batched env's overhead (0
 step at 256 copies, N = 6). :class:`RowSplitter` runs ``work(start, stop)`` on the first half of
 the rows in one worker thread and on the second half in the calling thread, then returns. The
 halves are disjoint row ranges of the same arrays and each row's numbers depend on that row
-alone, so the result is bit for bit the one-thread result (a test).
+alone, so the result is bit for bit the one-thread result (a test). Handing work to a thread has a
+fixed cost (:data:`MIN_SPLIT_ROWS`), so only large batches are split.
 
 The worker is a ``ThreadPoolExecutor`` of one thread, made on first use and again in a forked
 child (a thread does not survive ``fork``; the pool it leaves behind would never run the work).
@@ -18,9 +19,11 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Optional
 
-#: Split only from this many rows on: below, a worker's wake-up (~10-30 µs) costs more than half
-#: the rows' work saves.
-MIN_SPLIT_ROWS = 32
+#: Split only from this many rows on. On the 2-core machines of docs/benchmarks.md a worker picks
+#: the work up ~140 µs after a ``Batch.step`` (median; 76 µs for the whole hand-over when idle), and
+#: the work itself runs ~3x slower than warm right after a batch step: at 256 copies (N = 6) the
+#: split saved nothing measurable, at 1024 copies (N = 2) 1.5-2 % of the step.
+MIN_SPLIT_ROWS = 512
 
 
 class RowSplitter:
@@ -29,10 +32,12 @@ class RowSplitter:
     Args:
         threads: the threads to use (more than 2 are treated as 2: the machines this is tuned on
             have two cores, and MuJoCo's own threads are idle between steps).
+        min_rows: split only from this many rows on (:data:`MIN_SPLIT_ROWS`).
     """
 
-    def __init__(self, threads: int) -> None:
+    def __init__(self, threads: int, min_rows: int = MIN_SPLIT_ROWS) -> None:
         self.threads = 2 if threads >= 2 else 1
+        self.min_rows = min_rows
         self._pool: Optional[ThreadPoolExecutor] = None
         self._pid = -1
 
@@ -42,7 +47,7 @@ class RowSplitter:
         Raises:
             whatever `work` raises (the worker's exception after the caller's half finished).
         """
-        if self.threads < 2 or rows < MIN_SPLIT_ROWS:
+        if self.threads < 2 or rows < self.min_rows:
             work(0, rows)
             return
         half = rows // 2
