@@ -199,19 +199,13 @@ class BatchedPhysics:
         None for ideal robots (the task computes the thrust they need)."""
         return None if self.inner_loop is None else self.inner_loop.thrusts(self.batch.state)
 
-    def diverged(self, expected_time: np.ndarray, failed: Optional[np.ndarray] = None,
-                 storage: Optional[np.ndarray] = None) -> np.ndarray:
-        """(N,) bool: copies MuJoCo reset during the last call (a non-finite or huge state), read
-        from their bad-state warning counters and their clocks (see ``CablePhysics.was_reset``),
-        or that `failed` (:meth:`step`'s errors) or whose `storage` V is not finite."""
-        out = np.empty(self.num_envs, np.bool_)
-        self.diverged_into(out, expected_time, failed, storage, 0, self.num_envs)
-        return out
-
     def diverged_into(self, out: np.ndarray, expected_time: np.ndarray, failed: Optional[np.ndarray],
                       storage: Optional[np.ndarray], start: int, stop: int) -> None:
-        """:meth:`diverged` of copies ``start:stop`` into the same rows of `out` (N,) bool (a
-        compiled call that releases the GIL: row ranges may run on different threads)."""
+        """Into rows ``start:stop`` of `out` (N,) bool: those copies MuJoCo reset during the last call
+        (a non-finite or huge state), read from their bad-state warning counters and their clocks
+        (see ``CablePhysics.was_reset``; `expected_time` (N,) [s]), or that `failed` (:meth:`step`'s
+        errors, (N,) bool or None) or whose `storage` V (N,) [J] is not finite (None: not checked).
+        A compiled call that releases the GIL: row ranges may run on different threads."""
         rows = slice(start, stop)
         diverged_copies(self.time[rows], expected_time[rows], self._half_timestep, self.batch.warning[rows],
                         self._bad_warnings, (self._no_failures if failed is None else failed)[rows],

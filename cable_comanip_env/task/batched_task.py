@@ -73,25 +73,14 @@ class BatchedTask:
         self._reported = [(f"reward_term_{name}", [task.term_column(name, i) for i in range(len(task.agents))])
                           for name in task.reported_terms]
 
-    def step(self, readouts: np.ndarray, actions: np.ndarray, previous: Optional[np.ndarray],
-             rngs: Sequence[np.random.Generator]) -> StepNumbers:
-        """The task's numbers of every copy after a step (see ``CableTask.measure``).
-
-        Args:
-            readouts: (N, K) read-outs. actions: (N, R, 3) clipped normalised actions.
-            previous: (N, R, 3) those of the step before (NaN rows after a reset), or None.
-            rngs: each copy's generator (measurement noise).
-        """
-        task = self.task
-        return task.measure(readouts, actions, previous, task.commands(0.0), rngs, sensors=self.sensors)
-
     def step_physics(self, physics: Any, actions: np.ndarray, previous: np.ndarray,
                      rngs: Sequence[np.random.Generator], split: Callable[[Callable[[int, int], None], int], None],
                      after: Optional[Callable[[StepNumbers, int, int], None]] = None) -> StepNumbers:
-        """:meth:`step` on the read-outs of `physics` (a ``BatchedPhysics``): the read-outs and the
-        task's kernels of each row range together, so that `split` (e.g.
+        """The task's numbers of every copy after a batch step (see ``CableTask.measure``), from the
+        state rows of `physics` (a ``BatchedPhysics``): the read-outs and the task's kernels of each
+        row range together, so that `split` (e.g.
         :meth:`~cable_comanip_env.sim.row_split.RowSplitter.run`) may run the ranges on different
-        threads; the same numbers as ``step(physics.flat_readouts(), ...)`` bit for bit.
+        threads; the numbers do not depend on the ranges (a test: bit for bit).
 
         Args:
             physics: has ``empty_readouts()`` and ``readouts_into(flat, start, stop)``.
