@@ -115,7 +115,6 @@ class BatchedPhysics:
                                 mujoco.mjtWarning.mjWARN_BADQACC)]
         self._bad_warnings = np.asarray(bad)
         self._half_timestep = 0.5 * float(self.model.opt.timestep)
-        self._no_failures, self._finite_storage = np.zeros(num_envs, np.bool_), np.zeros(num_envs)
         self._layout()
         #: The robots' inner loop over the copies (None for robots without one).
         self.inner_loop: Optional[BatchedInnerLoop] = self.make_inner_loop(self.batch)
@@ -199,17 +198,16 @@ class BatchedPhysics:
         None for ideal robots (the task computes the thrust they need)."""
         return None if self.inner_loop is None else self.inner_loop.thrusts(self.batch.state)
 
-    def diverged_into(self, out: np.ndarray, expected_time: np.ndarray, failed: Optional[np.ndarray],
-                      storage: Optional[np.ndarray], start: int, stop: int) -> None:
+    def diverged_into(self, out: np.ndarray, expected_time: np.ndarray, failed: np.ndarray, storage: np.ndarray,
+                      start: int, stop: int) -> None:
         """Into rows ``start:stop`` of `out` (N,) bool: those copies MuJoCo reset during the last call
         (a non-finite or huge state), read from their bad-state warning counters and their clocks
         (see ``CablePhysics.was_reset``; `expected_time` (N,) [s]), or that `failed` (:meth:`step`'s
-        errors, (N,) bool or None) or whose `storage` V (N,) [J] is not finite (None: not checked).
-        A compiled call that releases the GIL: row ranges may run on different threads."""
+        errors, (N,) bool) or whose `storage` V (N,) [J] is not finite. A compiled call that
+        releases the GIL: row ranges may run on different threads."""
         rows = slice(start, stop)
         diverged_copies(self.time[rows], expected_time[rows], self._half_timestep, self.batch.warning[rows],
-                        self._bad_warnings, (self._no_failures if failed is None else failed)[rows],
-                        (self._finite_storage if storage is None else storage)[rows], out[rows])
+                        self._bad_warnings, failed[rows], storage[rows], out[rows])
 
     # ----------------------------------------------------------------- read-outs
     def flat_readouts(self) -> np.ndarray:

@@ -18,7 +18,6 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from cable_comanip_env.task import kernels
 from cable_comanip_env.task.cable_task import CableTask, StepNumbers
 from cable_comanip_env.task.references import ConstantReference
 from cable_comanip_env.task.sensors import MeasurementModel
@@ -69,9 +68,10 @@ class BatchedTask:
         #: The copies' measurement model: each copy's own noise draws, delay buffers and force bias
         #: (the batched env loads a copy's from the template's after each of its resets).
         self.sensors = MeasurementModel(task.config, task.agents, num_envs)
-        # (info key, the term's column of each robot) of every reported term
-        self._reported = [(f"reward_term_{name}", [task.term_column(name, i) for i in range(len(task.agents))])
-                          for name in task.reported_terms]
+        # Per agent, from the task's own slots: (reward column, tension column, ideal-thrust column,
+        # ((info key, column), ...) of its reported terms).
+        self._columns = [(reward, tension, thrust, tuple((f"reward_term_{name}", column) for name, column in terms))
+                         for _, reward, tension, thrust, terms, _ in task.info_slots]
 
     def step_physics(self, physics: Any, actions: np.ndarray, previous: np.ndarray,
                      rngs: Sequence[np.random.Generator], split: Callable[[Callable[[int, int], None], int], None],
@@ -84,7 +84,8 @@ class BatchedTask:
 
         Args:
             physics: has ``empty_readouts()`` and ``readouts_into(flat, start, stop)``.
-            actions, previous: (N, R, 3) as :meth:`step`'s. rngs: each copy's generator.
+            actions: (N, R, 3) clipped normalised actions. previous: (N, R, 3) those of the step
+                before (NaN rows after a reset). rngs: each copy's generator (measurement noise).
             split: ``split(work, rows)`` calls ``work(start, stop)`` over disjoint ranges covering ``0:rows``.
             after: ``after(numbers, start, stop)``, more per-row work on a range once its kernels
                 ran (the env's divergence check), on the same thread.
@@ -110,7 +111,7 @@ class BatchedTask:
         new at each call or a view into `numbers`' buffers, which are new at each step (so nothing
         handed out is written again by a later step); views, not copies, since a copy costs a
         microsecond each and a step hands out some forty. `thrusts`: (N, R) the robots' own
-        thrusts [N] (the quadrotor's), or None for the thrust ideal robots need (``numbers.thrusts``)."""
+        thrusts [N] (the quadrotor's), or None for the thrust ideal robots need (the kernels' thrust column)."""
         # One C-level pass makes every column view of the values (list() of the transposed rows),
         # and one the agents' observation views: ~0.1 µs a view against ~0.6 µs for values[:, k].
         columns = list(numbers.values.T)
@@ -124,13 +125,13 @@ class BatchedTask:
         observations, rewards, infos = [], [], []
         all_observations = numbers.observations
         width = all_observations.shape[2]
-        for i, (size, agent_observations) in enumerate(zip(self.task.sizes, all_observations.transpose(1, 0, 2))):
+        for i, (size, agent_observations, (reward, tension, thrust, terms)) in enumerate(
+                zip(self.task.sizes, all_observations.transpose(1, 0, 2), self._columns)):
             observations.append(agent_observations if size == width else agent_observations[:, :size])
-            robot = kernels.OUT_ROBOTS + kernels.ROBOT_BLOCK * i
-            rewards.append(columns[robot + kernels.ROBOT_REWARD])
-            info = {**common, "cable_tension": columns[robot + kernels.ROBOT_TENSION],
-                    "thrust": columns[robot + kernels.ROBOT_THRUST] if own_thrusts is None else own_thrusts[i]}
-            for key, term_columns in self._reported:
-                info[key] = columns[term_columns[i]]
+            rewards.append(columns[reward])
+            info = {**common, "cable_tension": columns[tension],
+                    "thrust": columns[thrust] if own_thrusts is None else own_thrusts[i]}
+            for key, column in terms:
+                info[key] = columns[column]
             infos.append(info)
         return observations, rewards, infos

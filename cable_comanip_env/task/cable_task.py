@@ -61,11 +61,6 @@ class StepNumbers(NamedTuple):
         return self.check_codes[self.values[:, kernels.OUT_CHECK].astype(np.int64)]
 
     @property
-    def metrics(self) -> np.ndarray:
-        """(C, 6) in the order of ``kernels.METRICS`` (``is_success`` as 1.0 or 0.0)."""
-        return self.values[:, :kernels.NUM_METRICS]
-
-    @property
     def storage(self) -> np.ndarray:
         """(C,) V [J]."""
         return self.values[:, 4]
@@ -77,20 +72,9 @@ class StepNumbers(NamedTuple):
         return self.values[:, kernels.OUT_ROBOTS:end].reshape(copies, robots, kernels.ROBOT_BLOCK)
 
     @property
-    def rewards(self) -> np.ndarray:
-        """(C, R) each agent's reward."""
-        return self._robots()[:, :, kernels.ROBOT_REWARD]
-
-    @property
     def tensions(self) -> np.ndarray:
         """(C, R) cable tensions [N]."""
         return self._robots()[:, :, kernels.ROBOT_TENSION]
-
-    @property
-    def thrusts(self) -> np.ndarray:
-        """(C, R) the thrust ideal robots need [N] (a robot model with its own thrust, the
-        quadrotor's, reports that instead)."""
-        return self._robots()[:, :, kernels.ROBOT_THRUST]
 
     @property
     def terms(self) -> np.ndarray:
@@ -200,13 +184,14 @@ class CableTask:
         self._check_code_array = np.array(self._check_codes, dtype=np.int64)
         self._observation_slots = [(agent, i, size)
                                    for i, (agent, size) in enumerate(zip(self.agents, self.arrays.sizes.tolist()))]
-        # Per agent, where its numbers sit in a row of kernels.evaluate's output: (agent, reward,
-        # tension, ideal thrust, ((term name, column), ...), robot index).
-        self._info_slots = []
+        #: Per agent, where its numbers sit in a row of kernels.evaluate's output: (agent, reward,
+        #: tension, ideal thrust, ((term name, column), ...), robot index); the single env's infos
+        #: and the batched task's outputs read them from here.
+        self.info_slots: List[Tuple[str, int, int, int, Tuple[Tuple[str, int], ...], int]] = []
         for i, agent in enumerate(self.agents):
             b = kernels.OUT_ROBOTS + kernels.ROBOT_BLOCK * i
             slots = tuple((name, self.term_column(name, i)) for name in self.reported_terms)
-            self._info_slots.append((agent, b + kernels.ROBOT_REWARD, b + kernels.ROBOT_TENSION,
+            self.info_slots.append((agent, b + kernels.ROBOT_REWARD, b + kernels.ROBOT_TENSION,
                                      b + kernels.ROBOT_THRUST, slots, i))
         self.sizes: List[int] = self.arrays.sizes.tolist()
         self._observations_shape = (1, len(self.agents), self.arrays.low.shape[1])
@@ -439,7 +424,7 @@ class CableTask:
 
         Args:
             numbers: :meth:`measure`'s result. time: the time of the state [s].
-            thrusts: each robot's thrust [N] (default: the ideal robots', ``numbers.thrusts``).
+            thrusts: each robot's thrust [N] (default: the ideal robots', the kernels' thrust column).
             row: ``numbers.values[0].tolist()``, if the caller has it.
         """
         if row is None:
@@ -467,7 +452,7 @@ class CableTask:
             "termination_reason": None if code == 0 else self.termination_reasons[code],
         }
         infos, rewards = {}, {}
-        for agent, reward, tension, ideal_thrust, slots, i in self._info_slots:
+        for agent, reward, tension, ideal_thrust, slots, i in self.info_slots:
             infos[agent] = {**shared, "cable_tension": row[tension],
                             "thrust": row[ideal_thrust] if thrusts is None else thrusts[i],
                             "reward_terms": {name: row[j] for name, j in slots}}
