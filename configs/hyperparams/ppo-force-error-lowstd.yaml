@@ -1,11 +1,10 @@
-# A trial recipe for issue 24: ppo-force-error.yaml with a smaller start std of the actions
-# (log_std_init -4.0: 0.018 instead of 0.050 of the normalised range). On seed 2 (700k steps) it
-# reached 20/20 validation at 500k and held it to 700k, where ppo-force-error.yaml's seed 2 fell
-# from 75 % to 5-20 %; held out 20/20, 0.0052 m, 0.69 deg. One seed. Results:
-# docs/learning.md#the-force-error-input-five-seeds.
+# ppo-force-error.yaml with a smaller start std of the actions (log_std_init -4.0: 0.018 instead
+# of 0.050 of the normalised range) and a 700k budget. On seed 2 it reached 20/20 validation at
+# 500k and held it to 700k, where ppo-force-error.yaml's seed 2 fell from 75 % to 5-20 %.
+# Results: docs/learning.md#the-force-error-input-five-seeds.
 slave-only:
   n_envs: 8
-  n_timesteps: 1.0e+6
+  n_timesteps: 7.0e+5
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, force_error_scale: 0.2}
   policy: MlpPolicy
   policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -4.0}
