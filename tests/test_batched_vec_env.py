@@ -238,9 +238,9 @@ def test_bad_arguments_are_refused():
 
 
 @pytest.mark.parametrize("kind", ENV_KINDS)
-def test_make_vec_env_batches_from_sixteen_copies_by_default(kind):
+def test_make_vec_env_batches_from_its_threshold_by_default(kind):
     hp = load_hyperparams("ppo", kind)
-    for copies, batched in ((AUTO_BATCHED_MIN_COPIES, True), (2, False)):  # vec_env="auto"
+    for copies, batched in ((AUTO_BATCHED_MIN_COPIES, True), (AUTO_BATCHED_MIN_COPIES - 1, False)):  # vec_env="auto"
         vec_env, normalizer = make_vec_env(hp, seed=0, n_envs=copies)
         inner = normalizer.venv if normalizer is not None else vec_env
         inner = getattr(inner, "venv", inner)  # under VecMonitor

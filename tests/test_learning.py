@@ -201,7 +201,7 @@ def test_stagger_starts_trains_on_the_batched_env():
     assert entry.to_dict()["stagger_starts"] is True
     assert entry_from_dict("ppo", "shared", entry.to_dict()).stagger_starts
     assert "stagger_starts" not in entry_from_dict("ppo", "shared", {}).to_dict()  # earlier runs' train.yaml
-    vec_env, _ = make_vec_env(entry, SHORT_CONFIG)  # auto batches it, below 16 copies too
+    vec_env, _ = make_vec_env(entry, SHORT_CONFIG)  # auto batches it, below its threshold too
     assert vec_env.get_attr("stagger_starts") == [True] * 8 and vec_env.get_attr("backend")[0] == "mujoco.batch"
     vec_env.reset()
     # SB3's view of it: copy 0's first episode (50 steps) is truncated after 13 steps, as a time limit

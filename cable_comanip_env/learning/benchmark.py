@@ -12,7 +12,7 @@ actions (no learning), and ``model.learn`` with the shipped hyperparameters for 
 of timesteps (no periodic evaluation, no progress bar). The ratio shows what SB3 and torch add
 on top of the env. ``--vec-env`` chooses the vector env (``batched``: the copies as one batched env;
 ``dummy``: the original loop over single envs; ``auto``: what ``cable-comanip train`` picks, batched from
-16 copies on), ``--n-envs``, ``--n-steps``, ``--batch-size`` and ``--n-epochs`` override the entry's copies,
+4 copies on), ``--n-envs``, ``--n-steps``, ``--batch-size`` and ``--n-epochs`` override the entry's copies,
 rollout length, minibatch size and epochs, and ``--hyperparams`` reads the entry from another file.
 
 ``--against-shipped`` also times the shipped entry as ``cable-comanip train`` runs it (the shipped

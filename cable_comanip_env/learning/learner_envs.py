@@ -176,13 +176,16 @@ def learner_policy(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO) -
 
 #: The values of ``make_vec_env(vec_env=...)``.
 VEC_ENV_KINDS = ("auto", "batched", "dummy")
-#: ``vec_env="auto"`` batches from this many copies on. Below it the batched path's fixed Python cost
-#: per step (the batched env ~0.35 ms, its reward rules ~0.45 ms, the views and adapter ~0.2 ms) is
-#: about what a loop of single envs costs: measured in ``learn`` (PPO, shipped hyperparameters, one
-#: torch thread, 100k timesteps): slave-only, 8 copies, 2,918 env-steps/s on the loop against 2,830
-#: batched; shared, 4 copies, 2,508 against 2,187; shared, 32 copies x 32 steps (the same samples per
-#: update), 4,785 batched. See docs/benchmarks.md.
-AUTO_BATCHED_MIN_COPIES = 16
+#: ``vec_env="auto"`` batches from this many copies on: there the batched env, its vectorised reward
+#: rules and SB3 adapter cost less per env-step than a loop of single envs (each paying its reward
+#: rules on one copy, and SB3's ``DummyVecEnv`` deep-copying every step's infos); below, the batched
+#: path's fixed cost per step does not pay. Measured in ``learn`` (PPO, one torch thread,
+#: ``python -m cable_comanip_env.learning.benchmark``, 2026-12-24, two trainings on the machine, two
+#: alternated repeats, medians): slave-only 2 copies 353 env-steps/s on the loop against 267 batched,
+#: 4 copies 337 against 455, 8 copies 516 against 786 (and 430 against 674 on a randomised plant,
+#: where the batched env loops its copies itself); shared, 4 copies, 396 against 473. Both give the
+#: same policy to the bit. See docs/benchmarks.md.
+AUTO_BATCHED_MIN_COPIES = 4
 
 
 def resolve_vec_env(vec_env: str, copies: int) -> str:
@@ -304,7 +307,7 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         n_envs: env copies (default: the entry's).
         vec_env: ``"batched"`` (one batched env under an SB3 adapter), ``"dummy"`` (the
             original loop over single envs; the same episodes and rewards slot for slot) or
-            ``"auto"`` (:func:`resolve_vec_env`: batched from 16 copies on, where it is faster).
+            ``"auto"`` (:func:`resolve_vec_env`: batched from :data:`AUTO_BATCHED_MIN_COPIES` copies on, where it is faster).
         num_threads: MuJoCo's threads of the batched env (default: the CPUs, at most the copies).
         partner: a per-robot learner's trained partner (:func:`make_learner_env`); None: the baseline.
 

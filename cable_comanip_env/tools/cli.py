@@ -276,7 +276,7 @@ def _add_train(commands) -> None:
     parser.add_argument("--n-envs", type=_positive_int, default=None, help="override the entry's env copies")
     parser.add_argument("--vec-env", choices=("auto", "batched", "dummy"), default="auto",
                         help="the env copies: batched (one mujoco.batch call for all), dummy (SB3's DummyVecEnv "
-                             "of single envs) or auto (the default: batched from 16 copies on, where it is faster)")
+                             "of single envs) or auto (the default: batched from 4 copies on, where it is faster)")
     parser.add_argument("--eval-freq", type=_non_negative_int, default=None,
                         help="evaluate on validation seeds every N timesteps (0: never; default: the entry's)")
     parser.add_argument("--eval-episodes", type=_positive_int, default=None, help="episodes per evaluation")
