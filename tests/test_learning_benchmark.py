@@ -128,7 +128,8 @@ def test_main_times_the_shipped_entry_alongside_the_candidate(tiny, capsys):
     assert benchmark.main(["--env", "shared", "--against-shipped", "--vec-env", "batched", "--hyperparams", str(tiny),
                            "--n-envs", "2", "--batch-size", "16", "--timesteps", "32"]) == 0
     out = capsys.readouterr().out
-    assert "| shared | ppo | batched (1 MuJoCo threads) | 4 x 256, batch 512, 10 epochs (shipped) |" in out  # auto: batched at 4 copies
+    # the shipped entry as train runs it: auto batches its 4 copies
+    assert "| shared | ppo | batched (1 MuJoCo threads) | 4 x 256, batch 512, 10 epochs (shipped) |" in out
     assert "| shared | ppo | batched (1 MuJoCo threads) | 2 x 16, batch 16, 1 epochs |" in out
     assert "x the shipped entry" in out
 

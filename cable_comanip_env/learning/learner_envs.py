@@ -307,7 +307,8 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
         n_envs: env copies (default: the entry's).
         vec_env: ``"batched"`` (one batched env under an SB3 adapter), ``"dummy"`` (the
             original loop over single envs; the same episodes and rewards slot for slot) or
-            ``"auto"`` (:func:`resolve_vec_env`: batched from :data:`AUTO_BATCHED_MIN_COPIES` copies on, where it is faster).
+            ``"auto"`` (:func:`resolve_vec_env`: batched from :data:`AUTO_BATCHED_MIN_COPIES` copies
+            on, where it is faster).
         num_threads: MuJoCo's threads of the batched env (default: the CPUs, at most the copies).
         partner: a per-robot learner's trained partner (:func:`make_learner_env`); None: the baseline.
 
