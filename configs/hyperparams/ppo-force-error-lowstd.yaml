@@ -1,7 +1,7 @@
 # ppo-force-error.yaml with a smaller start std of the actions (log_std_init -4.0: 0.018 instead
-# of 0.050 of the normalised range) and a 700k budget. On seed 2 it reached 20/20 validation at
-# 500k and held it to 700k, where ppo-force-error.yaml's seed 2 fell from 75 % to 5-20 %.
-# Results: docs/learning.md#the-force-error-input-five-seeds.
+# of 0.050 of the normalised range) and a 700k budget. Seeds 0-4, shipped as
+# ppo-slave-only-fe-s0..s4: held out 20, 20, 20, 20 and 1 of 20 (seed 4 learns late and the budget
+# cuts it off). Results: docs/learning.md#the-low-std-force-error-recipe-five-seeds-shipped.
 slave-only:
   n_envs: 8
   n_timesteps: 7.0e+5
