@@ -309,7 +309,8 @@ def make_vec_env(hyperparams: Hyperparams, scenario: Any = DEFAULT_SCENARIO,
             original loop over single envs; the same episodes and rewards slot for slot) or
             ``"auto"`` (:func:`resolve_vec_env`: batched from :data:`AUTO_BATCHED_MIN_COPIES` copies
             on, where it is faster).
-        num_threads: MuJoCo's threads of the batched env (default: the CPUs, at most the copies).
+        num_threads: MuJoCo's threads of the batched env (default: one per 4 copies, at most the CPUs;
+            :func:`~cable_comanip_env.sim.batched_physics.default_threads`).
         partner: a per-robot learner's trained partner (:func:`make_learner_env`); None: the baseline.
 
     Returns:
