@@ -192,7 +192,7 @@ class CableTask:
             b = kernels.OUT_ROBOTS + kernels.ROBOT_BLOCK * i
             slots = tuple((name, self.term_column(name, i)) for name in self.reported_terms)
             self.info_slots.append((agent, b + kernels.ROBOT_REWARD, b + kernels.ROBOT_TENSION,
-                                     b + kernels.ROBOT_THRUST, slots, i))
+                                    b + kernels.ROBOT_THRUST, slots, i))
         self.sizes: List[int] = self.arrays.sizes.tolist()
         self._observations_shape = (1, len(self.agents), self.arrays.low.shape[1])
         self._unpadded = all(size == self._observations_shape[2] for _, _, size in self._observation_slots)
