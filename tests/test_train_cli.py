@@ -8,6 +8,7 @@ plot and its other outputs are tested in ``test_comparison.py`` and ``test_cli.p
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import re
@@ -26,7 +27,7 @@ from cable_comanip_env.analysis.rollout import rollout  # noqa: E402
 from cable_comanip_env.core.config import load_config  # noqa: E402
 from cable_comanip_env.learning.algorithms import algorithm_class  # noqa: E402
 from cable_comanip_env.learning.hyperparams import entry_from_dict  # noqa: E402
-from cable_comanip_env.learning.learner_envs import make_vec_env  # noqa: E402
+from cable_comanip_env.learning.learner_envs import AUTO_BATCHED_MIN_COPIES, make_vec_env  # noqa: E402
 from cable_comanip_env.learning.policies import load_run  # noqa: E402
 from cable_comanip_env.learning.pretrained import pretrained_runs, pretrained_teams  # noqa: E402
 from cable_comanip_env.learning.train import QUALITY_SUCCESS_RATE, time_to_quality  # noqa: E402
@@ -93,6 +94,15 @@ def test_cli_train_writes_a_data_only_run_that_reloads_and_evaluates(cli_run):
     episode = rollout(env, run.policy_factory(env), seed=10_000)
     assert episode.steps == 50 and np.isfinite(episode.final_position_error)
     assert load_run(out / "best").env_kind == "slave-only"
+
+
+def test_train_help_states_the_auto_threshold_the_code_uses():
+    """The CLI builds its help without importing learner_envs (SB3, torch), so the help repeats the
+    threshold as a literal: it must say what resolve_vec_env does."""
+    commands = next(a for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    train_parser = commands.choices["train"]
+    help_text = " ".join(train_parser.format_help().split())
+    assert f"batched from {AUTO_BATCHED_MIN_COPIES} copies on" in help_text
 
 
 def test_compare_runs_the_baseline_a_run_and_the_shipped_runs_on_the_same_starts(cli_run, capsys):

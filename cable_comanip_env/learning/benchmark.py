@@ -11,9 +11,10 @@ For each learner it times, in one process: stepping the learner's vector env wit
 actions (no learning), and ``model.learn`` with the shipped hyperparameters for the same number
 of timesteps (no periodic evaluation, no progress bar). The ratio shows what SB3 and torch add
 on top of the env. ``--vec-env`` chooses the vector env (``batched``: the copies as one batched env;
-``dummy``: the original loop over single envs; ``auto``: what ``cable-comanip train`` picks, batched from
-4 copies on), ``--n-envs``, ``--n-steps``, ``--batch-size`` and ``--n-epochs`` override the entry's copies,
-rollout length, minibatch size and epochs, and ``--hyperparams`` reads the entry from another file.
+``dummy``: the original loop over single envs; ``auto``: what ``cable-comanip train`` picks, batched
+from ``learner_envs.AUTO_BATCHED_MIN_COPIES`` copies on), ``--n-envs``, ``--n-steps``, ``--batch-size``
+and ``--n-epochs`` override the entry's copies, rollout length, minibatch size and epochs, and
+``--hyperparams`` reads the entry from another file.
 
 ``--against-shipped`` also times the shipped entry as ``cable-comanip train`` runs it (the shipped
 file, ``--vec-env auto``), in the same process and alternating with the candidate ``--repeats`` times,

@@ -230,8 +230,10 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
         eval_freq, eval_episodes: override the entry's periodic evaluation (0: none).
         n_envs: override the entry's number of env copies.
         threads: torch threads (one is as fast as two on a 2-core machine).
-        vec_env: ``"auto"`` (batched from 4 copies on), ``"batched"`` (the copies as one batched
-            env) or ``"dummy"`` (the original loop over single envs); the same episodes and rewards
+        vec_env: ``"auto"`` (batched from
+            :data:`~cable_comanip_env.learning.learner_envs.AUTO_BATCHED_MIN_COPIES` copies on),
+            ``"batched"`` (the copies as one batched env) or ``"dummy"`` (the original loop over
+            single envs); the same episodes and rewards
             (:func:`~cable_comanip_env.learning.learner_envs.make_vec_env`). The metadata records
             the one used.
         log: where progress lines go.
