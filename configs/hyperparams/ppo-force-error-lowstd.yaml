@@ -1,10 +1,10 @@
 # ppo-force-error.yaml with a smaller start std of the actions (log_std_init -4.0: 0.018 instead
-# of 0.050 of the normalised range) and a 700k budget. Seeds 0-4, shipped as
-# ppo-slave-only-fe-s0..s4: held out 20, 20, 20, 20 and 1 of 20 (seed 4 learns late and the budget
-# cuts it off). Results: docs/learning.md#the-low-std-force-error-recipe-five-seeds-shipped.
+# of 0.050 of the normalised range) and a 1M budget (at 700k seed 4 had not yet learned: 1 of 20
+# held out; at 1M it holds 19 of 20). Seeds 0-4, shipped as ppo-slave-only-fe-s0..s4.
+# Results: docs/learning.md#the-low-std-force-error-recipe-five-seeds-shipped.
 slave-only:
   n_envs: 8
-  n_timesteps: 7.0e+5
+  n_timesteps: 1.0e+6
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, force_error_scale: 0.2}
   policy: MlpPolicy
   policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -4.0}
