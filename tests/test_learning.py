@@ -369,6 +369,9 @@ def test_train_writes_a_data_only_run_that_reloads_and_acts_as_the_trained_model
     assert meta["run_format"] == 1 and "git_commit" in meta
     assert meta["versions"]["stable-baselines3"] and meta["versions"]["torch"]
     assert meta["versions"]["numba"]  # it compiles the task's numbers
+    # The machine type training repeats on: torch's CPU kernels' instruction set names it.
+    assert meta["machine"]["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert meta["machine"]["cpu"] and meta["machine"]["platform"]
     assert meta["timesteps"] == result.timesteps >= BUDGET
     assert meta["env_steps"] == meta["timesteps"] // (2 if base_kind(env_kind) in ("shared", "mappo") else 1)
     assert meta["evaluations"] == result.evaluations and meta["evaluations"][-1]["timesteps"] == result.timesteps

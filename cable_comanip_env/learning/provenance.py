@@ -1,4 +1,4 @@
-"""Where a run came from: the installed package versions and the source checkout's git commit."""
+"""Where a run came from: the installed package versions, the machine and the source checkout's git commit."""
 
 from __future__ import annotations
 
@@ -25,6 +25,36 @@ def package_versions() -> Dict[str, Optional[str]]:
         except importlib_metadata.PackageNotFoundError:
             versions[name] = None
     return versions
+
+
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo (Linux), else ``platform.processor()``."""
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            fields = [line.split(":", 1) for line in cpuinfo if ":" in line]
+    except OSError:
+        fields = []
+    # x86 names the CPU in "model name"; some ARM kernels only in "Hardware".
+    for wanted in ("model name", "hardware"):
+        for key, value in fields:
+            if key.strip().lower() == wanted and value.strip():
+                return value.strip()
+    return platform.processor() or "unknown"
+
+
+def machine_record() -> Dict[str, Optional[str]]:
+    """The machine a run was trained on: the platform, the processor, the CPU's model name and the
+    instruction set torch's CPU kernels run with (``torch.backends.cpu.get_cpu_capability()``, e.g.
+    ``AVX2`` or ``AVX512``; None without torch). Training repeats bit for bit only where these
+    (and the versions) agree: two CPUs whose torch kernels take different instruction sets round
+    differently, and one seed's run then takes another course."""
+    try:
+        import torch
+        capability: Optional[str] = torch.backends.cpu.get_cpu_capability()
+    except ImportError:
+        capability = None
+    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cpu": cpu_model(), "torch_cpu_capability": capability}
 
 
 def git_commit() -> Optional[str]:

@@ -30,7 +30,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
-import platform
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,7 +60,7 @@ from cable_comanip_env.learning.learner_envs import (
     resolve_learner_vec_env,
 )
 from cable_comanip_env.learning.policies import LearnedPolicy, check_partner, load_run
-from cable_comanip_env.learning.provenance import git_commit, package_versions
+from cable_comanip_env.learning.provenance import git_commit, machine_record, package_versions
 from cable_comanip_env.learning.run_format import (PARTNER_DIR, PICKLE_FILES, POLICY_FILE, RUN_FORMAT,
                                                    check_policy_size, checkpoint_name, copy_run, save_policy,
                                                    selection_key)
@@ -335,7 +334,7 @@ def train(env_kind: str, algo: str = "ppo", out: Union[str, Path] = "runs/run", 
             "versions": package_versions(),
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "torch_threads": threads,
             "vec_env": resolved_vec_env,
-            "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine()},
+            "machine": machine_record(),
             "timesteps": trained, "env_steps": env_steps, "wall_time_seconds": round(wall_time, 2),
             "env_steps_per_second": round(result.env_steps_per_second, 1),
             "timesteps_per_second": round(trained / wall_time, 1) if wall_time > 0 else None,

@@ -49,6 +49,7 @@ from baselines import AdmittancePolicy
 from cable_comanip_env._version import __version__
 from cable_comanip_env.envs.parallel import CableComanipEnv
 from cable_comanip_env.envs.registration import register_envs
+from cable_comanip_env.learning.provenance import cpu_model
 
 #: Upper bound of ``steps`` and ``warmup``: the random actions are drawn beforehand (48 bytes a step).
 MAX_STEPS = 10_000_000
@@ -133,21 +134,6 @@ class BenchReport:
 
 
 # ---------------------------------------------------------------------------- machine
-def cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo (Linux), else ``platform.processor()``."""
-    try:
-        with open("/proc/cpuinfo") as cpuinfo:
-            fields = [line.split(":", 1) for line in cpuinfo if ":" in line]
-    except OSError:
-        fields = []
-    # x86 names the CPU in "model name"; some ARM kernels only in "Hardware".
-    for wanted in ("model name", "hardware"):
-        for key, value in fields:
-            if key.strip().lower() == wanted and value.strip():
-                return value.strip()
-    return platform.processor() or "unknown"
-
-
 def machine_info() -> Dict[str, Any]:
     """Where the numbers come from: platform, CPU, core count, Python and library versions."""
     return {
