@@ -2,7 +2,8 @@
 # input, asinh((f - f̄) / 0.05 N) instead of / 0.2 N (4x the slope within 0.05 N of the command,
 # logarithmic beyond). The reason: the learned slave rests where its action is zero, so a bias b of
 # its network's output moves that rest point by b / (the output's slope in the force error); a 4x
-# steeper input moves it 4x less for the same bias. Everything else is the shipped recipe's.
+# steeper input moves it 4x less for the same bias. Everything else is the low-std 1M recipe's.
+# Seeds 0 and 2: held out 3/20 and 9/20 (the low-std file: 20/20 and 13/20), so the trial stopped there.
 # Results: docs/learning.md#a-finer-force-error-input.
 slave-only:
   n_envs: 8

@@ -1,7 +1,9 @@
 # ppo-force-error.yaml with a smaller start std of the actions (log_std_init -4.0: 0.018 instead
-# of 0.050 of the normalised range) and a 1M budget (at 700k seed 4 had not yet learned: 1 of 20
-# held out; at 1M it holds 19 of 20). Seeds 0-4, shipped as ppo-slave-only-fe-s0..s4.
-# Results: docs/learning.md#the-low-std-force-error-recipe-five-seeds-shipped.
+# of 0.050 of the normalised range) and a 1M budget. Its 700k seeds 0-4 were shipped as
+# ppo-slave-only-fe-s0..s4 until ppo-force-error-sharp.yaml's replaced them: held out 20, 20, 20, 20
+# and 1 of 20. At 1M: 20, 20, 20, 20 and 19 on one host, 20, 20, 13, 20 and 18 on another (the
+# same commit and versions; the machine type changes the course of a run). Results:
+# docs/learning.md#the-low-std-force-error-recipe-five-seeds.
 slave-only:
   n_envs: 8
   n_timesteps: 1.0e+6

@@ -1,11 +1,11 @@
 # A trial recipe for issue 24's oracle goal (the centralized oracle at least as good as the best
-# communication-less learner): the shipped slave-only recipe's settings (ppo-force-error-lowstd.yaml:
+# communication-less learner): the low-std slave-only recipe's settings (ppo-force-error-lowstd.yaml:
 # the bounded precision reward, alive bonus 3, start std 0.018, entropy bonus 0.005, a decaying
 # learning rate, validation on 20 starts) on the centralized learner, which reads the whole
 # state() and flies both robots. The force-error input is a per-robot observation's and the state
 # has none, so it is left out. At 1M steps seed 0 still crashed every validation episode at 900k,
 # so the budget is 3M (the shipped oracle's 2M and more). Results:
-# docs/learning.md#the-oracle-on-the-shipped-recipe.
+# docs/learning.md#the-oracle-on-the-low-std-recipe.
 centralized:
   n_envs: 8
   n_timesteps: 3.0e+6

@@ -1,11 +1,11 @@
-# A trial recipe for issue 24's first goal with no baseline in the team: the shipped slave-only
+# A trial recipe for issue 24's first goal with no baseline in the team: the low-std slave-only
 # recipe (ppo-force-error-lowstd.yaml: the force-error input, start std 0.018, entropy bonus 0.005,
 # a decaying learning rate, the bounded precision reward, validation on 20 starts) on the shared
 # learner, one policy that flies the master and the slave, each from its own observation. SB3 counts
 # agent-steps here (two per env step). At 2M (the slave-only recipe's 1M env steps) seed 0 crashed
 # every validation episode to 1.6M and ended 0.10 m / 24 deg off, so the budget is the shipped shared
 # entry's 6M (3M env steps), over which the learning rate decays.
-# Results: docs/learning.md#the-shipped-recipe-on-the-shared-learner.
+# Results: docs/learning.md#the-low-std-recipe-on-the-shared-learner.
 shared:
   n_envs: 8
   n_timesteps: 6.0e+6

@@ -1,14 +1,14 @@
 env: slave-only
 algo: ppo
 seed: 3
-timesteps: 700000
+timesteps: 1000000
 scenario: paper_regulation
 overrides: {}
 n_envs: 8
-hyperparams_file: /work/train5/configs/hyperparams/ppo-force-error-lowstd.yaml
+hyperparams_file: /work/train8/configs/hyperparams/ppo-force-error-sharp.yaml
 hyperparams:
   n_envs: 8
-  n_timesteps: 700000
+  n_timesteps: 1000000
   normalize:
     norm_obs: true
     norm_reward: true
@@ -42,6 +42,8 @@ hyperparams:
       bonus: 3.0
     precision_bonus:
       bonus: 10.0
+      position_scale: 0.006
+      attitude_scale: 0.0175
     success_bonus:
       bonus: 5.0
     termination_penalty:
