@@ -4,7 +4,8 @@
 # learner, one policy that flies the master and the slave, each from its own observation. SB3 counts
 # agent-steps here (two per env step). At 2M (the slave-only recipe's 1M env steps) seed 0 crashed
 # every validation episode to 1.6M and ended 0.10 m / 24 deg off, so the budget is the shipped shared
-# entry's 6M (3M env steps), over which the learning rate decays.
+# entry's 6M (3M env steps), over which the learning rate decays. At 6M seed 0 held a steady wrong
+# attitude (8.5-19 deg) from 1.8M on: held out 0/20. Not shipped.
 # Results: docs/learning.md#the-low-std-recipe-on-the-shared-learner.
 shared:
   n_envs: 8
