@@ -4,7 +4,8 @@
 # learning rate, validation on 20 starts) on the centralized learner, which reads the whole
 # state() and flies both robots. The force-error input is a per-robot observation's and the state
 # has none, so it is left out. At 1M steps seed 0 still crashed every validation episode at 900k,
-# so the budget is 3M (the shipped oracle's 2M and more). Results:
+# so the budget is 3M (the shipped oracle's 2M and more). Seeds 0 and 1 at 3M: held out 20/20 and
+# 13/20 (the shipped oracle: 6, 0, 4), validation at most 90 % and 65 %. Not shipped. Results:
 # docs/learning.md#the-oracle-on-the-low-std-recipe.
 centralized:
   n_envs: 8
