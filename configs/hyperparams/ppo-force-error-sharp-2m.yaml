@@ -1,0 +1,28 @@
+# ppo-force-error-sharp.yaml with a 2M budget (the learning rate decays linearly over 2M
+# instead of 1M): whether the shipped slave's steady offsets (seed 1 rests 1.2 cm off) shrink with
+# more steps at a higher rate. A trial of issue 24 (2x the baseline's errors on average); results:
+# docs/learning.md#three-variants-of-the-sharp-recipe.
+slave-only:
+  n_envs: 8
+  n_timesteps: 2.0e+6
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, force_error_scale: 0.2}
+  policy: MlpPolicy
+  policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -4.0}
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.98
+  learning_rate: lin_3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.005
+  max_grad_norm: 0.5
+  env_kwargs: {}
+  reward:
+    weighted_terms: {position: 5.0, attitude: 1.0, effort: 0.01}
+    potential_shaping: {scale: 1.0}
+    alive_bonus: {bonus: 3.0}
+    precision_bonus: {bonus: 10.0, position_scale: 0.006, attitude_scale: 0.0175}
+    success_bonus: {bonus: 5.0}
+    termination_penalty: {penalty: 100.0}
+  eval: {freq: 100000, episodes: 20}

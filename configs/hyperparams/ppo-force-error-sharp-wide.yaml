@@ -1,0 +1,28 @@
+# ppo-force-error-sharp.yaml with a wider network, two hidden layers of 128 instead of 64:
+# whether more capacity maps the force error to the action precisely enough to remove the
+# shipped slave's steady offsets. A trial of issue 24; results:
+# docs/learning.md#three-variants-of-the-sharp-recipe.
+slave-only:
+  n_envs: 8
+  n_timesteps: 1.0e+6
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, force_error_scale: 0.2}
+  policy: MlpPolicy
+  policy_kwargs: {net_arch: [128, 128], activation_fn: tanh, log_std_init: -4.0}
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.995
+  gae_lambda: 0.98
+  learning_rate: lin_3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.005
+  max_grad_norm: 0.5
+  env_kwargs: {}
+  reward:
+    weighted_terms: {position: 5.0, attitude: 1.0, effort: 0.01}
+    potential_shaping: {scale: 1.0}
+    alive_bonus: {bonus: 3.0}
+    precision_bonus: {bonus: 10.0, position_scale: 0.006, attitude_scale: 0.0175}
+    success_bonus: {bonus: 5.0}
+    termination_penalty: {penalty: 100.0}
+  eval: {freq: 100000, episodes: 20}
