@@ -68,7 +68,7 @@ def readout_columns(robots: int) -> Dict[str, slice]:
     return {name: slice(start, stop) for name, start, stop in zip(READOUT_FIELDS, offsets[:-1], offsets[1:])}
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")  # per copy in loops: see task.kernels._inline
 def quaternion_rotation(w, x, y, z):
     """R (row-major 9-tuple, world from body) of the quaternion (w, x, y, z) after normalising it:
     MuJoCo's ``mju_normalize4`` then ``mju_quat2Mat``, term for term (MuJoCo skips the scaling when
@@ -82,7 +82,7 @@ def quaternion_rotation(w, x, y, z):
             2.0 * (xz - wy), 2.0 * (yz + wx), ww - xx - yy + zz)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")  # per copy in loops: see task.kernels._inline
 def state_readouts(state, state_columns, anchors_body, stiffness, rest_length, row):
     """One read-outs row (K,) from one MuJoCo integration state row, without a MuJoCo stage: the
     state's columns copied, then the beam axis R_L e1 and the anchors p_L + R_L b_i

@@ -43,6 +43,12 @@ from cable_comanip_env.sim.robots.point_mass import ideal_thrusts
 #: The compiler of every function here: cached on disk, no GIL, and NumPy's floating-point
 #: semantics (a division by zero gives inf or NaN, as in NumPy, instead of raising).
 _jit = njit(cache=True, nogil=True, error_model="numpy")
+#: The compiler of the per-copy pieces below: :data:`_jit`, with each piece inlined into its callers
+#: at numba's IR level. A call to a compiled function that takes array views (a copy's row, a
+#: robot's slice) creates and reference-counts each view; in a loop over copies that cost more than
+#: the arithmetic (:func:`evaluate` at 64 copies: 66 µs called, 37 µs inlined, the same numbers bit
+#: for bit, and no longer to compile cold).
+_inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 # ----------------------------------------------------------------------------- the actions
 @_jit
@@ -127,19 +133,19 @@ CLIP_VIOLATED, CLIP_ALL, CLIP_NONE = 0, 1, 2
 
 
 # ----------------------------------------------------------------------------- small pieces
-@_jit
+@_inline
 def _dot3(a, i, b, j):
     """a[i:i+3] . b[j:j+3]."""
     return a[i] * b[j] + a[i + 1] * b[j + 1] + a[i + 2] * b[j + 2]
 
 
-@_jit
+@_inline
 def _norm3(a, i):
     """|a[i:i+3]|."""
     return math.sqrt(a[i] * a[i] + a[i + 1] * a[i + 1] + a[i + 2] * a[i + 2])
 
 
-@_jit
+@_inline
 def _quadratic(matrix, m0, x, i, y, j):
     """(x[i:i+3] - y[j:j+3])' A (x[i:i+3] - y[j:j+3]) with A = matrix[m0:m0+9] row-major; y may be x
     with j = -1 for no offset."""
@@ -151,13 +157,13 @@ def _quadratic(matrix, m0, x, i, y, j):
             + d2 * (matrix[m0 + 6] * d0 + matrix[m0 + 7] * d1 + matrix[m0 + 8] * d2))
 
 
-@_jit
+@_inline
 def _wrap(angle):
     """An angle in [-pi, pi) [rad] (``core.frames.wrap_angle``)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@_jit
+@_inline
 def _segment_distance(x, p, a, b):
     """Distance from point x[p:p+3] to the segment [x[a:a+3], x[b:b+3]] [m] (``core.geometry``)."""
     dx, dy, dz = x[b] - x[a], x[b + 1] - x[a + 1], x[b + 2] - x[a + 2]
@@ -170,7 +176,7 @@ def _segment_distance(x, p, a, b):
     return math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
-@_jit
+@_inline
 def _band_violation(tension, low, high):
     """``max(0, low - T)² + max(0, T - high)²`` [N²] of one cable's tension T [N]."""
     if tension < low:
@@ -185,14 +191,14 @@ def _band_violation(tension, low, high):
 # robots' rows p. The array functions below loop these over the copies; evaluate() calls them per
 # copy straight into its output row, with no temporary arrays (at one copy, allocating and handing
 # back arrays would cost more than the arithmetic).
-@_jit
+@_inline
 def _tensions_of(x, o, robots, out):
     """|f_i| of every cable [N] into out[:robots]."""
     for i in range(robots):
         out[i] = _norm3(x, o[6] + 3 * i)
 
 
-@_jit
+@_inline
 def _storage_of(x, o, robots, tensions, s, p):
     """V of eq. (18) [J] (see :func:`storage_function`)."""
     twice = 0.0
@@ -216,7 +222,7 @@ def _storage_of(x, o, robots, tensions, s, p):
     return 0.5 * (twice + spring) - work + alignment + s[S_STORAGE_OFFSET]
 
 
-@_jit
+@_inline
 def _load_metrics_of(x, o, robots, s, p, out):
     """The load's position error, attitude error, pitch-yaw error and internal force into out[:4]
     (see :func:`load_metrics`)."""
@@ -247,7 +253,7 @@ def _load_metrics_of(x, o, robots, s, p, out):
     out[3] = internal
 
 
-@_jit
+@_inline
 def _check_of(x, o, robots, tensions, s, p, clearances):
     """The first violated limit, 1-based in :data:`CHECK_ORDER` (0: none; see :func:`termination_checks`)."""
     for i in range(robots):
@@ -283,7 +289,7 @@ def _check_of(x, o, robots, tensions, s, p, clearances):
     return 0
 
 
-@_jit
+@_inline
 def _learner_terms_of(position_error, attitude_error, storage, actions, previous, tensions, low, high, out):
     """The unweighted terms of one learner owning k robots and their cables into out (NUM_TERMS,),
     in the order of :data:`TERM_ORDER`: the load's position and attitude error and V (given), then
@@ -325,7 +331,7 @@ def learner_terms(position_error, attitude_error, storage, actions, previous, te
     return out
 
 
-@_jit
+@_inline
 def _terms_of(position_error, attitude_error, storage, actions, previous, tensions, s, p, out):
     """Every agent's unweighted terms into out (R, NUM_TERMS) (see :func:`reward_terms`): each agent
     a learner of its own robot (:func:`_learner_terms_of`), or with a team reward every agent the
@@ -344,7 +350,7 @@ def _terms_of(position_error, attitude_error, storage, actions, previous, tensio
                           tensions[i:i + 1], low[i:i + 1], high[i:i + 1], out[i])
 
 
-@_jit
+@_inline
 def _weighted_of(terms, s):
     """Minus the weighted sum of one agent's terms (NUM_TERMS,), in the order of :data:`TERM_ORDER`,
     skipping terms of zero weight (``rewards.weighted_reward``'s sum)."""
@@ -356,7 +362,7 @@ def _weighted_of(terms, s):
     return -total
 
 
-@_jit
+@_inline
 def _observe_of(x, o, robots, command, sizes, low, high, clip, out):
     """Each agent's observation into out (R, D) float32 (see :func:`observe`)."""
     for i in range(robots):

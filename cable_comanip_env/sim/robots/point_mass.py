@@ -100,7 +100,7 @@ class PointMassRobot(RobotModel):
         return out[0].tolist()
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")  # per copy in task.kernels.evaluate: see its _inline
 def ideal_thrusts(actions, cable_forces, scale, weight, out):
     """|m_Ri a_i u_max,i + f_i + m_Ri g e3| [N] of every robot of every copy into out (C, R): the
     thrust an ideal robot of mass m_Ri needs for its clipped normalised command a_i (C, R, 3) against
