@@ -37,24 +37,31 @@ def admittance_law(observations, starts, inverse_inertia, damping, stiffness, sc
         How many rows have a component beyond [-1, 1].
     """
     rows = observations.shape[0]
-    inner = np.empty(3)
     p, v, f, pi = starts[0], starts[1], starts[2], starts[3]
     saturated = 0
     for n in range(rows):
         x = observations[n]
-        for i in range(3):
-            damped = (-damping[i, 0] * x[v] - damping[i, 1] * x[v + 1]) - damping[i, 2] * x[v + 2]
-            sprung = (stiffness[i, 0] * x[p] + stiffness[i, 1] * x[p + 1]) + stiffness[i, 2] * x[p + 2]
-            inner[i] = ((damped - sprung) - x[f + i]) + x[pi + i]
+        inner0 = _net_force(x, 0, p, v, f, pi, damping, stiffness)
+        inner1 = _net_force(x, 1, p, v, f, pi, damping, stiffness)
+        inner2 = _net_force(x, 2, p, v, f, pi, damping, stiffness)
         beyond = False
         for i in range(3):
-            u = ((inverse_inertia[i, 0] * inner[0] + inverse_inertia[i, 1] * inner[1])
-                 + inverse_inertia[i, 2] * inner[2]) * scale
+            u = ((inverse_inertia[i, 0] * inner0 + inverse_inertia[i, 1] * inner1)
+                 + inverse_inertia[i, 2] * inner2) * scale
             out[n, i] = u
             beyond = beyond or abs(u) > 1.0
         if beyond:
             saturated += 1
     return saturated
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _net_force(x, i, p, v, f, pi, damping, stiffness):
+    """Component i of eq. (3)'s bracket, (-B_A v - K_A p) - f + pi [N], from an observation row x
+    (a scalar, not a temporary array: at one row an allocation costs as much as the law)."""
+    damped = (-damping[i, 0] * x[v] - damping[i, 1] * x[v + 1]) - damping[i, 2] * x[v + 2]
+    sprung = (stiffness[i, 0] * x[p] + stiffness[i, 1] * x[p + 1]) + stiffness[i, 2] * x[p + 2]
+    return ((damped - sprung) - x[f + i]) + x[pi + i]
 
 
 class AdmittanceAgent:
@@ -109,6 +116,9 @@ class AdmittanceAgent:
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """The normalised action, float32 (3,)."""
+        if (type(observation) is np.ndarray and observation.ndim == 1 and observation.dtype in _FLOATS
+                and observation.shape[0] >= self.observation_size):  # the env's own observation: no conversion
+            return self._act(observation[None])[0]
         return self._act(self._row(observation))[0]
 
     def acceleration_batch(self, observations: np.ndarray) -> np.ndarray:
