@@ -1,7 +1,7 @@
 # ppo-force-error-sharp.yaml with a 2M budget (the learning rate decays linearly over 2M
 # instead of 1M): whether the shipped slave's steady offsets (seed 1 rests 1.2 cm off) shrink with
 # more steps at a higher rate. A trial of issue 24 (2x the baseline's errors on average); results:
-# docs/learning.md#three-variants-of-the-sharp-recipe.
+# docs/learning.md#two-variants-of-the-sharp-recipe.
 slave-only:
   n_envs: 8
   n_timesteps: 2.0e+6

@@ -1,7 +1,7 @@
 # ppo-force-error-sharp.yaml with its precision reward peaked twice as sharply,
 # 10 exp(-e_p / 3 mm - e_R / 0.5 deg): whether a steeper reward near the target removes the
 # shipped slave's steady offsets. A trial of issue 24; results:
-# docs/learning.md#three-variants-of-the-sharp-recipe.
+# docs/learning.md#two-variants-of-the-sharp-recipe.
 slave-only:
   n_envs: 8
   n_timesteps: 1.0e+6
