@@ -1,7 +1,9 @@
-# ppo-force-error-sharp.yaml with a 2M budget (the learning rate decays linearly over 2M
-# instead of 1M): whether the shipped slave's steady offsets (seed 1 rests 1.2 cm off) shrink with
-# more steps at a higher rate. A trial of issue 24 (2x the baseline's errors on average); results:
-# docs/learning.md#two-variants-of-the-sharp-recipe.
+# issue 24's shipped slave recipe: ppo-force-error-sharp.yaml with a 2M budget (the learning rate
+# decays linearly to 0 over 2M steps instead of 1M). Seeds 0-4 from c04a2d0, shipped as
+# ppo-slave-only-fe-s0..s4: held out 20/20 on every seed, 1.8x the baseline's position and attitude
+# errors on average (the 1M file: 2.3x and 1.4x), quality in a median 231 s; four of five best/
+# checkpoints at 500k-1M (the runs decline after them, so best/ is the policy to use).
+# Results: docs/learning.md#two-variants-of-the-sharp-recipe.
 slave-only:
   n_envs: 8
   n_timesteps: 2.0e+6

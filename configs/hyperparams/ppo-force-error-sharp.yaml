@@ -1,11 +1,12 @@
-# issue 24's shipped slave recipe: ppo-force-error-lowstd.yaml with its precision reward sharpened
+# issue 24's slave recipe of 2026-12-24: ppo-force-error-lowstd.yaml with its precision reward sharpened
 # to the scales that made the team slaves precise (ppo-team.yaml: 6 mm and 1 deg),
 # 10 exp(-e_p / 6 mm - e_R / 1 deg) instead of 10 exp(-e_p / 2 cm - e_R / 5 deg). Validation, best/
 # and the time to quality keep the task's tolerances (2 cm, 5 deg): only the reward changes. Far off,
-# the weighted terms and the potential shaping still give the gradient. Seeds 0-4 from 5c28c73,
-# shipped as ppo-slave-only-fe-s0..s4: held out 20/20 on every seed (2.3x the baseline's position
-# error and 1.4x its attitude error on average), quality in a median 173 s.
-# Results: docs/learning.md#a-sharper-precision-reward-five-seeds-shipped.
+# the weighted terms and the potential shaping still give the gradient. Seeds 0-4 from 5c28c73 were
+# shipped as ppo-slave-only-fe-s0..s4 (held out 20/20 on every seed, 2.3x the baseline's position
+# error and 1.4x its attitude error on average, quality in a median 173 s) until the 2M budget's
+# runs (ppo-force-error-sharp-2m.yaml) replaced them.
+# Results: docs/learning.md#a-sharper-precision-reward-five-seeds.
 slave-only:
   n_envs: 8
   n_timesteps: 1.0e+6

@@ -1,14 +1,14 @@
 env: slave-only
 algo: ppo
 seed: 0
-timesteps: 1000000
+timesteps: 2000000
 scenario: paper_regulation
 overrides: {}
 n_envs: 8
-hyperparams_file: /work/train8/configs/hyperparams/ppo-force-error-sharp.yaml
+hyperparams_file: /work/trial8/c1/configs/hyperparams/ppo-force-error-sharp-2m.yaml
 hyperparams:
   n_envs: 8
-  n_timesteps: 1000000
+  n_timesteps: 2000000
   normalize:
     norm_obs: true
     norm_reward: true
