@@ -58,7 +58,7 @@ def admittance_law(observations, starts, inverse_inertia, damping, stiffness, sc
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _net_force(x, i, p, v, f, pi, damping, stiffness):
     """Component i of eq. (3)'s bracket, (-B_A v - K_A p) - f + pi [N], from an observation row x
-    (a scalar, not a temporary array: at one row an allocation costs as much as the law)."""
+    (returned as a scalar, so that the law needs no temporary array per call)."""
     damped = (-damping[i, 0] * x[v] - damping[i, 1] * x[v + 1]) - damping[i, 2] * x[v + 2]
     sprung = (stiffness[i, 0] * x[p] + stiffness[i, 1] * x[p + 1]) + stiffness[i, 2] * x[p + 2]
     return ((damped - sprung) - x[f + i]) + x[pi + i]
@@ -116,9 +116,6 @@ class AdmittanceAgent:
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
         """The normalised action, float32 (3,)."""
-        if (type(observation) is np.ndarray and observation.ndim == 1 and observation.dtype in _FLOATS
-                and observation.shape[0] >= self.observation_size):  # the env's own observation: no conversion
-            return self._act(observation[None])[0]
         return self._act(self._row(observation))[0]
 
     def acceleration_batch(self, observations: np.ndarray) -> np.ndarray:
