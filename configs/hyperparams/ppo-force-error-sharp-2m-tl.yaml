@@ -2,7 +2,9 @@
 # recipe with the internal force t_L drawn anew every episode, uniformly in [0.5, 3] N, nothing else
 # randomised) with the shipped 2M budget (ppo-force-error-sharp-2m.yaml's), since at 1M the two
 # seeds run had stopped crashing only at 500-600k and were still improving (validation 15 % and
-# 60 %). Validation draws t_L the same way. Results:
+# 60 %). Validation draws t_L the same way. Seeds 0-4 from 288b28b, held out: 19-20/20 at the nominal
+# t_L, at 0.5 N 0, 20, 0, 13, 8 of 20 and at 3 N 20, 0, 14, 19, 13 of 20, none ending early (the
+# shipped slaves: 0/20 at both); the goal (>= 19/20 at both on every seed) is not met. Results:
 # docs/learning.md#the-internal-force-drawn-per-episode.
 slave-only:
   n_envs: 8

@@ -1,10 +1,11 @@
-# issue 24's oracle on equal terms (2026-12-25): the shipped 1M sharp slave recipe
+# issue 24's oracle on equal terms (2026-12-25): the sharp slave recipe at 1M steps
 # (ppo-force-error-sharp.yaml) with the opt-in communication channel open and no delay: the slave
 # also receives the baseline master's whole observation of the same step (its position, velocity,
 # cable force and commands). With both robots' positions and cable forces, the cable law gives
-# both anchors, so the load's position and attitude: the slave has what the centralized oracle
-# knows of the load, beside the same partner, on the same recipe and budget as the
-# communication-less slave. The channel runs on single envs. Results:
+# both anchors, so the load's position and axis: the slave has what the centralized oracle
+# knows of the load's pose, beside the same partner, on the same recipe and budget as the
+# communication-less slave. The channel runs on single envs. Seeds 0-4 from c4719bd, held out: 0, 4,
+# 8, 9 and 19 of 20, where the same file without the channel gives 20 each. Results:
 # docs/learning.md#the-slave-with-the-channel-open.
 slave-only:
   n_envs: 8

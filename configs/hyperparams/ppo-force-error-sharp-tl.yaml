@@ -1,10 +1,12 @@
-# issue 24's robust-policy trial (2026-12-25): the shipped 1M sharp slave recipe
+# issue 24's robust-policy trial (2026-12-25): the sharp slave recipe at 1M steps
 # (ppo-force-error-sharp.yaml) with the internal force t_L drawn anew every episode, uniformly in
 # [0.5, 3] N (the randomization section's internal_force_range), and nothing else randomised. The
-# shipped slaves rest precise at the nominal t_L = 1.5 N and end every episode early at 0.5 and
-# 3 N (their force-error input f - f̄ was learned at one f̄ only); the baseline flies both. This
+# shipped slaves are precise at the nominal t_L = 1.5 N and succeed on 0/20 at 0.5 and at 3 N (73
+# of those 200 episodes end early); the baseline succeeds at both. This
 # asks whether seeing f̄ move in training is enough for issue 24's goal ">= 19/20 at t_L = 0.5 and
-# 3 N on every seed". Validation draws t_L the same way. Results:
+# 3 N on every seed". Validation draws t_L the same way. Seeds 0 and 1 from ced6288: every
+# validation episode crashed until 500-600k, at best 15 % and 60 % at 1M, still improving; the 2M file
+# (ppo-force-error-sharp-2m-tl.yaml) followed. Results:
 # docs/learning.md#the-internal-force-drawn-per-episode.
 slave-only:
   n_envs: 8
