@@ -50,6 +50,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from mujoco.batch import Batch
+from numba import njit
 
 from cable_comanip_env.core.config import DEFAULT_SCENARIO
 from cable_comanip_env.core.params import EnvConfig
@@ -62,7 +63,6 @@ from cable_comanip_env.envs.thread_safety import ThreadGuard, guarded
 from cable_comanip_env.sim.batched_physics import BatchedPhysics, default_threads
 from cable_comanip_env.sim.row_split import RowSplitter
 from cable_comanip_env.task.batched_task import NON_FINITE_CODE, BatchedTask, unsupported_features
-from cable_comanip_env.task.cable_task import StepNumbers
 from cable_comanip_env.task.kernels import clip_finite_commands
 
 #: The most copies one batched env accepts.
@@ -186,6 +186,7 @@ class BatchedCableEnv:
         self._infos: List[Dict[str, np.ndarray]] = []
         #: The last step's clipped actions (N, R, 3), NaN rows after a reset (``action_rate``).
         self._previous = np.full((n, len(self.possible_agents), 3), np.nan)
+        self._no_hold = np.zeros(n, np.bool_)  # episode_flags' `held` when no copy is held
         self._closed = False
         self._guard = ThreadGuard(type(self).__name__)  # one thread at a time in step/reset
         #: The config the copies' next episodes start with (:meth:`set_episode_config`).
@@ -280,15 +281,14 @@ class BatchedCableEnv:
                 observations, rewards, codes, infos = self._step_loop(commands)
         else:
             observations, rewards, codes, infos = self._step_holding(commands, held)
-        self._steps += 1
-        if held is not None:
-            self._steps[held] -= 1
-        terminated = codes != 0
-        truncated = ~terminated & (self._steps >= self._limits)
-        done = terminated | truncated
+        n = self.num_envs
+        terminated, truncated = np.empty(n, np.bool_), np.empty(n, np.bool_)
+        ended = episode_flags(codes, self._no_hold if held is None else held, self._steps, self._limits,
+                              terminated, truncated)
         self._observations, self._infos = observations, infos
         final: Optional[Tuple[List[np.ndarray], List[Dict[str, np.ndarray]], np.ndarray]] = None
-        if done.any():
+        if ended:
+            done = terminated | truncated
             final = self._autoreset(np.flatnonzero(done))
         out_infos = []
         for k, info in enumerate(self._infos):
@@ -360,17 +360,17 @@ class BatchedCableEnv:
         physics.write_commands(commands.reshape(self.num_envs, -1))
         failed = physics.step(self.frame_skip)
         time = (self._steps + 1) * self.dt
-        diverged = np.empty(self.num_envs, np.bool_)
-
-        def check(numbers: StepNumbers, start: int, stop: int) -> None:  # with each row range's kernels
-            physics.diverged_into(diverged, time, failed, numbers.storage, start, stop)
-
-        with np.errstate(all="ignore"):  # a diverged copy's numbers are replaced below
-            numbers = task.step_physics(physics, commands, self._previous, self._rngs, self._rows.run, check)
+        if task.sensors.active or task.task.has_extras:  # NumPy code after the kernels may meet a diverged
+            with np.errstate(all="ignore"):           # copy's NaN; its numbers are replaced below
+                numbers, diverged, count = task.step_physics(physics, commands, self._previous, time, failed,
+                                                             self._rngs, self._rows)
+        else:  # compiled code only (NumPy's floating-point semantics, no warnings)
+            numbers, diverged, count = task.step_physics(physics, commands, self._previous, time, failed,
+                                                         self._rngs, self._rows)
         observations, rewards, infos = task.outputs(numbers, time, physics.thrusts())
-        codes = numbers.codes
+        codes = infos[0]["termination_code"]  # numbers.codes, computed once by outputs
         self._previous = commands  # a new array at every step (_parse_actions), written by nothing else
-        if diverged.any():
+        if count:
             codes = np.where(diverged, NON_FINITE_CODE, codes)
             for k in range(len(self.possible_agents)):
                 observations[k][diverged] = self._observations[k][diverged]
@@ -547,6 +547,25 @@ class BatchedCableEnv:
                                  f"got {len(seed)} seeds")
             return [check_seed(s) for s in seed]
         return [check_seed(seed) + i for i in range(self.num_envs)]
+
+
+@njit(cache=True, nogil=True)
+def episode_flags(codes, held, steps, limits, terminated, truncated):
+    """After a step: each copy's step count advanced unless `held` (N,) bool, and into
+    `terminated` (N,) bool a nonzero termination code `codes` (N,) int64, into `truncated` (N,)
+    bool a step count that reached its limit (`steps`, `limits` (N,) int64) in an episode that did
+    not terminate. Returns how many episodes ended. One compiled pass (the NumPy version was
+    seven array operations, 5 µs of a 64-copy step)."""
+    ended = 0
+    for c in range(codes.shape[0]):
+        if not held[c]:
+            steps[c] += 1
+        stop = codes[c] != 0
+        cut = not stop and steps[c] >= limits[c]
+        terminated[c] = stop
+        truncated[c] = cut
+        ended += stop or cut
+    return ended
 
 
 def _count(name: str, value: Any, limit: int) -> int:

@@ -116,6 +116,14 @@ class BatchedPhysics:
         self._bad_warnings = np.asarray(bad)
         self._half_timestep = 0.5 * float(self.model.opt.timestep)
         self._layout()
+        #: What the read-outs are computed from, as :func:`derived_readouts` takes it: (the batch's
+        #: state rows (N, nstate), live; state_columns; anchors_body; stiffness; rest_length).
+        self.state_sources = (self.batch.state, self._state_columns, self._anchors_body, self._stiffness,
+                              self._rest_length)
+        #: What the divergence check reads, as :func:`diverged_copies` takes it around its
+        #: expected times and errors: (clocks (N,), half a timestep [s], warning counters (N, W, 2),
+        #: the bad-state warnings' indices), the arrays live.
+        self.divergence_sources = (self.time, self._half_timestep, self.batch.warning, self._bad_warnings)
         #: The robots' inner loop over the copies (None for robots without one).
         self.inner_loop: Optional[BatchedInnerLoop] = self.make_inner_loop(self.batch)
         if self.inner_loop is None:
@@ -197,17 +205,6 @@ class BatchedPhysics:
         """(N, R) each robot's own thrust [N] (the quadrotor's, as its last substep applied it), or
         None for ideal robots (the task computes the thrust they need)."""
         return None if self.inner_loop is None else self.inner_loop.thrusts(self.batch.state)
-
-    def diverged_into(self, out: np.ndarray, expected_time: np.ndarray, failed: np.ndarray, storage: np.ndarray,
-                      start: int, stop: int) -> None:
-        """Into rows ``start:stop`` of `out` (N,) bool: those copies MuJoCo reset during the last call
-        (a non-finite or huge state), read from their bad-state warning counters and their clocks
-        (see ``CablePhysics.was_reset``; `expected_time` (N,) [s]), or that `failed` (:meth:`step`'s
-        errors, (N,) bool) or whose `storage` V (N,) [J] is not finite. A compiled call that
-        releases the GIL: row ranges may run on different threads."""
-        rows = slice(start, stop)
-        diverged_copies(self.time[rows], expected_time[rows], self._half_timestep, self.batch.warning[rows],
-                        self._bad_warnings, failed[rows], storage[rows], out[rows])
 
     # ----------------------------------------------------------------- read-outs
     def flat_readouts(self) -> np.ndarray:
@@ -304,14 +301,20 @@ def derived_readouts(state, state_columns, anchors_body, stiffness, rest_length,
 
 @njit(cache=True, nogil=True)
 def diverged_copies(time, expected_time, half_timestep, warning, bad_warnings, failed, storage, out):
-    """out (N,) bool: each copy's clock is off `expected_time` by more than `half_timestep` (MuJoCo
-    reset it), a `bad_warnings` counter of its `warning` (N, W, 2) rows is set, it `failed`, or
-    its `storage` is not finite."""
+    """out (N,) bool: the copies that diverged in the last batch call: MuJoCo reset them (a
+    non-finite or huge state; see ``CablePhysics.was_reset``), so that each one's clock `time` is
+    off `expected_time` [s] by more than `half_timestep` or a `bad_warnings` counter of its `warning`
+    (N, W, 2) rows is set; or the call's error `failed` (N,) bool; or its V `storage` (N,) [J] is
+    not finite. Returns how many copies diverged. (``BatchedPhysics.divergence_sources`` holds
+    the first arguments; the batched task calls this with the task's numbers of each row range.)"""
+    count = 0
     for c in range(time.shape[0]):
         flag = failed[c] or abs(time[c] - expected_time[c]) > half_timestep or not np.isfinite(storage[c])
         for w in bad_warnings:
             flag = flag or warning[c, w, 0] != 0
         out[c] = flag
+        count += flag
+    return count
 
 
 def _ctrl_columns(robot_model, model: mujoco.MjModel, size: int) -> slice:

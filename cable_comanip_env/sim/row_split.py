@@ -41,13 +41,17 @@ class RowSplitter:
         self._pool: Optional[ThreadPoolExecutor] = None
         self._pid = -1
 
+    def splits(self, rows: int) -> bool:
+        """Whether :meth:`run` splits `rows` rows over two threads (else it calls ``work(0, rows)``)."""
+        return self.threads >= 2 and rows >= self.min_rows
+
     def run(self, work: Callable[[int, int], None], rows: int) -> None:
         """``work(0, rows)``, or ``work(0, h)`` on the worker and ``work(h, rows)`` here (``h = rows // 2``).
 
         Raises:
             whatever `work` raises (the worker's exception after the caller's half finished).
         """
-        if self.threads < 2 or rows < self.min_rows:
+        if not self.splits(rows):
             work(0, rows)
             return
         half = rows // 2

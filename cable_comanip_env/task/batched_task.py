@@ -14,10 +14,13 @@ uses (the batched env then steps single envs instead).
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from numba import njit
 
+from cable_comanip_env.sim.batched_physics import derived_readouts, diverged_copies
+from cable_comanip_env.task import kernels
 from cable_comanip_env.task.cable_task import CableTask, StepNumbers
 from cable_comanip_env.task.references import ConstantReference
 from cable_comanip_env.task.sensors import MeasurementModel
@@ -73,35 +76,56 @@ class BatchedTask:
         self._columns = [(reward, tension, thrust, tuple((f"reward_term_{name}", column) for name, column in terms))
                          for _, reward, tension, thrust, terms, _ in task.info_slots]
 
-    def step_physics(self, physics: Any, actions: np.ndarray, previous: np.ndarray,
-                     rngs: Sequence[np.random.Generator], split: Callable[[Callable[[int, int], None], int], None],
-                     after: Optional[Callable[[StepNumbers, int, int], None]] = None) -> StepNumbers:
+    def step_physics(self, physics: Any, actions: np.ndarray, previous: np.ndarray, expected_time: np.ndarray,
+                     failed: np.ndarray, rngs: Sequence[np.random.Generator],
+                     rows_split: Any) -> Tuple[StepNumbers, np.ndarray, int]:
         """The task's numbers of every copy after a batch step (see ``CableTask.measure``), from the
-        state rows of `physics` (a ``BatchedPhysics``): the read-outs and the task's kernels of each
-        row range together, so that `split` (e.g.
-        :meth:`~cable_comanip_env.sim.row_split.RowSplitter.run`) may run the ranges on different
+        state rows of `physics` (a ``BatchedPhysics``), and which copies diverged: the read-outs,
+        the task's kernels and the divergence check of each row range in one compiled call
+        (:func:`batch_numbers`), so that `rows_split` (a
+        :class:`~cable_comanip_env.sim.row_split.RowSplitter`) may run the ranges on different
         threads; the numbers do not depend on the ranges (a test: bit for bit).
 
         Args:
-            physics: has ``empty_readouts()`` and ``readouts_into(flat, start, stop)``.
+            physics: has ``empty_readouts()``, ``state_sources`` and ``divergence_sources``.
             actions: (N, R, 3) clipped normalised actions. previous: (N, R, 3) those of the step
-                before (NaN rows after a reset). rngs: each copy's generator (measurement noise).
-            split: ``split(work, rows)`` calls ``work(start, stop)`` over disjoint ranges covering ``0:rows``.
-            after: ``after(numbers, start, stop)``, more per-row work on a range once its kernels
-                ran (the env's divergence check), on the same thread.
+                before (NaN rows after a reset). expected_time: (N,) each copy's clock after the
+                step [s]. failed: (N,) bool, the copies whose batch step raised.
+                rngs: each copy's generator (measurement noise).
+            rows_split: its ``splits(rows)`` says whether ``run(work, rows)`` calls ``work(start, stop)``
+                over more than one range (disjoint, covering ``0:rows``); one range runs here, unsliced.
+
+        Returns:
+            (numbers, diverged, count): the numbers; (N,) bool, the copies whose state diverged
+            (``BatchedPhysics.diverged_copies``: their numbers are not to be used); how many.
         """
         task, sensors = self.task, self.sensors
         numbers = task.new_numbers(physics.empty_readouts())
         commands, clip_mode = task.commands(0.0), task.clip_mode(sensors, False)
+        copies = actions.shape[0]
+        diverged = np.empty(copies, np.bool_)
+        states, columns, anchors, stiffness, rest = physics.state_sources
+        clock, half_timestep, warning, bad = physics.divergence_sources
+        (scalars, params, clearances), (sizes, low, high) = task.kernel_constants
+        readouts, observations, values = numbers.readouts, numbers.observations, numbers.values
+        counts = [0]
 
         def rows(start: int, stop: int) -> None:
-            physics.readouts_into(numbers.readouts, start, stop)
-            task.evaluate_rows(numbers, actions, previous, commands, clip_mode, start, stop)
-            if after is not None:
-                after(numbers, start, stop)
+            r = slice(start, stop)
+            count = batch_numbers(states[r], columns, anchors, stiffness, rest, clock[r], expected_time[r],
+                                  half_timestep, warning[r], bad, failed[r], actions[r], previous[r], scalars,
+                                  params, clearances, commands if commands.shape[0] == 1 else commands[r], sizes,
+                                  low, high, clip_mode, readouts[r], observations[r], values[r], diverged[r])
+            counts.append(count)  # list.append is atomic: the ranges may finish on two threads
 
-        split(rows, actions.shape[0])
-        return task.finish(numbers, actions, previous, clip_mode, sensors, rngs)
+        if rows_split.splits(copies):
+            rows_split.run(rows, copies)
+        else:  # one range, the whole batch: no slices (a dozen of them cost a few microseconds)
+            counts.append(batch_numbers(states, columns, anchors, stiffness, rest, clock, expected_time,
+                                        half_timestep, warning, bad, failed, actions, previous, scalars, params,
+                                        clearances, commands, sizes, low, high, clip_mode, readouts,
+                                        observations, values, diverged))
+        return task.finish(numbers, actions, previous, clip_mode, sensors, rngs), diverged, sum(counts)
 
     def outputs(self, numbers: StepNumbers, time: np.ndarray, thrusts: Optional[np.ndarray] = None
                 ) -> Tuple[List[np.ndarray], List[np.ndarray], List[Dict[str, np.ndarray]]]:
@@ -135,3 +159,21 @@ class BatchedTask:
                 info[key] = columns[column]
             infos.append(info)
         return observations, rewards, infos
+
+
+@njit(cache=True, nogil=True)
+def batch_numbers(states, state_columns, anchors_body, stiffness, rest_length, clock, expected_time, half_timestep,
+                  warning, bad_warnings, failed, actions, previous, scalars, params, clearances, commands, sizes, low,
+                  high, clip_mode, readouts, observations, out, diverged):
+    """The batched env's numbers of a step for copies of a batch, in one compiled call (each call
+    from Python costs microseconds; at 64 copies three of them were a tenth of the task's time):
+    every copy's read-outs row from its state row (``BatchedPhysics``' :func:`derived_readouts`),
+    the task's kernels on them (:func:`kernels.evaluate`, writing `observations` and `out`), then
+    the divergence check (:func:`diverged_copies` on the clocks, warnings, `failed` and V, into
+    `diverged`). The arguments are those functions' (every row-indexed array sliced to the same
+    copies). Returns how many copies diverged."""
+    derived_readouts(states, state_columns, anchors_body, stiffness, rest_length, readouts)
+    kernels.evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode,
+                     observations, out)
+    return diverged_copies(clock, expected_time, half_timestep, warning, bad_warnings, failed,
+                           out[:, kernels.OUT_STORAGE], diverged)

@@ -63,7 +63,7 @@ class StepNumbers(NamedTuple):
     @property
     def storage(self) -> np.ndarray:
         """(C,) V [J]."""
-        return self.values[:, 4]
+        return self.values[:, kernels.OUT_STORAGE]
 
     def _robots(self) -> np.ndarray:
         copies = self.values.shape[0]
@@ -295,6 +295,18 @@ class CableTask:
         """How the kernels clip the observations into their spaces: not at all before measurement
         noise (:meth:`finish` clips after it), every entry at a reset, else the violated ones."""
         return kernels.CLIP_NONE if sensors.active else kernels.CLIP_ALL if reset else kernels.CLIP_VIOLATED
+
+    @property
+    def has_extras(self) -> bool:
+        """Whether the task has extra reward terms or termination reasons (NumPy code after the kernels)."""
+        return self._extras
+
+    @property
+    def kernel_constants(self) -> Tuple[Tuple[np.ndarray, ...], Tuple[np.ndarray, ...]]:
+        """The task's constants as :func:`kernels.evaluate` takes them: ((scalars, params,
+        clearances), (sizes, low, high)), the live arrays of :attr:`arrays` (a randomised plant
+        rewrites them in place at each episode's start)."""
+        return self._constants, self._bounds
 
     def new_numbers(self, readouts: np.ndarray) -> StepNumbers:
         """New, unfilled :class:`StepNumbers` buffers for the copies of `readouts` (C, K)."""

@@ -38,7 +38,7 @@ from numba import njit
 
 from cable_comanip_env.sim.native import substeps
 from cable_comanip_env.sim.readouts import gather_readouts, readout_offsets
-from cable_comanip_env.sim.robots.point_mass import ideal_thrusts
+from cable_comanip_env.sim.robots.point_mass import ideal_thrust
 
 #: The compiler of every function here: cached on disk, no GIL, and NumPy's floating-point
 #: semantics (a division by zero gives inf or NaN, as in NumPy, instead of raising).
@@ -290,19 +290,21 @@ def _check_of(x, o, robots, tensions, s, p, clearances):
 
 
 @_inline
-def _learner_terms_of(position_error, attitude_error, storage, actions, previous, tensions, low, high, out):
-    """The unweighted terms of one learner owning k robots and their cables into out (NUM_TERMS,),
-    in the order of :data:`TERM_ORDER`: the load's position and attitude error and V (given), then
-    the mean over its robots of ``effort`` |a_i|², ``action_rate`` |a_i - a_i,prev|² (0 where
-    ``previous`` is NaN: an episode's first step) and ``tension_band`` (:func:`_band_violation`
-    of each cable's tension T_i against [low_i, high_i]). actions, previous (k, 3); tensions,
-    low, high (k,). The one implementation of the terms: the env's reward (a learner per robot,
-    or the whole team) and the training reward rules (``envs.reward_rules``) all use it."""
-    robots = tensions.shape[0]
+def _learner_terms_of(position_error, attitude_error, storage, actions, previous, tensions, low, high, first, count,
+                      out):
+    """The unweighted terms of one learner owning robots ``first:first + count`` and their cables
+    into out (NUM_TERMS,), in the order of :data:`TERM_ORDER`: the load's position and attitude
+    error and V (given), then the mean over its robots of ``effort`` |a_i|², ``action_rate``
+    |a_i - a_i,prev|² (0 where ``previous`` is NaN: an episode's first step) and ``tension_band``
+    (:func:`_band_violation` of each cable's tension T_i against [low_i, high_i]). actions,
+    previous (k, 3); tensions, low, high (k,), indexed by robot (indices, not slices: a slice is a
+    new array view, which in a loop over copies costs more than these sums). The one
+    implementation of the terms: the env's reward (a learner per robot, or the whole team) and the
+    training reward rules (``envs.reward_rules``) all use it."""
     effort = 0.0
     rate = 0.0
     band = 0.0
-    for i in range(robots):
+    for i in range(first, first + count):
         a0, a1, a2 = actions[i, 0], actions[i, 1], actions[i, 2]
         effort += a0 * a0 + a1 * a1 + a2 * a2
         e0, e1, e2 = a0 - previous[i, 0], a1 - previous[i, 1], a2 - previous[i, 2]
@@ -311,9 +313,9 @@ def _learner_terms_of(position_error, attitude_error, storage, actions, previous
         band += _band_violation(tensions[i], low[i], high[i])
     out[0] = position_error
     out[1] = attitude_error
-    out[2] = effort / robots
-    out[3] = rate / robots
-    out[4] = band / robots
+    out[2] = effort / count
+    out[3] = rate / count
+    out[4] = band / count
     out[5] = storage
 
 
@@ -327,7 +329,7 @@ def learner_terms(position_error, attitude_error, storage, actions, previous, te
     for c in range(copies):
         for j in range(learners):
             _learner_terms_of(position_error[c, j], attitude_error[c, j], storage[c, j], actions[c, j],
-                              previous[c, j], tensions[c, j], low[j], high[j], out[c, j])
+                              previous[c, j], tensions[c, j], low[j], high[j], 0, tensions.shape[2], out[c, j])
     return out
 
 
@@ -340,14 +342,15 @@ def _terms_of(position_error, attitude_error, storage, actions, previous, tensio
     low = p[:, P_BAND_LOW]
     high = p[:, P_BAND_HIGH]
     if s[S_TEAM] != 0.0:
-        _learner_terms_of(position_error, attitude_error, storage, actions, previous, tensions, low, high, out[0])
+        _learner_terms_of(position_error, attitude_error, storage, actions, previous, tensions, low, high, 0, robots,
+                          out[0])
         for i in range(1, robots):
             for k in range(NUM_TERMS):
                 out[i, k] = out[0, k]
         return
     for i in range(robots):
-        _learner_terms_of(position_error, attitude_error, storage, actions[i:i + 1], previous[i:i + 1],
-                          tensions[i:i + 1], low[i:i + 1], high[i:i + 1], out[i])
+        _learner_terms_of(position_error, attitude_error, storage, actions, previous, tensions, low, high, i, 1,
+                          out[i])
 
 
 @_inline
@@ -497,6 +500,8 @@ OUT_CHECK = NUM_METRICS
 OUT_ROBOTS = NUM_METRICS + 1
 ROBOT_REWARD, ROBOT_TENSION, ROBOT_THRUST, ROBOT_TERMS = 0, 1, 2, 3
 ROBOT_BLOCK = 3 + NUM_TERMS
+#: Where V sits in a row of :func:`evaluate`'s output (its place in :data:`METRICS`).
+OUT_STORAGE = METRICS.index("storage")
 
 
 def output_width(robots: int) -> int:
@@ -517,7 +522,7 @@ def evaluate(readouts, actions, previous, scalars, params, clearances, commands,
     Writes ``observations`` (C, R, D) float32 (:func:`observe`) and ``out`` (C, output_width(R))
     float64: per copy the metrics of :data:`METRICS` (``is_success`` as 1.0 or 0.0), the first
     violated check (:func:`termination_checks`), then per robot its reward, tension [N], ideal
-    thrust (:func:`~cable_comanip_env.sim.robots.point_mass.ideal_thrusts`) [N] and unweighted
+    thrust (:func:`~cable_comanip_env.sim.robots.point_mass.ideal_thrust`) [N] and unweighted
     terms (:func:`reward_terms`). Two caller-owned buffers, not new arrays: handing new arrays back
     to Python costs a microsecond each, as much as computing them.
     """
@@ -526,24 +531,19 @@ def evaluate(readouts, actions, previous, scalars, params, clearances, commands,
     tensions = np.empty(robots)
     load = np.empty(4)
     terms = np.empty((robots, NUM_TERMS))
-    forces = np.empty((1, robots, 3))
-    thrust = np.empty((1, robots))
     p0 = params[0]
     for c in range(readouts.shape[0]):
         x = readouts[c]
         s = scalars[min(c, scalars.shape[0] - 1)]
         p = params[min(c, params.shape[0] - 1)]
+        a = actions[c]
         _tensions_of(x, o, robots, tensions)
         storage = _storage_of(x, o, robots, tensions, s, p)
         _load_metrics_of(x, o, robots, s, p, load)
         check = _check_of(x, o, robots, tensions, s, p, clearances)
         clip = clip_mode == CLIP_ALL or (clip_mode == CLIP_VIOLATED and check != 0)
         _observe_of(x, o, robots, commands[min(c, commands.shape[0] - 1)], sizes, low, high, clip, observations[c])
-        _terms_of(load[0], load[1], storage, actions[c], previous[c], tensions, s, p, terms)
-        for i in range(robots):
-            for k in range(3):
-                forces[0, i, k] = x[o[6] + 3 * i + k]
-        ideal_thrusts(actions[c:c + 1], forces, p0[:, P_THRUST_SCALE], p0[:, P_WEIGHT], thrust)
+        _terms_of(load[0], load[1], storage, a, previous[c], tensions, s, p, terms)
         row = out[c]
         for k in range(4):
             row[k] = load[k]
@@ -554,7 +554,9 @@ def evaluate(readouts, actions, previous, scalars, params, clearances, commands,
             b = OUT_ROBOTS + ROBOT_BLOCK * i
             row[b + ROBOT_REWARD] = _weighted_of(terms[i], s)
             row[b + ROBOT_TENSION] = tensions[i]
-            row[b + ROBOT_THRUST] = thrust[0, i]
+            f = o[6] + 3 * i
+            row[b + ROBOT_THRUST] = ideal_thrust(p0[i, P_THRUST_SCALE], p0[i, P_WEIGHT], a[i, 0], a[i, 1], a[i, 2],
+                                                 x[f], x[f + 1], x[f + 2])
             for k in range(NUM_TERMS):
                 row[b + ROBOT_TERMS + k] = terms[i, k]
 

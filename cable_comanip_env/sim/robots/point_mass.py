@@ -100,15 +100,23 @@ class PointMassRobot(RobotModel):
         return out[0].tolist()
 
 
-@njit(cache=True, nogil=True, inline="always")  # per copy in task.kernels.evaluate: see its _inline
+@njit(cache=True, nogil=True, inline="always")  # per robot in task.kernels.evaluate: see its _inline
+def ideal_thrust(scale, weight, a0, a1, a2, f0, f1, f2):
+    """|m_R a u_max + f + m_R g e3| [N]: the thrust an ideal robot of mass m_R needs for its clipped
+    normalised command a = (a0, a1, a2) against its cable force f = (f0, f1, f2) [N]; ``scale`` is
+    m_R u_max [N], ``weight`` m_R g [N]."""
+    fx = scale * a0 + f0
+    fy = scale * a1 + f1
+    fz = scale * a2 + weight + f2
+    return math.sqrt(fx * fx + fy * fy + fz * fz)
+
+
+@njit(cache=True, nogil=True)
 def ideal_thrusts(actions, cable_forces, scale, weight, out):
-    """|m_Ri a_i u_max,i + f_i + m_Ri g e3| [N] of every robot of every copy into out (C, R): the
-    thrust an ideal robot of mass m_Ri needs for its clipped normalised command a_i (C, R, 3) against
-    its cable force f_i (C, R, 3) [N]; ``scale`` (R,) is m_Ri u_max,i [N], ``weight`` (R,) m_Ri g [N]."""
+    """:func:`ideal_thrust` of every robot of every copy into out (C, R): commands a_i (C, R, 3),
+    cable forces f_i (C, R, 3) [N]; ``scale`` (R,) is m_Ri u_max,i [N], ``weight`` (R,) m_Ri g [N]."""
     copies, robots = actions.shape[0], actions.shape[1]
     for c in range(copies):
         for i in range(robots):
-            fx = scale[i] * actions[c, i, 0] + cable_forces[c, i, 0]
-            fy = scale[i] * actions[c, i, 1] + cable_forces[c, i, 1]
-            fz = scale[i] * actions[c, i, 2] + weight[i] + cable_forces[c, i, 2]
-            out[c, i] = math.sqrt(fx * fx + fy * fy + fz * fz)
+            out[c, i] = ideal_thrust(scale[i], weight[i], actions[c, i, 0], actions[c, i, 1], actions[c, i, 2],
+                                     cable_forces[c, i, 0], cable_forces[c, i, 1], cable_forces[c, i, 2])
