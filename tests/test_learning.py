@@ -44,6 +44,7 @@ from cable_comanip_env.learning.normalization import (  # noqa: E402
     STD_FLOOR_ABSOLUTE,
     STD_FLOOR_RELATIVE,
     NormalizationStats,
+    hidden_columns,
     normalization_std,
     normalize_observations,
     std_floor,
@@ -577,9 +578,17 @@ def _edit_json(path: Path, edit) -> None:
     (lambda d: d.update(clip_obs=0.0), ValueError, "clip_obs=0.0 must be > 0"),
     (lambda d: d.pop("epsilon"), ValueError, "epsilon must be a finite number"),
     (lambda d: d.update(norm_obs="yes"), ValueError, "norm_obs must be true or false"),
-    (lambda d: d.update(format=4), ValueError, "format=4"),
+    (lambda d: d.update(format=5), ValueError, "format=5"),
     (lambda d: d.pop("force_error"), ValueError, "force_error is missing"),
-    (lambda d: d.update(format=2), ValueError, "force_error is not a key of format 2"),
+    (lambda d: (d.pop("hidden"), d.update(format=2)), ValueError, "force_error is not a key of format 2"),
+    (lambda d: d.pop("hidden"), ValueError, "hidden is missing"),
+    (lambda d: d.update(format=3), ValueError, "hidden is not a key of format 3"),
+    (lambda d: d.update(hidden={"blocks": ["forcing_input"], "columns": [12, 13, 14]}), ValueError,
+     r"hidden.columns=\[12, 13, 14\]; this version's observation layout has those blocks at \[9, 10, 11\]"),
+    (lambda d: d.update(hidden={"blocks": ["target"], "columns": [9]}), ValueError, "unknown block 'target'"),
+    (lambda d: d.update(hidden={"blocks": [], "columns": []}), ValueError, "must name a block"),
+    (lambda d: d.update(hidden={"blocks": ["velocity"]}), ValueError, "exactly blocks and columns"),
+    (lambda d: d.update(hidden=["velocity"]), ValueError, "hidden must be null or an object"),
     (lambda d: d.update(force_error={"scale": 0.2, "measured": [6, 7, 8], "command": [9, 10, 11]}), ValueError,
      r"force_error.command=\[9, 10, 11\]; this version's observation layout has it at \[12, 13, 14\]"),
     (lambda d: d.update(force_error={"scale": 0.0, "measured": [6, 7, 8], "command": [12, 13, 14]}), ValueError,
@@ -738,14 +747,17 @@ def test_the_floor_keeps_a_changed_constant_input_off_the_clip():
     assert normalization_std(np.array([100.0]), np.array([0.25]), 1e-8)[0] == pytest.approx(4.0)
 
 
-def test_format_1_and_2_files_read_and_format_3_round_trips():
+def test_format_1_to_3_files_read_and_format_4_round_trips():
     stats = _constant_in_training_stats(std_floor_relative=0.1, std_floor_absolute=0.02)
     data = stats.to_dict()
-    assert data["format"] == 3 and data["std_floor_relative"] == 0.1 and data["std_floor_absolute"] == 0.02
-    assert data["force_error"] is None
+    assert data["format"] == 4 and data["std_floor_relative"] == 0.1 and data["std_floor_absolute"] == 0.02
+    assert data["force_error"] is None and data["hidden"] is None
     again = NormalizationStats.from_dict(json.loads(json.dumps(data)))
     assert (again.std_floor_relative, again.std_floor_absolute, again.force_error_scale) == (0.1, 0.02, 0.0)
-    two = {key: value for key, value in data.items() if key != "force_error"}
+    three = {key: value for key, value in data.items() if key != "hidden"}
+    three["format"] = 3  # before the hidden inputs: read with every input seen
+    assert NormalizationStats.from_dict(three).to_dict() == again.to_dict()
+    two = {key: value for key, value in three.items() if key != "force_error"}
     two["format"] = 2  # before the force-error input: read without it
     assert NormalizationStats.from_dict(two).to_dict() == again.to_dict()
     old = {key: value for key, value in two.items() if not key.startswith("std_floor")}
@@ -820,7 +832,7 @@ def test_the_force_error_input_is_asinh_of_the_own_force_error():
 
 def test_training_and_a_loaded_run_apply_the_same_force_error_input(trained, tmp_path):
     """normalize.force_error_scale reaches training's normaliser, the run's normalization.json
-    (format 3, with its columns) and the loaded policy, which acts as the training normaliser does."""
+    (format 4, with its columns) and the loaded policy, which acts as the training normaliser does."""
     entry = {**tiny_hyperparams("ppo", "slave-only").to_dict()}
     entry["normalize"] = {**entry["normalize"], "force_error_scale": 0.2}
     hyperparams = entry_from_dict("ppo", "slave-only", entry)
@@ -833,7 +845,7 @@ def test_training_and_a_loaded_run_apply_the_same_force_error_input(trained, tmp
     np.testing.assert_allclose(normalized[:, FORCE_COLUMNS], np.arcsinh(error / 0.2), rtol=1e-6, atol=1e-7)
     stats = NormalizationStats.from_vec_normalize(normalizer)
     data = json.loads(json.dumps(stats.to_dict()))
-    assert data["format"] == 3
+    assert data["format"] == 4
     assert data["force_error"] == {"scale": 0.2, "measured": [6, 7, 8], "command": [12, 13, 14]}
     again = NormalizationStats.from_dict(data)
     assert again.force_error_scale == 0.2
@@ -849,7 +861,7 @@ def test_training_and_a_loaded_run_apply_the_same_force_error_input(trained, tmp
     np.testing.assert_array_equal(loaded.policy.normalizer.normalize_obs(raw[:1]), vec_normalize.normalize_obs(raw[:1]))
     without, _ = trained("ppo", "slave-only")  # a run without it writes null and reads as off
     plain = json.loads((without.run_dir / "normalization.json").read_text())
-    assert plain["format"] == 3 and plain["force_error"] is None
+    assert plain["format"] == 4 and plain["force_error"] is None and plain["hidden"] is None
     assert load_run(without.run_dir).policy.normalizer.force_error_scale == 0.0
 
 
@@ -870,6 +882,62 @@ def test_the_centralized_learner_takes_a_zero_force_error_scale():
     entry = {**tiny_hyperparams("ppo", "centralized").to_dict()}
     entry["normalize"] = {**(entry["normalize"] or {}), "force_error_scale": 0.0}
     assert entry_from_dict("ppo", "centralized", entry).normalize["force_error_scale"] == 0.0
+
+
+# ---------------------------------------------------------------------------- hidden inputs
+def test_hidden_inputs_are_zero_and_every_other_input_unchanged():
+    """The hidden blocks' normalised columns are 0 whatever the observation; the others (the
+    force-error input included, which still takes the raw command) are as without hiding."""
+    rng = np.random.default_rng(5)
+    mean, var = rng.normal(0.0, 2.0, 15), rng.uniform(0.5, 9.0, 15)
+    observations = rng.normal(mean, 30.0, (32, 15))
+    hidden = hidden_columns(("forcing_input", "expected_cable_force"))
+    assert hidden == tuple(range(9, 15)) and hidden_columns(("velocity",)) == (3, 4, 5)
+    seen = normalize_observations(observations, mean, var, 1e-8, 10.0, force_error_scale=0.2)
+    masked = normalize_observations(observations, mean, var, 1e-8, 10.0, force_error_scale=0.2, hidden=hidden)
+    assert np.all(seen[:, list(hidden)] != 0.0) and np.all(masked[:, list(hidden)] == 0.0)
+    np.testing.assert_array_equal(masked[:, :9], seen[:, :9])
+    shifted = observations.copy()
+    shifted[:, list(hidden)] += 5.0  # another command: invisible, but the force error moves with it
+    other = normalize_observations(shifted, mean, var, 1e-8, 10.0, force_error_scale=0.2, hidden=hidden)
+    np.testing.assert_array_equal(other[:, list(hidden)], 0.0)
+    np.testing.assert_array_equal(other[:, :6], masked[:, :6])
+    assert not np.array_equal(other[:, list(FORCE_COLUMNS)], masked[:, list(FORCE_COLUMNS)])
+
+
+def test_training_and_a_loaded_run_hide_the_same_inputs(tmp_path):
+    """normalize.hidden_inputs reaches training's normaliser, the run's normalization.json (the
+    blocks and their columns) and the loaded policy, whose inputs equal training's."""
+    entry = {**tiny_hyperparams("ppo", "slave-only").to_dict()}
+    entry["normalize"] = {**entry["normalize"], "force_error_scale": 0.2,
+                          "hidden_inputs": ["forcing_input", "expected_cable_force"]}
+    hyperparams = entry_from_dict("ppo", "slave-only", entry)
+    result = train("slave-only", "ppo", out=tmp_path / "run", timesteps=128, seed=3, overrides=SHORT,
+                   hyperparams=hyperparams, progress=False, eval_freq=0, n_envs=1, log=lambda line: None)
+    written = json.loads((result.run_dir / "normalization.json").read_text())
+    assert written["hidden"] == {"blocks": ["forcing_input", "expected_cable_force"],
+                                 "columns": [9, 10, 11, 12, 13, 14]}
+    loaded = load_run(result.run_dir)
+    assert loaded.policy.normalizer.hidden_inputs == ("forcing_input", "expected_cable_force")
+    vec_normalize = result.model.get_vec_normalize_env()
+    raw = vec_normalize.get_original_obs()
+    inputs = loaded.policy.normalizer.normalize_obs(raw[:1])
+    np.testing.assert_array_equal(inputs, vec_normalize.normalize_obs(raw[:1]))
+    assert np.all(inputs[:, 9:15] == 0.0) and np.any(inputs[:, :9] != 0.0)
+
+
+@pytest.mark.parametrize("env_kind, normalize, message", [
+    ("slave-only", {"hidden_inputs": ["command"]}, "unknown block 'command'"),
+    ("slave-only", {"hidden_inputs": "velocity"}, "must be a list of observation blocks"),
+    ("slave-only", {"hidden_inputs": ["velocity", "velocity"]}, "names a block twice"),
+    ("slave-only", {"hidden_inputs": ["cable_force"], "force_error_scale": 0.2}, "carries the force-error input"),
+    ("centralized", {"hidden_inputs": ["velocity"]}, "no agent observation blocks to hide"),
+])
+def test_bad_hidden_inputs_are_refused_when_the_file_is_read(env_kind, normalize, message):
+    entry = {**tiny_hyperparams("ppo", "slave-only").to_dict()}
+    entry["normalize"] = {**entry["normalize"], **normalize}
+    with pytest.raises(ConfigError, match=message):
+        entry_from_dict("ppo", env_kind, entry)
 
 
 class _BothFormulas:

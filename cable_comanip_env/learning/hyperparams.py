@@ -26,7 +26,7 @@ from cable_comanip_env.envs.residual import check_residual
 from cable_comanip_env.envs.reward_wrappers import REWARD_KEYS  # the reward section's keys, in the order applied
 from cable_comanip_env.learning.algorithms import algorithm_class
 from cable_comanip_env.learning.curriculum import Curriculum, check_curriculum
-from cable_comanip_env.learning.normalization import check_force_error_scale
+from cable_comanip_env.learning.normalization import check_force_error_scale, check_hidden_inputs
 
 #: The learners that act on the robots' commands directly.
 BASE_KINDS = ("slave-only", "master-only", "centralized", "shared", "mappo")
@@ -275,6 +275,12 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
             check_force_error_scale(normalize["force_error_scale"]) > 0 and base_kind(env_kind) == "centralized":
         raise ConfigError("normalize.force_error_scale: the centralized learner's input is the state, which has no "
                           "command f̄_i to take the cable force's error against")
+    if normalize is not False and normalize.get("hidden_inputs"):
+        scale = check_force_error_scale(normalize.get("force_error_scale", 0.0))
+        check_hidden_inputs(normalize["hidden_inputs"], scale)
+        if base_kind(env_kind) == "centralized":
+            raise ConfigError("normalize.hidden_inputs: the centralized learner's input is the state, which has no "
+                              "agent observation blocks to hide")
     policy = entry.get("policy", "MlpPolicy")
     if policy not in POLICIES:
         raise ConfigError(f"policy={quote(policy)}: expected {' or '.join(repr(p) for p in POLICIES)} (the learners "

@@ -27,7 +27,7 @@ what rebuilding a saved policy from a run's ``config.yaml`` needs.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 from gymnasium import spaces
@@ -59,8 +59,8 @@ from cable_comanip_env.learning.hyperparams import (
 )
 from cable_comanip_env.envs.shared_observations import with_state_space
 from cable_comanip_env.learning.normalization import (STD_FLOOR_ABSOLUTE, STD_FLOOR_RELATIVE,
-                                                     check_force_error_scale, normalize_observations,
-                                                     unnormalize_observations)
+                                                     check_force_error_scale, check_hidden_inputs, hidden_columns,
+                                                     normalize_observations, unnormalize_observations)
 from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observation_space
 
 
@@ -261,16 +261,18 @@ class FlooredVecNormalize(VecNormalize):
 
     Args: as ``VecNormalize``'s, plus ``std_floor_relative`` [-] and ``std_floor_absolute`` (the
     entries' own units), both >= 0 (defaults: the module's ``STD_FLOOR_*``), and
-    ``force_error_scale`` [N], >= 0 (0, the default: off). A hyperparameter file's ``normalize``
-    mapping may set them.
+    ``force_error_scale`` [N], >= 0 (0, the default: off), and ``hidden_inputs``, observation
+    blocks the policy does not see (default none). A hyperparameter file's ``normalize`` mapping
+    may set them.
 
     Raises:
-        ConfigError: a floor or scale that is not a finite number >= 0.
+        ConfigError: a floor or scale that is not a finite number >= 0, or bad ``hidden_inputs``
+            (:func:`~cable_comanip_env.learning.normalization.check_hidden_inputs`).
     """
 
     def __init__(self, venv: VecEnv, *args: Any, std_floor_relative: float = STD_FLOOR_RELATIVE,
                  std_floor_absolute: float = STD_FLOOR_ABSOLUTE, force_error_scale: float = 0.0,
-                 **kwargs: Any) -> None:
+                 hidden_inputs: Sequence[str] = (), **kwargs: Any) -> None:
         floors = {name: strict_number(f"normalize.{name}", value)
                   for name, value in (("std_floor_relative", std_floor_relative),
                                       ("std_floor_absolute", std_floor_absolute))}
@@ -278,14 +280,18 @@ class FlooredVecNormalize(VecNormalize):
             if value < 0:
                 raise ConfigError(f"normalize.{name}={value!r} must be >= 0")
         scale = check_force_error_scale(force_error_scale)
+        hidden = check_hidden_inputs(list(hidden_inputs), scale)
         super().__init__(venv, *args, **kwargs)
         self.std_floor_relative = floors["std_floor_relative"]
         self.std_floor_absolute = floors["std_floor_absolute"]
         self.force_error_scale = scale
+        self.hidden_inputs = hidden
+        self._hidden_columns = hidden_columns(hidden)
 
     def _normalize_obs(self, obs: np.ndarray, obs_rms: RunningMeanStd) -> np.ndarray:
         return normalize_observations(obs, obs_rms.mean, obs_rms.var, self.epsilon, self.clip_obs,
-                                      self.std_floor_relative, self.std_floor_absolute, self.force_error_scale)
+                                      self.std_floor_relative, self.std_floor_absolute, self.force_error_scale,
+                                      self._hidden_columns)
 
     def _unnormalize_obs(self, obs: np.ndarray, obs_rms: RunningMeanStd) -> np.ndarray:
         return unnormalize_observations(obs, obs_rms.mean, obs_rms.var, self.epsilon, self.std_floor_relative,

@@ -37,21 +37,33 @@ that error is ~0.01 of a normalised unit (docs/learning.md measures it). With
 input and asinh is invertible. Every other entry is normalised as above. The centralized learner,
 whose input is the state, cannot take it.
 
+**Hidden inputs (optional, off by default).** ``hidden_inputs`` names blocks of an agent's
+observation (any of :data:`HIDEABLE_BLOCKS`) whose normalised entries are set to 0, the training
+mean, at every step: the policy does not see them. The force-error input still takes the raw
+command f̄_i, so a slave with ``hidden_inputs: [forcing_input, expected_cable_force]`` sees its
+own position, velocity and ``asinh((f_i - f̄_i) / s)`` only, and a change of its commands (another
+t_L, controller mass or anchors) reaches it only through that error. (A policy trained on a
+constant command learns nothing from it, and the shipped slaves, whose command inputs move far
+outside their training range at another t_L, crash there: docs/learning.md measures it.)
+``cable_force`` cannot be hidden while it carries the force-error input.
+
 The file (every array a list of floats, written with full float64 precision)::
 
-    {"format": 3,
+    {"format": 4,
      "norm_obs": true, "norm_reward": true, "clip_obs": 10.0, "clip_reward": 10.0,
      "epsilon": 1e-08, "gamma": 0.995, "std_floor_relative": 0.04, "std_floor_absolute": 0.01,
-     "force_error": null,
+     "force_error": null, "hidden": null,
      "obs_rms": {"mean": [...], "var": [...], "count": 6000648.0001},
      "ret_rms": {"mean": 0.0, "var": 1.0, "count": 1.0}}
 
 with ``"force_error": {"scale": 0.2, "measured": [6, 7, 8], "command": [12, 13, 14]}`` when the
-force-error input is on (the columns are written out, so the file says what it does). A format-1
-file (written before the floor existed, no ``std_floor_*`` keys) is read with the default floor;
-format 1 and 2 files (no ``force_error`` key) without the force-error input. Only ``obs_rms``,
-the floor, the force-error input and the observation flags act on a loaded policy; the return
-statistics are kept so the file holds everything ``VecNormalize`` had.
+force-error input is on, and ``"hidden": {"blocks": ["forcing_input", "expected_cable_force"],
+"columns": [9, 10, 11, 12, 13, 14]}`` with hidden inputs (the columns written out, so the file says
+what it does). A format-1 file (written before the floor existed, no ``std_floor_*`` keys) is read
+with the default floor; format 1 and 2 files (no ``force_error`` key) without the force-error
+input; format 1-3 files (no ``hidden`` key) with every input seen. Only ``obs_rms``, the floor,
+the force-error input, the hidden inputs and the observation flags act on a loaded policy; the
+return statistics are kept so the file holds everything ``VecNormalize`` had.
 """
 
 from __future__ import annotations
@@ -59,7 +71,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -68,11 +80,11 @@ from cable_comanip_env.core.validation import ConfigError, quote, strict_number
 from cable_comanip_env.task.observations import COMMAND_BLOCKS, MEASURED_BLOCKS
 
 #: Version of the ``normalization.json`` layout (2: with the standard-deviation floor; 3: with
-#: the ``force_error`` key).
-FORMAT = 3
+#: the ``force_error`` key; 4: with the ``hidden`` key).
+FORMAT = 4
 #: The layouts this version reads (1: no floor keys, read with the default floor; 1 and 2: no
-#: force-error input).
-READ_FORMATS = (1, 2, 3)
+#: force-error input; 1-3: no hidden inputs).
+READ_FORMATS = (1, 2, 3, 4)
 
 
 def _block_columns(name: str) -> Tuple[int, ...]:
@@ -87,6 +99,9 @@ def _block_columns(name: str) -> Tuple[int, ...]:
 FORCE_COLUMNS = _block_columns("cable_force")
 #: The own command f̄_i in an agent's observation [N] (``expected_cable_force``).
 COMMAND_COLUMNS = _block_columns("expected_cable_force")
+#: The blocks of an agent's observation that ``hidden_inputs`` may name (each is at the same
+#: columns in every agent's layout: :func:`_block_columns`).
+HIDEABLE_BLOCKS = MEASURED_BLOCKS + COMMAND_BLOCKS[:2]
 #: The default floor of an entry's standard deviation, relative to the magnitude of its mean [-].
 STD_FLOOR_RELATIVE = 0.04
 #: The default absolute floor of an entry's standard deviation, in the entry's own unit.
@@ -130,13 +145,44 @@ def check_force_error_scale(value: Any, name: str = "normalize.force_error_scale
     return scale
 
 
+def check_hidden_inputs(value: Any, force_error_scale: float = 0.0,
+                        name: str = "normalize.hidden_inputs") -> Tuple[str, ...]:
+    """The hidden blocks as a tuple of names: a list of distinct names of :data:`HIDEABLE_BLOCKS`
+    (empty: none), ``cable_force`` only without the force-error input.
+
+    Raises:
+        ConfigError: not a list of strings, an unknown or repeated block, or ``cable_force`` with
+            ``force_error_scale > 0`` (named `name`).
+    """
+    if value is None:
+        return ()
+    if not isinstance(value, (list, tuple)) or not all(isinstance(block, str) for block in value):
+        raise ConfigError(f"{name} must be a list of observation blocks (of {list(HIDEABLE_BLOCKS)}), "
+                          f"got {quote(value)}")
+    unknown = [block for block in value if block not in HIDEABLE_BLOCKS]
+    if unknown:
+        raise ConfigError(f"{name}: unknown block {quote(unknown[0])}; expected some of {list(HIDEABLE_BLOCKS)}")
+    if len(set(value)) != len(value):
+        raise ConfigError(f"{name} names a block twice: {quote(value)}")
+    if "cable_force" in value and force_error_scale > 0:
+        raise ConfigError(f"{name}: cable_force carries the force-error input (force_error_scale > 0); it cannot "
+                          "be hidden")
+    return tuple(value)
+
+
+def hidden_columns(blocks: Sequence[str]) -> Tuple[int, ...]:
+    """The observation columns of the hidden `blocks` (names of :data:`HIDEABLE_BLOCKS`), in order."""
+    return tuple(column for block in blocks for column in _block_columns(block))
+
+
 def normalize_observations(observations: np.ndarray, mean: np.ndarray, var: np.ndarray, epsilon: float,
                            clip_obs: float, relative: float = STD_FLOOR_RELATIVE,
-                           absolute: float = STD_FLOOR_ABSOLUTE, force_error_scale: float = 0.0) -> np.ndarray:
+                           absolute: float = STD_FLOOR_ABSOLUTE, force_error_scale: float = 0.0,
+                           hidden: Sequence[int] = ()) -> np.ndarray:
     """THE observation normalisation, training's and a loaded run's:
-    ``clip((obs - mean) / normalization_std(...), -clip_obs, clip_obs)``, and with
-    ``force_error_scale = s > 0`` the force columns ``clip(asinh((f - f̄) / s), -clip_obs, clip_obs)``
-    (see the module docstring).
+    ``clip((obs - mean) / normalization_std(...), -clip_obs, clip_obs)``, with
+    ``force_error_scale = s > 0`` the force columns ``clip(asinh((f - f̄) / s), -clip_obs, clip_obs)``,
+    and the `hidden` columns 0 (see the module docstring).
 
     Args:
         observations: ``(..., size)`` in the observation's units.
@@ -144,6 +190,7 @@ def normalize_observations(observations: np.ndarray, mean: np.ndarray, var: np.n
         epsilon: added to the variances [-]; clip_obs: the bound of the result [-].
         relative, absolute: the floor (:func:`std_floor`).
         force_error_scale: s [N], or 0 for none.
+        hidden: the columns the policy does not see (:func:`hidden_columns`), or none.
 
     Returns:
         float64 (for float64 statistics) of the observations' shape, in [-clip_obs, clip_obs].
@@ -154,6 +201,8 @@ def normalize_observations(observations: np.ndarray, mean: np.ndarray, var: np.n
         raw = np.asarray(observations)
         error = raw[..., FORCE_COLUMNS] - raw[..., COMMAND_COLUMNS]
         normalized[..., FORCE_COLUMNS] = np.clip(np.arcsinh(error / force_error_scale), -clip_obs, clip_obs)
+    if len(hidden):
+        normalized[..., list(hidden)] = 0.0
     return normalized
 
 
@@ -162,7 +211,7 @@ def unnormalize_observations(normalized: np.ndarray, mean: np.ndarray, var: np.n
                              force_error_scale: float = 0.0) -> np.ndarray:
     """The inverse of :func:`normalize_observations` where nothing was clipped (SB3's
     ``unnormalize_obs``): ``normalized * std + mean``, and the force columns ``f̄ + s sinh(.)`` with
-    f̄ the command columns' own inverse."""
+    f̄ the command columns' own inverse. A hidden column (normalised to 0) comes back as its mean."""
     raw = normalized * normalization_std(mean, var, epsilon, relative, absolute) + mean
     if force_error_scale > 0:
         raw[..., FORCE_COLUMNS] = (raw[..., COMMAND_COLUMNS]
@@ -187,6 +236,7 @@ class NormalizationStats:
         std_floor_relative, std_floor_absolute: the floor of the divisor (:func:`std_floor`;
             [-] and the entries' own units).
         force_error_scale: the force-error input's s [N], 0 for none (the module docstring).
+        hidden_inputs: the observation blocks the policy does not see (the module docstring).
     """
 
     obs_mean: np.ndarray
@@ -204,6 +254,7 @@ class NormalizationStats:
     std_floor_relative: float = STD_FLOOR_RELATIVE
     std_floor_absolute: float = STD_FLOOR_ABSOLUTE
     force_error_scale: float = 0.0
+    hidden_inputs: Tuple[str, ...] = ()
 
     @classmethod
     def from_vec_normalize(cls, normalizer: Any) -> "NormalizationStats":
@@ -221,6 +272,7 @@ class NormalizationStats:
             "std_floor_relative": getattr(normalizer, "std_floor_relative", STD_FLOOR_RELATIVE),
             "std_floor_absolute": getattr(normalizer, "std_floor_absolute", STD_FLOOR_ABSOLUTE),
             "force_error": _force_error_block(getattr(normalizer, "force_error_scale", 0.0)),
+            "hidden": _hidden_block(getattr(normalizer, "hidden_inputs", ())),
             "obs_rms": {"mean": normalizer.obs_rms.mean, "var": normalizer.obs_rms.var,
                         "count": normalizer.obs_rms.count},
             "ret_rms": {"mean": normalizer.ret_rms.mean, "var": normalizer.ret_rms.var,
@@ -233,8 +285,10 @@ class NormalizationStats:
         Every number must be written as one: a string (``"10"``), a bool (``true``), an integer too
         large for a float, inf or NaN is refused, in the lists too. Format 1 (no ``std_floor_*``)
         gets the default floor; format 2 must have both. Formats 1 and 2 have no ``force_error``;
-        format 3 must have it (null, or the scale with :data:`FORCE_COLUMNS` and
-        :data:`COMMAND_COLUMNS` exactly: this version's observation layout).
+        formats 3 and 4 must have it (null, or the scale with :data:`FORCE_COLUMNS` and
+        :data:`COMMAND_COLUMNS` exactly: this version's observation layout). Formats 1-3 have no
+        ``hidden``; format 4 must have it (null, or blocks of :data:`HIDEABLE_BLOCKS` with their
+        columns exactly).
 
         Raises:
             ValueError: a key is missing, of the wrong type, not finite or out of range (named,
@@ -271,6 +325,12 @@ class NormalizationStats:
             force_error_scale = 0.0
         else:
             force_error_scale = _read_force_error(data, source)
+        if version < 4:
+            if "hidden" in data:
+                raise ValueError(f"{source}: hidden is not a key of format {version} (write format {FORMAT})")
+            hidden: Tuple[str, ...] = ()
+        else:
+            hidden = _read_hidden(data, force_error_scale, source)
         obs = _statistics(data, "obs_rms", source)
         ret = _statistics(data, "ret_rms", source)
         mean, var = obs["mean"], obs["var"]
@@ -280,6 +340,9 @@ class NormalizationStats:
         if force_error_scale > 0 and mean.size <= max(FORCE_COLUMNS + COMMAND_COLUMNS):
             raise ValueError(f"{source}: force_error needs the columns {FORCE_COLUMNS} and {COMMAND_COLUMNS}, "
                              f"but the observation has {mean.size} entries")
+        if hidden and mean.size <= max(hidden_columns(hidden)):
+            raise ValueError(f"{source}: hidden needs the columns {list(hidden_columns(hidden))}, but the "
+                             f"observation has {mean.size} entries")
         if ret["mean"].size != 1 or ret["var"].size != 1:
             raise ValueError(f"{source}: ret_rms.mean and ret_rms.var must be single numbers")
         mean.setflags(write=False)
@@ -288,7 +351,7 @@ class NormalizationStats:
                    ret_mean=float(ret["mean"].reshape(())), ret_var=float(ret["var"].reshape(())),
                    ret_count=float(ret["count"]), norm_obs=flags["norm_obs"], norm_reward=flags["norm_reward"],
                    clip_obs=numbers["clip_obs"], clip_reward=numbers["clip_reward"], epsilon=numbers["epsilon"],
-                   gamma=numbers["gamma"], force_error_scale=force_error_scale, **floors)
+                   gamma=numbers["gamma"], force_error_scale=force_error_scale, hidden_inputs=hidden, **floors)
 
     def to_dict(self) -> Dict[str, Any]:
         """The JSON form: plain floats, float64 values exactly (``repr`` round-trips)."""
@@ -297,6 +360,7 @@ class NormalizationStats:
                 "gamma": self.gamma, "std_floor_relative": self.std_floor_relative,
                 "std_floor_absolute": self.std_floor_absolute,
                 "force_error": _force_error_block(self.force_error_scale),
+                "hidden": _hidden_block(self.hidden_inputs),
                 "obs_rms": {"mean": self.obs_mean.tolist(), "var": self.obs_var.tolist(), "count": self.obs_count},
                 "ret_rms": {"mean": self.ret_mean, "var": self.ret_var, "count": self.ret_count}}
 
@@ -326,7 +390,7 @@ class NormalizationStats:
             return observations
         normalized = normalize_observations(observations, self.obs_mean, self.obs_var, self.epsilon, self.clip_obs,
                                             self.std_floor_relative, self.std_floor_absolute,
-                                            self.force_error_scale)
+                                            self.force_error_scale, hidden_columns(self.hidden_inputs))
         return normalized.astype(np.float32)
 
     def floor(self) -> np.ndarray:
@@ -339,6 +403,32 @@ def _force_error_block(scale: float) -> Optional[Dict[str, Any]]:
     if not scale > 0:
         return None
     return {"scale": float(scale), "measured": list(FORCE_COLUMNS), "command": list(COMMAND_COLUMNS)}
+
+
+def _hidden_block(blocks: Sequence[str]) -> Optional[Dict[str, Any]]:
+    """The file's ``hidden`` value: null, or the blocks and the columns they cover."""
+    if not blocks:
+        return None
+    return {"blocks": list(blocks), "columns": list(hidden_columns(blocks))}
+
+
+def _read_hidden(data: Mapping[str, Any], force_error_scale: float, source: str) -> Tuple[str, ...]:
+    """A format-4 file's ``hidden``: the blocks (empty for null), checked against their columns."""
+    if "hidden" not in data:
+        raise ValueError(f"{source}: hidden is missing (null or an object with blocks and columns)")
+    block = data["hidden"]
+    if block is None:
+        return ()
+    if not isinstance(block, Mapping) or set(block) != {"blocks", "columns"}:
+        raise ValueError(f"{source}: hidden must be null or an object with exactly blocks and columns, "
+                         f"got {quote(block)}")
+    blocks = check_hidden_inputs(block["blocks"], force_error_scale, f"{source}: hidden.blocks")
+    if not blocks:
+        raise ValueError(f"{source}: hidden.blocks must name a block (write null for none)")
+    if block["columns"] != list(hidden_columns(blocks)):
+        raise ValueError(f"{source}: hidden.columns={quote(block['columns'])}; this version's observation layout "
+                         f"has those blocks at {list(hidden_columns(blocks))}")
+    return blocks
 
 
 def _read_force_error(data: Mapping[str, Any], source: str) -> float:
