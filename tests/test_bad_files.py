@@ -249,7 +249,7 @@ def _spoil_normalization(run_dir: Path, path: tuple, raw: str) -> Path:
     (("obs_rms", "mean"), "[" + "9" * 400 + "]",
      r"obs_rms\.mean\[0\] must be a finite number, got <int of 1329 bits> \(too large\)"),
     (("ret_rms", "mean"), "true", r"ret_rms\.mean must be a finite number, got True \(a bool\)"),
-    (("format",), "true", r"format=True; this version reads formats 1 and 2"),
+    (("format",), "true", r"format=True; this version reads formats 1, 2, 3 and 4"),
     (("norm_obs",), "1", r"norm_obs must be true or false"),
 ])
 def test_bad_numbers_in_normalization_json_are_refused_naming_the_field(run_dir, capsys, path, raw, message):

@@ -299,7 +299,7 @@ class NormalizationStats:
         version = data.get("format")
         if isinstance(version, bool) or version not in READ_FORMATS:
             raise ValueError(f"{source}: format={quote(version)}; this version reads formats "
-                             f"{' and '.join(str(f) for f in READ_FORMATS)}")
+                             f"{', '.join(str(f) for f in READ_FORMATS[:-1])} and {READ_FORMATS[-1]}")
         flags = {}
         for key in _FLAGS:
             if not isinstance(data.get(key), bool):
