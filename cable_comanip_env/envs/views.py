@@ -193,23 +193,25 @@ class SingleAgentView(ScriptedPartners, _ParallelView):
         self._script_partners(partners, partner_policy, self.parallel_env.unwrapped)
         self.observation_space = self.parallel_env.observation_space(self.learner)
         self.action_space = self.parallel_env.action_space(self.learner)
-        self._partner_observations: Optional[Dict[str, np.ndarray]] = None
+        #: The parallel env's last observations (every agent's; the partners act on theirs).
+        self._last_observations: Optional[Dict[str, np.ndarray]] = None
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         observations, infos = self._reset_parallel(seed, options)
-        self._partner_observations = {a: observations[a] for a in self.partners}
+        self._last_observations = observations
         return observations[self.learner], self._info(infos)
 
     def step(self, action):
-        if self._partner_observations is None:
+        observations = self._last_observations
+        if observations is None:
             raise RuntimeError("step() before reset()")
-        actions = {agent: self.partner_policies[agent](observation)
-                   for agent, observation in self._partner_observations.items()}
+        actions = {agent: policy(observations[agent]) for agent, policy in self.partner_policies.items()}
         actions[self.learner] = action
         observations, rewards, terminations, truncations, infos = self.parallel_env.step(actions)
-        self._partner_observations = {a: observations[a] for a in self.partners}
-        return (observations[self.learner], float(rewards[self.learner]), bool(terminations[self.learner]),
-                bool(truncations[self.learner]), self._info(infos))
+        self._last_observations = observations
+        learner = self.learner
+        return (observations[learner], float(rewards[learner]), bool(terminations[learner]),
+                bool(truncations[learner]), self._info(infos))
 
     def _info(self, infos: Dict[str, dict]) -> dict:
         info = dict(infos[self.learner])
