@@ -929,6 +929,8 @@ def test_training_and_a_loaded_run_hide_the_same_inputs(tmp_path):
 @pytest.mark.parametrize("env_kind, normalize, message", [
     ("slave-only", {"hidden_inputs": ["command"]}, "unknown block 'command'"),
     ("slave-only", {"hidden_inputs": "velocity"}, "must be a list of observation blocks"),
+    ("slave-only", {"hidden_inputs": 0}, "must be a list of observation blocks"),
+    ("slave-only", {"hidden_inputs": [3]}, "must be a list of observation blocks"),
     ("slave-only", {"hidden_inputs": ["velocity", "velocity"]}, "names a block twice"),
     ("slave-only", {"hidden_inputs": ["cable_force"], "force_error_scale": 0.2}, "carries the force-error input"),
     ("centralized", {"hidden_inputs": ["velocity"]}, "no agent observation blocks to hide"),

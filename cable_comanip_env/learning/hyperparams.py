@@ -275,10 +275,9 @@ def entry_from_dict(algo: str, env_kind: str, entry: Any, source: str = "") -> H
             check_force_error_scale(normalize["force_error_scale"]) > 0 and base_kind(env_kind) == "centralized":
         raise ConfigError("normalize.force_error_scale: the centralized learner's input is the state, which has no "
                           "command f̄_i to take the cable force's error against")
-    if normalize is not False and normalize.get("hidden_inputs"):
+    if normalize is not False and "hidden_inputs" in normalize:
         scale = check_force_error_scale(normalize.get("force_error_scale", 0.0))
-        check_hidden_inputs(normalize["hidden_inputs"], scale)
-        if base_kind(env_kind) == "centralized":
+        if check_hidden_inputs(normalize["hidden_inputs"], scale) and base_kind(env_kind) == "centralized":
             raise ConfigError("normalize.hidden_inputs: the centralized learner's input is the state, which has no "
                               "agent observation blocks to hide")
     policy = entry.get("policy", "MlpPolicy")

@@ -280,7 +280,7 @@ class FlooredVecNormalize(VecNormalize):
             if value < 0:
                 raise ConfigError(f"normalize.{name}={value!r} must be >= 0")
         scale = check_force_error_scale(force_error_scale)
-        hidden = check_hidden_inputs(list(hidden_inputs), scale)
+        hidden = check_hidden_inputs(hidden_inputs, scale)
         super().__init__(venv, *args, **kwargs)
         self.std_floor_relative = floors["std_floor_relative"]
         self.std_floor_absolute = floors["std_floor_absolute"]

@@ -44,8 +44,9 @@ command f̄_i, so a slave with ``hidden_inputs: [forcing_input, expected_cable_f
 own position, velocity and ``asinh((f_i - f̄_i) / s)`` only, and a change of its commands (another
 t_L, controller mass or anchors) reaches it only through that error. (A policy trained on a
 constant command learns nothing from it, and the shipped slaves, whose command inputs move far
-outside their training range at another t_L, crash there: docs/learning.md measures it.)
-``cable_force`` cannot be hidden while it carries the force-error input.
+outside their training range at another t_L, crash there; hiding a slave's commands did not make
+it robust either: docs/learning.md measures both.) ``cable_force`` cannot be hidden while it
+carries the force-error input.
 
 The file (every array a list of floats, written with full float64 precision)::
 

@@ -97,7 +97,7 @@ class BatchedTask:
 
         Returns:
             (numbers, diverged, count): the numbers; (N,) bool, the copies whose state diverged
-            (``BatchedPhysics.diverged_copies``: their numbers are not to be used); how many.
+            (``sim.batched_physics.diverged_copies``: their numbers are not to be used); how many.
         """
         task, sensors = self.task, self.sensors
         numbers = task.new_numbers(physics.empty_readouts())
