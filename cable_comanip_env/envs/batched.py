@@ -44,6 +44,7 @@ row, so every start is the single env's.
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import mujoco
@@ -360,11 +361,10 @@ class BatchedCableEnv:
         physics.write_commands(commands.reshape(self.num_envs, -1))
         failed = physics.step(self.frame_skip)
         time = (self._steps + 1) * self.dt
-        if task.sensors.active or task.task.has_extras:  # NumPy code after the kernels may meet a diverged
-            with np.errstate(all="ignore"):           # copy's NaN; its numbers are replaced below
-                numbers, diverged, count = task.step_physics(physics, commands, self._previous, time, failed,
-                                                             self._rngs, self._rows)
-        else:  # compiled code only (NumPy's floating-point semantics, no warnings)
+        # NumPy code after the kernels (sensor models, extra terms) may meet a diverged copy's NaN, whose
+        # numbers are replaced below; the compiled code alone has NumPy's semantics and warns of nothing.
+        quiet = np.errstate(all="ignore") if task.sensors.active or task.task.has_extras else nullcontext()
+        with quiet:
             numbers, diverged, count = task.step_physics(physics, commands, self._previous, time, failed,
                                                          self._rngs, self._rows)
         observations, rewards, infos = task.outputs(numbers, time, physics.thrusts())

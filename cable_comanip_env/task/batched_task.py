@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from cable_comanip_env.sim.batched_physics import derived_readouts, diverged_copies
+from cable_comanip_env.sim.row_split import RowSplitter
 from cable_comanip_env.task import kernels
 from cable_comanip_env.task.cable_task import CableTask, StepNumbers
 from cable_comanip_env.task.references import ConstantReference
@@ -78,7 +79,7 @@ class BatchedTask:
 
     def step_physics(self, physics: Any, actions: np.ndarray, previous: np.ndarray, expected_time: np.ndarray,
                      failed: np.ndarray, rngs: Sequence[np.random.Generator],
-                     rows_split: Any) -> Tuple[StepNumbers, np.ndarray, int]:
+                     rows_split: RowSplitter) -> Tuple[StepNumbers, np.ndarray, int]:
         """The task's numbers of every copy after a batch step (see ``CableTask.measure``), from the
         state rows of `physics` (a ``BatchedPhysics``), and which copies diverged: the read-outs,
         the task's kernels and the divergence check of each row range in one compiled call
@@ -107,24 +108,25 @@ class BatchedTask:
         states, columns, anchors, stiffness, rest = physics.state_sources
         clock, half_timestep, warning, bad = physics.divergence_sources
         (scalars, params, clearances), (sizes, low, high) = task.kernel_constants
-        readouts, observations, values = numbers.readouts, numbers.observations, numbers.values
+        # batch_numbers' arguments: those indexed by copy, the commands (by copy unless one row), the rest
+        per_copy = (states, clock, expected_time, warning, failed, actions, previous, numbers.readouts,
+                    numbers.observations, numbers.values, diverged)
+        fixed = (columns, anchors, stiffness, rest, half_timestep, bad, scalars, params, clearances, sizes, low,
+                 high, clip_mode)
         counts = [0]
 
         def rows(start: int, stop: int) -> None:
             r = slice(start, stop)
-            count = batch_numbers(states[r], columns, anchors, stiffness, rest, clock[r], expected_time[r],
-                                  half_timestep, warning[r], bad, failed[r], actions[r], previous[r], scalars,
-                                  params, clearances, commands if commands.shape[0] == 1 else commands[r], sizes,
-                                  low, high, clip_mode, readouts[r], observations[r], values[r], diverged[r])
-            counts.append(count)  # list.append is atomic: the ranges may finish on two threads
+            # mypy checks numba's signature against the arguments and cannot see that `sliced` is
+            # as long as per_copy; list.append is atomic (the ranges may finish on two threads).
+            sliced = tuple(array[r] for array in per_copy)
+            command_rows = commands if commands.shape[0] == 1 else commands[r]
+            counts.append(batch_numbers(*sliced, command_rows, *fixed))  # type: ignore[call-arg]
 
         if rows_split.splits(copies):
             rows_split.run(rows, copies)
         else:  # one range, the whole batch: no slices (a dozen of them cost a few microseconds)
-            counts.append(batch_numbers(states, columns, anchors, stiffness, rest, clock, expected_time,
-                                        half_timestep, warning, bad, failed, actions, previous, scalars, params,
-                                        clearances, commands, sizes, low, high, clip_mode, readouts,
-                                        observations, values, diverged))
+            counts.append(batch_numbers(*per_copy, commands, *fixed))
         return task.finish(numbers, actions, previous, clip_mode, sensors, rngs), diverged, sum(counts)
 
     def outputs(self, numbers: StepNumbers, time: np.ndarray, thrusts: Optional[np.ndarray] = None
@@ -162,16 +164,17 @@ class BatchedTask:
 
 
 @njit(cache=True, nogil=True)
-def batch_numbers(states, state_columns, anchors_body, stiffness, rest_length, clock, expected_time, half_timestep,
-                  warning, bad_warnings, failed, actions, previous, scalars, params, clearances, commands, sizes, low,
-                  high, clip_mode, readouts, observations, out, diverged):
+def batch_numbers(states, clock, expected_time, warning, failed, actions, previous, readouts, observations, out,
+                  diverged, commands, state_columns, anchors_body, stiffness, rest_length, half_timestep,
+                  bad_warnings, scalars, params, clearances, sizes, low, high, clip_mode):
     """The batched env's numbers of a step for copies of a batch, in one compiled call (each call
     from Python costs microseconds; at 64 copies three of them were a tenth of the task's time):
     every copy's read-outs row from its state row (``BatchedPhysics``' :func:`derived_readouts`),
     the task's kernels on them (:func:`kernels.evaluate`, writing `observations` and `out`), then
     the divergence check (:func:`diverged_copies` on the clocks, warnings, `failed` and V, into
-    `diverged`). The arguments are those functions' (every row-indexed array sliced to the same
-    copies). Returns how many copies diverged."""
+    `diverged`). The arguments are those functions', grouped: first the arrays indexed by copy (all
+    sliced to the same copies), then the commands (1 or C rows), then the constants. Returns how
+    many copies diverged."""
     derived_readouts(states, state_columns, anchors_body, stiffness, rest_length, readouts)
     kernels.evaluate(readouts, actions, previous, scalars, params, clearances, commands, sizes, low, high, clip_mode,
                      observations, out)
