@@ -8,6 +8,10 @@ import pytest
 
 from cable_comanip_env.tools import bench
 
+# The tests share a costly module-scoped fixture (the bench report): one xdist worker runs
+# them all, so it is built once per suite, not once per worker (pyproject's --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_bench")
+
 
 @pytest.fixture(scope="module")
 def report():

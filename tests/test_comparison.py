@@ -30,6 +30,10 @@ from cable_comanip_env.analysis.metrics import Summary, summarize
 from cable_comanip_env.tools.evaluate import admittance_policy_factory
 from episodes import HAND  # tests/episodes.py: hand-made episode results
 
+# The tests share a costly module-scoped fixture (the comparison's rollouts): one xdist worker runs
+# them all, so it is built once per suite, not once per worker (pyproject's --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_comparison")
+
 SEEDS = (10_000, 10_001, 10_002)
 SHORT = {"task__time_limit": 2.0}  # 100 steps per episode
 

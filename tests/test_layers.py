@@ -24,6 +24,7 @@ views do, for their scripted partner.
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 from typing import Dict, Set
 
@@ -98,12 +99,15 @@ def imports_of(module: str) -> Set[str]:
     return found
 
 
-GRAPH = {module: imports_of(module) for module in MODULES}
+@functools.cache
+def graph() -> Dict[str, Set[str]]:
+    """Every module's project imports (parsed on first use, not at collection: each xdist worker collects)."""
+    return {module: imports_of(module) for module in MODULES}
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_imports_point_down(module):
-    upward = sorted(target for target in GRAPH[module] if rank(target) > rank(module))
+    upward = sorted(target for target in graph()[module] if rank(target) > rank(module))
     assert not upward, f"{module} (layer {rank(module)}) imports upward: {upward}"
 
 
@@ -120,7 +124,7 @@ def test_no_import_cycles():
     def visit(module: str) -> None:
         state[module] = 1
         stack.append(module)
-        for target in sorted(GRAPH[module]):
+        for target in sorted(graph()[module]):
             if state.get(target) == 1:
                 cycle = stack[stack.index(target):] + [target]
                 raise AssertionError("import cycle: " + " -> ".join(cycle))
@@ -142,7 +146,7 @@ def test_the_parallel_env_never_imports_baselines():
         if module in seen:
             continue
         seen.add(module)
-        frontier.extend(GRAPH[module])
+        frontier.extend(graph()[module])
     assert not [m for m in seen if m.startswith("baselines")], sorted(m for m in seen if m.startswith("baselines"))
 
 

@@ -24,6 +24,10 @@ from cable_comanip_env.learning.shared import SharedPolicyVecEnv, shared_observa
 from cable_comanip_env.learning.train import train
 from cable_comanip_env.tools.compare import learner_flags
 
+# The tests share a costly module-scoped fixture (the tiny MAPPO run): one xdist worker runs
+# them all, so it is built once per suite, not once per worker (pyproject's --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_mappo")
+
 ACTOR = 20  # the shared learner's observation: 18 padded local numbers + the agent id
 STATE = 39
 

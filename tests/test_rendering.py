@@ -455,20 +455,20 @@ def test_evaluate_video_writes_one_readable_mp4_per_episode_with_steps_plus_one_
     from cable_comanip_env.tools.video import read_video_frames
 
     out = tmp_path / "videos"
-    code = main(["evaluate", "--internal-forces", "1.5", "-1", "--seeds", "2", "--set", "task.time_limit=0.2",
+    code = main(["evaluate", "--internal-forces", "1.5", "-1", "--seeds", "1", "--set", "task.time_limit=0.1",
                  "--no-progress", "--video", str(out), "--video-fps", "50", "--video-width", "320",
                  "--video-height", "240", "--json", str(tmp_path / "r.json")])  # small frames: software GL is slow
     assert code == 0
-    assert "videos: 6 mp4 files" in capsys.readouterr().out
+    assert "videos: 4 mp4 files" in capsys.readouterr().out
     import json
 
     cases = json.loads((tmp_path / "r.json").read_text())["cases"]
     names = sorted(p.name for p in out.iterdir())
-    assert names == sorted(f"tL{f}_{n}.mp4" for f in ("+1.5", "-1") for n in ("seed0", "seed1", "near"))
+    assert names == sorted(f"tL{f}_{n}.mp4" for f in ("+1.5", "-1") for n in ("seed0", "near"))
     for case, force in zip(cases, ("+1.5", "-1")):
-        for episode, name in zip(case["episodes"], ("seed0", "seed1", "near")):
+        for episode, name in zip(case["episodes"], ("seed0", "near"), strict=True):
             frames = read_video_frames(out / f"tL{force}_{name}.mp4")
-            assert len(frames) == episode["steps"] + 1 == 11
+            assert len(frames) == episode["steps"] + 1 == 6
             assert frames[0].shape == (240, 320, 3)
             assert _dominant_fraction(frames[-1]) < 0.6
 

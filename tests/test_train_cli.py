@@ -33,6 +33,10 @@ from cable_comanip_env.learning.pretrained import pretrained_runs, pretrained_te
 from cable_comanip_env.learning.train import QUALITY_SUCCESS_RATE, time_to_quality  # noqa: E402
 from cable_comanip_env.tools import cli  # noqa: E402
 
+# The tests share a costly module-scoped fixture (cli_run, the one subprocess training run): one xdist worker runs
+# them all, so it is built once per suite, not once per worker (pyproject's --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("test_train_cli")
+
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = ["--set", "task.time_limit=1.0"]  # 50-step episodes
 TINY = """\

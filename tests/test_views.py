@@ -38,16 +38,18 @@ def test_sb3_check_env_passes_without_warnings(env_id):
         sb3_env_checker.check_env(env.unwrapped, warn=True)
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_make_from_a_fresh_interpreter(env_id):
-    """The string entry point imports the package: no prior import needed."""
-    code = ("import gymnasium as gym; "
-            f"env = gym.make('cable_comanip_env:{env_id}', internal_force=0.5); "
-            "obs, info = env.reset(seed=0); "
-            "print(env.unwrapped.max_episode_steps, obs.shape, env.unwrapped.config.task.internal_force)")
+def test_make_from_a_fresh_interpreter():
+    """The string entry point imports the package: no prior import needed. One interpreter (a fresh
+    one costs ~1.5 s): the first id imports the package through its entry point, each id is made."""
+    code = ("import sys, gymnasium as gym\n"
+            f"for env_id in {list(IDS)!r}:\n"
+            "    assert ('cable_comanip_env' in sys.modules) == (env_id != " f"{IDS[0]!r}" ")\n"
+            "    env = gym.make('cable_comanip_env:' + env_id, internal_force=0.5)\n"
+            "    obs, info = env.reset(seed=0)\n"
+            "    print(env_id, env.unwrapped.max_episode_steps, env.unwrapped.config.task.internal_force)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
-    steps, shape, force = out.stdout.split(maxsplit=2)
-    assert int(steps) == 2000 and float(force) == 0.5
+    lines = [line.split() for line in out.stdout.splitlines()]
+    assert lines == [[env_id, "2000", "0.5"] for env_id in IDS]
 
 
 def test_spaces_and_registration():
