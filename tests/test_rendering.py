@@ -48,8 +48,9 @@ def _dominant_fraction(frame: np.ndarray) -> float:
     return float(np.bincount(keys).max() / keys.size)
 
 
-def _geom_pixels(renderer: EnvRenderer, geom: str) -> int:
-    """How many pixels of the renderer's frame show `geom` (segmentation rendering)."""
+def _geom_pixels(renderer: EnvRenderer, *geoms: str):
+    """How many pixels of the renderer's frame show each of `geoms` (one segmentation rendering for
+    all of them: a software-GL context and frame cost ~0.3 s): an int for one geom, else a tuple."""
     renderer.update()
     gl = mujoco.Renderer(renderer.model, renderer.height, renderer.width)
     try:
@@ -59,8 +60,10 @@ def _geom_pixels(renderer: EnvRenderer, geom: str) -> int:
         ids = gl.render()
     finally:
         gl.close()
-    geom_id = mujoco.mj_name2id(renderer.model, mujoco.mjtObj.mjOBJ_GEOM, geom)
-    return int(np.sum((ids[..., 0] == geom_id) & (ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))))
+    is_geom = ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+    counts = tuple(int(np.sum((ids[..., 0] == mujoco.mj_name2id(renderer.model, mujoco.mjtObj.mjOBJ_GEOM, geom))
+                              & is_geom)) for geom in geoms)
+    return counts[0] if len(counts) == 1 else counts
 
 
 # ---------------------------------------------------------------------------- what a frame shows
@@ -73,10 +76,11 @@ def test_frame_at_the_target_is_readable_and_shows_the_beam(camera):
         frame = renderer.render()
         assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
         assert _dominant_fraction(frame) < 0.6
-        assert _geom_pixels(renderer, "beam") > 100
+        beam, master, slave = _geom_pixels(renderer, "beam", "master_body", "slave_body")
+        assert beam > 100
         assert frame_colours(frame, BEAM_RGBA) > 1e-4  # the beam's gold is in the picture
         if camera != "overview":  # the robots too (the fixed overview is far away)
-            assert _geom_pixels(renderer, "master_body") > 20 and _geom_pixels(renderer, "slave_body") > 20
+            assert master > 20 and slave > 20
     finally:
         renderer.close()
         env.close()
@@ -92,8 +96,9 @@ def test_far_out_in_the_workspace_the_system_stays_in_frame(camera):
         frame = renderer.render()
         assert _dominant_fraction(frame) < 0.6
         assert frame_colours(frame, BEAM_RGBA) > 1e-4
-        for geom in ("beam", "master_body", "slave_body"):
-            assert _geom_pixels(renderer, geom) > 20, geom
+        geoms = ("beam", "master_body", "slave_body")
+        for geom, pixels in zip(geoms, _geom_pixels(renderer, *geoms)):
+            assert pixels > 20, geom
     finally:
         renderer.close()
         env.close()
@@ -537,8 +542,8 @@ def test_quadrotor_frames_show_the_beam():
     try:
         frame = renderer.render()
         assert _dominant_fraction(frame) < 0.6
-        assert _geom_pixels(renderer, "beam") > 100
-        assert _geom_pixels(renderer, "target_ghost_beam") > 100
+        beam, ghost = _geom_pixels(renderer, "beam", "target_ghost_beam")
+        assert beam > 100 and ghost > 100
     finally:
         renderer.close()
         env.close()
