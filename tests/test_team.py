@@ -22,7 +22,7 @@ from cable_comanip_env.tools.cli import main  # noqa: E402
 from cable_comanip_env.tools.compare import compare, team_contender  # noqa: E402
 
 # The tests share costly module-scoped fixtures (runs and partnered, tiny training runs): one xdist worker runs
-# them all, so it is built once per suite, not once per worker (pyproject's --dist loadgroup).
+# them all, so they are built once per suite, not once per worker (pyproject's --dist loadgroup).
 pytestmark = pytest.mark.xdist_group("test_team")
 
 
