@@ -48,9 +48,9 @@ def _dominant_fraction(frame: np.ndarray) -> float:
     return float(np.bincount(keys).max() / keys.size)
 
 
-def _geom_pixels(renderer: EnvRenderer, *geoms: str):
-    """How many pixels of the renderer's frame show each of `geoms` (one segmentation rendering for
-    all of them: a software-GL context and frame cost ~0.3 s): an int for one geom, else a tuple."""
+def _geom_pixels(renderer: EnvRenderer, *geoms: str) -> tuple:
+    """How many pixels of the renderer's frame show each of `geoms`, in their order (one segmentation
+    rendering for all of them: a software-GL context and frame cost ~0.3 s)."""
     renderer.update()
     gl = mujoco.Renderer(renderer.model, renderer.height, renderer.width)
     try:
@@ -61,9 +61,8 @@ def _geom_pixels(renderer: EnvRenderer, *geoms: str):
     finally:
         gl.close()
     is_geom = ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
-    counts = tuple(int(np.sum((ids[..., 0] == mujoco.mj_name2id(renderer.model, mujoco.mjtObj.mjOBJ_GEOM, geom))
-                              & is_geom)) for geom in geoms)
-    return counts[0] if len(counts) == 1 else counts
+    return tuple(int(np.sum((ids[..., 0] == mujoco.mj_name2id(renderer.model, mujoco.mjtObj.mjOBJ_GEOM, geom))
+                            & is_geom)) for geom in geoms)
 
 
 # ---------------------------------------------------------------------------- what a frame shows
@@ -110,7 +109,8 @@ def test_the_old_fixed_view_loses_the_far_load_the_tracking_view_does_not():
     fixed = EnvRenderer(env.physics, "rgb_array", camera="overview", task=env.task)
     tracking = EnvRenderer(env.physics, "rgb_array", task=env.task)
     try:
-        assert _geom_pixels(tracking, "beam") > 5 * max(_geom_pixels(fixed, "beam"), 1)
+        (tracked,), (fixed_view,) = _geom_pixels(tracking, "beam"), _geom_pixels(fixed, "beam")
+        assert tracked > 5 * max(fixed_view, 1)
     finally:
         fixed.close()
         tracking.close()

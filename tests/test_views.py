@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import textwrap
 import warnings
 
 import gymnasium as gym
@@ -41,12 +42,14 @@ def test_sb3_check_env_passes_without_warnings(env_id):
 def test_make_from_a_fresh_interpreter():
     """The string entry point imports the package: no prior import needed. One interpreter (a fresh
     one costs ~1.5 s): the first id imports the package through its entry point, each id is made."""
-    code = ("import sys, gymnasium as gym\n"
-            f"for env_id in {list(IDS)!r}:\n"
-            "    assert ('cable_comanip_env' in sys.modules) == (env_id != " f"{IDS[0]!r}" ")\n"
-            "    env = gym.make('cable_comanip_env:' + env_id, internal_force=0.5)\n"
-            "    obs, info = env.reset(seed=0)\n"
-            "    print(env_id, env.unwrapped.max_episode_steps, env.unwrapped.config.task.internal_force)\n")
+    code = textwrap.dedent(f"""\
+        import sys, gymnasium as gym
+        for env_id in {list(IDS)!r}:
+            assert ("cable_comanip_env" in sys.modules) == (env_id != {IDS[0]!r})
+            env = gym.make("cable_comanip_env:" + env_id, internal_force=0.5)
+            obs, info = env.reset(seed=0)
+            print(env_id, env.unwrapped.max_episode_steps, env.unwrapped.config.task.internal_force)
+        """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     lines = [line.split() for line in out.stdout.splitlines()]
     assert lines == [[env_id, "2000", "0.5"] for env_id in IDS]
