@@ -207,6 +207,13 @@ class CableTask:
         robots = len(self.agents)
         self._no_actions = np.zeros((1, robots, 3))
         self._no_previous = np.full((1, robots, 3), np.nan)
+        #: :func:`kernels.step_data` compiled for this task's argument types (bound at the first call).
+        self._step_data: Optional[Callable[..., None]] = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_step_data"] = None  # machine code does not pickle; the next call binds it again
+        return state
 
     # ------------------------------------------------------------------ episode start
     def draw_initial_state(self, rng: np.random.Generator) -> Dict[str, np.ndarray]:
@@ -353,8 +360,12 @@ class CableTask:
         values, readouts = self._values, self._readouts
         actions = self._no_actions if actions is None else actions
         previous = self._no_previous if previous is None else previous
-        kernels.step_data(*physics.addresses, nstep, *physics.readout_sources, actions, previous, *self._constants,
-                          commands, *self._bounds, clip_mode, readouts, observations, values)
+        arguments = (*physics.addresses, nstep, *physics.readout_sources, actions, previous, *self._constants,
+                     commands, *self._bounds, clip_mode, readouts, observations, values)
+        step_data = self._step_data
+        if step_data is None:  # every call passes the same types: the env's own arrays and ints
+            step_data = self._step_data = kernels.compiled_for(kernels.step_data, arguments)
+        step_data(*arguments)
         return self.finish(StepNumbers(observations, values, readouts, self._check_code_array), actions, previous,
                            clip_mode, sensors, (rng,))
 

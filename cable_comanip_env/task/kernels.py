@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, typeof
 
 from cable_comanip_env.sim.native import substeps
 from cable_comanip_env.sim.readouts import gather_readouts, readout_offsets
@@ -49,6 +49,20 @@ _jit = njit(cache=True, nogil=True, error_model="numpy")
 #: the arithmetic (:func:`evaluate` at 64 copies: 66 µs called, 37 µs inlined, the same numbers bit
 #: for bit, and no longer to compile cold).
 _inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+def compiled_for(dispatcher, arguments):
+    """`dispatcher`'s machine code for arguments of the types of `arguments` (a tuple), compiled or
+    loaded from numba's cache now: numba's ``Dispatcher.compile`` of their signature.
+
+    Calling the result runs the same code as calling `dispatcher`, without the dispatcher's typing
+    of every argument at every call (about 0.05 µs an array: 0.8 µs of the single env's
+    23-argument :func:`step_data`, 2 % of its step). The result reads its arguments as these types
+    without checking them, so it is only for a caller that builds arguments of exactly these
+    types (dtype, number of dimensions, layout) at every call, as the single env does for its own
+    arrays.
+    """
+    return dispatcher.compile(tuple(typeof(value) for value in arguments))
+
 
 # ----------------------------------------------------------------------------- the actions
 @_jit
