@@ -221,6 +221,29 @@ def test_a_change_of_the_constants_is_seen_by_the_next_step():
     assert env.step(zero)[4]["master"]["is_success"] is True
 
 
+def test_the_single_env_runs_step_data_s_own_compiled_code():
+    """The single env binds :func:`kernels.step_data`'s machine code for its argument types
+    (``compiled_for``): the same numbers, bit for bit, as calling through numba's dispatcher, and a
+    pickled env binds it again."""
+    import pickle
+
+    bound, dispatched = cable_comanip_env.parallel_env(), cable_comanip_env.parallel_env()
+    for env in (bound, dispatched):
+        env.reset(seed=4)
+    dispatched.task._step_data = kernels.step_data  # the dispatcher: types every argument per call
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        actions = {a: rng.uniform(-1, 1, 3) for a in bound.possible_agents}
+        a, b = bound.step(actions), dispatched.step(actions)
+        for agent in bound.possible_agents:
+            np.testing.assert_array_equal(a[0][agent], b[0][agent])
+            assert a[1][agent] == b[1][agent] and a[4][agent] == b[4][agent]
+    assert bound.task._step_data is not None and bound.task._step_data is not kernels.step_data
+    copy = pickle.loads(pickle.dumps(bound))
+    actions = {a: np.full(3, 0.2) for a in bound.possible_agents}
+    np.testing.assert_array_equal(copy.step(actions)[0]["slave"], bound.step(actions)[0]["slave"])
+
+
 @pytest.mark.parametrize("form", ["big-endian", "strided", "float16", "int", "list", "float32"])
 def test_actions_of_any_accepted_form_give_the_same_ctrl(form):
     """The same numbers in any byte order, stride or dtype the env accepts reach ctrl alike (the
