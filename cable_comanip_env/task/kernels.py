@@ -50,6 +50,7 @@ _jit = njit(cache=True, nogil=True, error_model="numpy")
 #: for bit, and no longer to compile cold).
 _inline = njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
+
 def compiled_for(dispatcher, arguments):
     """`dispatcher`'s machine code for arguments of the types of `arguments` (a tuple), compiled or
     loaded from numba's cache now: numba's ``Dispatcher.compile`` of their signature.
