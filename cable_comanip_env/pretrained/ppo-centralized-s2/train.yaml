@@ -5,7 +5,7 @@ timesteps: 2000000
 scenario: paper_regulation
 overrides: {}
 n_envs: 8
-hyperparams_file: /tmp/wt-s3/configs/hyperparams/ppo.yaml
+hyperparams_file: /work/old/src-7d6eb90/configs/hyperparams/ppo.yaml
 hyperparams:
   n_envs: 8
   n_timesteps: 2000000

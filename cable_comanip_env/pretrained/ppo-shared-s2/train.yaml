@@ -5,7 +5,7 @@ timesteps: 6000000
 scenario: paper_regulation
 overrides: {}
 n_envs: 4
-hyperparams_file: /tmp/wt-s3/configs/hyperparams/ppo.yaml
+hyperparams_file: /work/old/src-7d6eb90/configs/hyperparams/ppo.yaml
 hyperparams:
   n_envs: 4
   n_timesteps: 6000000
