@@ -439,9 +439,6 @@ class CableComanipEnv(ParallelEnv):
             else:
                 commands += _real_vector(f"action of {agent!r}", value).tolist()
         array = np.array(commands, dtype=np.float64).reshape(1, len(agents), 3)
-        total = sum(commands)
-        if total - total == 0.0 and max(commands) <= 1.0 and min(commands) >= -1.0:
-            return commands, array  # finite and in [-1, 1]: the clip below would change nothing
         # The action law's clip, the batched env's and the reward rules' (MuJoCo would clamp ctrl to
         # [-1, 1] too; the reward sees the clamped command); NaN or +-inf is refused, naming the agent.
         if not clip_finite_commands(array):
