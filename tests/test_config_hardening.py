@@ -196,19 +196,21 @@ def _numeric(value) -> bool:
 # Optional fields (None by default: the controller's beliefs, 3-D anchors, a start pose) and
 # names (robot_model, mode, ...) are not numbers; their own tests cover them.
 NUMERIC_LEAVES = ["__".join(p) for p, value in _leaves(config_to_dict(EnvConfig())) if _numeric(value)]
+# Each case builds its value anew, so that a call cannot spoil the next case's (built rather than
+# deep-copied: a deep copy of the 100,000-item list took 24 ms a case, 1.6 s of the suite).
 BAD_NUMBERS = {
-    "int-too-big-for-float": 10**400,
-    "int-too-big-to-print": 10**5000,
-    "complex": 1j,
-    "dict": {"a": 1.0},
-    "none": None,
-    "bool": True,
-    "long-string": "x" * 5000,
-    "huge-list": [1.0] * 100_000,
-    "deep-list": [[[[[[[[[[1.0]]]]]]]]]],
-    "inf": math.inf,
-    "nan": math.nan,
-    "too-large": 1e300,
+    "int-too-big-for-float": lambda: 10**400,
+    "int-too-big-to-print": lambda: 10**5000,
+    "complex": lambda: 1j,
+    "dict": lambda: {"a": 1.0},
+    "none": lambda: None,
+    "bool": lambda: True,
+    "long-string": lambda: "x" * 5000,
+    "huge-list": lambda: [1.0] * 100_000,
+    "deep-list": lambda: [[[[[[[[[[1.0]]]]]]]]]],
+    "inf": lambda: math.inf,
+    "nan": lambda: math.nan,
+    "too-large": lambda: 1e300,
 }
 
 
@@ -223,7 +225,7 @@ NUMBER_CASES = [(leaf, kind) for leaf in NUMERIC_LEAVES for kind in BAD_NUMBERS
 @pytest.mark.parametrize("leaf, kind", NUMBER_CASES)
 def test_every_number_refuses_non_numbers_with_a_short_config_error(leaf, kind):
     """No OverflowError, TypeError or RecursionError: a ConfigError naming the field, quoted short."""
-    value = copy.deepcopy(BAD_NUMBERS[kind])
+    value = BAD_NUMBERS[kind]()
     text = refusal(None, **{leaf: value})
     field = leaf.split("__")[-1]
     assert field in text, text
