@@ -197,7 +197,7 @@ def _numeric(value) -> bool:
 # names (robot_model, mode, ...) are not numbers; their own tests cover them.
 NUMERIC_LEAVES = ["__".join(p) for p, value in _leaves(config_to_dict(EnvConfig())) if _numeric(value)]
 # Each case builds its value anew, so that a call cannot spoil the next case's (built rather than
-# deep-copied: a deep copy of the 100,000-item list took 24 ms a case, 1.6 s of the suite).
+# deep-copied: a deep copy of the 100,000-item list took 24 ms a case, 1.5 s of the suite).
 BAD_NUMBERS = {
     "int-too-big-for-float": lambda: 10**400,
     "int-too-big-to-print": lambda: 10**5000,
